@@ -1,0 +1,18 @@
+# The stage contract (exit codes, atomic outputs, progress, JSON reports, hashing).
+# The driver `prostasim` lives here too and links nothing above this library.
+file(GLOB PIPELINE_SOURCES CONFIGURE_DEPENDS src/*.cpp)
+list(FILTER PIPELINE_SOURCES EXCLUDE REGEX "/driver_main\\.cpp$")
+add_library(prostasim_pipeline ${PIPELINE_SOURCES})
+target_include_directories(prostasim_pipeline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(prostasim_pipeline PUBLIC nlohmann_json::nlohmann_json fmt::fmt
+  PRIVATE OpenSSL::Crypto Threads::Threads)
+target_compile_definitions(prostasim_pipeline PUBLIC
+  PROSTASIM_DATA_DIR="${PROSTASIM_DATA_DIR}"
+  PROSTASIM_VERSION="${PROJECT_VERSION}")
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/driver_main.cpp)
+  file(GLOB DRIVER_SOURCES CONFIGURE_DEPENDS driver/*.cpp)
+  add_executable(prostasim src/driver_main.cpp ${DRIVER_SOURCES})
+  target_include_directories(prostasim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/driver)
+  target_link_libraries(prostasim PRIVATE prostasim_pipeline CLI11::CLI11 Threads::Threads OpenSSL::Crypto)
+endif()
