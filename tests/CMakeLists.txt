@@ -8,6 +8,7 @@ function(prostasim_area_tests area library)
   add_executable(${area}_tests ${sources})
   target_link_libraries(${area}_tests PRIVATE ${library} GTest::gtest GTest::gtest_main ${ARGN})
   target_include_directories(${area}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+  set_target_properties(${area}_tests PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   target_compile_definitions(${area}_tests PRIVATE
     PROSTASIM_SHARED_DIR="${PROSTASIM_SHARED_DIR}"
     PROSTASIM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
