@@ -8,6 +8,7 @@ target_link_libraries(prostasim_pipeline PUBLIC nlohmann_json::nlohmann_json fmt
   PRIVATE OpenSSL::Crypto Threads::Threads)
 target_compile_definitions(prostasim_pipeline PUBLIC
   PROSTASIM_DATA_DIR="${PROSTASIM_DATA_DIR}"
+  PROSTASIM_SCRIPTS_DIR="${CMAKE_SOURCE_DIR}/scripts"
   PROSTASIM_VERSION="${PROJECT_VERSION}")
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/driver_main.cpp)

@@ -79,4 +79,29 @@ std::string data_dir() {
   return PROSTASIM_DATA_DIR;
 }
 
+std::string scripts_dir() {
+  if (const char* env = std::getenv("PROSTASIM_SCRIPTS_DIR")) return env;
+  return PROSTASIM_SCRIPTS_DIR;
+}
+
+namespace {
+std::string shell_quote(const std::string& text) {
+  std::string quoted = "'";
+  for (char c : text) quoted += (c == '\'') ? std::string("'\\''") : std::string(1, c);
+  return quoted + "'";
+}
+}  // namespace
+
+void run_python_script(const std::string& script_name, const std::vector<std::string>& arguments) {
+  const char* env = std::getenv("PROSTASIM_PYTHON");
+  const std::string python = env ? env : "/usr/bin/python3";
+  const std::string script = scripts_dir() + "/" + script_name;
+  std::string command = shell_quote(python) + " " + shell_quote(script);
+  for (const auto& argument : arguments) command += " " + shell_quote(argument);
+  std::cout.flush();
+  const int status = std::system(command.c_str());
+  PROSTASIM_CHECK(status == 0, InternalError,
+                  fmt::format("{} failed (status {}): {}", script_name, status, command));
+}
+
 }  // namespace prostasim

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -58,5 +59,13 @@ double peak_memory_mib();
 
 // The bundled data folder (data/ of the source tree, or $PROSTASIM_DATA_DIR when set).
 std::string data_dir();
+
+// Helper scripts (plots) of the source tree, or $PROSTASIM_SCRIPTS_DIR when set.
+std::string scripts_dir();
+
+// Runs a Python helper script with Debian's interpreter (/usr/bin/python3, which has numpy,
+// matplotlib, nibabel and meshio; $PROSTASIM_PYTHON overrides). Throws InternalError naming the
+// script when it fails.
+void run_python_script(const std::string& script_name, const std::vector<std::string>& arguments);
 
 }  // namespace prostasim
