@@ -3,10 +3,12 @@
 // (x fastest, as NIfTI and CGAL's image both store it). World coordinates are millimetres in
 // the NIfTI RAS+ convention; voxel_to_world maps the voxel *centre* indices to world.
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/LU>  // determinant() in voxel_volume_mm3
 
 namespace prostasim {
 
