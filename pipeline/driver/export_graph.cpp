@@ -1,0 +1,154 @@
+#include "export_graph.hpp"
+
+#include <algorithm>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "command_line.hpp"
+#include "prostasim/pipeline/stage.hpp"
+#include "stage_graph.hpp"
+
+namespace prostasim::driver {
+
+namespace {
+
+// Executables and bundled data become variables, so a cluster checkout can point elsewhere.
+std::string portable(const std::string& text, const PipelineSpec& spec, const std::string& bin_var,
+                     const std::string& data_var) {
+  std::string out = text;
+  auto replace_all = [&](const std::string& from, const std::string& to) {
+    if (from.empty()) return;
+    for (size_t at = out.find(from); at != std::string::npos; at = out.find(from, at + to.size()))
+      out.replace(at, from.size(), to);
+  };
+  replace_all(spec.bin_dir.string() + "/", bin_var + "/");
+  replace_all(data_dir(), data_var);
+  return out;
+}
+
+void refuse_spaces(const PipelineSpec& spec) {
+  for (const auto& stage : spec.stages)
+    for (const auto* files : {&stage.inputs, &stage.outputs})
+      for (const auto& [name, path] : *files)
+        if (path.find_first_of(" \t:#$") != std::string::npos)
+          throw PipelineError(fmt::format(
+              "stage {}: path \"{}\" has a character make cannot take in a target", stage.name, path));
+}
+
+std::string identifier(const std::string& name) {
+  std::string out = name;
+  std::replace(out.begin(), out.end(), '-', '_');
+  if (!out.empty() && std::isdigit(static_cast<unsigned char>(out[0]))) out = "_" + out;
+  return out;
+}
+
+std::string python_string(const std::string& text) { return nlohmann::json(text).dump(); }
+
+}  // namespace
+
+std::string export_makefile(const PipelineSpec& spec) {
+  refuse_spaces(spec);
+  const auto order = plan_order(spec, {});
+  std::string out;
+  out += "# Stage graph of the ProstaSim case " + spec.case_dir.string() + ",\n";
+  out += "# written by `prostasim export --format make`. Run it inside the case folder:\n";
+  out += "#   make -f prostasim.mk -j 2            (make -n: what would run)\n";
+  out += "# GNU make decides by timestamps; `prostasim run` decides by content hashes and also\n";
+  out += "# notices changed parameters. Re-export after editing pipeline.toml.\n";
+  out += "# Needs GNU make >= 4.3 (grouped targets '&:').\n\n";
+  out += "PROSTASIM_BIN ?= " + spec.bin_dir.string() + "\n";
+  out += "PROSTASIM_DATA ?= " + data_dir() + "\n";
+  out += "SHELL := /bin/bash\n\n";
+  std::vector<std::string> all;
+  for (const auto& name : order)
+    for (const auto& [k, path] : spec.find(name)->outputs) all.push_back(path);
+  out += fmt::format(".PHONY: all {}\nall: {}\n\n", fmt::join(order, " "), fmt::join(all, " "));
+  for (const auto& name : order) {
+    const StageSpec& stage = *spec.find(name);
+    std::vector<std::string> outputs, inputs;
+    for (const auto& [k, path] : stage.outputs) outputs.push_back(path);
+    for (const auto& [k, path] : stage.inputs)
+      inputs.push_back(portable(path, spec, "$(PROSTASIM_BIN)", "$(PROSTASIM_DATA)"));
+    std::string command = shell_join(expand_command(stage));
+    command = portable(command, spec, "$(PROSTASIM_BIN)", "$(PROSTASIM_DATA)");
+    // '$' in an argument would be read by make: double it.
+    std::string escaped;
+    for (size_t i = 0; i < command.size(); ++i) {
+      if (command[i] == '$' && command.compare(i, 15, "$(PROSTASIM_BIN") != 0 &&
+          command.compare(i, 16, "$(PROSTASIM_DATA") != 0)
+        escaped += "$$";
+      else
+        escaped += command[i];
+    }
+    const std::string log = "logs/" + name + ".make.log";
+    out += fmt::format("# stage {}{}\n", name, stage.description.empty() ? "" : ": " + stage.description);
+    out += fmt::format("{}: {}\n", name, fmt::join(outputs, " "));
+    out += fmt::format("{} &: {}\n", fmt::join(outputs, " "), fmt::join(inputs, " "));
+    out += "\t@mkdir -p logs\n";
+    out += fmt::format("\t@echo '[{}] running; log: {}'\n", name, log);
+    out += fmt::format("\t{} > {} 2>&1 || {{ echo 'stage {} failed; see {}'; exit 1; }}\n\n", escaped,
+                       log, name, log);
+  }
+  return out;
+}
+
+std::string export_snakefile(const PipelineSpec& spec) {
+  const auto order = plan_order(spec, {});
+  std::string out;
+  out += "# Stage graph of the ProstaSim case " + spec.case_dir.string() + ",\n";
+  out += "# written by `prostasim export --format snakemake`. Run it with the case as working\n";
+  out += "# directory:  snakemake -s Snakefile -d CASE -j 2   (add -n for a dry run;\n";
+  out += "# --config prostasim_bin=/path/to/bin to use another build, e.g. on a cluster).\n\n";
+  out += "PROSTASIM_BIN = config.get(\"prostasim_bin\", " + python_string(spec.bin_dir.string()) + ")\n";
+  out += "PROSTASIM_DATA = config.get(\"prostasim_data\", " + python_string(data_dir()) + ")\n\n";
+  std::vector<std::string> all;
+  for (const auto& name : order)
+    for (const auto& [k, path] : spec.find(name)->outputs) all.push_back(python_string(path));
+  out += fmt::format("rule all:\n    input: [{}]\n\n", fmt::join(all, ", "));
+  // Folders declared as outputs are directory() outputs in Snakemake.
+  auto is_folder_output = [&](const std::string& path) {
+    return (!path.empty() && path.back() == '/') || std::filesystem::is_directory(spec.resolve(path)) ||
+           std::filesystem::path(path).extension().empty();
+  };
+  for (const auto& name : order) {
+    const StageSpec& stage = *spec.find(name);
+    out += fmt::format("rule {}:\n", identifier(name));
+    if (!stage.inputs.empty()) {
+      out += "    input:\n";
+      for (const auto& [k, path] : stage.inputs) {
+        std::string value = python_string(path);
+        const std::string data = data_dir();
+        if (path.rfind(data, 0) == 0) value = "PROSTASIM_DATA + " + python_string(path.substr(data.size()));
+        out += fmt::format("        {}={},\n", identifier(k), value);
+      }
+    }
+    out += "    output:\n";
+    for (const auto& [k, path] : stage.outputs)
+      out += fmt::format("        {}={},\n", identifier(k),
+                         is_folder_output(path) ? "directory(" + python_string(path) + ")"
+                                                : python_string(path));
+    out += fmt::format("    log: {}\n", python_string("logs/" + name + ".snakemake.log"));
+    std::string command = portable(shell_join(expand_command(stage)), spec, "{PROSTASIM_BIN}",
+                                   "{PROSTASIM_DATA}");
+    // Snakemake formats the shell string: braces that are not our variables are doubled.
+    std::string escaped;
+    for (size_t i = 0; i < command.size(); ++i) {
+      if (command.compare(i, 15, "{PROSTASIM_BIN}") == 0) {
+        escaped += "{PROSTASIM_BIN}";
+        i += 14;
+      } else if (command.compare(i, 16, "{PROSTASIM_DATA}") == 0) {
+        escaped += "{PROSTASIM_DATA}";
+        i += 15;
+      } else if (command[i] == '{' || command[i] == '}') {
+        escaped += std::string(2, command[i]);
+      } else {
+        escaped += command[i];
+      }
+    }
+    out += fmt::format("    shell: {}\n\n", python_string(escaped + " > {log} 2>&1"));
+  }
+  return out;
+}
+
+}  // namespace prostasim::driver

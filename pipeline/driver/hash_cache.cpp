@@ -1,0 +1,83 @@
+#include "hash_cache.hpp"
+
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <chrono>
+#include <vector>
+
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/hashing.hpp"
+
+namespace prostasim::driver {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+HashCache::HashCache(fs::path cache_file) : cache_file_(std::move(cache_file)) {
+  if (!fs::is_regular_file(cache_file_)) return;
+  try {
+    json loaded = read_json_file(cache_file_);
+    if (loaded.is_object() && loaded.value("version", 0) == 1 && loaded.contains("files"))
+      entries_ = loaded.at("files");
+  } catch (const std::exception&) {
+    // A damaged cache is only lost time: start empty.
+  }
+}
+
+std::string HashCache::hash_file(const fs::path& path) {
+  struct stat info {};
+  if (::stat(path.c_str(), &info) != 0) return "";
+  const long long mtime_ns =
+      static_cast<long long>(info.st_mtim.tv_sec) * 1000000000LL + info.st_mtim.tv_nsec;
+  const std::string key = path.string();
+  auto found = entries_.find(key);
+  if (found != entries_.end() && found->value("size", -1LL) == info.st_size &&
+      found->value("mtime_ns", -1LL) == mtime_ns &&
+      found->value("inode", -1LL) == static_cast<long long>(info.st_ino))
+    return found->value("sha256", "");
+  const std::string digest = sha256_file_hex(path);
+  // Like git's "racily clean" rule: a file changed within the file system's timestamp
+  // granularity of our look could change again without its mtime moving. Trust only old ones.
+  const auto now_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                          std::chrono::system_clock::now().time_since_epoch())
+                          .count();
+  if (now_ns - mtime_ns < 2000000000LL) return digest;
+  entries_[key] = {{"size", static_cast<long long>(info.st_size)},
+                   {"mtime_ns", mtime_ns},
+                   {"inode", static_cast<long long>(info.st_ino)},
+                   {"sha256", digest}};
+  dirty_ = true;
+  return digest;
+}
+
+std::string HashCache::hash(const fs::path& path) {
+  std::error_code ec;
+  if (fs::is_regular_file(path, ec)) return hash_file(path);
+  if (!fs::is_directory(path, ec)) return "";
+  std::vector<std::pair<std::string, fs::path>> files;
+  for (auto it = fs::recursive_directory_iterator(path, ec); !ec && it != fs::end(it);
+       it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (!name.empty() && name[0] == '.') {
+      if (it->is_directory()) it.disable_recursion_pending();
+      continue;
+    }
+    if (it->is_regular_file()) files.emplace_back(fs::relative(it->path(), path).string(), it->path());
+  }
+  std::sort(files.begin(), files.end());
+  std::string listing = "folder\n";
+  for (const auto& [relative, absolute] : files)
+    listing += relative + '\0' + hash_file(absolute) + '\n';
+  return sha256_hex(listing);
+}
+
+void HashCache::save() {
+  if (!dirty_) return;
+  try {
+    write_json_atomic(cache_file_, json{{"version", 1}, {"files", entries_}});
+    dirty_ = false;
+  } catch (const std::exception&) {
+  }
+}
+
+}  // namespace prostasim::driver

@@ -1,0 +1,36 @@
+#pragma once
+// Runs the stages of a case as child processes, in dependency order, up to N at a time.
+#include <string>
+#include <vector>
+
+#include "pipeline_spec.hpp"
+
+namespace prostasim::driver {
+
+struct RunOptions {
+  std::vector<std::string> targets;  // empty: every stage
+  int jobs = 1;
+  bool force = false;    // rerun the targets (all stages when none named) even when up to date
+  bool dry_run = false;  // print what would run and why; run nothing, write nothing
+};
+
+// Driver exit codes (documented in docs/driver.md).
+enum DriverExit : int {
+  kExitOk = 0,
+  kExitStageFailed = 1,
+  kExitUsage = 2,
+  kExitBadPipeline = 3,
+  kExitCaseBusy = 4,
+  kExitInterrupted = 130,
+};
+
+// Returns a DriverExit code (kExitInterrupted + 13 for SIGTERM, as shells report it).
+int run_pipeline(const PipelineSpec& spec, const RunOptions& options);
+
+// One line per stage: "up to date" or "stale: reason; reason". Returns 0.
+int print_status(const PipelineSpec& spec, bool as_json);
+
+// Removes the outputs of the named stages (all when none) and forgets their records.
+int clean_stages(const PipelineSpec& spec, const std::vector<std::string>& names);
+
+}  // namespace prostasim::driver
