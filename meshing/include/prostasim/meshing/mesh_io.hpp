@@ -2,6 +2,11 @@
 // Volume mesh files: gmsh MSH 4.1 (through the gmsh C++ API; physical groups named after organs),
 // VTU for ParaView (cell data "organ"), and node_sets.json.
 #include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
 
 #include "prostasim/meshing/tet_mesh.hpp"
 
@@ -11,6 +16,8 @@ void write_mesh_msh(const std::filesystem::path& path, const TetMesh& mesh);   /
 TetMesh read_mesh_msh(const std::filesystem::path& path);                      // InputError on bad file
 // point_data: optional named nodal vectors (e.g. "displacement_mm") written as 3-component arrays.
 void write_mesh_vtu(const std::filesystem::path& path, const TetMesh& mesh);   // atomic
+void write_mesh_vtu(const std::filesystem::path& path, const TetMesh& mesh,
+                    const std::map<std::string, std::vector<Eigen::Vector3d>>& point_data);
 void write_node_sets(const std::filesystem::path& path, const NodeSets& sets); // atomic
 NodeSets read_node_sets(const std::filesystem::path& path);
 

@@ -1,0 +1,50 @@
+#pragma once
+// The settings of the multi-material volume mesher, in one place with named fields and units.
+#include <cstdint>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace prostasim {
+
+// Sizes are in world millimetres (the mesher works in the scaled voxel frame, where a millimetre
+// is a millimetre). CGAL's meanings: facet_size_mm bounds the radius of the surface Delaunay balls,
+// facet_distance_mm the distance between a facet and the organ boundary, cell_size_mm the
+// circumradius of the tetrahedra.
+struct MeshCriteria {
+  double facet_size_mm = 4.5;
+  double facet_distance_mm = 1.0;
+  double facet_angle_deg = 30.0;        // CGAL guarantees termination only up to 30
+  double cell_radius_edge_ratio = 3.0;  // and only from 2 up
+  // <= 0: chosen by the mesher so the mesh has target_tet_count tetrahedra (within tolerance).
+  double cell_size_mm = 0.0;
+  std::int64_t target_tet_count = 35000;
+  double target_tolerance = 0.10;  // relative
+};
+
+// Mesh improvement after refinement. Time limits would make the result depend on the machine's
+// speed, so the optimisers are bounded by iteration counts and a sliver bound instead.
+struct MeshOptimisation {
+  bool lloyd = false;
+  bool odt = false;
+  int smoothing_iterations = 20;  // for lloyd / odt
+  bool perturb = true;
+  bool exude = true;
+  double sliver_bound_deg = 14.0;  // perturb/exude aim to lift every dihedral angle above this
+};
+
+struct MeshSettings {
+  MeshCriteria criteria;
+  MeshOptimisation optimisation;
+  unsigned seed = 1;  // CGAL's random generator (initial points, perturbation)
+  // Cheap unoptimised trial meshes allowed when choosing the cell size.
+  int max_size_trials = 8;
+};
+
+nlohmann::json to_json(const MeshCriteria& criteria);
+nlohmann::json to_json(const MeshOptimisation& optimisation);
+
+// UsageError naming the setting when a value is out of range (sizes <= 0, angle > 30, ...).
+void validate(const MeshSettings& settings);
+
+}  // namespace prostasim

@@ -1,0 +1,160 @@
+// The one translation unit that instantiates CGAL Mesh_3 on a labelled image.
+#include "cgal_labelled_mesher.hpp"
+
+#include <cstring>
+#include <iostream>
+#include <sstream>
+#include <unordered_map>
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Image_3.h>
+#include <CGAL/Labeled_mesh_domain_3.h>
+#include <CGAL/Mesh_3/initialize_triangulation_from_labeled_image.h>
+#include <CGAL/Mesh_complex_3_in_triangulation_3.h>
+#include <CGAL/Mesh_criteria_3.h>
+#include <CGAL/Mesh_triangulation_3.h>
+#include <CGAL/Random.h>
+#include <CGAL/make_mesh_3.h>
+#include <CGAL/refine_mesh_3.h>
+
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/stage.hpp"
+
+namespace prostasim::detail {
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using MeshDomain = CGAL::Labeled_mesh_domain_3<Kernel>;
+using Triangulation = CGAL::Mesh_triangulation_3<MeshDomain, CGAL::Default, CGAL::Sequential_tag>::type;
+using Complex = CGAL::Mesh_complex_3_in_triangulation_3<Triangulation>;
+using Criteria = CGAL::Mesh_criteria_3<Triangulation>;
+namespace params = CGAL::parameters;
+
+// CGAL prints progress to std::cout from inside the initialiser; keep stage output readable.
+class SilenceStdout {
+ public:
+  SilenceStdout() : saved_(std::cout.rdbuf(sink_.rdbuf())) {}
+  ~SilenceStdout() { std::cout.rdbuf(saved_); }
+
+ private:
+  std::ostringstream sink_;
+  std::streambuf* saved_;
+};
+
+CGAL::Image_3 make_padded_image(const LabelledVoxels& image) {
+  const std::int64_t nx = image.dims[0], ny = image.dims[1], nz = image.dims[2];
+  const std::int64_t px = nx + 2, py = ny + 2, pz = nz + 2;
+  _image* raw = _createImage(px, py, pz, 1, image.spacing_mm[0], image.spacing_mm[1],
+                             image.spacing_mm[2], 1, WK_FIXED, SGN_UNSIGNED);
+  PROSTASIM_CHECK(raw != nullptr, InternalError, "cannot allocate the CGAL image");
+  // Why: the padding voxel sits at index -1 of the input, so input voxel (i,j,k) stays at
+  // (i*sx, j*sy, k*sz).
+  raw->tx = -image.spacing_mm[0];
+  raw->ty = -image.spacing_mm[1];
+  raw->tz = -image.spacing_mm[2];
+  auto* data = static_cast<std::uint8_t*>(raw->data);
+  std::memset(data, 0, static_cast<std::size_t>(px * py * pz));
+  for (std::int64_t k = 0; k < nz; ++k)
+    for (std::int64_t j = 0; j < ny; ++j)
+      std::memcpy(data + 1 + px * ((j + 1) + py * (k + 1)), image.labels.data() + nx * (j + ny * k),
+                  static_cast<std::size_t>(nx));
+  return CGAL::Image_3(raw);
+}
+
+}  // namespace
+
+RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParameters& p) {
+  CGAL::get_default_random() = CGAL::Random(p.seed);
+  CGAL::Random domain_random(p.seed + 1);
+  const CGAL::Image_3 cgal_image = make_padded_image(image);
+  const MeshDomain domain =
+      MeshDomain::create_labeled_image_mesh_domain(cgal_image, params::p_rng = &domain_random);
+
+  const double cell_size = p.cell_size_mm > 0 ? p.cell_size_mm : 0.0;
+  const Criteria criteria(params::facet_angle = p.facet_angle_deg,
+                          params::facet_size = p.facet_size_mm,
+                          params::facet_distance = p.facet_distance_mm,
+                          params::cell_radius_edge_ratio = p.cell_radius_edge_ratio,
+                          params::cell_size = cell_size);
+
+  RawComplex out;
+  Complex c3t3;
+  {
+    SilenceStdout quiet;
+    Stopwatch watch;
+    initialize_triangulation_from_labeled_image(c3t3, domain, cgal_image, criteria,
+                                                static_cast<unsigned char>(0));
+    CGAL::refine_mesh_3(c3t3, domain, criteria, params::no_perturb(), params::no_exude(),
+                        params::no_lloyd(), params::no_odt());
+    out.refine_seconds = watch.seconds();
+    if (p.optimise) {
+      const MeshOptimisation& o = p.optimisation;
+      if (o.lloyd) {
+        watch.reset();
+        CGAL::lloyd_optimize_mesh_3(c3t3, domain, params::time_limit = 0,
+                                    params::max_iteration_number = o.smoothing_iterations);
+        out.lloyd_seconds = watch.seconds();
+      }
+      if (o.odt) {
+        watch.reset();
+        CGAL::odt_optimize_mesh_3(c3t3, domain, params::time_limit = 0,
+                                  params::max_iteration_number = o.smoothing_iterations);
+        out.odt_seconds = watch.seconds();
+      }
+      if (o.perturb) {
+        watch.reset();
+        CGAL::perturb_mesh_3(c3t3, domain, params::time_limit = 0,
+                             params::sliver_bound = o.sliver_bound_deg);
+        out.perturb_seconds = watch.seconds();
+      }
+      if (o.exude) {
+        watch.reset();
+        CGAL::exude_mesh_3(c3t3, params::time_limit = 0, params::sliver_bound = o.sliver_bound_deg);
+        out.exude_seconds = watch.seconds();
+      }
+    }
+  }
+
+  const Triangulation& tr = c3t3.triangulation();
+  std::unordered_map<Triangulation::Vertex_handle, int> index_of;
+  auto vertex_index = [&](Triangulation::Vertex_handle v) {
+    auto [it, inserted] = index_of.emplace(v, static_cast<int>(out.points.size()));
+    if (inserted) {
+      const auto& point = tr.point(v);
+      out.points.push_back({CGAL::to_double(point.x()), CGAL::to_double(point.y()),
+                            CGAL::to_double(point.z())});
+    }
+    return it->second;
+  };
+
+  out.cells.reserve(c3t3.number_of_cells_in_complex());
+  for (auto cit = c3t3.cells_in_complex_begin(); cit != c3t3.cells_in_complex_end(); ++cit) {
+    std::array<int, 4> cell{};
+    for (int i = 0; i < 4; ++i) cell[i] = vertex_index(cit->vertex(i));
+    out.cells.push_back(cell);
+    out.cell_subdomain.push_back(static_cast<int>(c3t3.subdomain_index(cit)));
+  }
+
+  auto subdomain_of = [&](Triangulation::Cell_handle c) {
+    return c3t3.is_in_complex(c) ? static_cast<int>(c3t3.subdomain_index(c)) : 0;
+  };
+  out.facets.reserve(c3t3.number_of_facets_in_complex());
+  for (auto fit = c3t3.facets_in_complex_begin(); fit != c3t3.facets_in_complex_end(); ++fit) {
+    Triangulation::Facet facet = *fit;
+    if (!c3t3.is_in_complex(facet.first)) facet = tr.mirror_facet(facet);
+    const Triangulation::Cell_handle cell = facet.first;
+    const int i = facet.second;
+    RawFacet raw;
+    for (int k = 0; k < 3; ++k) raw.v[k] = vertex_index(cell->vertex(Triangulation::vertex_triple_index(i, k)));
+    raw.opposite = vertex_index(cell->vertex(i));
+    raw.inside = subdomain_of(cell);
+    const Triangulation::Facet mirror = tr.mirror_facet(facet);
+    raw.outside = tr.is_infinite(mirror.first) ? 0 : subdomain_of(mirror.first);
+    const auto patch = c3t3.surface_patch_index(facet);
+    raw.patch = {static_cast<int>(patch.first), static_cast<int>(patch.second)};
+    out.facets.push_back(raw);
+  }
+  return out;
+}
+
+}  // namespace prostasim::detail

@@ -1,0 +1,56 @@
+#pragma once
+// Private plain interface to CGAL Mesh_3 on a labelled voxel array (the only Mesh_3 translation
+// unit is cgal_labelled_mesher.cpp: it costs ~45 s and ~3 GB to compile).
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "prostasim/meshing/mesh_criteria.hpp"
+
+namespace prostasim::detail {
+
+struct LabelledVoxels {
+  std::array<std::int64_t, 3> dims{0, 0, 0};
+  std::array<double, 3> spacing_mm{1, 1, 1};
+  std::vector<std::uint8_t> labels;  // x fastest; 0 = outside the domain
+};
+
+struct CgalRunParameters {
+  double facet_size_mm = 4.5;
+  double facet_distance_mm = 1.0;
+  double facet_angle_deg = 30.0;
+  double cell_radius_edge_ratio = 3.0;
+  double cell_size_mm = 0.0;  // <= 0: no cell size bound
+  bool optimise = true;
+  MeshOptimisation optimisation;
+  unsigned seed = 1;
+};
+
+// A boundary facet of the complex: vertices v, the vertex of the cell on the `inside` side that is
+// not on the facet (to orient it), the subdomains on either side (0 = outside), and the surface
+// patch index CGAL stored (its pair of subdomains, kept to check it agrees).
+struct RawFacet {
+  std::array<int, 3> v{};
+  int opposite = -1;
+  int inside = 0;
+  int outside = 0;
+  std::array<int, 2> patch{0, 0};
+};
+
+struct RawComplex {
+  // Scaled voxel frame: voxel centre (i, j, k) sits at (i*sx, j*sy, k*sz).
+  std::vector<std::array<double, 3>> points;
+  std::vector<std::array<int, 4>> cells;  // positively oriented in the scaled voxel frame
+  std::vector<int> cell_subdomain;
+  std::vector<RawFacet> facets;
+  double refine_seconds = 0, lloyd_seconds = 0, odt_seconds = 0, perturb_seconds = 0,
+         exude_seconds = 0;
+};
+
+// Pads the image with one voxel of label 0 (so an organ touching the image border ends half a
+// voxel outside it, like its voxels do), initialises the triangulation from the labelled image
+// (every connected component gets seed points, so small organs are not missed), refines, and
+// optimises when asked. Deterministic for a given seed.
+RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParameters& parameters);
+
+}  // namespace prostasim::detail

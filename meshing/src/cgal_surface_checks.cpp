@@ -1,0 +1,53 @@
+// Polygon_mesh_processing checks of one organ surface (the only PMP translation unit).
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/connected_components.h>
+#include <CGAL/Polygon_mesh_processing/measure.h>
+#include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
+#include <CGAL/Polygon_mesh_processing/orientation.h>
+#include <CGAL/Polygon_mesh_processing/polygon_soup_to_polygon_mesh.h>
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/boost/graph/helpers.h>
+
+#include "prostasim/meshing/organ_surfaces.hpp"
+
+namespace prostasim {
+namespace {
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = Kernel::Point_3;
+using Mesh = CGAL::Surface_mesh<Point>;
+namespace PMP = CGAL::Polygon_mesh_processing;
+}  // namespace
+
+SurfaceCheck check_surface(const OrganSurface& surface) {
+  SurfaceCheck check;
+  std::vector<Point> points;
+  points.reserve(surface.vertices.size());
+  for (const auto& v : surface.vertices) points.emplace_back(v.x(), v.y(), v.z());
+  std::vector<std::vector<std::size_t>> polygons;
+  polygons.reserve(surface.triangles.size());
+  for (const auto& t : surface.triangles)
+    polygons.push_back({std::size_t(t[0]), std::size_t(t[1]), std::size_t(t[2])});
+  if (polygons.empty()) return check;
+
+  check.manifold = PMP::is_polygon_soup_a_polygon_mesh(polygons);
+  if (!check.manifold) {
+    // Duplicate the points at non-manifold vertices so the rest of the checks can run.
+    const std::size_t before = points.size();
+    PMP::orient_polygon_soup(points, polygons);
+    check.non_manifold_vertices = static_cast<long long>(points.size() - before);
+  }
+  Mesh mesh;
+  PMP::polygon_soup_to_polygon_mesh(points, polygons, mesh);
+  check.closed = CGAL::is_closed(mesh);
+  check.self_intersecting = PMP::does_self_intersect(mesh);
+  auto component_map = mesh.add_property_map<Mesh::Face_index, std::size_t>("f:cc", 0).first;
+  check.components = static_cast<long long>(PMP::connected_components(mesh, component_map));
+  if (check.closed) {
+    check.outward_oriented = PMP::is_outward_oriented(mesh);
+    check.enclosed_volume_mm3 = CGAL::to_double(PMP::volume(mesh));
+  }
+  return check;
+}
+
+}  // namespace prostasim

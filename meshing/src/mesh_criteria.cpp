@@ -1,0 +1,63 @@
+#include "prostasim/meshing/mesh_criteria.hpp"
+
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/errors.hpp"
+
+namespace prostasim {
+
+nlohmann::json to_json(const MeshCriteria& c) {
+  return {{"facet_size_mm", c.facet_size_mm},
+          {"facet_distance_mm", c.facet_distance_mm},
+          {"facet_angle_deg", c.facet_angle_deg},
+          {"cell_radius_edge_ratio", c.cell_radius_edge_ratio},
+          {"cell_size_mm", c.cell_size_mm},
+          {"target_tet_count", c.target_tet_count},
+          {"target_tolerance", c.target_tolerance}};
+}
+
+nlohmann::json to_json(const MeshOptimisation& o) {
+  return {{"lloyd", o.lloyd},
+          {"odt", o.odt},
+          {"smoothing_iterations", o.smoothing_iterations},
+          {"perturb", o.perturb},
+          {"exude", o.exude},
+          {"sliver_bound_deg", o.sliver_bound_deg}};
+}
+
+void validate(const MeshSettings& settings) {
+  const MeshCriteria& c = settings.criteria;
+  auto require = [](bool ok, const std::string& message) {
+    PROSTASIM_CHECK(ok, UsageError, message);
+  };
+  require(std::isfinite(c.facet_size_mm) && c.facet_size_mm > 0,
+          fmt::format("facet_size_mm must be > 0 (got {})", c.facet_size_mm));
+  require(std::isfinite(c.facet_distance_mm) && c.facet_distance_mm > 0,
+          fmt::format("facet_distance_mm must be > 0 (got {})", c.facet_distance_mm));
+  require(c.facet_angle_deg > 0 && c.facet_angle_deg <= 30,
+          fmt::format("facet_angle_deg must be in (0, 30], where CGAL is guaranteed to terminate "
+                      "(got {})", c.facet_angle_deg));
+  require(c.cell_radius_edge_ratio >= 2,
+          fmt::format("cell_radius_edge_ratio must be >= 2, where CGAL is guaranteed to terminate "
+                      "(got {})", c.cell_radius_edge_ratio));
+  require(std::isfinite(c.cell_size_mm),
+          fmt::format("cell_size_mm must be a number (got {})", c.cell_size_mm));
+  if (c.cell_size_mm <= 0) {
+    require(c.target_tet_count >= 100 && c.target_tet_count <= 3000000,
+            fmt::format("target_tet_count must be in [100, 3000000] (got {})", c.target_tet_count));
+    require(c.target_tolerance > 0 && c.target_tolerance < 1,
+            fmt::format("target_tolerance must be in (0, 1) (got {})", c.target_tolerance));
+  }
+  const MeshOptimisation& o = settings.optimisation;
+  require(o.sliver_bound_deg >= 0 && o.sliver_bound_deg < 70,
+          fmt::format("sliver_bound_deg must be in [0, 70) (got {})", o.sliver_bound_deg));
+  require(o.smoothing_iterations >= 1 && o.smoothing_iterations <= 1000,
+          fmt::format("smoothing_iterations must be in [1, 1000] (got {})",
+                      o.smoothing_iterations));
+  require(settings.max_size_trials >= 2 && settings.max_size_trials <= 30,
+          fmt::format("max_size_trials must be in [2, 30] (got {})", settings.max_size_trials));
+}
+
+}  // namespace prostasim

@@ -1,0 +1,198 @@
+// gmsh MSH 4.1 through the gmsh C++ API: one discrete volume entity per organ, with a physical
+// group whose tag is the organ id and whose name is the organ name.
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <map>
+#include <mutex>
+
+#include <fmt/format.h>
+#include <gmsh.h>
+
+#include "gmsh_session.hpp"
+#include "prostasim/meshing/mesh_io.hpp"
+#include "prostasim/pipeline/errors.hpp"
+
+namespace prostasim {
+namespace fs = std::filesystem;
+
+namespace detail {
+namespace {
+std::mutex& gmsh_mutex() {
+  static std::mutex m;
+  return m;
+}
+}  // namespace
+
+GmshSession::GmshSession() : lock_(gmsh_mutex()) {
+  gmsh::initialize(0, nullptr, false);
+  gmsh::option::setNumber("General.Terminal", 0);
+  gmsh::option::setNumber("General.Verbosity", 1);
+}
+
+GmshSession::~GmshSession() {
+  try {
+    gmsh::finalize();
+  } catch (...) {
+  }
+}
+
+std::string GmshSession::last_error() {
+  std::string error;
+  try {
+    gmsh::logger::getLastError(error);
+  } catch (...) {
+  }
+  return error;
+}
+}  // namespace detail
+
+namespace {
+constexpr int tetrahedron_type = 4;  // gmsh element type: 4-node tetrahedron
+
+fs::path temp_name_with_extension(const fs::path& target) {
+  static std::atomic<unsigned> counter{0};
+  // Why: gmsh picks the format from the extension, so the temporary name keeps ".msh".
+  return target.parent_path() /
+         fmt::format(".{}.tmp.{}.{}{}", target.stem().string(), static_cast<long>(::getpid()),
+                     counter++, target.extension().string());
+}
+}  // namespace
+
+void write_mesh_msh(const fs::path& path, const TetMesh& mesh) {
+  PROSTASIM_CHECK(mesh.tet_organ.size() == mesh.tets.size(), InternalError,
+                  "write_mesh_msh: one organ id per tetrahedron expected");
+  if (path.has_parent_path()) fs::create_directories(path.parent_path());
+  const fs::path temp = temp_name_with_extension(path);
+  try {
+    detail::GmshSession session;
+    gmsh::model::add("prostasim");
+    std::map<int, std::vector<std::size_t>> tets_of_organ;
+    for (std::size_t t = 0; t < mesh.tets.size(); ++t) tets_of_organ[mesh.tet_organ[t]].push_back(t);
+    PROSTASIM_CHECK(!tets_of_organ.empty(), InternalError, "write_mesh_msh: the mesh is empty");
+    for (const auto& [organ, tets] : tets_of_organ) {
+      PROSTASIM_CHECK(organ > 0, InternalError,
+                      fmt::format("write_mesh_msh: organ id {} must be positive", organ));
+      gmsh::model::addDiscreteEntity(3, organ);
+    }
+    // Nodes are classified on the first organ's volume; elements of every volume reference them
+    // by tag (gmsh allows elements to use nodes classified on another entity).
+    std::vector<std::size_t> node_tags(mesh.nodes.size());
+    std::vector<double> coords(3 * mesh.nodes.size());
+    for (std::size_t n = 0; n < mesh.nodes.size(); ++n) {
+      node_tags[n] = n + 1;
+      for (int a = 0; a < 3; ++a) coords[3 * n + a] = mesh.nodes[n][a];
+    }
+    gmsh::model::mesh::addNodes(3, tets_of_organ.begin()->first, node_tags, coords);
+    for (const auto& [organ, tets] : tets_of_organ) {
+      std::vector<std::size_t> element_tags, element_nodes;
+      element_tags.reserve(tets.size());
+      element_nodes.reserve(4 * tets.size());
+      for (std::size_t t : tets) {
+        element_tags.push_back(t + 1);  // element tag = tet index + 1: reading restores order
+        for (int k = 0; k < 4; ++k) element_nodes.push_back(std::size_t(mesh.tets[t][k]) + 1);
+      }
+      gmsh::model::mesh::addElementsByType(organ, tetrahedron_type, element_tags, element_nodes);
+      gmsh::model::addPhysicalGroup(3, {organ}, organ);
+      const auto name = mesh.organ_names.find(organ);
+      gmsh::model::setPhysicalName(
+          3, organ, name == mesh.organ_names.end() ? fmt::format("organ_{}", organ) : name->second);
+    }
+    gmsh::option::setNumber("Mesh.MshFileVersion", 4.1);
+    gmsh::option::setNumber("Mesh.Binary", 0);
+    gmsh::option::setNumber("Mesh.SaveAll", 0);
+    gmsh::write(temp.string());
+  } catch (const std::exception& e) {
+    fs::remove(temp);
+    throw InternalError(fmt::format("cannot write {}: {} {}", path.string(), e.what(),
+                                    detail::GmshSession::last_error()));
+  } catch (...) {
+    fs::remove(temp);
+    throw InternalError(fmt::format("cannot write {}: {}", path.string(),
+                                    detail::GmshSession::last_error()));
+  }
+  std::error_code ec;
+  fs::rename(temp, path, ec);
+  if (ec) {
+    fs::remove(temp);
+    throw InternalError(fmt::format("cannot move {} into place: {}", path.string(), ec.message()));
+  }
+}
+
+TetMesh read_mesh_msh(const fs::path& path) {
+  PROSTASIM_CHECK(fs::is_regular_file(path), InputError,
+                  fmt::format("{}: no such mesh file", path.string()));
+  TetMesh mesh;
+  std::string problem;
+  try {
+    detail::GmshSession session;
+    gmsh::open(path.string());
+    std::vector<std::size_t> node_tags;
+    std::vector<double> coords, parametric;
+    gmsh::model::mesh::getNodes(node_tags, coords, parametric, -1, -1, false, false);
+    PROSTASIM_CHECK(!node_tags.empty(), InputError, fmt::format("{}: no nodes", path.string()));
+    std::map<std::size_t, int> index_of_tag;
+    std::vector<std::size_t> order(node_tags.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::sort(order.begin(), order.end(),
+              [&](std::size_t a, std::size_t b) { return node_tags[a] < node_tags[b]; });
+    for (std::size_t i : order) {
+      index_of_tag[node_tags[i]] = static_cast<int>(mesh.nodes.size());
+      mesh.nodes.emplace_back(coords[3 * i], coords[3 * i + 1], coords[3 * i + 2]);
+    }
+    gmsh::vectorpair volumes;
+    gmsh::model::getEntities(volumes, 3);
+    std::vector<std::pair<std::size_t, std::pair<std::array<int, 4>, int>>> tagged;
+    for (const auto& [dim, entity] : volumes) {
+      std::vector<int> physicals;
+      gmsh::model::getPhysicalGroupsForEntity(dim, entity, physicals);
+      PROSTASIM_CHECK(physicals.size() == 1, InputError,
+                      fmt::format("{}: volume entity {} has {} physical groups; expected exactly "
+                                  "one organ", path.string(), entity, physicals.size()));
+      const int organ = physicals[0];
+      std::string name;
+      gmsh::model::getPhysicalName(3, organ, name);
+      mesh.organ_names[organ] = name.empty() ? fmt::format("organ_{}", organ) : name;
+      std::vector<int> types;
+      std::vector<std::vector<std::size_t>> element_tags, element_nodes;
+      gmsh::model::mesh::getElements(types, element_tags, element_nodes, 3, entity);
+      for (std::size_t ty = 0; ty < types.size(); ++ty) {
+        PROSTASIM_CHECK(types[ty] == tetrahedron_type, InputError,
+                        fmt::format("{}: element type {} in volume {}; only linear tetrahedra "
+                                    "are supported", path.string(), types[ty], entity));
+        for (std::size_t e = 0; e < element_tags[ty].size(); ++e) {
+          std::array<int, 4> tet{};
+          for (int k = 0; k < 4; ++k) {
+            const auto it = index_of_tag.find(element_nodes[ty][4 * e + k]);
+            PROSTASIM_CHECK(it != index_of_tag.end(), InputError,
+                            fmt::format("{}: element {} uses an unknown node", path.string(),
+                                        element_tags[ty][e]));
+            tet[k] = it->second;
+          }
+          tagged.push_back({element_tags[ty][e], {tet, organ}});
+        }
+      }
+    }
+    std::sort(tagged.begin(), tagged.end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& [tag, tet] : tagged) {
+      mesh.tets.push_back(tet.first);
+      mesh.tet_organ.push_back(tet.second);
+    }
+    PROSTASIM_CHECK(!mesh.tets.empty(), InputError,
+                    fmt::format("{}: no tetrahedra in any volume", path.string()));
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    problem = e.what();
+  } catch (...) {
+    problem = "gmsh could not read it";
+  }
+  if (!problem.empty())
+    throw InputError(fmt::format("{}: not a readable gmsh mesh: {} {}", path.string(), problem,
+                                 detail::GmshSession::last_error()));
+  return mesh;
+}
+
+}  // namespace prostasim

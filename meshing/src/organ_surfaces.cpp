@@ -1,0 +1,197 @@
+#include "prostasim/meshing/organ_surfaces.hpp"
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/stage.hpp"
+
+namespace prostasim {
+namespace fs = std::filesystem;
+
+std::vector<OrganSurface> organ_surfaces(const TetMesh& complex_nodes,
+                                         const std::vector<LabelledFacet>& facets,
+                                         const OrganTable& organs) {
+  std::vector<OrganSurface> out;
+  for (const auto& organ : organs.organs()) {
+    OrganSurface s;
+    s.organ_id = organ.id;
+    s.organ = organ.name;
+    std::map<int, int> local;
+    auto vertex = [&](int node) {
+      auto [it, inserted] = local.emplace(node, static_cast<int>(s.vertices.size()));
+      if (inserted) s.vertices.push_back(complex_nodes.nodes[node]);
+      return it->second;
+    };
+    for (const auto& f : facets) {
+      if (f.inside_organ == organ.id) {
+        s.triangles.push_back({vertex(f.nodes[0]), vertex(f.nodes[1]), vertex(f.nodes[2])});
+        s.neighbour.push_back(f.outside_organ);
+      } else if (f.outside_organ == organ.id) {
+        s.triangles.push_back({vertex(f.nodes[0]), vertex(f.nodes[2]), vertex(f.nodes[1])});
+        s.neighbour.push_back(f.inside_organ);
+      }
+    }
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable& organs,
+                                      const SurfaceSettings& settings, const std::string& source) {
+  PROSTASIM_CHECK(settings.target_mean_edge_mm > 0, UsageError,
+                  fmt::format("edge length must be > 0 (got {})", settings.target_mean_edge_mm));
+  PROSTASIM_CHECK(settings.max_iterations >= 1, UsageError, "max_iterations must be >= 1");
+  Stopwatch watch;
+  SurfaceMeshResult best;
+  double best_error = std::numeric_limits<double>::max();
+  // Why 1/1.1: CGAL's facet size bounds the surface Delaunay ball radius; on label maps the mean
+  // edge comes out about 10% longer than it. The loop corrects the ratio per input.
+  double facet_size = settings.target_mean_edge_mm / 1.1;
+  for (int iteration = 0; iteration < settings.max_iterations; ++iteration) {
+    MeshCriteria criteria;
+    criteria.facet_size_mm = facet_size;
+    criteria.facet_distance_mm = settings.facet_distance_mm;
+    criteria.facet_angle_deg = settings.facet_angle_deg;
+    VolumeMeshResult complex =
+        mesh_label_surfaces(labels, organs, criteria, settings.seed, source);
+    const MeshQuality quality = compute_mesh_quality(TetMesh{complex.mesh.nodes, {}, {}, {}},
+                                                     complex.facets, {});
+    const double mean_edge = quality.surface_edges_mm.mean;
+    best.iterations.push_back({facet_size, mean_edge});
+    const double error = std::abs(mean_edge / settings.target_mean_edge_mm - 1);
+    if (error < best_error) {
+      best_error = error;
+      best.complex = std::move(complex);
+      best.facet_size_mm = facet_size;
+    }
+    if (error <= settings.edge_tolerance || mean_edge <= 0) break;
+    facet_size *= settings.target_mean_edge_mm / mean_edge;
+  }
+  best.complex.mesh.tets.clear();
+  best.complex.mesh.tet_organ.clear();
+  for (const auto& organ : organs.organs()) best.complex.mesh.organ_names[organ.id] = organ.name;
+  best.surfaces = organ_surfaces(best.complex.mesh, best.complex.facets, organs);
+  best.seconds = watch.seconds();
+  return best;
+}
+
+namespace {
+void put_float(std::string& out, float value) {
+  char bytes[4];
+  std::memcpy(bytes, &value, 4);
+  out.append(bytes, 4);
+}
+}  // namespace
+
+void write_surface_stl(const fs::path& path, const OrganSurface& surface) {
+  std::string out;
+  std::string header = fmt::format("prostasim organ={} SPACE=RAS units=mm", surface.organ);
+  header.resize(80, ' ');
+  out += header;
+  const std::uint32_t count = static_cast<std::uint32_t>(surface.triangles.size());
+  char count_bytes[4];
+  std::memcpy(count_bytes, &count, 4);
+  out.append(count_bytes, 4);
+  for (const auto& t : surface.triangles) {
+    const Eigen::Vector3d& a = surface.vertices[t[0]];
+    const Eigen::Vector3d& b = surface.vertices[t[1]];
+    const Eigen::Vector3d& c = surface.vertices[t[2]];
+    Eigen::Vector3d n = (b - a).cross(c - a);
+    if (n.norm() > 0) n.normalize();
+    for (int k = 0; k < 3; ++k) put_float(out, static_cast<float>(n[k]));
+    for (const auto* p : {&a, &b, &c})
+      for (int k = 0; k < 3; ++k) put_float(out, static_cast<float>((*p)[k]));
+    out.append(2, '\0');
+  }
+  write_text_atomic(path, out);
+}
+
+std::vector<std::array<Eigen::Vector3d, 3>> read_stl_triangles(const fs::path& path,
+                                                               std::string* header) {
+  const std::string bytes = read_text_file(path);
+  PROSTASIM_CHECK(bytes.size() >= 84, InputError,
+                  fmt::format("{}: too short for a binary STL", path.string()));
+  std::uint32_t count = 0;
+  std::memcpy(&count, bytes.data() + 80, 4);
+  PROSTASIM_CHECK(bytes.size() == 84 + std::size_t(count) * 50, InputError,
+                  fmt::format("{}: binary STL size does not match its {} triangles", path.string(),
+                              count));
+  if (header) *header = bytes.substr(0, 80);
+  std::vector<std::array<Eigen::Vector3d, 3>> triangles(count);
+  for (std::uint32_t t = 0; t < count; ++t) {
+    const char* record = bytes.data() + 84 + std::size_t(t) * 50 + 12;
+    for (int v = 0; v < 3; ++v)
+      for (int k = 0; k < 3; ++k) {
+        float value;
+        std::memcpy(&value, record + 12 * v + 4 * k, 4);
+        triangles[t][v][k] = value;
+      }
+  }
+  return triangles;
+}
+
+void write_surface_ply(const fs::path& path, const OrganSurface& surface) {
+  std::ostringstream out;
+  out.precision(10);
+  out << "ply\nformat ascii 1.0\n"
+      << "comment SPACE=RAS\n"
+      << "comment prostasim organ " << surface.organ << ", world millimetres\n"
+      << "element vertex " << surface.vertices.size() << "\n"
+      << "property double x\nproperty double y\nproperty double z\n"
+      << "element face " << surface.triangles.size() << "\n"
+      << "property list uchar int vertex_indices\nend_header\n";
+  for (const auto& v : surface.vertices) out << v.x() << ' ' << v.y() << ' ' << v.z() << '\n';
+  for (const auto& t : surface.triangles) out << "3 " << t[0] << ' ' << t[1] << ' ' << t[2] << '\n';
+  write_text_atomic(path, out.str());
+}
+
+void write_surfaces_vtp(const fs::path& path, const std::vector<OrganSurface>& surfaces) {
+  std::size_t points = 0, polys = 0;
+  for (const auto& s : surfaces) points += s.vertices.size(), polys += s.triangles.size();
+  std::ostringstream out;
+  out.precision(10);
+  out << "<?xml version=\"1.0\"?>\n"
+         "<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
+         "  <PolyData>\n"
+         "    <FieldData>\n"
+         // "SPACE" = "RAS" as a VTK string array (characters as bytes, NUL-terminated): the tag
+         // 3D Slicer reads from VTP field data.
+         "      <DataArray type=\"String\" Name=\"SPACE\" NumberOfTuples=\"1\" format=\"ascii\">"
+         "82 65 83 0</DataArray>\n"
+         "    </FieldData>\n";
+  out << fmt::format("    <Piece NumberOfPoints=\"{}\" NumberOfPolys=\"{}\">\n", points, polys);
+  out << "      <Points>\n        <DataArray type=\"Float64\" NumberOfComponents=\"3\" "
+         "format=\"ascii\">\n";
+  for (const auto& s : surfaces)
+    for (const auto& v : s.vertices) out << v.x() << ' ' << v.y() << ' ' << v.z() << '\n';
+  out << "        </DataArray>\n      </Points>\n      <Polys>\n"
+         "        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
+  std::size_t base = 0;
+  for (const auto& s : surfaces) {
+    for (const auto& t : s.triangles)
+      out << base + t[0] << ' ' << base + t[1] << ' ' << base + t[2] << '\n';
+    base += s.vertices.size();
+  }
+  out << "        </DataArray>\n        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n";
+  for (std::size_t i = 1; i <= polys; ++i) out << 3 * i << '\n';
+  out << "        </DataArray>\n      </Polys>\n      <CellData Scalars=\"organ\">\n"
+         "        <DataArray type=\"Int32\" Name=\"organ\" format=\"ascii\">\n";
+  for (const auto& s : surfaces)
+    for (std::size_t t = 0; t < s.triangles.size(); ++t) out << s.organ_id << '\n';
+  out << "        </DataArray>\n"
+         "        <DataArray type=\"Int32\" Name=\"neighbour_organ\" format=\"ascii\">\n";
+  for (const auto& s : surfaces)
+    for (int n : s.neighbour) out << n << '\n';
+  out << "        </DataArray>\n      </CellData>\n    </Piece>\n  </PolyData>\n</VTKFile>\n";
+  write_text_atomic(path, out.str());
+}
+
+}  // namespace prostasim

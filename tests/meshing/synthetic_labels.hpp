@@ -1,0 +1,75 @@
+#pragma once
+// Small in-memory label maps with known geometry for the meshing tests.
+#include <cmath>
+
+#include <Eigen/Geometry>
+
+#include "prostasim/segmentation/organ_table.hpp"
+#include "prostasim/segmentation/volume.hpp"
+
+namespace prostasim::testing {
+
+inline OrganTable canonical_organs() {
+  OrganTable t;
+  t.add({1, "adipose", OrganKind::soft});
+  t.add({2, "prostate", OrganKind::soft});
+  t.add({3, "bladder", OrganKind::soft});
+  t.add({4, "rectal_wall", OrganKind::soft});
+  t.add({5, "pubic_bone", OrganKind::rigid});
+  t.add({6, "spine", OrganKind::rigid});
+  return t;
+}
+
+// A coarse pelvis in a box of about 100 x 90 x 80 mm: adipose filling the box, a prostate sphere,
+// a bladder sphere above it, a rectal-wall tube behind the prostate running through the whole box
+// along k with a label-0 lumen inside, a pubic-bone block in front and a spine block at the back.
+// Labels are set from the body position of each voxel centre (mm from the box corner), so the
+// voxel size changes only the sampling. `voxel_to_world` maps voxel indices to world; by default
+// a plain diagonal scaling.
+inline LabelImage synthetic_pelvis(double voxel_mm = 2.0,
+                                   const Eigen::Matrix4d* voxel_to_world = nullptr) {
+  LabelImage image;
+  const double size[3] = {100, 90, 80};
+  auto& g = image.geometry;
+  for (int a = 0; a < 3; ++a) g.dims[a] = static_cast<std::int64_t>(std::lround(size[a] / voxel_mm));
+  g.spacing_mm = {voxel_mm, voxel_mm, voxel_mm};
+  g.voxel_to_world = Eigen::Matrix4d::Identity();
+  for (int a = 0; a < 3; ++a) g.voxel_to_world(a, a) = voxel_mm;
+  if (voxel_to_world != nullptr) g.voxel_to_world = *voxel_to_world;
+  image.voxels.assign(static_cast<std::size_t>(g.voxel_count()), 1);
+  for (std::int64_t k = 0; k < g.dims[2]; ++k)
+    for (std::int64_t j = 0; j < g.dims[1]; ++j)
+      for (std::int64_t i = 0; i < g.dims[0]; ++i) {
+        const Eigen::Vector3d p((i + 0.5) * voxel_mm, (j + 0.5) * voxel_mm, (k + 0.5) * voxel_mm);
+        int label = 1;
+        const Eigen::Vector3d prostate(50, 45, 35);
+        const Eigen::Vector3d bladder(50, 42, 62);
+        const double tube = std::hypot(p.x() - 50, p.y() - 70);
+        if ((p - prostate).norm() < 17) label = 2;
+        else if ((p - bladder).norm() < 16) label = 3;
+        else if (tube < 7) label = 0;                     // rectal lumen (a hole through the body)
+        else if (tube < 13) label = 4;                    // rectal wall
+        else if (p.y() < 22 && p.y() > 8 && std::abs(p.x() - 50) < 28 && p.z() > 20 && p.z() < 45)
+          label = 5;                                      // pubic bone block
+        else if (p.y() > 84 - 0.01 && std::abs(p.x() - 50) < 15 && p.z() > 10 && p.z() < 70)
+          label = 6;                                      // spine slab at the back face
+        image.at(i, j, k) = label;
+      }
+  return image;
+}
+
+// A rotation about the axis (1, 1, 0) by `degrees`, times the voxel scaling, plus an offset;
+// with `mirror` the first voxel axis is reversed (negative determinant, as in LPS-ordered files).
+inline Eigen::Matrix4d oblique_affine(double voxel_mm, double degrees, bool mirror) {
+  const Eigen::Matrix3d rotation =
+      Eigen::AngleAxisd(degrees * M_PI / 180.0, Eigen::Vector3d(1, 1, 0).normalized())
+          .toRotationMatrix();
+  Eigen::Matrix3d scale = Eigen::Matrix3d::Identity() * voxel_mm;
+  if (mirror) scale(0, 0) = -voxel_mm;
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  m.topLeftCorner<3, 3>() = rotation * scale;
+  m.topRightCorner<3, 1>() = Eigen::Vector3d(-40.5, 17.25, -102.0);
+  return m;
+}
+
+}  // namespace prostasim::testing
