@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -46,6 +47,12 @@ void on_signal(int signal_number) {
   [[maybe_unused]] const ssize_t n = ::write(g_wake_pipe[1], &byte, 1);
 }
 
+// A child's exit wakes the loop at once instead of at the next poll timeout.
+void on_child(int) {
+  const char byte = 2;
+  [[maybe_unused]] const ssize_t n = ::write(g_wake_pipe[1], &byte, 1);
+}
+
 class SignalGuard {
  public:
   SignalGuard() {
@@ -60,17 +67,23 @@ class SignalGuard {
     ignore.sa_handler = SIG_IGN;
     sigemptyset(&ignore.sa_mask);
     ::sigaction(SIGPIPE, &ignore, &old_pipe_);
+    struct sigaction child {};
+    child.sa_handler = on_child;
+    child.sa_flags = SA_NOCLDSTOP | SA_RESTART;
+    sigemptyset(&child.sa_mask);
+    ::sigaction(SIGCHLD, &child, &old_child_);
   }
   ~SignalGuard() {
     ::sigaction(SIGINT, &old_int_, nullptr);
     ::sigaction(SIGTERM, &old_term_, nullptr);
     ::sigaction(SIGPIPE, &old_pipe_, nullptr);
+    ::sigaction(SIGCHLD, &old_child_, nullptr);
     ::close(g_wake_pipe[0]);
     ::close(g_wake_pipe[1]);
   }
 
  private:
-  struct sigaction old_int_ {}, old_term_ {}, old_pipe_ {};
+  struct sigaction old_int_ {}, old_term_ {}, old_pipe_ {}, old_child_ {};
 };
 
 std::string now_text(const char* format) {
@@ -102,18 +115,26 @@ std::string exit_text(int status) {
   return fmt::format("exit code {}{}", code, meaning);
 }
 
-// Outputs are removed before a stage runs (as DVC does), so whatever exists afterwards was
-// written by this run; leftovers of writers killed mid-write (".NAME.tmp.*") go too.
-void remove_outputs(const StageSpec& stage, const PipelineSpec& spec) {
+// Leftovers of writers that died mid-write: ".NAME.tmp.*" beside each output (AtomicFile's names).
+void remove_temporaries(const StageSpec& stage, const PipelineSpec& spec) {
   for (const auto& [name, declared] : stage.outputs) {
     const fs::path path = spec.resolve(declared);
     std::error_code ec;
-    fs::remove_all(path, ec);
     const fs::path folder = path.parent_path();
     if (!fs::is_directory(folder, ec)) continue;
     const std::string prefix = "." + path.filename().string() + ".tmp.";
     for (const auto& entry : fs::directory_iterator(folder, ec))
       if (entry.path().filename().string().rfind(prefix, 0) == 0) fs::remove_all(entry.path(), ec);
+  }
+}
+
+// Outputs are removed before a stage runs (as DVC does), so whatever exists afterwards was
+// written by this run.
+void remove_outputs(const StageSpec& stage, const PipelineSpec& spec) {
+  remove_temporaries(stage, spec);
+  for (const auto& [name, declared] : stage.outputs) {
+    std::error_code ec;
+    fs::remove_all(spec.resolve(declared), ec);
   }
 }
 
@@ -201,12 +222,16 @@ bool Runner::launch(Job& job) {
   if (pid == 0) {
     // Own process group: the driver forwards signals to the stage and everything it started.
     ::setpgid(0, 0);
+    // A driver killed with SIGKILL cannot forward anything: the stage then ends too, rather
+    // than write into a case that the next driver may already be working on.
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
     struct sigaction default_action {};
     default_action.sa_handler = SIG_DFL;
     sigemptyset(&default_action.sa_mask);
     ::sigaction(SIGINT, &default_action, nullptr);
     ::sigaction(SIGTERM, &default_action, nullptr);
     ::sigaction(SIGPIPE, &default_action, nullptr);
+    ::sigaction(SIGCHLD, &default_action, nullptr);
     const int null_fd = ::open("/dev/null", O_RDONLY);
     if (null_fd >= 0) ::dup2(null_fd, 0);
     ::dup2(pipe_fds[1], 1);
@@ -285,6 +310,7 @@ void Runner::finish(Job& job) {
       }
   }
   if (!problem.empty()) {
+    remove_temporaries(stage, spec_);
     job.state = State::failed;
     job.failure = problem;
     job.log << "# failed after " << fmt::format("{:.2f}", seconds) << " s: " << problem << "\n";

@@ -9,6 +9,7 @@
 #   FAKE_HANG=a        this stage writes half an output in place (non-atomic), touches
 #                      FAKE_HANG_READY, then sleeps (to be killed mid-write)
 #   FAKE_SLOW=a        this stage sleeps 1.5 s before writing
+#   FAKE_WAIT_S=10     how long --wait-for waits
 set -u
 name="" ins=() outs=() dirs=() params=() wait_for="" touch_file=""
 while [ $# -gt 0 ]; do
@@ -36,7 +37,7 @@ for f in "${ins[@]+"${ins[@]}"}"; do
 done
 if [ -n "$touch_file" ]; then touch "$touch_file"; fi
 if [ -n "$wait_for" ]; then
-  for _ in $(seq 100); do [ -e "$wait_for" ] && break; sleep 0.1; done
+  for _ in $(seq $(( ${FAKE_WAIT_S:-10} * 10 ))); do [ -e "$wait_for" ] && break; sleep 0.1; done
   if [ ! -e "$wait_for" ]; then echo "fake_stage $name: $wait_for never appeared" >&2; exit 1; fi
 fi
 in_list() { [[ ",${2:-}," == *",$1,"* ]]; }
@@ -47,7 +48,7 @@ if in_list "$name" "${FAKE_FAIL:-}"; then
 fi
 if in_list "$name" "${FAKE_HANG:-}"; then
   for o in "${outs[@]+"${outs[@]}"}"; do printf 'half of %s' "$name" > "$o"; done
-  touch "${FAKE_HANG_READY:-hang.ready}"
+  echo $$ > .hang.ready.tmp && mv .hang.ready.tmp "${FAKE_HANG_READY:-hang.ready}"
   sleep 30; exit 0
 fi
 write() {  # temp file beside the target, then rename: readers never see half a file
