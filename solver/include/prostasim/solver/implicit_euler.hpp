@@ -1,0 +1,88 @@
+#pragma once
+// Backward Euler for M a + D v + f_int(u) = f_ext with D = alpha M + beta K, in displacement form:
+//   M (u - u_n - dt v_n) / dt^2 + alpha M (u - u_n) / dt + (1 + beta/dt) f_int(u)
+//     - (beta/dt) f_int(u_n) = f_ext(t_n+1),     v = (u - u_n) / dt.
+// (For the corotational model beta multiplies the force increment, i.e. the tangent, so rigid
+// rotations are not damped.) The system matrix A = (1/dt^2 + alpha/dt) M + (1 + beta/dt) K is
+// factorised once: linear models back-substitute each step; corotational models run modified
+// Newton on the cached factor (or refactorise each iteration when asked).
+//
+// A step is predict() (Dirichlet values and loads at t_n+1), optional correct() calls (constraint
+// responses A^-1 H^T lambda, see constraint_compliance.hpp), then commit().
+#include <memory>
+
+#include "prostasim/solver/dof_map.hpp"
+#include "prostasim/solver/elastic_body.hpp"
+#include "prostasim/solver/sparse_cholesky.hpp"
+#include "prostasim/solver/system_assembler.hpp"
+
+namespace prostasim {
+
+struct ImplicitEulerOptions {
+  double time_step_s = 0.01;
+  MassKind mass = MassKind::lumped;
+  double rayleigh_alpha_per_s = 0.0;
+  double rayleigh_beta_s = 0.0;
+  CholeskyOptions cholesky{CholeskyBackend::cholmod_supernodal, FillOrdering::metis, false};
+  int max_newton_iterations = 30;       // corotational
+  double newton_tolerance = 1e-9;       // relative to the first residual of the step
+  bool refactorise_each_iteration = false;  // corotational: full Newton instead of modified
+};
+
+class ImplicitEuler {
+ public:
+  ImplicitEuler(const ElasticBody& body, const DofMap& dofs, ImplicitEulerOptions options);
+  ~ImplicitEuler();
+
+  // Assembles M and K, builds and factorises A. Call once before stepping.
+  SolveSummary initialize();
+  void set_state(const Eigen::VectorXd& displacement_mm, const Eigen::VectorXd& velocity_mm_s);
+
+  // Solves for u_n+1 with the constrained DOFs set from `prescribed_next_mm` (full vector) and
+  // external force (full vector, or empty for none) at t_n+1. Does not advance time.
+  SolveSummary predict(const Eigen::VectorXd& prescribed_next_mm,
+                       const Eigen::VectorXd& external_force_next_mN);
+  // Adds a free-DOF displacement increment to the predicted state.
+  void correct(const Eigen::VectorXd& delta_free_mm);
+  // Accepts the predicted (and corrected) state: v = (u - u_n)/dt, t += dt.
+  void commit();
+  SolveSummary step(const Eigen::VectorXd& prescribed_next_mm,
+                    const Eigen::VectorXd& external_force_next_mN) {
+    SolveSummary s = predict(prescribed_next_mm, external_force_next_mN);
+    if (s.ok()) commit();
+    return s;
+  }
+
+  double time_s() const { return time_s_; }
+  double time_step_s() const { return options_.time_step_s; }
+  const Eigen::VectorXd& displacement() const { return predicted_; }  // full; predicted until commit
+  const Eigen::VectorXd& velocity() const { return velocity_; }
+  const DofMap& dofs() const { return *dofs_; }
+  const ElasticBody& body() const { return *body_; }
+  // The cached factor of A (free DOFs): constraint compliance reuses it.
+  SparseCholesky& factor() { return *factor_; }
+  const SparseMatrix& system_matrix() const { return system_; }
+  const ImplicitEulerOptions& options() const { return options_; }
+
+ private:
+  double mass_coefficient() const;
+  double stiffness_coefficient() const;
+  SolveSummary predict_linear(const Eigen::VectorXd& prescribed, const Eigen::VectorXd& force);
+  SolveSummary predict_nonlinear(const Eigen::VectorXd& prescribed, const Eigen::VectorXd& force);
+
+  const ElasticBody* body_;
+  const DofMap* dofs_;
+  ImplicitEulerOptions options_;
+  std::unique_ptr<SystemAssembler> assembler_;
+  std::unique_ptr<SystemAssembler> full_assembler_;  // all DOFs free: linear right-hand sides
+  DofMap all_free_;
+  SparseMatrix system_;
+  SparseMatrix full_mass_, full_stiffness_, full_system_;
+  std::unique_ptr<SparseCholesky> factor_;
+  Eigen::VectorXd displacement_, velocity_, predicted_;
+  Eigen::VectorXd force_at_start_;  // f_int(u_n), corotational
+  double time_s_ = 0.0;
+  bool initialized_ = false;
+};
+
+}  // namespace prostasim
