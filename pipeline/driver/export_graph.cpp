@@ -45,6 +45,11 @@ std::string identifier(const std::string& name) {
 
 std::string python_string(const std::string& text) { return nlohmann::json(text).dump(); }
 
+bool producer_of_path_is_inside(const std::filesystem::path& inner, const std::filesystem::path& outer) {
+  const std::string a = inner.string(), b = outer.string() + "/";
+  return a.compare(0, b.size(), b) == 0;
+}
+
 }  // namespace
 
 std::string export_makefile(const PipelineSpec& spec) {
@@ -116,7 +121,15 @@ std::string export_snakefile(const PipelineSpec& spec) {
     out += fmt::format("rule {}:\n", identifier(name));
     if (!stage.inputs.empty()) {
       out += "    input:\n";
-      for (const auto& [k, path] : stage.inputs) {
+      for (const auto& [k, declared] : stage.inputs) {
+        // Snakemake refuses an input inside another rule's directory() output: name the folder.
+        std::string path = declared;
+        const std::string producer = producer_of(spec, declared);
+        if (!producer.empty())
+          for (const auto& [o, out_path] : spec.find(producer)->outputs)
+            if (spec.resolve(out_path) != spec.resolve(declared) &&
+                producer_of_path_is_inside(spec.resolve(declared), spec.resolve(out_path)))
+              path = out_path;
         std::string value = python_string(path);
         const std::string data = data_dir();
         if (path.rfind(data, 0) == 0) value = "PROSTASIM_DATA + " + python_string(path.substr(data.size()));

@@ -1,0 +1,143 @@
+// `prostasim init`, the default pipeline in data/pipeline/default.toml, and `prostasim report`.
+#include <gtest/gtest.h>
+
+#include "driver_support.hpp"
+#include "prostasim/pipeline/hashing.hpp"
+
+namespace {
+using namespace driver_test;
+
+// A bin folder with a do-nothing executable for every stage the default pipeline names, so the
+// graph, the command lines and the exports can be checked before the real stages all exist.
+fs::path placeholder_bin(const ScratchCase& scratch) {
+  const fs::path bin = scratch / "placeholder-bin";
+  for (const char* name : {"prostasim-phantom", "prostasim-segment", "prostasim-surface",
+                           "prostasim-mesh", "prostasim-materials", "prostasim-simulate",
+                           "prostasim-twin", "prostasim-compare", "prostasim-diagnose"}) {
+    write_file(bin / name, "#!/bin/sh\nexit 0\n");
+    fs::permissions(bin / name, fs::perms::owner_all);
+  }
+  return bin;
+}
+
+std::string prostasim_cmd(const std::string& args) {
+  return quote(prostasim_exe().string()) + " " + args;
+}
+
+TEST(DriverInit, PhantomCaseRunsTheDefaultChainInDependencyOrder) {
+  ScratchCase scratch("init-phantom");
+  const fs::path case_dir = scratch / "case";
+  const auto made = run_shell(prostasim_cmd("init " + quote(case_dir.string()) + " --phantom --seed 3"));
+  ASSERT_EQ(made.code, 0) << made.output;
+  EXPECT_NE(read_file(case_dir / "pipeline.toml").find("seed = 3"), std::string::npos);
+  const std::string bin = quote(placeholder_bin(scratch).string());
+
+  const auto dry = run_shell(prostasim_cmd("run -n -C " + quote(case_dir.string()) + " --bin-dir " + bin));
+  ASSERT_EQ(dry.code, 0) << dry.output;
+  EXPECT_NE(dry.output.find("11 of 11 stages would run"), std::string::npos) << dry.output;
+  auto at = [&](const std::string& what) { return dry.output.find(what); };
+  EXPECT_LT(at("phantom: would run"), at("segment: would run"));
+  EXPECT_LT(at("segment: would run"), at("mesh: would run"));
+  EXPECT_LT(at("mesh: would run"), at("materials: would run"));
+  EXPECT_LT(at("materials: would run"), at("simulate_indentation: would run"));
+  EXPECT_LT(at("simulate_indentation: would run"), at("compare_indentation: would run"));
+  EXPECT_LT(at("twin: would run"), at("diagnose: would run"));
+  EXPECT_NE(at("prostasim-phantom --out-dir phantom --seed 3"), std::string::npos) << dry.output;
+  EXPECT_NE(at("--facet-size-mm 4.5"), std::string::npos);
+  EXPECT_NE(at("--markers phantom/markers.csv"), std::string::npos);
+
+  // The exported graph is accepted by make's own dry run.
+  ASSERT_EQ(run_shell(prostasim_cmd("export -C " + quote(case_dir.string()) + " --bin-dir " + bin)).code, 0);
+  const auto make = run_shell("make -n -C " + quote(case_dir.string()) + " -f prostasim.mk");
+  ASSERT_EQ(make.code, 0) << make.output;
+  EXPECT_NE(make.output.find("prostasim-diagnose --model model/model.json"), std::string::npos) << make.output;
+  if (run_shell("snakemake --version").code == 0) {
+    ASSERT_EQ(run_shell(prostasim_cmd("export --format snakemake -C " + quote(case_dir.string()) +
+                                      " --bin-dir " + bin)).code, 0);
+    const auto snake = run_shell("cd " + quote(case_dir.string()) + " && snakemake -n -s Snakefile -d . -j 1");
+    ASSERT_EQ(snake.code, 0) << snake.output;
+    EXPECT_NE(snake.output.find("compare_insertion"), std::string::npos) << snake.output;
+  }
+
+  const auto again = run_shell(prostasim_cmd("init " + quote(case_dir.string()) + " --phantom"));
+  EXPECT_EQ(again.code, 3);
+  EXPECT_NE(again.output.find("already exists; use --force"), std::string::npos);
+}
+
+TEST(DriverInit, UserSegmentationCaseCopiesInputsAndSkipsPhantomStages) {
+  const fs::path labels = fs::path(PROSTASIM_SHARED_DIR) / "data/real/msd_task05_prostate_mask_00.nii";
+  if (!fs::exists(labels)) GTEST_SKIP() << "shared real data absent: " << labels;
+  ScratchCase scratch("init-labels");
+  const fs::path case_dir = scratch / "case";
+  const fs::path table = fs::path(PROSTASIM_SOURCE_DIR) / "data/label_tables/msd_task05_prostate.csv";
+  const auto made = run_shell(prostasim_cmd("init " + quote(case_dir.string()) + " --labels " +
+                                            quote(labels.string()) + " --organs " + quote(table.string())));
+  ASSERT_EQ(made.code, 0) << made.output;
+  EXPECT_EQ(prostasim::sha256_file_hex(case_dir / "input/labels.nii"), prostasim::sha256_file_hex(labels));
+  EXPECT_EQ(read_file(case_dir / "input/label_table.csv"), read_file(table));
+
+  const std::string bin = quote(placeholder_bin(scratch).string());
+  const auto status = run_shell(prostasim_cmd("status -C " + quote(case_dir.string()) + " --bin-dir " + bin));
+  ASSERT_EQ(status.code, 0) << status.output;
+  EXPECT_NE(status.output.find("phantom                disabled"), std::string::npos) << status.output;
+  EXPECT_NE(status.output.find("diagnose               disabled"), std::string::npos);
+  const auto dry = run_shell(prostasim_cmd("run -n -C " + quote(case_dir.string()) + " --bin-dir " + bin));
+  ASSERT_EQ(dry.code, 0) << dry.output;
+  EXPECT_NE(dry.output.find("--labels input/labels.nii --label-table input/label_table.csv"), std::string::npos)
+      << dry.output;
+  EXPECT_NE(dry.output.find("simulate_indentation: would run"), std::string::npos);
+  EXPECT_NE(dry.output.find("simulate_insertion: would run"), std::string::npos);
+  EXPECT_EQ(dry.output.find("--markers"), std::string::npos);  // the optional group dropped
+
+  const auto missing = run_shell(prostasim_cmd("init " + quote((scratch / "other").string()) +
+                                               " --labels /no/such.nii.gz --organs " + quote(table.string())));
+  EXPECT_EQ(missing.code, 3);
+  EXPECT_NE(missing.output.find("/no/such.nii.gz: no such file"), std::string::npos) << missing.output;
+}
+
+TEST(DriverReport, OnePageWithTablesFromWhicheverReportsExistAndEmbeddedFigures) {
+  ScratchCase scratch("report");
+  scratch.add_executable("fake-a");
+  scratch.write_pipeline(R"(use_defaults = false
+bin_dir = "bin"
+[stages.a]
+executable = "fake-a"
+outputs = { x = "x.txt" }
+args = ["--name", "a", "--out", "{out.x}"]
+)");
+  ASSERT_EQ(scratch.prostasim("run").code, 0);
+  write_file(scratch / "segment/segmentation.json",
+             R"({"organs": {"prostate": {"voxels": 21000, "volume_mm3": 21991.5, "dice": 0.947},
+                            "bladder": {"voxels": 60000, "volume_mm3": 60318.6, "dice": 0.981}},
+                 "dropped_components": 2})");
+  write_file(scratch / "comparison/indentation/comparison.json",
+             R"({"rmse_mm": 0.36, "markers": [{"marker": 1, "error_mm": 0.19}, {"marker": 2, "error_mm": 0.47}]})");
+  // A real PNG, written by matplotlib, must come back byte for byte from the page.
+  const fs::path png = scratch / "comparison/indentation/errors.png";
+  const auto plot = run_shell("/usr/bin/python3 -c \"import matplotlib; matplotlib.use('Agg'); "
+                              "import matplotlib.pyplot as p; p.bar([1,2],[0.19,0.47]); p.savefig('" +
+                              png.string() + "')\"");
+  ASSERT_EQ(plot.code, 0) << plot.output;
+
+  const auto result = scratch.prostasim("report");
+  ASSERT_EQ(result.code, 0) << result.output;
+  const std::string html = read_file(scratch / "report.html");
+  EXPECT_NE(html.find("<th>prostate</th><td>0.947</td><td>21991.5</td><td>21000</td>"), std::string::npos);
+  EXPECT_NE(html.find("<th>rmse_mm</th><td>0.36</td>"), std::string::npos);
+  EXPECT_NE(html.find("Diagnosis</h2>\n<p class=\"missing\">no report yet"), std::string::npos);
+  EXPECT_EQ(html.find("src=\"errors.png\""), std::string::npos);  // embedded, not linked
+  // An independent decoder (Python's html parser and base64) gets the PNG back exactly.
+  write_file(scratch / "decode.py",
+             "import base64, html.parser, hashlib, sys\n"
+             "class P(html.parser.HTMLParser):\n"
+             "  def handle_starttag(self, tag, attrs):\n"
+             "    src = dict(attrs).get('src', '')\n"
+             "    if tag == 'img': print(hashlib.sha256(base64.b64decode(src.split(',', 1)[1])).hexdigest())\n"
+             "P().feed(open(sys.argv[1]).read())\n");
+  const auto decoded = run_shell("/usr/bin/python3 " + quote((scratch / "decode.py").string()) + " " +
+                                 quote((scratch / "report.html").string()));
+  ASSERT_EQ(decoded.code, 0) << decoded.output;
+  EXPECT_EQ(decoded.output, prostasim::sha256_file_hex(png) + "\n");
+}
+
+}  // namespace
