@@ -6,8 +6,10 @@
 #include <nlohmann/json.hpp>
 
 #include "command_line.hpp"
+#include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "stage_graph.hpp"
+#include "staleness.hpp"
 
 namespace prostasim::driver {
 
@@ -50,7 +52,18 @@ bool producer_of_path_is_inside(const std::filesystem::path& inner, const std::f
   return a.compare(0, b.size(), b) == 0;
 }
 
+std::string command_stamp(const std::string& stage) { return ".prostasim/commands/" + stage + ".cmd"; }
+
 }  // namespace
+
+void write_command_stamps(const PipelineSpec& spec) {
+  for (const auto& stage : spec.stages) {
+    const std::filesystem::path path = spec.resolve(command_stamp(stage.name));
+    const std::string text = shell_join(recorded_command(expand_command(stage))) + "\n";
+    if (std::filesystem::exists(path) && read_text_file(path) == text) continue;  // keep its mtime
+    write_text_atomic(path, text);
+  }
+}
 
 std::string export_makefile(const PipelineSpec& spec) {
   refuse_spaces(spec);
@@ -59,8 +72,9 @@ std::string export_makefile(const PipelineSpec& spec) {
   out += "# Stage graph of the ProstaSim case " + spec.case_dir.string() + ",\n";
   out += "# written by `prostasim export --format make`. Run it inside the case folder:\n";
   out += "#   make -f prostasim.mk -j 2            (make -n: what would run)\n";
-  out += "# GNU make decides by timestamps; `prostasim run` decides by content hashes and also\n";
-  out += "# notices changed parameters. Re-export after editing pipeline.toml.\n";
+  out += "# GNU make decides by timestamps (`prostasim run` by content hashes). Re-export after\n";
+  out += "# editing pipeline.toml: the export rewrites .prostasim/commands/STAGE.cmd of each stage\n";
+  out += "# whose command line changed, and make then reruns it and what follows.\n";
   out += "# Needs GNU make >= 4.3 (grouped targets '&:').\n\n";
   out += "PROSTASIM_BIN ?= " + spec.bin_dir.string() + "\n";
   out += "PROSTASIM_DATA ?= " + data_dir() + "\n";
@@ -89,6 +103,9 @@ std::string export_makefile(const PipelineSpec& spec) {
     const std::string log = "logs/" + name + ".make.log";
     out += fmt::format("# stage {}{}\n", name, stage.description.empty() ? "" : ": " + stage.description);
     out += fmt::format("{}: {}\n", name, fmt::join(outputs, " "));
+    // The command stamp changes (on re-export) only when the command line does, so make reruns
+    // a stage whose parameters changed although it only compares timestamps.
+    inputs.push_back(command_stamp(name));
     out += fmt::format("{} &: {}\n", fmt::join(outputs, " "), fmt::join(inputs, " "));
     out += "\t@mkdir -p logs\n";
     out += fmt::format("\t@echo '[{}] running; log: {}'\n", name, log);
@@ -144,6 +161,14 @@ std::string export_snakefile(const PipelineSpec& spec) {
     out += fmt::format("    log: {}\n", python_string("logs/" + name + ".snakemake.log"));
     std::string command = portable(shell_join(expand_command(stage)), spec, "{PROSTASIM_BIN}",
                                    "{PROSTASIM_DATA}");
+    // Snakemake's "params" rerun trigger sees a changed command line (parameters included);
+    // changes to the shell text alone would go unnoticed.
+    // Only a fingerprint: braces become parentheses, since Snakemake reads braces in params as
+    // wildcards even when doubled.
+    std::string recorded = shell_join(recorded_command(expand_command(stage)));
+    std::replace(recorded.begin(), recorded.end(), '{', '(');
+    std::replace(recorded.begin(), recorded.end(), '}', ')');
+    out += fmt::format("    params: command={}\n", python_string(recorded));
     // Snakemake formats the shell string: braces that are not our variables are doubled.
     std::string escaped;
     for (size_t i = 0; i < command.size(); ++i) {

@@ -8,6 +8,9 @@
 namespace prostasim::driver {
 
 std::string export_makefile(const PipelineSpec& spec);
+// CASE/.prostasim/commands/STAGE.cmd, prerequisites of the exported Makefile's rules: rewritten
+// only when a stage's command line changed, so make sees parameter changes as a newer file.
+void write_command_stamps(const PipelineSpec& spec);
 std::string export_snakefile(const PipelineSpec& spec);
 
 }  // namespace prostasim::driver

@@ -108,6 +108,7 @@ int main(int argc, char** argv) {
     if (export_cmd->parsed()) {
       const std::string text =
           export_format == "make" ? export_makefile(spec) : export_snakefile(spec);
+      if (export_format == "make") write_command_stamps(spec);
       if (export_output == "-") {
         std::cout << text;
         return kExitOk;

@@ -367,6 +367,15 @@ TEST_F(DriverTest, ExportedMakefileIsAcceptedByMakeAndBuildsTheSameFiles) {
   EXPECT_EQ(runs, (Runs{"a", "b", "c", "d"}));
   const auto again = run_shell("make -q -C " + quote(scratch().dir().string()) + " -f prostasim.mk");
   EXPECT_EQ(again.code, 0) << "make thinks something is still out of date: " << again.output;
+  // A changed parameter, re-exported, reruns that stage and what follows under make too.
+  set_pipeline_text("parameters = { level = 1 }", "parameters = { level = 2 }");
+  ASSERT_EQ(scratch().prostasim("export --format make").code, 0);
+  ASSERT_EQ(run_shell("make -s -C " + quote(scratch().dir().string()) + " -f prostasim.mk").code, 0);
+  EXPECT_EQ(scratch().take_runs(), (Runs{"b", "c"}));
+  set_pipeline_text("parameters = { level = 2 }", "parameters = { level = 1 }");
+  ASSERT_EQ(scratch().prostasim("export --format make").code, 0);
+  ASSERT_EQ(run_shell("make -s -C " + quote(scratch().dir().string()) + " -f prostasim.mk").code, 0);
+  scratch().take_runs();
   // prostasim builds the same files.
   for (const char* path : {"x.txt", "y.txt", "z.txt", "cdir"}) fs::remove_all(scratch() / path);
   ASSERT_EQ(scratch().prostasim("run").code, 0);
@@ -385,6 +394,12 @@ TEST_F(DriverTest, ExportedSnakefileIsAcceptedBySnakemakeDryRun) {
   auto runs = scratch().take_runs();
   std::sort(runs.begin(), runs.end());
   EXPECT_EQ(runs, (Runs{"a", "b", "c", "d"}));
+  // Its params rerun trigger notices a changed parameter after a re-export.
+  set_pipeline_text("parameters = { level = 1 }", "parameters = { level = 2 }");
+  ASSERT_EQ(scratch().prostasim("export --format snakemake").code, 0);
+  const auto changed = run_shell("cd " + quote(scratch().dir().string()) + " && snakemake -n -s Snakefile -d . -j 1");
+  EXPECT_NE(changed.output.find("Params have changed"), std::string::npos) << changed.output;
+  EXPECT_EQ(changed.output.find("rule a:"), std::string::npos) << changed.output;
 }
 
 }  // namespace
