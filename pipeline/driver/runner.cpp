@@ -286,6 +286,9 @@ void Runner::read_output(Job& job, bool flush_partial) {
 }
 
 void Runner::finish(Job& job) {
+  // The stage is over: anything it left running in its process group (a grandchild still
+  // holding the output pipe) must not keep writing into the case.
+  ::kill(-job.pid, SIGKILL);
   if (job.out_fd >= 0) {
     ::close(job.out_fd);
     job.out_fd = -1;
