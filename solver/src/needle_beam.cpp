@@ -157,6 +157,18 @@ const NeedleBeam::Factorization& NeedleBeam::factorization() const {
   return *factorization_;
 }
 
+double NeedleBeam::force_roundoff_floor_mn() const {
+  double extent = 0.0;
+  for (const auto& x : positions_) extent = std::max(extent, x.cwiseAbs().maxCoeff());
+  extent += parameters_.length_mm + std::abs(base_target_.advance_mm);
+  double axial_stiffness = 0.0;
+  for (const auto& e : elements_)
+    axial_stiffness = std::max(axial_stiffness, section_.young_modulus_kpa * section_.area_mm2 /
+                                                    e.reference_length_mm());
+  return 10.0 * std::numeric_limits<double>::epsilon() * axial_stiffness * extent *
+         std::sqrt(static_cast<double>(node_count()));
+}
+
 Eigen::VectorXd NeedleBeam::residual_force(const Eigen::VectorXd& external_load) const {
   PROSTASIM_CHECK(external_load.size() == dof_count(), InternalError,
                   "needle: external load has the wrong size");
@@ -241,17 +253,7 @@ NeedleSolveSummary NeedleBeam::solve_static(const Eigen::VectorXd& external_load
   PROSTASIM_CHECK(settings.load_steps >= 1 && settings.max_iterations >= 1, InternalError,
                   "needle: solve settings need at least one load step and one iteration");
   NeedleSolveSummary summary;
-  // Why a floor: positions carry roundoff eps * |x|, which the axial stiffness EA/l turns into
-  // force noise no iteration can remove.
-  double extent = 0.0;
-  for (const auto& x : positions_) extent = std::max(extent, x.cwiseAbs().maxCoeff());
-  extent += parameters_.length_mm + std::abs(base_target_.advance_mm);
-  double axial_stiffness = 0.0;
-  for (const auto& e : elements_)
-    axial_stiffness = std::max(axial_stiffness, section_.young_modulus_kpa * section_.area_mm2 /
-                                                    e.reference_length_mm());
-  const double roundoff_floor = 10.0 * std::numeric_limits<double>::epsilon() * axial_stiffness *
-                                extent * std::sqrt(static_cast<double>(node_count()));
+  const double roundoff_floor = force_roundoff_floor_mn();
   const NeedleBasePose from = base_pose_;
   const NeedleBasePose to = base_target_;
   for (int step = 1; step <= settings.load_steps; ++step) {

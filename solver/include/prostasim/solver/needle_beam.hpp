@@ -104,6 +104,10 @@ class NeedleBeam {
   double strain_energy() const;
   Eigen::SparseMatrix<double> tangent_stiffness() const;  // 6N x 6N, all DOFs
 
+  // The force noise that roundoff in the positions (eps |x|) causes through the axial stiffness
+  // EA/l: the smallest residual any iteration can reach, in mN.
+  double force_roundoff_floor_mn() const;
+
   // f_external - f_internal, zero on the clamped base DOFs.
   Eigen::VectorXd residual_force(const Eigen::VectorXd& external_load) const;
 
