@@ -12,6 +12,7 @@
 #include "lock_file.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "runner.hpp"
+#include "stage_graph.hpp"
 
 namespace prostasim::driver {
 namespace fs = std::filesystem;
@@ -57,6 +58,26 @@ bool all_scalar(const json& value) {
   return std::all_of(value.begin(), value.end(), [](const json& v) { return is_scalar(v); });
 }
 
+std::string render(const json& value, int depth);
+
+// One table cell: scalars as they are, short arrays joined, small objects as "key: value; ...".
+std::string compact(const json& value) {
+  if (is_scalar(value)) return scalar_text(value);
+  if (value.is_array() && all_scalar(value) && value.size() <= 8) {
+    std::vector<std::string> items;
+    for (const auto& v : value) items.push_back(scalar_text(v));
+    return fmt::format("{}", fmt::join(items, ", "));
+  }
+  if (value.is_object() && value.size() <= 6) {
+    std::vector<std::string> items;
+    for (auto it = value.begin(); it != value.end(); ++it)
+      items.push_back(escape(it.key()) + ": " + compact(*it));
+    return fmt::format("{}", fmt::join(items, "; "));
+  }
+  return "<details><summary>" + std::to_string(value.size()) + " entries</summary>" +
+         render(value, 2) + "</details>";
+}
+
 // Renders any JSON a stage wrote: key/value tables for flat objects, one row per entry for
 // objects or arrays of flat objects (per organ, per marker), collapsible blocks for the rest.
 std::string render(const json& value, int depth) {
@@ -70,14 +91,14 @@ std::string render(const json& value, int depth) {
     }
     return fmt::format("{}", fmt::join(items, ", "));
   }
-  const bool rows_are_flat_objects =
-      !value.empty() && std::all_of(value.begin(), value.end(), [](const json& v) {
-        return v.is_object() && std::all_of(v.begin(), v.end(), [](const json& x) {
-                 return is_scalar(x) || (x.is_array() && x.size() <= 6 && all_scalar(x));
-               });
-      });
+  // A collection of objects (per organ, per marker) reads best as one row per entry: columns
+  // are the keys; a nested value in a cell is written compactly (an object of short arrays, such
+  // as a bounding box, as "max: 18.5, 19.5, 5.5; min: ...").
+  const bool rows_are_objects =
+      value.size() >= 2 &&
+      std::all_of(value.begin(), value.end(), [](const json& v) { return v.is_object(); });
   std::string out;
-  if (rows_are_flat_objects) {
+  if (rows_are_objects) {
     std::vector<std::string> columns;
     std::set<std::string> seen;
     for (const auto& row : value)
@@ -92,7 +113,7 @@ std::string render(const json& value, int depth) {
       out += "<tr>";
       if (value.is_object()) out += "<th>" + escape(it.key()) + "</th>";
       for (const auto& c : columns)
-        out += "<td>" + (it->contains(c) ? render(it->at(c), depth + 1) : std::string()) + "</td>";
+        out += "<td>" + (it->contains(c) ? compact(it->at(c)) : std::string()) + "</td>";
       out += "</tr>\n";
     }
     out += "</table>\n";
@@ -153,6 +174,7 @@ const char* kStyle = R"(<style>
 body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
 h1{font-size:1.6em} h2{border-bottom:2px solid #446;padding-bottom:.2em;margin-top:2em}
 h3{font-size:1em;color:#446} table{border-collapse:collapse;margin:.4em 0;font-size:.9em}
+table{display:block;overflow-x:auto;max-width:100%}
 th,td{border:1px solid #ccc;padding:.2em .5em;text-align:left;vertical-align:top}
 th{background:#eef} .stale{color:#a40} .ok{color:#070} .missing{color:#888;font-style:italic}
 figure{display:inline-block;margin:.5em;max-width:100%} img{max-width:100%;border:1px solid #ddd}
@@ -171,9 +193,9 @@ fs::path write_report(const PipelineSpec& spec, const fs::path& output) {
 
   html += "<h2>Stages</h2>\n<table><tr><th>stage</th><th>last completed</th><th>time (s)</th>"
           "<th>log</th></tr>\n";
-  for (const auto& stage : spec.stages) {
-    const json* record = lock.find(stage.name);
-    html += "<tr><th>" + escape(stage.name) + "</th>";
+  for (const auto& name : plan_order(spec, {})) {
+    const json* record = lock.find(name);
+    html += "<tr><th>" + escape(name) + "</th>";
     if (record)
       html += "<td>" + scalar_text(record->value("completed_at", json(""))) + "</td><td>" +
               scalar_text(record->value("duration_s", json(""))) + "</td><td>" +

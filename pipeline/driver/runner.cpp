@@ -556,7 +556,7 @@ int run_pipeline(const PipelineSpec& spec, const RunOptions& options) {
         }
       }
     }
-    say(fmt::format("dry run: {} of {} stages would run; nothing was run or written", would_run,
+    say(fmt::format("dry run: {} of {} stages would run; nothing was run", would_run,
                     order.size()));
     return kExitOk;
   }
