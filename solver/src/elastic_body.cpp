@@ -100,9 +100,10 @@ bool ElasticBody::internal_force(const Eigen::VectorXd& u, Eigen::VectorXd& f) c
       for (int a = 0; a < 4; ++a) ue.segment<3>(3 * a) = u.segment<3>(3 * tet[a]);
       fe = rest_stiffness_[k] * ue;
     } else {
+      Vector12d ue;
+      for (int a = 0; a < 4; ++a) ue.segment<3>(3 * a) = u.segment<3>(3 * tet[a]);
       const auto state = corotational_state(geometry_[k], rest_stiffness_[k],
-                                            element_positions(k, nullptr),
-                                            element_positions(k, &u));
+                                            element_positions(k, nullptr), ue);
       ok = ok && !state.inverted;
       fe = state.force;
     }
@@ -116,7 +117,9 @@ bool ElasticBody::internal_force(const Eigen::VectorXd& u, Eigen::VectorXd& f) c
 Matrix12d ElasticBody::element_stiffness(int k, const Eigen::VectorXd& u) const {
   if (is_linear()) return rest_stiffness_[k];
   const Vector12d X = element_positions(k, nullptr);
-  const Vector12d x = element_positions(k, &u);
+  Vector12d x;  // element displacements
+  const auto& tet = element_nodes(k);
+  for (int a = 0; a < 4; ++a) x.segment<3>(3 * a) = u.segment<3>(3 * tet[a]);
   const auto state = corotational_state(geometry_[k], rest_stiffness_[k], X, x);
   if (options_.corotational_tangent == CorotationalTangent::rotated)
     return corotational_rotated_stiffness(rest_stiffness_[k], state.rotation);

@@ -1,5 +1,9 @@
 #include "prostasim/solver/implicit_euler.hpp"
 
+#include <algorithm>
+
+#include <fmt/format.h>
+
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
@@ -125,6 +129,9 @@ SolveSummary ImplicitEuler::predict_nonlinear(const Eigen::VectorXd& prescribed,
   for (int d = 0; d < n; ++d)
     if (!dofs_->is_free(d)) u[d] = prescribed[d];
   Eigen::VectorXd f_int, mass_u, delta;
+  // The residual is a difference of large inertia terms: measure it against their size too, or
+  // round-off would stall a tolerance relative to a tiny first residual.
+  const double scale = dofs_->restrict_to_free(constant).norm();
   double first = -1.0;
   for (int it = 0; it <= options_.max_newton_iterations; ++it) {
     if (!body_->internal_force(u, f_int)) {
@@ -137,10 +144,13 @@ SolveSummary ImplicitEuler::predict_nonlinear(const Eigen::VectorXd& prescribed,
     const Eigen::VectorXd residual =
         dofs_->restrict_to_free(mass_coefficient() * mass_u + stiffness_coefficient() * f_int - constant);
     const double norm = residual.norm();
+    // Element forces carry round-off of their own size (reactions at constrained DOFs
+    // included): the tolerance is relative to the largest of the force scales.
     if (first < 0.0) first = norm;
-    s.residual = first > 0.0 ? norm / first : 0.0;
+    const double reference = std::max({first, scale, stiffness_coefficient() * f_int.norm()});
+    s.residual = reference > 0.0 ? norm / reference : 0.0;
     s.iterations = it;
-    if (norm <= options_.newton_tolerance * first || norm == 0.0) {
+    if (norm <= options_.newton_tolerance * reference || norm == 0.0) {
       predicted_ = u;
       s.message = "Newton converged";
       s.seconds = clock.seconds();
@@ -161,7 +171,7 @@ SolveSummary ImplicitEuler::predict_nonlinear(const Eigen::VectorXd& prescribed,
   }
   s.status = SolveStatus::not_converged;
   s.message = "Newton did not converge in " + std::to_string(options_.max_newton_iterations) +
-              " iterations (relative residual " + std::to_string(s.residual) + ")";
+              " iterations (relative residual " + fmt::format("{:.3g}", s.residual) + ")";
   predicted_ = u;
   s.seconds = clock.seconds();
   return s;

@@ -1,5 +1,7 @@
 #include "prostasim/solver/static_solver.hpp"
 
+#include <algorithm>
+
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/solver/system_assembler.hpp"
@@ -70,9 +72,11 @@ StaticResult solve_static(const ElasticBody& body, const DirichletBoundary& boun
       const Eigen::VectorXd r = dofs.restrict_to_free(r_full);
       const double norm = r.norm();
       if (first_residual < 0.0) first_residual = norm;
-      last_residual = first_residual > 0.0 ? norm / first_residual : 0.0;
+      // Round-off of the element forces scales with the forces themselves (reactions included).
+      const double reference = std::max(first_residual, f_int.norm());
+      last_residual = reference > 0.0 ? norm / reference : 0.0;
       if (!body.is_linear() && it > 0 &&
-          (norm <= options.newton_tolerance * first_residual || norm == 0.0)) {
+          (norm <= options.newton_tolerance * reference || norm == 0.0)) {
         converged = true;
         break;
       }

@@ -20,10 +20,28 @@ Matrix12d block_rotate(const Matrix12d& K, const Eigen::Matrix3d& R) {
   return out;
 }
 
-Eigen::Matrix3d deformation_gradient(const TetGeometry& g, const Vector12d& x) {
-  Eigen::Matrix3d F = Eigen::Matrix3d::Zero();
-  for (int a = 0; a < 4; ++a) F += x.segment<3>(3 * a) * g.gradients.row(a);
+Eigen::Matrix3d deformation_gradient(const TetGeometry& g, const Vector12d& u) {
+  Eigen::Matrix3d F = Eigen::Matrix3d::Identity();
+  for (int a = 0; a < 4; ++a) F += u.segment<3>(3 * a) * g.gradients.row(a);
   return F;
+}
+
+// Rest positions relative to their centroid, and R^T x - X evaluated without cancellation.
+Vector12d centred(const Vector12d& X) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (int a = 0; a < 4; ++a) c += X.segment<3>(3 * a);
+  c /= 4.0;
+  Vector12d out;
+  for (int a = 0; a < 4; ++a) out.segment<3>(3 * a) = X.segment<3>(3 * a) - c;
+  return out;
+}
+
+Vector12d local_displacement(const Eigen::Matrix3d& R, const Vector12d& Xc, const Vector12d& u) {
+  const Eigen::Matrix3d RtMinusI = R.transpose() - Eigen::Matrix3d::Identity();
+  Vector12d local;
+  for (int a = 0; a < 4; ++a)
+    local.segment<3>(3 * a) = RtMinusI * Xc.segment<3>(3 * a) + R.transpose() * u.segment<3>(3 * a);
+  return local;
 }
 
 }  // namespace
@@ -86,13 +104,10 @@ bool polar_rotation(const Eigen::Matrix3d& F, Eigen::Matrix3d& R, Eigen::Matrix3
 }
 
 CorotationalElementState corotational_state(const TetGeometry& g, const Matrix12d& K0,
-                                            const Vector12d& X, const Vector12d& x) {
+                                            const Vector12d& X, const Vector12d& u) {
   CorotationalElementState s;
-  s.inverted = !polar_rotation(deformation_gradient(g, x), s.rotation, s.stretch);
-  Vector12d local;
-  for (int a = 0; a < 4; ++a)
-    local.segment<3>(3 * a) = s.rotation.transpose() * x.segment<3>(3 * a) - X.segment<3>(3 * a);
-  const Vector12d local_force = K0 * local;
+  s.inverted = !polar_rotation(deformation_gradient(g, u), s.rotation, s.stretch);
+  const Vector12d local_force = K0 * local_displacement(s.rotation, centred(X), u);
   for (int a = 0; a < 4; ++a)
     s.force.segment<3>(3 * a) = s.rotation * local_force.segment<3>(3 * a);
   return s;
@@ -103,8 +118,9 @@ Matrix12d corotational_rotated_stiffness(const Matrix12d& K0, const Eigen::Matri
 }
 
 Matrix12d corotational_exact_tangent(const TetGeometry& g, const Matrix12d& K0,
-                                     const Vector12d& X, const Vector12d& x,
+                                     const Vector12d& X, const Vector12d& u,
                                      const CorotationalElementState& s) {
+  const Vector12d Xc = centred(X);
   const Eigen::Matrix3d& R = s.rotation;
   // Rotation derivative of the polar decomposition: R^T dR = [w]x with
   // (tr U I - U) w = sum_a [grad N_a]x R^T dx_a, so w = G dx.
@@ -113,15 +129,14 @@ Matrix12d corotational_exact_tangent(const TetGeometry& g, const Matrix12d& K0,
   Eigen::Matrix<double, 3, 12> G;
   for (int a = 0; a < 4; ++a)
     G.block<3, 3>(0, 3 * a) = Uinv * skew(g.gradients.row(a).transpose()) * R.transpose();
-  Vector12d local;
-  for (int a = 0; a < 4; ++a)
-    local.segment<3>(3 * a) = R.transpose() * x.segment<3>(3 * a) - X.segment<3>(3 * a);
-  const Vector12d local_force = K0 * local;
+  const Vector12d local_force = K0 * local_displacement(R, Xc, u);
   // df = R K0 R^T dx + (-R [g_a]x + R K0 [R^T x_b]x) w.
   Eigen::Matrix<double, 12, 3> stacked_force, stacked_position;
   for (int a = 0; a < 4; ++a) {
     stacked_force.block<3, 3>(3 * a, 0) = skew(local_force.segment<3>(3 * a));
-    stacked_position.block<3, 3>(3 * a, 0) = skew(R.transpose() * x.segment<3>(3 * a));
+    // Positions relative to the centroid: K0 annihilates the (uniform) difference.
+    stacked_position.block<3, 3>(3 * a, 0) =
+        skew(R.transpose() * (Xc.segment<3>(3 * a) + u.segment<3>(3 * a)));
   }
   const Eigen::Matrix<double, 12, 3> local_w = -stacked_force + K0 * stacked_position;
   Eigen::Matrix<double, 12, 3> world_w;

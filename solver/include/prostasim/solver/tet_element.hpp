@@ -27,8 +27,10 @@ Matrix12d tet_consistent_mass(double volume_mm3, double density_kg_mm3);
 // det F <= 0 (inverted element), leaving R as the closest proper rotation.
 bool polar_rotation(const Eigen::Matrix3d& F, Eigen::Matrix3d& R, Eigen::Matrix3d& U);
 
-// Corotational element state for current nodal positions x (12-vector) and rest positions X:
-// f = R K0 (R^T x - X) with R from the polar decomposition of F = sum_a x_a grad N_a^T.
+// Corotational element state for rest positions X and displacements u (12-vectors), x = X + u:
+// f = R K0 (R^T x - X) with R from the polar decomposition of F = I + sum_a u_a grad N_a^T.
+// Evaluated as R K0 ((R^T - I) (X - centroid) + R^T u): taking u rather than x keeps the
+// force accurate to round-off of u, not of the coordinates (a 1e-3 mm motion at 100 mm).
 struct CorotationalElementState {
   Eigen::Matrix3d rotation;
   Eigen::Matrix3d stretch;  // U, symmetric
@@ -38,7 +40,7 @@ struct CorotationalElementState {
 
 CorotationalElementState corotational_state(const TetGeometry& geometry, const Matrix12d& K0,
                                             const Vector12d& rest_positions,
-                                            const Vector12d& current_positions);
+                                            const Vector12d& displacements);
 
 // R K0 R^T: SOFA's TetrahedronFEMForceField stiffness (drops the derivative of R). Symmetric
 // positive semi-definite; exact at strain-free (rigidly moved) states.
@@ -48,7 +50,7 @@ Matrix12d corotational_rotated_stiffness(const Matrix12d& K0, const Eigen::Matri
 // corotational force derives from an energy). May be indefinite under large compression.
 Matrix12d corotational_exact_tangent(const TetGeometry& geometry, const Matrix12d& K0,
                                      const Vector12d& rest_positions,
-                                     const Vector12d& current_positions,
+                                     const Vector12d& displacements,
                                      const CorotationalElementState& state);
 
 }  // namespace prostasim
