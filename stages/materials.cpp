@@ -1,0 +1,140 @@
+// prostasim-materials: the model file a simulation runs on.
+//   prostasim-materials --mesh mesh/mesh.msh --organs organs.csv --output model.json
+//       [--node-sets mesh/node_sets.json] [--materials data/materials.csv]
+//       [--shear-wave-speeds speeds.csv] [--element linear|corotational] [--mass lumped|consistent]
+//       [--penalty-stiffness-per-area-kpa-per-mm K --penalty-direction tangential]
+// Per-organ materials come from the material table, or (for organs listed there) from
+// ultrasound shear-wave speeds, E = 2 rho c^2 (1 + nu). Rigid organs (organs.csv kind rigid)
+// are fixed: every node of their tetrahedra, i.e. the nodes touching them.
+#include <filesystem>
+#include <iostream>
+#include <set>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "prostasim/meshing/mesh_io.hpp"
+#include "prostasim/pipeline/stage.hpp"
+#include "prostasim/segmentation/organ_table.hpp"
+#include "prostasim/solver/model.hpp"
+
+namespace fs = std::filesystem;
+using namespace prostasim;
+
+int main(int argc, char** argv) {
+  return run_stage("materials", [&] {
+    // 1. Options.
+    CLI::App app{"Per-organ materials, fixed nodes and penalties: the model file"};
+    std::string mesh_path, node_sets_path, organs_path, output_path;
+    std::string materials_path = (fs::path(data_dir()) / "materials.csv").string();
+    std::string shear_wave_path, element = "linear", mass = "lumped", penalty_direction = "tangential";
+    std::string penalty_node_set = "outer_boundary";
+    double penalty_stiffness = 0.0, alpha = 0.0, beta = 0.0;
+    app.add_option("--mesh", mesh_path, "volume mesh (MSH 4.1 from prostasim-mesh)")->required();
+    app.add_option("--node-sets", node_sets_path, "node sets (default: node_sets.json beside the mesh)");
+    app.add_option("--organs", organs_path, "organ table (id,organ,kind)")->required();
+    app.add_option("--materials", materials_path, "material table (organ,young_modulus_kpa,poisson_ratio,density_kg_m3)");
+    app.add_option("--shear-wave-speeds", shear_wave_path, "CSV organ,shear_wave_speed_m_s (E = 2 rho c^2 (1 + nu))");
+    app.add_option("--output", output_path, "model file to write (JSON)")->required();
+    app.add_option("--element", element, "linear or corotational");
+    app.add_option("--mass", mass, "lumped or consistent");
+    app.add_option("--rayleigh-alpha-per-s", alpha, "mass-proportional damping");
+    app.add_option("--rayleigh-beta-s", beta, "stiffness-proportional damping");
+    app.add_option("--penalty-stiffness-per-area-kpa-per-mm", penalty_stiffness,
+                   "boundary penalty springs, stiffness per area (0 = off, the default)");
+    app.add_option("--penalty-direction", penalty_direction, "tangential (I - n n^T), normal or all");
+    app.add_option("--penalty-node-set", penalty_node_set, "node set carrying the penalty springs");
+    try {
+      app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+      std::exit(app.exit(e));
+    } catch (const CLI::ParseError& e) {
+      throw UsageError(e.what());
+    }
+    if (node_sets_path.empty()) node_sets_path = (fs::path(mesh_path).parent_path() / "node_sets.json").string();
+    PROSTASIM_CHECK(penalty_stiffness >= 0.0, UsageError, "penalty stiffness must be >= 0");
+    PROSTASIM_CHECK(alpha >= 0.0 && beta >= 0.0, UsageError, "Rayleigh coefficients must be >= 0");
+    print_effective_options("materials", {{"mesh", mesh_path}, {"node_sets", node_sets_path},
+                                          {"organs", organs_path}, {"materials", materials_path},
+                                          {"shear_wave_speeds", shear_wave_path}, {"output", output_path},
+                                          {"element", element}, {"mass", mass},
+                                          {"rayleigh_alpha_per_s", alpha}, {"rayleigh_beta_s", beta},
+                                          {"penalty_stiffness_per_area_kpa_per_mm", penalty_stiffness},
+                                          {"penalty_direction", penalty_direction},
+                                          {"penalty_node_set", penalty_node_set}});
+    Model model;
+    model.element = element_formulation_from_string(element);
+    model.mass = mass_kind_from_string(mass);
+    model.rayleigh_alpha_per_s = alpha;
+    model.rayleigh_beta_s = beta;
+    model.penalty.enabled = penalty_stiffness > 0.0;
+    model.penalty.stiffness_per_area_kpa_per_mm = penalty_stiffness;
+    model.penalty.direction = penalty_direction_from_string(penalty_direction);
+    model.penalty.node_set = penalty_node_set;
+
+    // 2. Read the mesh, node sets, organ table and material sources.
+    print_step("materials", 2, "Read the mesh, node sets, organ table and materials");
+    TetMesh mesh = read_mesh_msh(mesh_path);
+    NodeSets sets = read_node_sets(node_sets_path);
+    const OrganTable organs = OrganTable::read_csv(organs_path);
+    const auto table = read_material_table(materials_path);
+    std::map<std::string, double> speeds;
+    if (!shear_wave_path.empty()) speeds = read_shear_wave_speeds(shear_wave_path);
+    for (const auto& [name, c] : speeds)
+      PROSTASIM_CHECK(organs.find_by_name(name) != nullptr, InputError,
+                      shear_wave_path + ": organ '" + name + "' is not in " + organs_path);
+
+    // 3. One entry per organ in the mesh: rigid (fixed) or soft with its material.
+    print_step("materials", 3, "Per-organ parameters");
+    std::set<int> present(mesh.tet_organ.begin(), mesh.tet_organ.end());
+    for (int id : present) {
+      const Organ* organ = organs.find_by_id(id);
+      PROSTASIM_CHECK(organ != nullptr, InputError,
+                      fmt::format("{}: organ id {} of the mesh is not in {}", mesh_path, id, organs_path));
+      OrganModel entry;
+      entry.id = id;
+      entry.name = organ->name;
+      entry.rigid = organ->kind == OrganKind::rigid;
+      if (entry.rigid) {
+        model.fixed.rigid_organs.push_back(organ->name);
+        if (sets.sets.count("rigid:" + organ->name)) model.fixed.node_sets.push_back("rigid:" + organ->name);
+        std::cout << fmt::format("  {:<12} rigid: nodes fixed\n", organ->name);
+      } else {
+        const auto row = table.find(organ->name);
+        const auto speed = speeds.find(organ->name);
+        PROSTASIM_CHECK(row != table.end() || speed != speeds.end(), InputError,
+                        fmt::format("no material for organ '{}': add it to {}{}", organ->name, materials_path,
+                                    shear_wave_path.empty() ? "" : " or " + shear_wave_path));
+        if (row != table.end()) entry.material = row->second;
+        if (speed != speeds.end()) {
+          entry.material.young_modulus_kpa = young_modulus_from_shear_wave_kpa(
+              speed->second, entry.material.density_kg_m3, entry.material.poisson_ratio);
+          entry.material.source = fmt::format("shear-wave speed {} m/s ({})", speed->second, shear_wave_path);
+        }
+        entry.material.validate(organ->name);
+        std::cout << fmt::format("  {:<12} E {:.4g} kPa, nu {:.4g}, rho {:.4g} kg/m^3 ({})\n", organ->name,
+                                 entry.material.young_modulus_kpa, entry.material.poisson_ratio,
+                                 entry.material.density_kg_m3, entry.material.source);
+      }
+      model.organs.push_back(entry);
+    }
+
+    // 4. Resolve the boundary conditions once, so a bad model fails here, not in simulate.
+    print_step("materials", 4, "Fixed nodes and penalties");
+    const fs::path out_folder = fs::absolute(fs::path(output_path)).parent_path();
+    model.mesh = fs::relative(fs::absolute(mesh_path), out_folder);
+    model.node_sets = fs::relative(fs::absolute(node_sets_path), out_folder);
+    const LoadedModel loaded = resolve_model(model, std::move(mesh), std::move(sets), output_path);
+    std::cout << fmt::format("  fixed nodes: {} of {}\n", loaded.fixed_nodes.size(), loaded.mesh.nodes.size());
+    if (model.penalty.enabled)
+      std::cout << fmt::format("  penalty springs: {} nodes of '{}', {} kPa/mm, {}\n", loaded.springs.size(),
+                               model.penalty.node_set, penalty_stiffness, penalty_direction);
+    if (loaded.fixed_nodes.empty() && !model.penalty.enabled)
+      std::cerr << "prostasim-materials: warning: no fixed nodes and no penalties; a static solve "
+                   "needs prescribed displacements to be well posed\n";
+
+    // 5. Write the model.
+    print_step("materials", 5, "Write " + output_path);
+    write_model(output_path, model);
+  });
+}
