@@ -9,6 +9,8 @@
 
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/solver/calculix_io.hpp"
+#include "prostasim/solver/model.hpp"
+#include "prostasim/solver/patch_push.hpp"
 #include "prostasim/solver/static_solver.hpp"
 #include "solver_test_meshes.hpp"
 
@@ -71,6 +73,33 @@ TEST(CalculixPeer, MultiMaterialBoxAgreesToPrintedPrecision) {
   // ccx prints 7 significant digits in the .dat: the comparison floor is ~1e-7.
   EXPECT_LT(relative_l2, 1e-6);
   EXPECT_GT(peer.norm(), 1.0);
+  std::filesystem::remove_all(dir);
+}
+
+// The problem on the phantom: bones fixed, Table 1 materials, a rectal-lumen patch pushed
+// 5 mm towards the prostate. Needs a model made by the stages at test time: the smoke test
+// tests/stages/materials_phantom.sh runs phantom -> mesh -> materials and then this test with
+// PROSTASIM_PHANTOM_MODEL set; skipped otherwise.
+TEST(CalculixPeer, PhantomBonesFixedRectalPatchPushed5mm) {
+  const char* model_path = std::getenv("PROSTASIM_PHANTOM_MODEL");
+  if (!model_path) GTEST_SKIP() << "PROSTASIM_PHANTOM_MODEL not set (see tests/stages/materials_phantom.sh)";
+  if (!have_ccx()) GTEST_SKIP() << "ccx not installed";
+  const LoadedModel loaded = load_model(model_path);
+  const PatchPush push = make_patch_push(loaded, "rectal_lumen", "prostate", 11.5, 5.0);
+  ASSERT_GT(push.patch_nodes, 3);
+  ElasticBody body(loaded.mesh, loaded.model.materials_by_id(), loaded.model.rigid_organ_ids());
+  const StaticResult ours = solve_static(body, push.boundary, {});
+  ASSERT_TRUE(ours.summary.ok()) << ours.summary.message;
+  const auto dir = scratch_dir("ccx_phantom");
+  write_calculix_static_inp(dir / "phantom.inp", loaded.mesh, loaded.model.materials_by_id(), push.boundary);
+  const CalculixRun run = run_calculix(dir / "phantom.inp");
+  ASSERT_EQ(run.exit_code, 0) << "see " << run.log;
+  const Eigen::VectorXd peer = read_calculix_dat_displacements(dir / "phantom.dat", body.node_count());
+  const double relative_l2 = (ours.displacement_mm - peer).norm() / peer.norm();
+  std::cout << "phantom: " << loaded.mesh.tets.size() << " tets, " << push.patch_nodes
+            << " patch nodes, relative L2 difference to ccx " << relative_l2 << ", ours "
+            << ours.summary.seconds << " s, ccx " << run.seconds << " s\n";
+  EXPECT_LT(relative_l2, 1e-6);
   std::filesystem::remove_all(dir);
 }
 
