@@ -1,0 +1,90 @@
+#pragma once
+// Scenario files (data/scenarios/*.json): time stepping, solver mode, Gauss-Seidel settings,
+// outputs and the actors. Every key is optional (defaults: the study's indentation on the
+// phantom); an unknown key is an InputError naming it, so a typo never silently falls back.
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "prostasim/solver/elastic_body.hpp"
+#include "prostasim/solver/gauss_seidel.hpp"
+#include "prostasim/solver/guide_actor.hpp"
+#include "prostasim/solver/scenario_model.hpp"
+
+namespace prostasim {
+
+enum class SimulationMode { dynamic, quasi_static, condensed };
+const char* to_string(SimulationMode mode);
+SimulationMode simulation_mode_from_string(const std::string& text);  // throws UsageError
+
+struct GuideSettings {
+  bool enabled = true;
+  double radius_mm = 7.0;
+  double length_mm = 60.0;
+  // The guide's axis passes through axis_point_mm along axis_direction (base toward tip); the tip
+  // apex sits tip_along_axis_mm beyond the point. Defaults: the default phantom's rectal axis.
+  Eigen::Vector3d axis_point_mm{0.0, -23.0, -12.0};
+  Eigen::Vector3d axis_direction{0.0, 0.0, 1.0};
+  double tip_along_axis_mm = 12.0;
+  // "touch": advance from that pose along the travel direction until the nearest lumen point is
+  // initial_gap_mm away (against the anterior wall); "as_given": use the pose as it is.
+  std::string placement = "touch";
+  double initial_gap_mm = 0.0;
+  Eigen::Vector3d travel_direction{0.0, 1.0, 0.0};  // toward the prostate (anterior, +y in RAS)
+  // Ramp distance_mm at speed_mm_s from start_time_s, then held; or a (time_s, displacement_mm)
+  // CSV file (relative paths: to the scenario file's folder).
+  double distance_mm = 5.0;
+  double speed_mm_s = 0.5;
+  double start_time_s = 0.0;
+  std::string trajectory_file;
+  std::string contact_node_set = "rectal_lumen";
+  int surface_subdivision = 2;
+  GuideContactOptions contact;
+  double max_placement_shift_mm = 40.0;
+};
+
+struct ScenarioSettings {
+  std::string name = "indentation";
+  std::filesystem::path source_dir;  // folder of the scenario file (for relative paths)
+  double time_step_s = 0.01;
+  // <= 0: until the guide trajectory ends, plus hold_s.
+  double duration_s = 0.0;
+  double hold_s = 0.0;
+  SimulationMode mode = SimulationMode::dynamic;
+  std::optional<ElementFormulation> formulation;  // overrides the model's
+  double rayleigh_alpha_per_s = 0.0;
+  double rayleigh_beta_s = 0.0;
+  MassKind mass = MassKind::lumped;
+  GaussSeidelOptions gauss_seidel{1000, 1e-6, 1.0};
+  int vtu_every = 100;  // 0 = no field output
+  double marker_projection_tolerance_mm = 1.0;
+  GuideSettings guide;
+
+  int step_count(double trajectory_end_s) const;
+};
+
+// Reads a scenario file; InputError naming file and key on a bad or unknown key.
+ScenarioSettings read_scenario_settings(const std::filesystem::path& path);
+ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std::string& source);
+nlohmann::json to_json(const ScenarioSettings& settings);
+
+// Takes the guide axis from prostasim-phantom's phantom.json (geometry.rectal_axis_point_mm,
+// geometry.rectal_axis_direction); the tip offset along it is kept.
+void apply_phantom_geometry(ScenarioSettings& settings, const std::filesystem::path& phantom_json);
+
+GuideTrajectory make_guide_trajectory(const ScenarioSettings& settings);
+
+struct GuidePlacement {
+  GuideGeometry geometry;      // after placement
+  double shift_mm = 0.0;       // advance along the travel direction applied by "touch"
+  std::vector<SurfacePoint> surface;  // all contact surface points of the node set
+};
+// InputError: a guide that starts inside tissue, an empty contact node set, no contact within
+// reach.
+GuidePlacement place_guide(const ScenarioModel& model, const ScenarioSettings& settings);
+
+}  // namespace prostasim

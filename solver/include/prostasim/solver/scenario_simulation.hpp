@@ -1,0 +1,44 @@
+#pragma once
+// One scenario run end to end: tissue backend for the mode, actors from the scenario settings,
+// markers embedded, steps, and (when an output folder is given) markers.csv, force.csv,
+// fields.pvd with its VTU series and summary.json (simulation_output.hpp).
+#include <filesystem>
+#include <functional>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "prostasim/solver/marker_embedding.hpp"
+#include "prostasim/solver/scenario_config.hpp"
+#include "prostasim/solver/scenario_model.hpp"
+#include "prostasim/solver/scenario_runner.hpp"
+
+namespace prostasim {
+
+struct SimulationOptions {
+  std::filesystem::path out_dir;  // empty: nothing written (tests)
+  std::function<void(const StepRecord&)> on_step;  // progress, after each step
+  // Extra entries for summary.json (inputs, options).
+  nlohmann::json provenance = nlohmann::json::object();
+};
+
+struct SimulationResult {
+  std::vector<double> time_s;  // 0, then the end of each step
+  std::vector<EmbeddedMarker> markers;
+  // [sample][marker] displacement (mm), samples as time_s.
+  std::vector<std::vector<Eigen::Vector3d>> marker_displacement_mm;
+  std::vector<StepRecord> steps;
+  GuidePlacement guide;
+  ScenarioRunSummary run;
+  TissueTimings tissue_timings;
+  Eigen::VectorXd final_displacement_mm;  // full field at the end
+  nlohmann::json summary;                 // as written to summary.json
+  double total_s = 0.0;
+};
+
+// InputError on bad input (markers outside the mesh, guide inside tissue, ...).
+SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettings& settings,
+                                const std::vector<MarkerDefinition>& markers,
+                                const SimulationOptions& options = {});
+
+}  // namespace prostasim

@@ -1,0 +1,264 @@
+#include "prostasim/solver/scenario_config.hpp"
+
+#include <cmath>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/errors.hpp"
+
+namespace fs = std::filesystem;
+
+namespace prostasim {
+
+const char* to_string(SimulationMode mode) {
+  switch (mode) {
+    case SimulationMode::dynamic: return "dynamic";
+    case SimulationMode::quasi_static: return "quasi-static";
+    case SimulationMode::condensed: return "condensed";
+  }
+  return "?";
+}
+
+SimulationMode simulation_mode_from_string(const std::string& text) {
+  if (text == "dynamic") return SimulationMode::dynamic;
+  if (text == "quasi-static" || text == "quasi_static") return SimulationMode::quasi_static;
+  if (text == "condensed") return SimulationMode::condensed;
+  throw UsageError(fmt::format("unknown mode \"{}\" (dynamic, quasi-static, condensed)", text));
+}
+
+int ScenarioSettings::step_count(double trajectory_end_s) const {
+  const double duration = duration_s > 0.0 ? duration_s : trajectory_end_s + hold_s;
+  return std::max(0, static_cast<int>(std::llround(duration / time_step_s)));
+}
+
+namespace {
+
+class Reader {
+ public:
+  Reader(const nlohmann::json& j, std::string where) : j_(j), where_(std::move(where)) {
+    PROSTASIM_CHECK(j.is_object(), InputError, fmt::format("{}: expected an object", where_));
+  }
+  ~Reader() noexcept(false) {
+    if (std::uncaught_exceptions()) return;
+    for (const auto& [key, value] : j_.items())
+      if (!used_.count(key) && key.rfind("_comment", 0) != 0)
+        throw InputError(fmt::format("{}: unknown key \"{}\"", where_, key));
+  }
+  bool has(const std::string& key) {
+    used_.insert(key);
+    return j_.contains(key) && !j_.at(key).is_null();
+  }
+  template <typename T>
+  void get(const std::string& key, T& out) {
+    if (!has(key)) return;
+    try {
+      out = j_.at(key).get<T>();
+    } catch (const nlohmann::json::exception&) {
+      throw InputError(fmt::format("{}: key \"{}\" has the wrong type", where_, key));
+    }
+  }
+  void number(const std::string& key, double& out, double lo, double hi) {
+    get(key, out);
+    PROSTASIM_CHECK(std::isfinite(out) && out >= lo && out <= hi, InputError,
+                    fmt::format("{}: {} = {} is outside [{}, {}]", where_, key, out, lo, hi));
+  }
+  void vector(const std::string& key, Eigen::Vector3d& out) {
+    if (!has(key)) return;
+    const auto& v = j_.at(key);
+    PROSTASIM_CHECK(v.is_array() && v.size() == 3 && v[0].is_number() && v[1].is_number() && v[2].is_number(),
+                    InputError, fmt::format("{}: {} must be three numbers", where_, key));
+    out = {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
+  }
+  const nlohmann::json& at(const std::string& key) { return j_.at(key); }
+  std::string where(const std::string& key) const { return where_ + "." + key; }
+
+ private:
+  const nlohmann::json& j_;
+  std::string where_;
+  std::set<std::string> used_;
+};
+
+}  // namespace
+
+ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std::string& source) {
+  ScenarioSettings s;
+  Reader r(j, source);
+  r.get("scenario", s.name);
+  r.number("time_step_s", s.time_step_s, 1e-6, 10.0);
+  r.number("duration_s", s.duration_s, 0.0, 1e5);
+  r.number("hold_s", s.hold_s, 0.0, 1e5);
+  std::string text;
+  if (r.has("mode")) {
+    r.get("mode", text);
+    try {
+      s.mode = simulation_mode_from_string(text);
+    } catch (const UsageError& e) {
+      throw InputError(source + ": " + e.what());
+    }
+  }
+  if (r.has("formulation")) {
+    r.get("formulation", text);
+    s.formulation = element_formulation_from_string(text);
+  }
+  r.number("rayleigh_alpha_per_s", s.rayleigh_alpha_per_s, 0.0, 1e6);
+  r.number("rayleigh_beta_s", s.rayleigh_beta_s, 0.0, 1e3);
+  if (r.has("mass")) {
+    r.get("mass", text);
+    s.mass = mass_kind_from_string(text);
+  }
+  if (r.has("gauss_seidel")) {
+    Reader g(r.at("gauss_seidel"), r.where("gauss_seidel"));
+    g.get("max_iterations", s.gauss_seidel.max_iterations);
+    PROSTASIM_CHECK(s.gauss_seidel.max_iterations > 0, InputError,
+                    source + ": gauss_seidel.max_iterations must be positive");
+    g.number("tolerance_mm", s.gauss_seidel.tolerance, 1e-15, 1.0);
+    g.number("relaxation", s.gauss_seidel.relaxation, 0.01, 1.99);
+  }
+  if (r.has("output")) {
+    Reader o(r.at("output"), r.where("output"));
+    o.get("vtu_every", s.vtu_every);
+    PROSTASIM_CHECK(s.vtu_every >= 0, InputError, source + ": output.vtu_every must be >= 0");
+  }
+  if (r.has("markers")) {
+    Reader m(r.at("markers"), r.where("markers"));
+    m.number("projection_tolerance_mm", s.marker_projection_tolerance_mm, 0.0, 100.0);
+  }
+  if (r.has("guide")) {
+    GuideSettings& g = s.guide;
+    Reader q(r.at("guide"), r.where("guide"));
+    q.get("enabled", g.enabled);
+    q.number("radius_mm", g.radius_mm, 1e-3, 1e3);
+    q.number("length_mm", g.length_mm, 1e-3, 1e4);
+    q.vector("axis_point_mm", g.axis_point_mm);
+    q.vector("axis_direction", g.axis_direction);
+    q.number("tip_along_axis_mm", g.tip_along_axis_mm, -1e4, 1e4);
+    q.get("placement", g.placement);
+    PROSTASIM_CHECK(g.placement == "touch" || g.placement == "as_given", InputError,
+                    fmt::format("{}: guide.placement must be \"touch\" or \"as_given\"", source));
+    q.number("initial_gap_mm", g.initial_gap_mm, 0.0, 100.0);
+    q.vector("travel_direction", g.travel_direction);
+    q.number("max_placement_shift_mm", g.max_placement_shift_mm, 0.0, 1e3);
+    if (q.has("trajectory")) {
+      Reader t(q.at("trajectory"), q.where("trajectory"));
+      t.number("distance_mm", g.distance_mm, -1e3, 1e3);
+      t.number("speed_mm_s", g.speed_mm_s, 1e-9, 1e4);
+      t.number("start_time_s", g.start_time_s, 0.0, 1e5);
+      t.get("file", g.trajectory_file);
+    }
+    if (q.has("contact")) {
+      Reader c(q.at("contact"), q.where("contact"));
+      c.get("node_set", g.contact_node_set);
+      c.get("surface_subdivision", g.surface_subdivision);
+      PROSTASIM_CHECK(g.surface_subdivision >= 1 && g.surface_subdivision <= 16, InputError,
+                      source + ": guide.contact.surface_subdivision must be in [1, 16]");
+      c.number("friction_coefficient", g.contact.friction_coefficient, 0.0, 10.0);
+      c.number("activation_margin_mm", g.contact.activation_margin_mm, 0.0, 100.0);
+      c.number("reach_margin_mm", g.contact.reach_margin_mm, 0.0, 100.0);
+      c.number("start_penetration_tolerance_mm", g.contact.start_penetration_tolerance_mm, 0.0, 100.0);
+    }
+  }
+  return s;
+}
+
+ScenarioSettings read_scenario_settings(const fs::path& path) {
+  ScenarioSettings s = scenario_settings_from_json(read_json_file(path), path.string());
+  s.source_dir = path.parent_path();
+  return s;
+}
+
+nlohmann::json to_json(const ScenarioSettings& s) {
+  auto vec = [](const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); };
+  const GuideSettings& g = s.guide;
+  nlohmann::json trajectory = {{"distance_mm", g.distance_mm}, {"speed_mm_s", g.speed_mm_s},
+                               {"start_time_s", g.start_time_s}};
+  if (!g.trajectory_file.empty()) trajectory["file"] = g.trajectory_file;
+  return {{"scenario", s.name},
+          {"time_step_s", s.time_step_s},
+          {"duration_s", s.duration_s},
+          {"hold_s", s.hold_s},
+          {"mode", to_string(s.mode)},
+          {"formulation", s.formulation ? nlohmann::json(to_string(*s.formulation)) : nlohmann::json()},
+          {"rayleigh_alpha_per_s", s.rayleigh_alpha_per_s},
+          {"rayleigh_beta_s", s.rayleigh_beta_s},
+          {"mass", to_string(s.mass)},
+          {"gauss_seidel", {{"max_iterations", s.gauss_seidel.max_iterations},
+                            {"tolerance_mm", s.gauss_seidel.tolerance},
+                            {"relaxation", s.gauss_seidel.relaxation}}},
+          {"output", {{"vtu_every", s.vtu_every}}},
+          {"markers", {{"projection_tolerance_mm", s.marker_projection_tolerance_mm}}},
+          {"guide",
+           {{"enabled", g.enabled},
+            {"radius_mm", g.radius_mm},
+            {"length_mm", g.length_mm},
+            {"axis_point_mm", vec(g.axis_point_mm)},
+            {"axis_direction", vec(g.axis_direction)},
+            {"tip_along_axis_mm", g.tip_along_axis_mm},
+            {"placement", g.placement},
+            {"initial_gap_mm", g.initial_gap_mm},
+            {"travel_direction", vec(g.travel_direction)},
+            {"max_placement_shift_mm", g.max_placement_shift_mm},
+            {"trajectory", trajectory},
+            {"contact",
+             {{"node_set", g.contact_node_set},
+              {"surface_subdivision", g.surface_subdivision},
+              {"friction_coefficient", g.contact.friction_coefficient},
+              {"activation_margin_mm", g.contact.activation_margin_mm},
+              {"reach_margin_mm", g.contact.reach_margin_mm},
+              {"start_penetration_tolerance_mm", g.contact.start_penetration_tolerance_mm}}}}}};
+}
+
+void apply_phantom_geometry(ScenarioSettings& settings, const fs::path& phantom_json) {
+  const nlohmann::json j = read_json_file(phantom_json);
+  const std::string source = phantom_json.string();
+  PROSTASIM_CHECK(j.contains("geometry") && j["geometry"].contains("rectal_axis_point_mm") &&
+                      j["geometry"].contains("rectal_axis_direction"),
+                  InputError,
+                  source + ": no geometry.rectal_axis_point_mm / rectal_axis_direction");
+  try {
+    const auto p = j["geometry"]["rectal_axis_point_mm"].get<std::vector<double>>();
+    const auto d = j["geometry"]["rectal_axis_direction"].get<std::vector<double>>();
+    PROSTASIM_CHECK(p.size() == 3 && d.size() == 3, InputError, source + ": rectal axis needs 3 components");
+    settings.guide.axis_point_mm = {p[0], p[1], p[2]};
+    settings.guide.axis_direction = {d[0], d[1], d[2]};
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(source + ": " + e.what());
+  }
+}
+
+GuideTrajectory make_guide_trajectory(const ScenarioSettings& s) {
+  if (s.guide.trajectory_file.empty())
+    return GuideTrajectory::ramp(s.guide.distance_mm, s.guide.speed_mm_s, s.guide.start_time_s);
+  fs::path file(s.guide.trajectory_file);
+  if (file.is_relative() && !s.source_dir.empty() && !fs::exists(file)) file = s.source_dir / file;
+  return GuideTrajectory::read_csv(file);
+}
+
+GuidePlacement place_guide(const ScenarioModel& model, const ScenarioSettings& s) {
+  const GuideSettings& g = s.guide;
+  GuidePlacement out;
+  out.geometry.radius_mm = g.radius_mm;
+  out.geometry.length_mm = g.length_mm;
+  out.geometry.axis = g.axis_direction;
+  out.geometry.validate("guide");
+  out.geometry.tip_mm = g.axis_point_mm + g.tip_along_axis_mm * out.geometry.axis;
+  const auto& nodes = model.node_set(g.contact_node_set);
+  PROSTASIM_CHECK(!nodes.empty(), InputError,
+                  fmt::format("{}: node set \"{}\" is empty: no surface for the guide to press",
+                              model.source, g.contact_node_set));
+  out.surface = sample_surface_points(model.mesh, boundary_triangles(model.mesh, nodes), g.surface_subdivision);
+  PROSTASIM_CHECK(!out.surface.empty(), InputError,
+                  fmt::format("{}: node set \"{}\" spans no boundary triangle", model.source,
+                              g.contact_node_set));
+  PROSTASIM_CHECK(g.travel_direction.norm() > 1e-12, InputError, "guide travel_direction is zero");
+  const Eigen::Vector3d travel = g.travel_direction.normalized();
+  if (g.placement == "touch") {
+    out.shift_mm = touch_shift_mm(out.geometry, travel, out.surface, g.initial_gap_mm,
+                                  g.max_placement_shift_mm, g.contact.start_penetration_tolerance_mm);
+    out.geometry.tip_mm += out.shift_mm * travel;
+  }
+  return out;
+}
+
+}  // namespace prostasim

@@ -1,0 +1,186 @@
+#include "prostasim/solver/scenario_model.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "prostasim/meshing/mesh_io.hpp"
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/solver/box_mesh.hpp"
+#include "prostasim/solver/contact_surface.hpp"
+
+namespace fs = std::filesystem;
+
+namespace prostasim {
+
+const std::vector<int>& ScenarioModel::node_set(const std::string& name) const {
+  const auto it = node_sets.sets.find(name);
+  PROSTASIM_CHECK(it != node_sets.sets.end(), InputError,
+                  fmt::format("{}: the model has no node set \"{}\"", source, name));
+  return it->second;
+}
+
+std::unique_ptr<ElasticBody> ScenarioModel::make_body() const {
+  ElasticBodyOptions options;
+  options.formulation = formulation;
+  auto body = std::make_unique<ElasticBody>(mesh, materials, rigid_organs, options);
+  body->set_node_springs(springs);
+  return body;
+}
+
+ScenarioModel scenario_model_from_mesh(TetMesh mesh, NodeSets node_sets,
+                                       const std::map<std::string, Material>& materials,
+                                       const std::map<int, std::string>& rigid_organs,
+                                       const MeshModelOptions& options, std::string source) {
+  ScenarioModel model;
+  model.source = std::move(source);
+  std::set<int> organ_ids(mesh.tet_organ.begin(), mesh.tet_organ.end());
+  std::set<int> fixed;
+  for (int id : organ_ids) {
+    const auto rigid = rigid_organs.find(id);
+    if (rigid != rigid_organs.end()) {
+      model.rigid_organs.push_back(id);
+      const auto set = node_sets.sets.find("rigid:" + rigid->second);
+      if (set != node_sets.sets.end()) fixed.insert(set->second.begin(), set->second.end());
+      for (std::size_t t = 0; t < mesh.tets.size(); ++t)
+        if (mesh.tet_organ[t] == id) fixed.insert(mesh.tets[t].begin(), mesh.tets[t].end());
+      continue;
+    }
+    const auto name = mesh.organ_names.find(id);
+    PROSTASIM_CHECK(name != mesh.organ_names.end(), InputError,
+                    fmt::format("{}: organ id {} of the mesh has no name", model.source, id));
+    const auto material = materials.find(name->second);
+    PROSTASIM_CHECK(material != materials.end(), InputError,
+                    fmt::format("{}: no material for organ \"{}\"", model.source, name->second));
+    model.materials[id] = material->second;
+  }
+  model.fixed_nodes.assign(fixed.begin(), fixed.end());
+  if (options.outer_boundary_penalty_mN_per_mm > 0.0) {
+    const auto it = node_sets.sets.find("outer_boundary");
+    if (it != node_sets.sets.end())
+      for (int n : it->second)
+        if (!fixed.count(n))
+          model.springs.push_back({n, options.outer_boundary_penalty_mN_per_mm * Eigen::Matrix3d::Identity()});
+  }
+  model.mesh = std::move(mesh);
+  model.node_sets = std::move(node_sets);
+  return model;
+}
+
+namespace {
+
+const nlohmann::json& require_key(const nlohmann::json& j, const std::string& key, const std::string& source) {
+  PROSTASIM_CHECK(j.is_object() && j.contains(key), InputError,
+                  fmt::format("{}: missing key \"{}\"", source, key));
+  return j.at(key);
+}
+
+fs::path resolve(const fs::path& base, const std::string& p) {
+  const fs::path path(p);
+  return path.is_absolute() ? path : base / path;
+}
+
+}  // namespace
+
+ScenarioModel read_scenario_model(const fs::path& model_json) {
+  const std::string source = model_json.string();
+  const nlohmann::json j = read_json_file(model_json);
+  const fs::path base = model_json.parent_path();
+  try {
+    const fs::path mesh_path = resolve(base, require_key(j, "mesh", source).get<std::string>());
+    const fs::path sets_path = resolve(base, require_key(j, "node_sets", source).get<std::string>());
+    std::map<std::string, Material> materials;
+    for (const auto& [organ, m] : require_key(j, "materials", source).items()) {
+      Material mat;
+      mat.young_modulus_kpa = require_key(m, "young_modulus_kpa", source + " materials." + organ).get<double>();
+      mat.poisson_ratio = m.value("poisson_ratio", 0.495);
+      mat.density_kg_m3 = m.value("density_kg_m3", 1000.0);
+      mat.source = m.value("source", std::string("model file"));
+      mat.validate(source + " material " + organ);
+      materials[organ] = mat;
+    }
+    std::map<int, std::string> rigid;
+    TetMesh mesh = read_mesh_msh(mesh_path);
+    for (const auto& name : j.value("rigid_organs", std::vector<std::string>{"pubic_bone", "spine"}))
+      for (const auto& [id, organ] : mesh.organ_names)
+        if (organ == name) rigid[id] = organ;
+    MeshModelOptions options;
+    options.outer_boundary_penalty_mN_per_mm = j.value("outer_boundary_penalty_mN_per_mm", 0.0);
+    ScenarioModel model = scenario_model_from_mesh(std::move(mesh), read_node_sets(sets_path), materials,
+                                                   rigid, options, source);
+    if (j.contains("formulation"))
+      model.formulation = element_formulation_from_string(j.at("formulation").get<std::string>());
+    return model;
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(fmt::format("{}: {}", source, e.what()));
+  }
+}
+
+ScenarioModel make_lumen_box_model(const LumenBoxOptions& o) {
+  BoxMeshOptions box;
+  box.size_mm = o.size_mm;
+  box.nx = o.nx;
+  box.ny = o.ny;
+  box.nz = o.nz;
+  const TetMesh full = make_box_tet_mesh(box);
+  auto radial = [&](const Eigen::Vector3d& x) {
+    return std::hypot(x.x() - o.lumen_centre_xy_mm.x(), x.y() - o.lumen_centre_xy_mm.y());
+  };
+  TetMesh mesh;
+  std::vector<int> new_index(full.nodes.size(), -1);
+  for (std::size_t t = 0; t < full.tets.size(); ++t) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int n : full.tets[t]) c += 0.25 * full.nodes[n];
+    if (radial(c) < o.lumen_radius_mm) continue;
+    std::array<int, 4> tet{};
+    for (int a = 0; a < 4; ++a) {
+      int& idx = new_index[full.tets[t][a]];
+      if (idx < 0) {
+        idx = static_cast<int>(mesh.nodes.size());
+        mesh.nodes.push_back(full.nodes[full.tets[t][a]]);
+      }
+      tet[a] = idx;
+    }
+    mesh.tets.push_back(tet);
+    mesh.tet_organ.push_back(c.y() > o.prostate_from_y_mm ? 2 : 1);
+  }
+  mesh.organ_names = {{1, "adipose"}, {2, "prostate"}};
+
+  ScenarioModel model;
+  model.source = "lumen box";
+  auto material = [&](double e) {
+    Material m;
+    m.young_modulus_kpa = e;
+    m.poisson_ratio = o.poisson_ratio;
+    m.source = "lumen box";
+    return m;
+  };
+  model.materials = {{1, material(o.adipose_young_kpa)}, {2, material(o.prostate_young_kpa)}};
+  std::vector<int> fixed, lumen, outer;
+  for (std::size_t n = 0; n < mesh.nodes.size(); ++n)
+    if (std::abs(mesh.nodes[n].y() - o.size_mm.y()) < 1e-9) fixed.push_back(static_cast<int>(n));
+  std::set<int> lumen_set, outer_set;
+  const double cell = std::max({o.size_mm.x() / o.nx, o.size_mm.y() / o.ny, o.size_mm.z() / o.nz});
+  for (const auto& tri : boundary_triangles(mesh, {})) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int n : tri.nodes) c += mesh.nodes[n] / 3.0;
+    bool on_box = false;
+    for (int a = 0; a < 3; ++a)
+      on_box = on_box || std::abs(tri.outward_normal[a]) > 1.0 - 1e-9;
+    const bool near_axis = radial(c) < o.lumen_radius_mm + cell;
+    (near_axis && !(on_box && (std::abs(c.z()) < 1e-9 || std::abs(c.z() - o.size_mm.z()) < 1e-9)) ? lumen_set
+                                                                                                  : outer_set)
+        .insert(tri.nodes.begin(), tri.nodes.end());
+  }
+  model.node_sets.sets["rigid:bone"] = fixed;
+  model.node_sets.sets["rectal_lumen"] = std::vector<int>(lumen_set.begin(), lumen_set.end());
+  model.node_sets.sets["outer_boundary"] = std::vector<int>(outer_set.begin(), outer_set.end());
+  model.fixed_nodes = fixed;
+  model.mesh = std::move(mesh);
+  return model;
+}
+
+}  // namespace prostasim

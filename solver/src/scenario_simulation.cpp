@@ -1,0 +1,202 @@
+#include "prostasim/solver/scenario_simulation.hpp"
+
+#include <algorithm>
+
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/stage.hpp"
+#include "prostasim/solver/condensed_tissue.hpp"
+#include "prostasim/solver/simulation_output.hpp"
+#include "prostasim/solver/vtu_series.hpp"
+
+namespace prostasim {
+namespace {
+
+nlohmann::json vec(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
+
+std::unique_ptr<TissueBackend> make_backend(const ElasticBody& body, const ScenarioModel& model,
+                                            const ScenarioSettings& s) {
+  if (s.mode == SimulationMode::dynamic) {
+    DynamicTissueOptions o;
+    o.integrator.time_step_s = s.time_step_s;
+    o.integrator.mass = s.mass;
+    o.integrator.rayleigh_alpha_per_s = s.rayleigh_alpha_per_s;
+    o.integrator.rayleigh_beta_s = s.rayleigh_beta_s;
+    return std::make_unique<DynamicTissue>(body, model.fixed_nodes, o);
+  }
+  CondensedTissueOptions o;
+  o.time_step_s = s.time_step_s;
+  o.lazy_responses = s.mode == SimulationMode::quasi_static;
+  return std::make_unique<CondensedTissue>(body, model.fixed_nodes, o);
+}
+
+}  // namespace
+
+SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettings& settings,
+                                const std::vector<MarkerDefinition>& marker_definitions,
+                                const SimulationOptions& options) {
+  Stopwatch total;
+  SimulationResult result;
+  nlohmann::json warnings = nlohmann::json::array();
+
+  // Body and tissue backend.
+  Stopwatch setup;
+  ScenarioModel const* m = &model;
+  ElasticBodyOptions body_options;
+  body_options.formulation = settings.formulation.value_or(model.formulation);
+  ElasticBody body(model.mesh, model.materials, model.rigid_organs, body_options);
+  body.set_node_springs(model.springs);
+  auto tissue = make_backend(body, *m, settings);
+
+  // Markers and actors.
+  result.markers = embed_markers(model.mesh, marker_definitions, settings.marker_projection_tolerance_mm,
+                                 "markers");
+  std::vector<int> marker_nodes;
+  for (const auto& em : result.markers) {
+    marker_nodes.insert(marker_nodes.end(), em.point.nodes.begin(), em.point.nodes.end());
+    if (em.point.projection_distance_mm > 0.0)
+      warnings.push_back(fmt::format("marker {} lies {:.3f} mm outside the mesh: projected onto tetrahedron {}",
+                                     em.marker.id, em.point.projection_distance_mm, em.point.tet));
+  }
+  std::vector<std::unique_ptr<ScenarioActor>> owned;
+  GuideActor* guide = nullptr;
+  const GuideTrajectory trajectory = make_guide_trajectory(settings);
+  if (settings.guide.enabled) {
+    result.guide = place_guide(model, settings);
+    auto actor = std::make_unique<GuideActor>(result.guide.geometry, settings.guide.travel_direction,
+                                              trajectory, result.guide.surface, settings.guide.contact);
+    guide = actor.get();
+    owned.push_back(std::move(actor));
+  }
+  std::vector<ScenarioActor*> actors;
+  for (auto& a : owned) actors.push_back(a.get());
+  ScenarioRunner runner(*tissue, actors, settings.gauss_seidel);
+  runner.initialize(marker_nodes);
+  const double setup_s = setup.seconds();
+
+  auto record_markers = [&]() {
+    std::vector<Eigen::Vector3d> d;
+    for (const auto& em : result.markers) {
+      Eigen::Vector3d u = Eigen::Vector3d::Zero();
+      for (int a = 0; a < 4; ++a) u += em.point.weights[a] * tissue->displacement(em.point.nodes[a]);
+      d.push_back(u);
+    }
+    result.time_s.push_back(tissue->time_s());
+    result.marker_displacement_mm.push_back(std::move(d));
+  };
+
+  std::unique_ptr<VtuSeries> series;
+  const bool write = !options.out_dir.empty();
+  if (write) {
+    std::filesystem::create_directories(options.out_dir);
+    if (settings.vtu_every > 0) series = std::make_unique<VtuSeries>(options.out_dir, "fields", model.mesh);
+  }
+  auto write_field = [&]() {
+    if (series) series->add(tissue->time_s(), tissue->full_displacement());
+  };
+
+  // Steps.
+  record_markers();
+  write_field();
+  const int steps = settings.step_count(trajectory.end_time_s());
+  Stopwatch stepping;
+  for (int k = 1; k <= steps; ++k) {
+    StepRecord r = runner.step();
+    record_markers();
+    if (series && (k % settings.vtu_every == 0 || k == steps)) write_field();
+    if (options.on_step) options.on_step(r);
+    result.steps.push_back(std::move(r));
+  }
+  const double stepping_s = stepping.seconds() - (series ? series->seconds_writing() : 0.0);
+  result.run = runner.summary();
+  result.tissue_timings = tissue->timings();
+  result.final_displacement_mm = tissue->full_displacement();
+  if (result.run.unconverged_steps > 0)
+    warnings.push_back(fmt::format(
+        "Gauss-Seidel did not reach {} mm in {} of {} steps (first at step {}, worst violation {:.3e} mm)",
+        settings.gauss_seidel.tolerance, result.run.unconverged_steps, result.run.steps,
+        result.run.first_unconverged_step, result.run.worst_gs_residual_mm));
+
+  // Summary.
+  nlohmann::json& s = result.summary;
+  s["scenario"] = settings.name;
+  s["mode"] = tissue->name();
+  s["formulation"] = to_string(body.formulation());
+  s["model"] = model.source;
+  s["nodes"] = model.mesh.nodes.size();
+  s["tetrahedra"] = model.mesh.tets.size();
+  s["fixed_nodes"] = model.fixed_nodes.size();
+  s["steps"] = steps;
+  s["time_step_s"] = settings.time_step_s;
+  s["end_time_s"] = tissue->time_s();
+  const TissueTimings& tt = result.tissue_timings;
+  const double per_step = steps > 0 ? 1.0 / steps : 0.0;
+  s["timings"] = {
+      {"total_s", 0.0},
+      {"setup_s", setup_s},
+      {"initialize_s", tt.initialize_s},
+      {"stepping_s", stepping_s},
+      {"steps_per_s", stepping_s > 0 ? steps / stepping_s : 0.0},
+      {"solve_s", result.run.solve_s},
+      {"constraint_resolution_s", result.run.constraint_s},
+      {"per_step_solve_ms", 1e3 * result.run.solve_s * per_step},
+      {"per_step_constraint_ms", 1e3 * result.run.constraint_s * per_step},
+      {"gauss_seidel_s", result.run.gauss_seidel_s},
+      {"response_back_solves_s", tt.response_s},
+      {"response_columns", tt.response_columns},
+      {"compliance_s", tt.compliance_s},
+      {"correction_s", tt.correct_s},
+      {"field_output_s", series ? series->seconds_writing() : 0.0},
+      {"peak_memory_mib", 0.0}};
+  s["gauss_seidel"] = {{"tolerance_mm", settings.gauss_seidel.tolerance},
+                       {"max_iterations", settings.gauss_seidel.max_iterations},
+                       {"unconverged_steps", result.run.unconverged_steps},
+                       {"first_unconverged_step", result.run.first_unconverged_step},
+                       {"worst_residual_mm", result.run.worst_gs_residual_mm},
+                       {"max_iterations_used", result.run.max_gs_iterations},
+                       {"max_rows", result.run.max_rows}};
+  nlohmann::json final_markers = nlohmann::json::array();
+  for (std::size_t i = 0; i < result.markers.size(); ++i) {
+    const Eigen::Vector3d d = result.marker_displacement_mm.back()[i];
+    final_markers.push_back({{"marker", result.markers[i].marker.id},
+                             {"reference_mm", vec(result.markers[i].marker.position_mm)},
+                             {"displacement_mm", vec(d)},
+                             {"magnitude_mm", d.norm()},
+                             {"tetrahedron", result.markers[i].point.tet},
+                             {"projection_distance_mm", result.markers[i].point.projection_distance_mm}});
+  }
+  s["final_markers"] = final_markers;
+  if (guide) {
+    nlohmann::json g = guide->summary();
+    g["radius_mm"] = result.guide.geometry.radius_mm;
+    g["length_mm"] = result.guide.geometry.length_mm;
+    g["initial_tip_mm"] = vec(result.guide.geometry.tip_mm);
+    g["axis"] = vec(result.guide.geometry.axis);
+    g["travel_direction"] = vec(settings.guide.travel_direction.normalized());
+    g["placement_shift_mm"] = result.guide.shift_mm;
+    g["max_penetration_mm"] = guide->max_penetration_mm();
+    s["guide"] = g;
+    s["max_penetration_mm"] = guide->max_penetration_mm();
+  }
+  s["settings"] = to_json(settings);
+  s["provenance"] = options.provenance;
+
+  if (write) {
+    write_markers_csv(options.out_dir / "markers.csv", result.time_s, result.markers,
+                      result.marker_displacement_mm);
+    write_force_csv(options.out_dir / "force.csv", result.steps, guide ? 0 : -1);
+    s["outputs"] = {{"markers", "markers.csv"}, {"force", "force.csv"},
+                    {"fields", series ? nlohmann::json("fields.pvd") : nlohmann::json()},
+                    {"vtu_files", series ? series->size() : 0}};
+  }
+  s["warnings"] = warnings;
+  result.total_s = total.seconds();
+  s["timings"]["total_s"] = result.total_s;
+  s["timings"]["peak_memory_mib"] = peak_memory_mib();
+  if (write) write_json_atomic(options.out_dir / "summary.json", s);
+  return result;
+}
+
+}  // namespace prostasim

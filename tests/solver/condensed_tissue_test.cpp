@@ -1,0 +1,96 @@
+// Constraint responses from cached node columns against the solver's own compliance path
+// (ConstraintRows + compute_compliance, an independent assembly of H and of A^-1 H^T), and the
+// condensed static tissue against a direct static solve.
+#include <gtest/gtest.h>
+
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/solver/condensed_tissue.hpp"
+#include "prostasim/solver/constraint_compliance.hpp"
+#include "prostasim/solver/dirichlet_boundary.hpp"
+#include "prostasim/solver/scenario_model.hpp"
+#include "prostasim/solver/static_solver.hpp"
+#include "prostasim/solver/system_assembler.hpp"
+
+using namespace prostasim;
+
+namespace {
+std::vector<TissueTerm> some_terms(const ScenarioModel& model) {
+  // Points on the lumen surface in varied directions, some sharing nodes.
+  const auto& lumen = model.node_set("rectal_lumen");
+  std::vector<TissueTerm> terms;
+  for (int k = 0; k < 6; ++k) {
+    TissueTerm t;
+    t.row = k;
+    t.count = k % 2 ? 1 : 3;
+    for (int a = 0; a < t.count; ++a) {
+      t.nodes[a] = lumen[(7 * k + 3 * a) % lumen.size()];
+      t.weights[a] = 1.0 / t.count;
+    }
+    t.direction = Eigen::Vector3d(std::cos(k), std::sin(k), 0.3 * k).normalized();
+    terms.push_back(t);
+  }
+  return terms;
+}
+}  // namespace
+
+TEST(NodeResponseCache, ComplianceMatchesConstraintRowsPath) {
+  const ScenarioModel model = make_lumen_box_model();
+  auto body = model.make_body();
+  const DofMap dofs = DofMap::from_constrained_nodes(body->node_count(), model.fixed_nodes);
+  SystemAssembler assembler(*body, dofs);
+  SparseMatrix K = assembler.make_matrix();
+  assembler.assemble_stiffness(Eigen::VectorXd::Zero(body->dof_count()), K);
+  auto factor = make_sparse_cholesky();
+  ASSERT_TRUE(factor->factorise(K).ok());
+
+  const auto terms = some_terms(model);
+  NodeResponseCache cache(*factor, dofs, true);
+  cache.ensure(term_nodes(terms));
+  const Eigen::MatrixXd W = cache.compliance(terms, static_cast<int>(terms.size()));
+
+  ConstraintRows rows(dofs);
+  for (const auto& t : terms)
+    rows.add_point(std::vector<int>(t.nodes.begin(), t.nodes.begin() + t.count),
+                   std::vector<double>(t.weights.begin(), t.weights.begin() + t.count), t.direction);
+  const ComplianceResult reference = compute_compliance(*factor, rows.matrix());
+  ASSERT_TRUE(reference.summary.ok());
+  EXPECT_LT((W - reference.compliance).norm(), 1e-10 * reference.compliance.norm());
+
+  // The correction C lambda from cached columns equals A^-1 H^T lambda.
+  const Eigen::VectorXd lambda = Eigen::VectorXd::LinSpaced(static_cast<int>(terms.size()), 0.5, 3.0);
+  const Eigen::VectorXd f = cache.slot_forces(terms, lambda);
+  Eigen::VectorXd du = Eigen::VectorXd::Zero(dofs.free_count());
+  for (int j = 0; j < f.size(); ++j) du += f[j] * cache.columns().col(j);
+  EXPECT_LT((du - reference.response * lambda).norm(), 1e-10 * du.norm());
+}
+
+TEST(CondensedTissue, ForcesGiveTheStaticSolution) {
+  const ScenarioModel model = make_lumen_box_model();
+  auto body = model.make_body();
+  const auto terms = some_terms(model);
+  CondensedTissue tissue(*body, model.fixed_nodes, {});
+  tissue.declare_nodes(term_nodes(terms), {});
+  ASSERT_TRUE(tissue.initialize().ok());
+  ASSERT_TRUE(tissue.predict().ok());
+  const Eigen::VectorXd lambda = Eigen::VectorXd::LinSpaced(static_cast<int>(terms.size()), 1.0, 2.0);
+  tissue.correct(terms, lambda);
+  tissue.commit();
+
+  // Independent: static solve with the nodal forces H^T lambda.
+  Eigen::VectorXd load = Eigen::VectorXd::Zero(body->dof_count());
+  for (const auto& t : terms)
+    for (int a = 0; a < t.count; ++a) load.segment<3>(3 * t.nodes[a]) += t.weights[a] * t.direction * lambda[t.row];
+  DirichletBoundary boundary;
+  boundary.fixed_nodes = model.fixed_nodes;
+  const StaticResult reference = solve_static(*body, boundary, load);
+  ASSERT_TRUE(reference.summary.ok());
+  for (int n : term_nodes(terms))
+    EXPECT_LT((tissue.committed_displacement(n) - reference.displacement_mm.segment<3>(3 * n)).norm(),
+              1e-9 * reference.displacement_mm.norm());
+  EXPECT_LT((tissue.full_displacement() - reference.displacement_mm).norm(), 1e-9 * reference.displacement_mm.norm());
+  // Undeclared nodes are refused in the condensed mode.
+  const std::vector<int> declared = term_nodes(terms);
+  int undeclared = 0;
+  while (tissue.is_fixed(undeclared) || std::count(declared.begin(), declared.end(), undeclared)) ++undeclared;
+  EXPECT_THROW(tissue.displacement(undeclared), UsageError);
+}
