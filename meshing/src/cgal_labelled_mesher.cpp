@@ -1,6 +1,7 @@
 // The one translation unit that instantiates CGAL Mesh_3 on a labelled image.
 #include "cgal_labelled_mesher.hpp"
 
+#include <algorithm>
 #include <cstring>
 #include <iostream>
 #include <sstream>
@@ -67,8 +68,29 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
   CGAL::get_default_random() = CGAL::Random(p.seed);
   CGAL::Random domain_random(p.seed + 1);
   const CGAL::Image_3 cgal_image = make_padded_image(image);
+  CGAL::Image_3 weights;
+  if (p.label_smoothing_sigma_mm > 0) {
+    const std::array<std::int64_t, 3> padded{image.dims[0] + 2, image.dims[1] + 2, image.dims[2] + 2};
+    const auto* labels = static_cast<const std::uint8_t*>(cgal_image.data());
+    const std::vector<std::uint8_t> w =
+        label_weights(std::vector<std::uint8_t>(labels, labels + cgal_image.size()), padded,
+                      image.spacing_mm, p.label_smoothing_sigma_mm);
+    _image* raw = _createImage(padded[0], padded[1], padded[2], 1, image.spacing_mm[0],
+                               image.spacing_mm[1], image.spacing_mm[2], 1, WK_FIXED, SGN_UNSIGNED);
+    PROSTASIM_CHECK(raw != nullptr, InternalError, "cannot allocate the CGAL weights image");
+    raw->tx = cgal_image.image()->tx;
+    raw->ty = cgal_image.image()->ty;
+    raw->tz = cgal_image.image()->tz;
+    std::memcpy(raw->data, w.data(), w.size());
+    weights = CGAL::Image_3(raw);
+  }
   const MeshDomain domain =
-      MeshDomain::create_labeled_image_mesh_domain(cgal_image, params::p_rng = &domain_random);
+      p.label_smoothing_sigma_mm > 0
+          ? MeshDomain::create_labeled_image_mesh_domain(cgal_image, params::weights = weights,
+                                                         params::relative_error_bound = 1e-6,
+                                                         params::p_rng = &domain_random)
+          : MeshDomain::create_labeled_image_mesh_domain(cgal_image,
+                                                         params::p_rng = &domain_random);
 
   const double cell_size = p.cell_size_mm > 0 ? p.cell_size_mm : 0.0;
   const Criteria criteria(params::facet_angle = p.facet_angle_deg,
@@ -101,16 +123,21 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
                                   params::max_iteration_number = o.smoothing_iterations);
         out.odt_seconds = watch.seconds();
       }
-      if (o.perturb) {
-        watch.reset();
-        CGAL::perturb_mesh_3(c3t3, domain, params::time_limit = 0,
+      // Why rounds: the perturber gives up on a sliver it cannot lift in one pass; after
+      // exudation changed the neighbourhood a second pass often can.
+      for (int round = 0; round < std::max(1, o.rounds); ++round) {
+        if (o.perturb) {
+          watch.reset();
+          CGAL::perturb_mesh_3(c3t3, domain, params::time_limit = 0,
+                               params::sliver_bound = o.sliver_bound_deg);
+          out.perturb_seconds += watch.seconds();
+        }
+        if (o.exude) {
+          watch.reset();
+          CGAL::exude_mesh_3(c3t3, params::time_limit = 0,
                              params::sliver_bound = o.sliver_bound_deg);
-        out.perturb_seconds = watch.seconds();
-      }
-      if (o.exude) {
-        watch.reset();
-        CGAL::exude_mesh_3(c3t3, params::time_limit = 0, params::sliver_bound = o.sliver_bound_deg);
-        out.exude_seconds = watch.seconds();
+          out.exude_seconds += watch.seconds();
+        }
       }
     }
   }

@@ -21,6 +21,7 @@ struct CgalRunParameters {
   double facet_angle_deg = 30.0;
   double cell_radius_edge_ratio = 3.0;
   double cell_size_mm = 0.0;  // <= 0: no cell size bound
+  double label_smoothing_sigma_mm = 0.0;  // > 0: weighted labelled domain (smooth boundaries)
   bool optimise = true;
   MeshOptimisation optimisation;
   unsigned seed = 1;
@@ -51,6 +52,11 @@ struct RawComplex {
 // voxel outside it, like its voxels do), initialises the triangulation from the labelled image
 // (every connected component gets seed points, so small organs are not missed), refines, and
 // optimises when asked. Deterministic for a given seed.
+// Weights for CGAL's weighted labelled-image domain (one uint8 per voxel, same layout).
+std::vector<std::uint8_t> label_weights(const std::vector<std::uint8_t>& labels,
+                                        const std::array<std::int64_t, 3>& dims,
+                                        const std::array<double, 3>& spacing_mm, double sigma_mm);
+
 RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParameters& parameters);
 
 }  // namespace prostasim::detail

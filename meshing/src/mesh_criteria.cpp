@@ -14,6 +14,7 @@ nlohmann::json to_json(const MeshCriteria& c) {
           {"facet_angle_deg", c.facet_angle_deg},
           {"cell_radius_edge_ratio", c.cell_radius_edge_ratio},
           {"cell_size_mm", c.cell_size_mm},
+          {"label_smoothing_sigma_mm", c.label_smoothing_sigma_mm},
           {"target_tet_count", c.target_tet_count},
           {"target_tolerance", c.target_tolerance}};
 }
@@ -24,7 +25,8 @@ nlohmann::json to_json(const MeshOptimisation& o) {
           {"smoothing_iterations", o.smoothing_iterations},
           {"perturb", o.perturb},
           {"exude", o.exude},
-          {"sliver_bound_deg", o.sliver_bound_deg}};
+          {"sliver_bound_deg", o.sliver_bound_deg},
+          {"rounds", o.rounds}};
 }
 
 void validate(const MeshSettings& settings) {
@@ -44,6 +46,9 @@ void validate(const MeshSettings& settings) {
                       "(got {})", c.cell_radius_edge_ratio));
   require(std::isfinite(c.cell_size_mm),
           fmt::format("cell_size_mm must be a number (got {})", c.cell_size_mm));
+  require(c.label_smoothing_sigma_mm >= 0 && c.label_smoothing_sigma_mm <= 10,
+          fmt::format("label_smoothing_sigma_mm must be in [0, 10] (got {})",
+                      c.label_smoothing_sigma_mm));
   if (c.cell_size_mm <= 0) {
     require(c.target_tet_count >= 100 && c.target_tet_count <= 3000000,
             fmt::format("target_tet_count must be in [100, 3000000] (got {})", c.target_tet_count));
@@ -53,6 +58,8 @@ void validate(const MeshSettings& settings) {
   const MeshOptimisation& o = settings.optimisation;
   require(o.sliver_bound_deg >= 0 && o.sliver_bound_deg < 70,
           fmt::format("sliver_bound_deg must be in [0, 70) (got {})", o.sliver_bound_deg));
+  require(o.rounds >= 1 && o.rounds <= 10,
+          fmt::format("optimisation rounds must be in [1, 10] (got {})", o.rounds));
   require(o.smoothing_iterations >= 1 && o.smoothing_iterations <= 1000,
           fmt::format("smoothing_iterations must be in [1, 1000] (got {})",
                       o.smoothing_iterations));

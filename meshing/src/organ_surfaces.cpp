@@ -7,6 +7,7 @@
 #include <set>
 #include <sstream>
 
+#include <Eigen/Geometry>
 #include <fmt/format.h>
 
 #include "prostasim/pipeline/atomic_file.hpp"

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include <Eigen/Dense>
+#include <Eigen/Geometry>
 #include <fmt/format.h>
 
 #include "cgal_labelled_mesher.hpp"
@@ -16,7 +17,10 @@ namespace {
 
 std::array<double, 3> column_norms(const ImageGeometry& g) {
   const Eigen::Matrix3d a = g.voxel_to_world.topLeftCorner<3, 3>();
-  return {a.col(0).norm(), a.col(1).norm(), a.col(2).norm()};
+  // Why snap to 1e-6 mm: a rotated affine carries float noise in its column norms, and the mesher
+  // would turn 2.0000000000000004 mm into a different mesh than 2 mm.
+  auto snap = [](double v) { return std::round(v * 1e6) / 1e6; };
+  return {snap(a.col(0).norm()), snap(a.col(1).norm()), snap(a.col(2).norm())};
 }
 
 detail::LabelledVoxels to_cgal_voxels(const LabelImage& labels) {
@@ -75,6 +79,7 @@ detail::CgalRunParameters run_parameters(const MeshCriteria& c, double cell_size
   p.facet_angle_deg = c.facet_angle_deg;
   p.cell_radius_edge_ratio = c.cell_radius_edge_ratio;
   p.cell_size_mm = cell_size_mm;
+  p.label_smoothing_sigma_mm = c.label_smoothing_sigma_mm;
   return p;
 }
 
@@ -140,15 +145,17 @@ VolumeMeshResult to_world(const detail::RawComplex& raw, const LabelImage& label
     const Eigen::Vector3d normal = (mesh.nodes[key[1]] - p0).cross(mesh.nodes[key[2]] - p0);
     if (normal.dot(mesh.nodes[inside.opposite] - p0) > 0) std::swap(lf.nodes[1], lf.nodes[2]);
     if (lf.outside_organ == 0) {
-      Eigen::Vector3d centroid_world = Eigen::Vector3d::Zero();
-      for (int k = 0; k < 3; ++k) centroid_world += mesh.nodes[key[k]] / 3.0;
-      const Eigen::Vector3d centroid =
-          (world_to_voxel * centroid_world.homogeneous()).head<3>();
+      // On a box face: near the face plane (in voxel units) and facing along that axis, so the
+      // lumen wall where it meets the box face stays lumen.
+      std::array<Eigen::Vector3d, 3> v;
+      for (int k = 0; k < 3; ++k) v[k] = (world_to_voxel * mesh.nodes[key[k]].homogeneous()).head<3>();
+      const Eigen::Vector3d centroid = (v[0] + v[1] + v[2]) / 3.0;
+      const Eigen::Vector3d normal = (v[1] - v[0]).cross(v[2] - v[0]).normalized();
       for (int axis = 0; axis < 3; ++axis) {
         const double upper = double(g.dims[axis] - 1) + 0.5;
-        if (std::abs(centroid[axis] + 0.5) < box_tolerance ||
-            std::abs(centroid[axis] - upper) < box_tolerance)
-          lf.on_image_box = true;
+        const bool near_face = std::abs(centroid[axis] + 0.5) < box_tolerance ||
+                               std::abs(centroid[axis] - upper) < box_tolerance;
+        if (near_face && std::abs(normal[axis]) > 0.7) lf.on_image_box = true;
       }
     }
     derived_pairs[key] = {std::min(organ0, organ1), std::max(organ0, organ1)};
@@ -174,13 +181,30 @@ void require_every_organ_meshed(const VolumeMeshResult& result, const OrganTable
                                 const MeshCriteria& c, const std::string& source,
                                 bool need_tets) {
   std::map<int, long long> tets, facets;
-  for (int id : result.mesh.tet_organ) ++tets[id];
+  std::map<int, double> volume;
+  for (std::size_t t = 0; t < result.mesh.tets.size(); ++t) {
+    const auto& tet = result.mesh.tets[t];
+    const auto& n = result.mesh.nodes;
+    ++tets[result.mesh.tet_organ[t]];
+    volume[result.mesh.tet_organ[t]] +=
+        (n[tet[1]] - n[tet[0]]).dot((n[tet[2]] - n[tet[0]]).cross(n[tet[3]] - n[tet[0]])) / 6.0;
+  }
   for (const auto& f : result.facets) ++facets[f.inside_organ], ++facets[f.outside_organ];
   for (const auto& organ : organs.organs()) {
     const long long n = need_tets ? tets[organ.id] : facets[organ.id];
-    if (n > 0) continue;
     const auto it = result.organ_voxel_volume_mm3.find(organ.id);
     const double voxel_cm3 = it == result.organ_voxel_volume_mm3.end() ? 0.0 : it->second / 1000.0;
+    if (n > 0 && need_tets && voxel_cm3 > 0) {
+      // An organ thinner than the sizes comes out as a few tetrahedra of the wrong volume.
+      const double error = volume[organ.id] / 1000.0 / voxel_cm3 - 1;
+      PROSTASIM_CHECK(std::abs(error) <= 0.5, InputError,
+                      fmt::format("{}: organ '{}' (id {}) is too small or thin for facet_size_mm "
+                                  "{} / facet_distance_mm {}: its {} tetrahedra hold {:.2f} cm^3 "
+                                  "against {:.2f} cm^3 of voxels; lower the sizes or clean the "
+                                  "label map", source, organ.name, organ.id, c.facet_size_mm,
+                                  c.facet_distance_mm, n, volume[organ.id] / 1000.0, voxel_cm3));
+    }
+    if (n > 0) continue;
     throw InputError(fmt::format(
         "{}: organ '{}' (id {}, {:.2f} cm^3 of voxels) got no {} : too small or thin for "
         "facet_size_mm {} / facet_distance_mm {}; lower the sizes or clean the label map",
@@ -331,7 +355,10 @@ VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable&
   validate(settings);
   check_label_image_for_meshing(labels, organs, settings.criteria, source);
   auto p = run_parameters(criteria, 0.0);
-  p.cell_radius_edge_ratio = 0.0;  // no cell criteria: only the boundary complex matters
+  // Why a radius-edge bound without a size bound: cheap, and cells that well shaped classify the
+  // boundary complex cleanly where organs meet the image border (without any cell criterion,
+  // non-manifold rims appeared there).
+  p.cell_radius_edge_ratio = 2.0;
   p.optimise = false;
   p.seed = seed;
   const detail::RawComplex raw = detail::mesh_labelled_voxels(to_cgal_voxels(labels), p);

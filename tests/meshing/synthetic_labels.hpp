@@ -20,16 +20,18 @@ inline OrganTable canonical_organs() {
   return t;
 }
 
-// A coarse pelvis in a box of about 100 x 90 x 80 mm: adipose filling the box, a prostate sphere,
+// A coarse pelvis in a box of 100 x 96 x 80 mm: adipose filling the box, a prostate sphere,
 // a bladder sphere above it, a rectal-wall tube behind the prostate running through the whole box
 // along k with a label-0 lumen inside, a pubic-bone block in front and a spine block at the back.
 // Labels are set from the body position of each voxel centre (mm from the box corner), so the
 // voxel size changes only the sampling. `voxel_to_world` maps voxel indices to world; by default
 // a plain diagonal scaling.
+// With tube_through_box false the rectal tube stops 6 mm short of the top and bottom faces.
 inline LabelImage synthetic_pelvis(double voxel_mm = 2.0,
-                                   const Eigen::Matrix4d* voxel_to_world = nullptr) {
+                                   const Eigen::Matrix4d* voxel_to_world = nullptr,
+                                   bool tube_through_box = true) {
   LabelImage image;
-  const double size[3] = {100, 90, 80};
+  const double size[3] = {100, 96, 80};
   auto& g = image.geometry;
   for (int a = 0; a < 3; ++a) g.dims[a] = static_cast<std::int64_t>(std::lround(size[a] / voxel_mm));
   g.spacing_mm = {voxel_mm, voxel_mm, voxel_mm};
@@ -42,16 +44,19 @@ inline LabelImage synthetic_pelvis(double voxel_mm = 2.0,
       for (std::int64_t i = 0; i < g.dims[0]; ++i) {
         const Eigen::Vector3d p((i + 0.5) * voxel_mm, (j + 0.5) * voxel_mm, (k + 0.5) * voxel_mm);
         int label = 1;
-        const Eigen::Vector3d prostate(50, 45, 35);
-        const Eigen::Vector3d bladder(50, 42, 62);
-        const double tube = std::hypot(p.x() - 50, p.y() - 70);
-        if ((p - prostate).norm() < 17) label = 2;
-        else if ((p - bladder).norm() < 16) label = 3;
+        // Gaps between organs are at least 5 mm: thinner layers than the facet size come out
+        // pinched (non-manifold), as the stage would then report.
+        const Eigen::Vector3d prostate(50, 38, 35);
+        const Eigen::Vector3d bladder(50, 38, 62);
+        const bool in_tube_span = tube_through_box || (p.z() > 6 && p.z() < 74);
+        const double tube = in_tube_span ? std::hypot(p.x() - 50, p.y() - 70) : 1e9;
+        if ((p - prostate).norm() < 15) label = 2;
+        else if ((p - bladder).norm() < 15) label = 3;
         else if (tube < 7) label = 0;                     // rectal lumen (a hole through the body)
-        else if (tube < 13) label = 4;                    // rectal wall
-        else if (p.y() < 22 && p.y() > 8 && std::abs(p.x() - 50) < 28 && p.z() > 20 && p.z() < 45)
+        else if (tube < 12) label = 4;                    // rectal wall
+        else if (p.y() < 18 && p.y() > 4 && std::abs(p.x() - 50) < 28 && p.z() > 20 && p.z() < 45)
           label = 5;                                      // pubic bone block
-        else if (p.y() > 84 - 0.01 && std::abs(p.x() - 50) < 15 && p.z() > 10 && p.z() < 70)
+        else if (p.y() > 88 && std::abs(p.x() - 50) < 15 && p.z() > 10 && p.z() < 70)
           label = 6;                                      // spine slab at the back face
         image.at(i, j, k) = label;
       }

@@ -13,11 +13,18 @@ namespace prostasim {
 // circumradius of the tetrahedra.
 struct MeshCriteria {
   double facet_size_mm = 4.5;
-  double facet_distance_mm = 1.0;
+  // Why 0.7 and 2: on the default phantom, facet distance 1.0 lost 3.4% of the prostate and
+  // 4.9% of the pubic bone (chords of convex boundaries); 0.7 keeps every organ within 2.6%.
+  // Radius-edge 2 (instead of CGAL's usual 3) leaves the perturber fewer slivers: 12.5 degrees
+  // minimum dihedral against 10.9 (see docs/benchmarks/meshing.md).
+  double facet_distance_mm = 0.7;
   double facet_angle_deg = 30.0;        // CGAL guarantees termination only up to 30
-  double cell_radius_edge_ratio = 3.0;  // and only from 2 up
+  double cell_radius_edge_ratio = 2.0;  // and only from 2 up
   // <= 0: chosen by the mesher so the mesh has target_tet_count tetrahedra (within tolerance).
   double cell_size_mm = 0.0;
+  // > 0: organ boundaries follow Gaussian-smoothed label indicators (CGAL's weighted labelled
+  // domain) instead of the voxel staircase; 0: plain labelled image.
+  double label_smoothing_sigma_mm = 0.0;
   std::int64_t target_tet_count = 35000;
   double target_tolerance = 0.10;  // relative
 };
@@ -31,6 +38,7 @@ struct MeshOptimisation {
   bool perturb = true;
   bool exude = true;
   double sliver_bound_deg = 14.0;  // perturb/exude aim to lift every dihedral angle above this
+  int rounds = 2;                  // perturb + exude passes
 };
 
 struct MeshSettings {

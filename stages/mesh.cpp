@@ -1,0 +1,131 @@
+// prostasim-mesh: a multi-material tetrahedral mesh of the cleaned label map (CGAL Mesh_3).
+//   prostasim-mesh --labels labels_clean.nii.gz --organs organs.csv --out-dir mesh/
+// Writes mesh.msh (gmsh MSH 4.1, physical groups named after organs), mesh.vtu (cell data
+// "organ"), node_sets.json, mesh_quality.json and mesh_quality.txt. By default the cell size is
+// chosen so the mesh has --target-tets tetrahedra (within --target-tolerance).
+#include <filesystem>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "prostasim/meshing/mesh_io.hpp"
+#include "prostasim/meshing/mesh_quality.hpp"
+#include "prostasim/meshing/node_sets.hpp"
+#include "prostasim/meshing/volume_mesher.hpp"
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/stage.hpp"
+#include "prostasim/segmentation/nifti_io.hpp"
+#include "prostasim/segmentation/organ_table.hpp"
+
+namespace fs = std::filesystem;
+using namespace prostasim;
+
+int main(int argc, char** argv) {
+  return run_stage("mesh", [&] {
+    // 1. Options: one criteria struct, the optimisers, the seed.
+    CLI::App app{"Tetrahedral multi-material mesh of a cleaned label map"};
+    std::string labels_path, organs_path, out_dir;
+    MeshSettings settings;
+    MeshCriteria& c = settings.criteria;
+    MeshOptimisation& o = settings.optimisation;
+    bool optimise = true;
+    app.add_option("--labels", labels_path, "cleaned label map (canonical organ ids)")->required();
+    app.add_option("--organs", organs_path, "organ table (id,organ,kind)")->required();
+    app.add_option("--out-dir", out_dir, "folder for the mesh files")->required();
+    app.add_option("--facet-size-mm", c.facet_size_mm, "CGAL facet size (surface ball radius)");
+    app.add_option("--facet-distance-mm", c.facet_distance_mm, "max facet-to-boundary distance");
+    app.add_option("--facet-angle-deg", c.facet_angle_deg, "min facet angle (<= 30)");
+    app.add_option("--cell-radius-edge-ratio", c.cell_radius_edge_ratio, "max radius-edge ratio");
+    app.add_option("--label-smoothing-sigma-mm", c.label_smoothing_sigma_mm,
+                   "smooth organ boundaries (Gaussian-weighted labels); 0 = voxel labels");
+    app.add_option("--cell-size-mm", c.cell_size_mm,
+                   "max tetrahedron circumradius; 0 = choose it to reach --target-tets");
+    app.add_option("--target-tets", c.target_tet_count, "target tetrahedron count");
+    app.add_option("--target-tolerance", c.target_tolerance, "relative tolerance on the count");
+    app.add_flag("!--no-optimise", optimise, "skip all mesh optimisation");
+    app.add_flag("--lloyd", o.lloyd, "Lloyd smoothing before perturb/exude");
+    app.add_flag("--odt", o.odt, "ODT smoothing before perturb/exude");
+    app.add_flag("!--no-perturb", o.perturb, "skip sliver perturbation");
+    app.add_flag("!--no-exude", o.exude, "skip sliver exudation");
+    app.add_option("--sliver-bound-deg", o.sliver_bound_deg, "perturb/exude dihedral target");
+    app.add_option("--optimisation-rounds", o.rounds, "perturb + exude passes");
+    app.add_option("--seed", settings.seed, "random seed (same input and seed, same mesh)");
+    try {
+      app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+      std::exit(app.exit(e));
+    } catch (const CLI::ParseError& e) {
+      throw UsageError(e.what());
+    }
+    nlohmann::json options = {{"labels", labels_path}, {"organs", organs_path},
+                              {"out_dir", out_dir},    {"optimise", optimise},
+                              {"seed", settings.seed}};
+    options.update(to_json(c));
+    options.update(to_json(o));
+    print_effective_options("mesh", options);
+    validate(settings);
+
+    // 2. Read the label map and the organ table.
+    print_step("mesh", 2, "Read the label map and the organ table");
+    const LabelImage labels = read_label_image(labels_path);
+    const OrganTable organs = OrganTable::read_csv(organs_path);
+
+    // 3. Mesh (cell-size search, then one optimised mesh); every organ must get elements.
+    print_step("mesh", 3, c.cell_size_mm > 0 ? "Mesh with the given cell size"
+                                             : fmt::format("Mesh to {} tetrahedra", c.target_tet_count));
+    Stopwatch watch;
+    const VolumeMeshResult result = mesh_label_image(labels, organs, settings, labels_path, optimise);
+    const double mesh_seconds = watch.seconds();
+    for (const auto& t : result.trials)
+      std::cout << fmt::format("  trial cell_size_mm {:.3f}: {} tets ({:.2f} s)\n", t.cell_size_mm,
+                               t.tets, t.seconds);
+
+    // 4. Quality, node sets; refuse a mesh with inverted elements before writing anything.
+    print_step("mesh", 4, "Quality report and node sets");
+    const MeshQuality quality =
+        compute_mesh_quality(result.mesh, result.facets, result.organ_voxel_volume_mm3);
+    PROSTASIM_CHECK(quality.inverted == 0, InternalError,
+                    fmt::format("{} inverted tetrahedra in the mesh", quality.inverted));
+    const NodeSets node_sets = build_node_sets(result.mesh, result.facets, organs);
+    nlohmann::json report = to_json(quality);
+    report["input"] = labels_path;
+    report["criteria"] = to_json(c);
+    report["criteria"]["cell_size_mm_used"] = result.cell_size_mm;
+    report["optimisation"] = to_json(o);
+    report["optimisation"]["enabled"] = optimise;
+    report["seed"] = settings.seed;
+    nlohmann::json trials = nlohmann::json::array();
+    for (const auto& t : result.trials)
+      trials.push_back({{"cell_size_mm", t.cell_size_mm}, {"tets", t.tets}, {"seconds", t.seconds}});
+    report["size_trials"] = trials;
+    report["cgal_patch_disagreements"] = result.patch_mismatches;
+    report["time_s"] = {{"total_meshing", mesh_seconds},       {"size_trials", result.trial_seconds},
+                        {"refine", result.refine_seconds},     {"lloyd", result.lloyd_seconds},
+                        {"odt", result.odt_seconds},           {"perturb", result.perturb_seconds},
+                        {"exude", result.exude_seconds}};
+    report["peak_memory_mib"] = peak_memory_mib();
+    nlohmann::json set_sizes;
+    for (const auto& [name, nodes] : node_sets.sets) set_sizes[name] = nodes.size();
+    report["node_set_sizes"] = set_sizes;
+    report["coordinates"] = "world millimetres, RAS (NIfTI world of the label map)";
+    std::string summary = quality_summary_text(quality);
+    summary += fmt::format("cell size {:.3f} mm; meshing {:.2f} s (trials {:.2f}, refine {:.2f}, "
+                           "perturb {:.2f}, exude {:.2f}); peak memory {:.0f} MiB\n",
+                           result.cell_size_mm, mesh_seconds, result.trial_seconds,
+                           result.refine_seconds, result.perturb_seconds, result.exude_seconds,
+                           peak_memory_mib());
+    for (const auto& [name, n] : set_sizes.items())
+      summary += fmt::format("node set {}: {} nodes\n", name, n.get<long long>());
+    std::cout << summary;
+
+    // 5. Write the files (each atomically).
+    print_step("mesh", 5, "Write mesh.msh, mesh.vtu, node_sets.json, mesh_quality.json/.txt");
+    const fs::path out(out_dir);
+    write_mesh_msh(out / "mesh.msh", result.mesh);
+    write_mesh_vtu(out / "mesh.vtu", result.mesh);
+    write_node_sets(out / "node_sets.json", node_sets);
+    write_text_atomic(out / "mesh_quality.txt", summary);
+    write_json_atomic(out / "mesh_quality.json", report);
+  });
+}

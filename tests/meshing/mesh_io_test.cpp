@@ -1,0 +1,135 @@
+// MSH / VTU / node-set files, checked by independent readers: the gmsh CLI and meshio.
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "prostasim/meshing/mesh_io.hpp"
+#include "prostasim/meshing/volume_mesher.hpp"
+#include "prostasim/pipeline/errors.hpp"
+#include "synthetic_labels.hpp"
+
+using namespace prostasim;
+namespace fs = std::filesystem;
+
+namespace {
+
+const TetMesh& small_mesh() {
+  static const TetMesh mesh = [] {
+    MeshSettings s;
+    s.criteria.cell_size_mm = 9.0;
+    // A mirrored affine: the written files must still hold positively oriented tetrahedra.
+    const Eigen::Matrix4d affine = prostasim::testing::oblique_affine(2.0, 15.0, true);
+    return mesh_label_image(prostasim::testing::synthetic_pelvis(2.0, &affine),
+                            prostasim::testing::canonical_organs(), s, "synthetic", false)
+        .mesh;
+  }();
+  return mesh;
+}
+
+fs::path scratch(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("prostasim_mesh_io_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  return dir / name;
+}
+
+std::string run(const std::string& command) {
+  std::string output;
+  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
+  if (!pipe) return output;
+  char buffer[4096];
+  while (std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
+  ::pclose(pipe);
+  return output;
+}
+
+}  // namespace
+
+TEST(MeshIo, MshRoundTripsThroughTheGmshApi) {
+  const fs::path path = scratch("roundtrip.msh");
+  write_mesh_msh(path, small_mesh());
+  const TetMesh back = read_mesh_msh(path);
+  const TetMesh& m = small_mesh();
+  ASSERT_EQ(back.nodes.size(), m.nodes.size());
+  EXPECT_EQ(back.tets, m.tets);
+  EXPECT_EQ(back.tet_organ, m.tet_organ);
+  double worst = 0;
+  for (std::size_t n = 0; n < m.nodes.size(); ++n)
+    worst = std::max(worst, (back.nodes[n] - m.nodes[n]).norm());
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_EQ(back.organ_names.at(5), "pubic_bone");
+  EXPECT_EQ(back.organ_names.at(4), "rectal_wall");
+  // No temporary file left beside it.
+  for (const auto& entry : fs::directory_iterator(path.parent_path()))
+    EXPECT_EQ(entry.path().filename().string().find(".roundtrip"), std::string::npos);
+}
+
+TEST(MeshIo, GmshCheckReportsNoErrorAndNoNegativeVolume) {
+  const fs::path path = scratch("check.msh");
+  write_mesh_msh(path, small_mesh());
+  const std::string out = run("gmsh " + path.string() + " -check");
+  EXPECT_NE(out.find("Info"), std::string::npos) << out;  // gmsh actually ran
+  EXPECT_EQ(out.find("rror"), std::string::npos) << out;
+  EXPECT_EQ(out.find("negative volume"), std::string::npos) << out;
+  EXPECT_NE(out.find(std::to_string(small_mesh().tet_count())), std::string::npos) << out;
+}
+
+TEST(MeshIo, GmshCheckCatchesAnInvertedTetrahedron) {
+  // The negative control: the grep above must be able to fail.
+  TetMesh bad = small_mesh();
+  std::swap(bad.tets[0][1], bad.tets[0][2]);
+  const fs::path path = scratch("inverted.msh");
+  write_mesh_msh(path, bad);
+  const std::string out = run("gmsh " + path.string() + " -check");
+  EXPECT_NE(out.find("negative volume"), std::string::npos) << out;
+}
+
+TEST(MeshIo, MeshioReadsMshAndVtuWithOrganDataIntact) {
+  const fs::path msh = scratch("meshio.msh"), vtu = scratch("meshio.vtu");
+  write_mesh_msh(msh, small_mesh());
+  write_mesh_vtu(vtu, small_mesh());
+  const fs::path script = scratch("read.py");
+  std::ofstream(script) << R"(import sys, meshio, numpy as np
+for path, key in ((sys.argv[1], 'gmsh:physical'), (sys.argv[2], 'organ')):
+    m = meshio.read(path)
+    organ = m.cell_data_dict[key]['tetra']
+    t = m.cells_dict['tetra']; p = m.points[t]
+    vol = np.einsum('ij,ij->i', p[:,1]-p[:,0], np.cross(p[:,2]-p[:,0], p[:,3]-p[:,0])) / 6
+    counts = ' '.join(f'{o}:{(organ == o).sum()}' for o in sorted(set(organ)))
+    print(path.split('.')[-1], len(m.points), len(t), counts, int((vol <= 0).sum()))
+m = meshio.read(sys.argv[1])
+print('names', ' '.join(sorted(k for k in m.field_data)))
+)";
+  const std::string out = run("/usr/bin/python3 " + script.string() + " " + msh.string() + " " + vtu.string());
+  std::map<int, int> counts;
+  for (int o : small_mesh().tet_organ) ++counts[o];
+  std::ostringstream expected;
+  expected << small_mesh().nodes.size() << ' ' << small_mesh().tet_count();
+  for (const auto& [o, n] : counts) expected << ' ' << o << ':' << n;
+  expected << " 0";
+  EXPECT_NE(out.find("msh " + expected.str()), std::string::npos) << out << "\nexpected " << expected.str();
+  EXPECT_NE(out.find("vtu " + expected.str()), std::string::npos) << out;
+  EXPECT_NE(out.find("names adipose bladder prostate pubic_bone rectal_wall spine"), std::string::npos) << out;
+}
+
+TEST(MeshIo, ReadingAMissingOrBrokenMshIsAnInputError) {
+  EXPECT_THROW(read_mesh_msh(scratch("missing.msh")), InputError);
+  const fs::path broken = scratch("broken.msh");
+  std::ofstream(broken) << "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n1 2\n";
+  EXPECT_THROW(read_mesh_msh(broken), InputError);
+}
+
+TEST(MeshIo, NodeSetsRoundTrip) {
+  NodeSets sets;
+  sets.sets["rigid:spine"] = {1, 5, 9};
+  sets.sets["rectal_lumen"] = {};
+  sets.sets["outer_boundary"] = {0, 2};
+  const fs::path path = scratch("node_sets.json");
+  write_node_sets(path, sets);
+  EXPECT_EQ(read_node_sets(path).sets, sets.sets);
+  std::ofstream(path) << R"({"sets": {"a": [1, -2]}})";
+  EXPECT_THROW(read_node_sets(path), InputError);
+}

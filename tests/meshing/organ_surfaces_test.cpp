@@ -1,0 +1,109 @@
+// Per-organ surfaces: PMP checks, conformity at interfaces, files that say SPACE=RAS.
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+
+#include <gtest/gtest.h>
+
+#include "prostasim/meshing/organ_surfaces.hpp"
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "synthetic_labels.hpp"
+
+using namespace prostasim;
+namespace fs = std::filesystem;
+
+namespace {
+const SurfaceMeshResult& surfaces() {
+  static const SurfaceMeshResult r = [] {
+    SurfaceSettings s;
+    const Eigen::Matrix4d affine = prostasim::testing::oblique_affine(1.0, 20.0, true);
+    // 1 mm voxels: at 2 mm, the unprotected curves where three regions meet (the rectal tube
+    // at the box faces) came out pinched, and the stage then refuses, naming the organ.
+    return mesh_organ_surfaces(prostasim::testing::synthetic_pelvis(1.0, &affine),
+                               prostasim::testing::canonical_organs(), s, "synthetic");
+  }();
+  return r;
+}
+}  // namespace
+
+TEST(OrganSurfaces, ClosedManifoldNotSelfIntersectingOutwardWithVoxelVolume) {
+  ASSERT_EQ(surfaces().surfaces.size(), 6u);
+  for (const auto& s : surfaces().surfaces) {
+    const SurfaceCheck c = check_surface(s);
+    EXPECT_TRUE(c.closed) << s.organ;
+    EXPECT_TRUE(c.manifold) << s.organ << " " << c.non_manifold_vertices;
+    EXPECT_FALSE(c.self_intersecting) << s.organ;
+    EXPECT_TRUE(c.outward_oriented) << s.organ;
+    const double voxel = surfaces().complex.organ_voxel_volume_mm3.at(s.organ_id);
+    if (voxel > 10000) {
+      EXPECT_NEAR(c.enclosed_volume_mm3 / voxel, 1.0, 0.05) << s.organ;
+    }
+  }
+}
+
+TEST(OrganSurfaces, MeanEdgeHitsTheTarget) {
+  const auto& r = surfaces();
+  ASSERT_FALSE(r.iterations.empty());
+  // The closest of the iterations was kept; on this coarse 2 mm map it comes within 10%.
+  double closest = 1e9;
+  for (const auto& [size, edge] : r.iterations) closest = std::min(closest, std::abs(edge - 4.5));
+  EXPECT_LT(closest, 0.45);
+  const MeshQuality q = compute_mesh_quality(r.complex.mesh, r.complex.facets, {});
+  EXPECT_NEAR(q.surface_edges_mm.mean, 4.5, closest + 1e-9);
+}
+
+TEST(OrganSurfaces, NeighboursShareTheirInterfaceTrianglesWithOppositeOrientation) {
+  // Interface triangles in world coordinates, as oriented triples, per (organ, neighbour).
+  std::map<std::pair<int, int>, std::set<std::array<double, 9>>> faces;
+  auto key = [](const OrganSurface& s, const std::array<int, 3>& t, bool reverse) {
+    std::array<int, 3> order = reverse ? std::array<int, 3>{t[0], t[2], t[1]} : t;
+    // Rotate so the lexicographically smallest vertex comes first (same triangle, same key).
+    std::array<std::array<double, 3>, 3> v;
+    for (int k = 0; k < 3; ++k) v[k] = {s.vertices[order[k]].x(), s.vertices[order[k]].y(), s.vertices[order[k]].z()};
+    int first = 0;
+    for (int k = 1; k < 3; ++k)
+      if (v[k] < v[first]) first = k;
+    std::array<double, 9> out;
+    for (int k = 0; k < 3; ++k)
+      for (int a = 0; a < 3; ++a) out[3 * k + a] = v[(first + k) % 3][a];
+    return out;
+  };
+  std::size_t interfaces = 0;
+  for (const auto& s : surfaces().surfaces)
+    for (std::size_t t = 0; t < s.triangles.size(); ++t)
+      if (s.neighbour[t] != 0) faces[{s.organ_id, s.neighbour[t]}].insert(key(s, s.triangles[t], s.organ_id > s.neighbour[t]));
+  for (const auto& [pair, set] : faces) {
+    if (pair.first > pair.second) continue;
+    ++interfaces;
+    EXPECT_EQ(set, faces.at({pair.second, pair.first})) << pair.first << "-" << pair.second;
+  }
+  EXPECT_GE(interfaces, 5u);  // adipose touches every organ
+}
+
+TEST(OrganSurfaces, StlPlyAndVtpSayRasAndHoldTheTriangles) {
+  const fs::path dir = fs::temp_directory_path() / ("prostasim_surfaces_" + std::to_string(::getpid()));
+  const OrganSurface& prostate = surfaces().surfaces[1];
+  ASSERT_EQ(prostate.organ, "prostate");
+  write_surface_stl(dir / "prostate.stl", prostate);
+  write_surface_ply(dir / "prostate.ply", prostate);
+  write_surfaces_vtp(dir / "surfaces.vtp", surfaces().surfaces);
+  std::string header;
+  const auto triangles = read_stl_triangles(dir / "prostate.stl", &header);
+  EXPECT_NE(header.find("SPACE=RAS"), std::string::npos);
+  ASSERT_EQ(triangles.size(), prostate.triangles.size());
+  for (int k = 0; k < 3; ++k)
+    EXPECT_NEAR((triangles[7][k] - prostate.vertices[prostate.triangles[7][k]]).norm(), 0, 1e-4);
+  const std::string ply = read_text_file(dir / "prostate.ply");
+  EXPECT_NE(ply.find("comment SPACE=RAS"), std::string::npos);
+  EXPECT_NE(ply.find("element face " + std::to_string(prostate.triangles.size())), std::string::npos);
+  // An independent reader: meshio reads the PLY with the same triangle count.
+  const std::string out_file = (dir / "ply.txt").string();
+  const std::string command = "/usr/bin/python3 -c \"import meshio; m = meshio.read('" +
+                              (dir / "prostate.ply").string() + "'); print(len(m.cells_dict['triangle']))\" > " + out_file;
+  ASSERT_EQ(std::system(command.c_str()), 0);
+  EXPECT_EQ(std::stoul(read_text_file(out_file)), prostate.triangles.size());
+  const std::string vtp = read_text_file(dir / "surfaces.vtp");
+  EXPECT_NE(vtp.find("Name=\"SPACE\""), std::string::npos);
+  fs::remove_all(dir);
+}
