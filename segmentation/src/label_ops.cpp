@@ -214,6 +214,47 @@ std::int64_t close_thin_gaps(LabelImage& image, std::int32_t gap_label, int max_
   return closed;
 }
 
+std::int64_t remove_one_voxel_spurs(LabelImage& image, std::int32_t surrounding) {
+  const ImageGeometry& g = image.geometry;
+  const std::int64_t strides[3] = {1, g.dims[0], g.dims[0] * g.dims[1]};
+  std::int64_t changed_total = 0;
+  for (int pass = 0; pass < 6; ++pass) {
+    std::int64_t changed = 0;
+    for (std::int64_t k = 1; k + 1 < g.dims[2]; ++k)
+      for (std::int64_t j = 1; j + 1 < g.dims[1]; ++j)
+        for (std::int64_t i = 1; i + 1 < g.dims[0]; ++i) {
+          const std::int64_t v = g.index(i, j, k);
+          const std::int32_t label = image.voxels[v];
+          if (label == 0) continue;
+          bool thin = false;
+          for (int axis = 0; axis < 3 && !thin; ++axis) {
+            const std::int32_t before = image.voxels[v - strides[axis]];
+            const std::int32_t after = image.voxels[v + strides[axis]];
+            thin = before != label && after != label && before != 0 && after != 0;
+          }
+          if (!thin) continue;
+          // The most common other label among the 6 face neighbours; on a tie an organ wins
+          // over surrounding tissue (which would open a one-voxel gap between organs).
+          std::map<std::int32_t, int> votes;
+          for (int axis = 0; axis < 3; ++axis)
+            for (const std::int64_t w : {v - strides[axis], v + strides[axis]})
+              if (image.voxels[w] != label && image.voxels[w] != 0) ++votes[image.voxels[w]];
+          std::int32_t best = label;
+          int best_votes = 0;
+          for (const auto& [candidate, n] : votes)
+            if (n > best_votes || (n == best_votes && best == surrounding)) {
+              best = candidate;
+              best_votes = n;
+            }
+          image.voxels[v] = best;
+          ++changed;
+        }
+    changed_total += changed;
+    if (changed == 0) break;
+  }
+  return changed_total;
+}
+
 std::int64_t close_label(LabelImage& image, std::int32_t label, int radius_voxels,
                          std::int32_t claimable_label) {
   if (radius_voxels <= 0) return 0;

@@ -288,7 +288,8 @@ nlohmann::json Phantom::description() const {
             {"rectal_lumen_opens", "inferior box face (z = box_min_mm[2])"},
             {"seed_points_mm", seeds}}},
           {"markers", markers_json},
-          {"thin_gap_voxels_closed", thin_gap_voxels_closed}};
+          {"thin_gap_voxels_closed", thin_gap_voxels_closed},
+          {"spur_voxels_removed", spur_voxels_removed}};
 }
 
 Phantom generate_phantom(const PhantomParameters& parameters, const OrganIds& organ_ids) {
@@ -343,7 +344,14 @@ Phantom generate_phantom(const PhantomParameters& parameters, const OrganIds& or
       }
   // Thin layers of adipose between organs (where curved shapes almost touch) would mesh into
   // slivers and voids: close gaps of up to 2 voxels.
-  phantom.thin_gap_voxels_closed = close_thin_gaps(phantom.labels, adipose, 2);
+  // Slivers of organs one voxel thin go too; each fix can create the other, so alternate.
+  for (int round = 0; round < 6; ++round) {
+    const std::int64_t gaps = close_thin_gaps(phantom.labels, adipose, 2);
+    const std::int64_t spurs = remove_one_voxel_spurs(phantom.labels, adipose);
+    phantom.thin_gap_voxels_closed += gaps;
+    phantom.spur_voxels_removed += spurs;
+    if (gaps == 0 && spurs == 0) break;
+  }
 
   // Derived geometry, in world coordinates.
   PhantomGeometry& geo = phantom.geometry;

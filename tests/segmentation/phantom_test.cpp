@@ -104,6 +104,19 @@ TEST(Phantom, OrgansAreAtLeastFourVoxelsThickWhereTheyAreMeantToBe) {
   }
   EXPECT_GE(wall_voxels, 4);
   EXPECT_LE(wall_voxels, 6);
+  // Hardly any voxel is one voxel thin (staircase spurs on curved surfaces are removed; without
+  // that clean-up there are ~200). A handful remain where three tissues meet at a corner.
+  std::int64_t thin = 0;
+  for (std::int64_t k = 1; k + 1 < g.dims[2]; ++k)
+    for (std::int64_t j = 1; j + 1 < g.dims[1]; ++j)
+      for (std::int64_t i = 1; i + 1 < g.dims[0]; ++i) {
+        const int a = p.labels.at(i, j, k);
+        if (a == 0) continue;
+        thin += (p.labels.at(i - 1, j, k) != a && p.labels.at(i + 1, j, k) != a) ||
+                (p.labels.at(i, j - 1, k) != a && p.labels.at(i, j + 1, k) != a) ||
+                (p.labels.at(i, j, k - 1) != a && p.labels.at(i, j, k + 1) != a);
+      }
+  EXPECT_LE(thin, 20);
 }
 
 TEST(Phantom, MarkersSitOnTheProstateSurfaceAndSixAndEightFaceTheRectum) {

@@ -45,6 +45,13 @@ std::int64_t fill_enclosed_voids(LabelImage& image, std::int32_t void_label,
 // layers of surrounding tissue between organs leave slivers and voids when meshed.
 std::int64_t close_thin_gaps(LabelImage& image, std::int32_t gap_label, int max_gap_voxels);
 
+// Voxels of any non-zero label that are one voxel thin along an axis (both neighbours along it
+// carry other non-zero labels) take a neighbour's label: the shared one, else the one that is
+// not `surrounding` (so no one-voxel layer of surrounding tissue opens between organs). Repeated
+// until none is left (at most 6 passes). Staircase bumps and tapering wedges where curved organs
+// meet; organs here are meant to be >= 4 voxels thick.
+std::int64_t remove_one_voxel_spurs(LabelImage& image, std::int32_t surrounding);
+
 // Morphological closing (dilate then erode) of one label with a ball of `radius_voxels`;
 // the closing only claims voxels of `claimable_label` (so organs never eat each other).
 std::int64_t close_label(LabelImage& image, std::int32_t label, int radius_voxels,

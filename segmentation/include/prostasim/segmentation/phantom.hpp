@@ -76,6 +76,7 @@ struct Phantom {
   PhantomGeometry geometry;
   std::vector<PhantomMarker> markers;
   std::int64_t thin_gap_voxels_closed = 0;
+  std::int64_t spur_voxels_removed = 0;
   nlohmann::json description() const;  // parameters + geometry + markers (phantom.json)
   PhantomParameters parameters;
 };
