@@ -62,7 +62,8 @@ std::vector<NodeSpring> boundary_penalty_springs(const TetMesh& mesh, const std:
     if (!in_set[facet.nodes[0]] || !in_set[facet.nodes[1]] || !in_set[facet.nodes[2]]) continue;
     const double area = facet.normal_times_area.norm();
     for (int n : facet.nodes) {
-      auto& entry = area_normal[n];
+      // Eigen vectors are not zeroed by default construction: insert an explicit zero.
+      auto& entry = area_normal.try_emplace(n, 0.0, Eigen::Vector3d::Zero()).first->second;
       entry.first += area / 3.0;
       entry.second += facet.normal_times_area;
     }
