@@ -102,8 +102,16 @@ ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std:
     r.get("formulation", text);
     s.formulation = element_formulation_from_string(text);
   }
-  r.number("rayleigh_alpha_per_s", s.rayleigh_alpha_per_s, 0.0, 1e6);
-  r.number("rayleigh_beta_s", s.rayleigh_beta_s, 0.0, 1e3);
+  if (r.has("rayleigh_alpha_per_s")) {
+    double v = 0.0;
+    r.number("rayleigh_alpha_per_s", v, 0.0, 1e6);
+    s.rayleigh_alpha_per_s = v;
+  }
+  if (r.has("rayleigh_beta_s")) {
+    double v = 0.0;
+    r.number("rayleigh_beta_s", v, 0.0, 1e3);
+    s.rayleigh_beta_s = v;
+  }
   if (r.has("mass")) {
     r.get("mass", text);
     s.mass = mass_kind_from_string(text);
@@ -180,9 +188,9 @@ nlohmann::json to_json(const ScenarioSettings& s) {
           {"hold_s", s.hold_s},
           {"mode", to_string(s.mode)},
           {"formulation", s.formulation ? nlohmann::json(to_string(*s.formulation)) : nlohmann::json()},
-          {"rayleigh_alpha_per_s", s.rayleigh_alpha_per_s},
-          {"rayleigh_beta_s", s.rayleigh_beta_s},
-          {"mass", to_string(s.mass)},
+          {"rayleigh_alpha_per_s", s.rayleigh_alpha_per_s ? nlohmann::json(*s.rayleigh_alpha_per_s) : nlohmann::json()},
+          {"rayleigh_beta_s", s.rayleigh_beta_s ? nlohmann::json(*s.rayleigh_beta_s) : nlohmann::json()},
+          {"mass", s.mass ? nlohmann::json(to_string(*s.mass)) : nlohmann::json()},
           {"gauss_seidel", {{"max_iterations", s.gauss_seidel.max_iterations},
                             {"tolerance_mm", s.gauss_seidel.tolerance},
                             {"relaxation", s.gauss_seidel.relaxation}}},

@@ -11,6 +11,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/solver/box_mesh.hpp"
 #include "prostasim/solver/contact_surface.hpp"
+#include "prostasim/solver/model.hpp"
 
 namespace fs = std::filesystem;
 
@@ -70,53 +71,21 @@ ScenarioModel scenario_model_from_mesh(TetMesh mesh, NodeSets node_sets,
   return model;
 }
 
-namespace {
-
-const nlohmann::json& require_key(const nlohmann::json& j, const std::string& key, const std::string& source) {
-  PROSTASIM_CHECK(j.is_object() && j.contains(key), InputError,
-                  fmt::format("{}: missing key \"{}\"", source, key));
-  return j.at(key);
-}
-
-fs::path resolve(const fs::path& base, const std::string& p) {
-  const fs::path path(p);
-  return path.is_absolute() ? path : base / path;
-}
-
-}  // namespace
-
 ScenarioModel read_scenario_model(const fs::path& model_json) {
-  const std::string source = model_json.string();
-  const nlohmann::json j = read_json_file(model_json);
-  const fs::path base = model_json.parent_path();
-  try {
-    const fs::path mesh_path = resolve(base, require_key(j, "mesh", source).get<std::string>());
-    const fs::path sets_path = resolve(base, require_key(j, "node_sets", source).get<std::string>());
-    std::map<std::string, Material> materials;
-    for (const auto& [organ, m] : require_key(j, "materials", source).items()) {
-      Material mat;
-      mat.young_modulus_kpa = require_key(m, "young_modulus_kpa", source + " materials." + organ).get<double>();
-      mat.poisson_ratio = m.value("poisson_ratio", 0.495);
-      mat.density_kg_m3 = m.value("density_kg_m3", 1000.0);
-      mat.source = m.value("source", std::string("model file"));
-      mat.validate(source + " material " + organ);
-      materials[organ] = mat;
-    }
-    std::map<int, std::string> rigid;
-    TetMesh mesh = read_mesh_msh(mesh_path);
-    for (const auto& name : j.value("rigid_organs", std::vector<std::string>{"pubic_bone", "spine"}))
-      for (const auto& [id, organ] : mesh.organ_names)
-        if (organ == name) rigid[id] = organ;
-    MeshModelOptions options;
-    options.outer_boundary_penalty_mN_per_mm = j.value("outer_boundary_penalty_mN_per_mm", 0.0);
-    ScenarioModel model = scenario_model_from_mesh(std::move(mesh), read_node_sets(sets_path), materials,
-                                                   rigid, options, source);
-    if (j.contains("formulation"))
-      model.formulation = element_formulation_from_string(j.at("formulation").get<std::string>());
-    return model;
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(fmt::format("{}: {}", source, e.what()));
-  }
+  LoadedModel loaded = load_model(model_json);
+  ScenarioModel model;
+  model.source = model_json.string();
+  model.materials = loaded.model.materials_by_id();
+  model.rigid_organs = loaded.model.rigid_organ_ids();
+  model.fixed_nodes = loaded.fixed_nodes;
+  model.springs = loaded.springs;
+  model.formulation = loaded.model.element;
+  model.mass = loaded.model.mass;
+  model.rayleigh_alpha_per_s = loaded.model.rayleigh_alpha_per_s;
+  model.rayleigh_beta_s = loaded.model.rayleigh_beta_s;
+  model.mesh = std::move(loaded.mesh);
+  model.node_sets = std::move(loaded.node_sets);
+  return model;
 }
 
 ScenarioModel make_lumen_box_model(const LumenBoxOptions& o) {

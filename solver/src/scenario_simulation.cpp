@@ -21,9 +21,9 @@ std::unique_ptr<TissueBackend> make_backend(const ElasticBody& body, const Scena
   if (s.mode == SimulationMode::dynamic) {
     DynamicTissueOptions o;
     o.integrator.time_step_s = s.time_step_s;
-    o.integrator.mass = s.mass;
-    o.integrator.rayleigh_alpha_per_s = s.rayleigh_alpha_per_s;
-    o.integrator.rayleigh_beta_s = s.rayleigh_beta_s;
+    o.integrator.mass = s.mass.value_or(model.mass);
+    o.integrator.rayleigh_alpha_per_s = s.rayleigh_alpha_per_s.value_or(model.rayleigh_alpha_per_s);
+    o.integrator.rayleigh_beta_s = s.rayleigh_beta_s.value_or(model.rayleigh_beta_s);
     return std::make_unique<DynamicTissue>(body, model.fixed_nodes, o);
   }
   CondensedTissueOptions o;

@@ -145,15 +145,21 @@ DynamicTissue::DynamicTissue(const ElasticBody& body, const std::vector<int>& fi
 DynamicTissue::~DynamicTissue() = default;
 
 void DynamicTissue::declare_nodes(const std::vector<int>& constraint_nodes, const std::vector<int>&) {
-  // Responses are computed when rows first use a node (most candidates never touch the guide);
-  // observed nodes need none: the full field is at hand.
+  // Observed nodes need no response: the full field is at hand.
   prefetch_ = constraint_nodes;
 }
 
 SolveSummary DynamicTissue::initialize() {
   Stopwatch clock;
   SolveSummary s = euler_->initialize();
-  if (s.ok()) cache_ = std::make_unique<NodeResponseCache>(euler_->factor(), dofs_, true);
+  if (s.ok()) {
+    cache_ = std::make_unique<NodeResponseCache>(euler_->factor(), dofs_, true);
+    // One multi-right-hand-side solve for all declared contact nodes: solving them in the small
+    // batches in which contacts appear costs several times more (BLAS-2 instead of BLAS-3).
+    Stopwatch response;
+    timings_.response_columns += cache_->ensure(prefetch_);
+    timings_.response_s += response.seconds();
+  }
   timings_.initialize_s += clock.seconds();
   return s;
 }

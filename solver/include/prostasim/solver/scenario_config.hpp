@@ -56,9 +56,10 @@ struct ScenarioSettings {
   double hold_s = 0.0;
   SimulationMode mode = SimulationMode::dynamic;
   std::optional<ElementFormulation> formulation;  // overrides the model's
-  double rayleigh_alpha_per_s = 0.0;
-  double rayleigh_beta_s = 0.0;
-  MassKind mass = MassKind::lumped;
+  // Override the model's damping and mass when set.
+  std::optional<double> rayleigh_alpha_per_s;
+  std::optional<double> rayleigh_beta_s;
+  std::optional<MassKind> mass;
   GaussSeidelOptions gauss_seidel{1000, 1e-6, 1.0};
   int vtu_every = 100;  // 0 = no field output
   double marker_projection_tolerance_mm = 1.0;

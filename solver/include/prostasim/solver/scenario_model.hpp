@@ -23,6 +23,9 @@ struct ScenarioModel {
   std::vector<int> fixed_nodes;       // zero displacement
   std::vector<NodeSpring> springs;    // penalties (e.g. on the phantom's outer edge)
   ElementFormulation formulation = ElementFormulation::linear;
+  MassKind mass = MassKind::lumped;
+  double rayleigh_alpha_per_s = 0.0;
+  double rayleigh_beta_s = 0.0;
   std::string source;                 // where it came from, for messages and summary.json
 
   // The node set by name; InputError naming `source` when it is missing.
@@ -43,8 +46,8 @@ ScenarioModel scenario_model_from_mesh(TetMesh mesh, NodeSets node_sets,
                                        const std::map<int, std::string>& rigid_organs,
                                        const MeshModelOptions& options, std::string source);
 
-// The model file written by prostasim-materials (model.json). Paths inside it are relative to
-// its folder. Throws InputError naming the file and the key on anything missing.
+// The model file written by prostasim-materials (model.json, model.hpp's load_model): mesh,
+// node sets, materials, fixed nodes, penalty springs, element, mass and damping.
 ScenarioModel read_scenario_model(const std::filesystem::path& model_json);
 
 // A box with a cylindrical lumen along z (tests, benchmarks): organ 1 "adipose" and, beyond

@@ -1,0 +1,125 @@
+// prostasim-simulate: a scenario (indentation: the guide presses the rectal wall) on a model.
+//   prostasim-simulate --model model/model.json --scenario indentation
+//                      --markers phantom/markers.csv --out-dir results/indentation
+// Writes markers.csv, force.csv, fields.pvd (+ fields/*.vtu) and summary.json.
+#include <filesystem>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/stage.hpp"
+#include "prostasim/solver/scenario_model.hpp"
+#include "prostasim/solver/scenario_simulation.hpp"
+
+namespace fs = std::filesystem;
+using namespace prostasim;
+
+int main(int argc, char** argv) {
+  return run_stage("simulate", [&] {
+    Stopwatch wall;
+    // 1. Options.
+    CLI::App app{"Simulate a scenario (indentation) on a model from prostasim-materials"};
+    std::string model_path, scenario = "indentation", scenario_file, markers_path, phantom_json, out_dir;
+    std::string mode, formulation, trajectory_file;
+    double time_step = 0.0, travel = std::numeric_limits<double>::quiet_NaN(), friction = -1.0;
+    int vtu_every = -1;
+    unsigned seed = 0;
+    app.add_option("--model", model_path, "model file (model.json from prostasim-materials)")->required();
+    app.add_option("--scenario", scenario, "bundled scenario name (data/scenarios/NAME.json)");
+    app.add_option("--scenario-file", scenario_file, "scenario file (JSON); overrides --scenario");
+    app.add_option("--markers", markers_path, "markers CSV (marker,x_mm,y_mm,z_mm), e.g. the phantom's");
+    app.add_option("--phantom", phantom_json, "phantom.json: take the guide axis from its rectal lumen");
+    app.add_option("--mode", mode, "dynamic, quasi-static or condensed")
+        ->check(CLI::IsMember({"dynamic", "quasi-static", "condensed"}));
+    app.add_option("--time-step", time_step, "time step in s (default: the scenario's)")
+        ->check(CLI::PositiveNumber);
+    app.add_option("--formulation", formulation, "linear or corotational (default: the model's)")
+        ->check(CLI::IsMember({"linear", "corotational"}));
+    app.add_option("--travel-mm", travel, "guide travel in mm (default: the scenario's)");
+    app.add_option("--trajectory", trajectory_file, "guide trajectory CSV (time_s,displacement_mm)");
+    app.add_option("--friction", friction, "Coulomb friction coefficient guide-tissue (0 = none)")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--vtu-every", vtu_every, "write the displacement field every N steps (0 = never)")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--seed", seed, "random seed (the scenario has no random choices; recorded only)");
+    app.add_option("--out-dir", out_dir, "output folder (default results/<scenario>)");
+    try {
+      app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+      std::exit(app.exit(e));
+    } catch (const CLI::ParseError& e) {
+      throw UsageError(e.what());
+    }
+
+    fs::path scenario_path = scenario_file.empty()
+                                 ? fs::path(data_dir()) / "scenarios" / (scenario + ".json")
+                                 : fs::path(scenario_file);
+    if (scenario_file.empty() && !fs::exists(scenario_path))
+      throw UsageError(fmt::format("unknown scenario \"{}\" (no {})", scenario, scenario_path.string()));
+    ScenarioSettings settings = read_scenario_settings(scenario_path);
+    if (!phantom_json.empty()) apply_phantom_geometry(settings, phantom_json);
+    if (!mode.empty()) settings.mode = simulation_mode_from_string(mode);
+    if (time_step > 0.0) settings.time_step_s = time_step;
+    if (!formulation.empty()) settings.formulation = element_formulation_from_string(formulation);
+    if (!std::isnan(travel)) settings.guide.distance_mm = travel;
+    if (!trajectory_file.empty()) settings.guide.trajectory_file = fs::absolute(trajectory_file).string();
+    if (friction >= 0.0) settings.guide.contact.friction_coefficient = friction;
+    if (vtu_every >= 0) settings.vtu_every = vtu_every;
+    if (out_dir.empty()) out_dir = (fs::path("results") / settings.name).string();
+    print_effective_options("simulate", {{"model", model_path},
+                                         {"scenario_file", scenario_path.string()},
+                                         {"markers", markers_path},
+                                         {"phantom", phantom_json},
+                                         {"out_dir", out_dir},
+                                         {"seed", seed},
+                                         {"settings", to_json(settings)}});
+
+    // 2. Model and markers.
+    print_step("simulate", 2, "Read the model and the markers");
+    const ScenarioModel model = read_scenario_model(model_path);
+    std::cout << fmt::format("model: {} nodes, {} tetrahedra, {} fixed nodes, {} penalty springs\n",
+                             model.mesh.nodes.size(), model.mesh.tets.size(), model.fixed_nodes.size(),
+                             model.springs.size());
+    std::vector<MarkerDefinition> markers;
+    if (!markers_path.empty()) markers = read_marker_definitions(markers_path);
+    const double load_s = wall.seconds();
+
+    // 3. Simulate.
+    print_step("simulate", 3, fmt::format("Run {} ({} mode)", settings.name, to_string(settings.mode)));
+    SimulationOptions options;
+    options.out_dir = out_dir;
+    options.provenance = {{"model", model_path}, {"scenario_file", scenario_path.string()},
+                          {"markers", markers_path}, {"phantom", phantom_json}, {"seed", seed}};
+    const int expected = settings.step_count(make_guide_trajectory(settings).end_time_s());
+    Progress progress("simulate", "steps", expected);
+    options.on_step = [&](const StepRecord& r) { progress.update(r.step); };
+    SimulationResult result = run_simulation(model, settings, markers, options);
+    progress.finish();
+
+    // 4. Report (summary.json is written by the run; add the end-to-end wall time).
+    print_step("simulate", 4, "Summary");
+    result.summary["timings"]["load_s"] = load_s;
+    result.summary["timings"]["wall_s"] = wall.seconds();
+    result.summary["timings"]["peak_memory_mib"] = peak_memory_mib();
+    write_json_atomic(fs::path(out_dir) / "summary.json", result.summary);
+    const auto& t = result.summary["timings"];
+    std::cout << fmt::format(
+        "{} steps in {:.3f} s ({:.0f} steps/s; per step {:.3f} ms solve + {:.3f} ms constraints); "
+        "wall {:.3f} s, peak {:.0f} MiB\n",
+        result.run.steps, t["stepping_s"].get<double>(), t["steps_per_s"].get<double>(),
+        t["per_step_solve_ms"].get<double>(), t["per_step_constraint_ms"].get<double>(),
+        t["wall_s"].get<double>(), t["peak_memory_mib"].get<double>());
+    if (result.summary.contains("guide")) {
+      const auto& g = result.summary["guide"];
+      std::cout << fmt::format("guide: depth {:.3f} mm, force {:.2f} mN, {} contacts, max penetration {:.2e} mm\n",
+                               g["final_depth_mm"].get<double>(), g["final_contact_force_mN"].get<double>(),
+                               g["final_active_contacts"].get<int>(), g["max_penetration_mm"].get<double>());
+    }
+    for (const auto& m : result.summary["final_markers"])
+      std::cout << fmt::format("marker {}: |d| = {:.4f} mm\n", m["marker"].get<int>(), m["magnitude_mm"].get<double>());
+    for (const auto& w : result.summary["warnings"]) std::cerr << "warning: " << w.get<std::string>() << "\n";
+    std::cout << "wrote " << (fs::path(out_dir) / "summary.json").string() << "\n";
+  });
+}
