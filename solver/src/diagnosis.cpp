@@ -7,6 +7,7 @@
 
 #include <Eigen/Dense>
 #include <boost/math/distributions/chi_squared.hpp>
+#include <boost/math/distributions/non_central_chi_squared.hpp>
 #include <fmt/format.h>
 
 #include "prostasim/pipeline/errors.hpp"
@@ -217,6 +218,17 @@ double chi_square_upper_tail(double x, int dof) {
   if (dof <= 0) return x > 0 ? 0.0 : 1.0;
   if (x <= 0) return 1.0;
   return boost::math::cdf(boost::math::complement(boost::math::chi_squared(dof), x));
+}
+
+double chi_square_upper_quantile(double alpha, int dof) {
+  return boost::math::quantile(boost::math::complement(boost::math::chi_squared(dof), alpha));
+}
+
+double detection_probability(double noncentrality, int dof, double alpha) {
+  const double critical = chi_square_upper_quantile(alpha, dof);
+  if (noncentrality <= 0.0) return alpha;
+  return boost::math::cdf(
+      boost::math::complement(boost::math::non_central_chi_squared(dof, noncentrality), critical));
 }
 
 DiagnosisResult diagnose(const ForwardModel& model, const Observations& observations,

@@ -109,6 +109,11 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
 
 // chi-square upper tail probability P(X > x), X ~ chi2(dof).
 double chi_square_upper_tail(double x, int dof);
+// x with P(X > x) = alpha, X ~ chi2(dof).
+double chi_square_upper_quantile(double alpha, int dof);
+// Power of a chi-square test at level alpha with dof degrees of freedom against an effect whose
+// noncentrality (sum of squared signature / sigma) is given: P(chi2(dof, lambda) > critical).
+double detection_probability(double noncentrality, int dof, double alpha);
 
 nlohmann::json to_json(const DiagnosisResult& result);
 
