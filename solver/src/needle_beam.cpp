@@ -6,9 +6,8 @@
 #include <limits>
 #include <string>
 
-#include <Eigen/SparseLU>
-
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/solver/beam_chain_solver.hpp"
 #include "prostasim/solver/beam_rotation.hpp"
 
 namespace prostasim::solver {
@@ -60,9 +59,9 @@ std::vector<Eigen::Vector3d> straight_needle_nodes(const NeedleParameters& p,
 }
 
 struct NeedleBeam::Factorization {
-  Eigen::SparseMatrix<double> tangent;  // all DOFs
-  Eigen::SparseMatrix<double> free_block;
-  Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::COLAMDOrdering<int>> lu;
+  // Node blocks of the tangent: diagonal[i] = K(i, i), lower[i] = K(i+1, i), upper[i] = K(i, i+1).
+  std::vector<BeamChainFactorization::Block> diagonal, lower, upper;
+  BeamChainFactorization free_chain;  // nodes 1.. (the base is clamped)
 };
 
 NeedleBeam::NeedleBeam(const NeedleParameters& parameters,
@@ -129,13 +128,18 @@ double NeedleBeam::strain_energy() const {
 }
 
 Eigen::SparseMatrix<double> NeedleBeam::tangent_stiffness() const {
+  const Factorization& f = factorization();
   std::vector<Eigen::Triplet<double>> triplets;
-  triplets.reserve(144 * element_count());
-  for (int e = 0; e < element_count(); ++e) {
-    const BeamMatrix12 k = elements_[e].tangent_stiffness(element_nodes(e));
-    for (int a = 0; a < 12; ++a)
-      for (int b = 0; b < 12; ++b)
-        triplets.emplace_back(kDofsPerNode * e + a, kDofsPerNode * e + b, k(a, b));
+  triplets.reserve(36 * (3 * node_count() - 2));
+  const auto add = [&](int row_node, int col_node, const BeamChainFactorization::Block& b) {
+    for (int a = 0; a < 6; ++a)
+      for (int c = 0; c < 6; ++c)
+        triplets.emplace_back(kDofsPerNode * row_node + a, kDofsPerNode * col_node + c, b(a, c));
+  };
+  for (int i = 0; i < node_count(); ++i) add(i, i, f.diagonal[i]);
+  for (int i = 0; i + 1 < node_count(); ++i) {
+    add(i + 1, i, f.lower[i]);
+    add(i, i + 1, f.upper[i]);
   }
   Eigen::SparseMatrix<double> k(dof_count(), dof_count());
   k.setFromTriplets(triplets.begin(), triplets.end());
@@ -145,13 +149,21 @@ Eigen::SparseMatrix<double> NeedleBeam::tangent_stiffness() const {
 const NeedleBeam::Factorization& NeedleBeam::factorization() const {
   if (!factorization_) {
     auto f = std::make_shared<Factorization>();
-    f->tangent = tangent_stiffness();
-    const int n_free = dof_count() - kDofsPerNode;
-    f->free_block = f->tangent.bottomRightCorner(n_free, n_free);
-    f->free_block.makeCompressed();
-    f->lu.compute(f->free_block);
-    PROSTASIM_CHECK(f->lu.info() == Eigen::Success, InternalError,
-                    "needle: factorisation of the beam tangent stiffness failed");
+    using Block = BeamChainFactorization::Block;
+    f->diagonal.assign(node_count(), Block::Zero());
+    f->lower.assign(element_count(), Block::Zero());
+    f->upper.assign(element_count(), Block::Zero());
+    for (int e = 0; e < element_count(); ++e) {
+      const BeamMatrix12 k = elements_[e].tangent_stiffness(element_nodes(e));
+      f->diagonal[e] += k.topLeftCorner<6, 6>();
+      f->diagonal[e + 1] += k.bottomRightCorner<6, 6>();
+      f->lower[e] = k.bottomLeftCorner<6, 6>();
+      f->upper[e] = k.topRightCorner<6, 6>();
+    }
+    f->free_chain.compute(
+        std::vector<Block>(f->diagonal.begin() + 1, f->diagonal.end()),
+        std::vector<Block>(f->lower.begin() + 1, f->lower.end()),
+        std::vector<Block>(f->upper.begin() + 1, f->upper.end()));
     factorization_ = f;
   }
   return *factorization_;
@@ -190,17 +202,20 @@ Eigen::VectorXd NeedleBeam::free_motion(const Eigen::VectorXd& external_load) co
   const int n_free = dof_count() - kDofsPerNode;
   const Eigen::VectorXd db = base_increment();
   Eigen::VectorXd rhs = residual_force(external_load).tail(n_free);
-  rhs -= f.tangent.bottomLeftCorner(n_free, kDofsPerNode) * db;
+  // Only node 1 couples to the prescribed base motion.
+  rhs.head<kDofsPerNode>() -= f.lower[0] * db;
   Eigen::VectorXd dq(dof_count());
   dq.head<kDofsPerNode>() = db;
-  dq.tail(n_free) = f.lu.solve(rhs);
+  dq.tail(n_free) = rhs;
+  f.free_chain.solve_in_place(dq.tail(n_free));
   return dq;
 }
 
 Eigen::VectorXd NeedleBeam::solve_clamped(const Eigen::VectorXd& rhs) const {
   const int n_free = dof_count() - kDofsPerNode;
   Eigen::VectorXd x = Eigen::VectorXd::Zero(dof_count());
-  x.tail(n_free) = factorization().lu.solve(rhs.tail(n_free));
+  x.tail(n_free) = rhs.tail(n_free);
+  factorization().free_chain.solve_in_place(x.tail(n_free));
   return x;
 }
 
@@ -208,12 +223,11 @@ Eigen::MatrixXd NeedleBeam::compliance(const Eigen::SparseMatrix<double>& h) con
   PROSTASIM_CHECK(h.cols() == dof_count(), InternalError,
                   "needle: constraint rows have the wrong number of columns");
   const int n_free = dof_count() - kDofsPerNode;
-  const Eigen::MatrixXd ht = Eigen::MatrixXd(h.transpose()).bottomRows(n_free);
   Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dof_count(), h.rows());
-  // Why column by column: Eigen 3.4's SparseLU writes wrong values when solving into a
-  // non-contiguous block (bottomRows of a multi-column matrix); single columns are contiguous.
-  const auto& lu = factorization().lu;
-  for (Eigen::Index j = 0; j < h.rows(); ++j) c.col(j).tail(n_free) = lu.solve(ht.col(j));
+  for (int col = 0; col < h.outerSize(); ++col)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(h, col); it; ++it)
+      if (it.col() >= kDofsPerNode) c(it.col(), it.row()) = it.value();
+  if (h.rows() > 0) factorization().free_chain.solve_in_place(c.bottomRows(n_free));
   return c;
 }
 

@@ -44,14 +44,11 @@ TEST(BeamSection, RejectsBadInput) {
 TEST(BeamElement, LocalStiffnessIsSymmetricWithSixRigidModes) {
   const ps::BeamMatrix12 k = ps::timoshenko_local_stiffness(kNitinol, 2.0);
   EXPECT_LT((k - k.transpose()).norm(), 1e-9 * k.norm());
-  Eigen::SelfAdjointEigenSolver<ps::BeamMatrix12> eig(k);
-  const auto values = eig.eigenvalues();
-  int zero_modes = 0;
-  for (int i = 0; i < 12; ++i) {
-    EXPECT_GT(values(i), -1e-9 * values.maxCoeff());
-    if (std::abs(values(i)) < 1e-9 * values.maxCoeff()) ++zero_modes;
-  }
-  EXPECT_EQ(zero_modes, 6);
+  // Rank 6, and positive definite once node 1 is clamped: exactly six rigid modes.
+  Eigen::FullPivLU<ps::BeamMatrix12> lu(k);
+  lu.setThreshold(1e-10);
+  EXPECT_EQ(lu.rank(), 6);
+  EXPECT_EQ(Eigen::LLT<Eigen::Matrix<double, 6, 6>>(k.block<6, 6>(6, 6)).info(), Eigen::Success);
   // A rigid rotation about z: v = x * theta, rz = theta gives no force.
   ps::BeamVector12 rigid = ps::BeamVector12::Zero();
   rigid(5) = rigid(11) = 1e-3;
@@ -68,7 +65,7 @@ TEST(BeamElement, SingleElementCantileverMatchesTimoshenkoFormula) {
   Eigen::Matrix<double, 6, 1> f = Eigen::Matrix<double, 6, 1>::Zero();
   f(1) = 100.0;  // along local y
   f(2) = 50.0;   // along local z
-  const Eigen::Matrix<double, 6, 1> u = kff.ldlt().solve(f);
+  const Eigen::Matrix<double, 6, 1> u = kff.partialPivLu().solve(f);
   const double ei = s.young_modulus_kpa * s.second_moment_mm4;
   const double shear = L / (s.shear_coefficient * s.shear_modulus_kpa * s.area_mm2);
   EXPECT_NEAR(u(1), 100.0 * (L * L * L / (3 * ei) + shear), 1e-12 * u(1));

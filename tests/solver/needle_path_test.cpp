@@ -48,15 +48,17 @@ struct CircleFit {
   double max_out_of_plane;
 };
 
-// Least-squares plane (SVD), then the algebraic (Kasa) circle fit in that plane.
+// Least-squares plane (principal axes), then the algebraic (Kasa) circle fit in that plane.
 CircleFit fit_circle(const std::vector<Eigen::Vector3d>& points) {
   const int n = static_cast<int>(points.size());
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const auto& p : points) mean += p / n;
-  Eigen::MatrixXd m(n, 3);
-  for (int i = 0; i < n; ++i) m.row(i) = (points[i] - mean).transpose();
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(m, Eigen::ComputeThinV);
-  const Eigen::Vector3d u = svd.matrixV().col(0), v = svd.matrixV().col(1), w = svd.matrixV().col(2);
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) scatter += (p - mean) * (p - mean).transpose();
+  // Eigenvalues ascend: the plane normal is the first eigenvector.
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
+  const Eigen::Vector3d u = eig.eigenvectors().col(2), v = eig.eigenvectors().col(1),
+                        w = eig.eigenvectors().col(0);
   Eigen::MatrixXd a(n, 3);
   Eigen::VectorXd rhs(n);
   CircleFit fit{};
