@@ -48,7 +48,8 @@ TEST(BeamElement, LocalStiffnessIsSymmetricWithSixRigidModes) {
   Eigen::FullPivLU<ps::BeamMatrix12> lu(k);
   lu.setThreshold(1e-10);
   EXPECT_EQ(lu.rank(), 6);
-  EXPECT_EQ(Eigen::LLT<Eigen::Matrix<double, 6, 6>>(k.block<6, 6>(6, 6)).info(), Eigen::Success);
+  const Eigen::Matrix<double, 6, 6> clamped = k.block<6, 6>(6, 6);
+  EXPECT_EQ(clamped.llt().info(), Eigen::Success);
   // A rigid rotation about z: v = x * theta, rz = theta gives no force.
   ps::BeamVector12 rigid = ps::BeamVector12::Zero();
   rigid(5) = rigid(11) = 1e-3;
