@@ -1,19 +1,33 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds, and runs the pipeline on the bundled phantom.
-# Results land in out/demo/ (override with PROSTASIM_DEMO_DIR).
+# Installs what is missing, builds, and runs the whole pipeline on the bundled phantom with the
+# driver: phantom -> segment -> surfaces, mesh -> materials -> scenarios -> comparison ->
+# diagnosis, then one HTML report. The case folder is out/demo (override: PROSTASIM_DEMO_DIR).
+# Rerunning is fast: the driver reruns only what is out of date.
 set -euo pipefail
 cd "$(dirname "$0")"
 ./scripts/setup.sh
-BIN=${PROSTASIM_BUILD_DIR:-build}/bin
+BIN=$(pwd)/${PROSTASIM_BUILD_DIR:-build}/bin
 CASE=${PROSTASIM_DEMO_DIR:-out/demo}
-mkdir -p "$CASE"
+JOBS=${PROSTASIM_JOBS:-2}
 
-echo "== 1. phantom: a synthetic male pelvis label map, MR-like image, organ table, markers"
-"$BIN/prostasim-phantom" --out-dir "$CASE"
-echo "== 2. segment: validate, clean and map labels to organs"
-"$BIN/prostasim-segment" --labels "$CASE/labels.nii.gz" --label-table data/label_tables/phantom.csv \
-  --out-dir "$CASE"
+if [ ! -f "$CASE/pipeline.toml" ]; then
+  "$BIN/prostasim" init "$CASE" --phantom
+fi
+status=0
+"$BIN/prostasim" run -C "$CASE" -j "$JOBS" ${PROSTASIM_DEMO_STAGES:-} || status=$?
+"$BIN/prostasim" report -C "$CASE" || true
 
 echo
-echo "Results are in $CASE/:"
-ls -1 "$CASE"
+echo "Case folder: $CASE"
+echo "  phantom/     label map, MR-like image, markers (open labels.nii.gz in 3D Slicer or ITK-SNAP)"
+echo "  segment/     cleaned labels and segmentation.json (volumes, components, Dice)"
+echo "  surfaces/    organ STL/PLY and surfaces.vtp (ParaView, Slicer)"
+echo "  mesh/        mesh.msh (gmsh), mesh.vtu (ParaView), mesh_quality.json"
+echo "  model/       model.json: materials, fixed bone nodes, penalties"
+echo "  results/     simulated markers, guide force, needle tip, fields.pvd (ParaView)"
+echo "  comparison/  simulated against measured: errors, RMSE, figures"
+echo "  diagnosis/   the missing effect named, the corrected model, before/after figures"
+echo "  report.html  everything on one page"
+echo "  logs/        one log per stage run"
+"$BIN/prostasim" status -C "$CASE" || true
+exit $status
