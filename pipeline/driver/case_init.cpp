@@ -67,15 +67,17 @@ void init_case(const InitOptions& options) {
     text += "[stages.phantom]\nenabled = false\n\n";
     text += fmt::format("[stages.segment.inputs]\nlabels = \"{}\"\nlabel_table = \"{}\"\n\n",
                         labels.string(), table.string());
+    // A user's case has no phantom.json: the scenarios find the guide's place from the mesh.
     if (!options.markers.empty()) {
       copy_input(options.markers, case_dir / "input" / "markers.csv");
-      text += "[stages.simulate_indentation.inputs]\nmarkers = \"input/markers.csv\"\n\n";
-      text += "[stages.twin.inputs]\nmarkers = \"input/markers.csv\"\n";
+      text += "[stages.simulate_indentation.inputs]\nmarkers = \"input/markers.csv\"\nphantom = false\n\n";
+      text += "[stages.twin.inputs]\nmarkers = \"input/markers.csv\"\nphantom = false\n\n";
+      text += "[stages.diagnose.inputs]\nmarkers = \"input/markers.csv\"\nphantom = false\n";
     } else {
       text +=
           "# No markers and no measurements: simulate without markers; the synthetic-twin,\n"
           "# comparison and diagnosis stages need them, so they are off.\n"
-          "[stages.simulate_indentation.inputs]\nmarkers = false\n\n"
+          "[stages.simulate_indentation.inputs]\nmarkers = false\nphantom = false\n\n"
           "[stages.twin]\nenabled = false\n\n[stages.compare_indentation]\nenabled = false\n\n"
           "[stages.compare_insertion]\nenabled = false\n\n[stages.diagnose]\nenabled = false\n";
     }

@@ -34,14 +34,16 @@ TEST(DriverInit, PhantomCaseRunsTheDefaultChainInDependencyOrder) {
 
   const auto dry = run_shell(prostasim_cmd("run -n -C " + quote(case_dir.string()) + " --bin-dir " + bin));
   ASSERT_EQ(dry.code, 0) << dry.output;
-  EXPECT_NE(dry.output.find("11 of 11 stages would run"), std::string::npos) << dry.output;
+  // Stages whose programs are not finished yet are off in the defaults (enabled = false).
+  EXPECT_NE(dry.output.find("8 of 8 stages would run"), std::string::npos) << dry.output;
   auto at = [&](const std::string& what) { return dry.output.find(what); };
   EXPECT_LT(at("phantom: would run"), at("segment: would run"));
   EXPECT_LT(at("segment: would run"), at("mesh: would run"));
   EXPECT_LT(at("mesh: would run"), at("materials: would run"));
   EXPECT_LT(at("materials: would run"), at("simulate_indentation: would run"));
   EXPECT_LT(at("simulate_indentation: would run"), at("compare_indentation: would run"));
-  EXPECT_LT(at("twin: would run"), at("diagnose: would run"));
+  EXPECT_LT(at("materials: would run"), at("twin: would run"));
+  EXPECT_LT(at("twin: would run"), at("compare_indentation: would run"));
   EXPECT_NE(at("prostasim-phantom --out-dir phantom --seed 3"), std::string::npos) << dry.output;
   EXPECT_NE(at("--facet-size-mm 4.5"), std::string::npos);
   EXPECT_NE(at("--markers phantom/markers.csv"), std::string::npos);
@@ -50,13 +52,13 @@ TEST(DriverInit, PhantomCaseRunsTheDefaultChainInDependencyOrder) {
   ASSERT_EQ(run_shell(prostasim_cmd("export -C " + quote(case_dir.string()) + " --bin-dir " + bin)).code, 0);
   const auto make = run_shell("make -n -C " + quote(case_dir.string()) + " -f prostasim.mk");
   ASSERT_EQ(make.code, 0) << make.output;
-  EXPECT_NE(make.output.find("prostasim-diagnose --model model/model.json"), std::string::npos) << make.output;
+  EXPECT_NE(make.output.find("prostasim-twin --model model/model.json"), std::string::npos) << make.output;
   if (run_shell("snakemake --version").code == 0) {
     ASSERT_EQ(run_shell(prostasim_cmd("export --format snakemake -C " + quote(case_dir.string()) +
                                       " --bin-dir " + bin)).code, 0);
     const auto snake = run_shell("cd " + quote(case_dir.string()) + " && snakemake -n -s Snakefile -d . -j 1");
     ASSERT_EQ(snake.code, 0) << snake.output;
-    EXPECT_NE(snake.output.find("compare_insertion"), std::string::npos) << snake.output;
+    EXPECT_NE(snake.output.find("compare_indentation"), std::string::npos) << snake.output;
   }
 
   const auto again = run_shell(prostasim_cmd("init " + quote(case_dir.string()) + " --phantom"));
@@ -86,7 +88,7 @@ TEST(DriverInit, UserSegmentationCaseCopiesInputsAndSkipsPhantomStages) {
   EXPECT_NE(dry.output.find("--labels input/labels.nii --label-table input/label_table.csv"), std::string::npos)
       << dry.output;
   EXPECT_NE(dry.output.find("simulate_indentation: would run"), std::string::npos);
-  EXPECT_NE(dry.output.find("simulate_insertion: would run"), std::string::npos);
+  EXPECT_EQ(dry.output.find("--phantom"), std::string::npos);  // no phantom.json in a user's case
   EXPECT_EQ(dry.output.find("--markers"), std::string::npos);  // the optional group dropped
 
   const auto missing = run_shell(prostasim_cmd("init " + quote((scratch / "other").string()) +
