@@ -98,14 +98,27 @@ void CutPath::advance(double ds_mm) {
   const Eigen::Matrix3d turn = rotation_about(normal, angle);
   for (int k = 0; k < pieces; ++k) {
     const Eigen::Vector3d side = bevel_side();
-    points_.push_back(points_.back() + along * direction_ + across * side);
-    arc_lengths_.push_back(arc_lengths_.back() + h);
+    const Eigen::Vector3d next = points_.back() + along * direction_ + across * side;
+    const double s_next = arc_lengths_.back() + h;
+    // Why a provisional tip point: many tiny steps (10 ms at 1 mm/s) would otherwise leave
+    // thousands of points; the tip moves on until a spacing is complete, then the point stays.
+    // The tip itself stays exact (the frame is integrated exactly); chords deviate from the arc
+    // by at most kappa spacing^2 / 8.
+    if (tip_is_provisional_) {
+      points_.pop_back();
+      arc_lengths_.pop_back();
+      tangents_.pop_back();
+    }
+    points_.push_back(next);
+    arc_lengths_.push_back(s_next);
     direction_ = (turn * direction_).normalized();
     // Why transport the angle-0 side with the same turn: the tip frame rotates as one body
     // (no twist while cutting), so b stays at needle_angle from it.
     side_at_zero_ = turn * side_at_zero_;
     side_at_zero_ = (side_at_zero_ - side_at_zero_.dot(direction_) * direction_).normalized();
     tangents_.push_back(direction_);
+    const double since_fixed = arc_lengths_.back() - arc_lengths_[arc_lengths_.size() - 2];
+    tip_is_provisional_ = since_fixed < spacing_ * (1.0 - 1e-9);
   }
 }
 

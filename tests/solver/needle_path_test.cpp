@@ -216,3 +216,17 @@ TEST(CutPath, RejectsBadInput) {
   ps::CutPath path(kEntry, x, y, 0.01);
   EXPECT_THROW(path.advance(-1.0), prostasim::InputError);
 }
+
+TEST(CutPath, TinyStepsKeepTheSpacingAndStayOnTheArc) {
+  // 10 ms steps at 1 mm/s: 6000 advances of 0.01 mm record ~120 points 0.5 mm apart, not 6000.
+  const double kappa = 0.01;
+  ps::CutPath path(kEntry, kDirection, kSideHint, kappa);
+  for (int k = 0; k < 6000; ++k) path.advance(0.01);
+  EXPECT_NEAR(path.length_mm(), 60.0, 1e-9);
+  EXPECT_LE(path.points().size(), 122u);
+  EXPECT_GE(path.points().size(), 120u);
+  const CircleFit fit = fit_circle(path.points());
+  EXPECT_NEAR(fit.radius, 1.0 / kappa, 1e-6 / kappa);
+  EXPECT_LT(fit.max_residual, 1e-8);
+  EXPECT_LT((path.tip_point() - cut(kappa, 60.0).tip_point()).norm(), 1e-9);
+}

@@ -55,8 +55,8 @@ class CutPath {
   // entry_point_mm: where the tip enters; cutting_direction: the needle axis there;
   // bevel_side_at_zero: the bevel side at needle angle 0 (made orthogonal to the direction);
   // kappa_bevel_per_mm: path curvature from the bevel, >= 0 (typical 0.001-0.02 mm^-1, i.e.
-  // radii of 1 m down to 5 cm; 0 for a symmetric tip). point_spacing_mm: at most this far
-  // between recorded path points. Throws InputError on bad values.
+  // radii of 1 m down to 5 cm; 0 for a symmetric tip). point_spacing_mm: recorded path points
+  // are this far apart (the last one, at the tip, may be closer). Throws InputError on bad values.
   CutPath(const Eigen::Vector3d& entry_point_mm, const Eigen::Vector3d& cutting_direction,
           const Eigen::Vector3d& bevel_side_at_zero, double kappa_bevel_per_mm,
           double point_spacing_mm = 0.5);
@@ -101,6 +101,7 @@ class CutPath {
   std::vector<Eigen::Vector3d> points_;
   std::vector<double> arc_lengths_;
   std::vector<Eigen::Vector3d> tangents_;
+  bool tip_is_provisional_ = false;  // the last point moves on with the tip until spacing is met
 };
 
 }  // namespace prostasim::solver
