@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <set>
 
 #include <Eigen/Dense>
@@ -167,58 +168,90 @@ struct FitState {
   bool converged = false;
 };
 
-// Bounded Levenberg-Marquardt in parameters scaled by their natural steps.
+// Bounded Levenberg-Marquardt in parameters scaled by their natural steps. initial_jacobian (if
+// given) is the Jacobian at the start point, e.g. from the screening.
 FitState fit_parameters(Problem& problem, const ParameterLayout& layout, Eigen::VectorXd theta,
-                        const EffectValues& base, int max_iterations) {
+                        const EffectValues& base, const DiagnosisOptions& options,
+                        const Eigen::MatrixXd* initial_jacobian) {
   FitState state;
   state.theta = layout.clamp(std::move(theta));
   state.residual = problem.residual(layout.unflatten(state.theta, base));
   double cost = state.residual.squaredNorm();
   Eigen::VectorXd scale(static_cast<Eigen::Index>(layout.size()));
   for (std::size_t k = 0; k < layout.size(); ++k) scale[static_cast<Eigen::Index>(k)] = layout.parameter(k).step;
+  const bool given = initial_jacobian && initial_jacobian->rows() == state.residual.size() &&
+                     initial_jacobian->cols() == static_cast<Eigen::Index>(layout.size());
+  state.jacobian = given ? *initial_jacobian : problem.jacobian(layout, state.theta, base, state.residual);
+  bool fresh = true;        // a finite-difference Jacobian at the current point
+  bool confirming = false;  // converged once on a secant Jacobian; now checked with a fresh one
   double lambda = 1e-3;
-  for (state.iterations = 0; state.iterations < max_iterations; ++state.iterations) {
-    state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+  for (state.iterations = 0; state.iterations < options.max_iterations; ++state.iterations) {
     const Eigen::MatrixXd j_scaled = state.jacobian * scale.asDiagonal();
     const Eigen::MatrixXd normal = j_scaled.transpose() * j_scaled;
     const Eigen::VectorXd gradient = j_scaled.transpose() * state.residual;
     bool improved = false;
-    for (int attempt = 0; attempt < 12 && !improved; ++attempt) {
+    for (int attempt = 0; attempt < 8 && !improved; ++attempt) {
       Eigen::MatrixXd damped = normal;
       damped.diagonal() += lambda * (normal.diagonal().array() + 1e-12).matrix();
       const Eigen::VectorXd step = damped.ldlt().solve(gradient);
       const Eigen::VectorXd candidate = layout.clamp(state.theta + scale.cwiseProduct(step));
+      if (((candidate - state.theta).cwiseQuotient(scale)).norm() < 1e-9) break;  // pinned at a bound
       const Eigen::VectorXd r = problem.residual(layout.unflatten(candidate, base));
       const double candidate_cost = r.squaredNorm();
       if (candidate_cost < cost) {
         const double relative_drop = (cost - candidate_cost) / std::max(cost, 1e-300);
-        const double moved = ((candidate - state.theta).cwiseQuotient(scale)).norm();
+        const Eigen::VectorXd moved_by = candidate - state.theta;
+        const double moved = moved_by.cwiseQuotient(scale).norm();
+        if (options.broyden) {
+          // Rank-one secant update: J dtheta must reproduce the change of the weighted prediction.
+          const Eigen::VectorXd change = -(r - state.residual);
+          const double norm2 = moved_by.squaredNorm();
+          if (norm2 > 0) state.jacobian += (change - state.jacobian * moved_by) * moved_by.transpose() / norm2;
+        }
         state.theta = candidate;
         state.residual = r;
         cost = candidate_cost;
         lambda = std::max(lambda / 10.0, 1e-9);
         improved = true;
-        if (relative_drop < 1e-9 || moved < 1e-6) state.converged = true;
+        fresh = false;
+        if (relative_drop < 1e-7 || moved < 1e-4) state.converged = true;
       } else {
         lambda *= 10.0;
       }
     }
-    if (!improved) state.converged = true;  // no descent left within the bounds
+    if (!improved) {
+      if (!fresh) {
+        // A secant (or stale) Jacobian may point the wrong way: retry with finite differences.
+        state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+        fresh = true;
+        lambda = 1e-3;
+        continue;
+      }
+      state.converged = true;  // no descent left within the bounds
+    }
+    if (state.converged && !fresh && !confirming) {
+      // Converged on a secant Jacobian: confirm with finite differences (a direction the secant
+      // updates never explored, e.g. a parameter without sensitivity at the start, may remain).
+      state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+      fresh = true;
+      state.converged = false;
+      confirming = true;
+      lambda = 1e-3;
+      continue;
+    }
     if (state.converged) break;
+    if (!options.broyden) {
+      state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+      fresh = true;
+    }
   }
-  state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+  if (!fresh) state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
   return state;
 }
 
 double log_n(std::size_t n) { return std::log(static_cast<double>(n)); }
 
 }  // namespace
-
-double chi_square_upper_tail(double x, int dof) {
-  if (dof <= 0) return x > 0 ? 0.0 : 1.0;
-  if (x <= 0) return 1.0;
-  return boost::math::cdf(boost::math::complement(boost::math::chi_squared(dof), x));
-}
 
 double chi_square_upper_quantile(double alpha, int dof) {
   return boost::math::quantile(boost::math::complement(boost::math::chi_squared(dof), alpha));
@@ -229,6 +262,12 @@ double detection_probability(double noncentrality, int dof, double alpha) {
   if (noncentrality <= 0.0) return alpha;
   return boost::math::cdf(
       boost::math::complement(boost::math::non_central_chi_squared(dof, noncentrality), critical));
+}
+
+double chi_square_upper_tail(double x, int dof) {
+  if (dof <= 0) return x > 0 ? 0.0 : 1.0;
+  if (x <= 0) return 1.0;
+  return boost::math::cdf(boost::math::complement(boost::math::chi_squared(dof), x));
 }
 
 DiagnosisResult diagnose(const ForwardModel& model, const Observations& observations,
@@ -253,7 +292,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   Problem problem(model, observations);
   DiagnosisResult result;
   ParameterLayout active;
-  std::set<std::string> used;
+  std::set<std::string> used, unavailable;
   Eigen::VectorXd residual = problem.residual({});
   Eigen::MatrixXd active_jacobian(static_cast<Eigen::Index>(n), 0);
   const double alpha_per_candidate =
@@ -277,40 +316,79 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
 
     // 1. Screen: how much of the residual can each candidate's sensitivity explain?
     const EffectValues current = active.unflatten(active.flatten(result.final_values), result.final_values);
+    std::map<std::string, Eigen::MatrixXd> raw_sensitivity;  // unprojected, for the fits
     for (const auto& candidate : candidates) {
-      if (used.count(candidate.name)) continue;
+      if (used.count(candidate.name) || unavailable.count(candidate.name)) continue;
       ParameterLayout single;
       single.add(&candidate);
       const Eigen::VectorXd null_theta = single.flatten({});
-      const Eigen::MatrixXd sensitivity =
-          project_out(problem.jacobian(single, null_theta, current, residual), active_jacobian);
-      const Eigen::VectorXd projected = sensitivity.transpose() * residual;
-      const double score = projected.dot(pseudo_inverse_normal(sensitivity) * projected);
       ScreeningResult screening;
       screening.effect = candidate.name;
+      Eigen::MatrixXd raw;
+      try {
+        raw = problem.jacobian(single, null_theta, current, residual);
+      } catch (const std::exception& e) {
+        // A candidate the forward model cannot evaluate (a solver failure) is reported and left
+        // out; it never stops the diagnosis of the others.
+        screening.unavailable = e.what();
+        unavailable.insert(candidate.name);
+        say(fmt::format("  screen {:<40} unavailable: {}", candidate.name, e.what()));
+        round.screening.push_back(screening);
+        continue;
+      }
+      raw_sensitivity[candidate.name] = raw;
+      const Eigen::MatrixXd sensitivity = project_out(raw, active_jacobian);
+      const Eigen::VectorXd projected = sensitivity.transpose() * residual;
+      const double score = projected.dot(pseudo_inverse_normal(sensitivity) * projected);
       screening.score_statistic = score;
       screening.p_value = chi_square_upper_tail(score, static_cast<int>(candidate.parameters.size()));
       screening.explained_fraction = score / std::max(round.chi_square, 1e-300);
+      Eigen::VectorXd typical_shift = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(candidate.parameters.size()));
+      bool has_typical = false;
+      for (std::size_t k = 0; k < candidate.parameters.size(); ++k)
+        if (std::isfinite(candidate.parameters[k].typical)) {
+          typical_shift[static_cast<Eigen::Index>(k)] = candidate.parameters[k].typical - candidate.parameters[k].null_value;
+          has_typical = true;
+        }
+      if (has_typical) {
+        screening.typical_noncentrality = (sensitivity * typical_shift).squaredNorm();
+        screening.typical_detection_probability = detection_probability(
+            screening.typical_noncentrality, static_cast<int>(candidate.parameters.size()), alpha_per_candidate);
+      }
       round.screening.push_back(screening);
     }
-    std::sort(round.screening.begin(), round.screening.end(), [](const auto& a, const auto& b) {
+    std::stable_sort(round.screening.begin(), round.screening.end(), [](const auto& a, const auto& b) {
+      if (a.unavailable.empty() != b.unavailable.empty()) return a.unavailable.empty();
       return a.explained_fraction > b.explained_fraction;
     });
     for (const auto& s : round.screening)
-      say(fmt::format("  screen {:<40} explains {:5.1f}% (score {:.1f}, p = {:.2g})", s.effect,
+      if (s.unavailable.empty())
+        say(fmt::format("  screen {:<40} explains {:5.1f}% (score {:.1f}, p = {:.2g})", s.effect,
                       100.0 * s.explained_fraction, s.score_statistic, s.p_value));
 
     // 2. Fit the best candidates together with what is already in the model.
     const double current_held_out = held_out_rms(residual, active_jacobian, observations, options);
-    const int fits = std::min<int>(options.fits_per_round, static_cast<int>(round.screening.size()));
-    for (int i = 0; i < fits; ++i) {
+    int fitted = 0;
+    for (std::size_t i = 0; i < round.screening.size() && fitted < options.fits_per_round; ++i) {
+      if (!round.screening[i].unavailable.empty()) continue;
+      ++fitted;
       const auto* candidate = &*std::find_if(candidates.begin(), candidates.end(), [&](const auto& c) {
-        return c.name == round.screening[static_cast<std::size_t>(i)].effect;
+        return c.name == round.screening[i].effect;
       });
       ParameterLayout layout = active;
       layout.add(candidate);
-      const FitState state = fit_parameters(problem, layout, layout.flatten(result.final_values),
-                                            result.final_values, options.max_iterations);
+      const Eigen::MatrixXd& raw = raw_sensitivity.at(candidate->name);
+      Eigen::MatrixXd start_jacobian(raw.rows(), active_jacobian.cols() + raw.cols());
+      start_jacobian << active_jacobian, raw;
+      FitState state;
+      try {
+        state = fit_parameters(problem, layout, layout.flatten(result.final_values), result.final_values, options,
+                               &start_jacobian);
+      } catch (const std::exception& e) {
+        say(fmt::format("  fit    {:<40} failed: {}", candidate->name, e.what()));
+        unavailable.insert(candidate->name);
+        continue;
+      }
       FitResult fit;
       fit.effect = candidate->name;
       fit.values = layout.unflatten(state.theta, result.final_values);
@@ -391,10 +469,18 @@ nlohmann::json to_json(const DiagnosisResult& result) {
   for (const auto& round : result.rounds) {
     nlohmann::json screening = nlohmann::json::array();
     for (const auto& s : round.screening)
-      screening.push_back({{"effect", s.effect},
-                           {"score_statistic", s.score_statistic},
-                           {"p_value", s.p_value},
-                           {"explained_fraction", s.explained_fraction}});
+    {
+      nlohmann::json entry = {{"effect", s.effect},
+                              {"score_statistic", s.score_statistic},
+                              {"p_value", s.p_value},
+                              {"explained_fraction", s.explained_fraction}};
+      if (std::isfinite(s.typical_noncentrality)) {
+        entry["typical_noncentrality"] = s.typical_noncentrality;
+        entry["typical_detection_probability"] = s.typical_detection_probability;
+      }
+      if (!s.unavailable.empty()) entry["unavailable"] = s.unavailable;
+      screening.push_back(entry);
+    }
     nlohmann::json fits = nlohmann::json::array();
     for (const auto& f : round.fits)
       fits.push_back({{"effect", f.effect},

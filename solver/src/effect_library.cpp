@@ -49,12 +49,12 @@ std::vector<EffectSpec> indentation_effect_specs(const ScenarioModel& model, con
                    "penalty springs on the phantom's outer boundary resisting tangential (transversal) "
                    "motion; stiffness per boundary area",
                    {{"boundary_stiffness_kpa_per_mm", 0.0, 0.0, 5.0, 0.005,
-                     "tangential spring stiffness per unit boundary area (kPa/mm = mN/mm^3)"}}});
+                     "tangential spring stiffness per unit boundary area (kPa/mm = mN/mm^3)", 0.5}}});
   specs.push_back({effect_names::geometric_nonlinearity,
                    "corotational instead of linear elements; surrogate parameter: blend s of the two "
                    "predictions (s = 1 is the corotational model)",
                    {{"corotational_blend", 0.0, 0.0, 2.0, 0.01,
-                     "fraction of the corotational-minus-linear prediction (1 = corotational)"}}});
+                     "fraction of the corotational-minus-linear prediction (1 = corotational)", 1.0}}});
   for (const auto& [id, material] : model.materials) {
     const auto name = model.mesh.organ_names.find(id);
     if (name == model.mesh.organ_names.end()) continue;
@@ -64,14 +64,14 @@ std::vector<EffectSpec> indentation_effect_specs(const ScenarioModel& model, con
                                  "the model",
                                  name->second, material.young_modulus_kpa),
                      {{"stiffness_factor", 1.0, 0.3, 3.0, 0.005,
-                       "factor on the organ's Young's modulus"}}});
+                       "factor on the organ's Young's modulus", 1.3}}});
   }
   specs.push_back({effect_names::viscoelastic_relaxation,
                    "one Prony term R(t) = 1 - g (1 - exp(-t/tau)) on the guide force (homogeneous "
                    "relaxation: marker displacements unchanged under displacement control)",
                    {{"relaxation_time_s", 3.0, 0.3, 30.0, 0.01, "Prony relaxation time tau (s)"},
                     {"relaxed_fraction", 0.0, 0.0, 0.9, 0.001,
-                     "Prony g: share of the instantaneous force that relaxes away"}}});
+                     "Prony g: share of the instantaneous force that relaxes away", 0.2}}});
   const int a = organ_id(model.mesh, pair.organ_a), b = organ_id(model.mesh, pair.organ_b);
   if (a >= 0 && b >= 0 && model.materials.count(a) && model.materials.count(b) &&
       !interface_tetrahedra(model.mesh, a, b).empty()) {
@@ -80,7 +80,7 @@ std::vector<EffectSpec> indentation_effect_specs(const ScenarioModel& model, con
                                  "tetrahedra touching the interface get a stiffness factor",
                                  pair.organ_a, pair.organ_b),
                      {{"interface_stiffness_factor", 1.0, 0.02, 1.0, 0.005,
-                       "factor on the moduli of the interface layer (1 = tied)"}}});
+                       "factor on the moduli of the interface layer (1 = tied)", 0.2}}});
   }
   return specs;
 }

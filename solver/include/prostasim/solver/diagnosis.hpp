@@ -6,6 +6,7 @@
 // fitted, fits the best ones (bounded Levenberg-Marquardt), compares them by held-out prediction and
 // information criteria, and adds the winner, round after round, until nothing significant is left.
 #include <functional>
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -22,6 +23,9 @@ struct EffectParameter {
   double upper = 1.0;
   double step = 1e-3;       // finite-difference step and natural scale of the parameter
   std::string help;
+  // A typical magnitude (NaN: none): the detectability report says whether an effect of this
+  // size would be noticed in the data at hand.
+  double typical = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct EffectSpec {
@@ -53,6 +57,10 @@ struct DiagnosisOptions {
   int max_rounds = 3;
   int fits_per_round = 3;       // how many screened candidates are fitted
   int max_iterations = 25;      // Levenberg-Marquardt
+  // Update the Jacobian by Broyden rank-one steps between finite-difference evaluations (one
+  // forward run per iteration instead of 1 + parameters); a fresh finite-difference Jacobian is
+  // taken when a step fails and at the end (standard errors, held-out prediction).
+  bool broyden = true;
   HeldOutScheme held_out = HeldOutScheme::leave_one_group_out;
   double prefix_fraction = 0.6;  // fit_prefix_predict_rest: share of groups used to fit
   std::function<void(const std::string&)> progress;  // optional progress lines
@@ -63,6 +71,11 @@ struct ScreeningResult {
   double score_statistic = 0.0;     // LM statistic, chi-square with k dof under "no effect"
   double p_value = 1.0;
   double explained_fraction = 0.0;  // share of the residual chi-square the sensitivity can explain
+  // Linearised signal of the effect at its typical magnitude (projected against what is
+  // fitted): noncentrality sum((J dtheta)^2) and the power of this round's screening test.
+  double typical_noncentrality = std::numeric_limits<double>::quiet_NaN();
+  double typical_detection_probability = std::numeric_limits<double>::quiet_NaN();
+  std::string unavailable;  // non-empty when the forward model failed for this candidate
 };
 
 struct FitResult {
