@@ -27,7 +27,7 @@ TEST(BeamSection, SolidCircleConstants) {
   EXPECT_NEAR(s.polar_moment_mm4, kPi / 32.0, 1e-15);
   EXPECT_NEAR(s.shear_modulus_kpa, 7.5e7 / 2.66, 1e-6);
   EXPECT_NEAR(s.shear_coefficient, 6.0 * 1.33 / (7.0 + 6.0 * 0.33), 1e-15);
-  // 1 mm wire, 2 mm elements: shear is a ~1.5% correction per element, negligible over 60 mm.
+  // 1 mm wire, 2 mm element: Phi = 0.56 on one element, yet 3EI/(kGAL^2) = 0.016% over 60 mm.
   EXPECT_NEAR(ps::timoshenko_shear_parameter(s, 2.0),
               12.0 * 2.66 / (s.shear_coefficient * 16.0 * 4.0), 1e-12);
   EXPECT_EQ(ps::timoshenko_shear_parameter(s.euler_bernoulli(), 2.0), 0.0);
