@@ -62,6 +62,25 @@ CGAL::Image_3 make_padded_image(const LabelledVoxels& image) {
   return CGAL::Image_3(raw);
 }
 
+// Facet distance per surface patch: the tighter of the two organs' bounds (thin organs lose
+// volume to the chords of their boundary first).
+struct PatchFacetDistance {
+  using FT = Kernel::FT;
+  using Point_3 = Kernel::Point_3;
+  using Index = MeshDomain::Index;
+  double global = 1.0;
+  std::array<double, 256> per_organ{};
+  FT operator()(const Point_3&, const int, const Index& index) const {
+    if (const auto* patch = boost::get<MeshDomain::Surface_patch_index>(&index)) {
+      double bound = global;
+      for (const int organ : {patch->first, patch->second})
+        if (organ > 0 && organ < 256 && per_organ[organ] > 0) bound = std::min(bound, per_organ[organ]);
+      return bound;
+    }
+    return global;
+  }
+};
+
 }  // namespace
 
 RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParameters& p) {
@@ -93,9 +112,12 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
                                                          params::p_rng = &domain_random);
 
   const double cell_size = p.cell_size_mm > 0 ? p.cell_size_mm : 0.0;
+  PatchFacetDistance distance;
+  distance.global = p.facet_distance_mm;
+  distance.per_organ = p.organ_facet_distance_mm;
   const Criteria criteria(params::facet_angle = p.facet_angle_deg,
                           params::facet_size = p.facet_size_mm,
-                          params::facet_distance = p.facet_distance_mm,
+                          params::facet_distance = distance,
                           params::cell_radius_edge_ratio = p.cell_radius_edge_ratio,
                           params::cell_size = cell_size);
 

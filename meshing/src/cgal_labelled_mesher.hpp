@@ -22,6 +22,8 @@ struct CgalRunParameters {
   double cell_radius_edge_ratio = 3.0;
   double cell_size_mm = 0.0;  // <= 0: no cell size bound
   double label_smoothing_sigma_mm = 0.0;  // > 0: weighted labelled domain (smooth boundaries)
+  // Per subdomain (label value): a tighter facet distance for the patches it bounds; 0 = global.
+  std::array<double, 256> organ_facet_distance_mm{};
   bool optimise = true;
   MeshOptimisation optimisation;
   unsigned seed = 1;

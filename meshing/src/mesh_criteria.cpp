@@ -15,6 +15,7 @@ nlohmann::json to_json(const MeshCriteria& c) {
           {"cell_radius_edge_ratio", c.cell_radius_edge_ratio},
           {"cell_size_mm", c.cell_size_mm},
           {"label_smoothing_sigma_mm", c.label_smoothing_sigma_mm},
+          {"thin_organ_distance_factor", c.thin_organ_distance_factor},
           {"target_tet_count", c.target_tet_count},
           {"target_tolerance", c.target_tolerance}};
 }
@@ -49,6 +50,9 @@ void validate(const MeshSettings& settings) {
   require(c.label_smoothing_sigma_mm >= 0 && c.label_smoothing_sigma_mm <= 10,
           fmt::format("label_smoothing_sigma_mm must be in [0, 10] (got {})",
                       c.label_smoothing_sigma_mm));
+  require(c.thin_organ_distance_factor >= 0 && c.thin_organ_distance_factor <= 10,
+          fmt::format("thin_organ_distance_factor must be in [0, 10] (got {})",
+                      c.thin_organ_distance_factor));
   if (c.cell_size_mm <= 0) {
     require(c.target_tet_count >= 100 && c.target_tet_count <= 3000000,
             fmt::format("target_tet_count must be in [100, 3000000] (got {})", c.target_tet_count));

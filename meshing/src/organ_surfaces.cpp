@@ -53,10 +53,21 @@ SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable
   Stopwatch watch;
   SurfaceMeshResult best;
   double best_error = std::numeric_limits<double>::max();
+  bool best_sound = false;
+  auto all_sound = [&](const VolumeMeshResult& complex) {
+    for (const auto& surface : organ_surfaces(complex.mesh, complex.facets, organs)) {
+      const SurfaceCheck check = check_surface(surface);
+      if (!check.closed || !check.manifold || check.self_intersecting) return false;
+    }
+    return true;
+  };
   // Why 1/1.1: CGAL's facet size bounds the surface Delaunay ball radius; on label maps the mean
   // edge comes out about 10% longer than it. The loop corrects the ratio per input.
   double facet_size = settings.target_mean_edge_mm / 1.1;
-  for (int iteration = 0; iteration < settings.max_iterations; ++iteration) {
+  // Unprotected curves where three regions meet occasionally come out pinched (a non-manifold
+  // vertex) at one facet size and not at a slightly different one: a few extra tries.
+  const int tries = settings.max_iterations + 3;
+  for (int iteration = 0; iteration < tries; ++iteration) {
     MeshCriteria criteria;
     criteria.facet_size_mm = facet_size;
     criteria.facet_distance_mm = settings.facet_distance_mm;
@@ -68,13 +79,19 @@ SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable
     const double mean_edge = quality.surface_edges_mm.mean;
     best.iterations.push_back({facet_size, mean_edge});
     const double error = std::abs(mean_edge / settings.target_mean_edge_mm - 1);
-    if (error < best_error) {
+    const bool sound = all_sound(complex);
+    if ((sound && !best_sound) || (sound == best_sound && error < best_error)) {
       best_error = error;
+      best_sound = sound;
       best.complex = std::move(complex);
       best.facet_size_mm = facet_size;
     }
-    if (error <= settings.edge_tolerance || mean_edge <= 0) break;
-    facet_size *= settings.target_mean_edge_mm / mean_edge;
+    if (best_sound && best_error <= settings.edge_tolerance) break;
+    if (iteration >= settings.max_iterations - 1 && best_error <= 2 * settings.edge_tolerance) {
+      facet_size = best.facet_size_mm * (1.0 + 0.02 * (iteration % 2 ? -1 : 1) * (iteration + 1));
+      continue;
+    }
+    if (mean_edge > 0) facet_size *= settings.target_mean_edge_mm / mean_edge;
   }
   best.complex.mesh.tets.clear();
   best.complex.mesh.tet_organ.clear();

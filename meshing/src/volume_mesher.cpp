@@ -72,7 +72,35 @@ std::map<int, double> organ_voxel_volumes(const LabelImage& labels) {
   return volumes;
 }
 
-detail::CgalRunParameters run_parameters(const MeshCriteria& c, double cell_size_mm) {
+// Volume over voxel-face area per organ (half a typical thickness; a sphere of radius r: ~r/4.5).
+std::map<int, double> organ_volume_to_area_mm(const LabelImage& labels) {
+  const auto& g = labels.geometry;
+  const auto s = column_norms(g);
+  const double face_area[3] = {s[1] * s[2], s[0] * s[2], s[0] * s[1]};
+  std::map<int, double> volume, area;
+  for (std::int64_t k = 0; k < g.dims[2]; ++k)
+    for (std::int64_t j = 0; j < g.dims[1]; ++j)
+      for (std::int64_t i = 0; i < g.dims[0]; ++i) {
+        const int label = labels.at(i, j, k);
+        if (label == 0) continue;
+        volume[label] += s[0] * s[1] * s[2];
+        const std::int64_t ijk[3] = {i, j, k};
+        for (int axis = 0; axis < 3; ++axis)
+          for (int step : {-1, 1}) {
+            std::int64_t n[3] = {i, j, k};
+            n[axis] += step;
+            const bool outside = n[axis] < 0 || n[axis] >= g.dims[axis];
+            if (outside || labels.at(n[0], n[1], n[2]) != label) area[label] += face_area[axis];
+            (void)ijk;
+          }
+      }
+  std::map<int, double> ratio;
+  for (const auto& [label, v] : volume) ratio[label] = area[label] > 0 ? v / area[label] : 0.0;
+  return ratio;
+}
+
+detail::CgalRunParameters run_parameters(const MeshCriteria& c, double cell_size_mm,
+                                         const std::map<int, double>& volume_to_area) {
   detail::CgalRunParameters p;
   p.facet_size_mm = c.facet_size_mm;
   p.facet_distance_mm = c.facet_distance_mm;
@@ -80,6 +108,11 @@ detail::CgalRunParameters run_parameters(const MeshCriteria& c, double cell_size
   p.cell_radius_edge_ratio = c.cell_radius_edge_ratio;
   p.cell_size_mm = cell_size_mm;
   p.label_smoothing_sigma_mm = c.label_smoothing_sigma_mm;
+  if (c.thin_organ_distance_factor > 0)
+    for (const auto& [organ, ratio] : volume_to_area)
+      if (organ > 0 && organ < 256)
+        p.organ_facet_distance_mm[organ] = std::clamp(c.thin_organ_distance_factor * ratio,
+                                                      0.5 * c.facet_distance_mm, c.facet_distance_mm);
   return p;
 }
 
@@ -216,7 +249,7 @@ void require_every_organ_meshed(const VolumeMeshResult& result, const OrganTable
 long long count_cells(const LabelImage& labels, const MeshCriteria& c, double cell_size,
                       unsigned seed, const detail::LabelledVoxels& voxels, double* seconds) {
   Stopwatch watch;
-  auto p = run_parameters(c, cell_size);
+  auto p = run_parameters(c, cell_size, organ_volume_to_area_mm(labels));
   p.optimise = false;
   p.seed = seed;
   const auto raw = detail::mesh_labelled_voxels(voxels, p);
@@ -324,7 +357,8 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
                                   "below half a voxel ({:.2f} mm)", c.target_tet_count, next));
       h = next;
     }
-    PROSTASIM_CHECK(best_error <= tolerance / 2, UsageError,
+    // 0.8: leave room for the few percent the optimisers add or remove.
+    PROSTASIM_CHECK(best_error <= 0.8 * tolerance, UsageError,
                     fmt::format("target_tet_count {} was not reached within {:.0f}% in {} trial "
                                 "meshes (closest: {:.1f}% off); set cell_size_mm instead",
                                 c.target_tet_count, tolerance * 100, trials.size(),
@@ -332,7 +366,7 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
     cell_size = best_h;
   }
 
-  auto p = run_parameters(c, cell_size);
+  auto p = run_parameters(c, cell_size, organ_volume_to_area_mm(labels));
   p.optimise = optimise;
   p.optimisation = settings.optimisation;
   p.seed = settings.seed;
@@ -342,6 +376,13 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
   result.trials = std::move(trials);
   result.trial_seconds = trial_seconds;
   require_every_organ_meshed(result, organs, c, source, true);
+  if (c.cell_size_mm <= 0) {
+    const double off = double(result.mesh.tet_count()) / double(c.target_tet_count) - 1;
+    PROSTASIM_CHECK(std::abs(off) <= c.target_tolerance, UsageError,
+                    fmt::format("target_tet_count {} missed: the optimised mesh has {} "
+                                "tetrahedra ({:+.1f}%); set cell_size_mm instead",
+                                c.target_tet_count, result.mesh.tet_count(), off * 100));
+  }
   return result;
 }
 
@@ -354,7 +395,7 @@ VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable&
   settings.criteria.target_tet_count = 35000;  // not used: no cell criteria here
   validate(settings);
   check_label_image_for_meshing(labels, organs, settings.criteria, source);
-  auto p = run_parameters(criteria, 0.0);
+  auto p = run_parameters(criteria, 0.0, organ_volume_to_area_mm(labels));
   // Why a radius-edge bound without a size bound: cheap, and cells that well shaped classify the
   // boundary complex cleanly where organs meet the image border (without any cell criterion,
   // non-manifold rims appeared there).

@@ -45,12 +45,13 @@ TEST(OrganSurfaces, ClosedManifoldNotSelfIntersectingOutwardWithVoxelVolume) {
 TEST(OrganSurfaces, MeanEdgeHitsTheTarget) {
   const auto& r = surfaces();
   ASSERT_FALSE(r.iterations.empty());
-  // The closest of the iterations was kept; on this coarse 2 mm map it comes within 10%.
-  double closest = 1e9;
-  for (const auto& [size, edge] : r.iterations) closest = std::min(closest, std::abs(edge - 4.5));
-  EXPECT_LT(closest, 0.45);
+  // On this coarse 2 mm map the facet-distance bound caps the edge length: within 10%.
   const MeshQuality q = compute_mesh_quality(r.complex.mesh, r.complex.facets, {});
-  EXPECT_NEAR(q.surface_edges_mm.mean, 4.5, closest + 1e-9);
+  EXPECT_NEAR(q.surface_edges_mm.mean, 4.5, 0.45);
+  bool kept_one_of_the_tries = false;
+  for (const auto& [size, edge] : r.iterations)
+    kept_one_of_the_tries |= size == r.facet_size_mm && std::abs(edge - q.surface_edges_mm.mean) < 1e-9;
+  EXPECT_TRUE(kept_one_of_the_tries);
 }
 
 TEST(OrganSurfaces, NeighboursShareTheirInterfaceTrianglesWithOppositeOrientation) {

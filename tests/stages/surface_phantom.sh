@@ -34,8 +34,13 @@ for o in r["organs"]:
     assert len(m.cells_dict["triangle"]) == o["triangles"]
     ijk = np.argwhere(lab == o["id"])
     voxel_centroid = (im.affine @ np.append(ijk.mean(0), 1))[:3]
+    # Volume centroid of the closed surface (divergence theorem over origin-based tetrahedra).
+    tri = m.points[m.cells_dict["triangle"]]
+    vol = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6
+    centroid = (vol[:, None] * tri.sum(1) / 4).sum(0) / vol.sum()
+    assert vol.sum() > 0, o["organ"]  # outward: positive enclosed volume in RAS
     if o["organ"] != "adipose":
-        assert np.linalg.norm(m.points.mean(0) - voxel_centroid) < 3.0, (o["organ"], m.points.mean(0), voxel_centroid)
+        assert np.linalg.norm(centroid - voxel_centroid) < 1.0, (o["organ"], centroid, voxel_centroid)
     # Every vertex lies on the organ's boundary: within a voxel of a voxel of that organ.
     inv = np.linalg.inv(im.affine)
     v = np.rint((inv @ np.c_[m.points, np.ones(len(m.points))].T)[:3].T).astype(int)

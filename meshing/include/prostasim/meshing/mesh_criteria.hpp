@@ -13,15 +13,21 @@ namespace prostasim {
 // circumradius of the tetrahedra.
 struct MeshCriteria {
   double facet_size_mm = 4.5;
-  // Why 0.7 and 2: on the default phantom, facet distance 1.0 lost 3.4% of the prostate and
-  // 4.9% of the pubic bone (chords of convex boundaries); 0.7 keeps every organ within 2.6%.
-  // Radius-edge 2 (instead of CGAL's usual 3) leaves the perturber fewer slivers: 12.5 degrees
-  // minimum dihedral against 10.9 (see docs/benchmarks/meshing.md).
-  double facet_distance_mm = 0.7;
+  // Why 1.0 with the thin-organ rule below: a uniform 1.0 lost 3.4% of the prostate and 4.9% of
+  // the pubic bone on the default phantom (chords of convex boundaries); a uniform 0.7 still
+  // lost 3.2% of the pubic bone, and tightening every organ leaves too many surface facets for
+  // 35,000 tetrahedra. Radius-edge 2 (instead of CGAL's usual 3) leaves the perturber fewer
+  // slivers (see docs/benchmarks/meshing.md).
+  double facet_distance_mm = 1.0;
   double facet_angle_deg = 30.0;        // CGAL guarantees termination only up to 30
   double cell_radius_edge_ratio = 2.0;  // and only from 2 up
   // <= 0: chosen by the mesher so the mesh has target_tet_count tetrahedra (within tolerance).
   double cell_size_mm = 0.0;
+  // > 0: organs thinner than others get a tighter facet distance on their boundary:
+  // min(facet_distance_mm, factor x volume / voxel-surface area), floored at half of
+  // facet_distance_mm. Thin organs (a pubic bone, a rectal wall) otherwise lose volume to the
+  // chords first: on the default phantom the pubic bone lost 3.2% at 0.7 mm.
+  double thin_organ_distance_factor = 0.18;
   // > 0: organ boundaries follow Gaussian-smoothed label indicators (CGAL's weighted labelled
   // domain) instead of the voxel staircase; 0: plain labelled image.
   double label_smoothing_sigma_mm = 0.0;
