@@ -8,6 +8,7 @@
 // are fixed: every node of their tetrahedra, i.e. the nodes touching them.
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <set>
 
 #include <CLI/CLI.hpp>
@@ -121,6 +122,22 @@ int main(int argc, char** argv) {
 
     // 4. Resolve the boundary conditions once, so a bad model fails here, not in simulate.
     print_step("materials", 4, "Fixed nodes and penalties");
+    // A segmentation without bones (a prostate-only mask in a margin box) would float freely:
+    // hold its outer boundary's anterior quarter, where the pubic bone holds the pelvis, and
+    // leave the posterior side free for the guide and the needle.
+    if (model.fixed.rigid_organs.empty() && sets.sets.count("outer_boundary")) {
+      double y_min = std::numeric_limits<double>::infinity(), y_max = -y_min;
+      for (const auto& node : mesh.nodes) {
+        y_min = std::min(y_min, node.y());
+        y_max = std::max(y_max, node.y());
+      }
+      const double threshold = y_max - 0.25 * (y_max - y_min);
+      for (int node : sets.sets.at("outer_boundary"))
+        if (mesh.nodes[static_cast<std::size_t>(node)].y() >= threshold) model.fixed.nodes.push_back(node);
+      std::cout << fmt::format("  no rigid organ: {} outer-boundary nodes of the anterior quarter "
+                               "(y >= {:.1f} mm) fixed\n",
+                               model.fixed.nodes.size(), threshold);
+    }
     const fs::path out_folder = fs::absolute(fs::path(output_path)).parent_path();
     model.mesh = fs::relative(fs::absolute(mesh_path), out_folder);
     model.node_sets = fs::relative(fs::absolute(node_sets_path), out_folder);
