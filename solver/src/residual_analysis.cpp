@@ -140,7 +140,7 @@ ResidualAnalysis analyse_residuals(const IndentationMeasurements& measured, cons
     const double t = a.time_s[k];
     const double depth = predicted.depth_at(t);
     const double excess2 = a.rms_over_time_mm[k] * a.rms_over_time_mm[k] - 3.0 * s2;
-    if (t <= context.push_end_s + 1e-9 && depth > 0.05 && excess2 > 0.25 * 3.0 * s2) {
+    if (t <= context.push_end_s + 1e-9 && depth > 0.05 && excess2 > 3.0 * s2) {
       x.push_back(std::log(depth));
       y.push_back(0.5 * std::log(excess2));
     }

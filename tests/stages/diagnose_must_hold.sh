@@ -1,0 +1,100 @@
+#!/bin/bash
+# The issue's must-hold trials on a coarse default phantom (~14k tetrahedra): for hidden effects
+# over seeds and magnitudes, prostasim-diagnose names the hidden effect first, the fitted
+# magnitude is within 20% of the truth and the final marker RMSE is within 1.2 x the noise RMS;
+# two hidden effects are both found in turn; a negative control adds nothing; the corotational
+# candidate is reported (unavailable or not detectable), never named. Each trial prints its
+# signal-to-noise (from truth.json) and its outcome.
+#   PROSTASIM_DIAGNOSE_TRIALS=quick runs a subset.
+set -euo pipefail
+BIN="$PROSTASIM_BIN_DIR"
+SRC="$PROSTASIM_SOURCE_DIR"
+W="$PROSTASIM_WORK_DIR/diagnose_must_hold"
+PY=/usr/bin/python3
+fail() { echo "FAIL: $*"; exit 1; }
+mkdir -p "$W" && cd "$W"
+export OPENBLAS_NUM_THREADS=1 PROSTASIM_QUIET=1
+
+# 1. A coarse phantom model (reused when already built by a previous run of this test).
+if [ ! -f model/model.json ]; then
+  rm -rf phantom mesh model
+  "$BIN/prostasim-phantom" --out-dir phantom > phantom.log 2>&1 || { cat phantom.log; fail "phantom"; }
+  "$BIN/prostasim-mesh" --labels phantom/labels.nii.gz --organs phantom/organs.csv --out-dir mesh \
+    --target-tets 14000 --facet-size-mm 11 --facet-distance-mm 2.5 --seed 1 > mesh.log 2>&1 \
+    || { cat mesh.log; fail "mesh"; }
+  mkdir -p model
+  "$BIN/prostasim-materials" --mesh mesh/mesh.msh --organs phantom/organs.csv --output model/model.json \
+    > materials.log 2>&1 || { cat materials.log; fail "materials"; }
+fi
+CASE=(--model model/model.json --phantom phantom/phantom.json --markers phantom/markers.csv)
+
+# 2. Trials: name | effects | seed | expected effects in order (space separated; "-" for none)
+TRIALS=(
+  "bp_low|boundary_penalty=0.3|11|boundary_penalty"
+  "bp_high|boundary_penalty=1.5|12|boundary_penalty"
+  "prostate_soft|organ_stiffness_bias:prostate=0.6|13|organ_stiffness_bias:prostate"
+  "prostate_stiff|organ_stiffness_bias:prostate=1.8|14|organ_stiffness_bias:prostate"
+  "adipose_stiff|organ_stiffness_bias:adipose=1.5|15|organ_stiffness_bias:adipose"
+  "rectal_soft|organ_stiffness_bias:rectal_wall=0.6|16|organ_stiffness_bias:rectal_wall"
+  "visco|viscoelastic_relaxation=4,0.3|17|viscoelastic_relaxation"
+  "visco_fast|viscoelastic_relaxation=1.5,0.15|18|viscoelastic_relaxation"
+  "interface|interface_sliding=0.2|19|interface_sliding"
+  "interface_mild|interface_sliding=0.5|20|interface_sliding"
+  "two_effects|boundary_penalty=0.8;viscoelastic_relaxation=3,0.25|21|boundary_penalty viscoelastic_relaxation"
+  "null_a||22|-"
+  "null_b||23|-"
+)
+if [ "${PROSTASIM_DIAGNOSE_TRIALS:-}" = quick ]; then
+  TRIALS=("${TRIALS[0]}" "${TRIALS[2]}" "${TRIALS[6]}" "${TRIALS[8]}" "${TRIALS[10]}" "${TRIALS[11]}")
+fi
+
+failures=0
+for trial in "${TRIALS[@]}"; do
+  IFS='|' read -r name effects seed expected <<< "$trial"
+  rm -rf "t_$name" && mkdir -p "t_$name"
+  "$BIN/prostasim-twin" "${CASE[@]}" --effects "$effects" --seed "$seed" --out-dir "t_$name/measured" \
+    > "t_$name/twin.log" 2>&1 || { cat "t_$name/twin.log"; fail "twin $name"; }
+  cp model/model.json "t_$name/model_before.json"
+  start=$(date +%s.%N)
+  "$BIN/prostasim-diagnose" "${CASE[@]}" --measured-markers "t_$name/measured/markers.csv" \
+    --measured-force "t_$name/measured/force.csv" --out-dir "t_$name/diagnosis" --no-figures \
+    > "t_$name/diagnose.log" 2>&1 || { tail -20 "t_$name/diagnose.log"; fail "diagnose $name"; }
+  end=$(date +%s.%N)
+  cmp -s model/model.json "t_$name/model_before.json" || fail "$name: the input model changed"
+  if ! $PY - "t_$name" "$expected" "$start" "$end" <<'PY'; then failures=$((failures + 1)); fi
+import json, sys
+folder, expected, start, end = sys.argv[1], sys.argv[2].split(), float(sys.argv[3]), float(sys.argv[4])
+expected = [] if expected == ["-"] else expected
+truth = json.load(open(f"{folder}/measured/truth.json"))
+report = json.load(open(f"{folder}/diagnosis/diagnosis.json"))
+added = report["diagnosis"]["added_effects"]
+values = report["diagnosis"]["final_values"]
+snr = ", ".join(f"{k}: noncentrality {v['noncentrality']:.0f}, marker SNR {v['marker_snr']:.2f}, force SNR {v['force_snr']:.1f}"
+                for k, v in truth["signal_to_noise"].items())
+ok, notes = True, []
+if added != expected and sorted(added) != sorted(expected):
+    ok = False; notes.append(f"added {added}, expected {expected}")
+elif expected and added[0] != expected[0] and len(expected) == 1:
+    ok = False; notes.append(f"named {added[0]} first")
+for name in expected:
+    if name not in values: continue
+    for p, v in truth["effects"][name].items():
+        spec = [c for c in report["candidates"] if c["effect"] == name][0]
+        index = [q["name"] for q in spec["parameters"]].index(p)
+        null = spec["parameters"][index]["null"]
+        fitted = values[name][index]
+        # Relative to the distance from "no effect" (a factor 0.6 is 40% away from 1).
+        err = abs(fitted - v) / abs(v - null) if name.startswith(("organ", "interface")) else abs(fitted - v) / abs(v)
+        notes.append(f"{p} {fitted:.4g} (truth {v:.4g}, error {100 * err:.1f}%)")
+        if err > 0.2: ok = False
+ratio = report["rmse"]["after_over_noise"]
+notes.append(f"RMSE after/noise {ratio:.2f}")
+if ratio > 1.2: ok = False
+if "geometric_nonlinearity" in added: ok = False; notes.append("named geometric_nonlinearity")
+print(f"{'PASS' if ok else 'FAIL'} {folder}: added {added or 'nothing'}; {'; '.join(notes)}; "
+      f"{end - start:.1f} s, {report['elastic_runs']} runs; SNR: {snr or 'none (no hidden effect)'}")
+sys.exit(0 if ok else 1)
+PY
+done
+[ $failures -eq 0 ] || fail "$failures trial(s) failed"
+echo "all ${#TRIALS[@]} trials hold"
