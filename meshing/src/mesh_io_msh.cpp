@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <atomic>
 #include <map>
 #include <mutex>
@@ -28,7 +29,7 @@ std::mutex& gmsh_mutex() {
 GmshSession::GmshSession() : lock_(gmsh_mutex()) {
   gmsh::initialize(0, nullptr, false);
   gmsh::option::setNumber("General.Terminal", 0);
-  gmsh::option::setNumber("General.Verbosity", 1);
+  gmsh::option::setNumber("General.Verbosity", std::getenv("PROSTASIM_GMSH_VERBOSE") ? 5 : 1);
 }
 
 GmshSession::~GmshSession() {
