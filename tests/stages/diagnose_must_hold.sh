@@ -5,7 +5,8 @@
 # two hidden effects are both found in turn; a negative control adds nothing; the corotational
 # candidate is reported (unavailable or not detectable), never named. Each trial prints its
 # signal-to-noise (from truth.json) and its outcome.
-#   PROSTASIM_DIAGNOSE_TRIALS=quick runs a subset.
+# ctest runs eight trials (each effect class, two magnitudes of the boundary penalty, two hidden
+# effects, a negative control; ~20 s of CPU each); PROSTASIM_DIAGNOSE_TRIALS=full runs all 13.
 set -euo pipefail
 BIN="$PROSTASIM_BIN_DIR"
 SRC="$PROSTASIM_SOURCE_DIR"
@@ -44,8 +45,8 @@ TRIALS=(
   "null_a||22|-"
   "null_b||23|-"
 )
-if [ "${PROSTASIM_DIAGNOSE_TRIALS:-}" = quick ]; then
-  TRIALS=("${TRIALS[0]}" "${TRIALS[2]}" "${TRIALS[6]}" "${TRIALS[8]}" "${TRIALS[10]}" "${TRIALS[11]}")
+if [ "${PROSTASIM_DIAGNOSE_TRIALS:-}" != full ]; then
+  TRIALS=("${TRIALS[0]}" "${TRIALS[1]}" "${TRIALS[2]}" "${TRIALS[5]}" "${TRIALS[6]}" "${TRIALS[8]}" "${TRIALS[10]}" "${TRIALS[11]}")
 fi
 
 failures=0
