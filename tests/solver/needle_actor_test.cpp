@@ -1,0 +1,254 @@
+// The needle actor coupled to a homogeneous block of tissue (quasi-static, linear): a 30 x 30 x
+// 50 mm block, clamped on its sides and far face, the needle entering the free face z = 0 along
+// +z at x = y = 0. Each test runs 40-odd steps of 1 mm on ~5,000 tetrahedra.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <iostream>
+
+#include <Eigen/Dense>
+
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/solver/box_mesh.hpp"
+#include "prostasim/solver/condensed_tissue.hpp"
+#include "prostasim/solver/needle_actor.hpp"
+#include "prostasim/solver/needle_stiff_medium.hpp"
+#include "prostasim/solver/scenario_model.hpp"
+#include "prostasim/solver/scenario_runner.hpp"
+
+namespace prostasim {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+const double kThinMm = 0.4;
+const double kBevelKappa = 0.01;
+
+const ScenarioModel& block_model() {
+  static const ScenarioModel model = [] {
+    ScenarioModel m;
+    BoxMeshOptions o;
+    o.origin_mm = {-15.0, -15.0, 0.0};
+    o.size_mm = {30.0, 30.0, 50.0};
+    o.nx = 9;
+    o.ny = 9;
+    o.nz = 12;
+    m.mesh = make_box_tet_mesh(o);
+    Material tissue;
+    tissue.young_modulus_kpa = 30.0;
+    tissue.poisson_ratio = 0.45;
+    m.materials[1] = tissue;
+    for (int n = 0; n < static_cast<int>(m.mesh.nodes.size()); ++n) {
+      const Eigen::Vector3d& x = m.mesh.nodes[n];
+      if (std::abs(std::abs(x.x()) - 15.0) < 1e-9 || std::abs(std::abs(x.y()) - 15.0) < 1e-9 ||
+          std::abs(x.z() - 50.0) < 1e-9)
+        m.fixed_nodes.push_back(n);
+    }
+    m.source = "needle test block";
+    return m;
+  }();
+  return model;
+}
+
+// diameter 1 mm: the study's needle, which soft tissue yields to (it stays nearly straight);
+// the bevel tests use a thin wire (0.4 mm, bending stiffness 1/39 of it) so the path shows.
+NeedleActorSettings block_needle(double kappa, double depth_mm = 40.0, double diameter_mm = 1.0) {
+  NeedleActorSettings s;
+  s.needle.diameter_mm = diameter_mm;
+  s.needle.length_mm = 60.0;
+  s.needle.element_length_mm = 2.0;
+  s.base_mm = {0.0, 0.0, -62.0};  // tip 2 mm short of the surface (in the guide)
+  s.axis = {0.0, 0.0, 1.0};
+  s.bevel_side = {1.0, 0.0, 0.0};
+  s.kappa_bevel_per_mm = kappa;
+  s.depth_mm = depth_mm;
+  return s;
+}
+
+struct InsertionRun {
+  std::vector<NeedleStepValues> steps;
+  std::vector<StepRecord> records;
+  double worst_residual_mm = 0.0;
+  double max_shaft_offset_mm = 0.0;
+  std::vector<Eigen::Vector3d> path;
+};
+
+InsertionRun insert(const NeedleActorSettings& settings, double time_step_s = 1.0) {
+  const ScenarioModel& model = block_model();
+  auto body = model.make_body();
+  CondensedTissueOptions o;
+  o.time_step_s = time_step_s;
+  o.lazy_responses = true;
+  CondensedTissue tissue(*body, model.fixed_nodes, o);
+  NeedleActor needle(settings, model.mesh);
+  ScenarioRunner runner(tissue, {&needle});
+  runner.initialize();
+  InsertionRun run;
+  const double end_s = (needle.gap_mm() + settings.depth_mm) / settings.speed_mm_s;
+  const int steps = static_cast<int>(std::ceil(end_s / time_step_s - 1e-9));
+  for (int k = 0; k < steps; ++k) {
+    run.records.push_back(runner.step());
+    run.worst_residual_mm = std::max(run.worst_residual_mm, needle.last().max_residual_mm);
+    if (std::getenv("NEEDLE_DEBUG")) {
+      const NeedleStepValues& v = needle.last();
+      std::cout << "step " << k + 1 << " depth " << v.depth_mm << " tip " << v.tip_mm.transpose() << " rows "
+                << v.rows << " res " << v.max_residual_mm << " sum|l| " << v.sum_abs_lambda_mN << " gs "
+                << run.records.back().gauss_seidel.iterations << " " << run.records.back().gauss_seidel.residual
+                << "\n";
+    }
+  }
+  run.steps = needle.trajectory();
+  run.max_shaft_offset_mm = needle.max_shaft_offset_mm();
+  run.path = needle.path_points_mm();
+  return run;
+}
+
+// Least-squares x(s) = c0 + c1 s + c2 s^2 over samples with s in [from, to]; returns the
+// coefficients and the rms residual.
+Eigen::Vector3d quadratic_fit(const std::vector<double>& s, const std::vector<double>& x, double from, double to,
+                              double* rms) {
+  std::vector<int> use;
+  for (std::size_t i = 0; i < s.size(); ++i)
+    if (s[i] >= from - 1e-9 && s[i] <= to + 1e-9) use.push_back(static_cast<int>(i));
+  Eigen::MatrixXd a(use.size(), 3);
+  Eigen::VectorXd b(use.size());
+  for (std::size_t k = 0; k < use.size(); ++k) {
+    const double v = s[use[k]];
+    a.row(k) << 1.0, v, v * v;
+    b[k] = x[use[k]];
+  }
+  const Eigen::Vector3d c = a.colPivHouseholderQr().solve(b);
+  *rms = std::sqrt((a * c - b).squaredNorm() / static_cast<double>(use.size()));
+  return c;
+}
+
+TEST(NeedleActor, SymmetricTipGoesStraight) {
+  const InsertionRun run = insert(block_needle(0.0));
+  ASSERT_EQ(run.steps.back().depth_mm, 40.0);
+  double lateral = 0.0, lambda = 0.0;
+  for (const NeedleStepValues& v : run.steps) {
+    lateral = std::max(lateral, std::hypot(v.tip_mm.x(), v.tip_mm.y()));
+    lambda = std::max(lambda, v.sum_abs_lambda_mN);
+  }
+  EXPECT_LT(lateral, 1e-6);
+  EXPECT_LT(lambda, 1e-6);
+  EXPECT_NEAR(run.steps.back().tip_mm.z(), 40.0, 1e-3);  // axial motion free: the tip at the depth
+  for (const StepRecord& r : run.records) EXPECT_TRUE(r.gauss_seidel.converged) << r.step;
+}
+
+TEST(NeedleActor, BevelTipCurvesTowardItsBevelSideWithNearConstantCurvature) {
+  const double kappa = kBevelKappa;
+  const InsertionRun run = insert(block_needle(kappa, 40.0, kThinMm));
+  std::vector<double> depth, x;
+  double off_plane = 0.0;
+  for (const NeedleStepValues& v : run.steps) {
+    if (v.depth_mm <= 0.0) continue;
+    depth.push_back(v.depth_mm);
+    x.push_back(v.tip_mm.x());
+    off_plane = std::max(off_plane, std::abs(v.tip_mm.y()));
+  }
+  const double final_x = x.back();
+  EXPECT_GT(final_x, 0.5) << "the tip moves toward +x, its bevel side";
+  // The rigid-medium arc bounds it: the tissue yields, so the offset is smaller.
+  const double rigid = (1.0 - std::cos(kappa * 40.0)) / kappa;
+  EXPECT_LT(final_x, rigid);
+  // Out of the bevel plane only by the mesh's anisotropy (the Kuhn split is not symmetric about
+  // the plane y = 0).
+  EXPECT_LT(off_plane, 0.05 * final_x) << "stays in the bevel plane";
+  for (std::size_t i = 1; i < x.size(); ++i) EXPECT_GE(x[i], x[i - 1] - 0.01 * final_x) << depth[i];
+  // Near-constant curvature: a parabola (a circle at these angles) fits the tip track.
+  double rms = 0.0;
+  const Eigen::Vector3d c = quadratic_fit(depth, x, 5.0, 40.0, &rms);
+  EXPECT_GT(c[2], 0.0);
+  EXPECT_LT(rms, 0.02 * final_x) << "curvature 2*c2 = " << 2 * c[2] << " /mm";
+  // Curvature of the first and second half agree within 25%.
+  double rms1 = 0.0, rms2 = 0.0;
+  const double k1 = 2.0 * quadratic_fit(depth, x, 5.0, 22.0, &rms1)[2];
+  const double k2 = 2.0 * quadratic_fit(depth, x, 22.0, 40.0, &rms2)[2];
+  EXPECT_NEAR(k1, k2, 0.25 * std::max(k1, k2)) << "k1 " << k1 << " k2 " << k2;
+  std::cout << "[bevel] final tip offset " << final_x << " mm (rigid medium " << rigid << " mm), fitted curvature "
+            << 2 * c[2] << " /mm (kappa " << kappa << "), halves " << k1 << " / " << k2 << ", fit rms " << rms
+            << " mm, worst shaft residual " << run.worst_residual_mm << " mm\n";
+}
+
+TEST(NeedleActor, HalfTurnMidwayReversesTheCurvature) {
+  const double kappa = kBevelKappa;
+  NeedleActorSettings s = block_needle(kappa, 40.0, kThinMm);
+  s.rotation = solver::RotationSchedule(solver::RotationSchedule::Key::depth_mm, {{0, 0}, {20, 0}, {20, 180}});
+  const InsertionRun run = insert(s);
+  std::vector<double> depth, x;
+  for (const NeedleStepValues& v : run.steps)
+    if (v.depth_mm > 0.0) {
+      depth.push_back(v.depth_mm);
+      x.push_back(v.tip_mm.x());
+    }
+  double rms1 = 0.0, rms2 = 0.0;
+  const double k1 = 2.0 * quadratic_fit(depth, x, 4.0, 20.0, &rms1)[2];
+  const double k2 = 2.0 * quadratic_fit(depth, x, 24.0, 40.0, &rms2)[2];
+  EXPECT_GT(k1, 0.0);
+  EXPECT_LT(k2, 0.0);
+  std::cout << "[half turn] curvature before " << k1 << " /mm, after " << k2 << " /mm, final x " << x.back()
+            << " mm, worst shaft residual " << run.worst_residual_mm << " mm\n";
+}
+
+TEST(NeedleActor, ShaftStaysOnTheCutPath) {
+  // Stated tolerance: 1e-3 mm normal offset of every needle node inside from the embedded path,
+  // at the end of every step (the rows are linearised; the corotational beam and the moving
+  // tissue leave second-order offsets, corrected in the next step).
+  const InsertionRun run = insert(block_needle(kBevelKappa, 40.0, kThinMm));
+  EXPECT_LT(run.worst_residual_mm, 1e-3);
+  EXPECT_LT(run.max_shaft_offset_mm, 1e-3);
+  for (const StepRecord& r : run.records) {
+    EXPECT_TRUE(r.gauss_seidel.converged) << r.step << ": " << r.gauss_seidel.message;
+    ASSERT_EQ(r.actor_values.size(), 1u);
+    bool named = false;
+    for (const auto& [name, value] : r.actor_values[0]) named |= name == "needle_max_residual_mm";
+    EXPECT_TRUE(named);
+  }
+  EXPECT_EQ(run.path.size(), 41u);  // 1 mm steps > 0.5 mm spacing: a point per step
+  std::cout << "[shaft] worst offset " << run.worst_residual_mm << " mm over " << run.steps.size() - 1
+            << " steps, path points " << run.path.size() << ", rows at the end " << run.steps.back().rows << "\n";
+}
+
+TEST(NeedleActor, BadInput) {
+  const TetMesh& mesh = block_model().mesh;
+  for (double d : {0.0, -1.0}) {
+    NeedleActorSettings s = block_needle(0.0);
+    s.needle.diameter_mm = d;
+    EXPECT_THROW(NeedleActor(s, mesh), InputError) << d;
+  }
+  {
+    NeedleActorSettings s = block_needle(0.0);
+    s.base_mm = {0.0, 0.0, -55.0};  // tip 5 mm inside the tissue
+    try {
+      NeedleActor a(s, mesh);
+      ADD_FAILURE() << "a tip inside the tissue was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("inside the tissue"), std::string::npos) << e.what();
+    }
+  }
+  {
+    NeedleActorSettings s = block_needle(0.0);
+    s.base_mm = {40.0, 0.0, -62.0};  // beside the block: the axis misses it
+    EXPECT_THROW(NeedleActor(s, mesh), InputError);
+  }
+  {
+    NeedleActorSettings s = block_needle(0.0, 55.0);  // the block is 50 mm deep
+    s.needle.length_mm = 70.0;
+    s.base_mm = {0.0, 0.0, -72.0};
+    try {
+      NeedleActor a(s, mesh);
+      ADD_FAILURE() << "an insertion beyond the mesh was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("leaves the mesh"), std::string::npos) << e.what();
+    }
+  }
+  {
+    NeedleActorSettings s = block_needle(0.0);
+    s.speed_mm_s = 0.0;
+    EXPECT_THROW(NeedleActor(s, mesh), InputError);
+  }
+}
+
+}  // namespace
+}  // namespace prostasim
