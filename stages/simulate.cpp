@@ -1,4 +1,5 @@
-// prostasim-simulate: a scenario (indentation: the guide presses the rectal wall) on a model.
+// prostasim-simulate: a scenario (indentation: the guide presses the rectal wall; insertion: a
+// needle through the guide, tip.csv and needle.csv besides; both: indentation+insertion) on a model.
 //   prostasim-simulate --model model/model.json --scenario indentation
 //                      --markers phantom/markers.csv --out-dir results/indentation
 // Writes markers.csv, force.csv, fields.pvd (+ fields/*.vtu) and summary.json.
@@ -116,6 +117,15 @@ int main(int argc, char** argv) {
       std::cout << fmt::format("guide: depth {:.3f} mm, force {:.2f} mN, {} contacts, max penetration {:.2e} mm\n",
                                g["final_depth_mm"].get<double>(), g["final_contact_force_mN"].get<double>(),
                                g["final_active_contacts"].get<int>(), g["max_penetration_mm"].get<double>());
+    }
+    if (result.summary.contains("needle")) {
+      const auto& n = result.summary["needle"];
+      const auto& tip = n["final_tip_mm"];
+      std::cout << fmt::format("needle: depth {:.2f} mm, tip ({:.3f}, {:.3f}, {:.3f}) mm, worst constraint residual "
+                               "{:.2e} mm, peak sum |lambda| {:.1f} mN; wrote tip.csv, needle.csv\n",
+                               n["final_depth_mm"].get<double>(), tip[0].get<double>(), tip[1].get<double>(),
+                               tip[2].get<double>(), n["worst_constraint_residual_mm"].get<double>(),
+                               n["peak_sum_abs_lambda_mN"].get<double>());
     }
     for (const auto& m : result.summary["final_markers"])
       std::cout << fmt::format("marker {}: |d| = {:.4f} mm\n", m["marker"].get<int>(), m["magnitude_mm"].get<double>());

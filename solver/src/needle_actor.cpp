@@ -310,6 +310,7 @@ void NeedleActor::build_rows(const NodeDisplacement& u, const Eigen::VectorXd& d
 }
 
 void NeedleActor::begin_step(double time_next_s) {
+  auto carrier = [this](double t) { return settings_.carrier_advance_mm ? settings_.carrier_advance_mm(t) : 0.0; };
   const double advance_prev = advance_mm_;
   const double advance = advance_at(time_next_s);
   const double depth = depth_at_advance(advance);
@@ -331,7 +332,7 @@ void NeedleActor::begin_step(double time_next_s) {
       std::max(1, static_cast<int>(std::ceil(std::abs(twist_to - twist_from) / kMaxTwistStepRad - 1e-12)));
   const Eigen::VectorXd no_load = Eigen::VectorXd::Zero(needle_.dof_count());
   for (int k = 1; k < pieces; ++k) {
-    needle_.set_base_target({advance_prev, twist_from + (twist_to - twist_from) * k / pieces});
+    needle_.set_base_target({advance_prev + carrier(time_s_), twist_from + (twist_to - twist_from) * k / pieces});
     Eigen::VectorXd dq = needle_.free_motion(no_load);
     std::vector<Row> rows;
     Eigen::VectorXd gaps;
@@ -346,7 +347,7 @@ void NeedleActor::begin_step(double time_next_s) {
     }
     needle_.apply_increment(dq);
   }
-  needle_.set_base_target({advance, twist_to});
+  needle_.set_base_target({advance + carrier(time_next_s), twist_to});
   dq_free_ = needle_.free_motion(no_load);
   last_.advance_mm = advance;
   last_.depth_mm = depth;
@@ -397,6 +398,7 @@ void NeedleActor::apply_multipliers(const TissueBackend& tissue, const Eigen::Ve
   if (lambda.size() > 0) dq += needle_compliance_ * lambda;
   needle_.apply_increment(dq);
   lambda_ = lambda;
+  if (lambda.size() == 0) lambda_.resize(0);
 }
 
 std::vector<Eigen::Vector3d> NeedleActor::path_points_mm() const {
@@ -421,6 +423,8 @@ void NeedleActor::end_step(const TissueBackend& tissue) {
   last_.tip_mm = needle_.tip_position();
   last_.rows = static_cast<int>(rows_.size());
   last_.max_residual_mm = shaft_offset_mm(tissue);
+  last_.sum_abs_lambda_mN = lambda_.size() ? lambda_.cwiseAbs().sum() : 0.0;
+  last_.max_abs_lambda_mN = lambda_.size() ? lambda_.cwiseAbs().maxCoeff() : 0.0;
   worst_residual_mm_ = std::max(worst_residual_mm_, last_.max_residual_mm);
   peak_sum_lambda_mN_ = std::max(peak_sum_lambda_mN_, last_.sum_abs_lambda_mN);
 

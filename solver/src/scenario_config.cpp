@@ -169,6 +169,53 @@ ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std:
       c.number("start_penetration_tolerance_mm", g.contact.start_penetration_tolerance_mm, 0.0, 100.0);
     }
   }
+  if (r.has("needle")) {
+    NeedleScenarioSettings& n = s.needle;
+    n.enabled = true;
+    Reader q(r.at("needle"), r.where("needle"));
+    q.get("enabled", n.enabled);
+    q.number("diameter_mm", n.diameter_mm, -1e3, 1e3);  // the needle validates (> 0), naming it
+    q.number("young_modulus_kpa", n.young_modulus_kpa, -1e12, 1e12);
+    q.number("poisson_ratio", n.poisson_ratio, -1.0, 0.5);
+    q.number("length_mm", n.length_mm, -1e4, 1e4);
+    q.number("element_length_mm", n.element_length_mm, -1e4, 1e4);
+    q.number("bevel_angle_deg", n.bevel_angle_deg, -360.0, 360.0);
+    q.number("kappa_bevel_per_mm", n.kappa_bevel_per_mm, 0.0, 1.0);
+    q.number("speed_mm_s", n.speed_mm_s, 1e-9, 1e4);
+    q.number("start_time_s", n.start_time_s, 0.0, 1e5);
+    q.number("depth_mm", n.depth_mm, 1e-9, 1e4);
+    q.number("point_spacing_mm", n.point_spacing_mm, 1e-6, 100.0);
+    q.number("sliding_spacing_mm", n.sliding_spacing_mm, 0.0, 1e3);
+    q.number("tube_radius_mm", n.tube_radius_mm, 0.0, 1e3);
+    if (q.has("axis")) {
+      Eigen::Vector3d v;
+      q.vector("axis", v);
+      n.axis = v;
+    }
+    if (q.has("tip_start_mm")) {
+      Eigen::Vector3d v;
+      q.vector("tip_start_mm", v);
+      n.tip_start_mm = v;
+    }
+    q.vector("bevel_side", n.bevel_side);
+    q.number("along_guide_mm", n.along_guide_mm, -1e3, 1e3);
+    q.number("inside_guide_mm", n.inside_guide_mm, 0.0, 1e3);
+    if (q.has("rotation")) {
+      Reader t(q.at("rotation"), q.where("rotation"));
+      t.get("key", n.rotation_key);
+      PROSTASIM_CHECK(n.rotation_key == "depth_mm" || n.rotation_key == "time_s", InputError,
+                      fmt::format("{}: needle.rotation.key must be \"depth_mm\" or \"time_s\"", source));
+      if (t.has("keyframes")) {
+        const auto& k = t.at("keyframes");
+        PROSTASIM_CHECK(k.is_array(), InputError, source + ": needle.rotation.keyframes must be [[key, angle_deg], ...]");
+        for (const auto& e : k) {
+          PROSTASIM_CHECK(e.is_array() && e.size() == 2 && e[0].is_number() && e[1].is_number(), InputError,
+                          source + ": needle.rotation.keyframes must be [[key, angle_deg], ...]");
+          n.rotation.emplace_back(e[0].get<double>(), e[1].get<double>());
+        }
+      }
+    }
+  }
   return s;
 }
 
@@ -184,7 +231,7 @@ nlohmann::json to_json(const ScenarioSettings& s) {
   nlohmann::json trajectory = {{"distance_mm", g.distance_mm}, {"speed_mm_s", g.speed_mm_s},
                                {"start_time_s", g.start_time_s}};
   if (!g.trajectory_file.empty()) trajectory["file"] = g.trajectory_file;
-  return {{"scenario", s.name},
+  nlohmann::json out = {{"scenario", s.name},
           {"time_step_s", s.time_step_s},
           {"duration_s", s.duration_s},
           {"hold_s", s.hold_s},
@@ -217,6 +264,32 @@ nlohmann::json to_json(const ScenarioSettings& s) {
               {"activation_margin_mm", g.contact.activation_margin_mm},
               {"reach_margin_mm", g.contact.reach_margin_mm},
               {"start_penetration_tolerance_mm", g.contact.start_penetration_tolerance_mm}}}}}};
+  if (s.needle.enabled) {
+    const NeedleScenarioSettings& n = s.needle;
+    nlohmann::json keyframes = nlohmann::json::array();
+    for (const auto& [key, angle] : n.rotation) keyframes.push_back({key, angle});
+    out["needle"] = {{"enabled", n.enabled},
+                     {"diameter_mm", n.diameter_mm},
+                     {"young_modulus_kpa", n.young_modulus_kpa},
+                     {"poisson_ratio", n.poisson_ratio},
+                     {"length_mm", n.length_mm},
+                     {"element_length_mm", n.element_length_mm},
+                     {"bevel_angle_deg", n.bevel_angle_deg},
+                     {"kappa_bevel_per_mm", n.kappa_bevel_per_mm},
+                     {"speed_mm_s", n.speed_mm_s},
+                     {"start_time_s", n.start_time_s},
+                     {"depth_mm", n.depth_mm},
+                     {"point_spacing_mm", n.point_spacing_mm},
+                     {"sliding_spacing_mm", n.sliding_spacing_mm},
+                     {"tube_radius_mm", n.tube_radius_mm},
+                     {"axis", n.axis ? vec(*n.axis) : nlohmann::json()},
+                     {"tip_start_mm", n.tip_start_mm ? vec(*n.tip_start_mm) : nlohmann::json()},
+                     {"bevel_side", vec(n.bevel_side)},
+                     {"along_guide_mm", n.along_guide_mm},
+                     {"inside_guide_mm", n.inside_guide_mm},
+                     {"rotation", {{"key", n.rotation_key}, {"keyframes", keyframes}}}};
+  }
+  return out;
 }
 
 void apply_phantom_geometry(ScenarioSettings& settings, const fs::path& phantom_json) {

@@ -8,6 +8,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/solver/condensed_tissue.hpp"
+#include "prostasim/solver/needle_actor.hpp"
 #include "prostasim/solver/simulation_output.hpp"
 #include "prostasim/solver/vtu_series.hpp"
 
@@ -70,6 +71,55 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
     guide = actor.get();
     owned.push_back(std::move(actor));
   }
+  NeedleActor* needle = nullptr;
+  double needle_end_s = 0.0;
+  if (settings.needle.enabled) {
+    const NeedleScenarioSettings& n = settings.needle;
+    NeedleActorSettings a;
+    a.needle.diameter_mm = n.diameter_mm;
+    a.needle.young_modulus_kpa = n.young_modulus_kpa;
+    a.needle.poisson_ratio = n.poisson_ratio;
+    a.needle.length_mm = n.length_mm;
+    a.needle.element_length_mm = n.element_length_mm;
+    a.needle.bevel_angle_deg = n.bevel_angle_deg;
+    a.kappa_bevel_per_mm = n.kappa_bevel_per_mm;
+    a.speed_mm_s = n.speed_mm_s;
+    a.start_time_s = n.start_time_s;
+    a.depth_mm = n.depth_mm;
+    a.point_spacing_mm = n.point_spacing_mm;
+    a.sliding_spacing_mm = n.sliding_spacing_mm;
+    a.tube_radius_mm = n.tube_radius_mm;
+    a.bevel_side = n.bevel_side;
+    std::vector<solver::RotationKeyframe> keys;
+    for (const auto& [key, angle] : n.rotation) keys.push_back({key, angle});
+    a.rotation = solver::RotationSchedule(
+        n.rotation_key == "time_s" ? solver::RotationSchedule::Key::time_s : solver::RotationSchedule::Key::depth_mm,
+        keys);
+    if (guide) {
+      const GuideGeometry& g = result.guide.geometry;
+      const Eigen::Vector3d travel = settings.guide.travel_direction.normalized();
+      a.axis = n.axis.value_or(travel).normalized();
+      const Eigen::Vector3d tip = n.tip_start_mm.value_or(g.tip_centre_mm() - n.along_guide_mm * g.axis +
+                                                          (g.radius_mm - n.inside_guide_mm) * a.axis);
+      a.base_mm = tip - n.length_mm * a.axis;
+      // The needle rides in the guide: the guide's push moves its base (along the needle axis only).
+      const double along = travel.dot(a.axis);
+      PROSTASIM_CHECK(trajectory.max_abs_displacement_mm() == 0.0 || std::abs(std::abs(along) - 1.0) < 1e-9,
+                      InputError,
+                      "needle: with a moving guide the needle axis must be the guide's travel direction "
+                      "(the insertion device moves the base along the needle axis only)");
+      a.carrier_advance_mm = [trajectory, along](double t) { return along * trajectory.displacement_mm(t); };
+    } else {
+      PROSTASIM_CHECK(n.axis && n.tip_start_mm, InputError,
+                      "needle: without the guide, needle.axis and needle.tip_start_mm are required");
+      a.axis = n.axis->normalized();
+      a.base_mm = *n.tip_start_mm - n.length_mm * a.axis;
+    }
+    auto actor = std::make_unique<NeedleActor>(a, model.mesh);
+    needle = actor.get();
+    needle_end_s = n.start_time_s + (needle->gap_mm() + n.depth_mm) / n.speed_mm_s;
+    owned.push_back(std::move(actor));
+  }
   std::vector<ScenarioActor*> actors;
   for (auto& a : owned) actors.push_back(a.get());
   ScenarioRunner runner(*tissue, actors, settings.gauss_seidel);
@@ -100,12 +150,22 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   // Steps.
   record_markers();
   write_field();
-  const int steps = settings.step_count(trajectory.end_time_s());
+  const int steps = settings.step_count(std::max(settings.guide.enabled ? trajectory.end_time_s() : 0.0,
+                                                 needle_end_s));
+  std::vector<std::vector<Eigen::Vector3d>> needle_shapes;
+  std::vector<double> needle_times;
+  auto record_needle = [&]() {
+    if (!needle) return;
+    needle_shapes.push_back(needle->needle().positions());
+    needle_times.push_back(tissue->time_s());
+  };
+  record_needle();
   Stopwatch stepping;
   for (int k = 1; k <= steps; ++k) {
     StepRecord r = runner.step();
     record_markers();
     if (series && (k % settings.vtu_every == 0 || k == steps)) write_field();
+    record_needle();
     if (options.on_step) options.on_step(r);
     result.steps.push_back(std::move(r));
   }
@@ -180,6 +240,7 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
     s["guide"] = g;
     s["max_penetration_mm"] = guide->max_penetration_mm();
   }
+  if (needle) s["needle"] = needle->summary();
   s["settings"] = to_json(settings);
   s["provenance"] = options.provenance;
 
@@ -187,6 +248,20 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
     write_markers_csv(options.out_dir / "markers.csv", result.time_s, result.markers,
                       result.marker_displacement_mm);
     write_force_csv(options.out_dir / "force.csv", result.steps, guide ? 0 : -1);
+    if (needle) {
+      std::string tip = "time_s,depth_mm,x_mm,y_mm,z_mm,rows,max_residual_mm,sum_abs_lambda_mN\n";
+      for (const NeedleStepValues& v : needle->trajectory())
+        tip += fmt::format("{:.6f},{:.9g},{:.9g},{:.9g},{:.9g},{},{:.3e},{:.6g}\n", v.time_s, v.depth_mm, v.tip_mm.x(),
+                           v.tip_mm.y(), v.tip_mm.z(), v.rows, v.max_residual_mm, v.sum_abs_lambda_mN);
+      write_text_atomic(options.out_dir / "tip.csv", tip);
+      std::string shape = "time_s,node,x_mm,y_mm,z_mm\n";
+      for (std::size_t k = 0; k < needle_shapes.size(); ++k)
+        for (std::size_t i = 0; i < needle_shapes[k].size(); ++i)
+          shape += fmt::format("{:.6f},{},{:.9g},{:.9g},{:.9g}\n", needle_times[k], i, needle_shapes[k][i].x(),
+                               needle_shapes[k][i].y(), needle_shapes[k][i].z());
+      write_text_atomic(options.out_dir / "needle.csv", shape);
+      s["outputs_needle"] = {{"tip", "tip.csv"}, {"shape", "needle.csv"}};
+    }
     s["outputs"] = {{"markers", "markers.csv"}, {"force", "force.csv"},
                     {"fields", series ? nlohmann::json("fields.pvd") : nlohmann::json()},
                     {"vtu_files", series ? series->size() : 0}};

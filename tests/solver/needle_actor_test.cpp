@@ -160,6 +160,7 @@ TEST(NeedleActor, BevelTipCurvesTowardItsBevelSideWithNearConstantCurvature) {
   double rms = 0.0;
   const Eigen::Vector3d c = quadratic_fit(depth, x, 5.0, 40.0, &rms);
   EXPECT_GT(c[2], 0.0);
+  EXPECT_GT(run.steps.back().sum_abs_lambda_mN, 1.0) << "the tissue holds the needle on its path";
   EXPECT_LT(rms, 0.02 * final_x) << "curvature 2*c2 = " << 2 * c[2] << " /mm";
   // Curvature of the first and second half agree within 25%.
   double rms1 = 0.0, rms2 = 0.0;

@@ -67,6 +67,10 @@ struct NeedleActorSettings {
   // rows denser than the tissue elements lock (two points of one tetrahedron cannot follow a
   // kink of the stiff wire), giving large opposing multipliers.
   double sliding_spacing_mm = 6.0;
+  // When the needle rides on a moving carrier (the guide pushed along the needle axis): the
+  // carrier's displacement along the axis at time t (mm), added to the base travel; the depth
+  // counts the insertion only (the tissue at the entry moves with the carrier).
+  std::function<double(double)> carrier_advance_mm;
 };
 
 struct NeedleStepValues {

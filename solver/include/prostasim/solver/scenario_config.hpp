@@ -6,6 +6,8 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
@@ -47,6 +49,35 @@ struct GuideSettings {
   double max_placement_shift_mm = 40.0;
 };
 
+// The needle (needle_actor.hpp), off unless the scenario file has a "needle" section.
+// Start pose: through the guide toward the tissue, along `axis` (default: the guide's travel
+// direction, toward the prostate); the tip starts `inside_guide_mm` inside the guide's surface at
+// `along_guide_mm` behind the guide's tip centre (the guide placed against the rectal wall), so
+// it meets the wall at once. With the guide off, `tip_start_mm` and `axis` are required.
+struct NeedleScenarioSettings {
+  bool enabled = false;
+  double diameter_mm = 1.0;
+  double young_modulus_kpa = 7.5e7;  // Nitinol, 75 GPa
+  double poisson_ratio = 0.33;
+  double length_mm = 80.0;
+  double element_length_mm = 2.0;
+  double bevel_angle_deg = 45.0;
+  double kappa_bevel_per_mm = 0.0;
+  double speed_mm_s = 1.0;
+  double start_time_s = 0.0;
+  double depth_mm = 60.0;
+  double point_spacing_mm = 0.5;
+  double sliding_spacing_mm = 6.0;
+  double tube_radius_mm = 4.0;
+  std::optional<Eigen::Vector3d> axis;
+  std::optional<Eigen::Vector3d> tip_start_mm;
+  Eigen::Vector3d bevel_side{1.0, 0.0, 0.0};
+  double along_guide_mm = 0.0;
+  double inside_guide_mm = 0.5;
+  std::string rotation_key = "depth_mm";  // or "time_s"
+  std::vector<std::pair<double, double>> rotation;  // (key, angle_deg)
+};
+
 struct ScenarioSettings {
   std::string name = "indentation";
   std::filesystem::path source_dir;  // folder of the scenario file (for relative paths)
@@ -64,6 +95,7 @@ struct ScenarioSettings {
   int vtu_every = 100;  // 0 = no field output
   double marker_projection_tolerance_mm = 1.0;
   GuideSettings guide;
+  NeedleScenarioSettings needle;
 
   int step_count(double trajectory_end_s) const;
 };
