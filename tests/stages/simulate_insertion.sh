@@ -1,0 +1,72 @@
+#!/bin/bash
+# The insertion chain on the default phantom: phantom -> segment -> mesh -> materials ->
+# simulate --scenario insertion (guide fixed on the rectal wall, 1 mm Nitinol needle, 60 mm at
+# 1 mm/s, 1 s steps). Checks tip.csv (columns, depth reaching 60 mm, the tip on the insertion
+# axis within the bevel plane, tip advancing ~1 mm per step), needle.csv, the VTU series and the
+# summary (constraint residual), and bad input (a needle starting inside the tissue: exit 3).
+set -euo pipefail
+BIN="$PROSTASIM_BIN_DIR"
+SRC="$PROSTASIM_SOURCE_DIR"
+W="$PROSTASIM_WORK_DIR/simulate_insertion"
+rm -rf "$W" && mkdir -p "$W" && cd "$W"
+PY=/usr/bin/python3
+fail() { echo "FAIL: $*"; exit 1; }
+export PROSTASIM_QUIET=1
+
+"$BIN/prostasim-phantom" --out-dir phantom > phantom.log 2>&1 || { cat phantom.log; fail "phantom"; }
+"$BIN/prostasim-segment" --labels phantom/labels.nii.gz --label-table "$SRC/data/label_tables/phantom.csv" \
+  --out-dir segment > segment.log 2>&1 || { cat segment.log; fail "segment"; }
+"$BIN/prostasim-mesh" --labels segment/labels_clean.nii.gz --organs "$SRC/data/organs.csv" --out-dir mesh \
+  > mesh.log 2>&1 || { cat mesh.log; fail "mesh"; }
+"$BIN/prostasim-materials" --mesh mesh/mesh.msh --organs "$SRC/data/organs.csv" --output model/model.json \
+  > materials.log 2>&1 || { cat materials.log; fail "materials"; }
+
+"$BIN/prostasim-simulate" --model model/model.json --scenario insertion --out-dir results/insertion \
+  > insertion.log 2>&1 || { cat insertion.log; fail "simulate insertion"; }
+grep -E "steps in|needle:" insertion.log
+
+$PY - <<'PY' || fail "insertion outputs"
+import csv, json, math
+import meshio
+def rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+t = rows("results/insertion/tip.csv")
+assert list(t[0].keys())[:5] == ["time_s", "depth_mm", "x_mm", "y_mm", "z_mm"], t[0].keys()
+assert abs(float(t[-1]["depth_mm"]) - 60.0) < 1e-9, t[-1]
+y = [float(r["y_mm"]) for r in t]
+assert all(b > a + 0.5 for a, b in zip(y, y[1:])), "the tip advances along +y every step"
+gap = 1.0 - float(t[1]["depth_mm"])  # the first 1 mm step: gap to the wall, then cutting
+assert abs((y[-1] - y[0]) - (60.0 + gap)) < 0.5, (y[0], y[-1], gap)
+# Bevel side +z: the tip turns toward +z and stays in the bevel plane x = 0.
+z = [float(r["z_mm"]) for r in t]
+assert z[-1] > z[0], (z[0], z[-1])
+assert max(abs(float(r["x_mm"])) for r in t) < 0.05 * (z[-1] - z[0]) + 1e-3
+s = json.load(open("results/insertion/summary.json"))
+n = s["needle"]
+assert n["worst_constraint_residual_mm"] < 1e-3, n
+assert n["final_depth_mm"] == 60.0
+assert s["gauss_seidel"]["unconverged_steps"] == 0, s["gauss_seidel"]
+shape = rows("results/insertion/needle.csv")
+assert list(shape[0].keys()) == ["time_s", "node", "x_mm", "y_mm", "z_mm"]
+nodes = len({r["node"] for r in shape})
+assert nodes == 41 and len(shape) == nodes * len(t), (nodes, len(shape), len(t))
+m = meshio.read("results/insertion/fields/" + sorted(__import__("os").listdir("results/insertion/fields"))[-1])
+assert "displacement_mm" in m.point_data
+print("insertion outputs ok: tip", t[-1]["x_mm"], t[-1]["y_mm"], t[-1]["z_mm"], "residual", n["worst_constraint_residual_mm"])
+PY
+
+# Bad input: the needle tip starting 5 mm inside the tissue.
+$PY - "$SRC/data/scenarios/insertion.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+j["needle"]["tip_start_mm"] = [0.0, -7.0, -7.0]  # the wall is at y = -12.2 on the default phantom
+json.dump(j, open("inside.json", "w"))
+PY
+set +e
+"$BIN/prostasim-simulate" --model model/model.json --scenario-file inside.json --out-dir results/bad > bad.log 2>&1
+code=$?
+set -e
+[ "$code" -eq 3 ] || { cat bad.log; fail "a needle starting inside the tissue: exit $code, expected 3"; }
+grep -q "inside the tissue" bad.log || { cat bad.log; fail "message does not name the problem"; }
+echo "simulate_insertion: ok"
