@@ -150,8 +150,9 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   // Steps.
   record_markers();
   write_field();
-  const int steps = settings.step_count(std::max(settings.guide.enabled ? trajectory.end_time_s() : 0.0,
-                                                 needle_end_s));
+  // Until the guide's trajectory and the insertion have ended (as before without a needle).
+  const double guide_end_s = settings.guide.enabled || !needle ? trajectory.end_time_s() : 0.0;
+  const int steps = settings.step_count(std::max(guide_end_s, needle_end_s));
   std::vector<std::vector<Eigen::Vector3d>> needle_shapes;
   std::vector<double> needle_times;
   auto record_needle = [&]() {
