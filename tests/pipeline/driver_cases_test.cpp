@@ -35,7 +35,7 @@ TEST(DriverInit, PhantomCaseRunsTheDefaultChainInDependencyOrder) {
   const auto dry = run_shell(prostasim_cmd("run -n -C " + quote(case_dir.string()) + " --bin-dir " + bin));
   ASSERT_EQ(dry.code, 0) << dry.output;
   // Stages whose programs are not finished yet are off in the defaults (enabled = false).
-  EXPECT_NE(dry.output.find("9 of 9 stages would run"), std::string::npos) << dry.output;
+  EXPECT_NE(dry.output.find("10 of 10 stages would run"), std::string::npos) << dry.output;
   auto at = [&](const std::string& what) { return dry.output.find(what); };
   EXPECT_LT(at("phantom: would run"), at("segment: would run"));
   EXPECT_LT(at("segment: would run"), at("mesh: would run"));
@@ -44,6 +44,7 @@ TEST(DriverInit, PhantomCaseRunsTheDefaultChainInDependencyOrder) {
   EXPECT_LT(at("simulate_indentation: would run"), at("compare_indentation: would run"));
   EXPECT_LT(at("materials: would run"), at("twin: would run"));
   EXPECT_LT(at("twin: would run"), at("compare_indentation: would run"));
+  EXPECT_LT(at("twin: would run"), at("diagnose: would run"));
   EXPECT_NE(at("prostasim-phantom --out-dir phantom --seed 3"), std::string::npos) << dry.output;
   EXPECT_NE(at("--facet-size-mm 4.5"), std::string::npos);
   EXPECT_NE(at("--markers phantom/markers.csv"), std::string::npos);
