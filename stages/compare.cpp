@@ -13,6 +13,8 @@
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/solver/comparison.hpp"
 
+#include "parse_stage_options.hpp"
+
 namespace fs = std::filesystem;
 using namespace prostasim;
 
@@ -28,13 +30,7 @@ int main(int argc, char** argv) {
     app.add_option("--out-dir", out_dir, "folder for comparison.json, comparison.txt, figures")
         ->required();
     app.add_flag("!--no-figures", figures, "skip the matplotlib figures");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-      std::exit(app.exit(e));
-    } catch (const CLI::ParseError& e) {
-      throw UsageError(e.what());
-    }
+    parse_stage_options(app, argc, argv);
     print_effective_options("compare", {{"kind", kind},
                                         {"simulated", simulated_path},
                                         {"measured", measured_path},

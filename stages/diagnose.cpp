@@ -22,6 +22,8 @@
 #include "prostasim/solver/residual_analysis.hpp"
 #include "prostasim/solver/twin_case.hpp"
 
+#include "parse_stage_options.hpp"
+
 namespace fs = std::filesystem;
 using namespace prostasim;
 
@@ -43,13 +45,7 @@ int main(int argc, char** argv) {
     app.add_option("--max-rounds", options.max_rounds, "effects added at most");
     app.add_option("--fits-per-round", options.fits_per_round, "screened candidates fitted per round");
     app.add_flag("!--no-figures", figures, "skip the matplotlib figures");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-      std::exit(app.exit(e));
-    } catch (const CLI::ParseError& e) {
-      throw UsageError(e.what());
-    }
+    parse_stage_options(app, argc, argv);
     PROSTASIM_CHECK(options.significance > 0 && options.significance < 0.5, UsageError,
                     "--significance must lie in (0, 0.5)");
     PROSTASIM_CHECK(options.max_rounds >= 1 && options.fits_per_round >= 1, UsageError,

@@ -19,6 +19,8 @@
 #include "prostasim/segmentation/organ_table.hpp"
 #include "prostasim/solver/model.hpp"
 
+#include "parse_stage_options.hpp"
+
 namespace fs = std::filesystem;
 using namespace prostasim;
 
@@ -45,13 +47,7 @@ int main(int argc, char** argv) {
                    "boundary penalty springs, stiffness per area (0 = off, the default)");
     app.add_option("--penalty-direction", penalty_direction, "tangential (I - n n^T), normal or all");
     app.add_option("--penalty-node-set", penalty_node_set, "node set carrying the penalty springs");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-      std::exit(app.exit(e));
-    } catch (const CLI::ParseError& e) {
-      throw UsageError(e.what());
-    }
+    parse_stage_options(app, argc, argv);
     if (node_sets_path.empty()) node_sets_path = (fs::path(mesh_path).parent_path() / "node_sets.json").string();
     PROSTASIM_CHECK(penalty_stiffness >= 0.0, UsageError, "penalty stiffness must be >= 0");
     PROSTASIM_CHECK(alpha >= 0.0 && beta >= 0.0, UsageError, "Rayleigh coefficients must be >= 0");

@@ -18,6 +18,8 @@
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
 
+#include "parse_stage_options.hpp"
+
 namespace fs = std::filesystem;
 using namespace prostasim;
 
@@ -51,13 +53,7 @@ int main(int argc, char** argv) {
     app.add_option("--sliver-bound-deg", o.sliver_bound_deg, "perturb/exude dihedral target");
     app.add_option("--optimisation-rounds", o.rounds, "perturb + exude passes");
     app.add_option("--seed", settings.seed, "random seed (same input and seed, same mesh)");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-      std::exit(app.exit(e));
-    } catch (const CLI::ParseError& e) {
-      throw UsageError(e.what());
-    }
+    parse_stage_options(app, argc, argv);
     nlohmann::json options = {{"labels", labels_path}, {"organs", organs_path},
                               {"out_dir", out_dir},    {"optimise", optimise},
                               {"seed", settings.seed}};

@@ -17,6 +17,8 @@
 #include "prostasim/segmentation/organ_table.hpp"
 #include "prostasim/segmentation/phantom.hpp"
 
+#include "parse_stage_options.hpp"
+
 namespace fs = std::filesystem;
 using namespace prostasim;
 
@@ -42,13 +44,7 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(-25.0, 25.0));
     app.add_option("--prostate-size", prostate_size, "prostate widths x,y,z in mm")
         ->expected(3)->delimiter(',');
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-      std::exit(app.exit(e));
-    } catch (const CLI::ParseError& e) {
-      throw UsageError(e.what());
-    }
+    parse_stage_options(app, argc, argv);
     PhantomParameters parameters =
         fs::exists(parameters_path)
             ? PhantomParameters::from_json(read_json_file(parameters_path), parameters_path)

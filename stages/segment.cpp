@@ -19,6 +19,8 @@
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
 
+#include "parse_stage_options.hpp"
+
 namespace fs = std::filesystem;
 using namespace prostasim;
 
@@ -83,13 +85,7 @@ int main(int argc, char** argv) {
                    "close surrounding-tissue layers this thin between organs, voxels (0 = off)")
         ->check(CLI::Range(0, 3));
     app.add_flag("--ignore-unmapped", ignore_unmapped, "treat label values missing from the table as outside");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-      std::exit(app.exit(e));
-    } catch (const CLI::ParseError& e) {
-      throw UsageError(e.what());
-    }
+    parse_stage_options(app, argc, argv);
     PROSTASIM_CHECK(!labels_path.empty() || !mr_path.empty(), UsageError,
                     "give either --labels (a label map) or --mr (an image to segment)");
     const bool from_mr = !mr_path.empty();

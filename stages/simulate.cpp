@@ -14,6 +14,8 @@
 #include "prostasim/solver/scenario_model.hpp"
 #include "prostasim/solver/scenario_simulation.hpp"
 
+#include "parse_stage_options.hpp"
+
 namespace fs = std::filesystem;
 using namespace prostasim;
 
@@ -46,13 +48,7 @@ int main(int argc, char** argv) {
         ->check(CLI::NonNegativeNumber);
     app.add_option("--seed", seed, "random seed (the scenario has no random choices; recorded only)");
     app.add_option("--out-dir", out_dir, "output folder (default results/<scenario>)");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-      std::exit(app.exit(e));
-    } catch (const CLI::ParseError& e) {
-      throw UsageError(e.what());
-    }
+    parse_stage_options(app, argc, argv);
 
     fs::path scenario_path = scenario_file.empty()
                                  ? fs::path(data_dir()) / "scenarios" / (scenario + ".json")

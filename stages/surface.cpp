@@ -17,6 +17,8 @@
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
 
+#include "parse_stage_options.hpp"
+
 namespace fs = std::filesystem;
 using namespace prostasim;
 
@@ -37,13 +39,7 @@ int main(int argc, char** argv) {
     app.add_option("--volume-tolerance", volume_tolerance,
                    "allowed relative difference of enclosed and voxel volume (organs > 10 cm^3)");
     app.add_option("--seed", settings.seed, "random seed");
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-      std::exit(app.exit(e));
-    } catch (const CLI::ParseError& e) {
-      throw UsageError(e.what());
-    }
+    parse_stage_options(app, argc, argv);
     print_effective_options("surface", {{"labels", labels_path},
                                         {"organs", organs_path},
                                         {"out_dir", out_dir},

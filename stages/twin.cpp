@@ -17,6 +17,8 @@
 #include "prostasim/solver/twin_case.hpp"
 #include "prostasim/solver/twin_measurements.hpp"
 
+#include "parse_stage_options.hpp"
+
 namespace fs = std::filesystem;
 using namespace prostasim;
 
@@ -34,13 +36,7 @@ int main(int argc, char** argv) {
     app.add_option("--seed", seed, "noise seed");
     app.add_flag("--noise-free", noise_free, "write the prediction without noise (tests)");
     app.add_option("--out-dir", out_dir, "folder for markers.csv, force.csv, truth.json")->required();
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-      std::exit(app.exit(e));
-    } catch (const CLI::ParseError& e) {
-      throw UsageError(e.what());
-    }
+    parse_stage_options(app, argc, argv);
     PROSTASIM_CHECK(effects_text.empty() || effects_file.empty(), UsageError,
                     "give --effects or --effects-file, not both");
     PROSTASIM_CHECK(!c.markers.empty(), UsageError, "--markers is required (the marker positions)");
