@@ -1,11 +1,15 @@
 // prostasim-diagnose: where simulation and measurement disagree, which physical effect explains
-// it, the corrected model, and the proof that the gap shrinks.
-//   prostasim-diagnose --model model/model.json --phantom phantom/phantom.json
+// it, the corrected model, and the proof that the gap shrinks. One experiment per run:
+//   indentation: prostasim-diagnose --model model/model.json --phantom phantom/phantom.json
 //                      --measured-markers measured/markers.csv --measured-force measured/force.csv
 //                      --out-dir diagnosis
+//   insertion:   prostasim-diagnose --model model/model.json --phantom phantom/phantom.json
+//                      --markers phantom/markers.csv --measured-tip measured/tip.csv
+//                      [--measured-insertion-markers measured/insertion_markers.csv] --out-dir diagnosis
 // Writes diagnosis.json, diagnosis.txt (the story), model_corrected.json (+ mesh_corrected.msh when
-// the interface effect is added), before/after figures. The input model is never modified; on bad
-// input nothing is written.
+// the interface effect is added; + scenario_corrected.json for the needle effects of the
+// insertion), before/after figures. The input model is never modified; on bad input nothing is
+// written.
 #include <filesystem>
 #include <iostream>
 #include <sstream>
@@ -17,6 +21,8 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/solver/effect_model_file.hpp"
+#include "prostasim/solver/insertion_measurements.hpp"
+#include "prostasim/solver/insertion_report.hpp"
 #include "prostasim/solver/twin_report.hpp"
 #include "prostasim/solver/model.hpp"
 #include "prostasim/solver/residual_analysis.hpp"
@@ -26,6 +32,139 @@
 
 namespace fs = std::filesystem;
 using namespace prostasim;
+
+namespace {
+
+// The measured markers' definitions: from --markers (only those measured; unknown ids named) or
+// from the positions in the measured file.
+std::vector<MarkerDefinition> measured_marker_definitions(const IndentationMeasurements& measured,
+                                                          const std::string& markers_file,
+                                                          const std::string& measured_file) {
+  if (markers_file.empty()) return measured.marker_definitions();
+  std::vector<MarkerDefinition> defined = read_marker_definitions(markers_file);
+  std::vector<MarkerDefinition> used;
+  std::string missing;
+  for (int id : measured.marker_ids()) {
+    const auto it = std::find_if(defined.begin(), defined.end(), [&](const auto& d) { return d.id == id; });
+    if (it == defined.end()) missing += (missing.empty() ? "" : ", ") + std::to_string(id);
+    else used.push_back(*it);
+  }
+  PROSTASIM_CHECK(missing.empty(), InputError,
+                  fmt::format("{}: measured markers {} are not among the model's markers ({})", measured_file, missing,
+                              markers_file));
+  return used;
+}
+
+struct InsertionInputs {
+  TwinCaseOptions case_options;
+  std::string measured_tip, measured_markers, out_dir;
+  DiagnosisOptions options;
+  bool figures = true;
+};
+
+// The insertion experiment: ultrasound tip (and markers during the insertion).
+void diagnose_insertion(InsertionInputs in) {
+  Stopwatch wall;
+  const TwinCaseOptions& c = in.case_options;
+  const fs::path out(in.out_dir);
+
+  // 2. Measured data, model, scenario (everything is checked before anything is written).
+  print_step("diagnose", 2, "Read the measured tip (and markers), the model and the insertion scenario");
+  const InsertionMeasurements measured = InsertionMeasurements::read(
+      in.measured_tip, in.measured_markers.empty() ? std::nullopt : std::optional<fs::path>(in.measured_markers));
+  std::vector<MarkerDefinition> markers;
+  if (measured.has_markers())
+    markers = measured_marker_definitions(measured.markers, c.markers, in.measured_markers);
+  const auto insertion_case = load_insertion_case(c, markers);
+  InsertionCase& ins = *insertion_case;
+  const InsertionPrediction before = ins.forward->predict({});
+  check_insertion_measurements(measured, before);
+  const Observations observations = make_insertion_observations(measured, ins.noise);
+  print_effective_options("diagnose", {{"experiment", "insertion"},
+                                       {"case", ins.provenance},
+                                       {"measured_tip", in.measured_tip},
+                                       {"measured_insertion_markers", in.measured_markers},
+                                       {"out_dir", in.out_dir},
+                                       {"significance", in.options.significance},
+                                       {"max_rounds", in.options.max_rounds},
+                                       {"fits_per_round", in.options.fits_per_round},
+                                       {"held_out", "fit_prefix_predict_rest"},
+                                       {"prefix_fraction", in.options.prefix_fraction},
+                                       {"figures", in.figures}});
+  std::cout << fmt::format("{} tip samples, {} marker samples; {} candidate effects\n", measured.tip.size(),
+                           measured.markers.markers.size(), ins.forward->candidates().size());
+
+  // 3. Residual analysis of the model as it is.
+  print_step("diagnose", 3, "Residual analysis: where and how the simulated and the measured tip disagree");
+  const Eigen::Vector3d axis = ins.settings.needle.axis.value_or(ins.settings.guide.travel_direction).normalized();
+  const InsertionResidualAnalysis residual_before =
+      analyse_insertion_residuals(measured, before, ins.noise, axis, ins.settings.needle.bevel_side);
+  for (const auto& line : residual_before.findings) std::cout << "  " << line << "\n";
+
+  // 4. Screen, fit, choose; fit the first part of the insertion and predict the rest.
+  print_step("diagnose", 4, "Name the effect: screen, fit, held-out prediction, information criteria");
+  DiagnosisOptions options = in.options;
+  options.held_out = HeldOutScheme::fit_prefix_predict_rest;
+  options.progress = [](const std::string& line) { std::cout << line << std::endl; };
+  const ForwardModel forward = [&](const EffectValues& v) {
+    return predicted_insertion_observations(ins.forward->predict(v), measured);
+  };
+  const DiagnosisResult result = diagnose(forward, observations, ins.forward->candidates(), options);
+  std::cout << result.conclusion << "\n";
+
+  // 5. The corrected model and scenario, rerun from their files.
+  print_step("diagnose", 5, "Write the corrected model and scenario and rerun them");
+  fs::create_directories(out);
+  const CorrectedModelFiles files = write_corrected_model(c.model, ins.model, result.final_values,
+                                                          ins.forward->candidates(), ins.forward->options().interface_pair, out);
+  const fs::path scenario = write_corrected_scenario(ins.scenario_file, result.final_values, ins.forward->candidates(),
+                                                     out / "scenario_corrected.json");
+  TwinCaseOptions rerun_options = c;
+  rerun_options.model = files.model.string();
+  rerun_options.insertion_scenario_file = scenario.string();
+  const auto rerun_case = load_insertion_case(rerun_options, markers);
+  const InsertionPrediction after = rerun_case->forward->predict({});
+  const InsertionPrediction in_memory = ins.forward->predict(result.final_values);
+  const InsertionSignal mismatch = insertion_signal(after, in_memory, measured, ins.noise);
+  const InsertionResidualAnalysis residual_after =
+      analyse_insertion_residuals(measured, after, ins.noise, axis, ins.settings.needle.bevel_side);
+  std::cout << fmt::format("rerun of {} with {}: differs from the fitted prediction by {:.2e} mm (tip), {:.2e} mm "
+                           "(markers)\n",
+                           files.model.string(), scenario.string(), mismatch.tip_rms_mm, mismatch.marker_rms_mm);
+  for (const auto& line : residual_after.findings) std::cout << "  after: " << line << "\n";
+
+  // 6. Report.
+  print_step("diagnose", 6, "Write diagnosis.json, diagnosis.txt and figures");
+  std::vector<std::string> written = {files.model.string(), scenario.string()};
+  for (const auto& note : files.notes) written.push_back("  " + note);
+  InsertionReportInputs report_inputs{measured, result, ins.forward->candidates(), residual_before, residual_after,
+                                      written};
+  nlohmann::json report = insertion_report_json(report_inputs);
+  report["rerun_mismatch"] = to_json(mismatch);
+  report["inputs"] = ins.provenance;
+  report["inputs"]["measured_tip"] = in.measured_tip;
+  report["inputs"]["measured_insertion_markers"] = in.measured_markers;
+  report["runs"] = ins.forward->runs();
+  report["condensations"] = ins.forward->condensations();
+  report["run_seconds"] = ins.forward->run_seconds();
+  report["unconverged_gauss_seidel_steps"] = ins.forward->unconverged_steps();
+  report["wall_s"] = wall.seconds();
+  if (in.figures) {
+    const fs::path staged = out / ".diagnosis_for_plot.json";
+    write_json_atomic(staged, report);
+    run_python_script("plots/plot_insertion_diagnosis.py", {staged.string(), out.string()});
+    fs::remove(staged);
+    report["figures"] = {"diagnosis_tip.png"};
+  }
+  const std::string story = insertion_story(report_inputs);
+  write_text_atomic(out / "diagnosis.txt", story);
+  write_json_atomic(out / "diagnosis.json", report);
+  std::cout << story;
+  std::cout << fmt::format("wrote {} in {:.1f} s ({} runs, {} condensations), peak {:.0f} MiB\n", out.string(),
+                           wall.seconds(), ins.forward->runs(), ins.forward->condensations(), peak_memory_mib());
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   return run_stage("diagnose", [&] {
@@ -37,9 +176,16 @@ int main(int argc, char** argv) {
     DiagnosisOptions options;
     bool figures = true;
     add_twin_case_options(app, c);
-    app.add_option("--measured-markers", measured_markers, "measured markers.csv (time_s, marker, [x_mm..], dx_mm..)")
-        ->required();
-    app.add_option("--measured-force", measured_force, "measured force.csv (time_s, contact_force_mN)");
+    std::string measured_tip, measured_insertion_markers;
+    app.add_option("--measured-markers", measured_markers,
+                   "indentation: measured markers.csv (time_s, marker, [x_mm..], dx_mm..)");
+    app.add_option("--measured-force", measured_force, "indentation: measured force.csv (time_s, contact_force_mN)");
+    app.add_option("--measured-tip", measured_tip,
+                   "insertion: measured tip.csv (time_s, depth_mm, x_mm, y_mm, z_mm), ultrasound");
+    app.add_option("--measured-insertion-markers", measured_insertion_markers,
+                   "insertion: markers tracked during the insertion (markers.csv format)");
+    app.add_option("--prefix-fraction", options.prefix_fraction,
+                   "insertion: share of the insertion (in time) fitted when predicting the rest");
     app.add_option("--out-dir", out_dir, "folder for diagnosis.json/.txt, model_corrected.json, figures")->required();
     app.add_option("--significance", options.significance, "family-wise level of the tests");
     app.add_option("--max-rounds", options.max_rounds, "effects added at most");
@@ -53,28 +199,27 @@ int main(int argc, char** argv) {
     const fs::path out(out_dir);
     PROSTASIM_CHECK(fs::weakly_canonical(out / "model_corrected.json") != fs::weakly_canonical(c.model), UsageError,
                     "--out-dir would overwrite the input model");
+    const bool insertion = !measured_tip.empty();
+    PROSTASIM_CHECK(insertion != !measured_markers.empty(), UsageError,
+                    "give the indentation data (--measured-markers [--measured-force]) or the insertion data "
+                    "(--measured-tip [--measured-insertion-markers]): one experiment per run");
+    PROSTASIM_CHECK(insertion || measured_insertion_markers.empty(), UsageError,
+                    "--measured-insertion-markers needs --measured-tip");
+    PROSTASIM_CHECK(!insertion || measured_force.empty(), UsageError,
+                    "--measured-force belongs to the indentation (no guide force is measured in the insertion)");
+    PROSTASIM_CHECK(options.prefix_fraction > 0.0 && options.prefix_fraction < 1.0, UsageError,
+                    "--prefix-fraction must lie in (0, 1)");
+    if (insertion) {
+      diagnose_insertion({c, measured_tip, measured_insertion_markers, out_dir, options, figures});
+      return;
+    }
 
     // 2. Measured data, model, markers (everything is checked before anything is written).
     print_step("diagnose", 2, "Read the measured data, the model and the scenario");
     const IndentationMeasurements measured = IndentationMeasurements::read(
         measured_markers, measured_force.empty() ? std::nullopt : std::optional<fs::path>(measured_force));
-    std::optional<std::vector<MarkerDefinition>> markers;
-    if (c.markers.empty()) {
-      markers = measured.marker_definitions();
-    } else {
-      std::vector<MarkerDefinition> defined = read_marker_definitions(c.markers);
-      std::vector<MarkerDefinition> used;
-      std::string missing;
-      for (int id : measured.marker_ids()) {
-        const auto it = std::find_if(defined.begin(), defined.end(), [&](const auto& d) { return d.id == id; });
-        if (it == defined.end()) missing += (missing.empty() ? "" : ", ") + std::to_string(id);
-        else used.push_back(*it);
-      }
-      PROSTASIM_CHECK(missing.empty(), InputError,
-                      fmt::format("{}: measured markers {} are not among the model's markers ({})", measured_markers,
-                                  missing, c.markers));
-      markers = used;
-    }
+    std::optional<std::vector<MarkerDefinition>> markers =
+        measured_marker_definitions(measured, c.markers, measured_markers);
     const auto twin_case = load_twin_case(c, measured.last_time_s(), markers);
     TwinCase& twin = *twin_case;
     const Observations observations = make_observations(measured, twin.noise);

@@ -219,7 +219,9 @@ bool is_null(const EffectValues& values, const std::vector<EffectSpec>& specs) {
 std::string structural_key(const EffectValues& values, const std::vector<EffectSpec>& specs) {
   std::string key;
   for (const auto& [name, v] : values) {
-    if (name == effect_names::geometric_nonlinearity || name == effect_names::viscoelastic_relaxation) continue;
+    if (name == effect_names::geometric_nonlinearity || name == effect_names::viscoelastic_relaxation ||
+        name == effect_names::bevel_curvature || name == effect_names::shaft_friction)
+      continue;
     const EffectSpec& spec = find_effect(specs, name);
     bool at_null = true;
     for (std::size_t i = 0; i < v.size(); ++i) at_null = at_null && v[i] == spec.parameters[i].null_value;

@@ -51,4 +51,37 @@ std::unique_ptr<TwinCase> load_twin_case(const TwinCaseOptions& o, double end_ti
   return c;
 }
 
+std::unique_ptr<InsertionCase> load_insertion_case(const TwinCaseOptions& o,
+                                                   std::optional<std::vector<MarkerDefinition>> markers_override) {
+  auto c = std::make_unique<InsertionCase>();
+  c->scenario_file = o.insertion_scenario_file.empty()
+                         ? fs::path(data_dir()) / "scenarios" / (o.insertion_scenario + ".json")
+                         : fs::path(o.insertion_scenario_file);
+  PROSTASIM_CHECK(!o.insertion_scenario_file.empty() || fs::exists(c->scenario_file), UsageError,
+                  fmt::format("unknown insertion scenario \"{}\" (no {})", o.insertion_scenario,
+                              c->scenario_file.string()));
+  c->settings = read_scenario_settings(c->scenario_file);
+  PROSTASIM_CHECK(c->settings.needle.enabled, InputError,
+                  fmt::format("{}: the insertion scenario has no needle section", c->scenario_file.string()));
+  if (!o.phantom.empty()) apply_phantom_geometry(c->settings, o.phantom);
+  const fs::path noise_path = o.noise.empty() ? fs::path(data_dir()) / "instruments.json" : fs::path(o.noise);
+  c->noise = read_instrument_noise(noise_path);
+  c->model = read_scenario_model(o.model);
+  if (markers_override) c->markers = *markers_override;
+  else if (!o.markers.empty()) c->markers = read_marker_definitions(o.markers);
+  InsertionForwardOptions f;
+  f.time_step_s = o.insertion_time_step_s;
+  c->forward = std::make_unique<InsertionForward>(c->model, c->settings, c->markers, f);
+  c->provenance = {{"model", o.model},
+                   {"insertion_scenario_file", c->scenario_file.string()},
+                   {"phantom", o.phantom},
+                   {"markers", o.markers},
+                   {"noise", noise_path.string()},
+                   {"depth_mm", c->settings.needle.depth_mm},
+                   {"kappa_bevel_per_mm", c->settings.needle.kappa_bevel_per_mm},
+                   {"forward_time_step_s", c->forward->settings().time_step_s},
+                   {"forward_mode", "quasi-static tissue (responses on demand), needle actor, fixed guide"}};
+  return c;
+}
+
 }  // namespace prostasim

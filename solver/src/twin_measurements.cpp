@@ -30,11 +30,6 @@ void refuse_other_units(const CsvTable& table, const std::string& wanted) {
   }
 }
 
-void require(const CsvTable& table, const std::vector<std::string>& columns) {
-  for (const auto& c : columns) refuse_other_units(table, c);
-  table.require_columns(columns);
-}
-
 double positive(const nlohmann::json& j, const std::string& key, const std::string& where) {
   PROSTASIM_CHECK(j.is_object() && j.contains(key) && j.at(key).is_number(), InputError,
                   fmt::format("{}: missing number \"{}\"", where, key));
@@ -50,7 +45,14 @@ std::vector<double> sample_times(double end_s, double interval_s) {
   return times;
 }
 
+void require(const CsvTable& table, const std::vector<std::string>& columns) {
+  for (const auto& c : columns) refuse_other_units(table, c);
+  table.require_columns(columns);
+}
+
 }  // namespace
+
+void require_unit_columns(const CsvTable& table, const std::vector<std::string>& columns) { require(table, columns); }
 
 InstrumentNoise read_instrument_noise(const std::filesystem::path& path) {
   const nlohmann::json j = read_json_file(path);
@@ -63,6 +65,7 @@ InstrumentNoise read_instrument_noise(const std::filesystem::path& path) {
   noise.marker_sigma_mm = positive(j["camera_marker_tracking"], "sigma_mm_per_axis", where + " camera_marker_tracking");
   noise.marker_interval_s = positive(j["camera_marker_tracking"], "sample_interval_s", where + " camera_marker_tracking");
   noise.tip_sigma_mm = positive(j["ultrasound_tip_tracking"], "sigma_mm_per_axis", where + " ultrasound_tip_tracking");
+  noise.tip_interval_s = positive(j["ultrasound_tip_tracking"], "sample_interval_s", where + " ultrasound_tip_tracking");
   noise.force_sigma_mN = positive(j["load_cell"], "sigma_mN", where + " load_cell");
   noise.force_interval_s = positive(j["load_cell"], "sample_interval_s", where + " load_cell");
   return noise;
@@ -71,7 +74,8 @@ InstrumentNoise read_instrument_noise(const std::filesystem::path& path) {
 nlohmann::json to_json(const InstrumentNoise& n) {
   return {{"marker_sigma_mm_per_axis", n.marker_sigma_mm}, {"tip_sigma_mm_per_axis", n.tip_sigma_mm},
           {"force_sigma_mN", n.force_sigma_mN},          {"marker_interval_s", n.marker_interval_s},
-          {"force_interval_s", n.force_interval_s},      {"source", n.source}};
+          {"force_interval_s", n.force_interval_s},      {"tip_interval_s", n.tip_interval_s},
+          {"source", n.source}};
 }
 
 IndentationMeasurements IndentationMeasurements::read(const std::filesystem::path& markers_csv,

@@ -19,6 +19,8 @@ std::map<int, double> final_marker_errors(const IndentationMeasurements& measure
   return errors;
 }
 
+}  // namespace
+
 const FitResult* find_fit(const DiagnosisRound& round, const std::string& effect) {
   for (const auto& f : round.fits)
     if (f.effect == effect) return &f;
@@ -32,8 +34,6 @@ std::string format_values(const EffectSpec& spec, const std::vector<double>& v, 
                         i < se.size() ? se[i] : 0.0);
   return text;
 }
-
-}  // namespace
 
 std::vector<std::pair<std::string, double>> undetectable_candidates(const DiagnosisResult& result) {
   std::vector<std::pair<std::string, double>> out;

@@ -30,6 +30,9 @@ inline constexpr const char* geometric_nonlinearity = "geometric_nonlinearity";
 inline constexpr const char* organ_stiffness_bias_prefix = "organ_stiffness_bias:";
 inline constexpr const char* viscoelastic_relaxation = "viscoelastic_relaxation";
 inline constexpr const char* interface_sliding = "interface_sliding";
+// Needle insertion (insertion_forward.hpp): they change the needle, not the tissue model.
+inline constexpr const char* bevel_curvature = "bevel_curvature";
+inline constexpr const char* shaft_friction = "shaft_friction";
 }  // namespace effect_names
 
 // The organs whose shared interface interface_sliding softens.
@@ -62,7 +65,8 @@ double effect_parameter(const EffectValues& values, const std::vector<EffectSpec
 // True when every parameter of every effect equals its null value.
 bool is_null(const EffectValues& values, const std::vector<EffectSpec>& specs);
 // The values that change the elastic model (everything except the prediction-level ones:
-// the corotational blend and the relaxation), as a canonical cache key.
+// the corotational blend and the relaxation, and the needle's bevel and friction), as a
+// canonical cache key.
 std::string structural_key(const EffectValues& values, const std::vector<EffectSpec>& specs);
 
 // Tangential penalty springs on the "outer_boundary" nodes (boundary_penalty.hpp): per node

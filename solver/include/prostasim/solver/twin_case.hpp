@@ -2,6 +2,7 @@
 // The inputs prostasim-twin and prostasim-diagnose share: model file, scenario (bundled name or
 // file, guide axis from the phantom), markers, instrument noise, and the forward model built
 // from them with the same settings, so both stages simulate exactly the same thing.
+#include <filesystem>
 #include <memory>
 #include <optional>
 #include <string>
@@ -9,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "prostasim/solver/insertion_forward.hpp"
 #include "prostasim/solver/twin.hpp"
 #include "prostasim/solver/twin_measurements.hpp"
 
@@ -24,6 +26,10 @@ struct TwinCaseOptions {
   double hold_s = -1.0;              // < 0: the scenario's hold, or 10 s when it has none
   double travel_mm = -1.0;           // < 0: the scenario's
   double forward_time_step_s = 0.1;  // quasi-static forward step
+  // The needle insertion (insertion_forward.hpp): bundled name or file.
+  std::string insertion_scenario = "insertion";
+  std::string insertion_scenario_file;
+  double insertion_time_step_s = 0.0;  // <= 0: the insertion scenario's
 };
 
 // Registers the options on a CLI11 app (a template so the library does not depend on CLI11).
@@ -38,6 +44,12 @@ void add_twin_case_options(App& app, TwinCaseOptions& o) {
   app.add_option("--hold-s", o.hold_s, "hold after the push in s (default: the scenario's, or 10 s)");
   app.add_option("--travel-mm", o.travel_mm, "guide travel in mm (default: the scenario's)");
   app.add_option("--forward-time-step", o.forward_time_step_s, "quasi-static forward time step in s (> 0)");
+  app.add_option("--insertion-scenario", o.insertion_scenario,
+                 "bundled needle-insertion scenario name (data/scenarios/NAME.json)");
+  app.add_option("--insertion-scenario-file", o.insertion_scenario_file,
+                 "needle-insertion scenario file (JSON); overrides --insertion-scenario");
+  app.add_option("--insertion-time-step", o.insertion_time_step_s,
+                 "insertion forward time step in s (default: the scenario's)");
 }
 
 struct TwinCase {
@@ -53,5 +65,20 @@ struct TwinCase {
 // markers_override replaces --markers (e.g. positions from measured data).
 std::unique_ptr<TwinCase> load_twin_case(const TwinCaseOptions& options, double end_time_s,
                                          std::optional<std::vector<MarkerDefinition>> markers_override = {});
+
+struct InsertionCase {
+  ScenarioModel model;
+  ScenarioSettings settings;
+  std::filesystem::path scenario_file;
+  std::vector<MarkerDefinition> markers;  // may be empty (tip only)
+  InstrumentNoise noise;
+  std::unique_ptr<InsertionForward> forward;  // refers to `model`
+  nlohmann::json provenance;
+};
+
+// The insertion scenario of the options (phantom guide axis applied), the model and the noise.
+// markers_override replaces --markers (e.g. the markers the insertion data has; {} for none).
+std::unique_ptr<InsertionCase> load_insertion_case(const TwinCaseOptions& options,
+                                                   std::optional<std::vector<MarkerDefinition>> markers_override = {});
 
 }  // namespace prostasim

@@ -19,12 +19,18 @@
 
 namespace prostasim {
 
+class CsvTable;
+// InputError naming the file: a column missing, or present in another unit ("dx_cm", "dx" for
+// "dx_mm": "unit mismatch").
+void require_unit_columns(const CsvTable& table, const std::vector<std::string>& columns);
+
 struct InstrumentNoise {
   double marker_sigma_mm = 0.08;    // camera marker tracking, per axis
   double tip_sigma_mm = 0.1;        // ultrasound needle-tip tracking, per axis
   double force_sigma_mN = 20.0;     // load cell
   double marker_interval_s = 0.5;   // camera sample interval
   double force_interval_s = 0.5;    // load-cell sample interval
+  double tip_interval_s = 0.5;      // ultrasound tip sample interval
   std::string source = "defaults";
 };
 // InputError naming the file and key on a missing or non-positive value.

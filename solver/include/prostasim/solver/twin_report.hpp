@@ -29,6 +29,12 @@ struct DiagnosisReportInputs {
 // below one half in the last screening round), with that probability.
 std::vector<std::pair<std::string, double>> undetectable_candidates(const DiagnosisResult& result);
 
+// The fit of `effect` in a round (nullptr when it was not fitted).
+const FitResult* find_fit(const DiagnosisRound& round, const std::string& effect);
+// "name = value +- se, ..." of one effect's parameters.
+std::string format_values(const EffectSpec& spec, const std::vector<double>& values,
+                          const std::vector<double>& standard_errors);
+
 nlohmann::json diagnosis_report_json(const DiagnosisReportInputs& inputs);
 std::string diagnosis_story(const DiagnosisReportInputs& inputs);
 
