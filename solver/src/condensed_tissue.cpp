@@ -31,12 +31,28 @@ void CondensedTissue::declare_nodes(const std::vector<int>& constraint_nodes,
 
 SolveSummary CondensedTissue::initialize() {
   Stopwatch clock;
+  if (factor_) {
+    // After reset(): the body is unchanged, so the factor and the responses still hold.
+    Stopwatch response;
+    timings_.response_columns += cache_->ensure(declared_);
+    timings_.response_s += response.seconds();
+    grow_state();
+    timings_.initialize_s += clock.seconds();
+    SolveSummary s;
+    s.seconds = clock.seconds();
+    s.message = fmt::format("static compliance of {} nodes (reused)", cache_->size());
+    return s;
+  }
   SystemAssembler assembler(*body_, dofs_);
   SparseMatrix K = assembler.make_matrix();
   assembler.assemble_stiffness(Eigen::VectorXd::Zero(body_->dof_count()), K);
   factor_ = make_sparse_cholesky(options_.cholesky);
   SolveSummary s = factor_->factorise(K);
-  if (!s.ok()) return s;
+  if (!s.ok()) {
+    factor_.reset();
+    return s;
+  }
+  ++factorisations_;
   cache_ = std::make_unique<NodeResponseCache>(*factor_, dofs_, false);
   Stopwatch response;
   timings_.response_columns += cache_->ensure(declared_);
@@ -122,6 +138,13 @@ void CondensedTissue::correct(const std::vector<TissueTerm>& terms, const Eigen:
   for (int j = 0; j < f.size(); ++j)
     if (f[j] != 0.0) current_.noalias() += f[j] * G.col(j).head(current_.size());
   timings_.correct_s += clock.seconds();
+}
+
+void CondensedTissue::reset() {
+  force_.setZero();
+  current_.setZero();
+  committed_.setZero();
+  time_s_ = 0.0;
 }
 
 void CondensedTissue::commit() {

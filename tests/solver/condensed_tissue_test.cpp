@@ -94,3 +94,76 @@ TEST(CondensedTissue, ForcesGiveTheStaticSolution) {
   while (tissue.is_fixed(undeclared) || std::count(declared.begin(), declared.end(), undeclared)) ++undeclared;
   EXPECT_THROW(tissue.displacement(undeclared), UsageError);
 }
+
+namespace {
+// Two quasi-static steps with different multipliers on some_terms (the second with extra
+// undeclared terms in the lazy mode); the displacements of every term node after each step.
+std::vector<Eigen::VectorXd> two_steps(CondensedTissue& tissue, const std::vector<TissueTerm>& terms,
+                                       const std::vector<TissueTerm>& later_terms) {
+  std::vector<Eigen::VectorXd> out;
+  for (int step = 0; step < 2; ++step) {
+    EXPECT_TRUE(tissue.predict().ok());
+    const std::vector<TissueTerm>& t = step == 0 ? terms : later_terms;
+    const int rows = static_cast<int>(t.size());
+    const Eigen::MatrixXd W = tissue.compliance(t, rows);
+    const Eigen::VectorXd lambda = Eigen::VectorXd::LinSpaced(rows, 0.5 + step, 2.0 - step);
+    tissue.correct(t, lambda);
+    tissue.commit();
+    Eigen::VectorXd u(3 * term_nodes(t).size() + 1);
+    int k = 0;
+    for (int n : term_nodes(t)) u.segment<3>(3 * k++) = tissue.committed_displacement(n);
+    u[u.size() - 1] = W.sum();
+    out.push_back(u);
+    out.push_back(tissue.full_displacement());
+  }
+  return out;
+}
+}  // namespace
+
+TEST(CondensedTissue, ResetRerunsBitIdenticallyWithoutNewResponses) {
+  const ScenarioModel model = make_lumen_box_model();
+  auto body = model.make_body();
+  const auto terms = some_terms(model);
+  // Later rows also touch nodes that were not declared (allowed in the lazy mode).
+  std::vector<TissueTerm> later = terms;
+  const auto& lumen = model.node_set("rectal_lumen");
+  TissueTerm extra;
+  extra.row = static_cast<int>(later.size());
+  extra.count = 2;
+  extra.nodes = {lumen[lumen.size() / 2], lumen[lumen.size() / 3], 0, 0};
+  extra.weights = {0.25, 0.75, 0.0, 0.0};
+  extra.direction = Eigen::Vector3d(0.0, 1.0, 0.0);
+  later.push_back(extra);
+
+  CondensedTissueOptions o;
+  o.lazy_responses = true;
+  CondensedTissue tissue(*body, model.fixed_nodes, o);
+  tissue.declare_nodes(term_nodes(terms), {});
+  ASSERT_TRUE(tissue.initialize().ok());
+  const auto first = two_steps(tissue, terms, later);
+  const TissueTimings before = tissue.timings();
+  EXPECT_GT(before.response_columns, 0);
+  EXPECT_EQ(tissue.factorisations(), 1);
+  EXPECT_GT(tissue.time_s(), 0.0);
+
+  tissue.reset();
+  EXPECT_EQ(tissue.time_s(), 0.0);
+  for (int n : term_nodes(later)) {
+    EXPECT_EQ(tissue.displacement(n), Eigen::Vector3d::Zero());
+    EXPECT_EQ(tissue.committed_displacement(n), Eigen::Vector3d::Zero());
+  }
+  EXPECT_EQ(tissue.full_displacement().norm(), 0.0);
+  // A new runner declares and initialises again: nothing is factorised or solved anew.
+  tissue.declare_nodes(term_nodes(terms), {});
+  ASSERT_TRUE(tissue.initialize().ok());
+  const auto second = two_steps(tissue, terms, later);
+  EXPECT_EQ(tissue.factorisations(), 1);
+  EXPECT_EQ(tissue.timings().response_columns, before.response_columns);
+  ASSERT_EQ(first.size(), second.size());
+  for (std::size_t k = 0; k < first.size(); ++k) {
+    ASSERT_EQ(first[k].size(), second[k].size());
+    for (Eigen::Index i = 0; i < first[k].size(); ++i) EXPECT_EQ(first[k][i], second[k][i]) << k << " " << i;
+  }
+  // And the rerun is a real rerun: the state moved again.
+  EXPECT_GT(second[3].norm(), 0.0);
+}

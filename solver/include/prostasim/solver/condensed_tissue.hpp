@@ -44,6 +44,12 @@ class CondensedTissue : public TissueBackend {
   void commit() override;
   Eigen::VectorXd full_displacement() override;
   const TissueTimings& timings() const override { return timings_; }
+  // Back to t = 0 with no forces and no displacement, keeping the factorisation and every cached
+  // response, so a scenario can be rerun on the same body without condensing again (a later
+  // initialize() only solves for nodes not cached yet). timings() stay cumulative.
+  void reset();
+  // Factorisations of K so far (1 after initialize(), also after reset() and a new initialize()).
+  int factorisations() const { return factorisations_; }
   // Declared nodes in the condensed system (contact and marker nodes).
   int condensed_nodes() const { return cache_ ? cache_->size() : 0; }
   long long condensed_bytes() const;
@@ -62,6 +68,7 @@ class CondensedTissue : public TissueBackend {
   Eigen::VectorXd current_;    // 3s: displacement of cached slots now
   Eigen::VectorXd committed_;  // 3s: at the start of the step
   double time_s_ = 0.0;
+  int factorisations_ = 0;
   TissueTimings timings_;
 };
 
