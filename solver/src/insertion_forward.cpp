@@ -209,21 +209,11 @@ InsertionPrediction InsertionForward::predict(const EffectValues& values) {
   if (!t.used) ++condensations_;
 
   ScenarioRunner runner(*t.tissue, actors, s.gauss_seidel);
-  if (t.used) {
-    // Same structural model: back to t = 0 with the factor and the responses kept.
-    // RESET t.tissue->reset(); for (ScenarioActor* a : actors) a->initialize(*t.tissue);
-    CondensedTissueOptions o;
-    o.time_step_s = s.time_step_s;
-    o.lazy_responses = true;
-    t.tissue = std::make_unique<CondensedTissue>(*t.body, t.model.fixed_nodes, o);
-    ScenarioRunner fresh(*t.tissue, actors, s.gauss_seidel);
-    fresh.initialize(marker_nodes);
-    runner = fresh;
-    ++condensations_;
-  } else {
-    runner.initialize(marker_nodes);
-    t.used = true;
-  }
+  // Same structural model as before: back to t = 0; initialize() then reuses the factor and the
+  // responses and only solves for nodes the new needle path declares beyond them.
+  if (t.used) t.tissue->reset();
+  runner.initialize(marker_nodes);
+  t.used = true;
 
   InsertionPrediction p;
   p.scenario_depth_mm = s.needle.depth_mm;

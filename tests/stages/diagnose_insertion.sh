@@ -1,0 +1,143 @@
+#!/bin/bash
+# The insertion side of the discrepancy workflow on a coarse default phantom (~14k tetrahedra):
+# prostasim-twin --skip-indentation writes ultrasound tips (tip.csv) and markers during the
+# insertion with a hidden needle effect; prostasim-diagnose --measured-tip names it first, fits it
+# within 20% and ends with a tip RMSE within 1.2 x the noise RMSE; a noise-only data set adds
+# nothing; bad tip files (missing column, other unit, depth beyond the scenario, depth in the
+# wrong unit, too few samples, unknown markers) exit 3 with the problem named, nothing written
+# and the model untouched. ctest runs the short list (~2-3 minutes); PROSTASIM_DIAGNOSE_TRIALS=full
+# runs every trial.
+set -euo pipefail
+BIN="$PROSTASIM_BIN_DIR"
+W="$PROSTASIM_WORK_DIR/diagnose_insertion"
+PY=/usr/bin/python3
+fail() { echo "FAIL: $*"; exit 1; }
+mkdir -p "$W" && cd "$W"
+export OPENBLAS_NUM_THREADS=1 PROSTASIM_QUIET=1
+
+# 1. A coarse phantom model (reused when already built by a previous run of this test).
+if [ ! -f model/model.json ]; then
+  rm -rf phantom mesh model
+  "$BIN/prostasim-phantom" --out-dir phantom > phantom.log 2>&1 || { cat phantom.log; fail "phantom"; }
+  "$BIN/prostasim-mesh" --labels phantom/labels.nii.gz --organs phantom/organs.csv --out-dir mesh \
+    --target-tets 14000 --facet-size-mm 11 --facet-distance-mm 2.5 --seed 1 > mesh.log 2>&1 \
+    || { cat mesh.log; fail "mesh"; }
+  mkdir -p model
+  "$BIN/prostasim-materials" --mesh mesh/mesh.msh --organs phantom/organs.csv --output model/model.json \
+    > materials.log 2>&1 || { cat materials.log; fail "materials"; }
+fi
+CASE=(--model model/model.json --phantom phantom/phantom.json --markers phantom/markers.csv)
+sum_before=$(sha256sum model/model.json)
+
+# 2. Trials: name | hidden effects | seed | expected effects in order ("-" for none) | twin options
+TRIALS=(
+  "bevel_up|bevel_curvature=0.002|31|bevel_curvature|"
+  "bevel_down|bevel_curvature=-0.003|32|bevel_curvature|"
+  "null|none|34|-|"
+  "bevel_strong|bevel_curvature=0.008|33|bevel_curvature|"
+  "null_markers|none|35|-|"
+)
+if [ "${PROSTASIM_DIAGNOSE_TRIALS:-}" != full ]; then
+  TRIALS=("${TRIALS[0]}" "${TRIALS[1]}" "${TRIALS[2]}")
+fi
+
+failures=0
+for trial in "${TRIALS[@]}"; do
+  IFS='|' read -r name effects seed expected twin_options <<< "$trial"
+  [ "$effects" = none ] && effects=""
+  rm -rf "t_$name" && mkdir -p "t_$name"
+  # shellcheck disable=SC2086
+  "$BIN/prostasim-twin" "${CASE[@]}" --skip-indentation --effects "$effects" --seed "$seed" $twin_options \
+    --out-dir "t_$name/measured" > "t_$name/twin.log" 2>&1 || { cat "t_$name/twin.log"; fail "twin $name"; }
+  markers_args=()
+  [ -f "t_$name/measured/insertion_markers.csv" ] && markers_args=(--measured-insertion-markers "t_$name/measured/insertion_markers.csv")
+  start=$(date +%s.%N)
+  "$BIN/prostasim-diagnose" "${CASE[@]}" --measured-tip "t_$name/measured/tip.csv" "${markers_args[@]}" \
+    --out-dir "t_$name/diagnosis" --no-figures > "t_$name/diagnose.log" 2>&1 \
+    || { tail -20 "t_$name/diagnose.log"; fail "diagnose $name"; }
+  end=$(date +%s.%N)
+  [ "$(sha256sum model/model.json)" = "$sum_before" ] || fail "$name: the input model changed"
+  if ! $PY - "t_$name" "$expected" "$start" "$end" <<'PY'; then failures=$((failures + 1)); fi
+import json, sys
+folder, expected, start, end = sys.argv[1], sys.argv[2].split(), float(sys.argv[3]), float(sys.argv[4])
+expected = [] if expected == ["-"] else expected
+truth = json.load(open(f"{folder}/measured/truth.json"))["insertion"]
+report = json.load(open(f"{folder}/diagnosis/diagnosis.json"))
+added = report["diagnosis"]["added_effects"]
+values = report["diagnosis"]["final_values"]
+snr = ", ".join(f"{k}: tip SNR {v['tip_snr']:.2f}, marker SNR {v['marker_snr']:.2f}, noncentrality {v['noncentrality']:.0f}"
+                for k, v in truth["signal_to_noise"].items())
+ok, notes = True, []
+if not expected and added:
+    ok = False; notes.append(f"added {added} to noise-only data")
+if expected and (not added or added[0] != expected[0]):
+    ok = False; notes.append(f"added {added}, expected {expected} first")
+for name in expected:
+    if name not in values: continue
+    for p, v in truth["effects"][name].items():
+        fitted = values[name][0]
+        err = abs(fitted - v) / abs(v)
+        notes.append(f"{p} {fitted:.4g} (truth {v:.4g}, error {100 * err:.1f}%)")
+        if err > 0.2: ok = False
+ratio = report["rmse"]["tip_after_over_noise"]
+notes.append(f"tip RMSE {report['rmse']['tip_before_mm']:.3f} -> {report['rmse']['tip_after_mm']:.3f} mm, after/noise {ratio:.2f}")
+if ratio > 1.2: ok = False
+if report["rerun_mismatch"]["tip_rms_mm"] > 1e-9: ok = False; notes.append("corrected files do not reproduce the fit")
+print(f"{'PASS' if ok else 'FAIL'} {folder}: added {added or 'nothing'}; {'; '.join(notes)}; "
+      f"{end - start:.1f} s, {report['runs']} runs, {report['condensations']} condensations; SNR: {snr or 'none (no hidden effect)'}")
+sys.exit(0 if ok else 1)
+PY
+done
+
+# 3. The twin's tip file: columns, depths inside the tissue, truth kept apart.
+$PY - <<'PY' || fail "twin tip outputs"
+import csv, json
+rows = list(csv.DictReader(open("t_bevel_up/measured/tip.csv")))
+assert list(rows[0].keys()) == ["time_s", "depth_mm", "x_mm", "y_mm", "z_mm"], rows[0].keys()
+depths = [float(r["depth_mm"]) for r in rows]
+assert min(depths) > 0 and max(depths) <= 60.0 + 1e-6 and len(rows) >= 100, (min(depths), max(depths), len(rows))
+t = json.load(open("t_bevel_up/measured/truth.json"))
+assert t["insertion"]["effects"]["bevel_curvature"]["delta_kappa_per_mm"] == 0.002
+PY
+
+# 4. Bad input: exit 3, the problem named, nothing written, the model untouched.
+expect_code() {  # expected code, words the message must contain, then the command
+  local want=$1 words=$2; shift 2
+  set +e; "$@" > bad.log 2>&1; local rc=$?; set -e
+  [ $rc -eq "$want" ] || { cat bad.log; fail "exit $rc instead of $want: $*"; }
+  grep -q -- "$words" bad.log || { cat bad.log; fail "message lacks \"$words\": $*"; }
+}
+GOOD=t_bevel_up/measured/tip.csv
+mkdir -p bad
+$PY - "$GOOD" <<'PY'
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+def write(name, header, rows_out):
+    with open(f"bad/{name}", "w") as f:
+        f.write(",".join(header) + "\n")
+        for r in rows_out: f.write(",".join(str(x) for x in r) + "\n")
+cols = ["time_s", "depth_mm", "x_mm", "y_mm", "z_mm"]
+full = [[r[c] for c in cols] for r in rows]
+write("no_z.csv", cols[:4], [r[:4] for r in full])
+write("cm.csv", ["time_s", "depth_mm", "x_cm", "y_cm", "z_cm"], full)
+write("deep.csv", cols, full + [[float(full[-1][0]) + 0.5, 75.0] + full[-1][2:]])
+write("depth_cm.csv", cols, [[r[0], float(r[1]) / 10] + r[2:] for r in full])
+write("few.csv", cols, full[:5])
+PY
+for f in no_z:z_mm cm:"unit mismatch" deep:"beyond the scenario" depth_cm:"disagrees with the scenario" few:"too few"; do
+  file=${f%%:*}; words=${f#*:}
+  expect_code 3 "$words" "$BIN/prostasim-diagnose" "${CASE[@]}" --measured-tip "bad/$file.csv" --out-dir "out_$file" --no-figures
+  [ ! -e "out_$file" ] || fail "$file: output written on bad input"
+done
+# Markers during the insertion that the model's marker file lacks.
+sed 's/^\([^,]*\),1,/\1,99,/' t_null/measured/insertion_markers.csv > bad/markers_unknown.csv
+expect_code 3 "not among the model's markers" "$BIN/prostasim-diagnose" "${CASE[@]}" --measured-tip "$GOOD" \
+  --measured-insertion-markers bad/markers_unknown.csv --out-dir out_markers --no-figures
+[ ! -e out_markers ] || fail "markers: output written on bad input"
+# Both experiments at once is a usage error.
+expect_code 2 "one experiment per run" "$BIN/prostasim-diagnose" "${CASE[@]}" --measured-tip "$GOOD" \
+  --measured-markers t_null/measured/insertion_markers.csv --out-dir out_both --no-figures
+[ "$(sha256sum model/model.json)" = "$sum_before" ] || fail "the input model changed"
+
+[ $failures -eq 0 ] || fail "$failures trial(s) failed"
+echo "all ${#TRIALS[@]} trials hold; bad input refused"
