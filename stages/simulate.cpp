@@ -11,6 +11,7 @@
 
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
+#include "prostasim/solver/prediction_effects_output.hpp"
 #include "prostasim/solver/scenario_model.hpp"
 #include "prostasim/solver/scenario_simulation.hpp"
 
@@ -95,8 +96,20 @@ int main(int argc, char** argv) {
     SimulationResult result = run_simulation(model, settings, markers, options);
     progress.finish();
 
-    // 4. Report (summary.json is written by the run; add the end-to-end wall time).
-    print_step("simulate", 4, "Summary");
+    // 4. A corrected model's prediction-level effects (force relaxation) on the written files.
+    const nlohmann::json model_json = read_json_file(model_path);
+    if (model_json.contains("prediction_effects") && !model_json.at("prediction_effects").empty()) {
+      print_step("simulate", 4, "Apply the model's prediction effects");
+      const PredictionEffectsReport effects =
+          apply_prediction_effects(model_json.at("prediction_effects"), model_path, fs::path(out_dir) / "force.csv");
+      result.summary["prediction_effects"] = {{"applied", effects.applied}, {"warnings", effects.warnings}};
+      for (const auto& w : effects.warnings) result.summary["warnings"].push_back(w);
+      for (const auto& [name, values] : effects.applied.items())
+        std::cout << fmt::format("applied {} {} to force.csv (relaxed columns)\n", name, values.dump());
+    }
+
+    // 5. Report (summary.json is written by the run; add the end-to-end wall time).
+    print_step("simulate", 5, "Summary");
     result.summary["timings"]["load_s"] = load_s;
     result.summary["timings"]["wall_s"] = wall.seconds();
     result.summary["timings"]["peak_memory_mib"] = peak_memory_mib();

@@ -145,4 +145,36 @@ expect_code 3 "${SIM[@]/phantom\/markers.csv/outside.csv}" --out-dir bad4
 grep -q "marker 42" bad.log || { cat bad.log; fail "marker outside the mesh not named"; }
 expect_code 2 "$BIN/prostasim-simulate" --model model/model.json --mode fastest --out-dir bad5
 expect_code 2 "$BIN/prostasim-simulate" --model model/model.json --scenario no_such_scenario --out-dir bad6
+# 5. A corrected model's prediction effect (force relaxation, as prostasim-diagnose writes it):
+# force.csv gains the relaxed columns, equal to an independent numpy hereditary integral.
+$PY - <<'PY'
+import json
+m = json.load(open("model/model.json"))
+m["prediction_effects"] = {"viscoelastic_relaxation": {"relaxation_time_s": 2.0, "relaxed_fraction": 0.3}}
+json.dump(m, open("model/model_relaxed.json", "w"))
+PY
+"$BIN/prostasim-simulate" --model model/model_relaxed.json --scenario indentation --markers phantom/markers.csv \
+  --phantom phantom/phantom.json --mode condensed --time-step 0.25 --vtu-every 0 --out-dir results/relaxed \
+  > relaxed.log 2>&1 || { cat relaxed.log; fail "simulate with prediction effects"; }
+grep -q "applied viscoelastic_relaxation" relaxed.log || { cat relaxed.log; fail "relaxation not reported"; }
+$PY - <<'PY' || fail "relaxed force columns"
+import csv, json, math
+rows = list(csv.DictReader(open("results/relaxed/force.csv")))
+t = [0.0] + [float(r["time_s"]) for r in rows]
+f = [0.0] + [float(r["contact_force_along_travel_mN"]) for r in rows]
+tau, g = 2.0, 0.3
+def relaxed(n):  # exact for piecewise-linear F: sum of slope * integral of R over each interval
+    total = 0.0
+    for k in range(1, n + 1):
+        s = (f[k] - f[k - 1]) / (t[k] - t[k - 1])
+        total += s * ((t[k] - t[k - 1]) * (1 - g) + g * tau * (math.exp(-(t[n] - t[k]) / tau) - math.exp(-(t[n] - t[k - 1]) / tau)))
+    return total
+worst = max(abs(float(r["contact_force_along_travel_relaxed_mN"]) - relaxed(i + 1)) for i, r in enumerate(rows))
+assert worst < 1e-6 * max(f), worst
+last = rows[-1]
+assert float(last["contact_force_along_travel_relaxed_mN"]) < float(last["contact_force_along_travel_mN"])
+assert json.load(open("results/relaxed/summary.json"))["prediction_effects"]["applied"]["viscoelastic_relaxation"]
+print("relaxed force: final %.1f of %.1f mN elastic, worst difference to numpy %.2e mN" % (
+    float(last["contact_force_along_travel_relaxed_mN"]), float(last["contact_force_along_travel_mN"]), worst))
+PY
 echo "simulate_indentation: OK"
