@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 
+#include <Eigen/LU>
 #include <fmt/format.h>
 
 #include "prostasim/pipeline/errors.hpp"
@@ -42,6 +43,42 @@ std::vector<std::vector<int>> friction_groups(const ConstraintProblem& problem) 
   for (int i = 0; i < problem.rows(); ++i)
     if (problem.kinds[i] == ConstraintKind::friction) groups[problem.normal_row[i]].push_back(i);
   return groups;
+}
+
+// The bilateral rows as one directly solved block: W_bb factorised once, W's bilateral columns
+// kept to update every row's value after a block step.
+struct BilateralBlock {
+  std::vector<int> rows;  // empty: point updates
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu;
+  Eigen::MatrixXd columns;  // W(:, rows)
+  double rcond = 0.0;
+  std::string note;  // for the summary message
+};
+
+BilateralBlock make_bilateral_block(const ConstraintProblem& problem, const GaussSeidelOptions& options) {
+  BilateralBlock block;
+  if (!options.bilateral_block) return block;
+  std::vector<int> rows;
+  for (int i = 0; i < problem.rows(); ++i)
+    if (problem.kinds[i] == ConstraintKind::bilateral) rows.push_back(i);
+  // One bilateral row is its own point update: keep the point method's arithmetic.
+  if (rows.size() < 2) return block;
+  const int nb = static_cast<int>(rows.size());
+  Eigen::MatrixXd w_bb(nb, nb);
+  for (int a = 0; a < nb; ++a)
+    for (int c = 0; c < nb; ++c) w_bb(a, c) = problem.compliance(rows[a], rows[c]);
+  block.lu.compute(w_bb);
+  block.rcond = block.lu.rcond();
+  if (!(block.rcond >= options.block_min_rcond) || !block.lu.matrixLU().allFinite()) {
+    block.note = fmt::format("bilateral block singular (rcond {:.1e}), point updates; ", block.rcond);
+    return block;
+  }
+  block.columns.resize(problem.rows(), nb);
+  for (int c = 0; c < nb; ++c) block.columns.col(c) = problem.compliance.col(rows[c]);
+  block.rows = std::move(rows);
+  block.note = fmt::format("block Gauss-Seidel ({} bilateral rows direct, rcond {:.1e}), ",
+                           block.rows.size(), block.rcond);
+  return block;
 }
 }  // namespace
 
@@ -90,6 +127,10 @@ GaussSeidelSummary solve_projected_gauss_seidel(const ConstraintProblem& problem
     PROSTASIM_CHECK(diagonal[i] > 0, InternalError,
                     fmt::format("constraint row {} has zero compliance: it acts on nothing free", i));
 
+  const BilateralBlock block = make_bilateral_block(problem, options);
+  summary.block_rows = static_cast<int>(block.rows.size());
+  Eigen::VectorXd block_values(summary.block_rows);
+
   // Current constraint values, updated incrementally as each multiplier changes.
   Eigen::VectorXd g = problem.free_value + problem.compliance * lambda;
   auto update = [&](int i, double new_lambda) {
@@ -105,6 +146,16 @@ GaussSeidelSummary solve_projected_gauss_seidel(const ConstraintProblem& problem
     for (int i = 0; i < n; ++i) {
       const ConstraintKind kind = problem.kinds[i];
       if (kind == ConstraintKind::friction) continue;  // handled with their normal row
+      if (kind == ConstraintKind::bilateral && !block.rows.empty()) {
+        // The whole block at the place of its first row: g_b -> (1 - relaxation) g_b.
+        if (i != block.rows.front()) continue;
+        for (int a = 0; a < summary.block_rows; ++a) block_values[a] = g[block.rows[a]];
+        const Eigen::VectorXd change = -options.relaxation * block.lu.solve(block_values);
+        g += block.columns * change;
+        for (int a = 0; a < summary.block_rows; ++a) lambda[block.rows[a]] += change[a];
+        largest_change = std::max(largest_change, options.relaxation * block_values.lpNorm<Eigen::Infinity>());
+        continue;
+      }
       const double old = lambda[i];
       double value = old - options.relaxation * g[i] / diagonal[i];
       if (kind == ConstraintKind::unilateral) value = std::max(0.0, value);
@@ -144,11 +195,11 @@ GaussSeidelSummary solve_projected_gauss_seidel(const ConstraintProblem& problem
     summary.residual = constraint_violation(problem, lambda);
     summary.converged = summary.residual < 10 * options.tolerance + 1e-12;
   }
-  summary.message = summary.converged
-                        ? fmt::format("converged in {} sweeps (violation {:.2e} mm)", summary.iterations,
-                                      summary.residual)
-                        : fmt::format("NOT converged after {} sweeps: violation {:.2e} mm",
-                                      summary.iterations, summary.residual);
+  summary.message = block.note + (summary.converged
+                                      ? fmt::format("converged in {} sweeps (violation {:.2e} mm)",
+                                                    summary.iterations, summary.residual)
+                                      : fmt::format("NOT converged after {} sweeps: violation {:.2e} mm",
+                                                    summary.iterations, summary.residual));
   summary.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;

@@ -7,6 +7,18 @@
 //   friction:   g = 0 while |lambda_t| <= mu lambda_n   (Coulomb; rows sharing one normal row
 //                                                        are projected together onto the disc)
 // Units follow the rows: g in mm, lambda in mN when H maps mm and A^-1 maps mN to mm.
+//
+// Block variant (GaussSeidelOptions::bilateral_block, on by default): all bilateral rows form
+// one block, solved directly each sweep given the other rows' multipliers,
+//   lambda_b += -relaxation * W_bb^-1 g_b     (W_bb factorised once per solve, by LU: W may be
+//                                              slightly unsymmetric, the needle's beam tangent is),
+// while unilateral and friction rows keep their projected point updates. Point Gauss-Seidel
+// crawls on nearly redundant, strongly coupled bilateral rows (the needle's tip and sliding rows,
+// a few mm apart on a stiff wire in soft tissue): its rate is set by W_bb's conditioning. The
+// block is eliminated exactly, so the sweeps only resolve the coupling between the bilateral
+// block and the contact rows. With 0 or 1 bilateral rows it is the point method (same order, same
+// arithmetic). When W_bb is numerically singular (reciprocal condition estimate below
+// block_min_rcond, e.g. duplicated rows) it falls back to point updates and says so.
 #include <string>
 #include <vector>
 
@@ -31,6 +43,10 @@ struct GaussSeidelOptions {
   int max_iterations = 1000;
   double tolerance = 1e-9;  // on the largest constraint violation (row units, mm)
   double relaxation = 1.0;  // SOR factor in (0, 2)
+  // Solve the bilateral rows as one block (see above); false = point updates for every row.
+  bool bilateral_block = true;
+  // Below this reciprocal condition estimate of W_bb the block is treated as singular.
+  double block_min_rcond = 1e-13;
 };
 
 struct GaussSeidelSummary {
@@ -39,6 +55,7 @@ struct GaussSeidelSummary {
   double residual = 0.0;  // largest violation of the row conditions after the last sweep
   double seconds = 0.0;
   std::string message;
+  int block_rows = 0;  // bilateral rows solved as a block (0: point updates only)
 };
 
 // lambda: warm start on input (resized to rows and zeroed when its size differs), result on output.
