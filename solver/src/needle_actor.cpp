@@ -55,6 +55,10 @@ NeedleActor::NeedleActor(NeedleActorSettings settings, const TetMesh& mesh)
   PROSTASIM_CHECK(s.depth_mm <= s.needle.length_mm, InputError,
                   fmt::format("needle: depth {} mm would push the base into the tissue (needle length {} mm)",
                               s.depth_mm, s.needle.length_mm));
+  PROSTASIM_CHECK(std::isfinite(s.shaft_friction_mN_per_mm) && s.shaft_friction_mN_per_mm >= 0.0, InputError,
+                  fmt::format("needle: shaft_friction_mN_per_mm = {} must be >= 0 (force per inserted length, mN/mm)",
+                              s.shaft_friction_mN_per_mm));
+  needle_friction_load_ = Eigen::VectorXd::Zero(needle_.dof_count());
   const Eigen::Vector3d axis = needle_.guide_axis();
   const Eigen::Vector3d side = solver::beam_frame(axis, s.bevel_side).col(1);
   PROSTASIM_CHECK(s.bevel_side.cross(axis).norm() > 1e-6 * s.bevel_side.norm(), InputError,
@@ -330,10 +334,11 @@ void NeedleActor::begin_step(double time_next_s) {
   const double twist_to = settings_.rotation.angle_rad_at(schedule_key(advance, time_next_s));
   const int pieces =
       std::max(1, static_cast<int>(std::ceil(std::abs(twist_to - twist_from) / kMaxTwistStepRad - 1e-12)));
-  const Eigen::VectorXd no_load = Eigen::VectorXd::Zero(needle_.dof_count());
+  // The sub-steps keep the previous step's friction (the needle stays balanced against it).
+  const Eigen::VectorXd held_load = needle_friction_load_;
   for (int k = 1; k < pieces; ++k) {
     needle_.set_base_target({advance_prev + carrier(time_s_), twist_from + (twist_to - twist_from) * k / pieces});
-    Eigen::VectorXd dq = needle_.free_motion(no_load);
+    Eigen::VectorXd dq = needle_.free_motion(held_load);
     std::vector<Row> rows;
     Eigen::VectorXd gaps;
     build_rows(committed_u_, dq, depth_at_advance(advance_prev), rows, gaps);
@@ -348,16 +353,76 @@ void NeedleActor::begin_step(double time_next_s) {
     needle_.apply_increment(dq);
   }
   needle_.set_base_target({advance + carrier(time_next_s), twist_to});
-  dq_free_ = needle_.free_motion(no_load);
   last_.advance_mm = advance;
   last_.depth_mm = depth;
   last_.time_s = time_next_s;
+  compute_friction(depth);
+  dq_free_ = needle_.free_motion(needle_friction_load_);
+}
+
+void NeedleActor::compute_friction(double depth_mm) {
+  friction_.clear();
+  needle_friction_load_.setZero(needle_.dof_count());
+  const double f = settings_.shaft_friction_mN_per_mm;
+  if (f <= 0.0 || depth_mm <= 0.0 || nodes_.empty()) return;
+  const int last = static_cast<int>(nodes_.size()) - 1;
+  const Eigen::Vector3d d = tip_line_direction();
+  auto chord = [&](int a) -> Eigen::Vector3d {  // unit chord a -> a + 1, or the tip line if degenerate
+    const Eigen::Vector3d c = nodes_[a + 1].current_mm - nodes_[a].current_mm;
+    return c.norm() > 1e-12 ? Eigen::Vector3d(c.normalized()) : d;
+  };
+  const double length = settings_.needle.length_mm;
+  const int needle_nodes = needle_.node_count();
+  for (int a = 0; a <= last; ++a) {
+    // The cut length the point stands for: half of each neighbouring interval, and for the last
+    // point the cut beyond it up to the tip (sums to depth_mm exactly).
+    double represented = 0.0;
+    if (a > 0) represented += 0.5 * (nodes_[a].depth_mm - nodes_[a - 1].depth_mm);
+    if (a < last)
+      represented += 0.5 * (nodes_[a + 1].depth_mm - nodes_[a].depth_mm);
+    else
+      represented += depth_mm - nodes_[a].depth_mm;
+    if (represented <= 0.0) continue;
+    Eigen::Vector3d t = d;
+    if (last > 0 && a == 0) t = chord(0);
+    if (a > 0 && a < last) {
+      const Eigen::Vector3d mean = chord(a - 1) + chord(a);
+      t = mean.norm() > 1e-12 ? Eigen::Vector3d(mean.normalized()) : d;
+    }
+    FrictionLoad load{nodes_[a].point, t, f * represented};
+    friction_.push_back(load);
+    // The opposite force on the needle at its material point beside the path point: arc length
+    // from the base L - (depth - d_a), shared linearly between the two nodes around it.
+    const double arc = std::clamp(length - (depth_mm - nodes_[a].depth_mm), 0.0, length);
+    int i = 0;
+    while (i + 2 < needle_nodes && needle_.arc_length_mm(i + 1) < arc) ++i;
+    const double h = needle_.arc_length_mm(i + 1) - needle_.arc_length_mm(i);
+    const double theta = h > 0.0 ? std::clamp((arc - needle_.arc_length_mm(i)) / h, 0.0, 1.0) : 1.0;
+    needle_friction_load_.segment<3>(6 * i) -= (1.0 - theta) * load.force_mN * t;
+    needle_friction_load_.segment<3>(6 * (i + 1)) -= theta * load.force_mN * t;
+  }
+}
+
+Eigen::Vector3d NeedleActor::row_force_on_tissue_mN() const {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (int r = 0; r < static_cast<int>(rows_.size()) && r < lambda_.size(); ++r) sum -= lambda_[r] * rows_[r].normal;
+  return sum;
+}
+
+Eigen::Vector3d NeedleActor::friction_force_on_tissue_mN() const {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (const FrictionLoad& l : friction_) sum += l.force_mN * l.direction;
+  return sum;
 }
 
 void NeedleActor::add_constraints(const TissueBackend& tissue, ConstraintAssembly& assembly) {
   Eigen::VectorXd gaps;
   build_rows([&](int n) { return tissue.displacement(n); }, dq_free_, last_.depth_mm, rows_, gaps);
   const int m = static_cast<int>(rows_.size());
+  const int first = assembly.rows();
+  for (const FrictionLoad& l : friction_)
+    assembly.add_load({l.point.nodes.begin(), l.point.nodes.end()}, {l.point.weights.begin(), l.point.weights.end()},
+                      l.direction, l.force_mN);
   if (m == 0) {
     needle_compliance_.resize(needle_.dof_count(), 0);
     return;
@@ -368,21 +433,31 @@ void NeedleActor::add_constraints(const TissueBackend& tissue, ConstraintAssembl
   needle_compliance_ = needle_.compliance(h);
   Eigen::MatrixXd block = h * needle_compliance_;
 
-  std::vector<TissueTerm> local(m);
-  for (int r = 0; r < m; ++r) {
-    const EmbeddedPoint& e = rows_[r].point;
+  const int loads = static_cast<int>(friction_.size());
+  std::vector<TissueTerm> local(m + loads);
+  for (int r = 0; r < m + loads; ++r) {
+    const EmbeddedPoint& e = r < m ? rows_[r].point : friction_[r - m].point;
     local[r].row = r;
     local[r].count = 4;
     local[r].nodes = e.nodes;
     local[r].weights = e.weights;
-    local[r].direction = -rows_[r].normal;
+    local[r].direction = r < m ? Eigen::Vector3d(-rows_[r].normal) : friction_[r - m].direction;
   }
   // Why const_cast: the runner owns the tissue as a mutable object and asks it for the same
   // rows' compliance next; computing it here (cached responses) lets the needle's bilateral rows
   // be solved directly, where Gauss-Seidel crawls on nearly redundant rows 2 mm apart.
-  const Eigen::MatrixXd w = const_cast<TissueBackend&>(tissue).compliance(local, m) + block;
-  const Eigen::VectorXd warm = w.partialPivLu().solve(-gaps);
-  const int first = assembly.rows();
+  Eigen::VectorXd warm;
+  if (loads == 0) {
+    const Eigen::MatrixXd w = const_cast<TissueBackend&>(tissue).compliance(local, m) + block;
+    warm = w.partialPivLu().solve(-gaps);
+  } else {
+    // The friction loads shift the rows' free values by the tissue's response to them.
+    const Eigen::MatrixXd all = const_cast<TissueBackend&>(tissue).compliance(local, m + loads);
+    Eigen::VectorXd forces(loads);
+    for (int k = 0; k < loads; ++k) forces[k] = friction_[k].force_mN;
+    const Eigen::MatrixXd w = all.topLeftCorner(m, m) + block;
+    warm = w.partialPivLu().solve(-(gaps + all.topRightCorner(m, loads) * forces));
+  }
   for (int r = 0; r < m; ++r) {
     const int row = assembly.add_row(ConstraintKind::bilateral, gaps[r], warm.allFinite() ? warm[r] : 0.0);
     const EmbeddedPoint& e = rows_[r].point;
@@ -427,6 +502,9 @@ void NeedleActor::end_step(const TissueBackend& tissue) {
   last_.max_abs_lambda_mN = lambda_.size() ? lambda_.cwiseAbs().maxCoeff() : 0.0;
   worst_residual_mm_ = std::max(worst_residual_mm_, last_.max_residual_mm);
   peak_sum_lambda_mN_ = std::max(peak_sum_lambda_mN_, last_.sum_abs_lambda_mN);
+  last_.friction_mN = 0.0;
+  for (const FrictionLoad& l : friction_) last_.friction_mN += l.force_mN;
+  peak_friction_mN_ = std::max(peak_friction_mN_, last_.friction_mN);
 
   // The tip has cut far enough: a new path point where it stands, embedded in the tissue.
   const double cut_since = last_.depth_mm - nodes_.back().depth_mm;
@@ -450,7 +528,8 @@ ActorValues NeedleActor::step_values() const {
           {"needle_tip_z_mm", last_.tip_mm.z()},
           {"needle_rows", static_cast<double>(last_.rows)},
           {"needle_max_residual_mm", last_.max_residual_mm},
-          {"needle_sum_abs_lambda_mN", last_.sum_abs_lambda_mN}};
+          {"needle_sum_abs_lambda_mN", last_.sum_abs_lambda_mN},
+          {"needle_friction_mN", last_.friction_mN}};
 }
 
 nlohmann::json NeedleActor::summary() const {
@@ -463,6 +542,8 @@ nlohmann::json NeedleActor::summary() const {
   j["worst_constraint_residual_mm"] = worst_residual_mm_;
   j["peak_sum_abs_lambda_mN"] = peak_sum_lambda_mN_;
   j["kappa_bevel_per_mm"] = settings_.kappa_bevel_per_mm;
+  j["shaft_friction_mN_per_mm"] = settings_.shaft_friction_mN_per_mm;
+  j["peak_friction_mN"] = peak_friction_mN_;
   j["diameter_mm"] = settings_.needle.diameter_mm;
   j["young_modulus_kpa"] = settings_.needle.young_modulus_kpa;
   return j;

@@ -40,6 +40,31 @@ void ConstraintAssembly::add_actor_block(int first_row, Eigen::MatrixXd block) {
   blocks_.emplace_back(first_row, std::move(block));
 }
 
+int ConstraintAssembly::add_load(const std::vector<int>& nodes, const std::vector<double>& weights,
+                                 const Eigen::Vector3d& direction, double force_mN) {
+  PROSTASIM_CHECK(std::isfinite(force_mN) && direction.allFinite(), InternalError, "applied load that is not finite");
+  PROSTASIM_CHECK(!nodes.empty() && nodes.size() <= 4 && nodes.size() == weights.size(), InternalError,
+                  "an applied load has 1 to 4 nodes with one weight each");
+  TissueTerm t;
+  t.row = loads();
+  t.count = static_cast<int>(nodes.size());
+  for (int a = 0; a < t.count; ++a) {
+    t.nodes[a] = nodes[a];
+    t.weights[a] = weights[a];
+  }
+  t.direction = direction;
+  load_terms_.push_back(t);
+  load_forces_.conservativeResize(t.row + 1);
+  load_forces_[t.row] = force_mN;
+  return t.row;
+}
+
+std::vector<TissueTerm> ConstraintAssembly::load_terms() const {
+  std::vector<TissueTerm> terms = load_terms_;
+  for (TissueTerm& t : terms) t.row += rows();
+  return terms;
+}
+
 ConstraintProblem ConstraintAssembly::finish(Eigen::MatrixXd tissue_compliance) const {
   ConstraintProblem p = problem_;
   PROSTASIM_CHECK(tissue_compliance.rows() == rows() && tissue_compliance.cols() == rows(),

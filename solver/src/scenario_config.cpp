@@ -181,6 +181,7 @@ ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std:
     q.number("element_length_mm", n.element_length_mm, -1e4, 1e4);
     q.number("bevel_angle_deg", n.bevel_angle_deg, -360.0, 360.0);
     q.number("kappa_bevel_per_mm", n.kappa_bevel_per_mm, 0.0, 1.0);
+    q.number("shaft_friction_mN_per_mm", n.shaft_friction_mN_per_mm, 0.0, 1e6);
     q.number("speed_mm_s", n.speed_mm_s, 1e-9, 1e4);
     q.number("start_time_s", n.start_time_s, 0.0, 1e5);
     q.number("depth_mm", n.depth_mm, 1e-9, 1e4);
@@ -276,6 +277,7 @@ nlohmann::json to_json(const ScenarioSettings& s) {
                      {"element_length_mm", n.element_length_mm},
                      {"bevel_angle_deg", n.bevel_angle_deg},
                      {"kappa_bevel_per_mm", n.kappa_bevel_per_mm},
+                     {"shaft_friction_mN_per_mm", n.shaft_friction_mN_per_mm},
                      {"speed_mm_s", n.speed_mm_s},
                      {"start_time_s", n.start_time_s},
                      {"depth_mm", n.depth_mm},

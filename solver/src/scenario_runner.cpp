@@ -55,17 +55,42 @@ StepRecord ScenarioRunner::step() {
     ranges.emplace_back(first, assembly.rows() - first);
   }
   record.rows = assembly.rows();
+  const int loads = assembly.loads();
   Eigen::VectorXd lambda = assembly.warm_start();
-  if (record.rows > 0) {
-    const ConstraintProblem problem =
-        assembly.finish(tissue_->compliance(assembly.tissue_terms(), record.rows));
-    record.gauss_seidel = solve_projected_gauss_seidel(problem, lambda, gauss_seidel_);
-  } else {
-    record.gauss_seidel.converged = true;
-    record.gauss_seidel.message = "no constraints";
+  if (loads == 0) {
+    if (record.rows > 0) {
+      const ConstraintProblem problem =
+          assembly.finish(tissue_->compliance(assembly.tissue_terms(), record.rows));
+      record.gauss_seidel = solve_projected_gauss_seidel(problem, lambda, gauss_seidel_);
+    } else {
+      record.gauss_seidel.converged = true;
+      record.gauss_seidel.message = "no constraints";
+    }
   }
   const double correct_before = tissue_->timings().correct_s;
-  tissue_->correct(assembly.tissue_terms(), lambda);
+  if (loads == 0) {
+    tissue_->correct(assembly.tissue_terms(), lambda);
+  } else {
+    // Known loads (e.g. shaft friction): one compliance for rows and loads, the rows' free values
+    // shifted by the tissue's response to the loads, the loads applied with the rows' forces.
+    const int m = record.rows;
+    std::vector<TissueTerm> terms = assembly.tissue_terms();
+    const std::vector<TissueTerm> load_terms = assembly.load_terms();
+    terms.insert(terms.end(), load_terms.begin(), load_terms.end());
+    const Eigen::MatrixXd w = tissue_->compliance(terms, m + loads);
+    const Eigen::VectorXd& forces = assembly.load_forces();
+    if (m > 0) {
+      ConstraintProblem problem = assembly.finish(w.topLeftCorner(m, m));
+      problem.free_value += w.topRightCorner(m, loads) * forces;
+      record.gauss_seidel = solve_projected_gauss_seidel(problem, lambda, gauss_seidel_);
+    } else {
+      record.gauss_seidel.converged = true;
+      record.gauss_seidel.message = "no constraints";
+    }
+    Eigen::VectorXd all(m + loads);
+    all << lambda, forces;
+    tissue_->correct(terms, all);
+  }
   const double correct_s = tissue_->timings().correct_s - correct_before;
   for (std::size_t k = 0; k < actors_.size(); ++k)
     actors_[k]->apply_multipliers(*tissue_, lambda.segment(ranges[k].first, ranges[k].second));

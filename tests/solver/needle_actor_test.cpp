@@ -13,6 +13,7 @@
 #include "prostasim/solver/box_mesh.hpp"
 #include "prostasim/solver/condensed_tissue.hpp"
 #include "prostasim/solver/needle_actor.hpp"
+#include "prostasim/solver/scenario_config.hpp"
 #include "prostasim/solver/needle_stiff_medium.hpp"
 #include "prostasim/solver/scenario_model.hpp"
 #include "prostasim/solver/scenario_runner.hpp"
@@ -71,9 +72,16 @@ struct InsertionRun {
   double worst_residual_mm = 0.0;
   double max_shaft_offset_mm = 0.0;
   std::vector<Eigen::Vector3d> path;
+  // With fields = true: the whole tissue displacement after every step (3 per node) and, at the
+  // end, the sum over free nodes of the elastic force K u (= the external force on the tissue).
+  std::vector<Eigen::VectorXd> fields;
+  Eigen::Vector3d tissue_load_mN = Eigen::Vector3d::Zero();
+  Eigen::Vector3d friction_on_tissue_mN = Eigen::Vector3d::Zero();
+  Eigen::Vector3d friction_on_needle_mN = Eigen::Vector3d::Zero();
+  Eigen::Vector3d rows_on_tissue_mN = Eigen::Vector3d::Zero();
 };
 
-InsertionRun insert(const NeedleActorSettings& settings, double time_step_s = 1.0) {
+InsertionRun insert(const NeedleActorSettings& settings, double time_step_s = 1.0, bool fields = false) {
   const ScenarioModel& model = block_model();
   auto body = model.make_body();
   CondensedTissueOptions o;
@@ -89,6 +97,7 @@ InsertionRun insert(const NeedleActorSettings& settings, double time_step_s = 1.
   for (int k = 0; k < steps; ++k) {
     run.records.push_back(runner.step());
     run.worst_residual_mm = std::max(run.worst_residual_mm, needle.last().max_residual_mm);
+    if (fields) run.fields.push_back(tissue.full_displacement());
     if (std::getenv("NEEDLE_DEBUG")) {
       const NeedleStepValues& v = needle.last();
       std::cout << "step " << k + 1 << " depth " << v.depth_mm << " tip " << v.tip_mm.transpose() << " rows "
@@ -100,7 +109,33 @@ InsertionRun insert(const NeedleActorSettings& settings, double time_step_s = 1.
   run.steps = needle.trajectory();
   run.max_shaft_offset_mm = needle.max_shaft_offset_mm();
   run.path = needle.path_points_mm();
+  if (fields) {
+    Eigen::VectorXd force;
+    EXPECT_TRUE(body->internal_force(run.fields.back(), force));
+    for (int n = 0; n < static_cast<int>(model.mesh.nodes.size()); ++n)
+      if (!tissue.is_fixed(n)) run.tissue_load_mN += force.segment<3>(3 * n);
+    run.friction_on_tissue_mN = needle.friction_force_on_tissue_mN();
+    run.rows_on_tissue_mN = needle.row_force_on_tissue_mN();
+    const Eigen::VectorXd& load = needle.needle_friction_load();
+    for (int i = 0; i < load.size() / 6; ++i) run.friction_on_needle_mN += load.segment<3>(6 * i);
+  }
   return run;
+}
+
+// Mean axial displacement (mm) of the free tissue nodes within radius_mm of the insertion axis
+// (x = y = 0) between z_from and z_to.
+double mean_axial_displacement(const Eigen::VectorXd& u, double radius_mm, double z_from, double z_to) {
+  const TetMesh& mesh = block_model().mesh;
+  double sum = 0.0;
+  int count = 0;
+  for (int n = 0; n < static_cast<int>(mesh.nodes.size()); ++n) {
+    const Eigen::Vector3d& x = mesh.nodes[n];
+    if (std::hypot(x.x(), x.y()) > radius_mm || x.z() < z_from || x.z() > z_to) continue;
+    sum += u[3 * n + 2];
+    ++count;
+  }
+  EXPECT_GT(count, 0);
+  return count ? sum / count : 0.0;
 }
 
 // Least-squares x(s) = c0 + c1 s + c2 s^2 over samples with s in [from, to]; returns the
@@ -211,6 +246,89 @@ TEST(NeedleActor, ShaftStaysOnTheCutPath) {
             << " steps, path points " << run.path.size() << ", rows at the end " << run.steps.back().rows << "\n";
 }
 
+TEST(NeedleActor, WithoutShaftFrictionAStraightInsertionLeavesTheTissueAtRest) {
+  // Free sliding (the default, 0 mN/mm): a symmetric tip cuts straight, nothing pushes the
+  // tissue, so it does not move at all; no friction is reported.
+  const InsertionRun run = insert(block_needle(0.0, 20.0), 1.0, true);
+  double friction = 0.0;
+  for (const NeedleStepValues& v : run.steps) friction = std::max(friction, v.friction_mN);
+  EXPECT_EQ(friction, 0.0);
+  EXPECT_EQ(run.friction_on_tissue_mN.norm(), 0.0);
+  EXPECT_LT(run.fields.back().cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT(run.tissue_load_mN.norm(), 1e-6);
+}
+
+TEST(NeedleActor, ShaftFrictionForceBalance) {
+  // The tissue's elastic response K u, summed over its free nodes, is the external force it
+  // felt: it must equal the friction loads plus the rows' forces (the runner applied the loads
+  // consistently), the friction must total f x depth along the path, and the needle must feel
+  // the opposite. The straight path tilts by microradians (the Kuhn split is not symmetric, so
+  // the axial drag moves the path points sideways by ~5 um), hence the axial tolerances.
+  const double f = 0.5;  // mN/mm
+  NeedleActorSettings s = block_needle(0.0, 30.0);
+  s.shaft_friction_mN_per_mm = f;
+  const InsertionRun run = insert(s, 1.0, true);
+  const double expected = f * 30.0;
+  const Eigen::Vector3d applied = run.friction_on_tissue_mN + run.rows_on_tissue_mN;
+  EXPECT_LT((run.tissue_load_mN - applied).norm(), 1e-9 * expected)
+      << run.tissue_load_mN.transpose() << " vs " << applied.transpose();
+  EXPECT_NEAR(run.steps.back().friction_mN, expected, 1e-12 * expected);
+  EXPECT_NEAR(run.friction_on_tissue_mN.z(), expected, 1e-6 * expected);
+  EXPECT_NEAR(run.tissue_load_mN.z(), expected, 1e-5 * expected);
+  EXPECT_LT(run.rows_on_tissue_mN.z(), 1e-5 * expected) << "rows push normal to the path";
+  EXPECT_LT((run.friction_on_needle_mN + run.friction_on_tissue_mN).norm(), 1e-12 * expected)
+      << "the needle feels the opposite force";
+  // Every step reports f x depth, held after the base stops.
+  for (const NeedleStepValues& v : run.steps) EXPECT_NEAR(v.friction_mN, f * v.depth_mm, 1e-12 * expected);
+  for (const StepRecord& r : run.records) EXPECT_TRUE(r.gauss_seidel.converged) << r.step;
+  EXPECT_LT(run.worst_residual_mm, 1e-3) << "the shaft stays on the path";
+  std::cout << "[friction balance] f " << f << " mN/mm, depth 30 mm: sum K u " << run.tissue_load_mN.transpose()
+            << " mN, friction + rows " << applied.transpose() << " mN (f x depth " << expected
+            << "), tip off axis " << std::hypot(run.steps.back().tip_mm.x(), run.steps.back().tip_mm.y())
+            << " mm, worst shaft residual " << run.worst_residual_mm << " mm\n";
+}
+
+TEST(NeedleActor, ShaftFrictionDragsTheTissueAlongTheInsertion) {
+  NeedleActorSettings s = block_needle(0.0, 40.0);
+  s.shaft_friction_mN_per_mm = 0.5;
+  const InsertionRun run = insert(s, 1.0, true);
+  // The nodes along the path move in the insertion direction (+z), more as the needle goes
+  // deeper (the drag grows with the inserted length), and more than the block on average.
+  double previous = 0.0;
+  for (double depth : {10.0, 20.0, 30.0, 40.0}) {
+    int k = -1;
+    for (std::size_t i = 0; i < run.steps.size(); ++i)
+      if (std::abs(run.steps[i].depth_mm - depth) < 1e-9) k = static_cast<int>(i) - 1;  // steps[0] = start
+    ASSERT_GE(k, 0) << depth;
+    const double near = mean_axial_displacement(run.fields[k], 3.0, 0.0, 40.0);
+    const double all = mean_axial_displacement(run.fields[k], 100.0, 0.0, 50.0);
+    EXPECT_GT(near, 0.0) << depth;
+    EXPECT_GT(near, 1.1 * previous) << depth;
+    EXPECT_GT(near, 2.0 * all) << depth;
+    std::cout << "[friction drag] depth " << depth << " mm: mean u_z near the path " << near << " mm, all nodes "
+              << all << " mm\n";
+    previous = near;
+  }
+}
+
+TEST(NeedleActor, ShaftFrictionResponseIsLinearInTheFriction) {
+  // Quasi-static linear tissue: the friction-induced displacement is proportional to f (to the
+  // second-order shift of the embedded points with the dragged tissue, small at this f).
+  const double f = 1e-4;
+  auto final_field = [](double friction) {
+    NeedleActorSettings s = block_needle(0.0, 20.0);
+    s.shaft_friction_mN_per_mm = friction;
+    return insert(s, 1.0, true).fields.back();
+  };
+  const Eigen::VectorXd u0 = final_field(0.0), u1 = final_field(f), u2 = final_field(2.0 * f);
+  const Eigen::VectorXd d1 = u1 - u0, d2 = u2 - u0;
+  ASSERT_GT(d1.norm(), 0.0);
+  const double error = (d2 - 2.0 * d1).norm() / (2.0 * d1.norm());
+  EXPECT_LT(error, 1e-6) << "relative departure from linearity";
+  std::cout << "[friction linear] f " << f << " mN/mm: |du(2f) - 2 du(f)| / |2 du(f)| = " << error
+            << ", max |du(f)| " << d1.cwiseAbs().maxCoeff() << " mm\n";
+}
+
 TEST(NeedleActor, BadInput) {
   const TetMesh& mesh = block_model().mesh;
   for (double d : {0.0, -1.0}) {
@@ -248,6 +366,29 @@ TEST(NeedleActor, BadInput) {
     NeedleActorSettings s = block_needle(0.0);
     s.speed_mm_s = 0.0;
     EXPECT_THROW(NeedleActor(s, mesh), InputError);
+  }
+  {
+    NeedleActorSettings s = block_needle(0.0);
+    s.shaft_friction_mN_per_mm = -0.1;
+    try {
+      NeedleActor a(s, mesh);
+      ADD_FAILURE() << "a negative shaft friction was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("shaft_friction_mN_per_mm"), std::string::npos) << e.what();
+    }
+  }
+  {
+    // The scenario file's key: read when >= 0, an InputError naming it when negative.
+    nlohmann::json j = {{"needle", {{"shaft_friction_mN_per_mm", 0.25}}}};
+    EXPECT_EQ(scenario_settings_from_json(j, "test.json").needle.shaft_friction_mN_per_mm, 0.25);
+    EXPECT_EQ(to_json(scenario_settings_from_json(j, "test.json"))["needle"]["shaft_friction_mN_per_mm"], 0.25);
+    j["needle"]["shaft_friction_mN_per_mm"] = -1.0;
+    try {
+      scenario_settings_from_json(j, "test.json");
+      ADD_FAILURE() << "a negative needle.shaft_friction_mN_per_mm was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("shaft_friction_mN_per_mm"), std::string::npos) << e.what();
+    }
   }
 }
 

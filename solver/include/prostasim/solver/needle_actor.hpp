@@ -25,6 +25,16 @@
 // symmetric) and passed as the warm start, so the runner's Gauss-Seidel confirms the solution in
 // one sweep when the needle is the only actor and starts near it otherwise.
 //
+// Shaft friction (optional, Okamura et al. 2004): the shaft inside the tissue drags it with a
+// force per inserted length f = shaft_friction_mN_per_mm, total f * depth, lumped to the embedded
+// path points by the cut length each represents (half of each neighbouring interval; the last
+// point also carries the cut beyond it to the tip), along the local path tangent in the insertion
+// direction on the tissue and opposite on the needle (at the needle's material point there). They
+// are known loads (ConstraintAssembly::add_load), not rows: the runner adds the tissue's response
+// to them to the rows' free values and applies them in the tissue's correction; the needle's free
+// motion includes its share. When the base stops the force is held (stick: static friction keeps
+// the tissue dragged; relaxation is a separate, viscoelastic effect). See docs/needle_friction.md.
+//
 // The needle is quasi-static (no mass): each step is one linearised (Newton) step of the beam
 // from its current state, the leftover imbalance carried to the next step; lambda is the total
 // force of the step in every tissue mode.
@@ -71,6 +81,9 @@ struct NeedleActorSettings {
   // carrier's displacement along the axis at time t (mm), added to the base travel; the depth
   // counts the insertion only (the tissue at the entry moves with the carrier).
   std::function<double(double)> carrier_advance_mm;
+  // Friction along the shaft inside the tissue, force per inserted length (mN/mm, >= 0; 0 = free
+  // sliding). See the header comment.
+  double shaft_friction_mN_per_mm = 0.0;
 };
 
 struct NeedleStepValues {
@@ -82,6 +95,7 @@ struct NeedleStepValues {
   double max_residual_mm = 0.0;  // largest normal offset of a constrained node after the step
   double sum_abs_lambda_mN = 0.0;
   double max_abs_lambda_mN = 0.0;
+  double friction_mN = 0.0;  // total shaft friction applied this step (f * depth)
 };
 
 class NeedleActor : public ScenarioActor {
@@ -101,7 +115,7 @@ class NeedleActor : public ScenarioActor {
   void apply_multipliers(const TissueBackend& tissue, const Eigen::VectorXd& lambda) override;
   void end_step(const TissueBackend& tissue) override;
   // needle_depth_mm, needle_tip_x_mm, _y_mm, _z_mm, needle_rows, needle_max_residual_mm,
-  // needle_sum_abs_lambda_mN
+  // needle_sum_abs_lambda_mN, needle_friction_mN
   ActorValues step_values() const override;
   nlohmann::json summary() const override;
 
@@ -115,6 +129,12 @@ class NeedleActor : public ScenarioActor {
   std::vector<Eigen::Vector3d> path_points_mm() const;
   // The largest normal distance of a constrained needle node to the path after the last step (mm).
   double max_shaft_offset_mm() const { return last_.max_residual_mm; }
+  // This step's shaft friction: the sum of the forces on the tissue (mN) and the needle's nodal
+  // load (6N, the opposite forces).
+  Eigen::Vector3d friction_force_on_tissue_mN() const;
+  const Eigen::VectorXd& needle_friction_load() const { return needle_friction_load_; }
+  // This step's row forces on the tissue, summed: sum_r lambda_r (-n_r) (mN).
+  Eigen::Vector3d row_force_on_tissue_mN() const;
 
  private:
   struct PathNode {
@@ -130,7 +150,15 @@ class NeedleActor : public ScenarioActor {
     EmbeddedPoint point;  // the tissue term's material point
     Eigen::Vector3d normal;
   };
+  struct FrictionLoad {
+    EmbeddedPoint point;        // a path point's material point
+    Eigen::Vector3d direction;  // path tangent, insertion direction (force on the tissue)
+    double force_mN = 0.0;
+  };
   using NodeDisplacement = std::function<Eigen::Vector3d(int)>;
+  // The shaft friction loads at cut depth depth_mm from the start-of-step path (sets friction_
+  // and needle_friction_load_).
+  void compute_friction(double depth_mm);
   Eigen::Vector3d reference_of(const EmbeddedPoint& p) const;
   double shaft_offset_mm(const TissueBackend& tissue) const;
   double advance_at(double time_s) const;
@@ -168,6 +196,9 @@ class NeedleActor : public ScenarioActor {
   std::vector<NeedleStepValues> trajectory_;
   double worst_residual_mm_ = 0.0;
   double peak_sum_lambda_mN_ = 0.0;
+  std::vector<FrictionLoad> friction_;
+  Eigen::VectorXd needle_friction_load_;  // 6N
+  double peak_friction_mN_ = 0.0;
 };
 
 // The straight needle of settings: base, axis, length (for the start pose in the guide).

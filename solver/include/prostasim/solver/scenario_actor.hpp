@@ -20,6 +20,12 @@
 //   apply_multipliers(tissue, l)    l: this actor's rows' multipliers, in the order it added them
 //   [tissue commits]
 //   end_step(tissue)                state at t_next: record, check penetration
+//
+// Applied loads (known forces, not solved rows: e.g. the needle's shaft friction). An actor adds
+// them with add_load; the runner asks the tissue for the compliance of rows and loads together,
+// shifts the rows' free values by the tissue's response to the loads (g_free += W_row,load f),
+// and passes rows and loads to the tissue's correction with the loads' forces appended to lambda.
+// The actor applies the opposite force to its own body (in its free motion) itself.
 #include <string>
 #include <utility>
 #include <vector>
@@ -43,12 +49,20 @@ class ConstraintAssembly {
                        const Eigen::Vector3d& direction);
   // The actor's own compliance for rows [first_row, first_row + block.rows()) (added to W).
   void add_actor_block(int first_row, Eigen::MatrixXd block);
+  // A known force of force_mN along direction on the tissue at the point
+  // sum_a weights[a] x(nodes[a]) (1 to 4 nodes); returns its index among the step's loads.
+  int add_load(const std::vector<int>& nodes, const std::vector<double>& weights, const Eigen::Vector3d& direction,
+               double force_mN);
 
   int rows() const { return problem_.rows(); }
   const ConstraintProblem& problem() const { return problem_; }
   const std::vector<TissueTerm>& tissue_terms() const { return terms_; }
   const Eigen::VectorXd& warm_start() const { return warm_start_; }
   const std::vector<std::pair<int, Eigen::MatrixXd>>& actor_blocks() const { return blocks_; }
+  int loads() const { return static_cast<int>(load_forces_.size()); }
+  // The loads' tissue terms, numbered rows() + k (after all rows), and their forces (mN).
+  std::vector<TissueTerm> load_terms() const;
+  const Eigen::VectorXd& load_forces() const { return load_forces_; }
 
   // The runner's assembly of W (tissue part given).
   ConstraintProblem finish(Eigen::MatrixXd tissue_compliance) const;
@@ -58,6 +72,8 @@ class ConstraintAssembly {
   std::vector<TissueTerm> terms_;
   Eigen::VectorXd warm_start_;
   std::vector<std::pair<int, Eigen::MatrixXd>> blocks_;
+  std::vector<TissueTerm> load_terms_;  // row = index among the loads
+  Eigen::VectorXd load_forces_;
 };
 
 // Values an actor reports per step (columns of force.csv and the like).

@@ -63,6 +63,7 @@ struct NeedleScenarioSettings {
   double element_length_mm = 2.0;
   double bevel_angle_deg = 45.0;
   double kappa_bevel_per_mm = 0.0;
+  double shaft_friction_mN_per_mm = 0.0;  // force per inserted length (docs/needle_friction.md)
   double speed_mm_s = 1.0;
   double start_time_s = 0.0;
   double depth_mm = 60.0;
