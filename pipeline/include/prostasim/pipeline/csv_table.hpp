@@ -31,10 +31,11 @@ class CsvTable {
   std::string to_text() const;
   void write(const std::filesystem::path& path) const;  // atomic
   const std::string& source() const { return source_; }
+  // "file:line" of a data row, for messages about its content.
+  std::string location(std::size_t row) const;
 
  private:
   std::size_t column_index(const std::string& name) const;
-  std::string location(std::size_t row) const;
 
   std::string source_ = "<memory>";
   std::vector<std::string> columns_;
