@@ -36,7 +36,7 @@ NeedleActorSettings needle_actor_settings(const ScenarioSettings& settings, cons
   a.needle.element_length_mm = n.element_length_mm;
   a.needle.bevel_angle_deg = n.bevel_angle_deg;
   a.kappa_bevel_per_mm = n.kappa_bevel_per_mm;
-  // FRICTION a.shaft_friction_mN_per_mm = n.shaft_friction_mN_per_mm;
+  a.shaft_friction_mN_per_mm = n.shaft_friction_mN_per_mm;
   a.speed_mm_s = n.speed_mm_s;
   a.start_time_s = n.start_time_s;
   a.depth_mm = n.depth_mm;
@@ -181,7 +181,7 @@ InsertionPrediction InsertionForward::predict(const EffectValues& values) {
   ScenarioSettings s = settings_;
   s.needle.kappa_bevel_per_mm += effect_parameter(values, specs_, effect_names::bevel_curvature, 0);
   s.needle.kappa_bevel_per_mm = std::max(0.0, s.needle.kappa_bevel_per_mm);
-  // FRICTION s.needle.shaft_friction_mN_per_mm += effect_parameter(values, specs_, effect_names::shaft_friction, 0);
+  s.needle.shaft_friction_mN_per_mm += effect_parameter(values, specs_, effect_names::shaft_friction, 0);
 
   Tissue& t = tissue_for(values);
   std::vector<EmbeddedMarker> markers =
