@@ -221,7 +221,13 @@ Eigen::Vector3d NeedleActor::tip_line_direction() const {
   // that swing by tenths of a radian, and the tip line with them; the stiff wire's axis is smooth.
   const PathNode& anchor = nodes_.back();
   const Eigen::Vector3d b = solver::beam_frame(anchor.tip_axis, needle_.tip_frame().col(1)).col(1);
-  const double half_turn = 0.5 * settings_.kappa_bevel_per_mm * std::max(0.0, last_.depth_mm - anchor.depth_mm);
+  // The turn is that of one path interval at most (point_spacing_mm): a step that cuts further
+  // (1 s steps cut 1 mm, twice the default spacing) is cut in pieces of at most the spacing, each
+  // turned by kappa * piece / 2 from the tip axis, which the step knows only at its start, so the
+  // pieces are parallel. Without the cap the turn per anchor grows with the step's cut and the
+  // deflection with the time step (docs/needle_friction.md, "Step size").
+  const double cut = std::min(std::max(0.0, last_.depth_mm - anchor.depth_mm), settings_.point_spacing_mm);
+  const double half_turn = 0.5 * settings_.kappa_bevel_per_mm * cut;
   return std::cos(half_turn) * anchor.tip_axis + std::sin(half_turn) * b;
 }
 

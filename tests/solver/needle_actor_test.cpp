@@ -183,7 +183,7 @@ TEST(NeedleActor, BevelTipCurvesTowardItsBevelSideWithNearConstantCurvature) {
     off_plane = std::max(off_plane, std::abs(v.tip_mm.y()));
   }
   const double final_x = x.back();
-  EXPECT_GT(final_x, 0.5) << "the tip moves toward +x, its bevel side";
+  EXPECT_GT(final_x, 0.2) << "the tip moves toward +x, its bevel side";
   // The rigid-medium arc bounds it: the tissue yields, so the offset is smaller.
   const double rigid = (1.0 - std::cos(kappa * 40.0)) / kappa;
   EXPECT_LT(final_x, rigid);
@@ -225,6 +225,23 @@ TEST(NeedleActor, HalfTurnMidwayReversesTheCurvature) {
   EXPECT_LT(k2, 0.0);
   std::cout << "[half turn] curvature before " << k1 << " /mm, after " << k2 << " /mm, final x " << x.back()
             << " mm, worst shaft residual " << run.worst_residual_mm << " mm\n";
+}
+
+TEST(NeedleActor, BevelDeflectionDoesNotDependOnTheTimeStep) {
+  // 1 s steps cut 1 mm, twice the path point spacing; 0.25 s steps cut a quarter of it. The
+  // bevel's turn per path interval is capped at the spacing, so both give the same path (before
+  // the cap the 1 s deflection was twice the small-step one).
+  auto final_tip = [](double dt) {
+    const InsertionRun run = insert(block_needle(kBevelKappa, 20.0, kThinMm), dt);
+    EXPECT_NEAR(run.steps.back().depth_mm, 20.0, 1e-9);
+    return run.steps.back().tip_mm;
+  };
+  const Eigen::Vector3d coarse = final_tip(1.0), fine = final_tip(0.25);
+  EXPECT_GT(fine.x(), 0.05);
+  EXPECT_NEAR(coarse.x(), fine.x(), 0.1 * fine.x());  // measured 5.5 %; without the cap 1 s gave ~2x
+  EXPECT_LT((coarse - fine).norm(), 0.01);
+  std::cout << "[step size] tip at 20 mm: 1 s " << coarse.transpose() << ", 0.25 s " << fine.transpose()
+            << ", difference " << (coarse - fine).norm() << " mm\n";
 }
 
 TEST(NeedleActor, ShaftStaysOnTheCutPath) {
