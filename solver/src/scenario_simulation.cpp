@@ -1,6 +1,8 @@
 #include "prostasim/solver/scenario_simulation.hpp"
 
 #include <algorithm>
+#include <cstdlib>
+#include <cstring>
 
 #include <fmt/format.h>
 
@@ -18,7 +20,7 @@ namespace {
 nlohmann::json vec(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
 
 std::unique_ptr<TissueBackend> make_backend(const ElasticBody& body, const ScenarioModel& model,
-                                            const ScenarioSettings& s) {
+                                            const ScenarioSettings& s, bool eager_responses) {
   if (s.mode == SimulationMode::dynamic) {
     DynamicTissueOptions o;
     o.integrator.time_step_s = s.time_step_s;
@@ -30,6 +32,7 @@ std::unique_ptr<TissueBackend> make_backend(const ElasticBody& body, const Scena
   CondensedTissueOptions o;
   o.time_step_s = s.time_step_s;
   o.lazy_responses = s.mode == SimulationMode::quasi_static;
+  o.eager_responses = eager_responses;
   return std::make_unique<CondensedTissue>(body, model.fixed_nodes, o);
 }
 
@@ -49,7 +52,10 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   body_options.formulation = settings.formulation.value_or(model.formulation);
   ElasticBody body(model.mesh, model.materials, model.rigid_organs, body_options);
   body.set_node_springs(model.springs);
-  auto tissue = make_backend(body, *m, settings);
+  const char* eager_env = std::getenv("PROSTASIM_EAGER_RESPONSES");
+  const bool eager = options.eager_responses || (eager_env && std::strcmp(eager_env, "1") == 0);
+  auto tissue = make_backend(body, *m, settings, eager);
+  const double body_s = setup.seconds();
 
   // Markers and actors.
   result.markers = embed_markers(model.mesh, marker_definitions, settings.marker_projection_tolerance_mm,
@@ -122,6 +128,7 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   }
   std::vector<ScenarioActor*> actors;
   for (auto& a : owned) actors.push_back(a.get());
+  const double actors_s = setup.seconds() - body_s;
   ScenarioRunner runner(*tissue, actors, settings.gauss_seidel);
   runner.initialize(marker_nodes);
   const double setup_s = setup.seconds();
@@ -197,6 +204,8 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   s["timings"] = {
       {"total_s", 0.0},
       {"setup_s", setup_s},
+      {"setup_body_s", body_s},
+      {"setup_actors_s", actors_s},
       {"initialize_s", tt.initialize_s},
       {"stepping_s", stepping_s},
       {"steps_per_s", stepping_s > 0 ? steps / stepping_s : 0.0},
@@ -207,10 +216,16 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
       {"gauss_seidel_s", result.run.gauss_seidel_s},
       {"response_back_solves_s", tt.response_s},
       {"response_columns", tt.response_columns},
+      {"eager_responses", eager},
       {"compliance_s", tt.compliance_s},
       {"correction_s", tt.correct_s},
       {"field_output_s", series ? series->seconds_writing() : 0.0},
       {"peak_memory_mib", 0.0}};
+  if (const auto* c = dynamic_cast<const CondensedTissue*>(tissue.get()))
+    s["condensed"] = {{"loaded_nodes", c->condensed_nodes()},
+                      {"tracked_nodes", c->tracked_nodes()},
+                      {"response_mib", c->condensed_bytes() / 1048576.0},
+                      {"factorisations", c->factorisations()}};
   s["gauss_seidel"] = {{"tolerance_mm", settings.gauss_seidel.tolerance},
                        {"max_iterations", settings.gauss_seidel.max_iterations},
                        {"unconverged_steps", result.run.unconverged_steps},

@@ -3,10 +3,16 @@
 // condensed static tissue against a direct static solve.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <iostream>
+
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/solver/box_mesh.hpp"
 #include "prostasim/solver/condensed_tissue.hpp"
 #include "prostasim/solver/constraint_compliance.hpp"
 #include "prostasim/solver/dirichlet_boundary.hpp"
+#include "prostasim/solver/needle_actor.hpp"
+#include "prostasim/solver/scenario_runner.hpp"
 #include "prostasim/solver/scenario_model.hpp"
 #include "prostasim/solver/static_solver.hpp"
 #include "prostasim/solver/system_assembler.hpp"
@@ -166,4 +172,91 @@ TEST(CondensedTissue, ResetRerunsBitIdenticallyWithoutNewResponses) {
   }
   // And the rerun is a real rerun: the state moved again.
   EXPECT_GT(second[3].norm(), 0.0);
+}
+
+namespace {
+struct NeedleRun {
+  std::vector<NeedleStepValues> trajectory;
+  std::vector<Eigen::VectorXd> fields;  // full displacement after each step
+  TissueTimings timings;
+  int loaded = 0;
+};
+
+// A bevel needle 24 mm into a clamped 20 x 20 x 30 mm block (condensed mode, the tube declared).
+NeedleRun insert_needle(bool eager) {
+  static const ScenarioModel model = [] {
+    ScenarioModel m;
+    BoxMeshOptions o;
+    o.origin_mm = {-10.0, -10.0, 0.0};
+    o.size_mm = {20.0, 20.0, 30.0};
+    o.nx = 6;
+    o.ny = 6;
+    o.nz = 8;
+    m.mesh = make_box_tet_mesh(o);
+    Material tissue;
+    tissue.young_modulus_kpa = 30.0;
+    tissue.poisson_ratio = 0.45;
+    m.materials[1] = tissue;
+    for (int n = 0; n < static_cast<int>(m.mesh.nodes.size()); ++n) {
+      const Eigen::Vector3d& x = m.mesh.nodes[n];
+      if (std::abs(std::abs(x.x()) - 10.0) < 1e-9 || std::abs(std::abs(x.y()) - 10.0) < 1e-9 ||
+          std::abs(x.z() - 30.0) < 1e-9)
+        m.fixed_nodes.push_back(n);
+    }
+    return m;
+  }();
+  auto body = model.make_body();
+  CondensedTissueOptions o;
+  o.time_step_s = 1.0;
+  o.eager_responses = eager;
+  CondensedTissue tissue(*body, model.fixed_nodes, o);
+  NeedleActorSettings s;
+  s.needle.diameter_mm = 0.4;
+  s.needle.length_mm = 40.0;
+  s.needle.element_length_mm = 2.0;
+  s.base_mm = {0.5, -0.3, -41.0};  // tip 1 mm short of the surface, off the mesh's symmetry planes
+  s.axis = {0.0, 0.0, 1.0};
+  s.bevel_side = {1.0, 0.0, 0.0};
+  s.kappa_bevel_per_mm = 0.01;
+  s.depth_mm = 24.0;
+  s.tube_radius_mm = 4.0;
+  NeedleActor needle(s, model.mesh);
+  ScenarioRunner runner(tissue, {&needle});
+  runner.initialize();
+  NeedleRun run;
+  for (int k = 0; k < 25; ++k) {
+    runner.step();
+    run.fields.push_back(tissue.full_displacement());
+  }
+  run.trajectory = needle.trajectory();
+  run.timings = tissue.timings();
+  run.loaded = tissue.condensed_nodes();
+  return run;
+}
+}  // namespace
+
+TEST(CondensedTissue, ResponsesOnFirstUseEqualEagerResponsesOnANeedleInsertion) {
+  const NeedleRun lazy = insert_needle(false);
+  const NeedleRun eager = insert_needle(true);
+  ASSERT_EQ(lazy.trajectory.size(), eager.trajectory.size());
+  ASSERT_NEAR(lazy.trajectory.back().depth_mm, 24.0, 1e-9);
+  double tip = 0.0, field = 0.0, lambda = 0.0;
+  for (std::size_t k = 0; k < lazy.trajectory.size(); ++k) {
+    tip = std::max(tip, (lazy.trajectory[k].tip_mm - eager.trajectory[k].tip_mm).norm());
+    lambda = std::max(lambda, std::abs(lazy.trajectory[k].sum_abs_lambda_mN - eager.trajectory[k].sum_abs_lambda_mN));
+  }
+  for (std::size_t k = 0; k < lazy.fields.size(); ++k)
+    field = std::max(field, (lazy.fields[k] - eager.fields[k]).cwiseAbs().maxCoeff());
+  EXPECT_LT(tip, 1e-10);
+  EXPECT_LT(field, 1e-10);
+  EXPECT_LT(lambda, 1e-8 * std::max(1.0, eager.trajectory.back().sum_abs_lambda_mN));
+  // The insertion did something: the bevel pushed the tissue and the tip off the axis.
+  EXPECT_GT(eager.fields.back().cwiseAbs().maxCoeff(), 1e-3);
+  EXPECT_GT(eager.trajectory.back().tip_mm.x() - 0.5, 1e-3);
+  // And only the nodes the rows loaded were solved for.
+  EXPECT_LT(lazy.timings.response_columns, eager.timings.response_columns / 2);
+  EXPECT_EQ(lazy.timings.response_columns, 3 * lazy.loaded);
+  std::cout << "response columns: on first use " << lazy.timings.response_columns << ", eager "
+            << eager.timings.response_columns << "; max differences: tip " << tip << " mm, field " << field
+            << " mm\n";
 }

@@ -20,6 +20,10 @@ struct SimulationOptions {
   std::function<void(const StepRecord&)> on_step;  // progress, after each step
   // Extra entries for summary.json (inputs, options).
   nlohmann::json provenance = nlohmann::json::object();
+  // Condensed and quasi-static modes: solve the responses of every declared node up front
+  // instead of on first use (same results to rounding; for speed comparisons). The environment
+  // variable PROSTASIM_EAGER_RESPONSES=1 sets it too, so the stage can be compared as a process.
+  bool eager_responses = false;
 };
 
 struct SimulationResult {
