@@ -405,3 +405,33 @@ TEST(BlockGaussSeidel, WarmStartAtTheSolutionConfirmsInOneSweep) {
   EXPECT_EQ(summary.iterations, 1);
   EXPECT_LT((lambda - *truth).lpNorm<Eigen::Infinity>(), 1e-9 * truth->lpNorm<Eigen::Infinity>());
 }
+
+TEST(BlockGaussSeidel, RowOrderAndRelaxationDoNotChangeTheSolution) {
+  // The bilateral rows interleaved with the contacts (reversed order, the block at the place of
+  // its first row) and over-relaxed: the same solution as the enumerated active set.
+  const NeedleLikeProblem p = needle_like_problem(2e-4, false, 0.0);
+  const int n = p.problem.rows();
+  std::vector<int> order(n);
+  for (int i = 0; i < n; ++i) order[i] = n - 1 - i;
+  ConstraintProblem reversed;
+  for (int i : order) reversed.add_row(p.problem.kinds[i], p.problem.free_value[i]);
+  reversed.compliance.resize(n, n);
+  for (int a = 0; a < n; ++a)
+    for (int b = 0; b < n; ++b) reversed.compliance(a, b) = p.problem.compliance(order[a], order[b]);
+  std::vector<int> unilateral;
+  for (int r : p.unilateral) unilateral.push_back(n - 1 - r);
+  const auto truth = enumerated_solution(reversed, unilateral);
+  ASSERT_TRUE(truth.has_value());
+  for (double relaxation : {1.0, 1.3}) {
+    GaussSeidelOptions options;
+    options.tolerance = 1e-10;
+    options.max_iterations = 5000;
+    options.relaxation = relaxation;
+    Eigen::VectorXd lambda;
+    const auto summary = solve_projected_gauss_seidel(reversed, lambda, options);
+    ASSERT_TRUE(summary.converged) << relaxation << ": " << summary.message;
+    EXPECT_EQ(summary.block_rows, 8);
+    EXPECT_LT((lambda - *truth).lpNorm<Eigen::Infinity>(), 1e-6 * truth->lpNorm<Eigen::Infinity>()) << relaxation;
+    EXPECT_LT(kkt_violation(reversed, lambda), 1e-9) << relaxation;
+  }
+}
