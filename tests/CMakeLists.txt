@@ -31,4 +31,15 @@ foreach(script ${STAGE_TEST_SCRIPTS})
     WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
   set_tests_properties(stage.${name} PROPERTIES LABELS stages
     ENVIRONMENT "PROSTASIM_BIN_DIR=${CMAKE_BINARY_DIR}/bin;PROSTASIM_SOURCE_DIR=${CMAKE_SOURCE_DIR};PROSTASIM_SHARED_DIR=${PROSTASIM_SHARED_DIR};PROSTASIM_WORK_DIR=${CMAKE_BINARY_DIR}/test-work")
+  # A script's header may declare a shared case it makes ("# ctest-fixture-setup: NAME") or
+  # uses ("# ctest-fixture: NAME"), so the phantom is meshed once per test run, not per script.
+  file(STRINGS ${script} fixture_lines REGEX "^# ctest-fixture(-setup)?: ")
+  foreach(line ${fixture_lines})
+    string(REGEX REPLACE "^# ctest-fixture(-setup)?: *" "" fixture "${line}")
+    if(line MATCHES "^# ctest-fixture-setup:")
+      set_property(TEST stage.${name} APPEND PROPERTY FIXTURES_SETUP ${fixture})
+    else()
+      set_property(TEST stage.${name} APPEND PROPERTY FIXTURES_REQUIRED ${fixture})
+    endif()
+  endforeach()
 endforeach()

@@ -1,5 +1,6 @@
 #!/bin/bash
-# prostasim-materials on the default phantom: model file content, shear-wave speeds, bad inputs
+# ctest-fixture: phantom_case
+# prostasim-materials on the default phantom (the shared phantom_case mesh): model file content, shear-wave speeds, bad inputs
 # (missing organ material, unknown node set), then the CalculiX peer check of the solver on the
 # phantom (bones fixed, rectal-lumen patch pushed 5 mm): relative L2 < 1e-6.
 set -euo pipefail
@@ -9,9 +10,10 @@ rm -rf "$W" && mkdir -p "$W" && cd "$W"
 PY=/usr/bin/python3
 fail() { echo "FAIL: $*"; exit 1; }
 
-"$BIN/prostasim-phantom" --out-dir phantom > phantom.log 2>&1 || { cat phantom.log; fail "phantom"; }
-"$BIN/prostasim-mesh" --labels phantom/labels.nii.gz --organs phantom/organs.csv --out-dir mesh \
-  > mesh.log 2>&1 || { cat mesh.log; fail "prostasim-mesh failed"; }
+# The shared phantom case's mesh (tests/stages/phantom_case.sh), read only.
+CASE="$PROSTASIM_WORK_DIR/phantom_case"
+[ -f "$CASE/ready" ] || fail "the phantom_case fixture is missing (run through ctest: stage.phantom_case)"
+ln -s "$CASE/phantom" phantom && ln -s "$CASE/mesh" mesh
 "$BIN/prostasim-materials" --mesh mesh/mesh.msh --organs phantom/organs.csv --output model.json \
   > materials.log 2>&1 || { cat materials.log; fail "prostasim-materials failed"; }
 

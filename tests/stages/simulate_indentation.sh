@@ -1,5 +1,7 @@
 #!/bin/bash
-# The indentation chain on the default phantom: phantom -> segment -> mesh -> materials ->
+# ctest-fixture: phantom_case
+# The indentation chain on the default phantom (the shared phantom_case fixture: phantom ->
+# segment -> mesh -> materials) ->
 # simulate (condensed and dynamic, the full 1,000-step protocol) -> compare against a measured
 # file made here from the simulation plus known offsets. Checks the outputs (CSV columns, VTU
 # series read by meshio, summary), the physics (markers 6 and 8 move most, compressive contact,
@@ -14,13 +16,10 @@ PY=/usr/bin/python3
 fail() { echo "FAIL: $*"; exit 1; }
 export PROSTASIM_QUIET=1
 
-"$BIN/prostasim-phantom" --out-dir phantom > phantom.log 2>&1 || { cat phantom.log; fail "phantom"; }
-"$BIN/prostasim-segment" --labels phantom/labels.nii.gz --label-table "$SRC/data/label_tables/phantom.csv" \
-  --out-dir segment > segment.log 2>&1 || { cat segment.log; fail "segment"; }
-"$BIN/prostasim-mesh" --labels segment/labels_clean.nii.gz --organs "$SRC/data/organs.csv" --out-dir mesh \
-  > mesh.log 2>&1 || { cat mesh.log; fail "mesh"; }
-"$BIN/prostasim-materials" --mesh mesh/mesh.msh --organs "$SRC/data/organs.csv" --output model/model.json \
-  > materials.log 2>&1 || { cat materials.log; fail "materials"; }
+# The shared phantom case (tests/stages/phantom_case.sh): read-only parts linked, the model copied.
+CASE="$PROSTASIM_WORK_DIR/phantom_case"
+[ -f "$CASE/ready" ] || fail "the phantom_case fixture is missing (run through ctest: stage.phantom_case)"
+ln -s "$CASE/phantom" phantom && ln -s "$CASE/segment" segment && ln -s "$CASE/mesh" mesh && cp -r "$CASE/model" model
 
 # 1. Condensed quasi-static, the full protocol, with a VTU every 250 steps.
 "$BIN/prostasim-simulate" --model model/model.json --scenario indentation --markers phantom/markers.csv \

@@ -1,4 +1,5 @@
 #!/bin/bash
+# ctest-fixture: phantom_case
 # The insertion chain on the default phantom: phantom -> segment -> mesh -> materials ->
 # simulate --scenario insertion (guide fixed on the rectal wall, 1 mm Nitinol needle, 60 mm at
 # 1 mm/s, 1 s steps). Checks tip.csv (columns, depth reaching 60 mm, the tip on the insertion
@@ -13,13 +14,10 @@ PY=/usr/bin/python3
 fail() { echo "FAIL: $*"; exit 1; }
 export PROSTASIM_QUIET=1
 
-"$BIN/prostasim-phantom" --out-dir phantom > phantom.log 2>&1 || { cat phantom.log; fail "phantom"; }
-"$BIN/prostasim-segment" --labels phantom/labels.nii.gz --label-table "$SRC/data/label_tables/phantom.csv" \
-  --out-dir segment > segment.log 2>&1 || { cat segment.log; fail "segment"; }
-"$BIN/prostasim-mesh" --labels segment/labels_clean.nii.gz --organs "$SRC/data/organs.csv" --out-dir mesh \
-  > mesh.log 2>&1 || { cat mesh.log; fail "mesh"; }
-"$BIN/prostasim-materials" --mesh mesh/mesh.msh --organs "$SRC/data/organs.csv" --output model/model.json \
-  > materials.log 2>&1 || { cat materials.log; fail "materials"; }
+# The shared phantom case (tests/stages/phantom_case.sh): read-only parts linked, the model copied.
+CASE="$PROSTASIM_WORK_DIR/phantom_case"
+[ -f "$CASE/ready" ] || fail "the phantom_case fixture is missing (run through ctest: stage.phantom_case)"
+ln -s "$CASE/phantom" phantom && ln -s "$CASE/segment" segment && ln -s "$CASE/mesh" mesh && cp -r "$CASE/model" model
 
 "$BIN/prostasim-simulate" --model model/model.json --scenario insertion --out-dir results/insertion \
   > insertion.log 2>&1 || { cat insertion.log; fail "simulate insertion"; }
