@@ -32,7 +32,9 @@ SimulationMode simulation_mode_from_string(const std::string& text) {
 
 int ScenarioSettings::step_count(double trajectory_end_s) const {
   const double duration = duration_s > 0.0 ? duration_s : trajectory_end_s + hold_s;
-  return std::max(0, static_cast<int>(std::llround(duration / time_step_s)));
+  // Up to the end, not to the nearest step: a 60.67 s insertion in 0.5 s steps takes 122 steps
+  // (the last one clamped by the actors), not 121 that stop 0.17 mm short of the depth asked.
+  return std::max(0, static_cast<int>(std::ceil(duration / time_step_s - 1e-9)));
 }
 
 namespace {

@@ -98,6 +98,7 @@ struct ScenarioSettings {
   GuideSettings guide;
   NeedleScenarioSettings needle;
 
+  // Steps to reach the end (duration_s, else the trajectory end plus the hold), rounded up.
   int step_count(double trajectory_end_s) const;
 };
 
