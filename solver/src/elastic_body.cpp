@@ -2,6 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+
+#include <Eigen/Eigenvalues>
+#include <fmt/format.h>
 
 #include "prostasim/pipeline/errors.hpp"
 
@@ -193,6 +197,39 @@ Eigen::VectorXd ElasticBody::body_force_load(
     }
   }
   return load;
+}
+
+ElementDeformation ElasticBody::most_compressed_element(const Eigen::VectorXd& u) const {
+  ElementDeformation worst;
+  worst.det_F = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < static_cast<int>(active_tets_.size()); ++k) {
+    const auto& tet = element_nodes(k);
+    Eigen::Matrix3d F = Eigen::Matrix3d::Identity();
+    for (int a = 0; a < 4; ++a) F += u.segment<3>(3 * tet[a]) * geometry_[k].gradients.row(a);
+    const double det = F.determinant();
+    if (det <= 0.0) ++worst.inverted_count;
+    if (det >= worst.det_F) continue;
+    worst.det_F = det;
+    worst.tet = active_tets_[k];
+    worst.organ = mesh_->tet_organ[active_tets_[k]];
+    Eigen::Matrix3d R, U;
+    polar_rotation(F, R, U);
+    worst.min_stretch = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(U).eigenvalues().minCoeff();
+    worst.centroid_mm.setZero();
+    for (int a = 0; a < 4; ++a) worst.centroid_mm += 0.25 * mesh_->nodes[tet[a]];
+  }
+  if (worst.tet < 0) worst.det_F = 1.0;
+  return worst;
+}
+
+std::string describe(const ElementDeformation& d, const TetMesh& mesh) {
+  if (d.tet < 0) return "no active element";
+  const auto name = mesh.organ_names.find(d.organ);
+  return fmt::format("tetrahedron {} ({}) at ({:.1f}, {:.1f}, {:.1f}) mm: det F {:.3g}, smallest stretch {:.3g}; "
+                     "{} inverted",
+                     d.tet, name != mesh.organ_names.end() ? name->second : std::to_string(d.organ),
+                     d.centroid_mm.x(), d.centroid_mm.y(), d.centroid_mm.z(), d.det_F, d.min_stretch,
+                     d.inverted_count);
 }
 
 double ElasticBody::total_volume_mm3() const {

@@ -110,13 +110,46 @@ SolveSummary ImplicitEuler::predict_nonlinear(const Eigen::VectorXd& prescribed,
                                               const Eigen::VectorXd& force) {
   Stopwatch clock;
   SolveSummary s;
-  const double dt = options_.time_step_s;
   const int n = body_->dof_count();
   if (!body_->internal_force(displacement_, force_at_start_)) {
     s.status = SolveStatus::inverted_element;
-    s.message = "an element is inverted at the start of the step";
+    s.message = "an element is inverted at the start of the step: " +
+                describe(body_->most_compressed_element(displacement_), body_->mesh());
     return s;
   }
+  Eigen::VectorXd u = displacement_;
+  for (int d = 0; d < n; ++d)
+    if (!dofs_->is_free(d)) u[d] = prescribed[d];
+  s = newton(std::move(u), force, "prediction");
+  s.seconds = clock.seconds();
+  return s;
+}
+
+SolveSummary ImplicitEuler::equilibrate(const Eigen::VectorXd& external_force_next_mN) {
+  SolveSummary s;
+  if (!initialized_) {
+    s.status = SolveStatus::invalid_input;
+    s.message = "ImplicitEuler::initialize() has not succeeded";
+    return s;
+  }
+  if (body_->is_linear()) {
+    s.message = "linear step: nothing to equilibrate";
+    s.residual = 0.0;
+    return s;
+  }
+  Stopwatch clock;
+  const int n = body_->dof_count();
+  const Eigen::VectorXd force = external_force_next_mN.size() ? external_force_next_mN
+                                                              : Eigen::VectorXd::Zero(n);
+  PROSTASIM_CHECK(force.size() == n, InternalError, "force vector has the wrong size");
+  s = newton(predicted_, force, "equilibrium");
+  s.seconds = clock.seconds();
+  return s;
+}
+
+SolveSummary ImplicitEuler::newton(Eigen::VectorXd u, const Eigen::VectorXd& force, const char* what) {
+  SolveSummary s;
+  const double dt = options_.time_step_s;
   Eigen::VectorXd mass_inertia;
   body_->apply_mass(options_.mass,
                     (displacement_ + dt * velocity_) / (dt * dt) +
@@ -125,25 +158,26 @@ SolveSummary ImplicitEuler::predict_nonlinear(const Eigen::VectorXd& prescribed,
   // Constant part of the residual G(u) = cM M u + cK f_int(u) - constant.
   const Eigen::VectorXd constant =
       force + mass_inertia + (options_.rayleigh_beta_s / dt) * force_at_start_;
-  Eigen::VectorXd u = displacement_;
-  for (int d = 0; d < n; ++d)
-    if (!dofs_->is_free(d)) u[d] = prescribed[d];
   Eigen::VectorXd f_int, mass_u, delta;
   // The residual is a difference of large inertia terms: measure it against their size too, or
   // round-off would stall a tolerance relative to a tiny first residual.
   const double scale = dofs_->restrict_to_free(constant).norm();
   double first = -1.0;
+  residual_history_.clear();
+  int last_refresh = -2;  // iteration of the last tangent refresh in this solve
   for (int it = 0; it <= options_.max_newton_iterations; ++it) {
     if (!body_->internal_force(u, f_int)) {
       s.status = SolveStatus::inverted_element;
-      s.message = "an element inverted during Newton iteration " + std::to_string(it);
-      s.seconds = clock.seconds();
+      s.message = fmt::format("an element inverted in {} Newton iteration {}: {}", what, it,
+                              describe(body_->most_compressed_element(u), body_->mesh()));
+      predicted_ = u;
       return s;
     }
     body_->apply_mass(options_.mass, u, mass_u);
     const Eigen::VectorXd residual =
         dofs_->restrict_to_free(mass_coefficient() * mass_u + stiffness_coefficient() * f_int - constant);
     const double norm = residual.norm();
+    residual_history_.push_back(norm);
     // Element forces carry round-off of their own size (reactions at constrained DOFs
     // included): the tolerance is relative to the largest of the force scales.
     if (first < 0.0) first = norm;
@@ -152,29 +186,48 @@ SolveSummary ImplicitEuler::predict_nonlinear(const Eigen::VectorXd& prescribed,
     s.iterations = it;
     if (norm <= options_.newton_tolerance * reference || norm == 0.0) {
       predicted_ = u;
-      s.message = "Newton converged";
-      s.seconds = clock.seconds();
+      s.message = fmt::format("{}: Newton converged in {} iterations", what, it);
       return s;
     }
     if (it == options_.max_newton_iterations) break;
-    if (options_.refactorise_each_iteration) {
-      SparseMatrix M = assembler_->make_matrix(), K = assembler_->make_matrix();
-      assembler_->assemble_mass(options_.mass, M);
-      assembler_->assemble_stiffness(u, K);
-      SystemAssembler::combine(mass_coefficient(), M, stiffness_coefficient(), K, system_);
-      SolveSummary f = factor_->factorise(system_);
-      if (!f.ok()) return f;
+    // Modified Newton contracts at the rate the reference tangent misses the current one; when
+    // that rate is poor (large rotations, compressed contact regions), a factor of the current
+    // tangent restores fast convergence. The exact tangent can be indefinite under strong
+    // compression: then Newton goes on with the reference factor.
+    const bool slow = options_.refresh_contraction > 0.0 && it >= 1 &&
+                      norm > options_.refresh_contraction * residual_history_[it - 1];
+    // Slow right after a refresh means Newton itself is far from the solution: give the fresh
+    // tangent two iterations before the next refresh.
+    if (options_.refactorise_each_iteration || (slow && it - last_refresh >= 2)) {
+      const SolveSummary f = refresh_tangent(u);
+      if (!f.ok() && options_.refactorise_each_iteration) return f;
+      last_refresh = it;
     }
-    SolveSummary solve = factor_->solve(-residual, delta);
+    SparseCholesky& newton_factor = tangent_factor_ ? *tangent_factor_ : *factor_;
+    SolveSummary solve = newton_factor.solve(-residual, delta);
     if (!solve.ok()) return solve;
     for (int f = 0; f < dofs_->free_count(); ++f) u[dofs_->free_dofs()[f]] += delta[f];
   }
   s.status = SolveStatus::not_converged;
-  s.message = "Newton did not converge in " + std::to_string(options_.max_newton_iterations) +
-              " iterations (relative residual " + fmt::format("{:.3g}", s.residual) + ")";
+  s.message = fmt::format("{}: Newton did not converge in {} iterations (relative residual {:.3g})", what,
+                          options_.max_newton_iterations, s.residual);
   predicted_ = u;
-  s.seconds = clock.seconds();
   return s;
+}
+
+SolveSummary ImplicitEuler::refresh_tangent(const Eigen::VectorXd& u) {
+  SparseMatrix M = assembler_->make_matrix(), K = assembler_->make_matrix();
+  if (tangent_system_.size() == 0) tangent_system_ = assembler_->make_matrix();
+  assembler_->assemble_mass(options_.mass, M);
+  assembler_->assemble_stiffness(u, K);
+  SystemAssembler::combine(mass_coefficient(), M, stiffness_coefficient(), K, tangent_system_);
+  auto candidate = tangent_factor_ ? std::move(tangent_factor_) : make_sparse_cholesky(options_.cholesky);
+  SolveSummary f = candidate->factorise(tangent_system_);
+  if (f.ok()) {
+    tangent_factor_ = std::move(candidate);
+    ++tangent_refreshes_;
+  }  // else: a failed factorisation leaves nothing usable; tangent_factor_ stays empty
+  return f;
 }
 
 void ImplicitEuler::correct(const Eigen::VectorXd& delta_free_mm) {

@@ -164,9 +164,52 @@ SolveSummary DynamicTissue::initialize() {
   return s;
 }
 
+namespace {
+// Slot vectors grow with the response cache: new slots start at zero force.
+void zero_extend(Eigen::VectorXd& v, Eigen::Index size) {
+  const Eigen::Index old = v.size();
+  if (size <= old) return;
+  v.conservativeResize(size);
+  v.tail(size - old).setZero();
+}
+}  // namespace
+
+Eigen::VectorXd DynamicTissue::slot_force_to_full(const Eigen::VectorXd& slot_force) const {
+  Eigen::VectorXd full = Eigen::VectorXd::Zero(body_->dof_count());
+  for (int i = 0; i < slot_force.size() / 3; ++i)
+    full.segment<3>(3 * cache_->nodes()[i]) = slot_force.segment<3>(3 * i);
+  return full;
+}
+
+Eigen::VectorXd DynamicTissue::slot_force_response(const Eigen::VectorXd& slot_force) const {
+  Eigen::VectorXd delta = Eigen::VectorXd::Zero(dofs_.free_count());
+  const Eigen::MatrixXd& C = cache_->columns();
+  for (int j = 0; j < slot_force.size(); ++j)
+    if (slot_force[j] != 0.0) delta.noalias() += slot_force[j] * C.col(j);
+  return delta;
+}
+
+void DynamicTissue::record_newton(const SolveSummary& s, int step_iterations) {
+  timings_.newton_iterations += s.iterations;
+  timings_.max_step_newton_iterations = std::max(timings_.max_step_newton_iterations, step_iterations);
+  if (s.residual == s.residual) timings_.worst_newton_residual = std::max(timings_.worst_newton_residual, s.residual);
+}
+
 SolveSummary DynamicTissue::predict() {
   Stopwatch clock;
-  SolveSummary s = euler_->predict(zero_prescribed_, Eigen::VectorXd());
+  if (body_->is_linear()) {
+    SolveSummary s = euler_->predict(zero_prescribed_, Eigen::VectorXd());
+    timings_.predict_s += clock.seconds();
+    return s;
+  }
+  zero_extend(carried_slot_force_, 3 * cache_->size());
+  SolveSummary s = euler_->predict(zero_prescribed_, slot_force_to_full(carried_slot_force_));
+  step_newton_iterations_ = s.iterations;
+  record_newton(s, step_newton_iterations_);
+  // The rows see the motion without the carried force (linearised with the cached factor):
+  // their total multipliers then replace it.
+  if (s.ok()) euler_->correct(-slot_force_response(carried_slot_force_));
+  step_slot_force_ = Eigen::VectorXd::Zero(3 * cache_->size());
   timings_.predict_s += clock.seconds();
   return s;
 }
@@ -185,16 +228,26 @@ void DynamicTissue::correct(const std::vector<TissueTerm>& terms, const Eigen::V
   if (terms.empty()) return;
   Stopwatch clock;
   const Eigen::VectorXd f = cache_->slot_forces(terms, lambda);
-  Eigen::VectorXd delta = Eigen::VectorXd::Zero(dofs_.free_count());
-  const Eigen::MatrixXd& C = cache_->columns();
-  for (int j = 0; j < f.size(); ++j)
-    if (f[j] != 0.0) delta.noalias() += f[j] * C.col(j);
-  euler_->correct(delta);
+  euler_->correct(slot_force_response(f));
+  if (!body_->is_linear()) {
+    zero_extend(step_slot_force_, f.size());  // the cache may have grown since predict()
+    step_slot_force_ += f;
+  }
   timings_.correct_s += clock.seconds();
 }
 
 void DynamicTissue::commit() {
   Stopwatch clock;
+  if (!body_->is_linear()) {
+    last_equilibrium_ = euler_->equilibrate(slot_force_to_full(step_slot_force_));
+    step_newton_iterations_ += last_equilibrium_.iterations;
+    record_newton(last_equilibrium_, step_newton_iterations_);
+    PROSTASIM_CHECK(last_equilibrium_.ok(), InternalError,
+                    fmt::format("t = {} s: {} tissue equilibrium with the constraint forces failed ({}): {}",
+                                euler_->time_s() + euler_->time_step_s(), name(),
+                                to_string(last_equilibrium_.status), last_equilibrium_.message));
+    carried_slot_force_ = step_slot_force_;
+  }
   euler_->commit();
   committed_ = euler_->displacement();
   timings_.predict_s += clock.seconds();

@@ -1,5 +1,7 @@
 #include "prostasim/solver/tet_element.hpp"
 
+#include <cmath>
+
 #include <Eigen/LU>
 #include <Eigen/SVD>
 
@@ -88,7 +90,10 @@ Matrix12d tet_consistent_mass(double volume_mm3, double density_kg_mm3) {
   return M;
 }
 
-bool polar_rotation(const Eigen::Matrix3d& F, Eigen::Matrix3d& R, Eigen::Matrix3d& U) {
+namespace {
+
+// F = R U by the SVD (any F, including inverted ones: R is then the closest proper rotation).
+void polar_by_svd(const Eigen::Matrix3d& F, Eigen::Matrix3d& R, Eigen::Matrix3d& U) {
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Eigen::Matrix3d left = svd.matrixU();
   const Eigen::Matrix3d right = svd.matrixV();
@@ -100,7 +105,38 @@ bool polar_rotation(const Eigen::Matrix3d& F, Eigen::Matrix3d& R, Eigen::Matrix3
   }
   R = left * right.transpose();
   U = right * sigma.asDiagonal() * right.transpose();
-  return F.determinant() > 0.0;
+}
+
+// F = R U for det F > 0 by Higham's scaled Newton iteration R <- (g R + R^-T / g) / 2: quadratic
+// convergence to the orthogonal polar factor, about ten times cheaper than the 3x3 Jacobi SVD
+// (the element loop of a corotational force evaluation is dominated by it). Returns false when
+// it does not settle, so the caller falls back to the SVD.
+bool polar_by_newton(const Eigen::Matrix3d& F, Eigen::Matrix3d& R, Eigen::Matrix3d& U) {
+  R = F;
+  for (int it = 0; it < 30; ++it) {
+    const Eigen::Matrix3d inverse_transpose = R.inverse().transpose();
+    // Frobenius-norm scaling (Higham): equalises the extreme singular values early on.
+    const double g = std::sqrt(std::sqrt(inverse_transpose.squaredNorm() / R.squaredNorm()));
+    const Eigen::Matrix3d next = 0.5 * (g * R + inverse_transpose / g);
+    const double change = (next - R).cwiseAbs().maxCoeff();
+    R = next;
+    if (change < 1e-14) {
+      // One unscaled step more: the scaled iteration's last step leaves g = 1 + O(change^2).
+      R = 0.5 * (R + R.inverse().transpose());
+      const Eigen::Matrix3d S = R.transpose() * F;
+      U = 0.5 * (S + S.transpose());
+      return true;
+    }
+  }
+  return false;
+}
+
+}  // namespace
+
+bool polar_rotation(const Eigen::Matrix3d& F, Eigen::Matrix3d& R, Eigen::Matrix3d& U) {
+  const bool proper = F.determinant() > 0.0;
+  if (!proper || !polar_by_newton(F, R, U)) polar_by_svd(F, R, U);
+  return proper;
 }
 
 CorotationalElementState corotational_state(const TetGeometry& g, const Matrix12d& K0,

@@ -10,6 +10,7 @@
 
 #include "prostasim/solver/dirichlet_boundary.hpp"
 #include "prostasim/solver/elastic_body.hpp"
+#include "prostasim/solver/implicit_euler.hpp"
 #include "prostasim/solver/static_solver.hpp"
 #include "prostasim/solver/system_assembler.hpp"
 #include "solver_test_meshes.hpp"
@@ -170,6 +171,100 @@ TEST(Elasticity, CorotationalLargeRotationOfClampedBlockIsRigid) {
   const StaticResult r = solve_static(corot, bc, {}, options);
   ASSERT_TRUE(r.summary.ok()) << r.summary.message;
   EXPECT_LT((r.displacement_mm - field(mesh, rigid)).cwiseAbs().maxCoeff(), 1e-8);
+}
+
+// Implicit Euler on a corotational block whose top and bottom faces follow x = R S X: a rotation
+// of 40 degrees about a skew axis and a uniaxial stretch S = diag(1 - nu e, 1 - nu e, 1 + e),
+// e = 0.1, ramped over four steps and held, at a time step long enough to be quasi-static; the
+// side faces are free. The exact answer is homogeneous: in the rotated frame the element strain
+// U - I = S - I is the uniaxial Hooke state (side faces traction-free), so every node is at
+// R S X - X. Linear elements see the rotation as strain and miss it. With the tangent
+// refactorised in every iteration Newton converges quadratically; the cached-factor (modified)
+// Newton converges too, only linearly.
+namespace {
+struct RotatedStretchRun {
+  Eigen::VectorXd displacement;
+  std::vector<std::vector<double>> residuals;  // per step
+  int iterations = 0;
+  bool all_ok = true;
+  std::string message;  // of the first failed step
+};
+
+enum class NewtonKind { full, cached_with_refresh, cached_only };
+
+RotatedStretchRun run_rotated_stretch(const TetMesh& mesh, const ElasticBody& body, NewtonKind kind,
+                                      const std::function<Eigen::Vector3d(const Eigen::Vector3d&, double)>& target) {
+  const auto boundary = test::nodes_where(
+      mesh, [](const Eigen::Vector3d& x) { return std::abs(x.z()) < 1e-9 || std::abs(x.z() - 10.0) < 1e-9; });
+  const DofMap dofs = DofMap::from_constrained_nodes(body.node_count(), boundary);
+  ImplicitEulerOptions options;
+  options.time_step_s = 1.0;
+  options.refactorise_each_iteration = kind == NewtonKind::full;
+  if (kind == NewtonKind::cached_only) options.refresh_contraction = 0.0;  // plain modified Newton
+  options.newton_tolerance = 1e-11;  // the cached-factor iteration floors near 1e-12
+  options.max_newton_iterations = 60;
+  ImplicitEuler euler(body, dofs, options);
+  EXPECT_TRUE(euler.initialize().ok());
+  RotatedStretchRun run;
+  for (int step = 1; step <= 6; ++step) {
+    const double fraction = std::min(1.0, step / 4.0);
+    Eigen::VectorXd prescribed = Eigen::VectorXd::Zero(body.dof_count());
+    for (int n : boundary) prescribed.segment<3>(3 * n) = target(mesh.nodes[n], fraction);
+    const SolveSummary s = euler.step(prescribed, {});
+    if (!s.ok()) {
+      run.all_ok = false;
+      run.message = "step " + std::to_string(step) + ": " + s.message;
+      break;
+    }
+    run.residuals.push_back(euler.last_newton_residuals());
+    run.iterations += s.iterations;
+  }
+  run.displacement = euler.displacement();
+  return run;
+}
+}  // namespace
+
+TEST(CorotationalImplicitEuler, RotatedStretchedBlockReachesTheHomogeneousAnswerWithQuadraticNewton) {
+  const TetMesh mesh = unstructured_cube(3);
+  const double nu = 0.45, e = 0.1;
+  ElasticBody body(mesh, test::single_material(1, 10.0, nu), {}, {ElementFormulation::corotational});
+  const Eigen::Vector3d axis = Eigen::Vector3d(1, 2, 3).normalized();
+  const Eigen::Vector3d stretch(1.0 - nu * e, 1.0 - nu * e, 1.0 + e);
+  auto target = [&](const Eigen::Vector3d& x, double fraction) -> Eigen::Vector3d {
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(fraction * 40.0 * M_PI / 180.0, axis).toRotationMatrix();
+    const Eigen::Vector3d s = Eigen::Vector3d::Ones() + fraction * (stretch - Eigen::Vector3d::Ones());
+    return R * s.asDiagonal() * x - x;
+  };
+  const RotatedStretchRun full = run_rotated_stretch(mesh, body, NewtonKind::full, target);
+  ASSERT_TRUE(full.all_ok) << full.message;
+  const Eigen::VectorXd exact = field(mesh, [&](const Eigen::Vector3d& x) { return target(x, 1.0); });
+  EXPECT_LT((full.displacement - exact).cwiseAbs().maxCoeff(), 1e-7);
+  // Quadratic: e_{k+1} <= C e_k^2 for residuals normalised by the step's first one (C = 10 is
+  // loose), while above the round-off floor of the force scale.
+  double force_scale = 0.0;
+  for (const auto& r : full.residuals) force_scale = std::max(force_scale, r.at(0));
+  int quadratic_pairs = 0;
+  for (const auto& r : full.residuals)
+    for (std::size_t k = 0; k + 1 < r.size(); ++k) {
+      const double err = r[k] / r[0], next = r[k + 1] / r[0];
+      if (err > 1e-1 || r[k + 1] < 1e-12 * force_scale) continue;
+      EXPECT_LE(next, 10.0 * err * err) << "iteration " << k << ": " << err << " -> " << next;
+      ++quadratic_pairs;
+    }
+  EXPECT_GE(quadratic_pairs, 4);
+  // The default: the cached reference factor, refreshed at the current tangent when it contracts
+  // slowly. Same answer.
+  const RotatedStretchRun refreshed = run_rotated_stretch(mesh, body, NewtonKind::cached_with_refresh, target);
+  ASSERT_TRUE(refreshed.all_ok) << refreshed.message;
+  EXPECT_LT((refreshed.displacement - exact).cwiseAbs().maxCoeff(), 1e-7);
+  // Why the refresh exists: with only the reference factor, 10-degree steps of a rotated boundary
+  // do not converge (the reference tangent misses the rotated one by far more than a contraction).
+  EXPECT_FALSE(run_rotated_stretch(mesh, body, NewtonKind::cached_only, target).all_ok);
+  // Linear elements see the rotation as strain: the same run is far from the answer.
+  ElasticBody linear(mesh, test::single_material(1, 10.0, nu));
+  const RotatedStretchRun lin = run_rotated_stretch(mesh, linear, NewtonKind::cached_only, target);
+  ASSERT_TRUE(lin.all_ok) << lin.message;
+  EXPECT_GT((lin.displacement - exact).cwiseAbs().maxCoeff(), 0.1);
 }
 
 TEST(Elasticity, MissingMaterialNamesTheOrgan) {

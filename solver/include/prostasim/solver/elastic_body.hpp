@@ -32,6 +32,16 @@ struct NodeSpring {
   Eigen::Matrix3d stiffness = Eigen::Matrix3d::Zero();
 };
 
+// The most compressed element of a displacement field: which tetrahedron, where, how distorted.
+struct ElementDeformation {
+  int tet = -1;             // mesh tetrahedron index (-1: no active element)
+  int organ = 0;
+  double det_F = 1.0;       // volume ratio det(I + grad u); <= 0 is inverted
+  double min_stretch = 1.0; // smallest singular value of F (signed: negative when inverted)
+  Eigen::Vector3d centroid_mm = Eigen::Vector3d::Zero();  // reference centroid
+  int inverted_count = 0;   // active elements with det F <= 0
+};
+
 struct ElasticBodyOptions {
   ElementFormulation formulation = ElementFormulation::linear;
   CorotationalTangent corotational_tangent = CorotationalTangent::exact;
@@ -85,6 +95,8 @@ class ElasticBody {
       const std::function<Eigen::Vector3d(const Eigen::Vector3d&)>& force_density) const;
 
   double total_volume_mm3() const;
+  // The active element with the smallest det F at u, and how many are inverted (diagnostics).
+  ElementDeformation most_compressed_element(const Eigen::VectorXd& u) const;
 
  private:
   Vector12d element_positions(int k, const Eigen::VectorXd* u) const;
@@ -98,5 +110,8 @@ class ElasticBody {
   std::vector<int> element_material_;
   std::vector<NodeSpring> springs_;
 };
+
+// "tetrahedron 123 (prostate) at (x, y, z) mm: det F ..., smallest stretch ...; n inverted".
+std::string describe(const ElementDeformation& deformation, const TetMesh& mesh);
 
 }  // namespace prostasim

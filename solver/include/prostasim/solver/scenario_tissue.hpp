@@ -41,6 +41,11 @@ struct TissueTimings {
   double compliance_s = 0.0;   // forming W_t from cached responses
   double correct_s = 0.0;      // applying A^-1 H^T lambda
   int response_columns = 0;    // columns A^-1 e computed so far
+  // Nonlinear (corotational) dynamic backend: Newton iterations summed over all steps
+  // (prediction + equilibrium), the most in one step, and the worst final relative residual.
+  int newton_iterations = 0;
+  int max_step_newton_iterations = 0;
+  double worst_newton_residual = 0.0;
 };
 
 class TissueBackend {
@@ -109,6 +114,16 @@ struct DynamicTissueOptions {
 };
 
 // Implicit Euler on an elastic body with fixed nodes (bones) at zero displacement.
+//
+// Nonlinear (corotational) bodies: the contact force of the previous step is carried as an
+// external load of the prediction, so the correction A0^-1 H^T lambda with the cached factor
+// (the tangent of the reference state) only has to carry the step's force increment; the state
+// the constraint rows see is the prediction minus A0^-1 (previous force), so rows and W stay
+// those of the linear scheme (lambda is the step's total force). commit() then runs Newton with
+// the step's constraint forces as loads, so every committed state is in equilibrium. Without the
+// carried load the correction carried the whole contact load through the reference tangent each
+// step, and the free-motion Newton had to relax the whole deformation and re-impose it: at
+// 3.2-3.6 mm of guide travel on the phantom that inverted elements.
 class DynamicTissue : public TissueBackend {
  public:
   DynamicTissue(const ElasticBody& body, const std::vector<int>& fixed_nodes, DynamicTissueOptions options);
@@ -133,8 +148,14 @@ class DynamicTissue : public TissueBackend {
   Eigen::VectorXd full_displacement() override { return euler_->displacement(); }
   const TissueTimings& timings() const override { return timings_; }
   const ImplicitEuler& integrator() const { return *euler_; }
+  // Nonlinear bodies: the SolveSummary of the last commit's equilibrium iterations.
+  const SolveSummary& last_equilibrium() const { return last_equilibrium_; }
 
  private:
+  Eigen::VectorXd slot_force_to_full(const Eigen::VectorXd& slot_force) const;
+  Eigen::VectorXd slot_force_response(const Eigen::VectorXd& slot_force) const;  // free DOFs
+  void record_newton(const SolveSummary& s, int step_iterations);
+
   const ElasticBody* body_;
   DofMap dofs_;
   std::unique_ptr<ImplicitEuler> euler_;
@@ -143,6 +164,11 @@ class DynamicTissue : public TissueBackend {
   Eigen::VectorXd committed_;
   Eigen::VectorXd zero_prescribed_;
   TissueTimings timings_;
+  // Nonlinear bodies: constraint forces on cached node slots (3 per slot) of the previous step
+  // (carried into the prediction) and of this step (sum of correct() calls).
+  Eigen::VectorXd carried_slot_force_, step_slot_force_;
+  int step_newton_iterations_ = 0;
+  SolveSummary last_equilibrium_;
 };
 
 // Every node of a term must be cached; collects the distinct nodes of the terms.
