@@ -5,7 +5,8 @@
 //                      --out-dir diagnosis
 //   insertion:   prostasim-diagnose --model model/model.json --phantom phantom/phantom.json
 //                      --markers phantom/markers.csv --measured-tip measured/tip.csv
-//                      [--measured-insertion-markers measured/insertion_markers.csv] --out-dir diagnosis
+//                      [--measured-insertion-markers measured/insertion_markers.csv]
+//                      [--measured-insertion-force measured/needle_force.csv] --out-dir diagnosis
 // Writes diagnosis.json, diagnosis.txt (the story), model_corrected.json (+ mesh_corrected.msh when
 // the interface effect is added; + scenario_corrected.json for the needle effects of the
 // insertion), before/after figures. The input model is never modified; on bad input nothing is
@@ -57,7 +58,7 @@ std::vector<MarkerDefinition> measured_marker_definitions(const IndentationMeasu
 
 struct InsertionInputs {
   TwinCaseOptions case_options;
-  std::string measured_tip, measured_markers, out_dir;
+  std::string measured_tip, measured_markers, measured_force, out_dir;
   DiagnosisOptions options;
   bool figures = true;
 };
@@ -71,7 +72,8 @@ void diagnose_insertion(InsertionInputs in) {
   // 2. Measured data, model, scenario (everything is checked before anything is written).
   print_step("diagnose", 2, "Read the measured tip (and markers), the model and the insertion scenario");
   const InsertionMeasurements measured = InsertionMeasurements::read(
-      in.measured_tip, in.measured_markers.empty() ? std::nullopt : std::optional<fs::path>(in.measured_markers));
+      in.measured_tip, in.measured_markers.empty() ? std::nullopt : std::optional<fs::path>(in.measured_markers),
+      in.measured_force.empty() ? std::nullopt : std::optional<fs::path>(in.measured_force));
   std::vector<MarkerDefinition> markers;
   if (measured.has_markers())
     markers = measured_marker_definitions(measured.markers, c.markers, in.measured_markers);
@@ -84,6 +86,7 @@ void diagnose_insertion(InsertionInputs in) {
                                        {"case", ins.provenance},
                                        {"measured_tip", in.measured_tip},
                                        {"measured_insertion_markers", in.measured_markers},
+                                       {"measured_insertion_force", in.measured_force},
                                        {"out_dir", in.out_dir},
                                        {"significance", in.options.significance},
                                        {"max_rounds", in.options.max_rounds},
@@ -91,8 +94,9 @@ void diagnose_insertion(InsertionInputs in) {
                                        {"held_out", "fit_prefix_predict_rest"},
                                        {"prefix_fraction", in.options.prefix_fraction},
                                        {"figures", in.figures}});
-  std::cout << fmt::format("{} tip samples, {} marker samples; {} candidate effects\n", measured.tip.size(),
-                           measured.markers.markers.size(), ins.forward->candidates().size());
+  std::cout << fmt::format("{} tip samples, {} marker samples, {} force samples; {} candidate effects\n",
+                           measured.tip.size(), measured.markers.markers.size(), measured.force.size(),
+                           ins.forward->candidates().size());
 
   // 3. Residual analysis of the model as it is.
   print_step("diagnose", 3, "Residual analysis: where and how the simulated and the measured tip disagree");
@@ -144,6 +148,7 @@ void diagnose_insertion(InsertionInputs in) {
   report["inputs"] = ins.provenance;
   report["inputs"]["measured_tip"] = in.measured_tip;
   report["inputs"]["measured_insertion_markers"] = in.measured_markers;
+  report["inputs"]["measured_insertion_force"] = in.measured_force;
   report["runs"] = ins.forward->runs();
   report["condensations"] = ins.forward->condensations();
   report["run_seconds"] = ins.forward->run_seconds();
@@ -176,7 +181,7 @@ int main(int argc, char** argv) {
     DiagnosisOptions options;
     bool figures = true;
     add_twin_case_options(app, c);
-    std::string measured_tip, measured_insertion_markers;
+    std::string measured_tip, measured_insertion_markers, measured_insertion_force;
     app.add_option("--measured-markers", measured_markers,
                    "indentation: measured markers.csv (time_s, marker, [x_mm..], dx_mm..)");
     app.add_option("--measured-force", measured_force, "indentation: measured force.csv (time_s, contact_force_mN)");
@@ -184,6 +189,8 @@ int main(int argc, char** argv) {
                    "insertion: measured tip.csv (time_s, depth_mm, x_mm, y_mm, z_mm), ultrasound");
     app.add_option("--measured-insertion-markers", measured_insertion_markers,
                    "insertion: markers tracked during the insertion (markers.csv format)");
+    app.add_option("--measured-insertion-force", measured_insertion_force,
+                   "insertion: axial force of the insertion device (time_s, axial_force_mN)");
     app.add_option("--prefix-fraction", options.prefix_fraction,
                    "insertion: share of the insertion (in time) fitted when predicting the rest");
     app.add_option("--out-dir", out_dir, "folder for diagnosis.json/.txt, model_corrected.json, figures")->required();
@@ -203,14 +210,14 @@ int main(int argc, char** argv) {
     PROSTASIM_CHECK(insertion != !measured_markers.empty(), UsageError,
                     "give the indentation data (--measured-markers [--measured-force]) or the insertion data "
                     "(--measured-tip [--measured-insertion-markers]): one experiment per run");
-    PROSTASIM_CHECK(insertion || measured_insertion_markers.empty(), UsageError,
-                    "--measured-insertion-markers needs --measured-tip");
+    PROSTASIM_CHECK(insertion || (measured_insertion_markers.empty() && measured_insertion_force.empty()), UsageError,
+                    "--measured-insertion-markers and --measured-insertion-force need --measured-tip");
     PROSTASIM_CHECK(!insertion || measured_force.empty(), UsageError,
                     "--measured-force belongs to the indentation (no guide force is measured in the insertion)");
     PROSTASIM_CHECK(options.prefix_fraction > 0.0 && options.prefix_fraction < 1.0, UsageError,
                     "--prefix-fraction must lie in (0, 1)");
     if (insertion) {
-      diagnose_insertion({c, measured_tip, measured_insertion_markers, out_dir, options, figures});
+      diagnose_insertion({c, measured_tip, measured_insertion_markers, measured_insertion_force, out_dir, options, figures});
       return;
     }
 

@@ -35,11 +35,13 @@ int main(int argc, char** argv) {
     TwinCaseOptions c;
     std::string effects_text, effects_file, out_dir;
     unsigned seed = 1;
-    bool noise_free = false, insertion = false, skip_indentation = false, insertion_markers = true;
+    bool noise_free = false, insertion = false, skip_indentation = false, insertion_markers = true,
+         insertion_force = true;
     add_twin_case_options(app, c);
     app.add_flag("--insertion", insertion, "also simulate the needle insertion: tip.csv, insertion_markers.csv");
     app.add_flag("--skip-indentation", skip_indentation, "the insertion only (implies --insertion)");
     app.add_flag("!--no-insertion-markers", insertion_markers, "no markers during the insertion (tip only)");
+    app.add_flag("!--no-insertion-force", insertion_force, "no axial force of the insertion device (needle_force.csv)");
     app.add_option("--effects", effects_text, "hidden effects: \"name=v1[,v2];name2=v\" or a JSON object");
     app.add_option("--effects-file", effects_file, "hidden effects as a JSON file");
     app.add_option("--seed", seed, "noise seed");
@@ -153,7 +155,7 @@ int main(int argc, char** argv) {
       const bool with_markers = insertion_markers && !ins.markers.empty();
       // Its own noise stream: the insertion data do not depend on whether the indentation ran.
       const InsertionMeasurements measured = synthesize_insertion_measurements(
-          truth, ins.markers, ins.noise, seed * 2654435761u + 1u, !noise_free, with_markers);
+          truth, ins.markers, ins.noise, seed * 2654435761u + 1u, !noise_free, with_markers, insertion_force);
       std::cout << fmt::format("{} runs ({} condensations) in {:.2f} s; final tip ({:.3f}, {:.3f}, {:.3f}) mm at {:.1f} mm\n",
                                ins.forward->runs(), ins.forward->condensations(), watch.seconds(), truth.tip_mm.back().x(),
                                truth.tip_mm.back().y(), truth.tip_mm.back().z(), truth.depth_mm.back());
@@ -164,9 +166,10 @@ int main(int argc, char** argv) {
         j["detection_probability"] = detection_probability(s.noncentrality, 1, alpha);
         j["detectable"] = j["detection_probability"].get<double>() >= 0.5;
         std::cout << fmt::format("  {:<34} tip: RMS {:.4f} mm = {:.2f} sigma (max {:.3f} mm); markers: RMS {:.4f} mm = "
-                                 "{:.2f} sigma; noncentrality {:.1f}, detection probability {:.2f}\n",
+                                 "{:.2f} sigma; axial force: RMS {:.1f} mN = {:.2f} sigma; noncentrality {:.1f}, "
+                                 "detection probability {:.2f}\n",
                                  name, s.tip_rms_mm, s.tip_snr, s.tip_max_mm, s.marker_rms_mm, s.marker_snr,
-                                 s.noncentrality, j["detection_probability"].get<double>());
+                                 s.force_rms_mN, s.force_snr, s.noncentrality, j["detection_probability"].get<double>());
         signals[name] = j;
       };
       std::cout << "insertion signal to noise (prediction with the effect - without it, sampled as measured):\n";
@@ -174,7 +177,8 @@ int main(int argc, char** argv) {
         report(name, insertion_signal(ins.forward->predict({{name, v}}), null, measured, ins.noise));
       if (hidden.size() > 1) report("all hidden effects", insertion_signal(truth, null, measured, ins.noise));
       fs::create_directories(out);
-      measured.write(out / "tip.csv", with_markers ? std::optional<fs::path>(out / "insertion_markers.csv") : std::nullopt);
+      measured.write(out / "tip.csv", with_markers ? std::optional<fs::path>(out / "insertion_markers.csv") : std::nullopt,
+                     insertion_force ? std::optional<fs::path>(out / "needle_force.csv") : std::nullopt);
       truth_json["insertion"] = {{"effects", effect_values_to_json(hidden, ins.forward->candidates())},
                                  {"description", describe_effect_values(hidden, ins.forward->candidates())},
                                  {"noise", to_json(ins.noise)},
@@ -182,6 +186,7 @@ int main(int argc, char** argv) {
                                  {"case", ins.provenance},
                                  {"tip_samples", measured.tip.size()},
                                  {"marker_samples", measured.markers.markers.size()},
+                                 {"force_samples", measured.force.size()},
                                  {"runs", ins.forward->runs()},
                                  {"unconverged_gauss_seidel_steps", ins.forward->unconverged_steps()}};
       std::cout << fmt::format("wrote {} tip samples{} to {}\n", measured.tip.size(),

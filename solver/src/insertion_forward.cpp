@@ -81,6 +81,11 @@ Eigen::Vector3d InsertionPrediction::displacement_at(std::size_t marker, double 
   return (1.0 - w) * displacement_mm[k][marker] + w * displacement_mm[k + 1][marker];
 }
 
+double InsertionPrediction::axial_force_at(double t) const {
+  const auto [k, w] = bracket(time_s, t);
+  return w == 0.0 ? axial_force_mN[k] : (1.0 - w) * axial_force_mN[k] + w * axial_force_mN[k + 1];
+}
+
 std::size_t InsertionPrediction::marker_index(int marker_id) const {
   const auto it = std::find(marker_ids.begin(), marker_ids.end(), marker_id);
   PROSTASIM_CHECK(it != marker_ids.end(), InputError, fmt::format("the model has no marker {}", marker_id));
@@ -229,6 +234,7 @@ InsertionPrediction InsertionForward::predict(const EffectValues& values) {
     p.displacement_mm.push_back(std::move(d));
     p.depth_mm.push_back(needle->last().depth_mm);
     p.tip_mm.push_back(needle->last().tip_mm);
+    p.axial_force_mN.push_back(needle->last().friction_mN);
   };
   record();
   const double end_s = s.needle.start_time_s + (needle->gap_mm() + s.needle.depth_mm) / s.needle.speed_mm_s;

@@ -21,7 +21,8 @@ int time_index(double time_s, double interval_s) { return static_cast<int>(std::
 }  // namespace
 
 InsertionMeasurements InsertionMeasurements::read(const std::filesystem::path& tip_csv,
-                                                  const std::optional<std::filesystem::path>& markers_csv) {
+                                                  const std::optional<std::filesystem::path>& markers_csv,
+                                                  const std::optional<std::filesystem::path>& force_csv) {
   InsertionMeasurements m;
   m.tip_source = tip_csv.string();
   const CsvTable table = CsvTable::read(tip_csv);
@@ -44,11 +45,23 @@ InsertionMeasurements InsertionMeasurements::read(const std::filesystem::path& t
   }
   PROSTASIM_CHECK(!m.tip.empty(), InputError, fmt::format("{}: no tip samples", tip_csv.string()));
   if (markers_csv) m.markers = IndentationMeasurements::read(*markers_csv, std::nullopt);
+  if (force_csv) {
+    const CsvTable force = CsvTable::read(*force_csv);
+    require_unit_columns(force, {"time_s", "axial_force_mN"});
+    for (std::size_t r = 0; r < force.row_count(); ++r) {
+      ForceMeasurement f{force.number(r, "time_s"), force.number(r, "axial_force_mN")};
+      PROSTASIM_CHECK(m.force.empty() || f.time_s > m.force.back().time_s, InputError,
+                      fmt::format("{}: time_s {} does not increase (row {})", force_csv->string(), f.time_s, r + 1));
+      m.force.push_back(f);
+    }
+    PROSTASIM_CHECK(!m.force.empty(), InputError, fmt::format("{}: no force samples", force_csv->string()));
+  }
   return m;
 }
 
 void InsertionMeasurements::write(const std::filesystem::path& tip_csv,
-                                  const std::optional<std::filesystem::path>& markers_csv) const {
+                                  const std::optional<std::filesystem::path>& markers_csv,
+                                  const std::optional<std::filesystem::path>& force_csv) const {
   CsvTable table({"time_s", "depth_mm", "x_mm", "y_mm", "z_mm"});
   for (const auto& s : tip)
     table.add_row({format_number(s.time_s), fmt::format("{:.4f}", s.depth_mm), fmt::format("{:.5f}", s.tip_mm.x()),
@@ -61,17 +74,23 @@ void InsertionMeasurements::write(const std::filesystem::path& tip_csv,
     markers.write(*markers_csv, scratch);
     std::filesystem::remove(scratch);
   }
+  if (force_csv) {
+    CsvTable f({"time_s", "axial_force_mN"});
+    for (const auto& s : force) f.add_row({format_number(s.time_s), fmt::format("{:.3f}", s.force_mN)});
+    f.write(*force_csv);
+  }
 }
 
 double InsertionMeasurements::last_time_s() const {
   double t = tip.empty() ? 0.0 : tip.back().time_s;
+  if (!force.empty()) t = std::max(t, force.back().time_s);
   return std::max(t, markers.last_time_s());
 }
 
 InsertionMeasurements synthesize_insertion_measurements(const InsertionPrediction& p,
                                                         const std::vector<MarkerDefinition>& markers,
                                                         const InstrumentNoise& noise, unsigned seed, bool add_noise,
-                                                        bool with_markers) {
+                                                        bool with_markers, bool with_force) {
   InsertionMeasurements m;
   m.tip_source = "prostasim-twin";
   std::mt19937 random(seed);
@@ -99,6 +118,15 @@ InsertionMeasurements synthesize_insertion_measurements(const InsertionPredictio
           for (int a = 0; a < 3; ++a) s.displacement_mm[a] += noise.marker_sigma_mm * unit(random);
         m.markers.markers.push_back(s);
       }
+  }
+  if (with_force) {
+    const int samples = static_cast<int>(std::floor(end / noise.force_interval_s + 1e-9));
+    for (int k = 0; k <= samples; ++k) {
+      const double t = k * noise.force_interval_s;
+      ForceMeasurement f{t, p.axial_force_at(t)};
+      if (add_noise) f.force_mN += noise.force_sigma_mN * unit(random);
+      m.force.push_back(f);
+    }
   }
   return m;
 }
@@ -133,11 +161,14 @@ void check_insertion_measurements(const InsertionMeasurements& measured, const I
                     fmt::format("insertion markers: time_s {} is beyond the scenario's end {} s",
                                 measured.markers.last_time_s(), end));
   }
+  PROSTASIM_CHECK(measured.force.empty() || measured.force.back().time_s <= end + 1e-6, InputError,
+                  fmt::format("insertion force: time_s {} is beyond the scenario's end {} s",
+                              measured.force.empty() ? 0.0 : measured.force.back().time_s, end));
 }
 
 Observations make_insertion_observations(const InsertionMeasurements& measured, const InstrumentNoise& noise) {
   Observations o;
-  const std::size_t rows = 3 * (measured.tip.size() + measured.markers.markers.size());
+  const std::size_t rows = 3 * (measured.tip.size() + measured.markers.markers.size()) + measured.force.size();
   o.values.resize(static_cast<Eigen::Index>(rows));
   o.sigma.resize(static_cast<Eigen::Index>(rows));
   Eigen::Index r = 0;
@@ -155,11 +186,19 @@ Observations make_insertion_observations(const InsertionMeasurements& measured, 
       o.group.push_back(time_index(s.time_s, noise.tip_interval_s));
       o.labels.push_back(fmt::format("marker {} d{}_mm at {} s", s.marker, "xyz"[a], s.time_s));
     }
+  for (const auto& f : measured.force) {
+    o.values[r] = f.force_mN;
+    o.sigma[r] = noise.force_sigma_mN;
+    o.group.push_back(time_index(f.time_s, noise.tip_interval_s));
+    o.labels.push_back(fmt::format("axial_force_mN at {} s", f.time_s));
+    ++r;
+  }
   return o;
 }
 
 Eigen::VectorXd predicted_insertion_observations(const InsertionPrediction& p, const InsertionMeasurements& measured) {
-  Eigen::VectorXd v(static_cast<Eigen::Index>(3 * (measured.tip.size() + measured.markers.markers.size())));
+  Eigen::VectorXd v(
+      static_cast<Eigen::Index>(3 * (measured.tip.size() + measured.markers.markers.size()) + measured.force.size()));
   Eigen::Index r = 0;
   for (const auto& s : measured.tip) {
     v.segment<3>(r) = p.tip_at(s.time_s);
@@ -172,6 +211,7 @@ Eigen::VectorXd predicted_insertion_observations(const InsertionPrediction& p, c
     v.segment<3>(r) = p.displacement_at(it->second, s.time_s);
     r += 3;
   }
+  for (const auto& f : measured.force) v[r++] = p.axial_force_at(f.time_s);
   return v;
 }
 
@@ -202,7 +242,15 @@ InsertionErrors insertion_errors(const InsertionMeasurements& measured, const In
   e.marker_rms_mm = measured.markers.markers.empty()
                         ? 0.0
                         : std::sqrt(marker_sum / (3.0 * static_cast<double>(measured.markers.markers.size())));
-  e.observations = static_cast<int>(3 * (measured.tip.size() + measured.markers.markers.size()));
+  double force_sum = 0.0;
+  for (const auto& f : measured.force) {
+    const double d = p.axial_force_at(f.time_s) - f.force_mN;
+    force_sum += d * d;
+    e.chi_square += d * d / (noise.force_sigma_mN * noise.force_sigma_mN);
+  }
+  e.force_rms_mN = measured.force.empty() ? 0.0 : std::sqrt(force_sum / static_cast<double>(measured.force.size()));
+  e.observations =
+      static_cast<int>(3 * (measured.tip.size() + measured.markers.markers.size()) + measured.force.size());
   return e;
 }
 
@@ -219,6 +267,7 @@ nlohmann::json to_json(const InsertionErrors& e) {
           {"tip_peak_error_mm", e.tip_peak_mm},
           {"tip_peak_depth_mm", e.tip_peak_depth_mm},
           {"marker_rms_mm", e.marker_rms_mm},
+          {"force_rms_mN", e.force_rms_mN},
           {"chi_square", e.chi_square},
           {"observations", e.observations},
           {"per_depth", per}};
@@ -230,22 +279,27 @@ InsertionSignal insertion_signal(const InsertionPrediction& with_effect, const I
   const Eigen::VectorXd d =
       predicted_insertion_observations(with_effect, sampling) - predicted_insertion_observations(without, sampling);
   const Eigen::Index tip_rows = static_cast<Eigen::Index>(3 * sampling.tip.size());
-  const Eigen::VectorXd dt = d.head(tip_rows), dm = d.tail(d.size() - tip_rows);
+  const Eigen::Index force_rows = static_cast<Eigen::Index>(sampling.force.size());
+  const Eigen::VectorXd dt = d.head(tip_rows), dm = d.segment(tip_rows, d.size() - tip_rows - force_rows),
+                        df = d.tail(force_rows);
   s.tip_rms_mm = tip_rows ? std::sqrt(dt.squaredNorm() / static_cast<double>(tip_rows)) : 0.0;
   for (Eigen::Index r = 0; r + 2 < tip_rows; r += 3) s.tip_max_mm = std::max(s.tip_max_mm, dt.segment<3>(r).norm());
   s.tip_snr = s.tip_rms_mm / noise.tip_sigma_mm;
   s.marker_rms_mm = dm.size() ? std::sqrt(dm.squaredNorm() / static_cast<double>(dm.size())) : 0.0;
   for (Eigen::Index r = 0; r + 2 < dm.size(); r += 3) s.marker_max_mm = std::max(s.marker_max_mm, dm.segment<3>(r).norm());
   s.marker_snr = s.marker_rms_mm / noise.marker_sigma_mm;
+  s.force_rms_mN = force_rows ? std::sqrt(df.squaredNorm() / static_cast<double>(force_rows)) : 0.0;
+  s.force_snr = s.force_rms_mN / noise.force_sigma_mN;
   s.noncentrality = dt.squaredNorm() / (noise.tip_sigma_mm * noise.tip_sigma_mm) +
-                    dm.squaredNorm() / (noise.marker_sigma_mm * noise.marker_sigma_mm);
+                    dm.squaredNorm() / (noise.marker_sigma_mm * noise.marker_sigma_mm) +
+                    df.squaredNorm() / (noise.force_sigma_mN * noise.force_sigma_mN);
   return s;
 }
 
 nlohmann::json to_json(const InsertionSignal& s) {
   return {{"tip_rms_mm", s.tip_rms_mm},       {"tip_max_mm", s.tip_max_mm},       {"tip_snr", s.tip_snr},
           {"marker_rms_mm", s.marker_rms_mm}, {"marker_max_mm", s.marker_max_mm}, {"marker_snr", s.marker_snr},
-          {"noncentrality", s.noncentrality}};
+          {"force_rms_mN", s.force_rms_mN},   {"force_snr", s.force_snr},         {"noncentrality", s.noncentrality}};
 }
 
 std::filesystem::path write_corrected_scenario(const std::filesystem::path& scenario_file, const EffectValues& values,

@@ -75,6 +75,14 @@ InsertionResidualAnalysis analyse_insertion_residuals(const InsertionMeasurement
                                      "mean residual along the needle {:+.3f} mm (a drag of the tissue along it "
                                      "shows here)",
                                      a.errors.marker_rms_mm, noise.marker_sigma_mm, a.marker_along_needle_mean_mm));
+  if (!measured.force.empty()) {
+    double mean = 0.0;
+    for (const auto& f : measured.force) mean += f.force_mN - predicted.axial_force_at(f.time_s);
+    mean /= static_cast<double>(measured.force.size());
+    a.findings.push_back(fmt::format("axial insertion force: RMS error {:.1f} mN (load-cell noise {:.1f} mN), mean "
+                                     "{:+.1f} mN (measured - simulated; shaft friction shows here)",
+                                     a.errors.force_rms_mN, noise.force_sigma_mN, mean));
+  }
   return a;
 }
 
@@ -112,7 +120,9 @@ nlohmann::json insertion_report_json(const InsertionReportInputs& in) {
                {"tip_peak_before_mm", in.before.errors.tip_peak_mm},
                {"tip_peak_after_mm", in.after.errors.tip_peak_mm},
                {"marker_before_mm", in.before.errors.marker_rms_mm},
-               {"marker_after_mm", in.after.errors.marker_rms_mm}};
+               {"marker_after_mm", in.after.errors.marker_rms_mm},
+               {"axial_force_before_mN", in.before.errors.force_rms_mN},
+               {"axial_force_after_mN", in.after.errors.force_rms_mN}};
   j["series"] = {{"depth_mm", in.before.errors.depth_mm},
                  {"tip_error_before_mm", in.before.errors.tip_error_mm},
                  {"tip_error_after_mm", in.after.errors.tip_error_mm}};
@@ -178,6 +188,9 @@ std::string insertion_story(const InsertionReportInputs& in) {
   if (in.measured.has_markers())
     s << fmt::format("   marker RMS error {:.3f} mm before, {:.3f} mm after\n", in.before.errors.marker_rms_mm,
                      in.after.errors.marker_rms_mm);
+  if (!in.measured.force.empty())
+    s << fmt::format("   axial insertion force RMS error {:.1f} mN before, {:.1f} mN after\n",
+                     in.before.errors.force_rms_mN, in.after.errors.force_rms_mN);
   s << "   tip error per depth (mm):  depth  before  after\n";
   const auto& d = in.before.errors.depth_mm;
   const std::size_t every = std::max<std::size_t>(1, d.size() / 12);

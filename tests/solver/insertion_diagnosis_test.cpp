@@ -135,6 +135,24 @@ TEST(InsertionDiagnosis, NullValuesReproduceRunSimulationAndRerunsReuseTheConden
   EXPECT_EQ(forward.condensations(), 2);
 }
 
+TEST(InsertionDiagnosis, ShaftFrictionAfterAResetIsAsFreshAndDragsTheTissue) {
+  InsertionForward forward(block(), block_insertion(), block_markers());
+  const InsertionPrediction base = forward.predict({});
+  // The same for the shaft friction (known loads on the tissue): after a reset, as fresh.
+  const InsertionPrediction dragged = forward.predict({{effect_names::shaft_friction, {1.0}}});
+  InsertionForward fresh_friction(block(), block_insertion(), block_markers());
+  const InsertionPrediction dragged_fresh = fresh_friction.predict({{effect_names::shaft_friction, {1.0}}});
+  for (std::size_t k = 0; k < dragged.tip_mm.size(); ++k) {
+    EXPECT_LT((dragged.tip_mm[k] - dragged_fresh.tip_mm[k]).norm(), 1e-9) << "sample " << k;
+    for (std::size_t m = 0; m < 2; ++m)
+      EXPECT_LT((dragged.displacement_mm[k][m] - dragged_fresh.displacement_mm[k][m]).norm(), 1e-9) << "sample " << k;
+    EXPECT_NEAR(dragged.axial_force_mN[k], 1.0 * dragged.depth_mm[k], 1e-6 + 0.1) << "sample " << k;
+  }
+  // Friction drags the tissue along the insertion (+z) near the path.
+  EXPECT_GT(dragged.displacement_mm.back()[0].z(), base.displacement_mm.back()[0].z());
+  EXPECT_EQ(forward.condensations(), 1);
+}
+
 TEST(InsertionDiagnosis, TipFilesRoundTripAndBadFilesAreRefused) {
   InsertionPrediction p;
   for (int k = 0; k <= 10; ++k) {

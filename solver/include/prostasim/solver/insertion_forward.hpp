@@ -37,11 +37,15 @@ struct InsertionPrediction {
   std::vector<Eigen::Vector3d> tip_mm;    // needle tip position [time]
   std::vector<int> marker_ids;
   std::vector<std::vector<Eigen::Vector3d>> displacement_mm;  // [time][marker]
+  // Axial force on the insertion device [time] (mN): the shaft friction f x inserted length; the
+  // model has no cutting force at the tip (its tip rows are free along the cut).
+  std::vector<double> axial_force_mN;
   double scenario_depth_mm = 0.0;         // the insertion depth the scenario asks for
 
   // Linear interpolation in time (held beyond the ends).
   Eigen::Vector3d tip_at(double time_s) const;
   double depth_at(double time_s) const;
+  double axial_force_at(double time_s) const;
   Eigen::Vector3d displacement_at(std::size_t marker, double time_s) const;  // marker: index
   std::size_t marker_index(int marker_id) const;  // InputError when absent
   double end_time_s() const { return time_s.empty() ? 0.0 : time_s.back(); }

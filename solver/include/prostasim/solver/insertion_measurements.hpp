@@ -4,6 +4,7 @@
 //                          from the insertion device; extra columns are allowed and ignored)
 //   insertion_markers.csv  time_s, marker, x_mm, y_mm, z_mm, dx_mm, dy_mm, dz_mm (camera, during
 //                          the insertion; optional)
+//   needle_force.csv       time_s, axial_force_mN (the insertion device's axial load cell; optional)
 // Synthetic measurements (prostasim-twin) are the forward model's tip and markers plus Gaussian
 // noise of the instruments' size (data/instruments.json). Only samples with the tip in the
 // tissue (depth > 0) are kept: the ultrasound sees the tip in tissue only.
@@ -30,13 +31,16 @@ struct TipMeasurement {
 struct InsertionMeasurements {
   std::vector<TipMeasurement> tip;
   IndentationMeasurements markers;  // markers only (no force); empty when not measured
+  std::vector<ForceMeasurement> force;  // axial force of the insertion device; empty when not measured
   std::string tip_source = "<memory>";
 
   // InputError naming the file: missing columns, columns in other units (x_cm, depth_in, time_ms),
   // non-numbers, time or depth not increasing.
   static InsertionMeasurements read(const std::filesystem::path& tip_csv,
-                                    const std::optional<std::filesystem::path>& markers_csv);
-  void write(const std::filesystem::path& tip_csv, const std::optional<std::filesystem::path>& markers_csv) const;
+                                    const std::optional<std::filesystem::path>& markers_csv,
+                                    const std::optional<std::filesystem::path>& force_csv = std::nullopt);
+  void write(const std::filesystem::path& tip_csv, const std::optional<std::filesystem::path>& markers_csv,
+             const std::optional<std::filesystem::path>& force_csv = std::nullopt) const;
   bool has_markers() const { return !markers.markers.empty(); }
   double last_time_s() const;
 };
@@ -46,7 +50,7 @@ struct InsertionMeasurements {
 InsertionMeasurements synthesize_insertion_measurements(const InsertionPrediction& prediction,
                                                         const std::vector<MarkerDefinition>& markers,
                                                         const InstrumentNoise& noise, unsigned seed, bool add_noise,
-                                                        bool with_markers);
+                                                        bool with_markers, bool with_force = false);
 
 // The measurements checked against the scenario (InputError naming the file): depths beyond
 // the scenario's insertion depth, depths that disagree with the device's depth at that time
@@ -55,7 +59,7 @@ InsertionMeasurements synthesize_insertion_measurements(const InsertionPredictio
 void check_insertion_measurements(const InsertionMeasurements& measured, const InsertionPrediction& baseline,
                                   int min_tip_samples = 10);
 
-// Observation vector: tip rows x, y, z per sample, then marker rows dx, dy, dz. Held-out groups
+// Observation vector: tip rows x, y, z per sample, then marker rows dx, dy, dz, then force rows. Held-out groups
 // are the sample's time index (tip and markers of one instant share it), so the
 // fit_prefix_predict_rest scheme fits the first part of the insertion and predicts the rest.
 Observations make_insertion_observations(const InsertionMeasurements& measured, const InstrumentNoise& noise);
@@ -72,6 +76,7 @@ struct InsertionErrors {
   double tip_peak_mm = 0.0;
   double tip_peak_depth_mm = 0.0;
   double marker_rms_mm = 0.0;         // per component; 0 without markers
+  double force_rms_mN = 0.0;          // axial force; 0 without force data
   double tip_noise_rmse_mm = 0.0;     // what noise alone gives: sqrt(3) sigma
   double chi_square = 0.0;            // all rows
   int observations = 0;
@@ -88,6 +93,8 @@ struct InsertionSignal {
   double marker_rms_mm = 0.0;
   double marker_max_mm = 0.0;
   double marker_snr = 0.0;
+  double force_rms_mN = 0.0;
+  double force_snr = 0.0;
   double noncentrality = 0.0;  // sum over all rows of (difference / sigma)^2
 };
 InsertionSignal insertion_signal(const InsertionPrediction& with_effect, const InsertionPrediction& without,
