@@ -112,10 +112,15 @@ int CondensedTissue::track(int node) const {
   // The node's rows of the loaded columns (K is symmetric: its response to their forces).
   for (int a = 0; a < 3; ++a) {
     const int f = dofs_.free_index(3 * node + a);
-    if (f >= 0)
-      rows_.row(3 * t + a).head(l3) = columns_.row(f).head(l3);
-    else
+    if (f >= 0) {
+      Eigen::Index offset = 0;
+      for (const Eigen::MatrixXd& b : column_blocks_) {
+        rows_.row(3 * t + a).segment(offset, b.cols()) = b.row(f);
+        offset += b.cols();
+      }
+    } else {
       rows_.row(3 * t + a).head(l3).setZero();
+    }
   }
   track_slot_[node] = t;
   tracked_.push_back(node);
@@ -153,8 +158,6 @@ int CondensedTissue::load(const std::vector<int>& requested) {
 
   const Eigen::Index old3 = 3 * static_cast<Eigen::Index>(loaded_.size());
   const Eigen::Index new3 = old3 + 3 * m;
-  reserve(columns_, free, std::max<Eigen::Index>(new3, 192), free, old3);
-  columns_.middleCols(old3, 3 * m) = X;
   for (int k = 0; k < m; ++k) {
     load_slot_[missing[k]] = static_cast<int>(loaded_.size());
     loaded_.push_back(missing[k]);
@@ -173,6 +176,8 @@ int CondensedTissue::load(const std::vector<int>& requested) {
       else
         rows_.row(3 * t + a).segment(old3, 3 * m).setZero();
     }
+  // Kept as solved (one block per solve): no capacity, no copies as the set grows.
+  column_blocks_.push_back(std::move(X));
   for (int n : missing) track(n);
   timings_.response_columns += 3 * m;
   timings_.response_s += clock.seconds();
@@ -200,7 +205,7 @@ Eigen::Vector3d CondensedTissue::committed_displacement(int node) const {
 namespace {
 struct Entry {
   Eigen::Index row;  // in rows_: 3 * tracked + component
-  Eigen::Index col;  // in columns_ and forces: 3 * loaded + component
+  Eigen::Index col;  // in the columns and forces: 3 * loaded + component
   double value;      // weight * direction component
 };
 }  // namespace
@@ -267,14 +272,20 @@ void CondensedTissue::reset() {
 Eigen::VectorXd CondensedTissue::full_displacement() {
   // The loaded columns are the whole field's response to the contact forces: no back-solve.
   Eigen::VectorXd x = Eigen::VectorXd::Zero(dofs_.free_count());
-  if (force_.size() > 0) x.noalias() = columns_.leftCols(force_.size()) * force_;
+  Eigen::Index offset = 0;
+  for (const Eigen::MatrixXd& b : column_blocks_) {
+    x.noalias() += b * force_.segment(offset, b.cols());
+    offset += b.cols();
+  }
   Eigen::VectorXd full = Eigen::VectorXd::Zero(body_->dof_count());
   dofs_.scatter_free(x, full);
   return full;
 }
 
 long long CondensedTissue::condensed_bytes() const {
-  return 8LL * (static_cast<long long>(columns_.size()) + static_cast<long long>(rows_.size()));
+  long long n = static_cast<long long>(rows_.size());
+  for (const Eigen::MatrixXd& b : column_blocks_) n += static_cast<long long>(b.size());
+  return 8 * n;
 }
 
 }  // namespace prostasim

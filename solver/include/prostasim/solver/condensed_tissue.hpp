@@ -85,7 +85,7 @@ class CondensedTissue : public TissueBackend {
 
   std::vector<int> load_slot_;  // per node: loaded index or -1
   std::vector<int> loaded_;
-  Eigen::MatrixXd columns_;  // free x (capacity), first 3 loaded_.size() valid
+  std::vector<Eigen::MatrixXd> column_blocks_;  // free x 3m per solve, in loaded order
   Eigen::VectorXd force_;            // 3l: contact forces on loaded nodes (this step)
   Eigen::VectorXd committed_force_;  // 3l: at the start of the step
   // Reading a displacement tracks the node: logically const, the cache grows.
