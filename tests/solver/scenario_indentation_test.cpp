@@ -83,6 +83,48 @@ TEST(IndentationScenario, CompressiveContactWithoutPenetrationAndNearestMarkersM
   EXPECT_GT(d[0].y(), 0.05);  // pushed along the travel
 }
 
+// Corotational implicit Euler against the box lumen (issue 8's geometric nonlinearity): the run
+// completes with no element inverted, every committed state in equilibrium (Newton converged,
+// contact kept), and the corotational answer tends to the linear one as the travel goes to zero
+// while differing visibly at 1 mm (strains near the guide are tens of percent there).
+TEST(IndentationScenario, CorotationalDynamicCompletesWithoutInversionAndTendsToLinear) {
+  auto run = [&](double travel_mm, ElementFormulation formulation) {
+    auto s = box_settings(travel_mm, SimulationMode::dynamic);
+    s.time_step_s = 0.05;
+    s.formulation = formulation;
+    return run_simulation(box_model(), s, box_markers());
+  };
+  const auto corot = run(1.0, ElementFormulation::corotational);
+  ASSERT_EQ(corot.steps.size(), 40u);
+  for (const auto& step : corot.steps) {
+    EXPECT_TRUE(step.tissue.ok()) << step.tissue.message;
+    EXPECT_TRUE(step.gauss_seidel.converged) << "step " << step.step;
+    for (const auto& [k, v] : step.actor_values[0]) {
+      if (k == "contact_force_along_travel_mN") EXPECT_GE(v, 0.0);
+      if (k == "max_penetration_mm") EXPECT_LE(v, 2e-3) << "step " << step.step;
+    }
+  }
+  EXPECT_GT(corot.tissue_timings.newton_iterations, 40);
+  EXPECT_LE(corot.tissue_timings.worst_newton_residual, 1e-9);
+  auto body = box_model().make_body();
+  const ElementDeformation worst = body->most_compressed_element(corot.final_displacement_mm);
+  EXPECT_EQ(worst.inverted_count, 0);
+  EXPECT_GT(worst.det_F, 0.2) << describe(worst, box_model().mesh);
+
+  const auto linear = run(1.0, ElementFormulation::linear);
+  const Eigen::Vector3d dc = corot.marker_displacement_mm.back()[0], dl = linear.marker_displacement_mm.back()[0];
+  EXPECT_GT((dc - dl).norm(), 0.03 * dl.norm());  // geometric nonlinearity is visible at 1 mm
+  EXPECT_LT((dc - dl).norm(), 0.5 * dl.norm());
+
+  const auto corot_small = run(0.1, ElementFormulation::corotational);
+  const auto linear_small = run(0.1, ElementFormulation::linear);
+  for (std::size_t m = 0; m < 2; ++m) {
+    const Eigen::Vector3d a = corot_small.marker_displacement_mm.back()[m], b = linear_small.marker_displacement_mm.back()[m];
+    EXPECT_GT(b.norm(), 1e-3);
+    EXPECT_LT((a - b).norm(), 0.02 * b.norm()) << "marker " << m;
+  }
+}
+
 TEST(IndentationScenario, MultipliersAreNeverNegative) {
   // Directly on the actor: every multiplier of every step.
   const ScenarioModel& model = box_model();
