@@ -3,7 +3,7 @@
 // fitted-magnitude errors, final tip RMSE over noise and wall time per diagnosis.
 //   build/bench/diagnosis_insertion_trials --model case/model/model.json --phantom case/phantom/phantom.json
 //       --markers case/phantom/markers.csv --trials 20 --nulls 5 --seed 1 [--effects bevel_curvature,shaft_friction]
-//       [--no-markers] [--json out.json]
+//       [--no-markers] [--no-force] [--json out.json]
 // Magnitudes are drawn uniformly from each effect's trial range (a detectable part of its
 // documented range); each diagnosis uses a fresh forward model (no cached run of the truth).
 #include <cmath>
@@ -37,13 +37,14 @@ int main(int argc, char** argv) {
   int trials = 20, nulls = 5;
   unsigned seed = 1;
   std::string json_path, effects = "bevel_curvature,shaft_friction";
-  bool no_markers = false;
+  bool no_markers = false, no_force = false;
   add_twin_case_options(app, c);
   app.add_option("--trials", trials, "hidden-effect trials");
   app.add_option("--nulls", nulls, "negative controls (noise only)");
   app.add_option("--seed", seed, "seed of the draws");
   app.add_option("--effects", effects, "hidden effects drawn in turn (comma separated)");
-  app.add_flag("--no-markers", no_markers, "tip only (no markers during the insertion)");
+  app.add_flag("--no-markers", no_markers, "no markers during the insertion");
+  app.add_flag("--no-force", no_force, "no axial force of the insertion device");
   app.add_option("--json", json_path, "write every trial here");
   CLI11_PARSE(app, argc, argv);
 
@@ -85,7 +86,7 @@ int main(int argc, char** argv) {
     const unsigned noise_seed = 2000u + static_cast<unsigned>(k);
     const InsertionPrediction truth = ins->forward->predict(hidden);
     const InsertionMeasurements measured =
-        synthesize_insertion_measurements(truth, markers, ins->noise, noise_seed, true, !markers.empty());
+        synthesize_insertion_measurements(truth, markers, ins->noise, noise_seed, true, !markers.empty(), !no_force);
     const InsertionSignal signal = insertion_signal(truth, ins->forward->predict({}), measured, ins->noise);
     Stopwatch watch;
     const double cpu_start = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;

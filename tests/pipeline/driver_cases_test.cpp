@@ -35,7 +35,7 @@ TEST(DriverInit, PhantomCaseRunsTheDefaultChainInDependencyOrder) {
   const auto dry = run_shell(prostasim_cmd("run -n -C " + quote(case_dir.string()) + " --bin-dir " + bin));
   ASSERT_EQ(dry.code, 0) << dry.output;
   // Stages whose programs are not finished yet are off in the defaults (enabled = false).
-  EXPECT_NE(dry.output.find("10 of 10 stages would run"), std::string::npos) << dry.output;
+  EXPECT_NE(dry.output.find("12 of 12 stages would run"), std::string::npos) << dry.output;
   auto at = [&](const std::string& what) { return dry.output.find(what); };
   EXPECT_LT(at("phantom: would run"), at("segment: would run"));
   EXPECT_LT(at("segment: would run"), at("mesh: would run"));
