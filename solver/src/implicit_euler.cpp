@@ -111,7 +111,11 @@ SolveSummary ImplicitEuler::predict_nonlinear(const Eigen::VectorXd& prescribed,
   Stopwatch clock;
   SolveSummary s;
   const int n = body_->dof_count();
-  if (!body_->internal_force(displacement_, force_at_start_)) {
+  // f_int(u_n) only enters through stiffness damping; without it, Newton's first evaluation
+  // (at u_n with the new constrained values) checks the start state, one element loop fewer.
+  if (options_.rayleigh_beta_s == 0.0) {
+    force_at_start_.setZero(n);
+  } else if (!body_->internal_force(displacement_, force_at_start_)) {
     s.status = SolveStatus::inverted_element;
     s.message = "an element is inverted at the start of the step: " +
                 describe(body_->most_compressed_element(displacement_), body_->mesh());
