@@ -405,6 +405,11 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       fit.held_out_rms = held_out_rms(state.residual, state.jacobian, observations, options);
       fit.iterations = state.iterations;
       fit.converged = state.converged;
+      for (std::size_t k = 0; k < candidate->parameters.size(); ++k) {
+        const EffectParameter& p = candidate->parameters[k];
+        const double v = fit.effect_values[k], tolerance = 1e-6 * (p.upper - p.lower);
+        if (v != p.null_value && (v <= p.lower + tolerance || v >= p.upper - tolerance)) fit.at_range_edge = true;
+      }
       say(fmt::format("  fit    {:<40} chi-square {:.1f} (drop {:.1f}), held-out {:.3f} sigma, AIC {:.1f}",
                       fit.effect, fit.chi_square, fit.chi_square_drop, fit.held_out_rms, fit.aic));
       round.fits.push_back(std::move(fit));
@@ -414,11 +419,15 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
 
     // 3. Choose: significant improvement and better held-out prediction than the current model.
     const FitResult* winner = nullptr;
-    for (const auto& fit : round.fits) {
-      if (fit.drop_p_value < alpha_per_candidate && fit.held_out_rms < current_held_out) {
-        winner = &fit;
-        break;
+    for (bool allow_edge : {false, true}) {
+      for (const auto& fit : round.fits) {
+        if (fit.at_range_edge && !allow_edge) continue;
+        if (fit.drop_p_value < alpha_per_candidate && fit.held_out_rms < current_held_out) {
+          winner = &fit;
+          break;
+        }
       }
+      if (winner) break;
     }
     if (!winner) {
       round.decision = fmt::format(
@@ -493,7 +502,8 @@ nlohmann::json to_json(const DiagnosisResult& result) {
                       {"bic", f.bic},
                       {"held_out_rms_sigma", f.held_out_rms},
                       {"iterations", f.iterations},
-                      {"converged", f.converged}});
+                      {"converged", f.converged},
+                      {"at_range_edge", f.at_range_edge}});
     rounds.push_back({{"chi_square", round.chi_square},
                       {"degrees_of_freedom", round.degrees_of_freedom},
                       {"p_value", round.p_value},

@@ -92,6 +92,9 @@ struct FitResult {
   int iterations = 0;
   int forward_evaluations = 0;
   bool converged = false;
+  // The new effect's fitted value sits on the edge of its documented range: the effect could not
+  // explain the data inside its range. Such a fit wins only when no fit inside its range qualifies.
+  bool at_range_edge = false;
 };
 
 struct DiagnosisRound {
