@@ -2,7 +2,7 @@
 // The tissue as a scenario sees it: one elastic body stepped in time, with constraint responses
 // from its cached factor. Three backends share this interface:
 //   DynamicTissue    implicit Euler (linear: one factorisation, one back-solve per step;
-//                    corotational: modified Newton on the cached factor)
+//                    corotational: Newton per step, constraint forces carried between steps)
 //   CondensedTissue  linear quasi-static (condensed_tissue.hpp): the static response of the
 //                    declared contact and marker nodes, so a step is a small dense problem
 //
