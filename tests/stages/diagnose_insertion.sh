@@ -1,7 +1,7 @@
 #!/bin/bash
 # The insertion side of the discrepancy workflow on a coarse default phantom (~14k tetrahedra):
-# prostasim-twin --skip-indentation writes ultrasound tips (tip.csv) and markers during the
-# insertion with a hidden needle effect; prostasim-diagnose --measured-tip names it first, fits it
+# prostasim-twin --skip-indentation writes ultrasound tips (tip.csv), markers during the
+# insertion and the insertion device's axial force with a hidden needle effect; prostasim-diagnose --measured-tip names it first, fits it
 # within 20% and ends with a tip RMSE within 1.2 x the noise RMSE; a noise-only data set adds
 # nothing; bad tip files (missing column, other unit, depth beyond the scenario, depth in the
 # wrong unit, too few samples, unknown markers) exit 3 with the problem named, nothing written
@@ -30,15 +30,19 @@ CASE=(--model model/model.json --phantom phantom/phantom.json --markers phantom/
 sum_before=$(sha256sum model/model.json)
 
 # 2. Trials: name | hidden effects | seed | expected effects in order ("-" for none) | twin options
+# Shaft friction is invisible in the tip (the wire is axially stiff: 0.03 sigma at 8 mN/mm) and
+# nearly so in the markers (0.15 sigma); the insertion device's axial force shows it.
 TRIALS=(
-  "bevel_up|bevel_curvature=0.002|31|bevel_curvature|"
-  "bevel_down|bevel_curvature=-0.003|32|bevel_curvature|"
+  "bevel_up|bevel_curvature=0.002|31|bevel_curvature|--no-insertion-markers"
+  "bevel_down|bevel_curvature=-0.003|32|bevel_curvature|--no-insertion-markers"
+  "friction|shaft_friction=3|36|shaft_friction|--no-insertion-markers"
   "null|none|34|-|"
-  "bevel_strong|bevel_curvature=0.008|33|bevel_curvature|"
-  "null_markers|none|35|-|"
+  "bevel_strong|bevel_curvature=0.008|33|bevel_curvature|--no-insertion-markers"
+  "friction_strong|shaft_friction=10|37|shaft_friction|--no-insertion-markers"
+  "null_tip_only|none|35|-|--no-insertion-markers --no-insertion-force"
 )
 if [ "${PROSTASIM_DIAGNOSE_TRIALS:-}" != full ]; then
-  TRIALS=("${TRIALS[0]}" "${TRIALS[1]}" "${TRIALS[2]}")
+  TRIALS=("${TRIALS[0]}" "${TRIALS[1]}" "${TRIALS[2]}" "${TRIALS[3]}")
 fi
 
 failures=0
@@ -51,6 +55,7 @@ for trial in "${TRIALS[@]}"; do
     --out-dir "t_$name/measured" > "t_$name/twin.log" 2>&1 || { cat "t_$name/twin.log"; fail "twin $name"; }
   markers_args=()
   [ -f "t_$name/measured/insertion_markers.csv" ] && markers_args=(--measured-insertion-markers "t_$name/measured/insertion_markers.csv")
+  [ -f "t_$name/measured/needle_force.csv" ] && markers_args+=(--measured-insertion-force "t_$name/measured/needle_force.csv")
   start=$(date +%s.%N)
   "$BIN/prostasim-diagnose" "${CASE[@]}" --measured-tip "t_$name/measured/tip.csv" "${markers_args[@]}" \
     --out-dir "t_$name/diagnosis" --no-figures > "t_$name/diagnose.log" 2>&1 \
@@ -65,7 +70,8 @@ truth = json.load(open(f"{folder}/measured/truth.json"))["insertion"]
 report = json.load(open(f"{folder}/diagnosis/diagnosis.json"))
 added = report["diagnosis"]["added_effects"]
 values = report["diagnosis"]["final_values"]
-snr = ", ".join(f"{k}: tip SNR {v['tip_snr']:.2f}, marker SNR {v['marker_snr']:.2f}, noncentrality {v['noncentrality']:.0f}"
+snr = ", ".join(f"{k}: tip SNR {v['tip_snr']:.2f}, marker SNR {v['marker_snr']:.2f}, force SNR {v['force_snr']:.2f}, "
+                f"noncentrality {v['noncentrality']:.0f}"
                 for k, v in truth["signal_to_noise"].items())
 ok, notes = True, []
 if not expected and added:
@@ -82,7 +88,11 @@ for name in expected:
 ratio = report["rmse"]["tip_after_over_noise"]
 notes.append(f"tip RMSE {report['rmse']['tip_before_mm']:.3f} -> {report['rmse']['tip_after_mm']:.3f} mm, after/noise {ratio:.2f}")
 if ratio > 1.2: ok = False
-if report["rerun_mismatch"]["tip_rms_mm"] > 1e-9: ok = False; notes.append("corrected files do not reproduce the fit")
+# The corrected files rerun on a fresh condensation, the fit on reset ones: equal for the bevel
+# (0 measured), within a few hundredths of a millimetre with shaft friction (its known loads).
+mismatch = report["rerun_mismatch"]["tip_rms_mm"]
+notes.append(f"rerun mismatch {mismatch:.2e} mm")
+if mismatch > 0.05 * 0.1: ok = False; notes.append("corrected files do not reproduce the fit")
 print(f"{'PASS' if ok else 'FAIL'} {folder}: added {added or 'nothing'}; {'; '.join(notes)}; "
       f"{end - start:.1f} s, {report['runs']} runs, {report['condensations']} condensations; SNR: {snr or 'none (no hidden effect)'}")
 sys.exit(0 if ok else 1)
