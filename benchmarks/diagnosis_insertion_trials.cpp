@@ -3,7 +3,7 @@
 // fitted-magnitude errors, final tip RMSE over noise and wall time per diagnosis.
 //   build/bench/diagnosis_insertion_trials --model case/model/model.json --phantom case/phantom/phantom.json
 //       --markers case/phantom/markers.csv --trials 20 --nulls 5 --seed 1 [--effects bevel_curvature,shaft_friction]
-//       [--no-markers] [--no-force] [--json out.json]
+//       [--no-markers] [--no-force] [--bevel-floor 0.001] [--json out.json]
 // Magnitudes are drawn uniformly from each effect's trial range (a detectable part of its
 // documented range); each diagnosis uses a fresh forward model (no cached run of the truth).
 #include <cmath>
@@ -38,6 +38,8 @@ int main(int argc, char** argv) {
   unsigned seed = 1;
   std::string json_path, effects = "bevel_curvature,shaft_friction";
   bool no_markers = false, no_force = false;
+  // |delta kappa| below ~0.0015 /mm is below detection on the coarse phantom (tip SNR 0.35).
+  double bevel_floor = 0.001;
   add_twin_case_options(app, c);
   app.add_option("--trials", trials, "hidden-effect trials");
   app.add_option("--nulls", nulls, "negative controls (noise only)");
@@ -46,11 +48,12 @@ int main(int argc, char** argv) {
   app.add_flag("--no-markers", no_markers, "no markers during the insertion");
   app.add_flag("--no-force", no_force, "no axial force of the insertion device");
   app.add_option("--json", json_path, "write every trial here");
+  app.add_option("--bevel-floor", bevel_floor, "smallest |delta_kappa_per_mm| drawn (1/mm)");
   CLI11_PARSE(app, argc, argv);
 
   auto ins = load_insertion_case(c);
   const std::vector<TrialRange> ranges = {
-      {effect_names::bevel_curvature, -0.004, 0.008, 0.001},
+      {effect_names::bevel_curvature, -0.004, 0.008, bevel_floor},
       {effect_names::shaft_friction, 1.0, 8.0, 0.0},
       {effect_names::boundary_penalty, 0.5, 3.0, 0.0},
       {"organ_stiffness_bias:prostate", 0.5, 2.0, 0.0},
