@@ -223,15 +223,20 @@ Eigen::MatrixXd CondensedTissue::compliance(const std::vector<TissueTerm>& terms
         if (v != 0.0) entries[t].push_back({3 * track_slot_[n] + c, 3 * load_slot_[n] + c, v});
       }
     }
-  // W(i, j) = h_i^T G h_j with G(row of node p, column of node q) from the tracked rows.
+  // W(i, j) = h_i^T G h_j: first G h_j at every tracked row (contiguous columns of the tracked
+  // rows, a few axpys), then its entries at row i's nodes.
   Eigen::MatrixXd W = Eigen::MatrixXd::Zero(rows, rows);
-  for (std::size_t i = 0; i < terms.size(); ++i)
-    for (std::size_t j = 0; j < terms.size(); ++j) {
+  const Eigen::Index t3 = 3 * static_cast<Eigen::Index>(tracked_.size());
+  Eigen::VectorXd response(t3);
+  for (std::size_t j = 0; j < terms.size(); ++j) {
+    response.setZero();
+    for (const Entry& q : entries[j]) response.noalias() += q.value * rows_.col(q.col).head(t3);
+    for (std::size_t i = 0; i < terms.size(); ++i) {
       double w = 0.0;
-      for (const Entry& p : entries[i])
-        for (const Entry& q : entries[j]) w += p.value * q.value * rows_(p.row, q.col);
+      for (const Entry& p : entries[i]) w += p.value * response[p.row];
       W(terms[i].row, terms[j].row) += w;
     }
+  }
   timings_.compliance_s += clock.seconds();
   return W;
 }

@@ -260,3 +260,33 @@ TEST(CondensedTissue, ResponsesOnFirstUseEqualEagerResponsesOnANeedleInsertion) 
             << eager.timings.response_columns << "; max differences: tip " << tip << " mm, field " << field
             << " mm\n";
 }
+
+TEST(CondensedTissue, ComplianceMatchesConstraintRowsPath) {
+  const ScenarioModel model = make_lumen_box_model();
+  auto body = model.make_body();
+  const DofMap dofs = DofMap::from_constrained_nodes(body->node_count(), model.fixed_nodes);
+  SystemAssembler assembler(*body, dofs);
+  SparseMatrix K = assembler.make_matrix();
+  assembler.assemble_stiffness(Eigen::VectorXd::Zero(body->dof_count()), K);
+  auto factor = make_sparse_cholesky();
+  ASSERT_TRUE(factor->factorise(K).ok());
+  const auto terms = some_terms(model);
+  ConstraintRows rows(dofs);
+  for (const auto& t : terms)
+    rows.add_point(std::vector<int>(t.nodes.begin(), t.nodes.begin() + t.count),
+                   std::vector<double>(t.weights.begin(), t.weights.begin() + t.count), t.direction);
+  const ComplianceResult reference = compute_compliance(*factor, rows.matrix());
+  ASSERT_TRUE(reference.summary.ok());
+  for (bool eager : {false, true}) {
+    CondensedTissueOptions o;
+    o.eager_responses = eager;
+    CondensedTissue tissue(*body, model.fixed_nodes, o);
+    tissue.declare_nodes(term_nodes(terms), {});
+    ASSERT_TRUE(tissue.initialize().ok());
+    // Half the terms first (fewer nodes loaded), then all: the late nodes' blocks must fit.
+    const std::vector<TissueTerm> half(terms.begin(), terms.begin() + 3);
+    tissue.compliance(half, static_cast<int>(terms.size()));
+    const Eigen::MatrixXd W = tissue.compliance(terms, static_cast<int>(terms.size()));
+    EXPECT_LT((W - reference.compliance).norm(), 1e-10 * reference.compliance.norm()) << "eager " << eager;
+  }
+}
