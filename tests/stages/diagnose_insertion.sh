@@ -1,12 +1,13 @@
 #!/bin/bash
 # The insertion side of the discrepancy workflow on a coarse default phantom (~14k tetrahedra):
 # prostasim-twin --skip-indentation writes ultrasound tips (tip.csv), markers during the
-# insertion and the insertion device's axial force with a hidden needle effect; prostasim-diagnose --measured-tip names it first, fits it
-# within 20% and ends with a tip RMSE within 1.2 x the noise RMSE; a noise-only data set adds
-# nothing; bad tip files (missing column, other unit, depth beyond the scenario, depth in the
-# wrong unit, too few samples, unknown markers) exit 3 with the problem named, nothing written
-# and the model untouched. ctest runs the short list (~2-3 minutes); PROSTASIM_DIAGNOSE_TRIALS=full
-# runs every trial.
+# insertion and the insertion device's axial force with a hidden needle effect;
+# prostasim-diagnose --measured-tip names it first, fits it within 20% and ends with a tip RMSE
+# within 1.2 x the noise RMSE; two hidden effects are both found in turn (full list); a
+# noise-only data set adds nothing; bad tip files (missing column, other unit, depth beyond the
+# scenario, depth in the wrong unit, too few samples, unknown markers) exit 3 with the problem
+# named, nothing written and the model untouched. ctest runs the short list (~3 minutes under
+# load); PROSTASIM_DIAGNOSE_TRIALS=full runs every trial.
 set -euo pipefail
 BIN="$PROSTASIM_BIN_DIR"
 W="$PROSTASIM_WORK_DIR/diagnose_insertion"
@@ -40,6 +41,7 @@ TRIALS=(
   "bevel_strong|bevel_curvature=0.008|33|bevel_curvature|--no-insertion-markers"
   "friction_strong|shaft_friction=10|37|shaft_friction|--no-insertion-markers"
   "null_tip_only|none|35|-|--no-insertion-markers --no-insertion-force"
+  "two_effects|bevel_curvature=0.004;shaft_friction=4|38|shaft_friction bevel_curvature|--no-insertion-markers"
 )
 if [ "${PROSTASIM_DIAGNOSE_TRIALS:-}" != full ]; then
   TRIALS=("${TRIALS[0]}" "${TRIALS[1]}" "${TRIALS[2]}" "${TRIALS[3]}")
@@ -76,8 +78,10 @@ snr = ", ".join(f"{k}: tip SNR {v['tip_snr']:.2f}, marker SNR {v['marker_snr']:.
 ok, notes = True, []
 if not expected and added:
     ok = False; notes.append(f"added {added} to noise-only data")
-if expected and (not added or added[0] != expected[0]):
+if len(expected) == 1 and (not added or added[0] != expected[0]):
     ok = False; notes.append(f"added {added}, expected {expected} first")
+if len(expected) > 1 and sorted(added) != sorted(expected):
+    ok = False; notes.append(f"added {added}, expected {expected} (both, in turn)")
 for name in expected:
     if name not in values: continue
     for p, v in truth["effects"][name].items():
