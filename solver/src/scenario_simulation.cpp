@@ -89,6 +89,7 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
     a.needle.element_length_mm = n.element_length_mm;
     a.needle.bevel_angle_deg = n.bevel_angle_deg;
     a.kappa_bevel_per_mm = n.kappa_bevel_per_mm;
+    a.shaft_friction_mN_per_mm = n.shaft_friction_mN_per_mm;
     a.speed_mm_s = n.speed_mm_s;
     a.start_time_s = n.start_time_s;
     a.depth_mm = n.depth_mm;
@@ -219,6 +220,9 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
       {"eager_responses", eager},
       {"compliance_s", tt.compliance_s},
       {"correction_s", tt.correct_s},
+      {"newton_iterations", tt.newton_iterations},
+      {"max_step_newton_iterations", tt.max_step_newton_iterations},
+      {"worst_newton_residual", tt.worst_newton_residual},
       {"field_output_s", series ? series->seconds_writing() : 0.0},
       {"peak_memory_mib", 0.0}};
   if (const auto* c = dynamic_cast<const CondensedTissue*>(tissue.get()))
@@ -265,10 +269,11 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
                       result.marker_displacement_mm);
     write_force_csv(options.out_dir / "force.csv", result.steps, guide ? 0 : -1);
     if (needle) {
-      std::string tip = "time_s,depth_mm,x_mm,y_mm,z_mm,rows,max_residual_mm,sum_abs_lambda_mN\n";
+      std::string tip = "time_s,depth_mm,x_mm,y_mm,z_mm,rows,max_residual_mm,sum_abs_lambda_mN,shaft_friction_mN\n";
       for (const NeedleStepValues& v : needle->trajectory())
-        tip += fmt::format("{:.6f},{:.9g},{:.9g},{:.9g},{:.9g},{},{:.3e},{:.6g}\n", v.time_s, v.depth_mm, v.tip_mm.x(),
-                           v.tip_mm.y(), v.tip_mm.z(), v.rows, v.max_residual_mm, v.sum_abs_lambda_mN);
+        tip += fmt::format("{:.6f},{:.9g},{:.9g},{:.9g},{:.9g},{},{:.3e},{:.6g},{:.6g}\n", v.time_s, v.depth_mm,
+                           v.tip_mm.x(), v.tip_mm.y(), v.tip_mm.z(), v.rows, v.max_residual_mm, v.sum_abs_lambda_mN,
+                           v.friction_mN);
       write_text_atomic(options.out_dir / "tip.csv", tip);
       std::string shape = "time_s,node,x_mm,y_mm,z_mm\n";
       for (std::size_t k = 0; k < needle_shapes.size(); ++k)

@@ -2,11 +2,11 @@
 # The must-hold trials on a coarse default phantom (~14k tetrahedra): for hidden effects
 # over seeds and magnitudes, prostasim-diagnose names the hidden effect first, the fitted
 # magnitude is within 20% of the truth and the final marker RMSE is within 1.2 x the noise RMS;
-# two hidden effects are both found in turn; a negative control adds nothing; the corotational
-# candidate is reported (unavailable or not detectable), never named. Each trial prints its
-# signal-to-noise (from truth.json) and its outcome.
-# ctest runs eight trials (each effect class, two magnitudes of the boundary penalty, two hidden
-# effects, a negative control; ~20 s of CPU each); PROSTASIM_DIAGNOSE_TRIALS=full runs all 13.
+# two hidden effects are both found in turn; a negative control adds nothing; geometric
+# nonlinearity (corotational implicit Euler in the twin) is named only when it is hidden. Each
+# trial prints its signal-to-noise (from truth.json) and its outcome.
+# ctest runs nine trials (each effect class, two magnitudes of the boundary penalty, two hidden
+# effects, a negative control; ~20-40 s of CPU each); PROSTASIM_DIAGNOSE_TRIALS=full runs all 15.
 set -euo pipefail
 BIN="$PROSTASIM_BIN_DIR"
 SRC="$PROSTASIM_SOURCE_DIR"
@@ -42,11 +42,14 @@ TRIALS=(
   "interface|interface_sliding=0.2|19|interface_sliding"
   "interface_mild|interface_sliding=0.5|20|interface_sliding"
   "two_effects|boundary_penalty=0.8;viscoelastic_relaxation=3,0.25|21|boundary_penalty viscoelastic_relaxation"
+  "geometric|geometric_nonlinearity=1|24|geometric_nonlinearity"
+  "geometric_half|geometric_nonlinearity=0.6|25|geometric_nonlinearity"
   "null_a||22|-"
   "null_b||23|-"
 )
 if [ "${PROSTASIM_DIAGNOSE_TRIALS:-}" != full ]; then
-  TRIALS=("${TRIALS[0]}" "${TRIALS[1]}" "${TRIALS[2]}" "${TRIALS[5]}" "${TRIALS[6]}" "${TRIALS[8]}" "${TRIALS[10]}" "${TRIALS[11]}")
+  TRIALS=("${TRIALS[0]}" "${TRIALS[1]}" "${TRIALS[2]}" "${TRIALS[5]}" "${TRIALS[6]}" "${TRIALS[8]}" "${TRIALS[10]}" "${TRIALS[11]}"
+          "${TRIALS[13]}")
 fi
 
 failures=0
@@ -91,7 +94,8 @@ for name in expected:
 ratio = report["rmse"]["after_over_noise"]
 notes.append(f"RMSE after/noise {ratio:.2f}")
 if ratio > 1.2: ok = False
-if "geometric_nonlinearity" in added: ok = False; notes.append("named geometric_nonlinearity")
+if "geometric_nonlinearity" in added and "geometric_nonlinearity" not in expected:
+    ok = False; notes.append("named geometric_nonlinearity, which is not hidden")
 print(f"{'PASS' if ok else 'FAIL'} {folder}: added {added or 'nothing'}; {'; '.join(notes)}; "
       f"{end - start:.1f} s, {report['elastic_runs']} runs; SNR: {snr or 'none (no hidden effect)'}")
 sys.exit(0 if ok else 1)

@@ -54,6 +54,26 @@ assert "displacement_mm" in m.point_data
 print("insertion outputs ok: tip", t[-1]["x_mm"], t[-1]["y_mm"], t[-1]["z_mm"], "residual", n["worst_constraint_residual_mm"])
 PY
 
+# Shaft friction from the scenario file reaches the run: f x depth in tip.csv (1 mN/mm, 60 mm).
+$PY - "$SRC/data/scenarios/insertion.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+j["needle"]["shaft_friction_mN_per_mm"] = 1.0
+json.dump(j, open("friction.json", "w"))
+PY
+"$BIN/prostasim-simulate" --model model/model.json --scenario-file friction.json --vtu-every 0 \
+  --out-dir results/friction > friction.log 2>&1 || { cat friction.log; fail "simulate with shaft friction"; }
+$PY - <<'PY' || fail "shaft friction outputs"
+import csv
+t = list(csv.DictReader(open("results/friction/tip.csv")))
+f = [float(r["shaft_friction_mN"]) for r in t]
+assert all(abs(fi - float(r["depth_mm"])) < 1e-6 * 60 for fi, r in zip(f, t)), "friction = 1 mN/mm x depth"
+assert abs(f[-1] - 60.0) < 1e-6, f[-1]
+base = list(csv.DictReader(open("results/insertion/tip.csv")))
+assert all(float(r["shaft_friction_mN"]) == 0.0 for r in base)
+print("shaft friction: %.3f mN at %.1f mm" % (f[-1], float(t[-1]["depth_mm"])))
+PY
+
 # Bad input: the needle tip starting 5 mm inside the tissue.
 $PY - "$SRC/data/scenarios/insertion.json" <<'PY'
 import json, sys
