@@ -72,14 +72,16 @@ void init_case(const InitOptions& options) {
       copy_input(options.markers, case_dir / "input" / "markers.csv");
       text += "[stages.simulate_indentation.inputs]\nmarkers = \"input/markers.csv\"\nphantom = false\n\n";
       text += "[stages.twin.inputs]\nmarkers = \"input/markers.csv\"\nphantom = false\n\n";
-      text += "[stages.diagnose.inputs]\nmarkers = \"input/markers.csv\"\nphantom = false\n";
+      text += "[stages.diagnose.inputs]\nmarkers = \"input/markers.csv\"\nphantom = false\n\n";
+      text += "[stages.diagnose_insertion.inputs]\nmarkers = \"input/markers.csv\"\nphantom = false\n";
     } else {
       text +=
           "# No markers and no measurements: simulate without markers; the synthetic-twin,\n"
           "# comparison and diagnosis stages need them, so they are off.\n"
           "[stages.simulate_indentation.inputs]\nmarkers = false\nphantom = false\n\n"
           "[stages.twin]\nenabled = false\n\n[stages.compare_indentation]\nenabled = false\n\n"
-          "[stages.compare_insertion]\nenabled = false\n\n[stages.diagnose]\nenabled = false\n";
+          "[stages.compare_insertion]\nenabled = false\n\n[stages.diagnose]\nenabled = false\n\n"
+          "[stages.diagnose_insertion]\nenabled = false\n";
     }
   }
   write_text_atomic(pipeline_file, text);

@@ -84,6 +84,7 @@ TEST(DriverInit, UserSegmentationCaseCopiesInputsAndSkipsPhantomStages) {
   ASSERT_EQ(status.code, 0) << status.output;
   EXPECT_NE(status.output.find("phantom                disabled"), std::string::npos) << status.output;
   EXPECT_NE(status.output.find("diagnose               disabled"), std::string::npos);
+  EXPECT_NE(status.output.find("diagnose_insertion     disabled"), std::string::npos) << status.output;
   const auto dry = run_shell(prostasim_cmd("run -n -C " + quote(case_dir.string()) + " --bin-dir " + bin));
   ASSERT_EQ(dry.code, 0) << dry.output;
   EXPECT_NE(dry.output.find("--labels input/labels.nii --label-table input/label_table.csv"), std::string::npos)
