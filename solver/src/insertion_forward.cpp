@@ -11,6 +11,7 @@
 #include "prostasim/solver/guide_actor.hpp"
 #include "prostasim/solver/needle_actor.hpp"
 #include "prostasim/solver/scenario_runner.hpp"
+#include "prostasim/solver/scenario_simulation.hpp"
 
 namespace prostasim {
 namespace {
@@ -22,45 +23,6 @@ std::pair<std::size_t, double> bracket(const std::vector<double>& times, double 
   const auto upper = std::upper_bound(times.begin(), times.end(), t);
   const std::size_t k = static_cast<std::size_t>(upper - times.begin()) - 1;
   return {k, (t - times[k]) / (times[k + 1] - times[k])};
-}
-
-// The needle actor's settings for a scenario, as run_simulation builds them (scenario_simulation.cpp),
-// for the fixed guide: the needle rides through the guide along its travel direction.
-NeedleActorSettings needle_actor_settings(const ScenarioSettings& settings, const GuidePlacement* guide) {
-  const NeedleScenarioSettings& n = settings.needle;
-  NeedleActorSettings a;
-  a.needle.diameter_mm = n.diameter_mm;
-  a.needle.young_modulus_kpa = n.young_modulus_kpa;
-  a.needle.poisson_ratio = n.poisson_ratio;
-  a.needle.length_mm = n.length_mm;
-  a.needle.element_length_mm = n.element_length_mm;
-  a.needle.bevel_angle_deg = n.bevel_angle_deg;
-  a.kappa_bevel_per_mm = n.kappa_bevel_per_mm;
-  a.shaft_friction_mN_per_mm = n.shaft_friction_mN_per_mm;
-  a.speed_mm_s = n.speed_mm_s;
-  a.start_time_s = n.start_time_s;
-  a.depth_mm = n.depth_mm;
-  a.point_spacing_mm = n.point_spacing_mm;
-  a.sliding_spacing_mm = n.sliding_spacing_mm;
-  a.tube_radius_mm = n.tube_radius_mm;
-  a.bevel_side = n.bevel_side;
-  std::vector<solver::RotationKeyframe> keys;
-  for (const auto& [key, angle] : n.rotation) keys.push_back({key, angle});
-  a.rotation = solver::RotationSchedule(
-      n.rotation_key == "time_s" ? solver::RotationSchedule::Key::time_s : solver::RotationSchedule::Key::depth_mm, keys);
-  if (guide) {
-    const GuideGeometry& g = guide->geometry;
-    a.axis = n.axis.value_or(settings.guide.travel_direction.normalized()).normalized();
-    const Eigen::Vector3d tip = n.tip_start_mm.value_or(g.tip_centre_mm() - n.along_guide_mm * g.axis +
-                                                        (g.radius_mm - n.inside_guide_mm) * a.axis);
-    a.base_mm = tip - n.length_mm * a.axis;
-  } else {
-    PROSTASIM_CHECK(n.axis && n.tip_start_mm, InputError,
-                    "needle: without the guide, needle.axis and needle.tip_start_mm are required");
-    a.axis = n.axis->normalized();
-    a.base_mm = *n.tip_start_mm - n.length_mm * a.axis;
-  }
-  return a;
 }
 
 }  // namespace
@@ -206,7 +168,8 @@ InsertionPrediction InsertionForward::predict(const EffectValues& values) {
                                                  placement.surface, s.guide.contact));
   }
   auto needle_owned =
-      std::make_unique<NeedleActor>(needle_actor_settings(s, s.guide.enabled ? &placement : nullptr), t.model.mesh);
+      std::make_unique<NeedleActor>(needle_actor_settings(s, s.guide.enabled ? &placement : nullptr, trajectory),
+                                    t.model.mesh);
   NeedleActor* needle = needle_owned.get();
   owned.push_back(std::move(needle_owned));
   std::vector<ScenarioActor*> actors;

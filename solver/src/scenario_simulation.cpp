@@ -38,6 +38,53 @@ std::unique_ptr<TissueBackend> make_backend(const ElasticBody& body, const Scena
 
 }  // namespace
 
+NeedleActorSettings needle_actor_settings(const ScenarioSettings& settings, const GuidePlacement* guide,
+                                          const GuideTrajectory& trajectory) {
+  const NeedleScenarioSettings& n = settings.needle;
+  NeedleActorSettings a;
+  a.needle.diameter_mm = n.diameter_mm;
+  a.needle.young_modulus_kpa = n.young_modulus_kpa;
+  a.needle.poisson_ratio = n.poisson_ratio;
+  a.needle.length_mm = n.length_mm;
+  a.needle.element_length_mm = n.element_length_mm;
+  a.needle.bevel_angle_deg = n.bevel_angle_deg;
+  a.kappa_bevel_per_mm = n.kappa_bevel_per_mm;
+  a.shaft_friction_mN_per_mm = n.shaft_friction_mN_per_mm;
+  a.speed_mm_s = n.speed_mm_s;
+  a.start_time_s = n.start_time_s;
+  a.depth_mm = n.depth_mm;
+  a.point_spacing_mm = n.point_spacing_mm;
+  a.sliding_spacing_mm = n.sliding_spacing_mm;
+  a.tube_radius_mm = n.tube_radius_mm;
+  a.bevel_side = n.bevel_side;
+  std::vector<solver::RotationKeyframe> keys;
+  for (const auto& [key, angle] : n.rotation) keys.push_back({key, angle});
+  a.rotation = solver::RotationSchedule(
+      n.rotation_key == "time_s" ? solver::RotationSchedule::Key::time_s : solver::RotationSchedule::Key::depth_mm,
+      keys);
+  if (guide) {
+    const GuideGeometry& g = guide->geometry;
+    const Eigen::Vector3d travel = settings.guide.travel_direction.normalized();
+    a.axis = n.axis.value_or(travel).normalized();
+    const Eigen::Vector3d tip = n.tip_start_mm.value_or(g.tip_centre_mm() - n.along_guide_mm * g.axis +
+                                                        (g.radius_mm - n.inside_guide_mm) * a.axis);
+    a.base_mm = tip - n.length_mm * a.axis;
+    // The needle rides in the guide: the guide's push moves its base (along the needle axis only).
+    const double along = travel.dot(a.axis);
+    PROSTASIM_CHECK(trajectory.max_abs_displacement_mm() == 0.0 || std::abs(std::abs(along) - 1.0) < 1e-9,
+                    InputError,
+                    "needle: with a moving guide the needle axis must be the guide's travel direction "
+                    "(the insertion device moves the base along the needle axis only)");
+    a.carrier_advance_mm = [trajectory, along](double t) { return along * trajectory.displacement_mm(t); };
+  } else {
+    PROSTASIM_CHECK(n.axis && n.tip_start_mm, InputError,
+                    "needle: without the guide, needle.axis and needle.tip_start_mm are required");
+    a.axis = n.axis->normalized();
+    a.base_mm = *n.tip_start_mm - n.length_mm * a.axis;
+  }
+  return a;
+}
+
 SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettings& settings,
                                 const std::vector<MarkerDefinition>& marker_definitions,
                                 const SimulationOptions& options) {
@@ -81,47 +128,7 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   double needle_end_s = 0.0;
   if (settings.needle.enabled) {
     const NeedleScenarioSettings& n = settings.needle;
-    NeedleActorSettings a;
-    a.needle.diameter_mm = n.diameter_mm;
-    a.needle.young_modulus_kpa = n.young_modulus_kpa;
-    a.needle.poisson_ratio = n.poisson_ratio;
-    a.needle.length_mm = n.length_mm;
-    a.needle.element_length_mm = n.element_length_mm;
-    a.needle.bevel_angle_deg = n.bevel_angle_deg;
-    a.kappa_bevel_per_mm = n.kappa_bevel_per_mm;
-    a.shaft_friction_mN_per_mm = n.shaft_friction_mN_per_mm;
-    a.speed_mm_s = n.speed_mm_s;
-    a.start_time_s = n.start_time_s;
-    a.depth_mm = n.depth_mm;
-    a.point_spacing_mm = n.point_spacing_mm;
-    a.sliding_spacing_mm = n.sliding_spacing_mm;
-    a.tube_radius_mm = n.tube_radius_mm;
-    a.bevel_side = n.bevel_side;
-    std::vector<solver::RotationKeyframe> keys;
-    for (const auto& [key, angle] : n.rotation) keys.push_back({key, angle});
-    a.rotation = solver::RotationSchedule(
-        n.rotation_key == "time_s" ? solver::RotationSchedule::Key::time_s : solver::RotationSchedule::Key::depth_mm,
-        keys);
-    if (guide) {
-      const GuideGeometry& g = result.guide.geometry;
-      const Eigen::Vector3d travel = settings.guide.travel_direction.normalized();
-      a.axis = n.axis.value_or(travel).normalized();
-      const Eigen::Vector3d tip = n.tip_start_mm.value_or(g.tip_centre_mm() - n.along_guide_mm * g.axis +
-                                                          (g.radius_mm - n.inside_guide_mm) * a.axis);
-      a.base_mm = tip - n.length_mm * a.axis;
-      // The needle rides in the guide: the guide's push moves its base (along the needle axis only).
-      const double along = travel.dot(a.axis);
-      PROSTASIM_CHECK(trajectory.max_abs_displacement_mm() == 0.0 || std::abs(std::abs(along) - 1.0) < 1e-9,
-                      InputError,
-                      "needle: with a moving guide the needle axis must be the guide's travel direction "
-                      "(the insertion device moves the base along the needle axis only)");
-      a.carrier_advance_mm = [trajectory, along](double t) { return along * trajectory.displacement_mm(t); };
-    } else {
-      PROSTASIM_CHECK(n.axis && n.tip_start_mm, InputError,
-                      "needle: without the guide, needle.axis and needle.tip_start_mm are required");
-      a.axis = n.axis->normalized();
-      a.base_mm = *n.tip_start_mm - n.length_mm * a.axis;
-    }
+    const NeedleActorSettings a = needle_actor_settings(settings, guide ? &result.guide : nullptr, trajectory);
     auto actor = std::make_unique<NeedleActor>(a, model.mesh);
     needle = actor.get();
     needle_end_s = n.start_time_s + (needle->gap_mm() + n.depth_mm) / n.speed_mm_s;

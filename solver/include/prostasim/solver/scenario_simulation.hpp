@@ -8,7 +8,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "prostasim/solver/guide.hpp"
 #include "prostasim/solver/marker_embedding.hpp"
+#include "prostasim/solver/needle_actor.hpp"
 #include "prostasim/solver/scenario_config.hpp"
 #include "prostasim/solver/scenario_model.hpp"
 #include "prostasim/solver/scenario_runner.hpp"
@@ -39,6 +41,13 @@ struct SimulationResult {
   nlohmann::json summary;                 // as written to summary.json
   double total_s = 0.0;
 };
+
+// The needle actor's settings of a scenario (material, insertion, rotation schedule from
+// settings.needle). With the guide the needle starts in it along its travel direction and rides
+// on it (the guide's push moves the base: `trajectory`); without, needle.axis and
+// needle.tip_start_mm are required. InputError otherwise, or for a moving guide off the axis.
+NeedleActorSettings needle_actor_settings(const ScenarioSettings& settings, const GuidePlacement* guide,
+                                          const GuideTrajectory& trajectory);
 
 // InputError on bad input (markers outside the mesh, guide inside tissue, ...).
 SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettings& settings,
