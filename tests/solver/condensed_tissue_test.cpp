@@ -17,6 +17,8 @@
 #include "prostasim/solver/static_solver.hpp"
 #include "prostasim/solver/system_assembler.hpp"
 
+#include "solver_test_meshes.hpp"
+
 using namespace prostasim;
 
 namespace {
@@ -184,27 +186,7 @@ struct NeedleRun {
 
 // A bevel needle 24 mm into a clamped 20 x 20 x 30 mm block (condensed mode, the tube declared).
 NeedleRun insert_needle(bool eager) {
-  static const ScenarioModel model = [] {
-    ScenarioModel m;
-    BoxMeshOptions o;
-    o.origin_mm = {-10.0, -10.0, 0.0};
-    o.size_mm = {20.0, 20.0, 30.0};
-    o.nx = 6;
-    o.ny = 6;
-    o.nz = 8;
-    m.mesh = make_box_tet_mesh(o);
-    Material tissue;
-    tissue.young_modulus_kpa = 30.0;
-    tissue.poisson_ratio = 0.45;
-    m.materials[1] = tissue;
-    for (int n = 0; n < static_cast<int>(m.mesh.nodes.size()); ++n) {
-      const Eigen::Vector3d& x = m.mesh.nodes[n];
-      if (std::abs(std::abs(x.x()) - 10.0) < 1e-9 || std::abs(std::abs(x.y()) - 10.0) < 1e-9 ||
-          std::abs(x.z() - 30.0) < 1e-9)
-        m.fixed_nodes.push_back(n);
-    }
-    return m;
-  }();
+  static const ScenarioModel model = test::clamped_needle_block(10.0, 30.0, 6, 8, "condensed needle block");
   auto body = model.make_body();
   CondensedTissueOptions o;
   o.time_step_s = 1.0;

@@ -18,34 +18,15 @@
 #include "prostasim/solver/insertion_measurements.hpp"
 #include "prostasim/solver/scenario_simulation.hpp"
 
+#include "solver_test_meshes.hpp"
+
 using namespace prostasim;
 namespace fs = std::filesystem;
 
 namespace {
 
 const ScenarioModel& block() {
-  static const ScenarioModel model = [] {
-    ScenarioModel m;
-    BoxMeshOptions o;
-    o.origin_mm = {-15.0, -15.0, 0.0};
-    o.size_mm = {30.0, 30.0, 50.0};
-    o.nx = 9;
-    o.ny = 9;
-    o.nz = 12;
-    m.mesh = make_box_tet_mesh(o);
-    Material tissue;
-    tissue.young_modulus_kpa = 30.0;
-    tissue.poisson_ratio = 0.45;
-    m.materials[1] = tissue;
-    for (int n = 0; n < static_cast<int>(m.mesh.nodes.size()); ++n) {
-      const Eigen::Vector3d& x = m.mesh.nodes[n];
-      if (std::abs(std::abs(x.x()) - 15.0) < 1e-9 || std::abs(std::abs(x.y()) - 15.0) < 1e-9 ||
-          std::abs(x.z() - 50.0) < 1e-9)
-        m.fixed_nodes.push_back(n);
-    }
-    m.source = "insertion diagnosis block";
-    return m;
-  }();
+  static const ScenarioModel model = test::clamped_needle_block(15.0, 50.0, 9, 12, "insertion diagnosis block");
   return model;
 }
 

@@ -2,10 +2,12 @@
 // Test-only helpers: box meshes, their boundary nodes, simple material maps.
 #include <cmath>
 #include <map>
+#include <string>
 #include <vector>
 
 #include "prostasim/solver/box_mesh.hpp"
 #include "prostasim/solver/material.hpp"
+#include "prostasim/solver/scenario_model.hpp"
 
 namespace prostasim::test {
 
@@ -37,6 +39,30 @@ inline Material make_material(double young_kpa, double poisson, double density_k
 inline std::map<int, Material> single_material(int organ, double young_kpa, double poisson,
                                                double density_kg_m3 = 1000.0) {
   return {{organ, make_material(young_kpa, poisson, density_kg_m3)}};
+}
+
+// The needle tests' block: x, y in [-half_width, half_width], z in [0, depth] (mm), one soft
+// organ (id 1, E = 30 kPa, nu = 0.45), clamped on its four sides and the far face z = depth; the
+// needle enters the free face z = 0.
+inline ScenarioModel clamped_needle_block(double half_width_mm, double depth_mm, int n_xy, int n_z,
+                                          const std::string& source) {
+  ScenarioModel m;
+  BoxMeshOptions o;
+  o.origin_mm = {-half_width_mm, -half_width_mm, 0.0};
+  o.size_mm = {2.0 * half_width_mm, 2.0 * half_width_mm, depth_mm};
+  o.nx = n_xy;
+  o.ny = n_xy;
+  o.nz = n_z;
+  m.mesh = make_box_tet_mesh(o);
+  m.materials[1] = make_material(30.0, 0.45);
+  for (int n = 0; n < static_cast<int>(m.mesh.nodes.size()); ++n) {
+    const Eigen::Vector3d& x = m.mesh.nodes[n];
+    if (std::abs(std::abs(x.x()) - half_width_mm) < 1e-9 || std::abs(std::abs(x.y()) - half_width_mm) < 1e-9 ||
+        std::abs(x.z() - depth_mm) < 1e-9)
+      m.fixed_nodes.push_back(n);
+  }
+  m.source = source;
+  return m;
 }
 
 }  // namespace prostasim::test
