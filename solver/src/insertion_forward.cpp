@@ -12,39 +12,28 @@
 #include "prostasim/solver/needle_actor.hpp"
 #include "prostasim/solver/scenario_runner.hpp"
 #include "prostasim/solver/scenario_simulation.hpp"
+#include "prostasim/solver/time_bracket.hpp"
 
 namespace prostasim {
-namespace {
-
-std::pair<std::size_t, double> bracket(const std::vector<double>& times, double t) {
-  PROSTASIM_CHECK(!times.empty(), InternalError, "insertion prediction without samples");
-  if (times.size() == 1 || t <= times.front()) return {0, 0.0};
-  if (t >= times.back()) return {times.size() - 2, 1.0};
-  const auto upper = std::upper_bound(times.begin(), times.end(), t);
-  const std::size_t k = static_cast<std::size_t>(upper - times.begin()) - 1;
-  return {k, (t - times[k]) / (times[k + 1] - times[k])};
-}
-
-}  // namespace
 
 Eigen::Vector3d InsertionPrediction::tip_at(double t) const {
-  const auto [k, w] = bracket(time_s, t);
+  const auto [k, w] = time_bracket(time_s, t);
   return w == 0.0 ? tip_mm[k] : Eigen::Vector3d((1.0 - w) * tip_mm[k] + w * tip_mm[k + 1]);
 }
 
 double InsertionPrediction::depth_at(double t) const {
-  const auto [k, w] = bracket(time_s, t);
+  const auto [k, w] = time_bracket(time_s, t);
   return w == 0.0 ? depth_mm[k] : (1.0 - w) * depth_mm[k] + w * depth_mm[k + 1];
 }
 
 Eigen::Vector3d InsertionPrediction::displacement_at(std::size_t marker, double t) const {
-  const auto [k, w] = bracket(time_s, t);
+  const auto [k, w] = time_bracket(time_s, t);
   if (w == 0.0) return displacement_mm[k][marker];
   return (1.0 - w) * displacement_mm[k][marker] + w * displacement_mm[k + 1][marker];
 }
 
 double InsertionPrediction::axial_force_at(double t) const {
-  const auto [k, w] = bracket(time_s, t);
+  const auto [k, w] = time_bracket(time_s, t);
   return w == 0.0 ? axial_force_mN[k] : (1.0 - w) * axial_force_mN[k] + w * axial_force_mN[k + 1];
 }
 

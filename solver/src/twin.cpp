@@ -9,35 +9,23 @@
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/solver/effect_relaxation.hpp"
 #include "prostasim/solver/scenario_simulation.hpp"
+#include "prostasim/solver/time_bracket.hpp"
 
 namespace prostasim {
-namespace {
-
-// Index k and weight w with time in [t_k, t_{k+1}]: value = (1 - w) v_k + w v_{k+1}.
-std::pair<std::size_t, double> bracket(const std::vector<double>& times, double t) {
-  PROSTASIM_CHECK(!times.empty(), InternalError, "prediction without samples");
-  if (times.size() == 1 || t <= times.front()) return {0, 0.0};
-  if (t >= times.back()) return {times.size() - 2, 1.0};
-  const auto upper = std::upper_bound(times.begin(), times.end(), t);
-  const std::size_t k = static_cast<std::size_t>(upper - times.begin()) - 1;
-  return {k, (t - times[k]) / (times[k + 1] - times[k])};
-}
-
-}  // namespace
 
 Eigen::Vector3d IndentationPrediction::displacement_at(std::size_t marker, double t) const {
-  const auto [k, w] = bracket(time_s, t);
+  const auto [k, w] = time_bracket(time_s, t);
   if (w == 0.0) return displacement_mm[k][marker];
   return (1.0 - w) * displacement_mm[k][marker] + w * displacement_mm[k + 1][marker];
 }
 
 double IndentationPrediction::force_at(double t) const {
-  const auto [k, w] = bracket(time_s, t);
+  const auto [k, w] = time_bracket(time_s, t);
   return w == 0.0 ? force_mN[k] : (1.0 - w) * force_mN[k] + w * force_mN[k + 1];
 }
 
 double IndentationPrediction::depth_at(double t) const {
-  const auto [k, w] = bracket(time_s, t);
+  const auto [k, w] = time_bracket(time_s, t);
   return w == 0.0 ? guide_depth_mm[k] : (1.0 - w) * guide_depth_mm[k] + w * guide_depth_mm[k + 1];
 }
 
