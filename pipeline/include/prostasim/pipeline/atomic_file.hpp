@@ -1,8 +1,11 @@
 #pragma once
 // Outputs are written to a temporary file beside the target and renamed into place on commit,
 // so a failed or interrupted stage never leaves a half-written file that looks finished.
+// Temporaries are named ".NAME.tmp.PID.N[SUFFIX]": the driver removes leftovers of killed stages
+// by that prefix.
 #include <filesystem>
 #include <string>
+#include <string_view>
 
 #include <nlohmann/json.hpp>
 
@@ -10,7 +13,9 @@ namespace prostasim {
 
 class AtomicFile {
  public:
-  explicit AtomicFile(std::filesystem::path target);
+  // kept_suffix ends the temporary's name, for writers that choose the format from the file name
+  // (gmsh: ".msh").
+  explicit AtomicFile(std::filesystem::path target, std::string kept_suffix = "");
   ~AtomicFile();  // removes the temporary file unless commit() ran
   AtomicFile(const AtomicFile&) = delete;
   AtomicFile& operator=(const AtomicFile&) = delete;
@@ -18,7 +23,9 @@ class AtomicFile {
   // Where to write; a hidden name in the target's folder (same file system, so rename is atomic).
   const std::filesystem::path& temp_path() const { return temp_path_; }
   const std::filesystem::path& target() const { return target_; }
-  // Flushes to disk and renames over the target. Throws InternalError when it cannot.
+  // Flushes the temporary to disk (fsync), renames it over the target and syncs the folder.
+  // Throws InternalError naming the target and the system's reason when any step fails; the
+  // temporary is then removed by the destructor.
   void commit();
 
  private:
@@ -27,7 +34,11 @@ class AtomicFile {
   bool committed_ = false;
 };
 
-void write_text_atomic(const std::filesystem::path& target, const std::string& content);
+// Writes bytes to a file with open/write/fsync/close, checking each (a full disk is an error,
+// never a short file). Throws InternalError naming the file and the system's reason.
+void write_file_checked(const std::filesystem::path& path, std::string_view content);
+
+void write_text_atomic(const std::filesystem::path& target, std::string_view content);
 void write_json_atomic(const std::filesystem::path& target, const nlohmann::json& value);
 
 // Reads a whole file; throws InputError naming the file when it is missing or unreadable.
