@@ -19,7 +19,7 @@ function(prostasim_area_tests area library)
 endfunction()
 
 prostasim_area_tests(pipeline prostasim_pipeline)
-prostasim_area_tests(segmentation prostasim_segmentation)
+prostasim_area_tests(segmentation prostasim_segmentation NiftiLib::nifti2)
 prostasim_area_tests(meshing prostasim_meshing)
 prostasim_area_tests(solver prostasim_solver)
 
@@ -43,3 +43,5 @@ foreach(script ${STAGE_TEST_SCRIPTS})
     endif()
   endforeach()
 endforeach()
+
+add_subdirectory(fuzz)

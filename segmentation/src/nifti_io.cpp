@@ -2,7 +2,8 @@
 
 #include <unistd.h>
 
-#include <atomic>
+#include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -13,6 +14,8 @@
 #include <fmt/format.h>
 #include <nifti2_io.h>
 
+#include "captured_stderr.hpp"
+#include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
 namespace prostasim {
@@ -21,14 +24,17 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr std::int64_t nifti1_header_bytes = 348;
+constexpr std::int64_t nifti2_header_bytes = 540;
+// zlib's deflate expands at most 1032-fold (zlib FAQ): a .gz of N bytes holds at most ~1032 N.
+constexpr std::int64_t deflate_max_ratio = 1032;
 
 struct NiftiImageDeleter {
   void operator()(nifti_image* image) const { nifti_image_free(image); }
 };
 using NiftiImagePtr = std::unique_ptr<nifti_image, NiftiImageDeleter>;
 
-// nifticlib prints its own "** ERROR" lines; our InputError messages say the same thing once,
-// naming the file, so silence the library.
+// nifticlib prints its own "** ERROR" lines whatever the debug level; every call into it runs
+// under a CapturedStderr so our InputError says what it said, once, naming the file.
 void quiet_nifticlib() {
   static const bool once = [] {
     nifti_set_debug_level(0);
@@ -41,18 +47,44 @@ void quiet_nifticlib() {
   throw InputError(fmt::format("{}: {}", path.string(), problem));
 }
 
+std::string nifticlib_said(detail::CapturedStderr& captured) {
+  const std::string text = captured.text();
+  return text.empty() ? "" : fmt::format(" (nifticlib: {})", text);
+}
+
 bool has_gzip_extension(const fs::path& path) {
   const std::string name = path.filename().string();
   return name.size() > 3 && name.compare(name.size() - 3, 3, ".gz") == 0;
 }
 
-// dim[0..7] from either header version, as int64.
+// What we check before nifticlib sees the file, in nifticlib's own reading of the header.
 struct RawHeader {
   int version = 0;
   std::array<std::int64_t, 8> dim{};
   int datatype = 0;
   int intent_code = 0;
+  double vox_offset = 0.0;
+  bool single_file = true;  // "n+1" / "n+2" (voxels after the header) rather than a .hdr/.img pair
 };
+
+std::uint32_t byte_swapped(std::uint32_t v) { return __builtin_bswap32(v); }
+
+// The header bytes as stored (up to a NIfTI-2 header), read through znzlib so .gz works too.
+std::string read_header_bytes(const fs::path& path, bool compressed) {
+  detail::CapturedStderr captured;
+  znzFile file = znzopen(path.c_str(), "rb", compressed ? 1 : 0);
+  if (znz_isnull(file)) refuse(path, "cannot open the file" + nifticlib_said(captured));
+  std::string bytes(static_cast<std::size_t>(nifti2_header_bytes), '\0');
+  std::size_t got = 0;
+  while (got < bytes.size()) {
+    const std::size_t n = znzread(&bytes[got], 1, bytes.size() - got, file);
+    if (n == 0) break;
+    got += n;
+  }
+  znzclose(file);
+  bytes.resize(got);
+  return bytes;
+}
 
 RawHeader read_raw_header(const fs::path& path) {
   quiet_nifticlib();
@@ -60,56 +92,92 @@ RawHeader read_raw_header(const fs::path& path) {
   if (!fs::exists(path, ec)) refuse(path, "file not found");
   if (fs::is_directory(path, ec)) refuse(path, "is a folder, not a NIfTI file");
   const bool compressed = has_gzip_extension(path);
-  if (!compressed) {
-    const auto size = static_cast<std::int64_t>(fs::file_size(path, ec));
-    if (!ec && size < nifti1_header_bytes) {
-      refuse(path, fmt::format("truncated or not NIfTI: {} bytes, shorter than a NIfTI-1 header "
-                               "({} bytes)",
-                               size, nifti1_header_bytes));
+  const std::string bytes = read_header_bytes(path, compressed);
+  const std::string where = compressed ? " (after decompression)" : "";
+  if (bytes.size() < 4) {
+    refuse(path, fmt::format("truncated or not NIfTI: {} bytes{}, shorter than a NIfTI-1 header "
+                             "({} bytes)",
+                             bytes.size(), where, nifti1_header_bytes));
+  }
+  std::uint32_t stored_size = 0;
+  std::memcpy(&stored_size, bytes.data(), 4);
+  // nifticlib tells NIfTI-1 from NIfTI-2 by sizeof_hdr in either byte order.
+  int version = 0;
+  bool size_swapped = false;
+  for (const auto& [bytes_of_version, v] :
+       {std::pair<std::int64_t, int>{nifti1_header_bytes, 1}, {nifti2_header_bytes, 2}}) {
+    if (stored_size == bytes_of_version) version = v;
+    if (byte_swapped(stored_size) == bytes_of_version) {
+      version = v;
+      size_swapped = true;
     }
   }
-  int version = -1;
-  // check = 0: nifticlib's check runs before byte-swapping and complains on stderr about valid
-  // big-endian files; nifti_image_read validates the header fully right after this.
-  void* header = nifti_read_header(path.c_str(), &version, 0);
-  if (header == nullptr) {
-    refuse(path, compressed ? "not a NIfTI-1/NIfTI-2 file (bad magic or size field), or its "
-                              "compressed header is truncated"
-                            : "not a NIfTI-1/NIfTI-2 file (bad magic or header size field)");
+  if (version == 0) {
+    refuse(path, fmt::format("not a NIfTI-1/NIfTI-2 file: its header size field is {} (NIfTI-1 "
+                             "has 348, NIfTI-2 540)",
+                             static_cast<std::int32_t>(stored_size)));
   }
-  // The header's byte order is told by dim[0] lying outside 1..7; nifti_read_header leaves the
-  // header as stored, so swap it here (nifti_image_read swaps on its own).
-  auto dim0_is_native = [&] {
-    const std::int64_t dim0 = version == 2 ? static_cast<const nifti_2_header*>(header)->dim[0]
-                                           : static_cast<const nifti_1_header*>(header)->dim[0];
-    return dim0 >= 1 && dim0 <= 7;
+  const std::int64_t needed = version == 2 ? nifti2_header_bytes : nifti1_header_bytes;
+  if (static_cast<std::int64_t>(bytes.size()) < needed) {
+    refuse(path, fmt::format("truncated: a NIfTI-{} header is {} bytes, the file has only {}{}",
+                             version, needed, bytes.size(), where));
+  }
+  // Byte order. nifticlib 3.0.1 decides it from dim[0] for NIfTI-1 but from sizeof_hdr for
+  // NIfTI-2, and trusts the result (a crafted NIfTI-2 header with the other order in dim[0] makes
+  // it write past a stack array). A genuine header has both in one order: a header whose two
+  // disagree is refused, so every reading of it is the one checked here.
+  std::string header_copy = bytes.substr(0, static_cast<std::size_t>(needed));
+  void* header = header_copy.data();
+  auto dim0_of = [&]() -> std::int64_t {
+    if (version == 2) return static_cast<const nifti_2_header*>(header)->dim[0];
+    return static_cast<const nifti_1_header*>(header)->dim[0];
   };
-  if ((version == 1 || version == 2) && !dim0_is_native()) swap_nifti_header(header, version);
+  auto plausible_dim0 = [](std::int64_t d) { return d >= 1 && d <= 7; };
+  const std::int64_t stored_dim0 = dim0_of();
+  const std::int64_t swapped_dim0 =
+      version == 2 ? static_cast<std::int64_t>(__builtin_bswap64(static_cast<std::uint64_t>(stored_dim0)))
+                   : static_cast<std::int16_t>(__builtin_bswap16(static_cast<std::uint16_t>(stored_dim0)));
+  if (size_swapped) swap_nifti_header(header, version);
+  if (!plausible_dim0(dim0_of())) {
+    if (plausible_dim0(size_swapped ? stored_dim0 : swapped_dim0)) {
+      refuse(path, fmt::format("damaged header: its byte order is inconsistent (sizeof_hdr is "
+                               "stored {}, dim[0] in the other order)",
+                               size_swapped ? "byte-swapped" : "in this machine's order"));
+    }
+    refuse(path, fmt::format("dim[0] = {} is not in 1..7", dim0_of()));
+  }
   RawHeader raw;
   raw.version = version;
-  auto magic_is = [&](const char* magic, const char* pair_magic) {
+  auto magic_is = [&](const char* magic) {
     const char* stored = version == 2 ? static_cast<const nifti_2_header*>(header)->magic
                                       : static_cast<const nifti_1_header*>(header)->magic;
-    return std::strncmp(stored, magic, 4) == 0 || std::strncmp(stored, pair_magic, 4) == 0;
+    return std::strncmp(stored, magic, 4) == 0;
   };
-  if ((version == 1 && !magic_is("n+1", "ni1")) || (version == 2 && !magic_is("n+2", "ni2"))) {
-    version = 0;  // ANALYZE 7.5 shares NIfTI-1's header size but has no magic
+  const bool single = version == 2 ? magic_is("n+2") : magic_is("n+1");
+  const bool pair = version == 2 ? magic_is("ni2") : magic_is("ni1");
+  if (!single && !pair) {
+    refuse(path, version == 1 ? "not a NIfTI-1/NIfTI-2 file (no NIfTI magic: ANALYZE 7.5 or "
+                                "another format, without a world frame)"
+                              : "not a NIfTI-2 file (its header size says NIfTI-2 but the magic "
+                                "is not \"n+2\" or \"ni2\")");
   }
+  raw.single_file = single;
   if (version == 1) {
     const auto* h = static_cast<const nifti_1_header*>(header);
     for (int d = 0; d < 8; ++d) raw.dim[d] = h->dim[d];
     raw.datatype = h->datatype;
     raw.intent_code = h->intent_code;
-  } else if (version == 2) {
+    raw.vox_offset = h->vox_offset;
+  } else {
     const auto* h = static_cast<const nifti_2_header*>(header);
     for (int d = 0; d < 8; ++d) raw.dim[d] = h->dim[d];
     raw.datatype = h->datatype;
     raw.intent_code = h->intent_code;
+    raw.vox_offset = static_cast<double>(h->vox_offset);
   }
-  std::free(header);
-  if (version != 1 && version != 2) {
-    refuse(path, "not a NIfTI-1/NIfTI-2 file (no NIfTI magic: ANALYZE 7.5 or another format, "
-                 "without a world frame)");
+  // nifticlib turns vox_offset into an integer byte offset: a NaN or huge one is not a file.
+  if (!(std::isfinite(raw.vox_offset) && raw.vox_offset >= 0.0 && raw.vox_offset < 0x1p50)) {
+    refuse(path, fmt::format("vox_offset = {} is not a byte offset in a file", raw.vox_offset));
   }
   return raw;
 }
@@ -174,9 +242,43 @@ double millimetres_per_unit(int xyz_units) {
   }
 }
 
-ImageGeometry geometry_from(const fs::path& path, const nifti_image& nim, std::string& source) {
+// A voxel edge outside 1 µm .. 1 m, or a voxel corner beyond 100 m from the origin, is no scan
+// of a body: it is a damaged or crafted header (such a frame gives infinite volumes downstream).
+constexpr double min_voxel_size_mm = 1e-3;
+constexpr double max_voxel_size_mm = 1e3;
+constexpr double max_world_coordinate_mm = 1e5;
+
+void check_plausible_frame(const fs::path& path, const ImageGeometry& geometry,
+                           const std::string& source) {
+  for (int a = 0; a < 3; ++a) {
+    const double size = geometry.spacing_mm[a];
+    if (!(size >= min_voxel_size_mm && size <= max_voxel_size_mm)) {
+      refuse(path, fmt::format("the {} gives a voxel size of {:g} mm along axis {}, outside "
+                               "{:g}..{:g} mm: a damaged header, not a scan",
+                               source, size, a + 1, min_voxel_size_mm, max_voxel_size_mm));
+    }
+  }
+  for (int corner = 0; corner < 8; ++corner) {
+    Eigen::Vector4d index(0, 0, 0, 1);
+    for (int a = 0; a < 3; ++a)
+      if (corner & (1 << a)) index[a] = static_cast<double>(geometry.dims[a]);
+    const Eigen::Vector3d world = (geometry.voxel_to_world * index).head<3>();
+    if (!(world.array().abs() <= max_world_coordinate_mm).all()) {
+      refuse(path, fmt::format("the {} puts a corner of the image at ({:g}, {:g}, {:g}) mm, "
+                               "beyond {:g} mm from the origin: a damaged header, not a scan",
+                               source, world[0], world[1], world[2], max_world_coordinate_mm));
+    }
+  }
+  if (!std::isfinite(geometry.voxel_volume_mm3()) || !(geometry.voxel_volume_mm3() > 0.0)) {
+    refuse(path, fmt::format("the {} gives a voxel volume of {:g} mm^3", source,
+                             geometry.voxel_volume_mm3()));
+  }
+}
+
+ImageGeometry geometry_from(const fs::path& path, const nifti_image& nim,
+                            const std::array<std::int64_t, 7>& dims, std::string& source) {
   ImageGeometry geometry;
-  geometry.dims = {nim.nx, nim.ny, nim.nz};
+  geometry.dims = {dims[0], dims[1], dims[2]};
   Eigen::Matrix4d affine = Eigen::Matrix4d::Identity();
   if (nim.sform_code > 0) {
     affine = to_eigen(nim.sto_xyz);
@@ -198,11 +300,13 @@ ImageGeometry geometry_from(const fs::path& path, const nifti_image& nim, std::s
   const double scale = millimetres_per_unit(nim.xyz_units);
   affine.topRows<3>() *= scale;
   const Eigen::Matrix3d linear = affine.topLeftCorner<3, 3>();
-  if (!affine.allFinite() || !(std::abs(linear.determinant()) > 0.0)) {
+  const double determinant = linear.determinant();
+  if (!affine.allFinite() || !std::isfinite(determinant) || !(std::abs(determinant) > 0.0)) {
     refuse(path, fmt::format("the {} voxel-to-world matrix is singular or not finite", source));
   }
   geometry.voxel_to_world = affine;
   for (int a = 0; a < 3; ++a) geometry.spacing_mm[a] = linear.col(a).norm();
+  check_plausible_frame(path, geometry, source);
   return geometry;
 }
 
@@ -210,8 +314,12 @@ NiftiImagePtr open_validated(const fs::path& path, const NiftiReadLimits& limits
                              NiftiHeaderInfo& info) {
   const RawHeader raw = read_raw_header(path);
   validate_dimensions(path, raw, limits);
-  NiftiImagePtr nim(nifti_image_read(path.c_str(), 0));
-  if (!nim) refuse(path, "nifticlib cannot read the header");
+  NiftiImagePtr nim;
+  {
+    detail::CapturedStderr captured;
+    nim.reset(nifti_image_read(path.c_str(), 0));
+    if (!nim) refuse(path, "nifticlib cannot read the header" + nifticlib_said(captured));
+  }
   if (nifti_looks_like_cifti(nim.get())) refuse(path, "is a CIFTI file, not a 3-D volume");
   for (int e = 0; e < nim->num_ext; ++e) {
     if (nim->ext_list[e].ecode == NIFTI_ECODE_CIFTI) {
@@ -224,18 +332,71 @@ NiftiImagePtr open_validated(const fs::path& path, const NiftiReadLimits& limits
   info.datatype_name = type_name ? type_name : "unknown";
   if (info.datatype_name.rfind("NIFTI_TYPE_", 0) == 0) info.datatype_name.erase(0, 11);
   info.ndim = static_cast<int>(raw.dim[0]);
+  // The standard ignores dim[i] beyond dim[0] (nifticlib passes them on, even 0): they are 1.
   for (int d = 1; d <= 7; ++d) info.dims[d - 1] = d <= raw.dim[0] ? raw.dim[d] : 1;
   info.sform_code = nim->sform_code;
   info.qform_code = nim->qform_code;
   info.intent_code = nim->intent_code;
-  info.geometry = geometry_from(path, *nim, info.frame_source);
+  info.geometry = geometry_from(path, *nim, info.dims, info.frame_source);
   return nim;
 }
 
 void require_single_volume(const fs::path& path, const NiftiHeaderInfo& info) {
+  if (info.ndim < 3) {
+    refuse(path, fmt::format("is a {}-D image (dim[0] = {}, {} x {}); a label map or image must "
+                             "be a 3-D volume",
+                             info.ndim, info.ndim, info.dims[0], info.dims[1]));
+  }
   if (info.dims[3] > 1) {
     refuse(path, fmt::format("is 4-D with {} volumes; a label map or image must be one 3-D volume",
                              info.dims[3]));
+  }
+}
+
+bool is_supported_datatype(int datatype) {
+  switch (datatype) {
+    case DT_INT8: case DT_UINT8: case DT_INT16: case DT_UINT16: case DT_INT32: case DT_UINT32:
+    case DT_INT64: case DT_UINT64: case DT_FLOAT32: case DT_FLOAT64: return true;
+    default: return false;
+  }
+}
+
+void require_supported_datatype(const fs::path& path, int datatype) {
+  if (is_supported_datatype(datatype)) return;
+  const char* name = nifti_datatype_to_string(datatype);
+  refuse(path, fmt::format("unsupported voxel datatype {} ({})", name ? name : "unknown", datatype));
+}
+
+// Before any voxel is allocated: the file must be able to hold what the header declares. A plain
+// file is measured; a .gz of N bytes cannot expand beyond deflate's 1032-fold (so a 97-byte file
+// declaring 512^3 voxels is refused at once instead of after gigabytes of allocation).
+void require_file_can_hold_voxels(const fs::path& path, const nifti_image& nim) {
+  if (nim.iname == nullptr) refuse(path, "nifticlib found no voxel data file");
+  std::error_code ec;
+  const auto size = static_cast<std::int64_t>(fs::file_size(nim.iname, ec));
+  if (ec) refuse(path, fmt::format("cannot open the voxel data file {}", nim.iname));
+  std::int64_t needed = 0;
+  if (__builtin_mul_overflow(static_cast<std::int64_t>(nim.nvox),
+                             static_cast<std::int64_t>(nim.nbyper), &needed) ||
+      __builtin_add_overflow(needed, static_cast<std::int64_t>(nim.iname_offset), &needed)) {
+    refuse(path, "the voxel data size overflows 64-bit integers");
+  }
+  if (!nifti_is_gzfile(nim.iname)) {
+    if (size < needed) {
+      refuse(path, fmt::format("truncated: {} bytes of header and voxels expected, {} found", needed,
+                               size));
+    }
+    return;
+  }
+  constexpr std::int64_t gzip_framing_bytes = 64;
+  if (size > (std::numeric_limits<std::int64_t>::max() - gzip_framing_bytes) / deflate_max_ratio)
+    return;
+  const std::int64_t most = deflate_max_ratio * size + gzip_framing_bytes;
+  if (needed > most) {
+    refuse(path, fmt::format("truncated: the header declares {} bytes of header and voxels, but a "
+                             ".gz file of {} bytes holds at most {} (deflate expands at most "
+                             "{}-fold)",
+                             needed, size, most, deflate_max_ratio));
   }
 }
 
@@ -246,12 +407,17 @@ void load_float_voxels_as_stored(const fs::path& path, nifti_image& nim) {
   void* data = std::malloc(bytes);  // nifti_image_free releases it with free()
   if (data == nullptr) refuse(path, fmt::format("cannot allocate {} bytes", bytes));
   nim.data = data;
+  detail::CapturedStderr captured;
   znzFile file = znzopen(nim.iname, "rb", nifti_is_gzfile(nim.iname));
   if (znz_isnull(file)) refuse(path, fmt::format("cannot open the voxel data file {}", nim.iname));
   std::size_t read = 0;
   // gzseek returns the new offset, fseek 0: both are non-negative on success.
   if (znzseek(file, static_cast<znz_off_t>(nim.iname_offset), SEEK_SET) >= 0) {
-    read = znzread(data, 1, bytes, file);
+    while (read < bytes) {
+      const std::size_t n = znzread(static_cast<char*>(data) + read, 1, bytes - read, file);
+      if (n == 0) break;
+      read += n;
+    }
   }
   znzclose(file);
   if (read < bytes) {
@@ -264,22 +430,15 @@ void load_float_voxels_as_stored(const fs::path& path, nifti_image& nim) {
 
 // Loads the voxels, refusing truncated data with the sizes involved.
 void load_voxels(const fs::path& path, nifti_image& nim) {
-  if (nim.iname != nullptr && !nifti_is_gzfile(nim.iname)) {
-    std::error_code ec;
-    const auto size = static_cast<std::int64_t>(fs::file_size(nim.iname, ec));
-    if (ec) refuse(path, fmt::format("cannot open the voxel data file {}", nim.iname));
-    const std::int64_t needed = nim.iname_offset + nim.nvox * nim.nbyper;
-    if (size < needed) {
-      refuse(path, fmt::format("truncated: {} bytes of header and voxels expected, {} found", needed,
-                               size));
-    }
-  }
+  require_supported_datatype(path, nim.datatype);
+  require_file_can_hold_voxels(path, nim);
   if (nim.datatype == DT_FLOAT32 || nim.datatype == DT_FLOAT64) {
     load_float_voxels_as_stored(path, nim);
     return;
   }
+  detail::CapturedStderr captured;
   if (nifti_image_load(&nim) != 0 || nim.data == nullptr) {
-    refuse(path, "truncated or unreadable voxel data");
+    refuse(path, "truncated or unreadable voxel data" + nifticlib_said(captured));
   }
 }
 
@@ -348,6 +507,11 @@ void convert_intensities(const fs::path& path, const nifti_image& nim, const Sca
     if (!std::isfinite(value)) {
       refuse(path, fmt::format("non-finite intensity {} at voxel {}", value, v));
     }
+    // Checked before the cast: a double beyond FLT_MAX would become an infinite float.
+    if (std::abs(value) > static_cast<double>(std::numeric_limits<float>::max())) {
+      refuse(path, fmt::format("intensity {:g} at voxel {} exceeds the float32 range (+/-{:g})",
+                               value, v, static_cast<double>(std::numeric_limits<float>::max())));
+    }
     out[v] = static_cast<float>(value);
   }
 }
@@ -371,14 +535,6 @@ void dispatch_datatype(const fs::path& path, int datatype, bool allow_float, Vis
   refuse(path, fmt::format("unsupported voxel datatype {} ({})", name ? name : "unknown", datatype));
 }
 
-fs::path temp_path_with_same_extension(const fs::path& target) {
-  // nifticlib decides compression and format from the name: keep ".nii" / ".nii.gz" at the end.
-  static std::atomic<unsigned> counter{0};
-  const std::string name = fmt::format(".tmp.{}.{}.{}", static_cast<long>(::getpid()), counter++,
-                                       target.filename().string());
-  return target.parent_path() / name;
-}
-
 void check_writable_name(const fs::path& path) {
   const std::string name = path.filename().string();
   auto ends_with = [&](const std::string& suffix) {
@@ -389,29 +545,59 @@ void check_writable_name(const fs::path& path) {
                   fmt::format("{}: output NIfTI names must end in .nii or .nii.gz", path.string()));
 }
 
-// Debian 12's nifticlib treats every type but NIFTI1_1 as a header/image pair, so for a ".nii"
-// NIfTI-2 it writes the voxels over the header it has just written. Here nifticlib still builds
-// the NIfTI-2 header (nifti_convert_nim2n2hdr) and znzlib compresses; we only put header, the
-// empty extension flag and the voxels one after the other, as the single-file layout defines.
-void write_single_file_nifti2(const fs::path& temp, nifti_image& nim) {
-  nim.nifti_type = NIFTI_FTYPE_NIFTI2_1;
-  nim.iname_offset = static_cast<int64_t>(sizeof(nifti_2_header)) + 4;  // 544 + extender
-  nifti_2_header header{};
-  PROSTASIM_CHECK(nifti_convert_nim2n2hdr(&nim, &header) == 0, InternalError,
-                  fmt::format("nifticlib cannot build a NIfTI-2 header for {}", temp.string()));
-  // nifti_convert_nim2n2hdr leaves the magic's last four bytes zero; the standard wants them.
-  std::memcpy(header.magic, "n+2\0\r\n\032\n", 8);
-  znzFile file = znzopen(temp.c_str(), "wb", nifti_is_gzfile(temp.c_str()));
-  PROSTASIM_CHECK(!znz_isnull(file), InternalError,
-                  fmt::format("cannot open {} for writing", temp.string()));
+// The single-file layout (header, the 4-byte extension flag, voxels) written through znzlib with
+// every write and the close checked: nifti_image_write reports neither, so on a full disk it left
+// a truncated .nii.gz under its final name. nifticlib still builds the header
+// (nifti_convert_nim2n1hdr / nim2n2hdr) and znzlib compresses. (Debian 12's nifticlib also treats
+// every type but NIFTI1_1 as a header/image pair, so it cannot write a single-file NIfTI-2.)
+void write_single_file_nifti(const fs::path& temp, bool compressed, nifti_image& nim,
+                             NiftiVersion version) {
+  nifti_1_header header1{};
+  nifti_2_header header2{};
+  const void* header = nullptr;
+  std::size_t header_bytes = 0;
+  if (version == NiftiVersion::nifti1) {
+    nim.nifti_type = NIFTI_FTYPE_NIFTI1_1;
+    nim.iname_offset = static_cast<int64_t>(sizeof(nifti_1_header)) + 4;  // 348 + extender
+    PROSTASIM_CHECK(nifti_convert_nim2n1hdr(&nim, &header1) == 0, InternalError,
+                    fmt::format("nifticlib cannot build a NIfTI-1 header for {}", temp.string()));
+    header = &header1;
+    header_bytes = sizeof(header1);
+  } else {
+    nim.nifti_type = NIFTI_FTYPE_NIFTI2_1;
+    nim.iname_offset = static_cast<int64_t>(sizeof(nifti_2_header)) + 4;  // 540 + extender
+    PROSTASIM_CHECK(nifti_convert_nim2n2hdr(&nim, &header2) == 0, InternalError,
+                    fmt::format("nifticlib cannot build a NIfTI-2 header for {}", temp.string()));
+    // nifti_convert_nim2n2hdr leaves the magic's last four bytes zero; the standard wants them.
+    std::memcpy(header2.magic, "n+2\0\r\n\032\n", 8);
+    header = &header2;
+    header_bytes = sizeof(header2);
+  }
+  detail::CapturedStderr captured;
+  znzFile file = znzopen(temp.c_str(), "wb", compressed ? 1 : 0);
+  if (znz_isnull(file)) {
+    throw InternalError(fmt::format("cannot create {}: {}{}", temp.string(), std::strerror(errno),
+                                    nifticlib_said(captured)));
+  }
   const char extender[4] = {0, 0, 0, 0};
   const std::size_t data_bytes = static_cast<std::size_t>(nim.nvox) * nim.nbyper;
-  const bool ok = znzwrite(&header, 1, sizeof(header), file) == sizeof(header) &&
-                  znzwrite(extender, 1, 4, file) == 4 &&
-                  znzwrite(nim.data, 1, data_bytes, file) == data_bytes;
+  errno = 0;
+  bool ok = znzwrite(header, 1, header_bytes, file) == header_bytes &&
+            znzwrite(extender, 1, 4, file) == 4;
+  // Large volumes in slices: znzwrite's gzwrite takes an unsigned int length.
+  constexpr std::size_t chunk = std::size_t{1} << 26;
+  for (std::size_t done = 0; ok && done < data_bytes; done += chunk) {
+    const std::size_t n = std::min(chunk, data_bytes - done);
+    ok = znzwrite(static_cast<const char*>(nim.data) + done, 1, n, file) == n;
+  }
+  const int write_errno = errno;
   const int closed = znzclose(file);
-  PROSTASIM_CHECK(ok && closed == 0, InternalError,
-                  fmt::format("cannot write {}", temp.string()));
+  const int close_errno = errno;
+  if (!ok || closed != 0) {
+    const int reason = !ok ? write_errno : close_errno;
+    throw InternalError(fmt::format("cannot write {}: {}", temp.string(),
+                                    reason != 0 ? std::strerror(reason) : "short write"));
+  }
 }
 
 void write_nifti(const fs::path& path, const ImageGeometry& geometry, int datatype,
@@ -447,32 +633,11 @@ void write_nifti(const fs::path& path, const ImageGeometry& geometry, int dataty
   nim->qto_ijk = to_nifti(to_eigen(nim->qto_xyz).inverse());
   std::snprintf(nim->descrip, sizeof(nim->descrip), "ProstaSim");
 
-  std::error_code ec;
-  if (path.has_parent_path()) fs::create_directories(path.parent_path(), ec);
-  const fs::path temp = temp_path_with_same_extension(path);
-  struct TempGuard {
-    fs::path path;
-    bool keep = false;
-    ~TempGuard() {
-      std::error_code ignored;
-      if (!keep) fs::remove(path, ignored);
-    }
-  } guard{temp};
-  nim->nifti_type = NIFTI_FTYPE_NIFTI1_1;
-  PROSTASIM_CHECK(nifti_set_filenames(nim.get(), temp.c_str(), 0, 1) == 0, InternalError,
-                  fmt::format("nifticlib refuses the file name {}", temp.string()));
-  if (version == NiftiVersion::nifti1) {
-    nifti_image_write(nim.get());
-  } else {
-    write_single_file_nifti2(temp, *nim);
-  }
-  const auto written = fs::file_size(temp, ec);
-  PROSTASIM_CHECK(!ec && written > 0, InternalError,
-                  fmt::format("cannot write {} (nifticlib wrote nothing)", temp.string()));
-  fs::rename(temp, path, ec);
-  PROSTASIM_CHECK(!ec, InternalError,
-                  fmt::format("cannot move {} into place: {}", path.string(), ec.message()));
-  guard.keep = true;
+  AtomicFile file(path);
+  const std::string name = path.filename().string();
+  const bool compressed = name.size() > 3 && name.compare(name.size() - 3, 3, ".gz") == 0;
+  write_single_file_nifti(file.temp_path(), compressed, *nim, version);
+  file.commit();
 }
 
 }  // namespace
@@ -489,8 +654,8 @@ LabelImage read_label_image(const fs::path& path, const NiftiReadLimits& limits)
   require_single_volume(path, info);
   LabelImage image;
   image.geometry = info.geometry;
-  image.voxels.resize(static_cast<std::size_t>(info.geometry.voxel_count()));
   load_voxels(path, *nim);
+  image.voxels.resize(static_cast<std::size_t>(info.geometry.voxel_count()));
   const Scaling scaling = scaling_of(*nim);
   dispatch_datatype(path, nim->datatype, true, [&](auto tag) {
     convert_labels<decltype(tag)>(path, *nim, scaling, image.voxels);
@@ -504,8 +669,8 @@ IntensityImage read_intensity_image(const fs::path& path, const NiftiReadLimits&
   require_single_volume(path, info);
   IntensityImage image;
   image.geometry = info.geometry;
-  image.voxels.resize(static_cast<std::size_t>(info.geometry.voxel_count()));
   load_voxels(path, *nim);
+  image.voxels.resize(static_cast<std::size_t>(info.geometry.voxel_count()));
   const Scaling scaling = scaling_of(*nim);
   dispatch_datatype(path, nim->datatype, true, [&](auto tag) {
     convert_intensities<decltype(tag)>(path, *nim, scaling, image.voxels);

@@ -1,0 +1,230 @@
+// Crafted NIfTI headers an attacker or a broken converter produces: each must be refused with an
+// InputError naming the file and the problem (never a crash, an infinite frame or gigabytes of
+// allocation). The headers are built here with nifticlib's own structs, byte-swapped by hand
+// where a test needs an inconsistent byte order.
+#include <gtest/gtest.h>
+
+#include <nifti2_io.h>
+
+#include <cfloat>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "peer_support.hpp"
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/segmentation/nifti_io.hpp"
+
+namespace prostasim {
+namespace {
+namespace fs = std::filesystem;
+
+template <typename Callable>
+std::string input_error_message(Callable&& call) {
+  try {
+    call();
+  } catch (const InputError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    return std::string("WRONG EXCEPTION TYPE: ") + e.what();
+  }
+  return "NO EXCEPTION";
+}
+
+nifti_2_header nifti2_header(std::int64_t nx, std::int64_t ny, std::int64_t nz, short datatype,
+                             short bitpix) {
+  nifti_2_header h{};
+  h.sizeof_hdr = 540;
+  std::memcpy(h.magic, "n+2\0\r\n\032\n", 8);
+  h.datatype = datatype;
+  h.bitpix = bitpix;
+  h.dim[0] = 3;
+  h.dim[1] = nx;
+  h.dim[2] = ny;
+  h.dim[3] = nz;
+  for (int d = 4; d < 8; ++d) h.dim[d] = 1;
+  for (int d = 0; d < 8; ++d) h.pixdim[d] = 1.0;
+  h.vox_offset = 544;
+  h.scl_slope = 1.0;
+  h.xyzt_units = NIFTI_UNITS_MM;
+  return h;
+}
+
+nifti_1_header nifti1_header(short nx, short ny, short nz, short datatype, short bitpix) {
+  nifti_1_header h{};
+  h.sizeof_hdr = 348;
+  std::memcpy(h.magic, "n+1\0", 4);
+  h.datatype = datatype;
+  h.bitpix = bitpix;
+  h.dim[0] = 3;
+  h.dim[1] = nx;
+  h.dim[2] = ny;
+  h.dim[3] = nz;
+  for (int d = 4; d < 8; ++d) h.dim[d] = 1;
+  for (int d = 0; d < 8; ++d) h.pixdim[d] = 1.0f;
+  h.vox_offset = 352.0f;
+  h.scl_slope = 1.0f;
+  h.xyzt_units = NIFTI_UNITS_MM;
+  return h;
+}
+
+// Header, the 4-byte extension flag, then the voxel bytes; gzip-compressed for ".gz" names.
+template <typename Header>
+void write_crafted(const fs::path& path, const Header& header, const std::string& voxels) {
+  std::string bytes(reinterpret_cast<const char*>(&header), sizeof(Header));
+  bytes.append(4, '\0');
+  bytes += voxels;
+  const std::string name = path.filename().string();
+  const bool gz = name.size() > 3 && name.compare(name.size() - 3, 3, ".gz") == 0;
+  znzFile file = znzopen(path.c_str(), "wb", gz ? 1 : 0);
+  ASSERT_FALSE(znz_isnull(file));
+  ASSERT_EQ(znzwrite(bytes.data(), 1, bytes.size(), file), bytes.size());
+  ASSERT_EQ(znzclose(file), 0);
+}
+
+std::string zero_voxels(std::size_t bytes) { return std::string(bytes, '\0'); }
+
+class CraftedNifti : public ::testing::Test {
+ protected:
+  testing::ScratchDir scratch_{"nifti_hostile"};
+  fs::path file(const std::string& name) const { return scratch_.path() / name; }
+};
+
+TEST_F(CraftedNifti, ConsistentBigEndianNifti2IsRead) {
+  // The control: a header wholly in the other byte order is a valid file.
+  nifti_2_header h = nifti2_header(4, 3, 2, DT_INT16, 16);
+  swap_nifti_header(&h, 2);
+  std::string voxels(24 * 2, '\0');
+  voxels[1] = 5;  // big-endian int16 5 at voxel 0
+  write_crafted(file("big_endian.nii"), h, voxels);
+  const LabelImage image = read_label_image(file("big_endian.nii"));
+  EXPECT_EQ(image.geometry.dims, (std::array<std::int64_t, 3>{4, 3, 2}));
+  EXPECT_EQ(image.voxels[0], 5);
+}
+
+TEST_F(CraftedNifti, Nifti2WhoseSizeFieldAloneHasTheOtherByteOrderIsRefused) {
+  // nifticlib decides a NIfTI-2 header's byte order from sizeof_hdr and then trusts dim[0]: both
+  // of these crashed every reader with SIGSEGV before our checks followed its reading.
+  nifti_2_header swapped_but_size = nifti2_header(4, 3, 2, DT_INT16, 16);
+  swap_nifti_header(&swapped_but_size, 2);
+  swapped_but_size.sizeof_hdr = 540;
+  write_crafted(file("big_endian_but_size.nii"), swapped_but_size, zero_voxels(48));
+  nifti_2_header only_size = nifti2_header(4, 3, 2, DT_INT16, 16);
+  nifti_swap_4bytes(1, &only_size.sizeof_hdr);
+  write_crafted(file("only_size_swapped.nii"), only_size, zero_voxels(48));
+  for (const char* name : {"big_endian_but_size.nii", "only_size_swapped.nii"}) {
+    SCOPED_TRACE(name);
+    const std::string message = input_error_message([&] { read_label_image(file(name)); });
+    EXPECT_NE(message.find(file(name).string()), std::string::npos) << message;
+    EXPECT_NE(message.find("byte order is inconsistent"), std::string::npos) << message;
+    EXPECT_NE(input_error_message([&] { read_nifti_header(file(name)); }), "NO EXCEPTION");
+  }
+}
+
+TEST_F(CraftedNifti, HugeFiniteAffineIsRefused) {
+  nifti_2_header h = nifti2_header(4, 3, 2, DT_UINT8, 8);
+  h.sform_code = NIFTI_XFORM_SCANNER_ANAT;
+  h.srow_x[0] = 1e200;
+  h.srow_y[1] = 1.0;
+  h.srow_z[2] = 1.0;
+  write_crafted(file("srow_1e200.nii"), h, zero_voxels(24));
+  nifti_1_header h1 = nifti1_header(4, 3, 2, DT_UINT8, 8);
+  h1.sform_code = NIFTI_XFORM_SCANNER_ANAT;
+  h1.srow_x[0] = 3e38f;
+  h1.srow_y[1] = 3e38f;
+  h1.srow_z[2] = 3e38f;
+  write_crafted(file("sform_3e38.nii"), h1, zero_voxels(24));
+  nifti_1_header far = nifti1_header(4, 3, 2, DT_UINT8, 8);
+  far.sform_code = NIFTI_XFORM_SCANNER_ANAT;
+  far.srow_x[0] = far.srow_y[1] = far.srow_z[2] = 1.0f;
+  far.srow_x[3] = 1e30f;  // a sane voxel size, an origin 10^27 m away
+  write_crafted(file("origin_1e30.nii"), far, zero_voxels(24));
+  for (const char* name : {"srow_1e200.nii", "sform_3e38.nii", "origin_1e30.nii"}) {
+    SCOPED_TRACE(name);
+    const std::string message = input_error_message([&] { read_label_image(file(name)); });
+    EXPECT_NE(message.find(file(name).string()), std::string::npos) << message;
+    EXPECT_NE(message.find("damaged header"), std::string::npos) << message;
+  }
+}
+
+TEST_F(CraftedNifti, TwoDimensionalFileIsRefusedAsTwoDimensional) {
+  nifti_1_header h = nifti1_header(30, 30, 0, DT_UINT8, 8);
+  h.dim[0] = 2;
+  write_crafted(file("slice_2d.nii"), h, zero_voxels(900));
+  const std::string message = input_error_message([&] { read_label_image(file("slice_2d.nii")); });
+  EXPECT_NE(message.find("2-D image"), std::string::npos) << message;
+  // The header reader reports the unused third dimension as 1 (the standard), never 0.
+  EXPECT_EQ(read_nifti_header(file("slice_2d.nii")).geometry.dims[2], 1);
+}
+
+TEST_F(CraftedNifti, Float64BeyondFloat32RangeIsRefusedNotInfinite) {
+  nifti_1_header h = nifti1_header(2, 1, 1, DT_FLOAT64, 64);
+  const double values[2] = {1.0, 1e300};
+  write_crafted(file("beyond_float.nii"), h,
+                std::string(reinterpret_cast<const char*>(values), sizeof values));
+  const std::string message =
+      input_error_message([&] { read_intensity_image(file("beyond_float.nii")); });
+  EXPECT_NE(message.find("float32 range"), std::string::npos) << message;
+  const double fine[2] = {1.0, static_cast<double>(FLT_MAX)};
+  write_crafted(file("float_max.nii"), h,
+                std::string(reinterpret_cast<const char*>(fine), sizeof fine));
+  EXPECT_EQ(read_intensity_image(file("float_max.nii")).voxels[1], FLT_MAX);
+}
+
+TEST_F(CraftedNifti, TinyGzipDeclaringAHugeVolumeIsRefusedBeforeLoading) {
+  // 512^3 int16 voxels (256 MiB) declared in a .gz of about a hundred bytes: refused from the
+  // sizes alone (deflate expands at most 1032-fold), not after allocating and inflating.
+  nifti_1_header h = nifti1_header(512, 512, 512, DT_INT16, 16);
+  write_crafted(file("bomb.nii.gz"), h, "");
+  ASSERT_LT(fs::file_size(file("bomb.nii.gz")), 200u);
+  const std::string message = input_error_message([&] { read_label_image(file("bomb.nii.gz")); });
+  EXPECT_NE(message.find("holds at most"), std::string::npos) << message;
+  // The datatype is checked before any voxel is read, too.
+  nifti_1_header rgb = nifti1_header(512, 512, 512, DT_RGB24, 24);
+  write_crafted(file("bomb_rgb.nii.gz"), rgb, "");
+  const std::string rgb_message =
+      input_error_message([&] { read_label_image(file("bomb_rgb.nii.gz")); });
+  EXPECT_NE(rgb_message.find("unsupported voxel datatype"), std::string::npos) << rgb_message;
+}
+
+TEST_F(CraftedNifti, ShortNifti2IsCalledTruncatedNotBadMagic) {
+  const nifti_2_header h = nifti2_header(4, 3, 2, DT_UINT8, 8);
+  const std::string bytes(reinterpret_cast<const char*>(&h), 400);
+  std::ofstream(file("short_nifti2.nii"), std::ios::binary) << bytes;
+  const std::string message =
+      input_error_message([&] { read_label_image(file("short_nifti2.nii")); });
+  EXPECT_NE(message.find("truncated"), std::string::npos) << message;
+  EXPECT_NE(message.find("NIfTI-2 header is 540 bytes"), std::string::npos) << message;
+  EXPECT_EQ(message.find("magic"), std::string::npos) << message;
+}
+
+TEST_F(CraftedNifti, NifticlibsOwnErrorLinesDoNotReachStderr) {
+  // A header/image pair whose image file is missing: nifticlib prints "** ERROR" lines of its
+  // own; our message carries them and stderr stays clean.
+  nifti_1_header h = nifti1_header(4, 3, 2, DT_UINT8, 8);
+  std::memcpy(h.magic, "ni1\0", 4);
+  h.vox_offset = 0.0f;
+  const std::string bytes(reinterpret_cast<const char*>(&h), sizeof h);
+  std::ofstream(file("pair.hdr"), std::ios::binary) << bytes;
+  ::testing::internal::CaptureStderr();
+  const std::string message = input_error_message([&] { read_label_image(file("pair.hdr")); });
+  const std::string printed = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(message, "NO EXCEPTION");
+  EXPECT_NE(message.find(file("pair.hdr").string()), std::string::npos) << message;
+  EXPECT_EQ(printed.find("** ERROR"), std::string::npos) << printed;
+  EXPECT_EQ(printed, "");
+}
+
+TEST_F(CraftedNifti, NonsenseVoxOffsetIsRefused) {
+  nifti_1_header h = nifti1_header(4, 3, 2, DT_UINT8, 8);
+  h.vox_offset = std::numeric_limits<float>::quiet_NaN();
+  write_crafted(file("nan_offset.nii"), h, zero_voxels(24));
+  const std::string message =
+      input_error_message([&] { read_label_image(file("nan_offset.nii")); });
+  EXPECT_NE(message.find("vox_offset"), std::string::npos) << message;
+}
+
+}  // namespace
+}  // namespace prostasim
