@@ -1,10 +1,7 @@
 // gmsh MSH 4.1 through the gmsh C++ API: one discrete volume entity per organ, with a physical
 // group whose tag is the organ id and whose name is the organ name.
-#include <unistd.h>
-
 #include <algorithm>
 #include <cstdlib>
-#include <atomic>
 #include <map>
 #include <mutex>
 
@@ -13,6 +10,7 @@
 
 #include "gmsh_session.hpp"
 #include "prostasim/meshing/mesh_io.hpp"
+#include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
 namespace prostasim {
@@ -52,20 +50,45 @@ std::string GmshSession::last_error() {
 namespace {
 constexpr int tetrahedron_type = 4;  // gmsh element type: 4-node tetrahedron
 
-fs::path temp_name_with_extension(const fs::path& target) {
-  static std::atomic<unsigned> counter{0};
-  // Why: gmsh picks the format from the extension, so the temporary name keeps ".msh".
-  return target.parent_path() /
-         fmt::format(".{}.tmp.{}.{}{}", target.stem().string(), static_cast<long>(::getpid()),
-                     counter++, target.extension().string());
+// gmsh::write neither reports a failed write nor a failed close: on a full disk it left a
+// truncated mesh. The written file is read back and must hold every node and tetrahedron.
+void verify_written_mesh(const fs::path& target, const fs::path& written, std::size_t nodes,
+                         std::size_t tets) {
+  std::size_t nodes_read = 0, tets_read = 0;
+  std::string problem;
+  try {
+    detail::GmshSession session;
+    gmsh::open(written.string());
+    std::vector<std::size_t> node_tags;
+    std::vector<double> coords, parametric;
+    gmsh::model::mesh::getNodes(node_tags, coords, parametric, -1, -1, false, false);
+    nodes_read = node_tags.size();
+    std::vector<int> types;
+    std::vector<std::vector<std::size_t>> element_tags, element_nodes;
+    gmsh::model::mesh::getElements(types, element_tags, element_nodes, 3, -1);
+    for (const auto& tags : element_tags) tets_read += tags.size();
+  } catch (const std::exception& e) {
+    problem = fmt::format("{} {}", e.what(), detail::GmshSession::last_error());
+  } catch (...) {
+    problem = detail::GmshSession::last_error();
+  }
+  if (problem.empty() && nodes_read == nodes && tets_read == tets) return;
+  std::error_code ec;
+  const auto space = fs::space(written.parent_path().empty() ? fs::path(".") : written.parent_path(), ec);
+  throw InternalError(fmt::format(
+      "cannot write {}: gmsh wrote an incomplete file ({} of {} nodes, {} of {} tetrahedra read "
+      "back{}{}){}",
+      target.string(), nodes_read, nodes, tets_read, tets, problem.empty() ? "" : "; ", problem,
+      ec ? "" : fmt::format("; {} bytes free on its file system", space.available)));
 }
 }  // namespace
 
 void write_mesh_msh(const fs::path& path, const TetMesh& mesh) {
   PROSTASIM_CHECK(mesh.tet_organ.size() == mesh.tets.size(), InternalError,
                   "write_mesh_msh: one organ id per tetrahedron expected");
-  if (path.has_parent_path()) fs::create_directories(path.parent_path());
-  const fs::path temp = temp_name_with_extension(path);
+  // Why the suffix: gmsh picks the format from the extension, so the temporary ends in ".msh".
+  AtomicFile file(path, path.extension().string());
+  const fs::path& temp = file.temp_path();
   try {
     detail::GmshSession session;
     gmsh::model::add("prostasim");
@@ -105,20 +128,14 @@ void write_mesh_msh(const fs::path& path, const TetMesh& mesh) {
     gmsh::option::setNumber("Mesh.SaveAll", 0);
     gmsh::write(temp.string());
   } catch (const std::exception& e) {
-    fs::remove(temp);
     throw InternalError(fmt::format("cannot write {}: {} {}", path.string(), e.what(),
                                     detail::GmshSession::last_error()));
   } catch (...) {
-    fs::remove(temp);
     throw InternalError(fmt::format("cannot write {}: {}", path.string(),
                                     detail::GmshSession::last_error()));
   }
-  std::error_code ec;
-  fs::rename(temp, path, ec);
-  if (ec) {
-    fs::remove(temp);
-    throw InternalError(fmt::format("cannot move {} into place: {}", path.string(), ec.message()));
-  }
+  verify_written_mesh(path, temp, mesh.nodes.size(), mesh.tets.size());
+  file.commit();
 }
 
 TetMesh read_mesh_msh(const fs::path& path) {
