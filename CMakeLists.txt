@@ -22,6 +22,7 @@ set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
 add_compile_options(-Wall -Wextra)
+include(ProstasimSanitizers)
 
 # Where tests and stages find bundled data and the shared reference folder.
 set(PROSTASIM_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)

@@ -16,6 +16,9 @@ PACKAGES=(
   python3 python3-numpy python3-nibabel python3-meshio python3-matplotlib python3-gmsh
   snakemake
 )
+# Only for the fuzz build (scripts/fuzz.sh, which installs them itself): libFuzzer is in clang's
+# runtime package. The normal build and CI do not need them.
+if [ "${PROSTASIM_FUZZ:-0}" = 1 ]; then PACKAGES+=(clang-14 libclang-rt-14-dev); fi
 
 missing=()
 for package in "${PACKAGES[@]}"; do

@@ -1,0 +1,27 @@
+// read_intensity_image and read_nifti_header on arbitrary bytes, as .nii and as .nii.gz.
+#include "fuzz_support.hpp"
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/segmentation/nifti_io.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  using namespace prostasim;
+  NiftiReadLimits limits;
+  limits.max_voxels = std::int64_t{1} << 24;
+  auto read = [&](const std::filesystem::path& path) {
+    try {
+      (void)read_nifti_header(path, limits);
+    } catch (const InputError&) {
+    }
+    try {
+      (void)read_intensity_image(path, limits);
+    } catch (const InputError&) {
+    }
+  };
+  if (fuzz::starts_like_gzip(data, size)) {
+    read(fuzz::write_input("as_given.nii.gz", data, size));
+    return 0;
+  }
+  read(fuzz::write_input("image.nii", data, size));
+  read(fuzz::write_gzipped("image.nii.gz", data, size));
+  return 0;
+}

@@ -1,0 +1,56 @@
+#pragma once
+// Shared by the fuzz targets (libFuzzer's LLVMFuzzerTestOneInput): a private scratch folder per
+// process, and the contract under test: a reader of user files may refuse an input only with
+// InputError (exit code 3, naming the file). Any other exception escaping, a crash, a leak or
+// undefined behaviour is a finding.
+#include <unistd.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <zlib.h>
+
+namespace prostasim::fuzz {
+
+inline const std::filesystem::path& scratch_dir() {
+  static const std::filesystem::path dir = [] {
+    const auto path = std::filesystem::temp_directory_path() /
+                      ("prostasim-fuzz-" + std::to_string(static_cast<long>(::getpid())));
+    std::filesystem::create_directories(path);
+    return path;
+  }();
+  return dir;
+}
+
+inline std::filesystem::path write_input(const std::string& name, const std::uint8_t* data,
+                                         std::size_t size) {
+  const auto path = scratch_dir() / name;
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
+  return path;
+}
+
+// The input gzip-compressed (so the .gz reading path sees valid streams of fuzzed content).
+inline std::filesystem::path write_gzipped(const std::string& name, const std::uint8_t* data,
+                                           std::size_t size) {
+  const auto path = scratch_dir() / name;
+  gzFile out = gzopen(path.c_str(), "wb1");
+  if (out != nullptr) {
+    if (size > 0) gzwrite(out, data, static_cast<unsigned>(size));
+    gzclose(out);
+  }
+  return path;
+}
+
+inline bool starts_like_gzip(const std::uint8_t* data, std::size_t size) {
+  return size >= 2 && data[0] == 0x1f && data[1] == 0x8b;
+}
+
+inline std::string as_text(const std::uint8_t* data, std::size_t size) {
+  return std::string(reinterpret_cast<const char*>(data), size);
+}
+
+}  // namespace prostasim::fuzz
