@@ -324,33 +324,11 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
     };
     // The facet criteria alone set the fewest tetrahedra any cell size can give.
     const long long fewest = run_trial(0.0);
-    if (double(fewest) > target * (1 + tolerance)) {
-      // Thin organs get a tighter facet distance (thin_organ_distance_factor), hence more facets:
-      // then the label map decides the count, and the message names the thinnest organ.
-      const auto ratios = organ_volume_to_area_mm(labels);
-      const auto thinnest = std::min_element(
-          ratios.begin(), ratios.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
-      const bool thin_organ_tightened =
-          c.thin_organ_distance_factor > 0 && thinnest != ratios.end() &&
-          c.thin_organ_distance_factor * thinnest->second < c.facet_distance_mm;
-      if (thin_organ_tightened) {
-        const Organ* organ = organs.find_by_id(thinnest->first);
-        throw InputError(fmt::format(
-            "{}: target_tet_count {} cannot be reached: organ '{}' (id {}) is thin (volume/area "
-            "{:.2f} mm), so its surface needs a facet distance of {:.2f} mm and the facet "
-            "criteria alone give {} tetrahedra; raise target_tet_count or facet_size_mm, lower "
-            "thin_organ_distance_factor (now {}), or clean the label map",
-            source, c.target_tet_count, organ ? organ->name : "?", thinnest->first,
-            thinnest->second,
-            std::max(c.thin_organ_distance_factor * thinnest->second, 0.5 * c.facet_distance_mm),
-            fewest, c.thin_organ_distance_factor));
-      }
-      throw UsageError(fmt::format("target_tet_count {} cannot be reached: the facet criteria "
-                                   "alone (facet_size_mm {}, facet_distance_mm {}) give {} "
-                                   "tetrahedra; raise target_tet_count or facet_size_mm",
-                                   c.target_tet_count, c.facet_size_mm, c.facet_distance_mm,
-                                   fewest));
-    }
+    PROSTASIM_CHECK(double(fewest) <= target * (1 + tolerance), UsageError,
+                    fmt::format("target_tet_count {} cannot be reached: the facet criteria alone "
+                                "(facet_size_mm {}, facet_distance_mm {}) give {} tetrahedra; "
+                                "raise target_tet_count or facet_size_mm",
+                                c.target_tet_count, c.facet_size_mm, c.facet_distance_mm, fewest));
     const DomainExtent extent = labelled_extent(labels);
     // Why 0.234: Delaunay refinement to circumradius h gives about V / (0.234 h^3) tetrahedra
     // (measured on the phantom); the secant steps below correct it.
@@ -381,11 +359,10 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
     }
     // 0.8: leave room for the few percent the optimisers add or remove.
     PROSTASIM_CHECK(best_error <= 0.8 * tolerance, UsageError,
-                    fmt::format("target_tet_count {} was not reached within {:.1f}% (0.8 x "
-                                "target_tolerance {}, leaving room for the optimisers) in {} "
-                                "trial meshes (closest: {:.1f}% off); set cell_size_mm instead",
-                                c.target_tet_count, 0.8 * tolerance * 100, tolerance,
-                                trials.size(), best_error * 100));
+                    fmt::format("target_tet_count {} was not reached within {:.0f}% in {} trial "
+                                "meshes (closest: {:.1f}% off); set cell_size_mm instead",
+                                c.target_tet_count, tolerance * 100, trials.size(),
+                                best_error * 100));
     cell_size = best_h;
   }
 
