@@ -9,6 +9,7 @@
 #include <cfloat>
 #include <cstring>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <string>
 #include <vector>
@@ -201,20 +202,35 @@ TEST_F(CraftedNifti, ShortNifti2IsCalledTruncatedNotBadMagic) {
 }
 
 TEST_F(CraftedNifti, NifticlibsOwnErrorLinesDoNotReachStderr) {
-  // A header/image pair whose image file is missing: nifticlib prints "** ERROR" lines of its
+  // A .nii.gz whose gzip stream is cut: nifticlib's voxel reader prints "** ERROR" lines of its
   // own; our message carries them and stderr stays clean.
-  nifti_1_header h = nifti1_header(4, 3, 2, DT_UINT8, 8);
-  std::memcpy(h.magic, "ni1\0", 4);
-  h.vox_offset = 0.0f;
-  const std::string bytes(reinterpret_cast<const char*>(&h), sizeof h);
-  std::ofstream(file("pair.hdr"), std::ios::binary) << bytes;
+  nifti_1_header h = nifti1_header(32, 32, 16, DT_INT16, 16);
+  std::string voxels(32 * 32 * 16 * 2, '\0');
+  unsigned state = 3;
+  for (auto& c : voxels) c = static_cast<char>((state = state * 1103515245u + 12345u) >> 24);
+  write_crafted(file("whole.nii.gz"), h, voxels);
+  const std::string whole = [&] {
+    std::ifstream in(file("whole.nii.gz"), std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  }();
+  std::ofstream(file("cut.nii.gz"), std::ios::binary) << whole.substr(0, whole.size() / 2);
   ::testing::internal::CaptureStderr();
-  const std::string message = input_error_message([&] { read_label_image(file("pair.hdr")); });
+  const std::string message = input_error_message([&] { read_label_image(file("cut.nii.gz")); });
   const std::string printed = ::testing::internal::GetCapturedStderr();
-  EXPECT_NE(message, "NO EXCEPTION");
-  EXPECT_NE(message.find(file("pair.hdr").string()), std::string::npos) << message;
-  EXPECT_EQ(printed.find("** ERROR"), std::string::npos) << printed;
+  EXPECT_NE(message.find(file("cut.nii.gz").string()), std::string::npos) << message;
+  EXPECT_NE(message.find("truncated"), std::string::npos) << message;
   EXPECT_EQ(printed, "");
+  // A datatype code nifticlib does not know: it prints "** ERROR: nifti_convert_n1hdr2nim: bad
+  // datatype" whatever its debug level; the line now ends up in our message only.
+  nifti_1_header unknown = nifti1_header(4, 3, 2, 12345, 8);
+  write_crafted(file("unknown_datatype.nii"), unknown, zero_voxels(24));
+  ::testing::internal::CaptureStderr();
+  const std::string unknown_message =
+      input_error_message([&] { read_label_image(file("unknown_datatype.nii")); });
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+  EXPECT_NE(unknown_message.find("nifticlib: nifti_convert_n1hdr2nim: bad datatype"),
+            std::string::npos)
+      << unknown_message;
 }
 
 TEST_F(CraftedNifti, NonsenseVoxOffsetIsRefused) {
