@@ -35,7 +35,7 @@ void make_case(const fs::path& case_dir) {
                                      "msd_task05_prostate.csv").string()));
   ASSERT_EQ(made.code, 0) << made.output;
   std::ofstream(case_dir / "pipeline.toml", std::ios::app)
-      << "\n[stages.mesh.parameters]\ntarget_tets = 4000\nfacet_size_mm = 6.0\n";
+      << "\n[stages.mesh.parameters]\ntarget_tets = 12000\n";
 }
 
 CommandResult run_driver(const fs::path& case_dir, const std::string& stages) {
@@ -45,7 +45,7 @@ CommandResult run_driver(const fs::path& case_dir, const std::string& stages) {
 
 // Values that record the run rather than the result: wall-clock times and peak memory.
 bool records_the_run(const std::string& key) {
-  for (const char* marker : {"time_s", "_seconds", "seconds", "peak_memory", "duration_s",
+  for (const char* marker : {"timings", "time_s", "seconds", "peak_memory", "_ms",
                              "completed_at", "wall"})
     if (key.find(marker) != std::string::npos) return true;
   return false;
@@ -67,7 +67,9 @@ json without_run_records(const json& value) {
 }
 
 // Every output file of the case (not the driver's own bookkeeping or logs): bytes, except that
-// JSON reports are compared without their timing entries (the only run-to-run difference).
+// reports are compared without their wall-clock and memory records (which differ between any two
+// uninterrupted runs too): JSON keys such as "timings" and "time_s", and the timing line of
+// mesh_quality.txt.
 std::map<std::string, std::string> outputs_of(const fs::path& case_dir) {
   std::map<std::string, std::string> files;
   for (const auto& entry : fs::recursive_directory_iterator(case_dir)) {
@@ -81,6 +83,12 @@ std::map<std::string, std::string> outputs_of(const fs::path& case_dir) {
     if (entry.path().extension() == ".json") {
       const json parsed = json::parse(content, nullptr, false);
       if (!parsed.is_discarded()) content = without_run_records(parsed).dump(1);
+    } else if (entry.path().extension() == ".txt") {
+      // mesh_quality.txt's "meshing 10.50 s (trials ...); peak memory 56 MiB" line.
+      std::istringstream lines(content);
+      content.clear();
+      for (std::string line; std::getline(lines, line);)
+        if (line.find("peak memory") == std::string::npos) content += line + "\n";
     }
     files[relative] = content;
   }
