@@ -1,18 +1,23 @@
 #include "report_html.hpp"
 
-#include <openssl/evp.h>
+#include <unistd.h>
 
 #include <algorithm>
-#include <set>
+#include <cstdlib>
 #include <vector>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include "lock_file.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
-#include "runner.hpp"
-#include "stage_graph.hpp"
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/stage.hpp"
+#include "report_case.hpp"
+#include "report_json_view.hpp"
+#include "report_sections.hpp"
+#include "report_sources.hpp"
+#include "report_stages.hpp"
+#include "report_summary.hpp"
 
 namespace prostasim::driver {
 namespace fs = std::filesystem;
@@ -20,220 +25,170 @@ using nlohmann::json;
 
 namespace {
 
-std::string escape(const std::string& text) {
-  std::string out;
-  for (char c : text) {
-    switch (c) {
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '&': out += "&amp;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
-    }
-  }
-  return out;
+constexpr const char* kAssetsFolder = "report_files";
+
+fs::path three_dir() {
+  if (const char* env = std::getenv("PROSTASIM_THREE_DIR")) return env;
+  return "/usr/share/javascript/three";
 }
 
-std::string base64(const std::string& bytes) {
-  std::string out(4 * ((bytes.size() + 2) / 3) + 1, '\0');
-  const int n = EVP_EncodeBlock(reinterpret_cast<unsigned char*>(out.data()),
-                                reinterpret_cast<const unsigned char*>(bytes.data()),
-                                static_cast<int>(bytes.size()));
-  out.resize(static_cast<size_t>(n));
-  return out;
+// Copies a file into the assets folder being built (fsynced by write_text_atomic).
+void copy_asset(const fs::path& from, const fs::path& to, const std::string& remedy) {
+  if (!fs::is_regular_file(from))
+    throw InputError(fmt::format("{}: missing, the report's 3D view needs it ({})", from.string(), remedy));
+  write_text_atomic(to, read_text_file(from));
 }
 
-std::string scalar_text(const json& value) {
-  if (value.is_string()) return escape(value.get<std::string>());
-  if (value.is_number_float()) {
-    const double v = value.get<double>();
-    return fmt::format("{:.6g}", v);
+// Builds report_files/ in a hidden folder beside it, then swaps it into place, so a reader
+// never sees half of the old assets and half of the new.
+json write_assets(const PipelineSpec& spec, const ReportCase& rc, const fs::path& assets) {
+  const fs::path building = assets.parent_path() / fmt::format(".{}.tmp.{}", kAssetsFolder, ::getpid());
+  fs::remove_all(building);
+  fs::create_directories(building);
+  try {
+    const std::string three_remedy = "apt-get install libjs-three, or set PROSTASIM_THREE_DIR";
+    copy_asset(three_dir() / "three.min.js", building / "three.min.js", three_remedy);
+    copy_asset(three_dir() / "examples/js/controls/OrbitControls.js", building / "OrbitControls.js", three_remedy);
+    copy_asset(fs::path(scripts_dir()) / "report/view3d.js", building / "view3d.js", "part of ProstaSim's scripts/");
+    const fs::path plan = building / ".plan.json";
+    write_json_atomic(plan, assets_plan(rc, spec));
+    run_python_script("report/report_assets.py", {plan.string(), building.string()});
+    fs::remove(plan);
+    json manifest = read_json_file(building / "assets.json");
+    const fs::path old = assets.parent_path() / fmt::format(".{}.old.{}", kAssetsFolder, ::getpid());
+    fs::remove_all(old);
+    if (fs::exists(assets)) fs::rename(assets, old);
+    fs::rename(building, assets);
+    fs::remove_all(old);
+    return manifest;
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(building, ec);
+    throw;
   }
-  if (value.is_null()) return "";
-  return escape(value.dump());
 }
 
-bool is_scalar(const json& value) { return !value.is_object() && !value.is_array(); }
-bool all_scalar(const json& value) {
-  return std::all_of(value.begin(), value.end(), [](const json& v) { return is_scalar(v); });
+const char* kStyle = R"(<style>
+*{box-sizing:border-box}
+body{font-family:system-ui,sans-serif;font-size:14px;line-height:1.35;max-width:1240px;margin:0 auto;padding:0 14px 3em;color:#222}
+header{display:flex;align-items:baseline;gap:1em;flex-wrap:wrap;margin:.5em 0 .2em}
+h1{font-size:1.35em;margin:0} header .sub{color:#555}
+nav{font-size:.9em;margin:.1em 0 .5em;color:#555} nav a{margin-right:.9em;white-space:nowrap}
+h2{font-size:1.15em;border-bottom:2px solid #446;padding-bottom:.15em;margin:1.6em 0 .5em}
+h2 small{font-weight:normal;color:#666;font-size:.8em}
+h3{font-size:1em;margin:0 0 .3em;color:#224}
+.cards{display:grid;grid-template-columns:repeat(auto-fit,minmax(330px,1fr));gap:10px}
+.card{border:1px solid #ccd;border-radius:6px;padding:8px 10px;background:#fafbff;min-width:0}
+.card p{margin:.25em 0}
+table{border-collapse:collapse;margin:.3em 0;display:block;overflow-x:auto;max-width:100%}
+th,td{border:1px solid #ddd;padding:.15em .45em;text-align:left;vertical-align:top;overflow-wrap:anywhere}
+th{background:#eef;font-weight:600}
+table.kv th{background:none;border:none;border-bottom:1px solid #eee;white-space:nowrap;padding-left:0;color:#446}
+table.kv td{border:none;border-bottom:1px solid #eee}
+.card table.kv{display:table;width:100%}
+.aside{color:#666;font-size:.9em} .n{font-variant-numeric:tabular-nums}
+.ok{color:#070} .stale{color:#a40} .missing{color:#888;font-style:italic}
+ul.warnings{margin:.5em 0;padding:.4em .6em .4em 1.8em;background:#fff6e6;border:1px solid #eb9;border-radius:6px}
+ul.warnings li{margin:.1em 0}
+p.ok{margin:.5em 0;padding:.3em .6em;background:#efe;border:1px solid #aca;border-radius:6px}
+code{overflow-wrap:anywhere}
+#view3d{position:relative;border:1px solid #ccd;border-radius:6px;overflow:hidden}
+#view3d canvas{display:block;width:100%;height:560px}
+#view3d .controls{display:flex;flex-wrap:wrap;gap:.4em 1.2em;align-items:center;padding:6px 10px;background:#f3f4fa;border-bottom:1px solid #ccd}
+#view3d .controls input[type=range]{width:260px}
+#view3d .legend{position:absolute;right:10px;bottom:10px;background:rgba(255,255,255,.85);padding:4px 8px;border-radius:4px;font-size:.85em}
+#view3d .legend canvas{width:160px;height:10px;display:block}
+.figures{display:flex;flex-wrap:wrap;gap:8px}
+figure{margin:0;max-width:100%;min-width:0} figure img{display:block;max-width:100%;height:auto;max-height:420px;border:1px solid #ddd}
+figcaption{font-size:.8em;color:#555;max-width:620px}
+details{margin:.2em 0} summary{cursor:pointer}
+</style>)";
+
+std::string figures_html(const json& manifest) {
+  std::string h;
+  if (!manifest.contains("figures") || manifest["figures"].empty())
+    return "<p class=\"missing\">no time series yet (no simulation results in this case)</p>\n";
+  h += "<div class=\"figures\">\n";
+  for (const auto& f : manifest["figures"]) {
+    const std::string src = std::string(kAssetsFolder) + "/" + f.value("file", "");
+    h += "<figure><a href=\"" + html_escape(src) + "\"><img alt=\"" + html_escape(f.value("caption", "")) +
+         "\" src=\"" + html_escape(src) + "\"></a><figcaption>" + html_escape(f.value("caption", "")) +
+         "</figcaption></figure>\n";
+  }
+  return h + "</div>\n";
 }
 
-std::string render(const json& value, int depth);
-
-// One table cell: scalars as they are, short arrays joined, small objects as "key: value; ...".
-std::string compact(const json& value) {
-  if (is_scalar(value)) return scalar_text(value);
-  if (value.is_array() && all_scalar(value) && value.size() <= 8) {
-    std::vector<std::string> items;
-    for (const auto& v : value) items.push_back(scalar_text(v));
-    return fmt::format("{}", fmt::join(items, ", "));
-  }
-  if (value.is_object() && value.size() <= 6) {
-    std::vector<std::string> items;
-    for (auto it = value.begin(); it != value.end(); ++it)
-      items.push_back(escape(it.key()) + ": " + compact(*it));
-    return fmt::format("{}", fmt::join(items, "; "));
-  }
-  return "<details><summary>" + std::to_string(value.size()) + " entries</summary>" +
-         render(value, 2) + "</details>";
-}
-
-// Renders any JSON a stage wrote: key/value tables for flat objects, one row per entry for
-// objects or arrays of flat objects (per organ, per marker), collapsible blocks for the rest.
-std::string render(const json& value, int depth) {
-  if (is_scalar(value)) return scalar_text(value);
-  if (value.is_array() && all_scalar(value)) {
-    std::vector<std::string> items;
-    for (const auto& v : value) items.push_back(scalar_text(v));
-    if (items.size() > 24) {
-      items.resize(24);
-      items.push_back(fmt::format("... ({} values)", value.size()));
-    }
-    return fmt::format("{}", fmt::join(items, ", "));
-  }
-  // A collection of objects (per organ, per marker) reads best as one row per entry: columns
-  // are the keys; a nested value in a cell is written compactly (an object of short arrays, such
-  // as a bounding box, as "max: 18.5, 19.5, 5.5; min: ...").
-  const bool rows_are_objects =
-      value.size() >= 2 &&
-      std::all_of(value.begin(), value.end(), [](const json& v) { return v.is_object(); });
-  std::string out;
-  if (rows_are_objects) {
-    std::vector<std::string> columns;
-    std::set<std::string> seen;
-    for (const auto& row : value)
-      for (auto it = row.begin(); it != row.end(); ++it)
-        if (seen.insert(it.key()).second) columns.push_back(it.key());
-    out += "<table><tr>";
-    if (value.is_object()) out += "<th></th>";
-    for (const auto& c : columns) out += "<th>" + escape(c) + "</th>";
-    out += "</tr>\n";
-    size_t shown = 0;
-    for (auto it = value.begin(); it != value.end() && shown < 200; ++it, ++shown) {
-      out += "<tr>";
-      if (value.is_object()) out += "<th>" + escape(it.key()) + "</th>";
-      for (const auto& c : columns)
-        out += "<td>" + (it->contains(c) ? compact(it->at(c)) : std::string()) + "</td>";
-      out += "</tr>\n";
-    }
-    out += "</table>\n";
-    if (value.size() > shown) out += fmt::format("<p>({} rows, first {} shown)</p>", value.size(), shown);
-    return out;
-  }
-  if (value.is_array()) {
-    out += "<ol>";
-    for (const auto& v : value) out += "<li>" + render(v, depth + 1) + "</li>";
-    return out + "</ol>";
-  }
-  out += "<table>";
-  for (auto it = value.begin(); it != value.end(); ++it) {
-    if (is_scalar(*it) || (it->is_array() && all_scalar(*it)))
-      out += "<tr><th>" + escape(it.key()) + "</th><td>" + render(*it, depth + 1) + "</td></tr>\n";
-    else
-      out += "<tr><th>" + escape(it.key()) + "</th><td><details" + (depth < 1 ? " open" : "") +
-             "><summary>" + escape(it.key()) + "</summary>" + render(*it, depth + 1) +
-             "</details></td></tr>\n";
-  }
-  return out + "</table>\n";
-}
-
-// Files of the case worth showing, skipping logs and the driver's own state.
-std::vector<fs::path> find_files(const fs::path& case_dir, const std::string& extension) {
+// Every JSON file of the case (not the driver's own state, not logs, not the assets), collapsed.
+std::string all_json_html(const fs::path& case_dir) {
   std::vector<fs::path> found;
   std::error_code ec;
-  for (auto it = fs::recursive_directory_iterator(case_dir, ec); !ec && it != fs::end(it);
-       it.increment(ec)) {
+  for (auto it = fs::recursive_directory_iterator(case_dir, ec); !ec && it != fs::end(it); it.increment(ec)) {
     const std::string name = it->path().filename().string();
-    if (it->is_directory() && (name == "logs" || name[0] == '.' || it.depth() > 3)) {
+    if (it->is_directory() &&
+        (name == "logs" || name == kAssetsFolder || name[0] == '.' || it.depth() > 3)) {
       it.disable_recursion_pending();
       continue;
     }
-    if (it->is_regular_file() && it->path().extension() == extension && name[0] != '.')
+    if (it->is_regular_file() && it->path().extension() == ".json" && name[0] != '.' &&
+        name != "prostasim.lock.json")
       found.push_back(it->path());
   }
   std::sort(found.begin(), found.end());
-  return found;
+  std::string h;
+  for (const auto& path : found) {
+    const std::string rel = fs::relative(path, case_dir).string();
+    h += "<details><summary><a href=\"" + html_escape(rel) + "\">" + html_escape(rel) + "</a></summary>\n";
+    try {
+      h += json_html(read_json_file(path), 1);
+    } catch (const std::exception& e) {
+      h += "<p class=\"missing\">unreadable: " + html_escape(e.what()) + "</p>\n";
+    }
+    h += "</details>\n";
+  }
+  return h.empty() ? "<p class=\"missing\">no stage reports yet</p>\n" : h;
 }
-
-struct Section {
-  std::string title;
-  std::vector<std::string> patterns;  // file names that belong here
-};
-
-const std::vector<Section> kSections = {
-    {"Segmentation: volumes and Dice", {"segmentation.json"}},
-    {"Surfaces", {"surfaces.json"}},
-    {"Mesh quality", {"mesh_quality.json"}},
-    {"Materials and model", {"model.json", "materials.json"}},
-    {"Simulations", {"summary.json"}},
-    {"Simulated versus measured", {"comparison.json"}},
-    {"Diagnosis", {"diagnosis.json"}},
-};
-
-const char* kStyle = R"(<style>
-body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
-h1{font-size:1.6em} h2{border-bottom:2px solid #446;padding-bottom:.2em;margin-top:2em}
-h3{font-size:1em;color:#446} table{border-collapse:collapse;margin:.4em 0;font-size:.9em}
-table{display:block;overflow-x:auto;max-width:100%}
-th,td{border:1px solid #ccc;padding:.2em .5em;text-align:left;vertical-align:top}
-th{background:#eef} .stale{color:#a40} .ok{color:#070} .missing{color:#888;font-style:italic}
-figure{display:inline-block;margin:.5em;max-width:100%} img{max-width:100%;border:1px solid #ddd}
-figcaption{font-size:.8em;color:#555}
-</style>)";
 
 }  // namespace
 
 fs::path write_report(const PipelineSpec& spec, const fs::path& output) {
-  const fs::path target = output.empty() ? spec.case_dir / "report.html" : fs::absolute(output);
-  LockFile lock(spec.case_dir / "prostasim.lock.json");
-  std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>ProstaSim case " +
-                     escape(spec.case_dir.filename().string()) + "</title>" + kStyle + "</head><body>\n";
-  html += "<h1>ProstaSim case " + escape(spec.case_dir.filename().string()) + "</h1>\n";
-  html += "<p>Case folder <code>" + escape(spec.case_dir.string()) + "</code>.</p>\n";
+  const fs::path target = (output.empty() ? spec.case_dir / "report.html" : fs::absolute(output)).lexically_normal();
+  const fs::path assets = target.parent_path() / kAssetsFolder;
+  const ReportCase rc = find_report_case(spec);
+  const auto stages = report_stages(spec, target);
+  const json manifest = write_assets(spec, rc, assets);
+  std::vector<std::string> notes;
+  for (const auto& n : manifest.value("notes", json::array())) notes.push_back(n.get<std::string>());
 
-  html += "<h2>Stages</h2>\n<table><tr><th>stage</th><th>last completed</th><th>time (s)</th>"
-          "<th>log</th></tr>\n";
-  for (const auto& name : plan_order(spec, {})) {
-    const json* record = lock.find(name);
-    html += "<tr><th>" + escape(name) + "</th>";
-    if (record)
-      html += "<td>" + scalar_text(record->value("completed_at", json(""))) + "</td><td>" +
-              scalar_text(record->value("duration_s", json(""))) + "</td><td>" +
-              scalar_text(record->value("log", json(""))) + "</td>";
-    else
-      html += "<td class=\"missing\" colspan=\"3\">not run</td>";
-    html += "</tr>\n";
-  }
-  html += "</table>\n";
+  // Links in the page are relative to the page; stage files are relative to the case.
+  const fs::path page_dir = target.parent_path();
+  ReportSources sources(spec.case_dir);
+  const std::string name = spec.case_dir.filename().string();
+  std::string html = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+                     "<meta name=\"viewport\" content=\"width=device-width\"><title>ProstaSim case " +
+                     html_escape(name) + "</title>" + kStyle + "</head><body>\n";
+  if (page_dir != spec.case_dir)
+    html += "<base href=\"" + html_escape(fs::relative(spec.case_dir, page_dir).string()) + "/\">\n";
+  html += "<header><h1>ProstaSim case " + html_escape(name) + "</h1><span class=\"sub\">" +
+          html_escape(spec.case_dir.string()) + "</span></header>\n";
+  html += "<nav><a href=\"#view\">3D view</a>\n<a href=\"#over-time\">over time</a>\n<a href=\"#stages\">stages</a>\n";
+  for (const auto& s : stages)
+    if (!s.writes_report) html += "<a href=\"#stage-" + html_escape(s.name) + "\">" + html_escape(s.name) + "</a>\n";
+  html += "<a href=\"#json\">all JSON</a></nav>\n";
+  html += summary_html(sources, rc, stages, notes);
 
-  const auto reports = find_files(spec.case_dir, ".json");
-  for (const auto& section : kSections) {
-    html += "<h2>" + escape(section.title) + "</h2>\n";
-    bool any = false;
-    for (const auto& path : reports) {
-      if (std::find(section.patterns.begin(), section.patterns.end(), path.filename().string()) ==
-          section.patterns.end())
-        continue;
-      any = true;
-      html += "<h3>" + escape(fs::relative(path, spec.case_dir).string()) + "</h3>\n";
-      try {
-        html += render(read_json_file(path), 0);
-      } catch (const std::exception& e) {
-        html += "<p class=\"missing\">unreadable: " + escape(e.what()) + "</p>\n";
-      }
-    }
-    if (!any) html += "<p class=\"missing\">no report yet (the stage has not run in this case)</p>\n";
-  }
-
-  html += "<h2>Figures</h2>\n";
-  const auto figures = find_files(spec.case_dir, ".png");
-  if (figures.empty()) html += "<p class=\"missing\">no figures yet</p>\n";
-  for (const auto& path : figures) {
-    const std::string caption = fs::relative(path, spec.case_dir).string();
-    html += "<figure><img alt=\"" + escape(caption) + "\" src=\"data:image/png;base64," +
-            base64(read_text_file(path)) + "\"><figcaption>" + escape(caption) +
-            "</figcaption></figure>\n";
-  }
+  html += "<section id=\"view\"><h2>3D view <small>organ surfaces, the deformed mesh coloured by displacement, "
+          "markers (simulated and measured), needle and tip track; drag to rotate, wheel to zoom, right-drag to "
+          "pan</small></h2>\n<div id=\"view3d\"></div></section>\n";
+  html += "<section id=\"over-time\"><h2>Over time <small>simulated, measured and corrected</small></h2>\n" +
+          figures_html(manifest) + "</section>\n";
+  html += "<section id=\"stages\"><h2>Stages</h2>\n" + stage_table_html(stages) + "</section>\n";
+  html += stage_sections_html(sources, rc, stages);
+  html += "<section id=\"json\"><h2>All JSON outputs <small>every report a stage wrote, as written</small></h2>\n" +
+          all_json_html(spec.case_dir) + "</section>\n";
+  // Classic scripts, not ES modules: Chromium refuses module scripts from file:// pages.
+  for (const char* script : {"three.min.js", "OrbitControls.js", "scene.js", "view3d.js"})
+    html += "<script src=\"" + html_escape(fs::relative(assets, spec.case_dir).string()) + "/" + script +
+            "\"></script>\n";
   html += "</body></html>\n";
   write_text_atomic(target, html);
   return target;
