@@ -15,6 +15,7 @@ PACKAGES=(
   calculix-ccx
   python3 python3-numpy python3-nibabel python3-meshio python3-matplotlib python3-gmsh
   snakemake
+  libjs-three chromium python3-websocket
 )
 
 missing=()

@@ -81,7 +81,11 @@ void init_case(const InitOptions& options) {
           "[stages.simulate_indentation.inputs]\nmarkers = false\nphantom = false\n\n"
           "[stages.twin]\nenabled = false\n\n[stages.compare_indentation]\nenabled = false\n\n"
           "[stages.compare_insertion]\nenabled = false\n\n[stages.diagnose]\nenabled = false\n\n"
-          "[stages.diagnose_insertion]\nenabled = false\n";
+          "[stages.diagnose_insertion]\nenabled = false\n\n"
+          "# The report shows what there is: no measurements, comparisons or diagnoses to read.\n"
+          "[stages.report.inputs]\ntruth = false\nmeasured_markers = false\nmeasured_force = false\n"
+          "measured_tip = false\nmeasured_needle_force = false\ncomparison_indentation = false\n"
+          "comparison_insertion = false\ndiagnosis = false\ndiagnosis_insertion = false\n";
     }
   }
   write_text_atomic(pipeline_file, text);

@@ -13,7 +13,8 @@ fs::path placeholder_bin(const ScratchCase& scratch) {
   const fs::path bin = scratch / "placeholder-bin";
   for (const char* name : {"prostasim-phantom", "prostasim-segment", "prostasim-surface",
                            "prostasim-mesh", "prostasim-materials", "prostasim-simulate",
-                           "prostasim-twin", "prostasim-compare", "prostasim-diagnose"}) {
+                           "prostasim-twin", "prostasim-compare", "prostasim-diagnose",
+                           "prostasim"}) {
     write_file(bin / name, "#!/bin/sh\nexit 0\n");
     fs::permissions(bin / name, fs::perms::owner_all);
   }
@@ -35,7 +36,7 @@ TEST(DriverInit, PhantomCaseRunsTheDefaultChainInDependencyOrder) {
   const auto dry = run_shell(prostasim_cmd("run -n -C " + quote(case_dir.string()) + " --bin-dir " + bin));
   ASSERT_EQ(dry.code, 0) << dry.output;
   // Stages whose programs are not finished yet are off in the defaults (enabled = false).
-  EXPECT_NE(dry.output.find("12 of 12 stages would run"), std::string::npos) << dry.output;
+  EXPECT_NE(dry.output.find("13 of 13 stages would run"), std::string::npos) << dry.output;
   auto at = [&](const std::string& what) { return dry.output.find(what); };
   EXPECT_LT(at("phantom: would run"), at("segment: would run"));
   EXPECT_LT(at("segment: would run"), at("mesh: would run"));
@@ -99,49 +100,59 @@ TEST(DriverInit, UserSegmentationCaseCopiesInputsAndSkipsPhantomStages) {
   EXPECT_NE(missing.output.find("/no/such.nii.gz: no such file"), std::string::npos) << missing.output;
 }
 
-TEST(DriverReport, OnePageWithTablesFromWhicheverReportsExistAndEmbeddedFigures) {
+TEST(DriverReport, SummaryWarningsAssetsAndEveryJsonFileOfTheCase) {
   ScratchCase scratch("report");
   scratch.add_executable("fake-a");
+  scratch.add_executable("fake-b");
   scratch.write_pipeline(R"(use_defaults = false
 bin_dir = "bin"
 [stages.a]
 executable = "fake-a"
 outputs = { x = "x.txt" }
 args = ["--name", "a", "--out", "{out.x}"]
+[stages.b]
+executable = "fake-b"
+inputs = { x = "x.txt" }
+outputs = { y = "y.txt" }
+args = ["--name", "b", "--in", "{in.x}", "--out", "{out.y}"]
 )");
-  ASSERT_EQ(scratch.prostasim("run").code, 0);
+  ASSERT_EQ(scratch.prostasim("run", "FAKE_FAIL=b").code, 1);
   write_file(scratch / "segment/segmentation.json",
              R"({"organs": {"prostate": {"voxels": 21000, "volume_mm3": 21991.5, "dice": 0.947},
                             "bladder": {"voxels": 60000, "volume_mm3": 60318.6, "dice": 0.981}},
                  "dropped_components": 2})");
   write_file(scratch / "comparison/indentation/comparison.json",
              R"({"rmse_mm": 0.36, "markers": [{"marker": 1, "error_mm": 0.19}, {"marker": 2, "error_mm": 0.47}]})");
-  // A real PNG, written by matplotlib, must come back byte for byte from the page.
-  const fs::path png = scratch / "comparison/indentation/errors.png";
-  const auto plot = run_shell("/usr/bin/python3 -c \"import matplotlib; matplotlib.use('Agg'); "
-                              "import matplotlib.pyplot as p; p.bar([1,2],[0.19,0.47]); p.savefig('" +
-                              png.string() + "')\"");
-  ASSERT_EQ(plot.code, 0) << plot.output;
+  std::string failed_log;
+  for (const auto& entry : fs::directory_iterator(scratch / "logs"))
+    if (entry.path().filename().string().rfind("b-", 0) == 0) failed_log = "logs/" + entry.path().filename().string();
+  ASSERT_FALSE(failed_log.empty());
 
   const auto result = scratch.prostasim("report");
   ASSERT_EQ(result.code, 0) << result.output;
   const std::string html = read_file(scratch / "report.html");
+  // Every JSON file of the case, rendered as tables at the end (stage graph or not).
   EXPECT_NE(html.find("<th>prostate</th><td>0.947</td><td>21991.5</td><td>21000</td>"), std::string::npos);
   EXPECT_NE(html.find("<th>rmse_mm</th><td>0.36</td>"), std::string::npos);
-  EXPECT_NE(html.find("Diagnosis</h2>\n<p class=\"missing\">no report yet"), std::string::npos);
-  EXPECT_EQ(html.find("src=\"errors.png\""), std::string::npos);  // embedded, not linked
-  // An independent decoder (Python's html parser and base64) gets the PNG back exactly.
-  write_file(scratch / "decode.py",
-             "import base64, html.parser, hashlib, sys\n"
-             "class P(html.parser.HTMLParser):\n"
-             "  def handle_starttag(self, tag, attrs):\n"
-             "    src = dict(attrs).get('src', '')\n"
-             "    if tag == 'img': print(hashlib.sha256(base64.b64decode(src.split(',', 1)[1])).hexdigest())\n"
-             "P().feed(open(sys.argv[1]).read())\n");
-  const auto decoded = run_shell("/usr/bin/python3 " + quote((scratch / "decode.py").string()) + " " +
-                                 quote((scratch / "report.html").string()));
-  ASSERT_EQ(decoded.code, 0) << decoded.output;
-  EXPECT_EQ(decoded.output, prostasim::sha256_file_hex(png) + "\n");
+  // The summary says what failed, in words, with the failed run's log.
+  EXPECT_NE(html.find("stage <a href=\"#stage-b\">b</a> failed on its last run (failed after"), std::string::npos)
+      << html.substr(0, 4000);
+  EXPECT_NE(html.find("<a href=\"" + failed_log + "\">log</a>"), std::string::npos);
+  EXPECT_NE(html.find("id=\"stage-a\""), std::string::npos);
+  // three.js beside the page, byte for byte Debian's; no temporary folder left behind.
+  EXPECT_EQ(read_file(scratch / "report_files/three.min.js"), read_file("/usr/share/javascript/three/three.min.js"));
+  EXPECT_NE(read_file(scratch / "report_files/scene.js").find("window.PROSTASIM_SCENE = {"), std::string::npos);
+  EXPECT_NE(html.find("<script src=\"report_files/three.min.js\"></script>"), std::string::npos);
+  for (const auto& entry : fs::directory_iterator(scratch.dir()))
+    EXPECT_EQ(entry.path().filename().string().find(".report_files."), std::string::npos) << entry.path();
+
+  // Without three.js: exit 3 naming the file and the package; the old page stays whole.
+  const auto missing = scratch.prostasim("report", "PROSTASIM_THREE_DIR=/no/three");
+  EXPECT_EQ(missing.code, 3) << missing.output;
+  EXPECT_NE(missing.output.find("/no/three/three.min.js: missing"), std::string::npos) << missing.output;
+  EXPECT_NE(missing.output.find("libjs-three"), std::string::npos);
+  EXPECT_EQ(read_file(scratch / "report.html"), html);
+  EXPECT_TRUE(fs::exists(scratch / "report_files/scene.js"));
 }
 
 }  // namespace
