@@ -190,7 +190,7 @@ def classify_measured(paths):
 
 
 def force_column(table):
-    for key in ("contact_force_along_travel_mN", "contact_force_mN", "axial_force_mN"):
+    for key in ("contact_force_along_travel_mN", "contact_force_mN", "axial_force_mN", "shaft_friction_mN"):
         if key in table:
             return key
     return next((k for k in table if k.endswith("_mN")), None)
@@ -311,6 +311,13 @@ def force_curves(experiment, diagnosis, out_dir, figures):
     series = (diagnosis or {}).get("series", {})
     if sim is None and meas is None:
         return
+    axial = meas is not None and "axial_force_mN" in meas
+    if axial:
+        # The insertion device measures the needle's axial force, not the guide's contact force
+        # (force.csv): the simulated counterpart is the shaft friction in tip.csv, when written.
+        tip = read_csv(os.path.join(results, "tip.csv"))
+        sim = {"time_s": tip["time_s"], "shaft_friction_mN": tip["shaft_friction_mN"]} \
+            if tip is not None and "shaft_friction_mN" in tip else None
     plt.figure(figsize=(6.4, 3.2))
     if sim is not None and force_column(sim):
         plt.plot(sim["time_s"], sim[force_column(sim)], color="#1f77b4", label=f"simulated ({force_column(sim)})")

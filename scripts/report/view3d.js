@@ -216,7 +216,7 @@
       const points = [];
       for (let i = 0; i < shape.length; i += 3) points.push(new THREE.Vector3(shape[i], shape[i + 1], shape[i + 2]));
       const tube = new THREE.Mesh(new THREE.TubeGeometry(new THREE.CatmullRomCurve3(points), 4 * points.length, 0.5, 8, false),
-        new THREE.MeshLambertMaterial({ color: 0x777777 }));
+        new THREE.MeshLambertMaterial({ color: 0x303030 }));
       groups.needle.add(tube);
       const tip = new THREE.Mesh(markerGeometry, tipMaterial);
       tip.position.copy(points[points.length - 1]);
@@ -266,10 +266,13 @@
     resize();
     if (data.experiments.length) showExperiment(0);
     if (bounds.isEmpty()) bounds.set(new THREE.Vector3(-50, -50, -50), new THREE.Vector3(50, 50, 50));
-    const centre = bounds.getCenter(new THREE.Vector3());
+    // Aim at the prostate (the organ the markers are in) when the mesh has one.
+    const prostate = groups.mesh.children.find((m) => m.name === 'prostate');
+    const centre = prostate ? new THREE.Box3().setFromObject(prostate).getCenter(new THREE.Vector3())
+      : bounds.getCenter(new THREE.Vector3());
     const radius = bounds.getSize(new THREE.Vector3()).length() / 2;
     // From the patient's right, anterior and a little above: prostate, rectum and guide all in view.
-    camera.position.copy(centre).add(new THREE.Vector3(-1.1, 1.5, 0.7).normalize().multiplyScalar(radius * 2.6));
+    camera.position.copy(centre).add(new THREE.Vector3(-1.1, 1.5, 0.7).normalize().multiplyScalar(radius * 2.2));
     orbit.target.copy(centre);
     orbit.update();
     render();
