@@ -64,6 +64,21 @@ def read_csv(path):
     return columns
 
 
+def read_mesh(path):
+    """meshio.read, except that meshio 5 ends the process (sys.exit) on a file it cannot read."""
+    try:
+        return meshio.read(path)
+    except SystemExit:
+        raise RuntimeError(f"meshio cannot read {path}") from None
+
+
+def read_json(path):
+    if not path or not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
 def organ_table(path):
     names = {}
     if path and os.path.isfile(path):
@@ -92,7 +107,7 @@ def organ_surfaces(surfaces_dir, notes):
         path = os.path.join(surfaces_dir, name + (".ply" if os.path.exists(
             os.path.join(surfaces_dir, name + ".ply")) else ".stl"))
         try:
-            mesh = meshio.read(path)
+            mesh = read_mesh(path)
         except Exception as e:  # an unreadable surface must not stop the report
             notes.append(f"{os.path.relpath(path)}: unreadable ({e})")
             continue
@@ -225,7 +240,7 @@ def experiment_scene(experiment, organs, notes):
     for time_s, path in frames:
         if path is not None:
             try:
-                mesh = meshio.read(path)
+                mesh = read_mesh(path)
             except Exception as e:
                 notes.append(f"{os.path.relpath(path)}: unreadable ({e})")
                 continue
@@ -392,18 +407,29 @@ def main():
     os.chdir(plan["case_dir"])
     notes, figures = [], []
     organs = organ_table(plan.get("organs_csv"))
-    scene = {"coordinates": "world millimetres, RAS", "organs": organ_surfaces(plan.get("surfaces_dir"), notes),
-             "experiments": []}
+    try:
+        surfaces = organ_surfaces(plan.get("surfaces_dir"), notes)
+    except Exception as e:  # noqa: BLE001
+        notes.append(f"organ surfaces left out ({type(e).__name__}: {e})")
+        surfaces = []
+    scene = {"coordinates": "world millimetres, RAS", "organs": surfaces, "experiments": []}
     for experiment in plan.get("experiments", []):
-        scene["experiments"].append(experiment_scene(experiment, organs, notes))
-        diagnosis = None
-        if experiment.get("diagnosis_json") and os.path.isfile(experiment["diagnosis_json"]):
-            with open(experiment["diagnosis_json"]) as f:
-                diagnosis = json.load(f)
-        marker_curves(experiment, out_dir, figures)
-        force_curves(experiment, diagnosis, out_dir, figures)
-        tip_track(experiment, out_dir, figures)
-        rmse_curves(experiment, diagnosis, out_dir, figures)
+        # A file a stage wrote badly costs its part of the page, not the page: say so and go on.
+        def attempt(what, action):
+            try:
+                return action()
+            except Exception as e:  # noqa: BLE001 (any failure of one part)
+                plt.close("all")
+                notes.append(f"{experiment['name']}: {what} left out ({type(e).__name__}: {e})")
+                return None
+        part = attempt("3D data", lambda: experiment_scene(experiment, organs, notes))
+        if part is not None:
+            scene["experiments"].append(part)
+        diagnosis = attempt("diagnosis curves", lambda: read_json(experiment.get("diagnosis_json")))
+        attempt("marker curves", lambda: marker_curves(experiment, out_dir, figures))
+        attempt("force curves", lambda: force_curves(experiment, diagnosis, out_dir, figures))
+        attempt("tip track", lambda: tip_track(experiment, out_dir, figures))
+        attempt("residual curves", lambda: rmse_curves(experiment, diagnosis, out_dir, figures))
     with open(os.path.join(out_dir, "scene.js"), "w") as f:
         f.write("// The 3D view's data for report.html, written by scripts/report/report_assets.py.\n")
         f.write("window.PROSTASIM_SCENE = ")
