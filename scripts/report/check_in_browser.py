@@ -155,11 +155,12 @@ def shown_number(text):
     return value, 0.5 * 10.0 ** (-decimals) * 10.0 ** (int(exponent) if exponent else 0)
 
 
-def check_numbers(numbers, case_dir, min_numbers, failures):
+def check_numbers(numbers, base, min_numbers, failures):
+    """Sources are relative to the page's base (the case folder, also when the page is elsewhere)."""
     cache = {}
     checked = in_summary = 0
     for n in numbers:
-        path = os.path.join(case_dir, n["source"] or "")
+        path = urllib.request.url2pathname(urllib.parse.urlparse(urllib.parse.urljoin(base, n["source"] or "")).path)
         if path not in cache:
             try:
                 with open(path) as f:
@@ -249,7 +250,6 @@ def main():
         print(f"check_in_browser: {args.chromium} not found (apt-get install chromium; "
               "or --chromium PATH)")
         return 3
-    case_dir = os.path.dirname(report)
     failures = []
     browser = DevTools(args.chromium, args.width_px, args.height_px)
     try:
@@ -295,7 +295,7 @@ def main():
             failures.append(f"(e) the page fetched {url}")
 
         facts = browser.evaluate(PAGE_FACTS)
-        checked, in_summary = check_numbers(facts["numbers"], case_dir, args.min_numbers, failures)
+        checked, in_summary = check_numbers(facts["numbers"], facts["base"], args.min_numbers, failures)
         refs = check_refs(facts["refs"], facts["base"], set(facts["ids"]), failures)
         if facts["scroll_width"] > facts["client_width"]:
             failures.append(f"(f) the page is {facts['scroll_width']} px wide in a "
