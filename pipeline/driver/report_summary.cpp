@@ -92,16 +92,16 @@ std::string diagnosis_lines(ReportSources& src, const ReportExperiment& e, const
   }
   h += "<tr><th>diagnosis named</th><td>" + named_effects_html(src, d, truth) + "</td></tr>\n";
   if (tip) {
-    h += "<tr><th>tip RMSE</th><td>" + src.number(d, "/rmse/tip_before_mm", ".3f") + " → " +
+    h += "<tr><th>before → after</th><td>tip RMSE " + src.number(d, "/rmse/tip_before_mm", ".3f") + " → " +
          src.number(d, "/rmse/tip_after_mm", ".3f", "mm") + " <span class=\"aside\">(" +
          src.number(d, "/rmse/tip_after_over_noise", ".2f") + " × noise; peak " +
          src.number(d, "/rmse/tip_peak_before_mm", ".3f") + " → " + src.number(d, "/rmse/tip_peak_after_mm", ".3f", "mm") +
          ")</span></td></tr>\n";
   } else {
-    h += "<tr><th>marker RMSE</th><td>" + src.number(d, "/rmse/before_mm", ".3f") + " → " +
+    h += "<tr><th>before → after</th><td>marker RMSE " + src.number(d, "/rmse/before_mm", ".3f") + " → " +
          src.number(d, "/rmse/after_mm", ".3f", "mm") + " <span class=\"aside\">(" +
          src.number(d, "/rmse/after_over_noise", ".2f") + " × noise)</span></td></tr>\n";
-    h += "<tr><th>force RMS</th><td>" + src.number(d, "/rmse/force_before_mN", ".4g") + " → " +
+    h += "<tr><th></th><td>force RMS " + src.number(d, "/rmse/force_before_mN", ".4g") + " → " +
          src.number(d, "/rmse/force_after_mN", ".4g", "mN") + " <span class=\"aside\">(noise " +
          src.number(d, "/rmse/force_noise_mN", ".3g", "mN") + ")</span></td></tr>\n";
   }

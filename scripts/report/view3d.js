@@ -272,7 +272,7 @@
       : bounds.getCenter(new THREE.Vector3());
     const radius = bounds.getSize(new THREE.Vector3()).length() / 2;
     // From the patient's right, anterior and a little above: prostate, rectum and guide all in view.
-    camera.position.copy(centre).add(new THREE.Vector3(-1.1, 1.5, 0.7).normalize().multiplyScalar(radius * 2.2));
+    camera.position.copy(centre).add(new THREE.Vector3(-1.1, 1.5, 0.7).normalize().multiplyScalar(radius * 2.7));
     orbit.target.copy(centre);
     orbit.update();
     render();
