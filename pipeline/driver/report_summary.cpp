@@ -118,8 +118,11 @@ std::string experiment_card(ReportSources& src, const ReportCase& rc, const Repo
     h += markers_lines(src, e);
   else if (kind == "tip")
     h += tip_lines(src, e);
+  else if (e.compare_stage.empty())
+    h += "<tr><td colspan=\"2\" class=\"missing\">no comparison stage reads these results (no measurements "
+         "in this case)</td></tr>\n";
   else
-    h += "<tr><td colspan=\"2\" class=\"missing\">not compared with a measurement yet</td></tr>\n";
+    h += "<tr><td colspan=\"2\" class=\"missing\">not compared with the measurement yet</td></tr>\n";
   if (src.file(e.diagnosis_json))
     h += diagnosis_lines(src, e, rc.truth_json);
   else if (!e.diagnose_stage.empty())

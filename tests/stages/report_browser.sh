@@ -18,7 +18,8 @@ CHECK="$SRC/scripts/report/check_in_browser.py"
 fail() { echo "FAIL: $*"; exit 1; }
 if [ ! -x /usr/bin/chromium ]; then fail "/usr/bin/chromium missing: run scripts/setup.sh (Debian package chromium)"; fi
 rm -rf "$W" && mkdir -p "$W" && cd "$W"
-tar -xJf "$SRC/tests/data/report_case.tar.xz"
+# Python's tarfile (lzma built in), so no xz-utils is needed.
+$PY -c "import sys, tarfile; tarfile.open(sys.argv[1]).extractall(sys.argv[2])" "$SRC/tests/data/report_case.tar.xz" .
 case_dir=$W/report_case
 
 # 1. The page and its assets; a second run writes the same bytes.
