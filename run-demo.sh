@@ -15,7 +15,9 @@ if [ ! -f "$CASE/pipeline.toml" ]; then
 fi
 status=0
 "$BIN/prostasim" run -C "$CASE" -j "$JOBS" ${PROSTASIM_DEMO_STAGES:-} || status=$?
-"$BIN/prostasim" report -C "$CASE" || true
+# The report is the pipeline's last stage; when a stage failed it did not run, so write it anyway
+# (it names the failed stage and its log).
+if [ $status -ne 0 ]; then "$BIN/prostasim" report -C "$CASE" || true; fi
 
 echo
 echo "Case folder: $CASE"
@@ -29,7 +31,7 @@ echo "  comparison/  simulated against measured: errors, RMSE, figures"
 echo "  measured/    synthetic measurements (markers, force, needle tip) with hidden effects"
 echo "  diagnosis/   the indentation: the missing effect named, the corrected model, before/after figures"
 echo "  diagnosis_insertion/  the needle: the missing effect named, the corrected scenario, tip errors per depth"
-echo "  report.html  everything on one page"
+echo "  report.html  summary, 3D view (opens from disk; assets in report_files/), one section per stage"
 echo "  logs/        one log per stage run"
 "$BIN/prostasim" status -C "$CASE" || true
 exit $status
