@@ -119,7 +119,7 @@ std::string figures_html(const json& manifest) {
 }
 
 // Every JSON file of the case (not the driver's own state, not logs, not the assets), collapsed.
-std::string all_json_html(const fs::path& case_dir) {
+std::string all_json_html(const ReportSources& src, const fs::path& case_dir) {
   std::vector<fs::path> found;
   std::error_code ec;
   for (auto it = fs::recursive_directory_iterator(case_dir, ec); !ec && it != fs::end(it); it.increment(ec)) {
@@ -137,7 +137,7 @@ std::string all_json_html(const fs::path& case_dir) {
   std::string h;
   for (const auto& path : found) {
     const std::string rel = fs::relative(path, case_dir).string();
-    h += "<details><summary><a href=\"" + html_escape(rel) + "\">" + html_escape(rel) + "</a></summary>\n";
+    h += "<details><summary><a href=\"" + src.href(rel) + "\">" + html_escape(rel) + "</a></summary>\n";
     try {
       h += json_html(read_json_file(path), 1);
     } catch (const std::exception& e) {
@@ -159,15 +159,13 @@ fs::path write_report(const PipelineSpec& spec, const fs::path& output) {
   std::vector<std::string> notes;
   for (const auto& n : manifest.value("notes", json::array())) notes.push_back(n.get<std::string>());
 
-  // Links in the page are relative to the page; stage files are relative to the case.
-  const fs::path page_dir = target.parent_path();
-  ReportSources sources(spec.case_dir);
+  // Links are relative to the page (report_files/ is beside it; case files are reached through
+  // the case folder as seen from the page), so in-page anchors keep working.
+  ReportSources sources(spec.case_dir, target.parent_path());
   const std::string name = spec.case_dir.filename().string();
   std::string html = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
                      "<meta name=\"viewport\" content=\"width=device-width\"><title>ProstaSim case " +
                      html_escape(name) + "</title>" + kStyle + "</head><body>\n";
-  if (page_dir != spec.case_dir)
-    html += "<base href=\"" + html_escape(fs::relative(spec.case_dir, page_dir).string()) + "/\">\n";
   html += "<header><h1>ProstaSim case " + html_escape(name) + "</h1><span class=\"sub\">" +
           html_escape(spec.case_dir.string()) + "</span></header>\n";
   html += "<nav><a href=\"#view\">3D view</a>\n<a href=\"#over-time\">over time</a>\n<a href=\"#stages\">stages</a>\n";
@@ -181,14 +179,13 @@ fs::path write_report(const PipelineSpec& spec, const fs::path& output) {
           "pan</small></h2>\n<div id=\"view3d\"></div></section>\n";
   html += "<section id=\"over-time\"><h2>Over time <small>simulated, measured and corrected</small></h2>\n" +
           figures_html(manifest) + "</section>\n";
-  html += "<section id=\"stages\"><h2>Stages</h2>\n" + stage_table_html(stages) + "</section>\n";
+  html += "<section id=\"stages\"><h2>Stages</h2>\n" + stage_table_html(sources, stages) + "</section>\n";
   html += stage_sections_html(sources, rc, stages);
   html += "<section id=\"json\"><h2>All JSON outputs <small>every report a stage wrote, as written</small></h2>\n" +
-          all_json_html(spec.case_dir) + "</section>\n";
+          all_json_html(sources, spec.case_dir) + "</section>\n";
   // Classic scripts, not ES modules: Chromium refuses module scripts from file:// pages.
   for (const char* script : {"three.min.js", "OrbitControls.js", "scene.js", "view3d.js"})
-    html += "<script src=\"" + html_escape(fs::relative(assets, spec.case_dir).string()) + "/" + script +
-            "\"></script>\n";
+    html += "<script src=\"" + std::string(kAssetsFolder) + "/" + script + "\"></script>\n";
   html += "</body></html>\n";
   write_text_atomic(target, html);
   return target;

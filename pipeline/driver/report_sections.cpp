@@ -239,7 +239,7 @@ std::string key_figures(ReportSources& src, const ReportCase& rc, const ReportSt
 
 }  // namespace
 
-std::string stage_table_html(const std::vector<ReportStage>& stages) {
+std::string stage_table_html(const ReportSources& src, const std::vector<ReportStage>& stages) {
   std::string h = "<table><tr><th>stage</th><th>state</th><th>last completed</th><th>time (s)</th><th>log</th></tr>\n";
   for (const auto& s : stages) {
     const std::string name = s.writes_report ? html_escape(s.name)
@@ -247,8 +247,8 @@ std::string stage_table_html(const std::vector<ReportStage>& stages) {
     h += "<tr><th>" + name + "</th><td>" +
          state_text(s) + "</td><td>" + html_escape(s.completed_at) + "</td><td>" +
          (s.recorded ? fmt::format("{:.1f}", s.duration_s) : std::string()) + "</td><td>";
-    if (!s.log.empty()) h += "<a href=\"" + html_escape(s.log) + "\">" + html_escape(s.log) + "</a>";
-    if (!s.failed_log.empty()) h += " failed: <a href=\"" + html_escape(s.failed_log) + "\">" + html_escape(s.failed_log) + "</a>";
+    if (!s.log.empty()) h += "<a href=\"" + src.href(s.log) + "\">" + html_escape(s.log) + "</a>";
+    if (!s.failed_log.empty()) h += " failed: <a href=\"" + src.href(s.failed_log) + "\">" + html_escape(s.failed_log) + "</a>";
     h += "</td></tr>\n";
   }
   return h + "</table>\n";
@@ -261,19 +261,19 @@ std::string stage_sections_html(ReportSources& src, const ReportCase& rc, const 
     h += "<section class=\"stage\" id=\"stage-" + html_escape(s.name) + "\">\n<h2>" + html_escape(s.name) +
          " <small>" + html_escape(s.description) + "</small></h2>\n<p class=\"state\">" + state_text(s);
     if (s.recorded) h += fmt::format(" · completed {} in {:.1f} s", html_escape(s.completed_at), s.duration_s);
-    if (!s.log.empty()) h += " · <a href=\"" + html_escape(s.log) + "\">log</a>";
-    if (!s.failed_log.empty()) h += " · <a href=\"" + html_escape(s.failed_log) + "\">log of the failed run</a>";
+    if (!s.log.empty()) h += " · <a href=\"" + src.href(s.log) + "\">log</a>";
+    if (!s.failed_log.empty()) h += " · <a href=\"" + src.href(s.failed_log) + "\">log of the failed run</a>";
     std::vector<std::string> outputs;
     for (const auto& out : s.outputs)
-      if (fs::exists(src.case_dir() / out)) outputs.push_back("<a href=\"" + html_escape(out) + "\">" + html_escape(out) + "</a>");
+      if (fs::exists(src.case_dir() / out)) outputs.push_back("<a href=\"" + src.href(out) + "\">" + html_escape(out) + "</a>");
     if (!outputs.empty()) h += fmt::format(" · wrote {}", fmt::join(outputs, ", "));
     h += "</p>\n" + key_figures(src, rc, s);
     const auto figures = figures_of(src.case_dir(), s);
     if (!figures.empty()) {
       h += "<div class=\"figures\">\n";
       for (const auto& png : figures)
-        h += "<figure><a href=\"" + html_escape(png) + "\"><img alt=\"" + html_escape(png) +
-             "\" src=\"" + html_escape(png) + "\"></a><figcaption>" + html_escape(png) + "</figcaption></figure>\n";
+        h += "<figure><a href=\"" + src.href(png) + "\"><img alt=\"" + html_escape(png) +
+             "\" src=\"" + src.href(png) + "\"></a><figcaption>" + html_escape(png) + "</figcaption></figure>\n";
       h += "</div>\n";
     }
     h += "</section>\n";

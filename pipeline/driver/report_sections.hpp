@@ -14,6 +14,6 @@ std::string stage_sections_html(ReportSources& sources, const ReportCase& report
                                 const std::vector<ReportStage>& stages);
 
 // The table of every stage: state, last completion, duration, log.
-std::string stage_table_html(const std::vector<ReportStage>& stages);
+std::string stage_table_html(const ReportSources& sources, const std::vector<ReportStage>& stages);
 
 }  // namespace prostasim::driver

@@ -11,7 +11,14 @@ namespace prostasim::driver {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-ReportSources::ReportSources(fs::path case_dir) : case_dir_(std::move(case_dir)) {}
+ReportSources::ReportSources(fs::path case_dir, const fs::path& page_dir) : case_dir_(std::move(case_dir)) {
+  const fs::path up = fs::relative(case_dir_, page_dir);
+  if (!up.empty() && up != ".") prefix_ = up.string() + "/";
+}
+
+std::string ReportSources::href(const std::string& case_relative) const {
+  return html_escape(prefix_ + case_relative);
+}
 
 const json* ReportSources::file(const std::string& relative) {
   if (relative.empty()) return nullptr;
@@ -64,7 +71,7 @@ std::string ReportSources::number(const std::string& relative, const std::string
     // "-0.000" reads as a sign where there is none.
     if (std::stod(shown) == 0.0) shown = shown.substr(1);
   }
-  std::string out = "<span class=\"n\" data-source=\"" + html_escape(relative) + "\" data-pointer=\"" +
+  std::string out = "<span class=\"n\" data-source=\"" + href(relative) + "\" data-pointer=\"" +
                     html_escape(pointer) + "\"";
   if (scale != 1.0) out += fmt::format(" data-scale=\"{}\"", scale);
   out += ">" + shown + "</span>";
@@ -75,7 +82,7 @@ std::string ReportSources::number(const std::string& relative, const std::string
 std::string ReportSources::text(const std::string& relative, const std::string& pointer) {
   const json* value = at(relative, pointer);
   if (!value || !value->is_string()) return "<span class=\"missing\">n/a</span>";
-  return "<span data-source=\"" + html_escape(relative) + "\" data-pointer=\"" + html_escape(pointer) +
+  return "<span data-source=\"" + href(relative) + "\" data-pointer=\"" + html_escape(pointer) +
          "\">" + html_escape(value->get<std::string>()) + "</span>";
 }
 

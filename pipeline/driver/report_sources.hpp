@@ -1,7 +1,7 @@
 #pragma once
 // The case's JSON reports as the page reads them, and numbers written into the page tied to
 // where they came from: every figure carries data-source (the file, relative to the case) and
-// data-pointer (an RFC 6901 JSON pointer), so a reader, and the browser test, can check it
+// data-pointer (an RFC 6901 JSON pointer), both as seen from the page, so a reader, and the browser test, can check it
 // against the file.
 #include <filesystem>
 #include <map>
@@ -14,7 +14,8 @@ namespace prostasim::driver {
 
 class ReportSources {
  public:
-  explicit ReportSources(std::filesystem::path case_dir);
+  // `page_dir`: where the page is; links and data-source are written relative to it.
+  ReportSources(std::filesystem::path case_dir, const std::filesystem::path& page_dir);
 
   // The parsed file (relative to the case), or nullptr when absent or unreadable.
   const nlohmann::json* file(const std::string& relative);
@@ -34,9 +35,12 @@ class ReportSources {
   // Files that exist but could not be parsed, with why.
   const std::map<std::string, std::string>& problems() const { return problems_; }
   const std::filesystem::path& case_dir() const { return case_dir_; }
+  // A case file as an escaped href from the page.
+  std::string href(const std::string& case_relative) const;
 
  private:
   std::filesystem::path case_dir_;
+  std::string prefix_;  // the case folder seen from the page ("" or "../case/")
   std::map<std::string, std::optional<nlohmann::json>> files_;
   std::map<std::string, std::string> problems_;
 };

@@ -13,8 +13,8 @@ namespace {
 
 std::string stage_anchor(const std::string& stage) { return "#stage-" + stage; }
 
-std::string log_link(const std::string& log) {
-  return log.empty() ? std::string() : " <a href=\"" + html_escape(log) + "\">log</a>";
+std::string log_link(const ReportSources& src, const std::string& log) {
+  return log.empty() ? std::string() : " <a href=\"" + src.href(log) + "\">log</a>";
 }
 
 std::string case_card(ReportSources& src, const ReportCase& rc) {
@@ -140,11 +140,11 @@ std::vector<std::string> warnings(ReportSources& src, const ReportCase& rc, cons
     if (s.writes_report) continue;
     const std::string name = "<a href=\"" + stage_anchor(s.name) + "\">" + html_escape(s.name) + "</a>";
     if (!s.failed_log.empty())
-      w.push_back("stage " + name + " failed on its last run (" + html_escape(s.failure) + ")" + log_link(s.failed_log));
+      w.push_back("stage " + name + " failed on its last run (" + html_escape(s.failure) + ")" + log_link(src, s.failed_log));
     else if (!s.recorded)
       stale.push_back(name + " has not run");
     else if (!s.stale_reasons.empty())
-      stale.push_back(name + " is out of date (" + html_escape(s.stale_reasons.front()) + ")" + log_link(s.log));
+      stale.push_back(name + " is out of date (" + html_escape(s.stale_reasons.front()) + ")" + log_link(src, s.log));
   }
   if (stale.size() > 3) {
     w.push_back(fmt::format("{} stages are out of date or have not run: {}; and {} more (see <a href=\"#stages\">Stages</a>)",
