@@ -15,6 +15,7 @@ PACKAGES=(
   calculix-ccx
   python3 python3-numpy python3-nibabel python3-meshio python3-matplotlib python3-gmsh
   snakemake
+  libjs-three chromium python3-websocket
 )
 # Only for the fuzz build (scripts/fuzz.sh, which installs them itself): libFuzzer is in clang's
 # runtime package. The normal build and CI do not need them.
