@@ -7,4 +7,4 @@ add_library(prostasim_segmentation ${SEGMENTATION_SOURCES})
 target_include_directories(prostasim_segmentation PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(prostasim_segmentation PUBLIC prostasim_pipeline Eigen3::Eigen
-  PRIVATE NiftiLib::nifti2)
+  PRIVATE NiftiLib::nifti2 Teem::teem)
