@@ -16,6 +16,7 @@
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/segmentation/intensity_segmentation.hpp"
 #include "prostasim/segmentation/label_cleaning.hpp"
+#include "prostasim/segmentation/label_map_reader.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
 
@@ -63,11 +64,11 @@ int main(int argc, char** argv) {
     std::string spacing_option = "auto";
     bool ignore_unmapped = false;
     CleaningOptions cleaning;
-    auto* labels_opt = app.add_option("--labels", labels_path, "input label map (NIfTI)");
+    auto* labels_opt = app.add_option("--labels", labels_path, "input label map (NIfTI, NRRD or 3D Slicer .seg.nrrd)");
     auto* mr_opt = app.add_option("--mr", mr_path, "input MR-like image (NIfTI), segmented automatically");
     labels_opt->excludes(mr_opt);
     app.add_option("--label-table", label_table_path,
-                   "label,organ CSV for --labels (default: values are canonical ids)");
+                   "label,organ or segment,organ CSV for --labels (default: canonical ids; Slicer segment names)");
     app.add_option("--organs", organs_path, "canonical organ table (id,organ,kind)");
     app.add_option("--phantom-json", phantom_json_path,
                    "seeds and intensities for --mr (default: phantom.json beside the image)");
@@ -112,13 +113,8 @@ int main(int argc, char** argv) {
     LabelImage canonical;
     if (!from_mr) {
       print_step("segment", 2, "Read the label map and map its labels to organs");
-      const LabelImage raw = read_label_image(labels_path);
-      LabelMapping mapping;
-      if (label_table_path.empty()) {
-        for (const Organ& organ : organs.organs()) mapping.organ_of_label[organ.id] = organ.name;
-      } else {
-        mapping = LabelMapping::read_csv(label_table_path);
-      }
+      const LabelImage raw = read_label_volume(labels_path);
+      const LabelMapping mapping = label_mapping_for(labels_path, label_table_path, organs, ignore_unmapped);
       MappingReport mapping_report;
       canonical = map_to_canonical(raw, mapping, organs, ignore_unmapped, labels_path,
                                    label_table_path.empty() ? organs_path : label_table_path,

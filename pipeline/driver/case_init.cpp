@@ -12,13 +12,14 @@ namespace prostasim::driver {
 namespace fs = std::filesystem;
 
 namespace {
-// The label map keeps its extension (.nii or .nii.gz), so the reader sees what it is.
-std::string nifti_extension(const fs::path& path) {
+// The label map keeps its extension (.nii, .nii.gz, .nrrd or .seg.nrrd), so the reader sees what it is.
+std::string label_map_extension(const fs::path& path) {
   const std::string name = path.filename().string();
-  for (const char* ext : {".nii.gz", ".nii"})
+  for (const char* ext : {".nii.gz", ".nii", ".seg.nrrd", ".nrrd"})
     if (name.size() > std::strlen(ext) && name.compare(name.size() - std::strlen(ext), std::string::npos, ext) == 0)
       return ext;
-  throw PipelineError(fmt::format("{}: a label map must be NIfTI (.nii or .nii.gz)", path.string()));
+  throw PipelineError(fmt::format("{}: a label map must be NIfTI (.nii, .nii.gz), NRRD (.nrrd, one file) or a "
+                                  "3D Slicer segmentation (.seg.nrrd)", path.string()));
 }
 
 void copy_input(const fs::path& from, const fs::path& to) {
@@ -43,7 +44,8 @@ void init_case(const InitOptions& options) {
   if (options.phantom == !options.labels.empty())
     throw PipelineError("init: give either --phantom or --labels FILE (with --organs TABLE)");
   if (!options.labels.empty() && options.label_table.empty())
-    throw PipelineError("init: --labels needs --organs TABLE (CSV label,organ; see data/label_tables/)");
+    throw PipelineError("init: --labels needs --organs TABLE (CSV label,organ, or segment,organ for a 3D Slicer "
+                        "segmentation; see data/label_tables/)");
   const fs::path case_dir = fs::absolute(options.case_dir).lexically_normal();
   const fs::path pipeline_file = case_dir / "pipeline.toml";
   if (fs::exists(pipeline_file) && !options.force)
@@ -57,7 +59,7 @@ void init_case(const InitOptions& options) {
     if (options.seed >= 0)
       text += fmt::format("[stages.phantom.parameters]\nseed = {}\n", options.seed);
   } else {
-    const fs::path labels = fs::path("input") / ("labels" + nifti_extension(options.labels));
+    const fs::path labels = fs::path("input") / ("labels" + label_map_extension(options.labels));
     const fs::path table = fs::path("input") / "label_table.csv";
     copy_input(options.labels, case_dir / labels);
     copy_input(options.label_table, case_dir / table);
