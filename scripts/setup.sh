@@ -14,7 +14,7 @@ PACKAGES=(
   libteem-dev
   libgtest-dev libcli11-dev nlohmann-json3-dev libfmt-dev libssl-dev libtomlplusplus-dev
   calculix-ccx
-  python3 python3-numpy python3-nibabel python3-meshio python3-matplotlib python3-gmsh
+  python3 python3-numpy python3-nibabel python3-meshio python3-matplotlib python3-gmsh python3-jsonschema
   snakemake
 )
 
