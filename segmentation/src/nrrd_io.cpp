@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <memory>
@@ -248,6 +249,43 @@ Inspection inspect(const fs::path& path, const Nrrd& nrrd, const NrrdIoState& io
   return result;
 }
 
+// teem 1.12 formats its error messages with vsprintf into 1,025-byte buffers (biffAddf): a
+// malformed header line, or a file name, longer than that aborts the process ("buffer overflow
+// detected") instead of returning an error. Such files are refused here before teem reads them.
+// Key/value lines (key:=value, which Slicer writes long) and comments are not quoted by teem.
+constexpr std::size_t kLongestQuotableLine = 800;
+
+void refuse_what_teem_cannot_report(const fs::path& path) {
+  if (path.string().size() > kLongestQuotableLine) {
+    refuse(path, fmt::format("the path is {} characters long; teem reads paths up to {} characters "
+                             "(move or link the file to a shorter path)",
+                             path.string().size(), kLongestQuotableLine));
+  }
+  std::ifstream in(path, std::ios::binary);
+  char magic[7] = {};
+  in.read(magic, sizeof(magic));
+  if (in.gcount() < 7 || std::string(magic, 7) != "NRRD000") {
+    refuse(path, "is not a NRRD file: it does not start with the magic line NRRD000N");
+  }
+  in.seekg(0);
+  std::string line;
+  int line_number = 0;
+  constexpr std::size_t kHeaderScanLimit = std::size_t{64} << 20;
+  std::size_t scanned = 0;
+  while (std::getline(in, line) && scanned < kHeaderScanLimit) {
+    ++line_number;
+    scanned += line.size() + 1;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty()) break;  // the blank line that ends the header
+    if (line[0] == '#' || line.find(":=") != std::string::npos) continue;
+    if (line.size() > kLongestQuotableLine) {
+      refuse(path, fmt::format("header line {} is {} characters long and is not a key:=value line: "
+                               "a malformed header",
+                               line_number, line.size()));
+    }
+  }
+}
+
 struct LoadedNrrd {
   NrrdPtr nrrd;
   Inspection inspection;
@@ -257,6 +295,7 @@ LoadedNrrd load(const fs::path& path, bool header_only, const NrrdReadLimits& li
   std::error_code ec;
   if (!fs::exists(path, ec)) refuse(path, "file not found");
   if (!fs::is_regular_file(path, ec)) refuse(path, "is not a regular file");
+  refuse_what_teem_cannot_report(path);
   static const bool quiet = [] {
     nrrdStateVerboseIO = 0;  // teem prints progress on stderr otherwise
     return true;
@@ -269,7 +308,12 @@ LoadedNrrd load(const fs::path& path, bool header_only, const NrrdReadLimits& li
   NrrdPtr header(nrrdNew());
   PROSTASIM_CHECK(header != nullptr, InternalError, "teem cannot allocate a nrrd");
   if (nrrdLoad(header.get(), path.c_str(), io.get()) != 0) {
-    refuse(path, fmt::format("not a readable NRRD file: {}", teem_error()));
+    const std::string problem = teem_error();
+    if (problem.find("no \"data file\" given") != std::string::npos) {
+      refuse(path, "the header ends without voxel data (a truncated file, or a detached header "
+                   "without its \"data file\" field)");
+    }
+    refuse(path, fmt::format("not a readable NRRD file: {}", problem));
   }
   if (io->format != nrrdFormatNRRD) {
     refuse(path, fmt::format("is not a NRRD file (teem reads it as {}); label maps in NRRD start "
@@ -287,7 +331,9 @@ LoadedNrrd load(const fs::path& path, bool header_only, const NrrdReadLimits& li
   loaded.nrrd.reset(nrrdNew());
   PROSTASIM_CHECK(loaded.nrrd != nullptr, InternalError, "teem cannot allocate a nrrd");
   if (nrrdLoad(loaded.nrrd.get(), path.c_str(), data_io.get()) != 0) {
-    refuse(path, fmt::format("cannot read the voxel data: {}", teem_error()));
+    refuse(path, fmt::format("cannot read the voxel data (the file is truncated or its data are "
+                             "corrupt): {}",
+                             teem_error()));
   }
   if (loaded.nrrd->data == nullptr) refuse(path, "teem read no voxel data");
   // The same file read twice: the second header must agree with the first (it was just checked).

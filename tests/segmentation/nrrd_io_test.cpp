@@ -132,6 +132,49 @@ TEST_F(NrrdPeerFiles, BrokenFilesAreRefusedNamingTheFileAndTheProblem) {
             std::string::npos);
 }
 
+TEST_F(NrrdPeerFiles, MutatedFilesAreReadOrRefusedNeverCrash) {
+  // Deterministic mutations of a plain and a layered file: truncations, header bytes replaced,
+  // payload bytes replaced. Each must read or throw InputError (teem aborts on some inputs
+  // unless guarded; a crash ends this test program).
+  std::uint32_t state = 12345;
+  const auto next = [&] { return state = state * 1664525u + 1013904223u; };
+  int refused = 0, read = 0;
+  for (const std::string name : {"lps_raw.nrrd", "layered.seg.nrrd", "las_bzip2.nrrd"}) {
+    std::ifstream in(file(name), std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::size_t header_end = bytes.find("\n\n");
+    ASSERT_NE(header_end, std::string::npos);
+    for (int trial = 0; trial < 150; ++trial) {
+      std::string mutated = bytes;
+      if (trial % 3 == 0) {
+        mutated.resize(next() % (header_end + 40));
+      } else if (trial % 3 == 1) {
+        for (int m = 0; m < 3; ++m) mutated[next() % (header_end + 2)] = "0123456789 :()-,.\nabcxyz"[next() % 24];
+      } else {
+        for (int m = 0; m < 8; ++m) mutated[header_end + 2 + next() % (mutated.size() - header_end - 2)] = static_cast<char>(next());
+      }
+      const fs::path path = scratch_->path() / ("mutated_" + name);
+      {
+        std::ofstream out(path, std::ios::binary);
+        out << mutated;
+      }
+      try {
+        if (name.find(".seg.") != std::string::npos) {
+          read_slicer_segmentation(path);
+        } else {
+          read_nrrd_label_image(path);
+        }
+        ++read;
+      } catch (const InputError& e) {
+        ++refused;
+        EXPECT_NE(std::string(e.what()).find(path.string()), std::string::npos) << e.what();
+      }
+    }
+  }
+  EXPECT_GT(refused, 200);
+  EXPECT_GT(read, 10);  // payload changes in raw files still read
+}
+
 TEST_F(NrrdPeerFiles, TheMemoryCapIsCheckedBeforeAnyVoxelIsRead) {
   NrrdReadLimits tiny;
   tiny.max_voxels = 100;  // lps_raw.nrrd has 120

@@ -304,6 +304,10 @@ def make(folder):
             ("kinds", "list domain domain domain"), ("endian", "little"), ("encoding", "raw")]
     bad("four_d_plain.nrrd", header_text(four) + payload + payload, "layers")
     bad("empty.nrrd", b"", "NRRD")
+    # teem's error buffer is 1,025 bytes: quoting a long malformed line must not abort the reader.
+    bad("long_malformed_line.nrrd", header_text(base + [("Segment0_Tags", "x" * 1500)]) + payload,
+        "characters long")
+    bad("header_only.nrrd", header_text(base), "truncated")
 
     # Slicer segmentations written here by hand: three layers, overlaps, old format, faults.
     seg_dims = (7, 6, 5)
