@@ -120,6 +120,7 @@ int main(int argc, char** argv) {
                                    label_table_path.empty() ? organs_path : label_table_path,
                                    mapping_report);
       report["mapping"] = to_json(mapping_report);
+      report["source"] = describe_label_source(labels_path);
     } else {
       print_step("segment", 2, "Segment the MR image (median, bias field, intensity classes, seeds)");
       const IntensityImage mr = read_intensity_image(mr_path);

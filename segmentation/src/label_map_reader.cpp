@@ -225,6 +225,33 @@ std::vector<SlicerSegment> segments_of(const fs::path& labels_path) {
   return read_slicer_segment_list(labels_path);
 }
 
+nlohmann::json describe_label_source(const fs::path& labels_path) {
+  const LabelFileFormat format = label_file_format(labels_path);
+  nlohmann::json out = {{"file", labels_path.string()}, {"format", to_string(format)}};
+  if (format == LabelFileFormat::nifti) return out;
+  const NrrdHeaderInfo header = read_nrrd_header(labels_path);
+  out["space"] = header.space;
+  out["frame_source"] = header.frame_source;
+  out["encoding"] = header.encoding;
+  if (format != LabelFileFormat::slicer_segmentation) return out;
+  const SlicerSegmentation segmentation = read_slicer_segmentation(labels_path);
+  nlohmann::json segments = nlohmann::json::array();
+  for (const SlicerSegment& s : segmentation.segments) {
+    segments.push_back({{"index", s.index},
+                        {"name", s.name},
+                        {"layer", s.layer},
+                        {"label_value", s.label_value},
+                        {"flattened_label", s.flattened_label},
+                        {"voxel_count", s.voxel_count},
+                        {"voxels_taken_by_later_segments", s.voxels_overridden}});
+  }
+  out["layers"] = segmentation.header.layer_count;
+  out["segments"] = segments;
+  out["overlap_voxel_count"] = segmentation.overlap_voxel_count;
+  out["overlap_rule"] = "the segment listed last in the file wins";
+  return out;
+}
+
 LabelMapping label_mapping_for(const fs::path& labels_path, const fs::path& label_table_path,
                                const OrganTable& organs, bool ignore_unmapped) {
   const bool slicer = label_file_format(labels_path) == LabelFileFormat::slicer_segmentation;

@@ -39,6 +39,11 @@ expected_mapped = sum(flat[str(s["index"] + 1)] for s in truth["segments"]
                       if s["name"].lower() in organ_of)
 assert report["mapping"]["mapped_voxels"] == expected_mapped, (report["mapping"], expected_mapped)
 assert report["mapping"]["unmapped_label_voxels"] == {}
+# The report tells the segments and their overlap as the peer counts them.
+source = report["source"]
+assert [s["name"] for s in source["segments"]] == [s["name"] for s in truth["segments"]]
+assert [s["voxel_count"] for s in source["segments"]] == [s["voxel_count"] for s in truth["segments"]]
+assert source["overlap_voxel_count"] == truth["overlap_voxel_count"]
 # Organs present: those of the segments in this file.
 expected_organs = {organ_of[s["name"].lower()] for s in truth["segments"]}
 assert set(report["organs"]) == expected_organs, (set(report["organs"]), expected_organs)

@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "prostasim/segmentation/nrrd_io.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
 #include "prostasim/segmentation/volume.hpp"
@@ -44,6 +46,11 @@ std::vector<SlicerSegment> segments_of(const std::filesystem::path& labels_path)
 LabelMapping label_mapping_for(const std::filesystem::path& labels_path,
                                const std::filesystem::path& label_table_path,
                                const OrganTable& organs, bool ignore_unmapped);
+
+// For reports: the format, and for NRRD the space and frame source; for a Slicer segmentation
+// every segment (name, layer, label value, value in the flattened map, voxels, voxels lost to
+// later overlapping segments) and the overlapping voxels.
+nlohmann::json describe_label_source(const std::filesystem::path& labels_path);
 
 // "Right  Lung" -> "right lung": how segment names are compared.
 std::string normalized_segment_name(const std::string& name);
