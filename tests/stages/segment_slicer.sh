@@ -73,6 +73,32 @@ print(out, "OK: mapped voxels", expected_mapped, "organs", sorted(expected_organ
 PYEOF
 done
 
+# A plain NRRD label map: the MSD prostate mask (oblique) rewritten as LPS NRRD by the peer gives
+# the same cleaned map, byte for byte, as the NIfTI original.
+MSD=${PROSTASIM_SHARED_DIR:-}/data/real/msd_task05_prostate_mask_00.nii
+"$PY" - "$SRC/tests/segmentation/nrrd_peer.py" "$MSD" "$W/msd_lps.nrrd" <<'PYEOF'
+import gzip, importlib.util, sys
+import nibabel as nib, numpy as np
+spec = importlib.util.spec_from_file_location("nrrd_peer", sys.argv[1])
+peer = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(peer)
+img = nib.load(sys.argv[2])
+data = np.asanyarray(img.dataobj).astype(np.uint8)
+lps = np.diag([-1.0, -1.0, 1.0]) @ img.affine[:3]
+fields = [("type", "uchar"), ("dimension", "3"), ("space", "left-posterior-superior"),
+          ("sizes", " ".join(map(str, data.shape))),
+          ("space directions", " ".join(peer.vec(lps[:, a]) for a in range(3))),
+          ("kinds", "domain domain domain"), ("encoding", "gzip"), ("space origin", peer.vec(lps[:, 3]))]
+peer.write(sys.argv[3], fields, gzip.compress(data.transpose(2, 1, 0).tobytes()))
+PYEOF
+for input in "$MSD" "$W/msd_lps.nrrd"; do
+  out="$W/msd_$(basename "$input" | tr . _)"
+  "$BIN/prostasim-segment" --labels "$input" --label-table "$SRC/data/label_tables/msd_task05_prostate.csv" \
+    --out-dir "$out" > "$out.log"
+done
+cmp <(gzip -dc "$W/msd_msd_task05_prostate_mask_00_nii/labels_clean.nii.gz") \
+    <(gzip -dc "$W/msd_msd_lps_nrrd/labels_clean.nii.gz") || fail "NRRD and NIfTI of one map differ"
+
 # A table without one of the file's segments is refused, naming the segment and the setting.
 grep -v '^ribs,' "$TABLE" > "$W/no_ribs.csv"
 set +e
