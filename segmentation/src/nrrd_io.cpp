@@ -202,15 +202,19 @@ ImageGeometry find_geometry(const fs::path& path, const Nrrd& nrrd, const AxisLa
   return geometry;
 }
 
+// "Segment<N>_<field>", as Slicer names the per-segment header fields.
+const std::regex& segment_key_pattern() {
+  static const std::regex pattern(R"(Segment([0-9]+)_[A-Za-z]+)");
+  return pattern;
+}
+
 bool has_segment_fields(const Nrrd& nrrd) {
   const unsigned n = nrrdKeyValueSize(&nrrd);
   for (unsigned k = 0; k < n; ++k) {
     char* key = nullptr;
     char* value = nullptr;
     nrrdKeyValueIndex(&nrrd, &key, &value, k);
-    const bool segment = key != nullptr && std::string(key).rfind("Segment", 0) == 0 &&
-                         std::string(key).find('_') != std::string::npos &&
-                         std::string(key).rfind("Segmentation_", 0) != 0;
+    const bool segment = key != nullptr && std::regex_match(key, segment_key_pattern());
     std::free(key);
     std::free(value);
     if (segment) return true;
@@ -427,7 +431,7 @@ int parse_segment_int(const fs::path& path, const std::string& key, const std::s
 std::vector<SlicerSegment> parse_segments(const fs::path& path, const Nrrd& nrrd,
                                           std::int64_t layer_count) {
   // Segment indices present, from every "Segment<N>_<field>" key.
-  static const std::regex segment_key(R"(Segment([0-9]+)_[A-Za-z]+)");
+  const std::regex& segment_key = segment_key_pattern();
   std::map<int, bool> indices;
   const unsigned n = nrrdKeyValueSize(&nrrd);
   bool any_layer_field = false;
