@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Fuzzes every reader of user files with libFuzzer (clang, -fsanitize=fuzzer,address,undefined):
 #   scripts/fuzz.sh [SECONDS [TARGET...]]      default: 600 s each, all targets, two at a time
+#   (PROSTASIM_FUZZ_SKIP_BUILD=1: use the binaries already in build-fuzz/fuzz)
 # Builds the fuzz targets into build-fuzz/ (the tree compiled by clang with coverage and
 # sanitizers), generates the seed corpus (tests/fuzz/make_corpus.py), then runs each target for
 # SECONDS over build-fuzz/fuzz-work/<target> (new inputs land there) and the seeds. Crashes, leaks,
@@ -32,11 +33,12 @@ if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
   cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release -DPROSTASIM_FUZZ=ON \
     -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14
 fi
-nice -n "$NICE" cmake --build "$BUILD_DIR" -j "$JOBS" --target fuzz_targets
+targets=("$@")
+if [ "${PROSTASIM_FUZZ_SKIP_BUILD:-0}" != 1 ]; then
+  nice -n "$NICE" cmake --build "$BUILD_DIR" -j "$JOBS" --target "${targets[@]:-fuzz_targets}"
+fi
 corpus=$BUILD_DIR/fuzz-corpus
 /usr/bin/python3 tests/fuzz/make_corpus.py "$PWD" "${PROSTASIM_SHARED_DIR:-$PWD/../shared}" "$corpus"
-
-targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
   for binary in "$BUILD_DIR"/fuzz/fuzz_*; do targets+=("$(basename "$binary")"); done
 fi
