@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 #include <toml++/toml.h>
+#include <type_traits>
 
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
@@ -18,6 +19,20 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
+
+// table[key] when present, else fallback; a value of the wrong type is the file's fault
+// (PipelineError naming where), not an escaping JSON type error.
+template <typename T>
+T value_or(const json& table, const char* key, const T& fallback, const std::string& where) {
+  if (!table.contains(key)) return fallback;
+  const json& value = table.at(key);
+  const bool fits = std::is_same_v<T, bool> ? value.is_boolean() : value.is_string();
+  if (!fits)
+    throw PipelineError(fmt::format("{}: '{}' must be {}, not {}", where, key,
+                                    std::is_same_v<T, bool> ? "true or false" : "a string",
+                                    value.dump()));
+  return value.get<T>();
+}
 
 json node_to_json(const toml::node& node) {
   if (const auto* table = node.as_table()) {
@@ -184,7 +199,8 @@ PipelineSpec build_pipeline(const json& merged, const fs::path& case_dir, const 
       throw PipelineError(fmt::format("pipeline file: unknown top-level key '{}' (known: "
                                       "use_defaults, bin_dir, option_style, stages)",
                                       it.key()));
-  const std::string default_style = merged.value("option_style", std::string("kebab"));
+  const std::string default_style =
+      value_or(merged, "option_style", std::string("kebab"), "pipeline file");
   if (!merged.contains("stages") || !merged.at("stages").is_object() ||
       merged.at("stages").empty())
     throw PipelineError("pipeline file declares no [stages.NAME] tables");
@@ -204,12 +220,12 @@ PipelineSpec build_pipeline(const json& merged, const fs::path& case_dir, const 
             name, key.key()));
     StageSpec s;
     s.name = name;
-    s.enabled = stage.value("enabled", true);
+    s.enabled = value_or(stage, "enabled", true, "stage " + name);
     if (!s.enabled) {
       spec.disabled_stages.push_back(name);
       continue;
     }
-    s.description = stage.value("description", std::string());
+    s.description = value_or(stage, "description", std::string(), "stage " + name);
     if (!stage.contains("executable") || !stage.at("executable").is_string())
       throw PipelineError(fmt::format("stage {}: 'executable' is missing", name));
     s.executable = stage.at("executable").get<std::string>();
@@ -231,7 +247,7 @@ PipelineSpec build_pipeline(const json& merged, const fs::path& case_dir, const 
               name, p.key()));
     }
     s.args = read_args(stage, name);
-    s.option_style = stage.value("option_style", default_style);
+    s.option_style = value_or(stage, "option_style", default_style, "stage " + name);
     if (s.option_style != "kebab" && s.option_style != "snake")
       throw PipelineError(
           fmt::format("stage {}: option_style must be \"kebab\" or \"snake\"", name));
@@ -258,7 +274,7 @@ PipelineSpec load_pipeline(const fs::path& case_dir_in, const fs::path& default_
 
   json merged = json::object();
   std::vector<fs::path> sources;
-  if (case_json.value("use_defaults", true)) {
+  if (value_or(case_json, "use_defaults", true, case_file.string())) {
     const fs::path defaults = fs::path(data_dir()) / "pipeline" / "default.toml";
     if (!fs::is_regular_file(defaults))
       throw PipelineError(fmt::format("default pipeline {} not found (PROSTASIM_DATA_DIR?)",

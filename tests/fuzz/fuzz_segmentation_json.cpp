@@ -14,9 +14,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   } catch (const InputError&) {
     return 0;
   }
+  // The phantom's parameters file stands for its command-line options: refusals are UsageError.
   try {
     (void)PhantomParameters::from_json(json, "phantom.json");
-  } catch (const InputError&) {
+  } catch (const UsageError&) {
   }
   try {
     (void)IntensityAtlas::from_phantom_json(json, "phantom.json");
