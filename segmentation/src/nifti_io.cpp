@@ -77,8 +77,9 @@ std::string read_header_bytes(const fs::path& path, bool compressed) {
   std::string bytes(static_cast<std::size_t>(nifti2_header_bytes), '\0');
   std::size_t got = 0;
   while (got < bytes.size()) {
+    // znzread passes on gzread's -1 for a damaged stream as a huge size_t.
     const std::size_t n = znzread(&bytes[got], 1, bytes.size() - got, file);
-    if (n == 0) break;
+    if (n == 0 || n > bytes.size() - got) break;
     got += n;
   }
   znzclose(file);
@@ -415,7 +416,7 @@ void load_float_voxels_as_stored(const fs::path& path, nifti_image& nim) {
   if (znzseek(file, static_cast<znz_off_t>(nim.iname_offset), SEEK_SET) >= 0) {
     while (read < bytes) {
       const std::size_t n = znzread(static_cast<char*>(data) + read, 1, bytes - read, file);
-      if (n == 0) break;
+      if (n == 0 || n > bytes - read) break;  // gzread's -1 arrives as a huge size_t
       read += n;
     }
   }

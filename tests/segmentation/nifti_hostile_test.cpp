@@ -233,6 +233,22 @@ TEST_F(CraftedNifti, NifticlibsOwnErrorLinesDoNotReachStderr) {
       << unknown_message;
 }
 
+TEST_F(CraftedNifti, DamagedGzipStreamIsAnInputError) {
+  // Found by fuzz_nifti_labels: gzread's -1 for a damaged deflate stream came back from znzread
+  // as a huge size_t and ended in std::length_error (exit 1) instead of a refusal.
+  nifti_1_header h = nifti1_header(4, 3, 2, DT_UINT8, 8);
+  write_crafted(file("good.nii.gz"), h, zero_voxels(24));
+  std::string bytes = [&] {
+    std::ifstream in(file("good.nii.gz"), std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  }();
+  for (std::size_t i = 10; i < 40 && i < bytes.size(); ++i) bytes[i] = static_cast<char>(0xff);
+  std::ofstream(file("damaged.nii.gz"), std::ios::binary) << bytes;
+  const std::string message = input_error_message([&] { read_label_image(file("damaged.nii.gz")); });
+  EXPECT_NE(message.find("damaged.nii.gz"), std::string::npos) << message;
+  EXPECT_EQ(message.find("WRONG EXCEPTION"), std::string::npos) << message;
+}
+
 TEST_F(CraftedNifti, NonsenseVoxOffsetIsRefused) {
   nifti_1_header h = nifti1_header(4, 3, 2, DT_UINT8, 8);
   h.vox_offset = std::numeric_limits<float>::quiet_NaN();
