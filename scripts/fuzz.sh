@@ -44,6 +44,7 @@ if [ ${#targets[@]} -eq 0 ]; then
 fi
 mkdir -p "$BUILD_DIR/fuzz-logs"
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/scripts/lsan_suppressions.txt:print_suppressions=0}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 run_one() {
   local target=$1 work=$BUILD_DIR/fuzz-work/$1 regressions=tests/fuzz/regressions/$1

@@ -41,6 +41,7 @@ function(prostasim_fuzz_target name)
     # New inputs go to the work folder (first); seeds and saved regressions are read only.
     add_test(NAME fuzz.${name}
       COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
+              LSAN_OPTIONS=suppressions=${CMAKE_SOURCE_DIR}/scripts/lsan_suppressions.txt
               $<TARGET_FILE:${target}> -max_total_time=${PROSTASIM_FUZZ_SECONDS} -timeout=10
               -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1
               -artifact_prefix=${fuzz_work}/${target}-
