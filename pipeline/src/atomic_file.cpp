@@ -131,7 +131,8 @@ nlohmann::json read_json_file(const fs::path& path) {
   const std::string text = read_text_file(path);
   try {
     return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
+    // parse_error, and out_of_range for numbers beyond double ("1e999"), found by fuzzing.
     throw InputError(fmt::format("{}: not valid JSON ({})", path.string(), e.what()));
   }
 }

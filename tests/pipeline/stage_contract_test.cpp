@@ -64,6 +64,9 @@ TEST(ReadFiles, MissingAndMalformedAreInputErrorsNamingTheFile) {
   }
   write_text_atomic(dir / "bad.json", "{ not json");
   EXPECT_THROW(read_json_file(dir / "bad.json"), InputError);
+  // nlohmann reports a number beyond double as out_of_range, not as a parse error.
+  write_text_atomic(dir / "overflow.json", "{\"young_modulus_kpa\": 1e999}");
+  EXPECT_THROW(read_json_file(dir / "overflow.json"), InputError);
 }
 
 TEST(Hashing, MatchesKnownSha256Vectors) {
