@@ -1,8 +1,12 @@
 # Benchmarks are built but never run by ctest: they print figures for docs/benchmarks.md.
+include(ProstasimIncludedLibraries)
 file(GLOB BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 foreach(source ${BENCH_SOURCES})
   get_filename_component(stem ${source} NAME_WE)
   add_executable(${stem} ${source})
-  target_link_libraries(${stem} PRIVATE prostasim_solver CLI11::CLI11)
+  prostasim_link_included_libraries(${stem} ${source})
+  target_link_libraries(${stem} PRIVATE CLI11::CLI11)
+  target_include_directories(${stem} PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
   set_target_properties(${stem} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 endforeach()
+target_link_libraries(needle_stiff_medium PRIVATE prostasim_needle_stiff_medium)

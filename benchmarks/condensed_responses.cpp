@@ -11,12 +11,14 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "prostasim/fem/dof_map.hpp"
+#include "prostasim/fem/system_assembler.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/dof_map.hpp"
-#include "prostasim/solver/scenario_model.hpp"
-#include "prostasim/solver/system_assembler.hpp"
+#include "prostasim/scenario/scenario_model.hpp"
 
 using namespace prostasim;
+using namespace prostasim::fem;
+using namespace prostasim::scenario;
 
 namespace {
 double cpu_seconds() {

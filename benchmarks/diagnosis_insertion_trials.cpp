@@ -15,12 +15,14 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "prostasim/diagnosis/insertion_measurements.hpp"
+#include "prostasim/diagnosis/twin_case.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/insertion_measurements.hpp"
-#include "prostasim/solver/twin_case.hpp"
 
 using namespace prostasim;
+using namespace prostasim::contact;
+using namespace prostasim::diagnosis;
 
 namespace {
 struct TrialRange {

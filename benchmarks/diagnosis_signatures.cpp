@@ -10,11 +10,15 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "prostasim/diagnosis/twin.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/scenario_simulation.hpp"
-#include "prostasim/solver/twin.hpp"
+#include "prostasim/scenario/scenario_simulation.hpp"
 
 using namespace prostasim;
+using namespace prostasim::fem;
+using namespace prostasim::contact;
+using namespace prostasim::scenario;
+using namespace prostasim::diagnosis;
 
 namespace {
 struct Signature {

@@ -12,12 +12,13 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "prostasim/diagnosis/residual_analysis.hpp"
+#include "prostasim/diagnosis/twin_case.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/residual_analysis.hpp"
-#include "prostasim/solver/twin_case.hpp"
 
 using namespace prostasim;
+using namespace prostasim::diagnosis;
 
 namespace {
 struct TrialRange {

@@ -10,10 +10,13 @@
 #include <fmt/format.h>
 
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/scenario_model.hpp"
-#include "prostasim/solver/scenario_simulation.hpp"
+#include "prostasim/scenario/scenario_model.hpp"
+#include "prostasim/scenario/scenario_simulation.hpp"
 
 using namespace prostasim;
+using namespace prostasim::fem;
+using namespace prostasim::contact;
+using namespace prostasim::scenario;
 
 namespace {
 double cpu_seconds() { return static_cast<double>(std::clock()) / CLOCKS_PER_SEC; }

@@ -1,5 +1,5 @@
 #!/bin/bash
-# Insertion speed on a model (issue 6: 60 mm at 1 mm/s, 1 s steps, target <= 3 s of process
+# Insertion speed on a model (the target: 60 mm at 1 mm/s, 1 s steps, target <= 3 s of process
 # wall time): prostasim-simulate --scenario insertion, responses on first use (the default)
 # against all declared responses up front (PROSTASIM_EAGER_RESPONSES=1, the behaviour before),
 # each run REPEATS times (one run also with OPENBLAS_NUM_THREADS=1: on a loaded machine two BLAS

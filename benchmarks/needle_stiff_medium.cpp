@@ -1,4 +1,4 @@
-// Benchmark: the needle inserted into a rigid medium along its bevel path (phase-1 standalone
+// Benchmark: the needle inserted into a rigid medium along its bevel path (standalone
 // coupling: beam Newton iterations with sliding and tip constraints). Prints wall time, steps
 // per second and peak memory for the study's schedule (60 mm at 1 mm/s, 1 s steps) and at the
 // interactive rate (10 ms steps).
@@ -8,11 +8,11 @@
 
 #include <CLI/CLI.hpp>
 
+#include "needle_stiff_medium.hpp"
+#include "prostasim/needle/beam_element.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/beam_element.hpp"
-#include "prostasim/solver/needle_stiff_medium.hpp"
 
-namespace ps = prostasim::solver;
+using namespace prostasim;
 
 int main(int argc, char** argv) {
   CLI::App app("needle insertion into a rigid medium: timing");
@@ -25,22 +25,22 @@ int main(int argc, char** argv) {
   app.add_option("--steps-s", steps_s, "time steps to time (1 mm/s)");
   CLI11_PARSE(app, argc, argv);
 
-  ps::NeedleParameters p;
+  needle::NeedleParameters p;
   p.length_mm = length_mm;
   p.element_length_mm = element_mm;
   const Eigen::Vector3d guide(0.0, 0.0, 0.0), axis(0.0, 0.0, 1.0), side(1.0, 0.0, 0.0);
   std::printf("needle %.0f mm, %d elements, kappa %.4f /mm, depth %.0f mm at 1 mm/s\n", length_mm,
-              ps::needle_element_count(p), kappa, depth_mm);
+              needle::needle_element_count(p), kappa, depth_mm);
   std::printf("%10s %8s %10s %12s %10s %14s %14s\n", "step_s", "steps", "wall_s", "steps_per_s",
               "newton", "max_gap_mm", "tip_offset_mm");
   for (double dt : steps_s) {
-    ps::NeedleInStiffMedium sim(p, guide, axis, side, guide + length_mm * axis, kappa);
+    prostasim::testing::NeedleInStiffMedium sim(p, guide, axis, side, guide + length_mm * axis, kappa);
     const int steps = static_cast<int>(depth_mm / dt + 0.5);
     prostasim::Stopwatch watch;
     long newton = 0;
     double worst_gap = 0.0;
     for (int k = 0; k < steps; ++k) {
-      const ps::InsertionStepReport r = sim.step(dt * 1.0);
+      const prostasim::testing::InsertionStepReport r = sim.step(dt * 1.0);
       if (!r.converged) {
         std::fprintf(stderr, "step %d: %s\n", k, r.message.c_str());
         return 1;

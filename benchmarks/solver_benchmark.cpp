@@ -11,16 +11,17 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "prostasim/fem/calculix_io.hpp"
+#include "prostasim/fem/implicit_euler.hpp"
+#include "prostasim/fem/model.hpp"
+#include "prostasim/fem/patch_push.hpp"
+#include "prostasim/fem/static_solver.hpp"
+#include "prostasim/fem/system_assembler.hpp"
+#include "prostasim/meshing/box_mesh.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/box_mesh.hpp"
-#include "prostasim/solver/calculix_io.hpp"
-#include "prostasim/solver/implicit_euler.hpp"
-#include "prostasim/solver/model.hpp"
-#include "prostasim/solver/patch_push.hpp"
-#include "prostasim/solver/static_solver.hpp"
-#include "prostasim/solver/system_assembler.hpp"
 
 using namespace prostasim;
+using namespace prostasim::fem;
 
 namespace {
 

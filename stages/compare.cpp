@@ -9,14 +9,15 @@
 
 #include <CLI/CLI.hpp>
 
+#include "prostasim/diagnosis/comparison.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/comparison.hpp"
 
 #include "parse_stage_options.hpp"
 
 namespace fs = std::filesystem;
 using namespace prostasim;
+using namespace prostasim::diagnosis;
 
 int main(int argc, char** argv) {
   return run_stage("compare", [&] {

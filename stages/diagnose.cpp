@@ -18,21 +18,23 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "prostasim/diagnosis/effect_model_file.hpp"
+#include "prostasim/diagnosis/insertion_measurements.hpp"
+#include "prostasim/diagnosis/insertion_report.hpp"
+#include "prostasim/diagnosis/residual_analysis.hpp"
+#include "prostasim/diagnosis/twin_case.hpp"
+#include "prostasim/diagnosis/twin_report.hpp"
+#include "prostasim/fem/model.hpp"
 #include "prostasim/meshing/mesh_io.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/effect_model_file.hpp"
-#include "prostasim/solver/insertion_measurements.hpp"
-#include "prostasim/solver/insertion_report.hpp"
-#include "prostasim/solver/twin_report.hpp"
-#include "prostasim/solver/model.hpp"
-#include "prostasim/solver/residual_analysis.hpp"
-#include "prostasim/solver/twin_case.hpp"
 
 #include "parse_stage_options.hpp"
 
 namespace fs = std::filesystem;
 using namespace prostasim;
+using namespace prostasim::contact;
+using namespace prostasim::diagnosis;
 
 namespace {
 

@@ -14,15 +14,16 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "prostasim/fem/model.hpp"
 #include "prostasim/meshing/mesh_io.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
-#include "prostasim/solver/model.hpp"
 
 #include "parse_stage_options.hpp"
 
 namespace fs = std::filesystem;
 using namespace prostasim;
+using namespace prostasim::fem;
 
 int main(int argc, char** argv) {
   return run_stage("materials", [&] {

@@ -9,16 +9,20 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "prostasim/diagnosis/prediction_effects_output.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/prediction_effects_output.hpp"
-#include "prostasim/solver/scenario_model.hpp"
-#include "prostasim/solver/scenario_simulation.hpp"
+#include "prostasim/scenario/scenario_model.hpp"
+#include "prostasim/scenario/scenario_simulation.hpp"
 
 #include "parse_stage_options.hpp"
 
 namespace fs = std::filesystem;
 using namespace prostasim;
+using namespace prostasim::fem;
+using namespace prostasim::contact;
+using namespace prostasim::scenario;
+using namespace prostasim::diagnosis;
 
 int main(int argc, char** argv) {
   return run_stage("simulate", [&] {

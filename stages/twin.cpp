@@ -17,16 +17,17 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "prostasim/diagnosis/insertion_measurements.hpp"
+#include "prostasim/diagnosis/twin_case.hpp"
+#include "prostasim/diagnosis/twin_measurements.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/solver/insertion_measurements.hpp"
-#include "prostasim/solver/twin_case.hpp"
-#include "prostasim/solver/twin_measurements.hpp"
 
 #include "parse_stage_options.hpp"
 
 namespace fs = std::filesystem;
 using namespace prostasim;
+using namespace prostasim::diagnosis;
 
 int main(int argc, char** argv) {
   return run_stage("twin", [&] {

@@ -1,27 +1,44 @@
 include(GoogleTest)
-# One gtest executable per area: tests/<area>/*_test.cpp, linking the area's library.
-function(prostasim_area_tests area library)
-  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cpp)
+# One gtest executable per library: tests/<folder>/*_test.cpp, linking only that library (and
+# what it depends on). Test helpers live in tests/support/ (namespace prostasim::testing).
+function(prostasim_library_tests name folder library)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
   if(NOT sources)
     return()
   endif()
-  add_executable(${area}_tests ${sources})
-  target_link_libraries(${area}_tests PRIVATE ${library} GTest::gtest GTest::gtest_main ${ARGN})
-  target_include_directories(${area}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
-  set_target_properties(${area}_tests PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  target_compile_definitions(${area}_tests PRIVATE
+  add_executable(${name}_tests ${sources})
+  target_link_libraries(${name}_tests PRIVATE ${library} GTest::gtest GTest::gtest_main ${ARGN})
+  target_include_directories(${name}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+  set_target_properties(${name}_tests PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  target_compile_definitions(${name}_tests PRIVATE
     PROSTASIM_SHARED_DIR="${PROSTASIM_SHARED_DIR}"
     PROSTASIM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     PROSTASIM_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
     PROSTASIM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-  gtest_discover_tests(${area}_tests DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS ${area} ENVIRONMENT "PROSTASIM_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+  gtest_discover_tests(${name}_tests DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS ${folder} ENVIRONMENT "PROSTASIM_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 endfunction()
 
-prostasim_area_tests(pipeline prostasim_pipeline)
-prostasim_area_tests(segmentation prostasim_segmentation)
-prostasim_area_tests(meshing prostasim_meshing)
-prostasim_area_tests(solver prostasim_solver)
+prostasim_library_tests(pipeline pipeline prostasim_pipeline)
+prostasim_library_tests(segmentation segmentation prostasim_segmentation)
+prostasim_library_tests(meshing meshing prostasim_meshing)
+
+# The rigid-medium needle (a tissue-free check of the needle coupling) serves the needle and
+# scenario tests and the needle benchmark; the product does not use it.
+add_library(prostasim_needle_stiff_medium STATIC support/needle_stiff_medium.cpp)
+target_include_directories(prostasim_needle_stiff_medium PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(prostasim_needle_stiff_medium PUBLIC prostasim_solver_needle)
+
+prostasim_library_tests(fem solver/fem prostasim_solver_fem)
+prostasim_library_tests(contact solver/contact prostasim_solver_contact)
+prostasim_library_tests(needle solver/needle prostasim_solver_needle prostasim_needle_stiff_medium)
+prostasim_library_tests(scenario solver/scenario prostasim_solver_scenario prostasim_needle_stiff_medium)
+prostasim_library_tests(diagnosis solver/diagnosis prostasim_solver_diagnosis)
+
+# The architecture: no source includes a header of a library above its own.
+add_test(NAME architecture.include_layers
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/architecture/check_layers.py ${CMAKE_SOURCE_DIR} layers)
+set_tests_properties(architecture.include_layers PROPERTIES LABELS architecture)
 
 # Stage smoke and end-to-end tests are shell scripts: tests/stages/*.sh, run with the built bin/.
 file(GLOB STAGE_TEST_SCRIPTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/stages/*.sh)

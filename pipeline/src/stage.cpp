@@ -68,12 +68,6 @@ void Progress::finish() {
   std::cerr << fmt::format("[{}] {}: done ({}), {:.2f} s\n", stage_name_, task_, total_, elapsed);
 }
 
-double peak_memory_mib() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
-}
-
 std::string data_dir() {
   if (const char* env = std::getenv("PROSTASIM_DATA_DIR")) return env;
   return PROSTASIM_DATA_DIR;

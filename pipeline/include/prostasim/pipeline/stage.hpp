@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/timing.hpp"
 
 namespace prostasim {
 
@@ -40,22 +41,6 @@ class Progress {
   std::chrono::steady_clock::time_point last_print_;
   bool finished_ = false;
 };
-
-// Wall-clock stopwatch in seconds.
-class Stopwatch {
- public:
-  Stopwatch() : start_(std::chrono::steady_clock::now()) {}
-  double seconds() const {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-  }
-  void reset() { start_ = std::chrono::steady_clock::now(); }
-
- private:
-  std::chrono::steady_clock::time_point start_;
-};
-
-// Peak resident memory of this process in MiB (from getrusage).
-double peak_memory_mib();
 
 // The bundled data folder (data/ of the source tree, or $PROSTASIM_DATA_DIR when set).
 std::string data_dir();

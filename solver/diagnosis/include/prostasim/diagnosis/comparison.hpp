@@ -1,0 +1,80 @@
+#pragma once
+// Simulated against measured: marker displacements (indentation) and needle-tip positions
+// (insertion). Pure data analysis; prostasim-compare and the diagnosis both use it.
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+namespace prostasim::diagnosis {
+
+// Marker tracks in the exchange CSV (marker, dx_mm, dy_mm, dz_mm; time_s optional; x_mm, y_mm,
+// z_mm optional: the current position).
+struct MarkerSample {
+  double time_s = 0.0;
+  Eigen::Vector3d displacement_mm = Eigen::Vector3d::Zero();
+};
+struct MarkerTracks {
+  bool has_time = false;
+  std::map<int, std::vector<MarkerSample>> samples_by_marker;  // time-ordered
+  // Undeformed positions (x - dx of the first sample) where the file has x_mm, y_mm, z_mm.
+  std::map<int, Eigen::Vector3d> reference_position_mm;
+  static MarkerTracks read_csv(const std::filesystem::path& path);
+};
+
+struct MarkerError {
+  int marker = 0;
+  Eigen::Vector3d simulated_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d measured_mm = Eigen::Vector3d::Zero();
+  double absolute_error_mm = 0.0;  // |simulated - measured|
+  bool has_position = false;
+  Eigen::Vector3d reference_position_mm = Eigen::Vector3d::Zero();
+};
+
+struct MarkerComparison {
+  double time_s = 0.0;  // the compared instant (final measured time, or the last one)
+  std::vector<MarkerError> markers;
+  double rmse_mm = 0.0;
+  double max_error_mm = 0.0;
+  int max_error_marker = 0;
+  // Over time, where both have time: RMSE at each measured time.
+  std::vector<std::pair<double, double>> rmse_over_time;  // (time_s, rmse_mm)
+};
+
+// Final displacements are compared at the measured data's last time (or each series' last sample
+// when the measurement has no time); simulated series are linearly interpolated in time.
+// InputError when the marker ids differ between the two (names both files' extra ids).
+MarkerComparison compare_markers(const MarkerTracks& simulated, const MarkerTracks& measured,
+                                 const std::string& simulated_name = "simulated",
+                                 const std::string& measured_name = "measured");
+
+// Needle tip trajectory (depth_mm, x_mm, y_mm, z_mm; time_s optional).
+struct TipTrajectory {
+  std::vector<double> depth_mm;
+  std::vector<Eigen::Vector3d> position_mm;
+  static TipTrajectory read_csv(const std::filesystem::path& path);
+};
+
+struct TipComparison {
+  std::vector<double> depth_mm;            // the measured depths compared
+  std::vector<Eigen::Vector3d> simulated_mm;
+  std::vector<Eigen::Vector3d> measured_mm;
+  std::vector<double> error_mm;            // |simulated - measured| at each depth
+  double rmse_mm = 0.0;
+  double peak_error_mm = 0.0;
+  double peak_error_depth_mm = 0.0;
+};
+
+// Simulated positions are interpolated at the measured depths; measured depths outside the
+// simulated range are an InputError.
+TipComparison compare_tips(const TipTrajectory& simulated, const TipTrajectory& measured);
+
+nlohmann::json to_json(const MarkerComparison& comparison);
+nlohmann::json to_json(const TipComparison& comparison);
+std::string format_table(const MarkerComparison& comparison);
+std::string format_table(const TipComparison& comparison);
+
+}  // namespace prostasim::diagnosis

@@ -1,0 +1,136 @@
+#pragma once
+// The statistics of the discrepancy workflow, independent of any particular simulation:
+// a forward model maps the values of switched-on effects to predicted observations; the diagnosis
+// asks whether the residual exceeds the noise (chi-square), screens candidate effects by a score
+// (Lagrange-multiplier) test on finite-difference sensitivities projected against what is already
+// fitted, fits the best ones (bounded Levenberg-Marquardt), compares them by held-out prediction and
+// information criteria, and adds the winner, round after round, until nothing significant is left.
+#include <functional>
+#include <limits>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+namespace prostasim::diagnosis {
+
+struct EffectParameter {
+  std::string name;         // unit-named: "boundary_stiffness_kpa_per_mm"
+  double null_value = 0.0;  // the value at which the effect is absent
+  double lower = 0.0;       // documented range
+  double upper = 1.0;
+  double step = 1e-3;       // finite-difference step and natural scale of the parameter
+  std::string help;
+  // A typical magnitude (NaN: none): the detectability report says whether an effect of this
+  // size would be noticed in the data at hand.
+  double typical = std::numeric_limits<double>::quiet_NaN();
+};
+
+struct EffectSpec {
+  std::string name;  // "boundary_penalty", "organ_stiffness_bias:prostate", ...
+  std::string description;
+  std::vector<EffectParameter> parameters;
+};
+
+// Effect name -> its parameter values (in the order of EffectSpec::parameters).
+using EffectValues = std::map<std::string, std::vector<double>>;
+
+// Predicted observations for the given effects; effects not in the map are at their null value.
+using ForwardModel = std::function<Eigen::VectorXd(const EffectValues&)>;
+
+struct Observations {
+  Eigen::VectorXd values;           // measured
+  Eigen::VectorXd sigma;            // noise standard deviation of each observation (> 0)
+  std::vector<int> group;           // held-out group: marker id, or depth order for insertion
+  std::vector<std::string> labels;  // "marker 3 dy_mm", "tip x_mm at 20 mm"
+};
+
+enum class HeldOutScheme {
+  leave_one_group_out,   // markers: leave one marker out
+  fit_prefix_predict_rest  // insertion: fit the first part of the depths, predict the rest
+};
+
+struct DiagnosisOptions {
+  double significance = 0.01;   // family-wise level of the residual and screening tests
+  int max_rounds = 3;
+  int fits_per_round = 3;       // how many screened candidates are fitted
+  int max_iterations = 25;      // Levenberg-Marquardt
+  // Update the Jacobian by Broyden rank-one steps between finite-difference evaluations (one
+  // forward run per iteration instead of 1 + parameters); a fresh finite-difference Jacobian is
+  // taken when a step fails and at the end (standard errors, held-out prediction).
+  bool broyden = true;
+  HeldOutScheme held_out = HeldOutScheme::leave_one_group_out;
+  double prefix_fraction = 0.6;  // fit_prefix_predict_rest: share of groups used to fit
+  std::function<void(const std::string&)> progress;  // optional progress lines
+};
+
+struct ScreeningResult {
+  std::string effect;
+  double score_statistic = 0.0;     // LM statistic, chi-square with k dof under "no effect"
+  double p_value = 1.0;
+  double explained_fraction = 0.0;  // share of the residual chi-square the sensitivity can explain
+  // Linearised signal of the effect at its typical magnitude (projected against what is
+  // fitted): noncentrality sum((J dtheta)^2) and the power of this round's screening test.
+  double typical_noncentrality = std::numeric_limits<double>::quiet_NaN();
+  double typical_detection_probability = std::numeric_limits<double>::quiet_NaN();
+  std::string unavailable;  // non-empty when the forward model failed for this candidate
+};
+
+struct FitResult {
+  std::string effect;
+  EffectValues values;                  // all active effects, this one included
+  std::vector<double> effect_values;    // this effect's fitted parameters
+  std::vector<double> standard_errors;  // from the Gauss-Newton covariance
+  double chi_square = 0.0;
+  double chi_square_drop = 0.0;         // likelihood-ratio statistic against the round's start
+  double drop_p_value = 1.0;
+  double aic = 0.0;
+  double bic = 0.0;
+  double held_out_rms = 0.0;            // held-out prediction error in units of sigma
+  int iterations = 0;
+  int forward_evaluations = 0;
+  bool converged = false;
+  // The new effect's fitted value sits on the edge of its documented range: the effect could not
+  // explain the data inside its range. Such a fit wins only when no fit inside its range qualifies.
+  bool at_range_edge = false;
+};
+
+struct DiagnosisRound {
+  double chi_square = 0.0;  // at the start of the round
+  int degrees_of_freedom = 0;
+  double p_value = 1.0;     // is anything left to explain?
+  std::vector<ScreeningResult> screening;  // sorted, best first
+  std::vector<FitResult> fits;             // sorted by held-out error, best first
+  std::string winner;                      // empty when nothing was added
+  std::vector<std::string> indistinguishable;  // candidates the data cannot tell from the winner
+  std::string decision;                    // one sentence: what was decided and why
+};
+
+struct DiagnosisResult {
+  std::vector<DiagnosisRound> rounds;
+  EffectValues final_values;
+  std::vector<std::string> added_effects;  // in the order they were added
+  double final_chi_square = 0.0;
+  double final_p_value = 1.0;
+  int forward_evaluations = 0;
+  std::string conclusion;
+};
+
+// Throws InputError when the observations are inconsistent (sizes, sigma <= 0) or too few to fit.
+DiagnosisResult diagnose(const ForwardModel& model, const Observations& observations,
+                         const std::vector<EffectSpec>& candidates,
+                         const DiagnosisOptions& options = {});
+
+// chi-square upper tail probability P(X > x), X ~ chi2(dof).
+double chi_square_upper_tail(double x, int dof);
+// x with P(X > x) = alpha, X ~ chi2(dof).
+double chi_square_upper_quantile(double alpha, int dof);
+// Power of a chi-square test at level alpha with dof degrees of freedom against an effect whose
+// noncentrality (sum of squared signature / sigma) is given: P(chi2(dof, lambda) > critical).
+double detection_probability(double noncentrality, int dof, double alpha);
+
+nlohmann::json to_json(const DiagnosisResult& result);
+
+}  // namespace prostasim::diagnosis

@@ -1,0 +1,41 @@
+#pragma once
+// The diagnosis report of prostasim-diagnose: diagnosis.json (every number) and diagnosis.txt
+// (the story a person reads: what disagreed, which effect was named and why, the value with its
+// uncertainty, the runners-up, what the data cannot tell apart or detect, and the gap before and
+// after the correction).
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "prostasim/diagnosis/diagnosis.hpp"
+#include "prostasim/diagnosis/effect_model_file.hpp"
+#include "prostasim/diagnosis/residual_analysis.hpp"
+#include "prostasim/diagnosis/twin_case.hpp"
+
+namespace prostasim::diagnosis {
+
+struct DiagnosisReportInputs {
+  const IndentationMeasurements& measured;
+  const TwinCase& twin;
+  const DiagnosisResult& result;
+  const ResidualAnalysis& before;
+  const ResidualAnalysis& after;
+  const IndentationPrediction& predicted_before;
+  const IndentationPrediction& predicted_after;
+  const CorrectedModelFiles& files;
+};
+
+// Candidates whose typical magnitude would not be noticed in these data (detection probability
+// below one half in the last screening round), with that probability.
+std::vector<std::pair<std::string, double>> undetectable_candidates(const DiagnosisResult& result);
+
+// The fit of `effect` in a round (nullptr when it was not fitted).
+const FitResult* find_fit(const DiagnosisRound& round, const std::string& effect);
+// "name = value +- se, ..." of one effect's parameters.
+std::string format_values(const EffectSpec& spec, const std::vector<double>& values,
+                          const std::vector<double>& standard_errors);
+
+nlohmann::json diagnosis_report_json(const DiagnosisReportInputs& inputs);
+std::string diagnosis_story(const DiagnosisReportInputs& inputs);
+
+}  // namespace prostasim::diagnosis

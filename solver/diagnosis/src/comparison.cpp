@@ -1,0 +1,249 @@
+#include "prostasim/diagnosis/comparison.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include "prostasim/pipeline/csv_table.hpp"
+#include "prostasim/pipeline/errors.hpp"
+
+namespace prostasim::diagnosis {
+namespace {
+
+Eigen::Vector3d interpolate_displacement(const std::vector<MarkerSample>& series, double time_s) {
+  if (time_s <= series.front().time_s) return series.front().displacement_mm;
+  if (time_s >= series.back().time_s) return series.back().displacement_mm;
+  const auto upper = std::lower_bound(
+      series.begin(), series.end(), time_s,
+      [](const MarkerSample& sample, double t) { return sample.time_s < t; });
+  const auto lower = upper - 1;
+  const double span = upper->time_s - lower->time_s;
+  const double w = span > 0 ? (time_s - lower->time_s) / span : 1.0;
+  return (1.0 - w) * lower->displacement_mm + w * upper->displacement_mm;
+}
+
+struct MarkerErrors {
+  std::vector<MarkerError> markers;
+  double rmse_mm = 0.0;
+};
+
+MarkerErrors errors_at(const MarkerTracks& simulated, const MarkerTracks& measured,
+                       double time_s, bool use_time) {
+  MarkerErrors out;
+  double sum_squares = 0.0;
+  for (const auto& [marker, measured_series] : measured.samples_by_marker) {
+    const auto& simulated_series = simulated.samples_by_marker.at(marker);
+    MarkerError error;
+    error.marker = marker;
+    error.measured_mm = use_time ? interpolate_displacement(measured_series, time_s)
+                                 : measured_series.back().displacement_mm;
+    error.simulated_mm = use_time ? interpolate_displacement(simulated_series, time_s)
+                                  : simulated_series.back().displacement_mm;
+    error.absolute_error_mm = (error.simulated_mm - error.measured_mm).norm();
+    for (const MarkerTracks* tracks : {&simulated, &measured}) {
+      const auto found = tracks->reference_position_mm.find(marker);
+      if (!error.has_position && found != tracks->reference_position_mm.end()) {
+        error.has_position = true;
+        error.reference_position_mm = found->second;
+      }
+    }
+    sum_squares += error.absolute_error_mm * error.absolute_error_mm;
+    out.markers.push_back(error);
+  }
+  out.rmse_mm = std::sqrt(sum_squares / static_cast<double>(out.markers.size()));
+  return out;
+}
+
+Eigen::Vector3d read_vector(const CsvTable& table, std::size_t row, const char* x, const char* y,
+                            const char* z) {
+  return {table.number(row, x), table.number(row, y), table.number(row, z)};
+}
+}  // namespace
+
+MarkerTracks MarkerTracks::read_csv(const std::filesystem::path& path) {
+  const CsvTable table = CsvTable::read(path);
+  table.require_columns({"marker", "dx_mm", "dy_mm", "dz_mm"});
+  PROSTASIM_CHECK(table.row_count() > 0, InputError, fmt::format("{}: no marker rows", path.string()));
+  MarkerTracks tracks;
+  tracks.has_time = table.has_column("time_s");
+  for (std::size_t row = 0; row < table.row_count(); ++row) {
+    MarkerSample sample;
+    sample.time_s = tracks.has_time ? table.number(row, "time_s") : 0.0;
+    sample.displacement_mm = read_vector(table, row, "dx_mm", "dy_mm", "dz_mm");
+    const int marker = static_cast<int>(table.integer(row, "marker"));
+    auto& series = tracks.samples_by_marker[marker];
+    if (series.empty() && table.has_column("x_mm") && table.has_column("y_mm") &&
+        table.has_column("z_mm")) {
+      tracks.reference_position_mm[marker] =
+          read_vector(table, row, "x_mm", "y_mm", "z_mm") - sample.displacement_mm;
+    }
+    PROSTASIM_CHECK(series.empty() || !tracks.has_time || sample.time_s > series.back().time_s,
+                    InputError,
+                    fmt::format("{}: marker {}: time_s must increase (row {})", path.string(),
+                                table.integer(row, "marker"), row + 1));
+    series.push_back(sample);
+  }
+  return tracks;
+}
+
+MarkerComparison compare_markers(const MarkerTracks& simulated, const MarkerTracks& measured,
+                                 const std::string& simulated_name,
+                                 const std::string& measured_name) {
+  std::set<int> only_simulated, only_measured;
+  for (const auto& entry : simulated.samples_by_marker)
+    if (!measured.samples_by_marker.count(entry.first)) only_simulated.insert(entry.first);
+  for (const auto& entry : measured.samples_by_marker)
+    if (!simulated.samples_by_marker.count(entry.first)) only_measured.insert(entry.first);
+  PROSTASIM_CHECK(only_simulated.empty() && only_measured.empty(), InputError,
+                  fmt::format("marker ids differ: only in {}: [{}]; only in {}: [{}]",
+                              simulated_name, fmt::join(only_simulated, ", "), measured_name,
+                              fmt::join(only_measured, ", ")));
+  PROSTASIM_CHECK(!measured.samples_by_marker.empty(), InputError,
+                  fmt::format("{}: no markers", measured_name));
+
+  const bool use_time = simulated.has_time && measured.has_time;
+  MarkerComparison comparison;
+  if (use_time) {
+    std::set<double> times;
+    for (const auto& entry : measured.samples_by_marker)
+      for (const auto& sample : entry.second) times.insert(sample.time_s);
+    for (double t : times) comparison.rmse_over_time.emplace_back(t, errors_at(simulated, measured, t, true).rmse_mm);
+    comparison.time_s = *times.rbegin();
+  } else {
+    comparison.time_s = simulated.has_time
+                            ? simulated.samples_by_marker.begin()->second.back().time_s
+                            : 0.0;
+  }
+  MarkerErrors final_errors = errors_at(simulated, measured, comparison.time_s, use_time);
+  comparison.markers = std::move(final_errors.markers);
+  comparison.rmse_mm = final_errors.rmse_mm;
+  for (const auto& error : comparison.markers) {
+    if (error.absolute_error_mm >= comparison.max_error_mm) {
+      comparison.max_error_mm = error.absolute_error_mm;
+      comparison.max_error_marker = error.marker;
+    }
+  }
+  return comparison;
+}
+
+TipTrajectory TipTrajectory::read_csv(const std::filesystem::path& path) {
+  const CsvTable table = CsvTable::read(path);
+  table.require_columns({"depth_mm", "x_mm", "y_mm", "z_mm"});
+  PROSTASIM_CHECK(table.row_count() >= 1, InputError, fmt::format("{}: no tip rows", path.string()));
+  TipTrajectory trajectory;
+  for (std::size_t row = 0; row < table.row_count(); ++row) {
+    const double depth = table.number(row, "depth_mm");
+    PROSTASIM_CHECK(trajectory.depth_mm.empty() || depth > trajectory.depth_mm.back(), InputError,
+                    fmt::format("{}: depth_mm must increase (row {})", path.string(), row + 1));
+    trajectory.depth_mm.push_back(depth);
+    trajectory.position_mm.push_back(read_vector(table, row, "x_mm", "y_mm", "z_mm"));
+  }
+  return trajectory;
+}
+
+TipComparison compare_tips(const TipTrajectory& simulated, const TipTrajectory& measured) {
+  PROSTASIM_CHECK(simulated.depth_mm.size() >= 2, InputError,
+                  "simulated tip trajectory needs at least two depths");
+  const double tolerance = 1e-9;
+  TipComparison comparison;
+  double sum_squares = 0.0;
+  for (std::size_t i = 0; i < measured.depth_mm.size(); ++i) {
+    const double depth = measured.depth_mm[i];
+    PROSTASIM_CHECK(depth >= simulated.depth_mm.front() - tolerance &&
+                        depth <= simulated.depth_mm.back() + tolerance,
+                    InputError,
+                    fmt::format("measured tip depth {} mm is outside the simulated range {}..{} mm",
+                                depth, simulated.depth_mm.front(), simulated.depth_mm.back()));
+    const auto upper_it = std::lower_bound(simulated.depth_mm.begin(), simulated.depth_mm.end(),
+                                           depth - tolerance);
+    std::size_t upper = static_cast<std::size_t>(upper_it - simulated.depth_mm.begin());
+    upper = std::clamp<std::size_t>(upper, 1, simulated.depth_mm.size() - 1);
+    const std::size_t lower = upper - 1;
+    const double span = simulated.depth_mm[upper] - simulated.depth_mm[lower];
+    const double w = std::clamp((depth - simulated.depth_mm[lower]) / span, 0.0, 1.0);
+    const Eigen::Vector3d position =
+        (1.0 - w) * simulated.position_mm[lower] + w * simulated.position_mm[upper];
+    const double error = (position - measured.position_mm[i]).norm();
+    comparison.depth_mm.push_back(depth);
+    comparison.simulated_mm.push_back(position);
+    comparison.measured_mm.push_back(measured.position_mm[i]);
+    comparison.error_mm.push_back(error);
+    sum_squares += error * error;
+    if (error >= comparison.peak_error_mm) {
+      comparison.peak_error_mm = error;
+      comparison.peak_error_depth_mm = depth;
+    }
+  }
+  comparison.rmse_mm = std::sqrt(sum_squares / static_cast<double>(measured.depth_mm.size()));
+  return comparison;
+}
+
+namespace {
+nlohmann::json vector_json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+}  // namespace
+
+nlohmann::json to_json(const MarkerComparison& comparison) {
+  nlohmann::json markers = nlohmann::json::array();
+  for (const auto& error : comparison.markers) {
+    markers.push_back({{"marker", error.marker},
+                       {"simulated_displacement_mm", vector_json(error.simulated_mm)},
+                       {"measured_displacement_mm", vector_json(error.measured_mm)},
+                       {"absolute_error_mm", error.absolute_error_mm}});
+    if (error.has_position)
+      markers.back()["reference_position_mm"] = vector_json(error.reference_position_mm);
+  }
+  nlohmann::json over_time = nlohmann::json::array();
+  for (const auto& [t, rmse] : comparison.rmse_over_time)
+    over_time.push_back({{"time_s", t}, {"rmse_mm", rmse}});
+  return {{"kind", "markers"},
+          {"time_s", comparison.time_s},
+          {"rmse_mm", comparison.rmse_mm},
+          {"max_error_mm", comparison.max_error_mm},
+          {"max_error_marker", comparison.max_error_marker},
+          {"markers", markers},
+          {"rmse_over_time", over_time}};
+}
+
+nlohmann::json to_json(const TipComparison& comparison) {
+  nlohmann::json samples = nlohmann::json::array();
+  for (std::size_t i = 0; i < comparison.depth_mm.size(); ++i) {
+    samples.push_back({{"depth_mm", comparison.depth_mm[i]},
+                       {"simulated_mm", vector_json(comparison.simulated_mm[i])},
+                       {"measured_mm", vector_json(comparison.measured_mm[i])},
+                       {"error_mm", comparison.error_mm[i]}});
+  }
+  return {{"kind", "tip"},
+          {"rmse_mm", comparison.rmse_mm},
+          {"peak_error_mm", comparison.peak_error_mm},
+          {"peak_error_depth_mm", comparison.peak_error_depth_mm},
+          {"samples", samples}};
+}
+
+std::string format_table(const MarkerComparison& comparison) {
+  std::string out = fmt::format("marker displacements at t = {} s\n", comparison.time_s);
+  out += fmt::format("{:>6} {:>28} {:>28} {:>10}\n", "marker", "simulated (dx, dy, dz) mm",
+                     "measured (dx, dy, dz) mm", "error mm");
+  for (const auto& e : comparison.markers) {
+    out += fmt::format("{:>6} {:>8.3f} {:>8.3f} {:>8.3f}   {:>8.3f} {:>8.3f} {:>8.3f}   {:>10.3f}\n",
+                       e.marker, e.simulated_mm.x(), e.simulated_mm.y(), e.simulated_mm.z(),
+                       e.measured_mm.x(), e.measured_mm.y(), e.measured_mm.z(),
+                       e.absolute_error_mm);
+  }
+  out += fmt::format("RMSE {:.3f} mm; maximum {:.3f} mm at marker {}\n", comparison.rmse_mm,
+                     comparison.max_error_mm, comparison.max_error_marker);
+  return out;
+}
+
+std::string format_table(const TipComparison& comparison) {
+  std::string out = fmt::format("{:>9} {:>10}\n", "depth mm", "error mm");
+  for (std::size_t i = 0; i < comparison.depth_mm.size(); ++i)
+    out += fmt::format("{:>9.2f} {:>10.3f}\n", comparison.depth_mm[i], comparison.error_mm[i]);
+  out += fmt::format("RMSE {:.3f} mm; peak {:.3f} mm at depth {:.1f} mm\n", comparison.rmse_mm,
+                     comparison.peak_error_mm, comparison.peak_error_depth_mm);
+  return out;
+}
+
+}  // namespace prostasim::diagnosis

@@ -1,0 +1,527 @@
+#include "prostasim/diagnosis/diagnosis.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <set>
+
+#include <Eigen/Dense>
+#include <boost/math/distributions/chi_squared.hpp>
+#include <boost/math/distributions/non_central_chi_squared.hpp>
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/errors.hpp"
+
+namespace prostasim::diagnosis {
+namespace {
+
+// A flat view of the parameters of a set of active effects.
+struct ParameterLayout {
+  std::vector<const EffectSpec*> effects;
+  std::vector<std::pair<const EffectSpec*, std::size_t>> entries;  // (effect, parameter index)
+
+  void add(const EffectSpec* effect) {
+    effects.push_back(effect);
+    for (std::size_t i = 0; i < effect->parameters.size(); ++i) entries.emplace_back(effect, i);
+  }
+  std::size_t size() const { return entries.size(); }
+  const EffectParameter& parameter(std::size_t k) const {
+    return entries[k].first->parameters[entries[k].second];
+  }
+  Eigen::VectorXd flatten(const EffectValues& values) const {
+    Eigen::VectorXd theta(size());
+    for (std::size_t k = 0; k < size(); ++k) {
+      const auto& [effect, index] = entries[k];
+      const auto found = values.find(effect->name);
+      theta[k] = found != values.end() ? found->second.at(index) : effect->parameters[index].null_value;
+    }
+    return theta;
+  }
+  EffectValues unflatten(const Eigen::VectorXd& theta, EffectValues base) const {
+    for (const EffectSpec* effect : effects) base[effect->name].assign(effect->parameters.size(), 0.0);
+    for (std::size_t k = 0; k < size(); ++k) {
+      const auto& [effect, index] = entries[k];
+      base[effect->name][index] = theta[k];
+    }
+    return base;
+  }
+  Eigen::VectorXd clamp(Eigen::VectorXd theta) const {
+    for (std::size_t k = 0; k < size(); ++k)
+      theta[k] = std::clamp(theta[k], parameter(k).lower, parameter(k).upper);
+    return theta;
+  }
+};
+
+class Problem {
+ public:
+  Problem(const ForwardModel& model, const Observations& observations)
+      : model_(model), observations_(observations) {}
+
+  // Weighted residual (measured - predicted) / sigma.
+  Eigen::VectorXd residual(const EffectValues& values) {
+    ++evaluations;
+    const Eigen::VectorXd predicted = model_(values);
+    PROSTASIM_CHECK(predicted.size() == observations_.values.size(), InternalError,
+                    fmt::format("forward model returned {} values for {} observations",
+                                predicted.size(), observations_.values.size()));
+    PROSTASIM_CHECK(predicted.allFinite(), InternalError, "forward model returned NaN or Inf");
+    return (observations_.values - predicted).cwiseQuotient(observations_.sigma);
+  }
+
+  // d(weighted prediction)/d(theta) by forward differences, stepping inward at a bound.
+  Eigen::MatrixXd jacobian(const ParameterLayout& layout, const Eigen::VectorXd& theta,
+                           const EffectValues& base, const Eigen::VectorXd& residual_at_theta) {
+    Eigen::MatrixXd jacobian(residual_at_theta.size(), static_cast<Eigen::Index>(layout.size()));
+    for (std::size_t k = 0; k < layout.size(); ++k) {
+      const EffectParameter& parameter = layout.parameter(k);
+      double h = parameter.step;
+      if (theta[k] + h > parameter.upper) h = -h;
+      Eigen::VectorXd shifted = theta;
+      shifted[k] += h;
+      const Eigen::VectorXd r = residual(layout.unflatten(shifted, base));
+      // residual = (y - f)/sigma, so d(f/sigma) = -(dr).
+      jacobian.col(static_cast<Eigen::Index>(k)) = -(r - residual_at_theta) / h;
+    }
+    return jacobian;
+  }
+
+  const Observations& observations() const { return observations_; }
+  int evaluations = 0;
+
+ private:
+  const ForwardModel& model_;
+  const Observations& observations_;
+};
+
+Eigen::MatrixXd pseudo_inverse_normal(const Eigen::MatrixXd& j) {
+  const Eigen::MatrixXd normal = j.transpose() * j;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(normal);
+  const Eigen::VectorXd values = eigen.eigenvalues();
+  const double cutoff = 1e-12 * std::max(values.maxCoeff(), 1e-300);
+  Eigen::VectorXd inverse = values.unaryExpr([&](double v) { return v > cutoff ? 1.0 / v : 0.0; });
+  return eigen.eigenvectors() * inverse.asDiagonal() * eigen.eigenvectors().transpose();
+}
+
+Eigen::MatrixXd project_out(const Eigen::MatrixXd& columns, const Eigen::MatrixXd& fitted) {
+  if (fitted.cols() == 0) return columns;
+  return columns - fitted * (pseudo_inverse_normal(fitted) * (fitted.transpose() * columns));
+}
+
+// Rows of each held-out split: (fit rows, predict rows).
+std::vector<std::pair<std::vector<Eigen::Index>, std::vector<Eigen::Index>>> held_out_splits(
+    const Observations& observations, const DiagnosisOptions& options) {
+  std::vector<int> groups(observations.group.begin(), observations.group.end());
+  std::sort(groups.begin(), groups.end());
+  groups.erase(std::unique(groups.begin(), groups.end()), groups.end());
+  std::vector<std::pair<std::vector<Eigen::Index>, std::vector<Eigen::Index>>> splits;
+  auto split_by = [&](const std::function<bool(int)>& predicted_group) {
+    std::pair<std::vector<Eigen::Index>, std::vector<Eigen::Index>> split;
+    for (Eigen::Index row = 0; row < observations.values.size(); ++row)
+      (predicted_group(observations.group[static_cast<std::size_t>(row)]) ? split.second : split.first)
+          .push_back(row);
+    if (!split.first.empty() && !split.second.empty()) splits.push_back(std::move(split));
+  };
+  if (options.held_out == HeldOutScheme::leave_one_group_out) {
+    for (int g : groups) split_by([g](int group) { return group == g; });
+  } else {
+    const std::size_t fitted = std::max<std::size_t>(
+        1, static_cast<std::size_t>(std::floor(options.prefix_fraction * groups.size())));
+    const int first_predicted = groups[std::min(fitted, groups.size() - 1)];
+    split_by([first_predicted](int group) { return group >= first_predicted; });
+  }
+  return splits;
+}
+
+// Held-out prediction error (RMS in units of sigma), linearised about the full-data fit:
+// refitting without the held-out rows moves theta by (J_R^T J_R)^+ J_R^T r_R to first order.
+double held_out_rms(const Eigen::VectorXd& residual, const Eigen::MatrixXd& jacobian,
+                    const Observations& observations, const DiagnosisOptions& options) {
+  double sum = 0.0;
+  std::size_t count = 0;
+  for (const auto& [fit_rows, predict_rows] : held_out_splits(observations, options)) {
+    Eigen::VectorXd correction = Eigen::VectorXd::Zero(jacobian.cols());
+    if (jacobian.cols() > 0) {
+      Eigen::MatrixXd j_fit(static_cast<Eigen::Index>(fit_rows.size()), jacobian.cols());
+      Eigen::VectorXd r_fit(static_cast<Eigen::Index>(fit_rows.size()));
+      for (std::size_t i = 0; i < fit_rows.size(); ++i) {
+        j_fit.row(static_cast<Eigen::Index>(i)) = jacobian.row(fit_rows[i]);
+        r_fit[static_cast<Eigen::Index>(i)] = residual[fit_rows[i]];
+      }
+      // residual = y - f; removing rows shifts theta so that f moves by J * correction.
+      correction = pseudo_inverse_normal(j_fit) * (j_fit.transpose() * r_fit);
+    }
+    for (Eigen::Index row : predict_rows) {
+      const double predicted = residual[row] - jacobian.row(row).dot(correction);
+      sum += predicted * predicted;
+      ++count;
+    }
+  }
+  return count ? std::sqrt(sum / static_cast<double>(count)) : 0.0;
+}
+
+struct FitState {
+  Eigen::VectorXd theta;
+  Eigen::VectorXd residual;
+  Eigen::MatrixXd jacobian;  // of the weighted prediction
+  int iterations = 0;
+  bool converged = false;
+};
+
+// Bounded Levenberg-Marquardt in parameters scaled by their natural steps. initial_jacobian (if
+// given) is the Jacobian at the start point, e.g. from the screening.
+FitState fit_parameters(Problem& problem, const ParameterLayout& layout, Eigen::VectorXd theta,
+                        const EffectValues& base, const DiagnosisOptions& options,
+                        const Eigen::MatrixXd* initial_jacobian) {
+  FitState state;
+  state.theta = layout.clamp(std::move(theta));
+  state.residual = problem.residual(layout.unflatten(state.theta, base));
+  double cost = state.residual.squaredNorm();
+  Eigen::VectorXd scale(static_cast<Eigen::Index>(layout.size()));
+  for (std::size_t k = 0; k < layout.size(); ++k) scale[static_cast<Eigen::Index>(k)] = layout.parameter(k).step;
+  const bool given = initial_jacobian && initial_jacobian->rows() == state.residual.size() &&
+                     initial_jacobian->cols() == static_cast<Eigen::Index>(layout.size());
+  state.jacobian = given ? *initial_jacobian : problem.jacobian(layout, state.theta, base, state.residual);
+  bool fresh = true;        // a finite-difference Jacobian at the current point
+  bool confirming = false;  // converged once on a secant Jacobian; now checked with a fresh one
+  double lambda = 1e-3;
+  for (state.iterations = 0; state.iterations < options.max_iterations; ++state.iterations) {
+    const Eigen::MatrixXd j_scaled = state.jacobian * scale.asDiagonal();
+    const Eigen::MatrixXd normal = j_scaled.transpose() * j_scaled;
+    const Eigen::VectorXd gradient = j_scaled.transpose() * state.residual;
+    bool improved = false;
+    for (int attempt = 0; attempt < 8 && !improved; ++attempt) {
+      Eigen::MatrixXd damped = normal;
+      damped.diagonal() += lambda * (normal.diagonal().array() + 1e-12).matrix();
+      const Eigen::VectorXd step = damped.ldlt().solve(gradient);
+      const Eigen::VectorXd candidate = layout.clamp(state.theta + scale.cwiseProduct(step));
+      if (((candidate - state.theta).cwiseQuotient(scale)).norm() < 1e-9) break;  // pinned at a bound
+      const Eigen::VectorXd r = problem.residual(layout.unflatten(candidate, base));
+      const double candidate_cost = r.squaredNorm();
+      if (candidate_cost < cost) {
+        const double relative_drop = (cost - candidate_cost) / std::max(cost, 1e-300);
+        const Eigen::VectorXd moved_by = candidate - state.theta;
+        const double moved = moved_by.cwiseQuotient(scale).norm();
+        if (options.broyden) {
+          // Rank-one secant update: J dtheta must reproduce the change of the weighted prediction.
+          const Eigen::VectorXd change = -(r - state.residual);
+          const double norm2 = moved_by.squaredNorm();
+          if (norm2 > 0) state.jacobian += (change - state.jacobian * moved_by) * moved_by.transpose() / norm2;
+        }
+        state.theta = candidate;
+        state.residual = r;
+        cost = candidate_cost;
+        lambda = std::max(lambda / 10.0, 1e-9);
+        improved = true;
+        fresh = false;
+        if (relative_drop < 1e-7 || moved < 1e-4) state.converged = true;
+      } else {
+        lambda *= 10.0;
+      }
+    }
+    if (!improved) {
+      if (!fresh) {
+        // A secant (or stale) Jacobian may point the wrong way: retry with finite differences.
+        state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+        fresh = true;
+        lambda = 1e-3;
+        continue;
+      }
+      state.converged = true;  // no descent left within the bounds
+    }
+    if (state.converged && !fresh && !confirming) {
+      // Converged on a secant Jacobian: confirm with finite differences (a direction the secant
+      // updates never explored, e.g. a parameter without sensitivity at the start, may remain).
+      state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+      fresh = true;
+      state.converged = false;
+      confirming = true;
+      lambda = 1e-3;
+      continue;
+    }
+    if (state.converged) break;
+    if (!options.broyden) {
+      state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+      fresh = true;
+    }
+  }
+  if (!fresh) state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+  return state;
+}
+
+double log_n(std::size_t n) { return std::log(static_cast<double>(n)); }
+
+}  // namespace
+
+double chi_square_upper_quantile(double alpha, int dof) {
+  return boost::math::quantile(boost::math::complement(boost::math::chi_squared(dof), alpha));
+}
+
+double detection_probability(double noncentrality, int dof, double alpha) {
+  const double critical = chi_square_upper_quantile(alpha, dof);
+  if (noncentrality <= 0.0) return alpha;
+  return boost::math::cdf(
+      boost::math::complement(boost::math::non_central_chi_squared(dof, noncentrality), critical));
+}
+
+double chi_square_upper_tail(double x, int dof) {
+  if (dof <= 0) return x > 0 ? 0.0 : 1.0;
+  if (x <= 0) return 1.0;
+  return boost::math::cdf(boost::math::complement(boost::math::chi_squared(dof), x));
+}
+
+DiagnosisResult diagnose(const ForwardModel& model, const Observations& observations,
+                         const std::vector<EffectSpec>& candidates,
+                         const DiagnosisOptions& options) {
+  const auto n = static_cast<std::size_t>(observations.values.size());
+  PROSTASIM_CHECK(n > 0, InputError, "no observations to diagnose");
+  PROSTASIM_CHECK(static_cast<std::size_t>(observations.sigma.size()) == n &&
+                      observations.group.size() == n,
+                  InputError, "observations, noise levels and groups differ in length");
+  PROSTASIM_CHECK((observations.sigma.array() > 0).all(), InputError,
+                  "measurement noise levels must be positive");
+  std::size_t largest = 0;
+  for (const auto& candidate : candidates) largest = std::max(largest, candidate.parameters.size());
+  PROSTASIM_CHECK(n > largest + 1, InputError,
+                  fmt::format("{} observations are too few to fit an effect with {} parameters",
+                              n, largest));
+  auto say = [&](const std::string& line) {
+    if (options.progress) options.progress(line);
+  };
+
+  Problem problem(model, observations);
+  DiagnosisResult result;
+  ParameterLayout active;
+  std::set<std::string> used, unavailable;
+  Eigen::VectorXd residual = problem.residual({});
+  Eigen::MatrixXd active_jacobian(static_cast<Eigen::Index>(n), 0);
+  const double alpha_per_candidate =
+      options.significance / static_cast<double>(std::max<std::size_t>(1, candidates.size()));
+
+  for (int round_index = 0; round_index < options.max_rounds; ++round_index) {
+    DiagnosisRound round;
+    round.chi_square = residual.squaredNorm();
+    round.degrees_of_freedom = static_cast<int>(n - active.size());
+    round.p_value = chi_square_upper_tail(round.chi_square, round.degrees_of_freedom);
+    say(fmt::format("round {}: chi-square {:.1f} on {} dof (p = {:.3g})", round_index + 1,
+                    round.chi_square, round.degrees_of_freedom, round.p_value));
+    if (round.p_value > options.significance) {
+      round.decision = fmt::format(
+          "residual is at the noise level (chi-square {:.1f} on {} dof, p = {:.3g} > {}): no "
+          "further effect detected",
+          round.chi_square, round.degrees_of_freedom, round.p_value, options.significance);
+      result.rounds.push_back(round);
+      break;
+    }
+
+    // 1. Screen: how much of the residual can each candidate's sensitivity explain?
+    const EffectValues current = active.unflatten(active.flatten(result.final_values), result.final_values);
+    std::map<std::string, Eigen::MatrixXd> raw_sensitivity;  // unprojected, for the fits
+    for (const auto& candidate : candidates) {
+      if (used.count(candidate.name) || unavailable.count(candidate.name)) continue;
+      ParameterLayout single;
+      single.add(&candidate);
+      const Eigen::VectorXd null_theta = single.flatten({});
+      ScreeningResult screening;
+      screening.effect = candidate.name;
+      Eigen::MatrixXd raw;
+      try {
+        raw = problem.jacobian(single, null_theta, current, residual);
+      } catch (const std::exception& e) {
+        // A candidate the forward model cannot evaluate (a solver failure) is reported and left
+        // out; it never stops the diagnosis of the others.
+        screening.unavailable = e.what();
+        unavailable.insert(candidate.name);
+        say(fmt::format("  screen {:<40} unavailable: {}", candidate.name, e.what()));
+        round.screening.push_back(screening);
+        continue;
+      }
+      raw_sensitivity[candidate.name] = raw;
+      const Eigen::MatrixXd sensitivity = project_out(raw, active_jacobian);
+      const Eigen::VectorXd projected = sensitivity.transpose() * residual;
+      const double score = projected.dot(pseudo_inverse_normal(sensitivity) * projected);
+      screening.score_statistic = score;
+      screening.p_value = chi_square_upper_tail(score, static_cast<int>(candidate.parameters.size()));
+      screening.explained_fraction = score / std::max(round.chi_square, 1e-300);
+      Eigen::VectorXd typical_shift = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(candidate.parameters.size()));
+      bool has_typical = false;
+      for (std::size_t k = 0; k < candidate.parameters.size(); ++k)
+        if (std::isfinite(candidate.parameters[k].typical)) {
+          typical_shift[static_cast<Eigen::Index>(k)] = candidate.parameters[k].typical - candidate.parameters[k].null_value;
+          has_typical = true;
+        }
+      if (has_typical) {
+        screening.typical_noncentrality = (sensitivity * typical_shift).squaredNorm();
+        screening.typical_detection_probability = detection_probability(
+            screening.typical_noncentrality, static_cast<int>(candidate.parameters.size()), alpha_per_candidate);
+      }
+      round.screening.push_back(screening);
+    }
+    std::stable_sort(round.screening.begin(), round.screening.end(), [](const auto& a, const auto& b) {
+      if (a.unavailable.empty() != b.unavailable.empty()) return a.unavailable.empty();
+      return a.explained_fraction > b.explained_fraction;
+    });
+    for (const auto& s : round.screening)
+      if (s.unavailable.empty())
+        say(fmt::format("  screen {:<40} explains {:5.1f}% (score {:.1f}, p = {:.2g})", s.effect,
+                      100.0 * s.explained_fraction, s.score_statistic, s.p_value));
+
+    // 2. Fit the best candidates together with what is already in the model.
+    const double current_held_out = held_out_rms(residual, active_jacobian, observations, options);
+    int fitted = 0;
+    for (std::size_t i = 0; i < round.screening.size() && fitted < options.fits_per_round; ++i) {
+      if (!round.screening[i].unavailable.empty()) continue;
+      ++fitted;
+      const auto* candidate = &*std::find_if(candidates.begin(), candidates.end(), [&](const auto& c) {
+        return c.name == round.screening[i].effect;
+      });
+      ParameterLayout layout = active;
+      layout.add(candidate);
+      const Eigen::MatrixXd& raw = raw_sensitivity.at(candidate->name);
+      Eigen::MatrixXd start_jacobian(raw.rows(), active_jacobian.cols() + raw.cols());
+      start_jacobian << active_jacobian, raw;
+      FitState state;
+      try {
+        state = fit_parameters(problem, layout, layout.flatten(result.final_values), result.final_values, options,
+                               &start_jacobian);
+      } catch (const std::exception& e) {
+        say(fmt::format("  fit    {:<40} failed: {}", candidate->name, e.what()));
+        unavailable.insert(candidate->name);
+        continue;
+      }
+      FitResult fit;
+      fit.effect = candidate->name;
+      fit.values = layout.unflatten(state.theta, result.final_values);
+      fit.effect_values = fit.values.at(candidate->name);
+      const Eigen::MatrixXd covariance = pseudo_inverse_normal(state.jacobian);
+      const std::size_t first = layout.size() - candidate->parameters.size();
+      for (std::size_t k = first; k < layout.size(); ++k)
+        fit.standard_errors.push_back(std::sqrt(std::max(0.0, covariance(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k)))));
+      fit.chi_square = state.residual.squaredNorm();
+      fit.chi_square_drop = round.chi_square - fit.chi_square;
+      fit.drop_p_value = chi_square_upper_tail(fit.chi_square_drop, static_cast<int>(candidate->parameters.size()));
+      fit.aic = fit.chi_square + 2.0 * static_cast<double>(layout.size());
+      fit.bic = fit.chi_square + log_n(n) * static_cast<double>(layout.size());
+      fit.held_out_rms = held_out_rms(state.residual, state.jacobian, observations, options);
+      fit.iterations = state.iterations;
+      fit.converged = state.converged;
+      for (std::size_t k = 0; k < candidate->parameters.size(); ++k) {
+        const EffectParameter& p = candidate->parameters[k];
+        const double v = fit.effect_values[k], tolerance = 1e-6 * (p.upper - p.lower);
+        if (v != p.null_value && (v <= p.lower + tolerance || v >= p.upper - tolerance)) fit.at_range_edge = true;
+      }
+      say(fmt::format("  fit    {:<40} chi-square {:.1f} (drop {:.1f}), held-out {:.3f} sigma, AIC {:.1f}",
+                      fit.effect, fit.chi_square, fit.chi_square_drop, fit.held_out_rms, fit.aic));
+      round.fits.push_back(std::move(fit));
+    }
+    std::sort(round.fits.begin(), round.fits.end(),
+              [](const auto& a, const auto& b) { return a.held_out_rms < b.held_out_rms; });
+
+    // 3. Choose: significant improvement and better held-out prediction than the current model.
+    const FitResult* winner = nullptr;
+    for (bool allow_edge : {false, true}) {
+      for (const auto& fit : round.fits) {
+        if (fit.at_range_edge && !allow_edge) continue;
+        if (fit.drop_p_value < alpha_per_candidate && fit.held_out_rms < current_held_out) {
+          winner = &fit;
+          break;
+        }
+      }
+      if (winner) break;
+    }
+    if (!winner) {
+      round.decision = fmt::format(
+          "no candidate explains the residual significantly (best held-out {:.3f} sigma against "
+          "{:.3f} now): nothing added",
+          round.fits.empty() ? 0.0 : round.fits.front().held_out_rms, current_held_out);
+      result.rounds.push_back(round);
+      break;
+    }
+    round.winner = winner->effect;
+    for (const auto& fit : round.fits) {
+      if (fit.effect != winner->effect && fit.drop_p_value < alpha_per_candidate &&
+          std::abs(fit.aic - winner->aic) < 2.0)
+        round.indistinguishable.push_back(fit.effect);
+    }
+    round.decision = fmt::format("added {} (held-out {:.3f} sigma, was {:.3f}; chi-square {:.1f} -> {:.1f})",
+                                 winner->effect, winner->held_out_rms, current_held_out,
+                                 round.chi_square, winner->chi_square);
+    say("  " + round.decision);
+
+    const auto* spec = &*std::find_if(candidates.begin(), candidates.end(),
+                                      [&](const auto& c) { return c.name == winner->effect; });
+    active.add(spec);
+    used.insert(spec->name);
+    result.final_values = winner->values;
+    result.added_effects.push_back(spec->name);
+    residual = problem.residual(result.final_values);
+    active_jacobian = problem.jacobian(active, active.flatten(result.final_values), result.final_values, residual);
+    result.rounds.push_back(std::move(round));
+  }
+
+  result.final_chi_square = residual.squaredNorm();
+  result.final_p_value = chi_square_upper_tail(result.final_chi_square, static_cast<int>(n - active.size()));
+  result.forward_evaluations = problem.evaluations;
+  if (result.added_effects.empty()) {
+    result.conclusion = result.rounds.empty() ? "no rounds run" : result.rounds.back().decision;
+  } else {
+    std::string names;
+    for (const auto& name : result.added_effects) names += (names.empty() ? "" : ", ") + name;
+    result.conclusion = fmt::format("added {}; final chi-square {:.1f} on {} dof (p = {:.3g})", names,
+                                    result.final_chi_square, n - active.size(), result.final_p_value);
+  }
+  return result;
+}
+
+nlohmann::json to_json(const DiagnosisResult& result) {
+  nlohmann::json rounds = nlohmann::json::array();
+  for (const auto& round : result.rounds) {
+    nlohmann::json screening = nlohmann::json::array();
+    for (const auto& s : round.screening)
+    {
+      nlohmann::json entry = {{"effect", s.effect},
+                              {"score_statistic", s.score_statistic},
+                              {"p_value", s.p_value},
+                              {"explained_fraction", s.explained_fraction}};
+      if (std::isfinite(s.typical_noncentrality)) {
+        entry["typical_noncentrality"] = s.typical_noncentrality;
+        entry["typical_detection_probability"] = s.typical_detection_probability;
+      }
+      if (!s.unavailable.empty()) entry["unavailable"] = s.unavailable;
+      screening.push_back(entry);
+    }
+    nlohmann::json fits = nlohmann::json::array();
+    for (const auto& f : round.fits)
+      fits.push_back({{"effect", f.effect},
+                      {"values", f.effect_values},
+                      {"standard_errors", f.standard_errors},
+                      {"chi_square", f.chi_square},
+                      {"chi_square_drop", f.chi_square_drop},
+                      {"drop_p_value", f.drop_p_value},
+                      {"aic", f.aic},
+                      {"bic", f.bic},
+                      {"held_out_rms_sigma", f.held_out_rms},
+                      {"iterations", f.iterations},
+                      {"converged", f.converged},
+                      {"at_range_edge", f.at_range_edge}});
+    rounds.push_back({{"chi_square", round.chi_square},
+                      {"degrees_of_freedom", round.degrees_of_freedom},
+                      {"p_value", round.p_value},
+                      {"screening", screening},
+                      {"fits", fits},
+                      {"winner", round.winner},
+                      {"indistinguishable", round.indistinguishable},
+                      {"decision", round.decision}});
+  }
+  nlohmann::json values = nlohmann::json::object();
+  for (const auto& [name, v] : result.final_values) values[name] = v;
+  return {{"rounds", rounds},
+          {"added_effects", result.added_effects},
+          {"final_values", values},
+          {"final_chi_square", result.final_chi_square},
+          {"final_p_value", result.final_p_value},
+          {"forward_evaluations", result.forward_evaluations},
+          {"conclusion", result.conclusion}};
+}
+
+}  // namespace prostasim::diagnosis

@@ -1,0 +1,273 @@
+#include "prostasim/diagnosis/twin_measurements.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/csv_table.hpp"
+#include "prostasim/pipeline/errors.hpp"
+
+namespace prostasim::diagnosis {
+namespace {
+
+// A column that carries the expected quantity in another unit, e.g. "dx_cm" for "dx_mm".
+void refuse_other_units(const CsvTable& table, const std::string& wanted) {
+  if (table.has_column(wanted)) return;
+  const auto underscore = wanted.rfind('_');
+  if (underscore == std::string::npos) return;
+  const std::string stem = wanted.substr(0, underscore);
+  for (const std::string& column : table.columns()) {
+    const bool same_stem = column == stem || (column.rfind(stem + "_", 0) == 0 &&
+                                              column.find('_', stem.size() + 1) == std::string::npos);
+    PROSTASIM_CHECK(!same_stem, InputError,
+                    fmt::format("{}: unit mismatch: column \"{}\" where \"{}\" ({}) is expected; convert "
+                                "the file to the expected unit",
+                                table.source(), column, wanted, wanted.substr(underscore + 1)));
+  }
+}
+
+double positive(const nlohmann::json& j, const std::string& key, const std::string& where) {
+  PROSTASIM_CHECK(j.is_object() && j.contains(key) && j.at(key).is_number(), InputError,
+                  fmt::format("{}: missing number \"{}\"", where, key));
+  const double v = j.at(key).get<double>();
+  PROSTASIM_CHECK(std::isfinite(v) && v > 0.0, InputError, fmt::format("{}: \"{}\" must be positive", where, key));
+  return v;
+}
+
+std::vector<double> sample_times(double end_s, double interval_s) {
+  std::vector<double> times;
+  const int n = static_cast<int>(std::floor(end_s / interval_s + 1e-9));
+  for (int k = 0; k <= n; ++k) times.push_back(k * interval_s);
+  return times;
+}
+
+void require(const CsvTable& table, const std::vector<std::string>& columns) {
+  for (const auto& c : columns) refuse_other_units(table, c);
+  table.require_columns(columns);
+}
+
+}  // namespace
+
+void require_unit_columns(const CsvTable& table, const std::vector<std::string>& columns) { require(table, columns); }
+
+InstrumentNoise read_instrument_noise(const std::filesystem::path& path) {
+  const nlohmann::json j = read_json_file(path);
+  const std::string where = path.string();
+  InstrumentNoise noise;
+  noise.source = where;
+  PROSTASIM_CHECK(j.is_object(), InputError, where + ": expected a JSON object");
+  for (const char* key : {"camera_marker_tracking", "ultrasound_tip_tracking", "load_cell"})
+    PROSTASIM_CHECK(j.contains(key), InputError, fmt::format("{}: missing instrument \"{}\"", where, key));
+  noise.marker_sigma_mm = positive(j["camera_marker_tracking"], "sigma_mm_per_axis", where + " camera_marker_tracking");
+  noise.marker_interval_s = positive(j["camera_marker_tracking"], "sample_interval_s", where + " camera_marker_tracking");
+  noise.tip_sigma_mm = positive(j["ultrasound_tip_tracking"], "sigma_mm_per_axis", where + " ultrasound_tip_tracking");
+  noise.tip_interval_s = positive(j["ultrasound_tip_tracking"], "sample_interval_s", where + " ultrasound_tip_tracking");
+  noise.force_sigma_mN = positive(j["load_cell"], "sigma_mN", where + " load_cell");
+  noise.force_interval_s = positive(j["load_cell"], "sample_interval_s", where + " load_cell");
+  return noise;
+}
+
+nlohmann::json to_json(const InstrumentNoise& n) {
+  return {{"marker_sigma_mm_per_axis", n.marker_sigma_mm}, {"tip_sigma_mm_per_axis", n.tip_sigma_mm},
+          {"force_sigma_mN", n.force_sigma_mN},          {"marker_interval_s", n.marker_interval_s},
+          {"force_interval_s", n.force_interval_s},      {"tip_interval_s", n.tip_interval_s},
+          {"source", n.source}};
+}
+
+IndentationMeasurements IndentationMeasurements::read(const std::filesystem::path& markers_csv,
+                                                      const std::optional<std::filesystem::path>& force_csv) {
+  IndentationMeasurements m;
+  const CsvTable table = CsvTable::read(markers_csv);
+  require(table, {"time_s", "marker", "dx_mm", "dy_mm", "dz_mm"});
+  const bool positions = table.has_column("x_mm") || table.has_column("y_mm") || table.has_column("z_mm");
+  if (positions) require(table, {"x_mm", "y_mm", "z_mm"});
+  std::map<int, double> last_time;
+  for (std::size_t r = 0; r < table.row_count(); ++r) {
+    MarkerMeasurement s;
+    s.marker = static_cast<int>(table.integer(r, "marker"));
+    s.time_s = table.number(r, "time_s");
+    s.displacement_mm = {table.number(r, "dx_mm"), table.number(r, "dy_mm"), table.number(r, "dz_mm")};
+    const auto previous = last_time.find(s.marker);
+    PROSTASIM_CHECK(previous == last_time.end() || s.time_s > previous->second, InputError,
+                    fmt::format("{}: marker {}: time_s {} does not increase (row {})", markers_csv.string(), s.marker,
+                                s.time_s, r + 1));
+    last_time[s.marker] = s.time_s;
+    if (positions) {
+      const Eigen::Vector3d x{table.number(r, "x_mm"), table.number(r, "y_mm"), table.number(r, "z_mm")};
+      const Eigen::Vector3d reference = x - s.displacement_mm;
+      const auto known = m.reference_position_mm.find(s.marker);
+      if (known == m.reference_position_mm.end()) {
+        m.reference_position_mm[s.marker] = reference;
+      } else {
+        PROSTASIM_CHECK((known->second - reference).norm() < 1e-3, InputError,
+                        fmt::format("{}: marker {}: x - dx changes between rows ({:.4f} mm at row {}); positions "
+                                    "and displacements disagree",
+                                    markers_csv.string(), s.marker, (known->second - reference).norm(), r + 1));
+      }
+    }
+    m.markers.push_back(s);
+  }
+  PROSTASIM_CHECK(!m.markers.empty(), InputError, fmt::format("{}: no marker samples", markers_csv.string()));
+  if (force_csv) {
+    const CsvTable force = CsvTable::read(*force_csv);
+    require(force, {"time_s", "contact_force_mN"});
+    for (std::size_t r = 0; r < force.row_count(); ++r) {
+      ForceMeasurement f{force.number(r, "time_s"), force.number(r, "contact_force_mN")};
+      PROSTASIM_CHECK(m.force.empty() || f.time_s > m.force.back().time_s, InputError,
+                      fmt::format("{}: time_s {} does not increase (row {})", force_csv->string(), f.time_s, r + 1));
+      m.force.push_back(f);
+    }
+  }
+  return m;
+}
+
+void IndentationMeasurements::write(const std::filesystem::path& markers_csv,
+                                    const std::filesystem::path& force_csv) const {
+  CsvTable table({"time_s", "marker", "x_mm", "y_mm", "z_mm", "dx_mm", "dy_mm", "dz_mm"});
+  std::vector<MarkerMeasurement> sorted = markers;
+  std::stable_sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) {
+    return a.time_s < b.time_s || (a.time_s == b.time_s && a.marker < b.marker);
+  });
+  for (const auto& s : sorted) {
+    const Eigen::Vector3d x = reference_position_mm.at(s.marker) + s.displacement_mm;
+    table.add_row({format_number(s.time_s), std::to_string(s.marker), fmt::format("{:.5f}", x.x()),
+                   fmt::format("{:.5f}", x.y()), fmt::format("{:.5f}", x.z()),
+                   fmt::format("{:.5f}", s.displacement_mm.x()), fmt::format("{:.5f}", s.displacement_mm.y()),
+                   fmt::format("{:.5f}", s.displacement_mm.z())});
+  }
+  table.write(markers_csv);
+  CsvTable f({"time_s", "contact_force_mN"});
+  for (const auto& s : force) f.add_row({format_number(s.time_s), fmt::format("{:.3f}", s.force_mN)});
+  f.write(force_csv);
+}
+
+std::vector<int> IndentationMeasurements::marker_ids() const {
+  std::set<int> ids;
+  for (const auto& s : markers) ids.insert(s.marker);
+  return {ids.begin(), ids.end()};
+}
+
+std::vector<contact::MarkerDefinition> IndentationMeasurements::marker_definitions() const {
+  std::vector<contact::MarkerDefinition> d;
+  for (int id : marker_ids()) {
+    const auto found = reference_position_mm.find(id);
+    PROSTASIM_CHECK(found != reference_position_mm.end(), InputError,
+                    fmt::format("marker {} has no position (x_mm, y_mm, z_mm) in the measured data; give --markers",
+                                id));
+    d.push_back({id, found->second});
+  }
+  return d;
+}
+
+double IndentationMeasurements::last_time_s() const {
+  double t = 0.0;
+  for (const auto& s : markers) t = std::max(t, s.time_s);
+  for (const auto& s : force) t = std::max(t, s.time_s);
+  return t;
+}
+
+IndentationMeasurements synthesize_measurements(const IndentationPrediction& prediction,
+                                                const std::vector<contact::MarkerDefinition>& markers,
+                                                const InstrumentNoise& noise, unsigned seed, bool add_noise) {
+  IndentationMeasurements m;
+  std::mt19937 random(seed);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  const double end = prediction.time_s.back();
+  for (const auto& d : markers) m.reference_position_mm[d.id] = d.position_mm;
+  for (double t : sample_times(end, noise.marker_interval_s))
+    for (const auto& d : markers) {
+      MarkerMeasurement s;
+      s.marker = d.id;
+      s.time_s = t;
+      s.displacement_mm = prediction.displacement_at(prediction.marker_index(d.id), t);
+      if (add_noise)
+        for (int a = 0; a < 3; ++a) s.displacement_mm[a] += noise.marker_sigma_mm * unit(random);
+      m.markers.push_back(s);
+    }
+  for (double t : sample_times(end, noise.force_interval_s)) {
+    ForceMeasurement f{t, prediction.force_at(t)};
+    if (add_noise) f.force_mN += noise.force_sigma_mN * unit(random);
+    m.force.push_back(f);
+  }
+  return m;
+}
+
+Observations make_observations(const IndentationMeasurements& measured, const InstrumentNoise& noise) {
+  Observations o;
+  const std::size_t rows = 3 * measured.markers.size() + measured.force.size();
+  o.values.resize(static_cast<Eigen::Index>(rows));
+  o.sigma.resize(static_cast<Eigen::Index>(rows));
+  Eigen::Index r = 0;
+  for (const auto& s : measured.markers)
+    for (int a = 0; a < 3; ++a, ++r) {
+      o.values[r] = s.displacement_mm[a];
+      o.sigma[r] = noise.marker_sigma_mm;
+      o.group.push_back(s.marker);
+      o.labels.push_back(fmt::format("marker {} d{}_mm at {} s", s.marker, "xyz"[a], s.time_s));
+    }
+  const double end = measured.force.empty() ? 1.0 : measured.force.back().time_s;
+  for (const auto& f : measured.force) {
+    o.values[r] = f.force_mN;
+    o.sigma[r] = noise.force_sigma_mN;
+    const int block = std::min(4, static_cast<int>(std::floor(5.0 * f.time_s / std::max(end, 1e-9))));
+    o.group.push_back(-1 - block);
+    o.labels.push_back(fmt::format("contact_force_mN at {} s", f.time_s));
+    ++r;
+  }
+  return o;
+}
+
+Eigen::VectorXd predicted_observations(const IndentationPrediction& p, const IndentationMeasurements& measured) {
+  Eigen::VectorXd v(static_cast<Eigen::Index>(3 * measured.markers.size() + measured.force.size()));
+  Eigen::Index r = 0;
+  std::map<int, std::size_t> index;
+  for (const auto& s : measured.markers) {
+    auto it = index.find(s.marker);
+    if (it == index.end()) it = index.emplace(s.marker, p.marker_index(s.marker)).first;
+    v.segment<3>(r) = p.displacement_at(it->second, s.time_s);
+    r += 3;
+  }
+  for (const auto& f : measured.force) v[r++] = p.force_at(f.time_s);
+  return v;
+}
+
+EffectSignal effect_signal(const IndentationPrediction& with_effect, const IndentationPrediction& without,
+                           const IndentationMeasurements& sampling, const InstrumentNoise& noise) {
+  EffectSignal s;
+  const Eigen::VectorXd a = predicted_observations(with_effect, sampling);
+  const Eigen::VectorXd b = predicted_observations(without, sampling);
+  const Eigen::Index marker_rows = static_cast<Eigen::Index>(3 * sampling.markers.size());
+  const Eigen::VectorXd dm = (a - b).head(marker_rows);
+  const Eigen::VectorXd df = (a - b).tail(a.size() - marker_rows);
+  s.marker_rms_mm = marker_rows ? std::sqrt(dm.squaredNorm() / static_cast<double>(marker_rows)) : 0.0;
+  for (Eigen::Index r = 0; r + 2 < marker_rows; r += 3) s.marker_max_mm = std::max(s.marker_max_mm, dm.segment<3>(r).norm());
+  s.marker_snr = s.marker_rms_mm / noise.marker_sigma_mm;
+  s.force_rms_mN = df.size() ? std::sqrt(df.squaredNorm() / static_cast<double>(df.size())) : 0.0;
+  s.force_snr = s.force_rms_mN / noise.force_sigma_mN;
+  s.noncentrality = dm.squaredNorm() / (noise.marker_sigma_mm * noise.marker_sigma_mm) +
+                    df.squaredNorm() / (noise.force_sigma_mN * noise.force_sigma_mN);
+  // One snapshot: the markers at the last measured time.
+  double last = 0.0, sum = 0.0;
+  int count = 0;
+  for (const auto& m : sampling.markers) last = std::max(last, m.time_s);
+  for (std::size_t i = 0; i < sampling.markers.size(); ++i)
+    if (sampling.markers[i].time_s == last) {
+      sum += dm.segment<3>(static_cast<Eigen::Index>(3 * i)).squaredNorm();
+      count += 3;
+    }
+  s.final_snapshot_snr = count ? std::sqrt(sum / count) / noise.marker_sigma_mm : 0.0;
+  return s;
+}
+
+nlohmann::json to_json(const EffectSignal& s) {
+  return {{"marker_rms_mm", s.marker_rms_mm},   {"marker_max_mm", s.marker_max_mm},
+          {"marker_snr", s.marker_snr},         {"force_rms_mN", s.force_rms_mN},
+          {"force_snr", s.force_snr},           {"noncentrality", s.noncentrality},
+          {"final_snapshot_marker_snr", s.final_snapshot_snr}};
+}
+
+}  // namespace prostasim::diagnosis

@@ -1,0 +1,36 @@
+#pragma once
+// CalculiX (ccx) as an independent peer: write a linear static C3D4 deck of our problem and read
+// the nodal displacements back. ccx node/element ids are our indices + 1; C3D4 node order
+// matches ours (det[x1-x0, x2-x0, x3-x0] > 0).
+#include <filesystem>
+#include <map>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "prostasim/fem/dirichlet_boundary.hpp"
+#include "prostasim/fem/material.hpp"
+#include "prostasim/meshing/tet_mesh.hpp"
+
+namespace prostasim::fem {
+
+// Tetrahedra of organs without a material (rigid organs) are left out; their nodes must be in
+// boundary.fixed_nodes. Node coordinates and values are written with 17 significant digits.
+// Output requests: *NODE PRINT U (the .dat) and *NODE FILE U (the .frd).
+void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh& mesh,
+                               const std::map<int, Material>& materials,
+                               const DirichletBoundary& boundary);
+
+// Reads the displacement block of a .dat file (ccx prints about 7 significant digits) into a
+// full vector (3 per node, zero for nodes ccx did not print). Throws InputError when absent.
+Eigen::VectorXd read_calculix_dat_displacements(const std::filesystem::path& path, int node_count);
+
+// Runs `ccx -i <stem>` in the deck's folder; returns the process exit status and the seconds.
+struct CalculixRun {
+  int exit_code = -1;
+  double seconds = 0.0;
+  std::filesystem::path log;
+};
+CalculixRun run_calculix(const std::filesystem::path& inp_path);
+
+}  // namespace prostasim::fem

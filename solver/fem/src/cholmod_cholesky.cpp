@@ -1,0 +1,189 @@
+// The only translation unit that sees CHOLMOD's headers.
+#include <cholmod.h>
+
+#include <cmath>
+
+#include "prostasim/fem/sparse_cholesky.hpp"
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/timing.hpp"
+
+namespace prostasim::fem {
+namespace {
+
+class CholmodCholesky final : public SparseCholesky {
+ public:
+  explicit CholmodCholesky(const CholeskyOptions& options) : SparseCholesky(options) {
+    cholmod_start(&common_);
+    common_.supernodal = CHOLMOD_SUPERNODAL;
+    common_.nmethods = 1;
+    switch (options.ordering) {
+      case FillOrdering::metis: common_.method[0].ordering = CHOLMOD_METIS; break;
+      case FillOrdering::nesdis: common_.method[0].ordering = CHOLMOD_NESDIS; break;
+      case FillOrdering::amd: common_.method[0].ordering = CHOLMOD_AMD; break;
+    }
+    common_.postorder = 1;
+    common_.print = 0;
+    common_.error_handler = nullptr;
+    info_.backend = to_string(CholeskyBackend::cholmod_supernodal);
+    info_.ordering = to_string(options.ordering);
+  }
+
+  ~CholmodCholesky() override {
+    if (factor_) cholmod_free_factor(&factor_, &common_);
+    if (solution_) cholmod_free_dense(&solution_, &common_);
+    if (y_work_) cholmod_free_dense(&y_work_, &common_);
+    if (e_work_) cholmod_free_dense(&e_work_, &common_);
+    cholmod_finish(&common_);
+  }
+
+  SolveSummary analyse(const SparseMatrix& A) override {
+    Stopwatch clock;
+    SolveSummary summary;
+    if (!check_square(A, summary)) return summary;
+    cholmod_sparse view = wrap(A);
+    if (factor_) cholmod_free_factor(&factor_, &common_);
+    factorised_ = false;
+    factor_ = cholmod_analyze(&view, &common_);
+    if (!factor_ || common_.status < CHOLMOD_OK) {
+      summary.status = SolveStatus::numerical_failure;
+      summary.message = "CHOLMOD analysis failed (status " + std::to_string(common_.status) + ")";
+      return summary;
+    }
+    analysed_rows_ = static_cast<int>(A.rows());
+    analysed_nnz_ = A.nonZeros();
+    info_.rows = analysed_rows_;
+    info_.matrix_nonzeros_lower = (A.nonZeros() + A.rows()) / 2;
+    info_.analyse_seconds = summary.seconds = clock.seconds();
+    summary.iterations = 0;
+    summary.message = std::string("analysed with ") + to_string(options_.ordering);
+    return summary;
+  }
+
+  SolveSummary factorise(const SparseMatrix& A) override {
+    Stopwatch clock;
+    SolveSummary summary;
+    if (!check_square(A, summary)) return summary;
+    if (!factor_ || analysed_rows_ != A.rows() || analysed_nnz_ != A.nonZeros()) {
+      summary = analyse(A);
+      if (!summary.ok()) return summary;
+    }
+    cholmod_sparse view = wrap(A);
+    factorised_ = false;
+    const int ok = cholmod_factorize(&view, factor_, &common_);
+    summary.seconds = clock.seconds();
+    info_.factorise_seconds = summary.seconds;
+    if (common_.status == CHOLMOD_NOT_POSDEF || (ok && factor_->minor < factor_->n)) {
+      summary.status = SolveStatus::not_positive_definite;
+      summary.message = "matrix is not positive definite: non-positive pivot at column " +
+                        std::to_string(factor_->minor) + " of " + std::to_string(factor_->n) +
+                        " (unconstrained rigid motion, inverted element or bad parameters)";
+      return summary;
+    }
+    if (!ok || common_.status < CHOLMOD_OK) {
+      summary.status = SolveStatus::numerical_failure;
+      summary.message = "CHOLMOD factorisation failed (status " + std::to_string(common_.status) + ")";
+      return summary;
+    }
+    info_.factor_nonzeros = static_cast<long long>(common_.lnz);
+    keep_matrix(A);
+    factorised_ = true;
+    summary.iterations = 1;
+    summary.message = "factorised";
+    return summary;
+  }
+
+  SolveSummary solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) override {
+    Eigen::MatrixXd X;
+    // A vector is a one-column matrix with the same memory layout: no copies but the result.
+    return solve_columns(b.data(), b.rows(), 1, [&](const double* data) {
+      x = Eigen::Map<const Eigen::VectorXd>(data, b.rows());
+    }, [&](SolveSummary& s) { record_residual(b, x, s); });
+  }
+
+  SolveSummary solve(const Eigen::MatrixXd& B, Eigen::MatrixXd& X) override {
+    return solve_columns(B.data(), B.rows(), B.cols(), [&](const double* data) {
+      X = Eigen::Map<const Eigen::MatrixXd>(data, B.rows(), B.cols());
+    }, [&](SolveSummary& s) { record_residual(B, X, s); });
+  }
+
+ private:
+  template <typename Store, typename Residual>
+  SolveSummary solve_columns(const double* data, Eigen::Index rows, Eigen::Index cols, Store store,
+                             Residual residual) {
+    Stopwatch clock;
+    SolveSummary summary;
+    if (!factorised_ || rows != analysed_rows_) {
+      summary.status = SolveStatus::invalid_input;
+      summary.message = factorised_ ? "right-hand side has the wrong size" : "no factorisation";
+      return summary;
+    }
+    cholmod_dense rhs{};
+    rhs.nrow = static_cast<size_t>(rows);
+    rhs.ncol = static_cast<size_t>(cols);
+    rhs.nzmax = rhs.nrow * rhs.ncol;
+    rhs.d = rhs.nrow;
+    rhs.x = const_cast<double*>(data);
+    rhs.xtype = CHOLMOD_REAL;
+    rhs.dtype = CHOLMOD_DOUBLE;
+    // solve2 reuses its workspaces between calls: no allocation per back-solve.
+    const int ok = cholmod_solve2(CHOLMOD_A, factor_, &rhs, nullptr, &solution_, nullptr, &y_work_,
+                                  &e_work_, &common_);
+    if (!ok || !solution_) {
+      summary.status = SolveStatus::numerical_failure;
+      summary.message = "CHOLMOD solve failed (status " + std::to_string(common_.status) + ")";
+      return summary;
+    }
+    store(static_cast<const double*>(solution_->x));
+    residual(summary);
+    summary.iterations = 1;
+    summary.seconds = clock.seconds();
+    if (std::isnan(summary.residual) && options_.compute_residual) {
+      summary.status = SolveStatus::numerical_failure;
+      summary.message = "solution contains NaN";
+    }
+    return summary;
+  }
+
+  static bool check_square(const SparseMatrix& A, SolveSummary& summary) {
+    if (A.rows() != A.cols() || A.rows() == 0 || !A.isCompressed()) {
+      summary.status = SolveStatus::invalid_input;
+      summary.message = "matrix must be square, non-empty and compressed";
+      return false;
+    }
+    return true;
+  }
+
+  // A view of Eigen's column-major storage; stype -1: CHOLMOD reads the lower triangle only.
+  static cholmod_sparse wrap(const SparseMatrix& A) {
+    cholmod_sparse s{};
+    s.nrow = static_cast<size_t>(A.rows());
+    s.ncol = static_cast<size_t>(A.cols());
+    s.nzmax = static_cast<size_t>(A.nonZeros());
+    s.p = const_cast<int*>(A.outerIndexPtr());
+    s.i = const_cast<int*>(A.innerIndexPtr());
+    s.x = const_cast<double*>(A.valuePtr());
+    s.stype = -1;
+    s.itype = CHOLMOD_INT;
+    s.xtype = CHOLMOD_REAL;
+    s.dtype = CHOLMOD_DOUBLE;
+    s.sorted = 1;
+    s.packed = 1;
+    return s;
+  }
+
+  cholmod_common common_{};
+  cholmod_factor* factor_ = nullptr;
+  cholmod_dense* solution_ = nullptr;
+  cholmod_dense* y_work_ = nullptr;
+  cholmod_dense* e_work_ = nullptr;
+  int analysed_rows_ = 0;
+  Eigen::Index analysed_nnz_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<SparseCholesky> make_cholmod_cholesky(const CholeskyOptions& options) {
+  return std::make_unique<CholmodCholesky>(options);
+}
+
+}  // namespace prostasim::fem

@@ -1,0 +1,70 @@
+#include "prostasim/fem/material.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "prostasim/pipeline/csv_table.hpp"
+#include "prostasim/pipeline/errors.hpp"
+
+namespace prostasim::fem {
+
+double Material::lame_lambda_kpa() const {
+  const double nu = poisson_ratio;
+  return young_modulus_kpa * nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
+}
+
+double Material::lame_mu_kpa() const { return young_modulus_kpa / (2.0 * (1.0 + poisson_ratio)); }
+
+void Material::validate(const std::string& what) const {
+  if (!(young_modulus_kpa > 0.0) || !std::isfinite(young_modulus_kpa))
+    throw InputError(what + ": young_modulus_kpa must be positive, got " +
+                     std::to_string(young_modulus_kpa));
+  if (!(poisson_ratio > -1.0 && poisson_ratio < 0.5))
+    throw InputError(what + ": poisson_ratio must lie in (-1, 0.5), got " +
+                     std::to_string(poisson_ratio));
+  if (!(density_kg_m3 > 0.0) || !std::isfinite(density_kg_m3))
+    throw InputError(what + ": density_kg_m3 must be positive, got " +
+                     std::to_string(density_kg_m3));
+}
+
+double young_modulus_from_shear_wave_kpa(double shear_wave_speed_m_s, double density_kg_m3,
+                                         double poisson_ratio) {
+  return 2.0 * density_kg_m3 * shear_wave_speed_m_s * shear_wave_speed_m_s *
+         (1.0 + poisson_ratio) / 1000.0;
+}
+
+std::map<std::string, Material> read_material_table(const std::filesystem::path& path) {
+  const CsvTable table = CsvTable::read(path);
+  table.require_columns({"organ", "young_modulus_kpa", "poisson_ratio", "density_kg_m3"});
+  const bool has_source = table.has_column("source");
+  std::map<std::string, Material> materials;
+  for (std::size_t r = 0; r < table.row_count(); ++r) {
+    const std::string where = table.location(r);
+    Material m;
+    m.young_modulus_kpa = table.number(r, "young_modulus_kpa");
+    m.poisson_ratio = table.number(r, "poisson_ratio");
+    m.density_kg_m3 = table.number(r, "density_kg_m3");
+    m.source = has_source ? table.text(r, "source") : path.filename().string();
+    const std::string& name = table.text(r, "organ");
+    if (name.empty()) throw InputError(where + ": empty organ name");
+    m.validate(where + " (" + name + ")");
+    if (!materials.emplace(name, m).second) throw InputError(where + ": organ " + name + " listed twice");
+  }
+  return materials;
+}
+
+std::map<std::string, double> read_shear_wave_speeds(const std::filesystem::path& path) {
+  const CsvTable table = CsvTable::read(path);
+  table.require_columns({"organ", "shear_wave_speed_m_s"});
+  std::map<std::string, double> speeds;
+  for (std::size_t r = 0; r < table.row_count(); ++r) {
+    const std::string where = table.location(r);
+    const double c = table.number(r, "shear_wave_speed_m_s");
+    if (!(c > 0.0)) throw InputError(where + ": shear_wave_speed_m_s must be positive");
+    if (!speeds.emplace(table.text(r, "organ"), c).second)
+      throw InputError(where + ": organ " + table.text(r, "organ") + " listed twice");
+  }
+  return speeds;
+}
+
+}  // namespace prostasim::fem

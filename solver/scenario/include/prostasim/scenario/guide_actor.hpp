@@ -1,0 +1,99 @@
+#pragma once
+// The needle guide as a scenario actor: a rigid, prescribed body (no compliance of its own)
+// in frictionless (or Coulomb) unilateral contact with tissue surface points.
+//
+// Contact row per candidate point p near the guide: gap g = phi(x_p) >= 0 with phi the guide's
+// signed distance at its position at t_next, linearised at the start-of-step position:
+//   g_free = phi(x_ref) + n . (u_free - u_ref),   direction n = grad phi (out of the guide),
+// so lambda >= 0 pushes the tissue out of the guide (compressive only). Coulomb friction adds two
+// tangent rows per contact on the slip increment relative to the guide.
+#include <vector>
+
+#include "prostasim/contact/contact_surface.hpp"
+#include "prostasim/contact/guide.hpp"
+#include "prostasim/scenario/scenario_actor.hpp"
+
+namespace prostasim::scenario {
+
+struct GuideContactOptions {
+  // Rows for points whose free gap is below this (mm); farther points cannot touch in one step.
+  double activation_margin_mm = 0.5;
+  // Points that come no closer than this to the guide anywhere along its trajectory are
+  // dropped up front (mm).
+  double reach_margin_mm = 3.0;
+  double friction_coefficient = 0.0;  // Coulomb mu; 0 = frictionless
+  // A guide that starts deeper than this inside the tissue is an input error (mm).
+  double start_penetration_tolerance_mm = 0.05;
+};
+
+// The least signed distance of the points to the guide translated by offset_mm; `which` gets
+// the index of the nearest point.
+double nearest_point_distance_mm(const contact::GuideGeometry& guide, const Eigen::Vector3d& offset_mm,
+                                 const std::vector<contact::SurfacePoint>& points, int* which = nullptr);
+
+// How far to advance the guide from its given pose along `travel` until the nearest point is
+// gap_mm away (the guide placed against the wall). InputError when the given pose already
+// penetrates the tissue by more than tolerance_mm, or nothing is met within max_shift_mm.
+double touch_shift_mm(const contact::GuideGeometry& guide, const Eigen::Vector3d& travel,
+                      const std::vector<contact::SurfacePoint>& points, double gap_mm, double max_shift_mm,
+                      double tolerance_mm);
+
+class GuideActor : public ScenarioActor {
+ public:
+  // travel_direction: unit direction of the prescribed displacement (toward the prostate).
+  // candidates: tissue surface points that may touch the guide (e.g. the rectal lumen).
+  GuideActor(contact::GuideGeometry geometry, const Eigen::Vector3d& travel_direction, contact::GuideTrajectory trajectory,
+             std::vector<contact::SurfacePoint> candidates, GuideContactOptions options = {});
+
+  std::string name() const override { return "guide"; }
+  std::vector<int> constraint_nodes() const override;
+  void initialize(const TissueBackend& tissue) override;
+  void begin_step(double time_next_s) override;
+  void add_constraints(const TissueBackend& tissue, ConstraintAssembly& rows) override;
+  void apply_multipliers(const TissueBackend& tissue, const Eigen::VectorXd& lambda) override;
+  void end_step(const TissueBackend& tissue) override;
+  // guide_depth_mm, contact_force_mN, contact_force_along_travel_mN, active_contacts,
+  // max_penetration_mm
+  ActorValues step_values() const override;
+  nlohmann::json summary() const override;
+
+  const contact::GuideGeometry& geometry() const { return geometry_; }
+  const std::vector<contact::SurfacePoint>& candidates() const { return candidates_; }
+  double depth_mm() const { return depth_mm_; }
+  Eigen::Vector3d offset_mm() const { return depth_mm_ * travel_; }
+  // Total force on the tissue (mN) and the multipliers of the last step (one per candidate).
+  const Eigen::Vector3d& contact_force_mN() const { return force_; }
+  const std::vector<double>& normal_multipliers() const { return lambda_normal_; }
+  int active_contacts() const { return active_; }
+  double max_penetration_mm() const { return max_penetration_mm_; }
+  double min_multiplier_mN() const { return min_lambda_; }
+
+ private:
+  Eigen::Vector3d point_displacement(const TissueBackend& tissue, const contact::SurfacePoint& p, bool committed) const;
+
+  contact::GuideGeometry geometry_;
+  Eigen::Vector3d travel_;
+  contact::GuideTrajectory trajectory_;
+  std::vector<contact::SurfacePoint> candidates_;
+  GuideContactOptions options_;
+  double depth_mm_ = 0.0;
+  double previous_depth_mm_ = 0.0;
+  // Per candidate: the last multipliers (normal, two tangents) for warm starts.
+  std::vector<double> lambda_normal_;
+  std::vector<Eigen::Vector2d> lambda_tangent_;
+  // Rows of this step: candidate index and its normal and tangent directions.
+  struct ActiveRow {
+    int candidate;
+    int first_row;  // local to this actor's rows
+    Eigen::Vector3d normal, t1, t2;
+  };
+  std::vector<ActiveRow> rows_;
+  Eigen::Vector3d force_ = Eigen::Vector3d::Zero();
+  int active_ = 0;
+  double max_penetration_mm_ = 0.0;
+  double worst_penetration_mm_ = 0.0;
+  double min_lambda_ = 0.0;
+  double peak_force_mN_ = 0.0;
+};
+
+}  // namespace prostasim::scenario

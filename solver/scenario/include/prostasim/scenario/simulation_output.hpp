@@ -1,0 +1,24 @@
+#pragma once
+// The exchange files of a scenario run (all atomic):
+//   markers.csv  time_s, marker, x_mm, y_mm, z_mm, dx_mm, dy_mm, dz_mm  (x = reference + d)
+//   force.csv    time_s, guide_depth_mm, contact_force_mN, contact_force_along_travel_mN,
+//                active_contacts, max_penetration_mm, gs_iterations, gs_residual_mm, gs_converged
+#include <filesystem>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "prostasim/contact/marker_embedding.hpp"
+#include "prostasim/scenario/scenario_runner.hpp"
+
+namespace prostasim::scenario {
+
+void write_markers_csv(const std::filesystem::path& path, const std::vector<double>& time_s,
+                       const std::vector<contact::EmbeddedMarker>& markers,
+                       const std::vector<std::vector<Eigen::Vector3d>>& displacement_mm);
+
+// One row per step; the actor named `actor` (index into record.actor_values) gives the guide
+// columns.
+void write_force_csv(const std::filesystem::path& path, const std::vector<StepRecord>& steps, int actor);
+
+}  // namespace prostasim::scenario

@@ -1,0 +1,216 @@
+#include "prostasim/scenario/guide_actor.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/errors.hpp"
+
+namespace prostasim::scenario {
+
+double nearest_point_distance_mm(const contact::GuideGeometry& guide, const Eigen::Vector3d& offset_mm,
+                                 const std::vector<contact::SurfacePoint>& points, int* which) {
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const double d = contact::guide_signed_distance(guide, offset_mm, points[i].position_mm).signed_distance_mm;
+    if (d < best) {
+      best = d;
+      if (which) *which = static_cast<int>(i);
+    }
+  }
+  return best;
+}
+
+namespace {
+std::string describe_point(const contact::SurfacePoint& p) {
+  return fmt::format("({:.2f}, {:.2f}, {:.2f}) mm", p.position_mm.x(), p.position_mm.y(), p.position_mm.z());
+}
+}  // namespace
+
+double touch_shift_mm(const contact::GuideGeometry& guide, const Eigen::Vector3d& travel,
+                      const std::vector<contact::SurfacePoint>& points, double gap_mm, double max_shift_mm,
+                      double tolerance_mm) {
+  PROSTASIM_CHECK(!points.empty(), InputError, "no tissue surface points to place the guide against");
+  int which = 0;
+  const double start = nearest_point_distance_mm(guide, Eigen::Vector3d::Zero(), points, &which);
+  PROSTASIM_CHECK(start >= -tolerance_mm, InputError,
+                  fmt::format("the guide starts inside the tissue: surface point {} is {:.3f} mm "
+                              "inside it (tolerance {} mm)", describe_point(points[which]), -start,
+                              tolerance_mm));
+  if (start <= gap_mm) return 0.0;
+  // March forward to the first contact, then bisect: the nearest distance may rise again behind
+  // the guide, so only the first crossing counts.
+  const double step = 0.25;
+  double lo = 0.0, hi = -1.0;
+  for (double s = step; s <= max_shift_mm + 1e-12; s += step) {
+    if (nearest_point_distance_mm(guide, s * travel, points) <= gap_mm) {
+      hi = s;
+      break;
+    }
+    lo = s;
+  }
+  PROSTASIM_CHECK(hi > 0.0, InputError,
+                  fmt::format("the guide meets no tissue within {} mm along its travel direction: "
+                              "check its pose", max_shift_mm));
+  for (int it = 0; it < 60; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (nearest_point_distance_mm(guide, mid * travel, points) <= gap_mm ? hi : lo) = mid;
+  }
+  return lo;
+}
+
+GuideActor::GuideActor(contact::GuideGeometry geometry, const Eigen::Vector3d& travel_direction,
+                       contact::GuideTrajectory trajectory, std::vector<contact::SurfacePoint> candidates,
+                       GuideContactOptions options)
+    : geometry_(geometry), trajectory_(std::move(trajectory)), options_(options) {
+  geometry_.validate("guide");
+  PROSTASIM_CHECK(travel_direction.allFinite() && travel_direction.norm() > 1e-12, InputError,
+                  "guide travel direction must be a non-zero vector");
+  travel_ = travel_direction.normalized();
+  PROSTASIM_CHECK(options.friction_coefficient >= 0.0 && std::isfinite(options.friction_coefficient),
+                  InputError, "guide friction coefficient must be non-negative");
+  // Keep the points the guide can reach anywhere along its trajectory.
+  double lo = 0.0, hi = 0.0;
+  for (double d : trajectory_.displacements()) {
+    lo = std::min(lo, d);
+    hi = std::max(hi, d);
+  }
+  std::vector<double> depths;
+  for (double d = lo; d < hi; d += 0.25) depths.push_back(d);
+  depths.push_back(hi);
+  for (auto& p : candidates) {
+    double nearest = std::numeric_limits<double>::infinity();
+    for (double d : depths)
+      nearest = std::min(nearest, contact::guide_signed_distance(geometry_, d * travel_, p.position_mm).signed_distance_mm);
+    if (nearest < options.reach_margin_mm) candidates_.push_back(std::move(p));
+  }
+  lambda_normal_.assign(candidates_.size(), 0.0);
+  lambda_tangent_.assign(candidates_.size(), Eigen::Vector2d::Zero());
+  depth_mm_ = previous_depth_mm_ = trajectory_.displacement_mm(0.0);
+}
+
+std::vector<int> GuideActor::constraint_nodes() const {
+  std::vector<int> nodes;
+  for (const auto& p : candidates_) nodes.insert(nodes.end(), p.nodes.begin(), p.nodes.end());
+  std::sort(nodes.begin(), nodes.end());
+  nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+  return nodes;
+}
+
+Eigen::Vector3d GuideActor::point_displacement(const TissueBackend& tissue, const contact::SurfacePoint& p,
+                                               bool committed) const {
+  Eigen::Vector3d u = Eigen::Vector3d::Zero();
+  for (std::size_t a = 0; a < p.nodes.size(); ++a)
+    u += p.weights[a] * (committed ? tissue.committed_displacement(p.nodes[a]) : tissue.displacement(p.nodes[a]));
+  return u;
+}
+
+void GuideActor::initialize(const TissueBackend& tissue) {
+  depth_mm_ = previous_depth_mm_ = trajectory_.displacement_mm(tissue.time_s());
+  int which = -1;
+  const double nearest = nearest_point_distance_mm(geometry_, offset_mm(), candidates_, &which);
+  PROSTASIM_CHECK(which < 0 || nearest >= -options_.start_penetration_tolerance_mm, InputError,
+                  fmt::format("the guide starts inside the tissue: surface point {} is {:.3f} mm "
+                              "inside it (tolerance {} mm)", describe_point(candidates_[which]),
+                              -nearest, options_.start_penetration_tolerance_mm));
+  max_penetration_mm_ = worst_penetration_mm_ = std::max(0.0, -nearest);
+}
+
+void GuideActor::begin_step(double time_next_s) {
+  previous_depth_mm_ = depth_mm_;
+  depth_mm_ = trajectory_.displacement_mm(time_next_s);
+}
+
+void GuideActor::add_constraints(const TissueBackend& tissue, ConstraintAssembly& rows) {
+  rows_.clear();
+  const int base = rows.rows();
+  const Eigen::Vector3d offset = offset_mm();
+  const Eigen::Vector3d guide_step = (depth_mm_ - previous_depth_mm_) * travel_;
+  const double mu = options_.friction_coefficient;
+  for (std::size_t i = 0; i < candidates_.size(); ++i) {
+    const contact::SurfacePoint& p = candidates_[i];
+    bool movable = false;
+    for (int n : p.nodes) movable = movable || !tissue.is_fixed(n);
+    if (!movable) continue;
+    const Eigen::Vector3d u_ref = point_displacement(tissue, p, true);
+    const Eigen::Vector3d u_free = point_displacement(tissue, p, false);
+    const contact::GuideDistance d = contact::guide_signed_distance(geometry_, offset, p.position_mm + u_ref);
+    const double gap = d.signed_distance_mm + d.normal.dot(u_free - u_ref);
+    if (gap >= options_.activation_margin_mm) continue;
+    ActiveRow r;
+    r.candidate = static_cast<int>(i);
+    r.normal = d.normal;
+    const int normal_row = rows.add_row(contact::ConstraintKind::unilateral, gap, lambda_normal_[i]);
+    r.first_row = normal_row - base;
+    rows.set_tissue_term(normal_row, p.nodes, p.weights, d.normal);
+    if (mu > 0.0) {
+      const Eigen::Vector3d any = std::abs(d.normal.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+      r.t1 = d.normal.cross(any).normalized();
+      r.t2 = d.normal.cross(r.t1);
+      const Eigen::Vector3d slip = (u_free - u_ref) - guide_step;
+      for (int k = 0; k < 2; ++k) {
+        const Eigen::Vector3d& t = k == 0 ? r.t1 : r.t2;
+        const int row = rows.add_row(contact::ConstraintKind::friction, t.dot(slip), lambda_tangent_[i][k], normal_row, mu);
+        rows.set_tissue_term(row, p.nodes, p.weights, t);
+      }
+    }
+    rows_.push_back(r);
+  }
+}
+
+void GuideActor::apply_multipliers(const TissueBackend&, const Eigen::VectorXd& lambda) {
+  std::fill(lambda_normal_.begin(), lambda_normal_.end(), 0.0);
+  for (auto& t : lambda_tangent_) t.setZero();
+  force_.setZero();
+  active_ = 0;
+  min_lambda_ = 0.0;
+  bool first = true;
+  for (const auto& r : rows_) {
+    const double ln = lambda[r.first_row];
+    lambda_normal_[r.candidate] = ln;
+    force_ += ln * r.normal;
+    min_lambda_ = first ? ln : std::min(min_lambda_, ln);
+    first = false;
+    if (ln > 0.0) ++active_;
+    if (options_.friction_coefficient > 0.0) {
+      const Eigen::Vector2d lt(lambda[r.first_row + 1], lambda[r.first_row + 2]);
+      lambda_tangent_[r.candidate] = lt;
+      force_ += lt[0] * r.t1 + lt[1] * r.t2;
+    }
+  }
+  peak_force_mN_ = std::max(peak_force_mN_, force_.norm());
+}
+
+void GuideActor::end_step(const TissueBackend& tissue) {
+  double nearest = std::numeric_limits<double>::infinity();
+  const Eigen::Vector3d offset = offset_mm();
+  for (const auto& p : candidates_)
+    nearest = std::min(nearest, contact::guide_signed_distance(geometry_, offset,
+                                                      p.position_mm + point_displacement(tissue, p, true))
+                                    .signed_distance_mm);
+  max_penetration_mm_ = candidates_.empty() ? 0.0 : std::max(0.0, -nearest);
+  worst_penetration_mm_ = std::max(worst_penetration_mm_, max_penetration_mm_);
+}
+
+ActorValues GuideActor::step_values() const {
+  return {{"guide_depth_mm", depth_mm_},
+          {"contact_force_mN", force_.norm()},
+          {"contact_force_along_travel_mN", force_.dot(travel_)},
+          {"active_contacts", static_cast<double>(active_)},
+          {"max_penetration_mm", max_penetration_mm_}};
+}
+
+nlohmann::json GuideActor::summary() const {
+  return {{"candidate_points", candidates_.size()},
+          {"final_depth_mm", depth_mm_},
+          {"final_contact_force_mN", force_.norm()},
+          {"peak_contact_force_mN", peak_force_mN_},
+          {"final_active_contacts", active_},
+          {"final_max_penetration_mm", max_penetration_mm_},
+          {"worst_penetration_mm", worst_penetration_mm_},
+          {"friction_coefficient", options_.friction_coefficient}};
+}
+
+}  // namespace prostasim::scenario

@@ -1,0 +1,390 @@
+#include <iostream>
+#include <limits>
+#include "prostasim/scenario/scenario_config.hpp"
+
+#include <cmath>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/errors.hpp"
+
+namespace fs = std::filesystem;
+
+namespace prostasim::scenario {
+
+const char* to_string(SimulationMode mode) {
+  switch (mode) {
+    case SimulationMode::dynamic: return "dynamic";
+    case SimulationMode::quasi_static: return "quasi-static";
+    case SimulationMode::condensed: return "condensed";
+  }
+  return "?";
+}
+
+SimulationMode simulation_mode_from_string(const std::string& text) {
+  if (text == "dynamic") return SimulationMode::dynamic;
+  if (text == "quasi-static" || text == "quasi_static") return SimulationMode::quasi_static;
+  if (text == "condensed") return SimulationMode::condensed;
+  throw UsageError(fmt::format("unknown mode \"{}\" (dynamic, quasi-static, condensed)", text));
+}
+
+int ScenarioSettings::step_count(double trajectory_end_s) const {
+  const double duration = duration_s > 0.0 ? duration_s : trajectory_end_s + hold_s;
+  // Up to the end, not to the nearest step: a 60.67 s insertion in 0.5 s steps takes 122 steps
+  // (the last one clamped by the actors), not 121 that stop 0.17 mm short of the depth asked.
+  return std::max(0, static_cast<int>(std::ceil(duration / time_step_s - 1e-9)));
+}
+
+namespace {
+
+class Reader {
+ public:
+  Reader(const nlohmann::json& j, std::string where) : j_(j), where_(std::move(where)) {
+    PROSTASIM_CHECK(j.is_object(), InputError, fmt::format("{}: expected an object", where_));
+  }
+  ~Reader() noexcept(false) {
+    if (std::uncaught_exceptions()) return;
+    for (const auto& [key, value] : j_.items())
+      if (!used_.count(key) && key.rfind("_comment", 0) != 0)
+        throw InputError(fmt::format("{}: unknown key \"{}\"", where_, key));
+  }
+  bool has(const std::string& key) {
+    used_.insert(key);
+    return j_.contains(key) && !j_.at(key).is_null();
+  }
+  template <typename T>
+  void get(const std::string& key, T& out) {
+    if (!has(key)) return;
+    try {
+      out = j_.at(key).get<T>();
+    } catch (const nlohmann::json::exception&) {
+      throw InputError(fmt::format("{}: key \"{}\" has the wrong type", where_, key));
+    }
+  }
+  void number(const std::string& key, double& out, double lo, double hi) {
+    get(key, out);
+    PROSTASIM_CHECK(std::isfinite(out) && out >= lo && out <= hi, InputError,
+                    fmt::format("{}: {} = {} is outside [{}, {}]", where_, key, out, lo, hi));
+  }
+  void vector(const std::string& key, Eigen::Vector3d& out) {
+    if (!has(key)) return;
+    const auto& v = j_.at(key);
+    PROSTASIM_CHECK(v.is_array() && v.size() == 3 && v[0].is_number() && v[1].is_number() && v[2].is_number(),
+                    InputError, fmt::format("{}: {} must be three numbers", where_, key));
+    out = {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
+  }
+  const nlohmann::json& at(const std::string& key) { return j_.at(key); }
+  std::string where(const std::string& key) const { return where_ + "." + key; }
+
+ private:
+  const nlohmann::json& j_;
+  std::string where_;
+  std::set<std::string> used_;
+};
+
+}  // namespace
+
+ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std::string& source) {
+  ScenarioSettings s;
+  Reader r(j, source);
+  r.get("scenario", s.name);
+  r.number("time_step_s", s.time_step_s, 1e-6, 10.0);
+  r.number("duration_s", s.duration_s, 0.0, 1e5);
+  r.number("hold_s", s.hold_s, 0.0, 1e5);
+  std::string text;
+  if (r.has("mode")) {
+    r.get("mode", text);
+    try {
+      s.mode = simulation_mode_from_string(text);
+    } catch (const UsageError& e) {
+      throw InputError(source + ": " + e.what());
+    }
+  }
+  if (r.has("formulation")) {
+    r.get("formulation", text);
+    s.formulation = fem::element_formulation_from_string(text);
+  }
+  if (r.has("rayleigh_alpha_per_s")) {
+    double v = 0.0;
+    r.number("rayleigh_alpha_per_s", v, 0.0, 1e6);
+    s.rayleigh_alpha_per_s = v;
+  }
+  if (r.has("rayleigh_beta_s")) {
+    double v = 0.0;
+    r.number("rayleigh_beta_s", v, 0.0, 1e3);
+    s.rayleigh_beta_s = v;
+  }
+  if (r.has("mass")) {
+    r.get("mass", text);
+    s.mass = fem::mass_kind_from_string(text);
+  }
+  if (r.has("gauss_seidel")) {
+    Reader g(r.at("gauss_seidel"), r.where("gauss_seidel"));
+    g.get("max_iterations", s.gauss_seidel.max_iterations);
+    PROSTASIM_CHECK(s.gauss_seidel.max_iterations > 0, InputError,
+                    source + ": gauss_seidel.max_iterations must be positive");
+    g.number("tolerance_mm", s.gauss_seidel.tolerance, 1e-15, 1.0);
+    g.number("relaxation", s.gauss_seidel.relaxation, 0.01, 1.99);
+  }
+  if (r.has("output")) {
+    Reader o(r.at("output"), r.where("output"));
+    o.get("vtu_every", s.vtu_every);
+    PROSTASIM_CHECK(s.vtu_every >= 0, InputError, source + ": output.vtu_every must be >= 0");
+  }
+  if (r.has("markers")) {
+    Reader m(r.at("markers"), r.where("markers"));
+    m.number("projection_tolerance_mm", s.marker_projection_tolerance_mm, 0.0, 100.0);
+  }
+  if (r.has("guide")) {
+    GuideSettings& g = s.guide;
+    Reader q(r.at("guide"), r.where("guide"));
+    q.get("enabled", g.enabled);
+    q.number("radius_mm", g.radius_mm, 1e-3, 1e3);
+    q.number("length_mm", g.length_mm, 1e-3, 1e4);
+    q.vector("axis_point_mm", g.axis_point_mm);
+    q.vector("axis_direction", g.axis_direction);
+    q.number("tip_along_axis_mm", g.tip_along_axis_mm, -1e4, 1e4);
+    q.get("placement", g.placement);
+    PROSTASIM_CHECK(g.placement == "touch" || g.placement == "as_given", InputError,
+                    fmt::format("{}: guide.placement must be \"touch\" or \"as_given\"", source));
+    q.number("initial_gap_mm", g.initial_gap_mm, 0.0, 100.0);
+    q.vector("travel_direction", g.travel_direction);
+    q.number("max_placement_shift_mm", g.max_placement_shift_mm, 0.0, 1e3);
+    if (q.has("trajectory")) {
+      Reader t(q.at("trajectory"), q.where("trajectory"));
+      t.number("distance_mm", g.distance_mm, -1e3, 1e3);
+      t.number("speed_mm_s", g.speed_mm_s, 1e-9, 1e4);
+      t.number("start_time_s", g.start_time_s, 0.0, 1e5);
+      t.get("file", g.trajectory_file);
+    }
+    if (q.has("contact")) {
+      Reader c(q.at("contact"), q.where("contact"));
+      c.get("node_set", g.contact_node_set);
+      c.get("surface_subdivision", g.surface_subdivision);
+      PROSTASIM_CHECK(g.surface_subdivision >= 1 && g.surface_subdivision <= 16, InputError,
+                      source + ": guide.contact.surface_subdivision must be in [1, 16]");
+      c.number("friction_coefficient", g.contact.friction_coefficient, 0.0, 10.0);
+      c.number("activation_margin_mm", g.contact.activation_margin_mm, 0.0, 100.0);
+      c.number("reach_margin_mm", g.contact.reach_margin_mm, 0.0, 100.0);
+      c.number("start_penetration_tolerance_mm", g.contact.start_penetration_tolerance_mm, 0.0, 100.0);
+    }
+  }
+  if (r.has("needle")) {
+    NeedleScenarioSettings& n = s.needle;
+    n.enabled = true;
+    Reader q(r.at("needle"), r.where("needle"));
+    q.get("enabled", n.enabled);
+    q.number("diameter_mm", n.diameter_mm, -1e3, 1e3);  // the needle validates (> 0), naming it
+    q.number("young_modulus_kpa", n.young_modulus_kpa, -1e12, 1e12);
+    q.number("poisson_ratio", n.poisson_ratio, -1.0, 0.5);
+    q.number("length_mm", n.length_mm, -1e4, 1e4);
+    q.number("element_length_mm", n.element_length_mm, -1e4, 1e4);
+    q.number("bevel_angle_deg", n.bevel_angle_deg, -360.0, 360.0);
+    q.number("kappa_bevel_per_mm", n.kappa_bevel_per_mm, 0.0, 1.0);
+    q.number("shaft_friction_mN_per_mm", n.shaft_friction_mN_per_mm, 0.0, 1e6);
+    q.number("speed_mm_s", n.speed_mm_s, 1e-9, 1e4);
+    q.number("start_time_s", n.start_time_s, 0.0, 1e5);
+    q.number("depth_mm", n.depth_mm, 1e-9, 1e4);
+    q.number("point_spacing_mm", n.point_spacing_mm, 1e-6, 100.0);
+    q.number("sliding_spacing_mm", n.sliding_spacing_mm, 0.0, 1e3);
+    q.number("tube_radius_mm", n.tube_radius_mm, 0.0, 1e3);
+    if (q.has("axis")) {
+      Eigen::Vector3d v;
+      q.vector("axis", v);
+      n.axis = v;
+    }
+    if (q.has("tip_start_mm")) {
+      Eigen::Vector3d v;
+      q.vector("tip_start_mm", v);
+      n.tip_start_mm = v;
+    }
+    q.vector("bevel_side", n.bevel_side);
+    q.number("along_guide_mm", n.along_guide_mm, -1e3, 1e3);
+    q.number("inside_guide_mm", n.inside_guide_mm, 0.0, 1e3);
+    if (q.has("rotation")) {
+      Reader t(q.at("rotation"), q.where("rotation"));
+      t.get("key", n.rotation_key);
+      PROSTASIM_CHECK(n.rotation_key == "depth_mm" || n.rotation_key == "time_s", InputError,
+                      fmt::format("{}: needle.rotation.key must be \"depth_mm\" or \"time_s\"", source));
+      if (t.has("keyframes")) {
+        const auto& k = t.at("keyframes");
+        PROSTASIM_CHECK(k.is_array(), InputError, source + ": needle.rotation.keyframes must be [[key, angle_deg], ...]");
+        for (const auto& e : k) {
+          PROSTASIM_CHECK(e.is_array() && e.size() == 2 && e[0].is_number() && e[1].is_number(), InputError,
+                          source + ": needle.rotation.keyframes must be [[key, angle_deg], ...]");
+          n.rotation.emplace_back(e[0].get<double>(), e[1].get<double>());
+        }
+      }
+    }
+  }
+  return s;
+}
+
+ScenarioSettings read_scenario_settings(const fs::path& path) {
+  ScenarioSettings s = scenario_settings_from_json(read_json_file(path), path.string());
+  s.source_dir = path.parent_path();
+  return s;
+}
+
+nlohmann::json to_json(const ScenarioSettings& s) {
+  auto vec = [](const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); };
+  const GuideSettings& g = s.guide;
+  nlohmann::json trajectory = {{"distance_mm", g.distance_mm}, {"speed_mm_s", g.speed_mm_s},
+                               {"start_time_s", g.start_time_s}};
+  if (!g.trajectory_file.empty()) trajectory["file"] = g.trajectory_file;
+  nlohmann::json out = {{"scenario", s.name},
+          {"time_step_s", s.time_step_s},
+          {"duration_s", s.duration_s},
+          {"hold_s", s.hold_s},
+          {"mode", to_string(s.mode)},
+          {"formulation", s.formulation ? nlohmann::json(to_string(*s.formulation)) : nlohmann::json()},
+          {"rayleigh_alpha_per_s", s.rayleigh_alpha_per_s ? nlohmann::json(*s.rayleigh_alpha_per_s) : nlohmann::json()},
+          {"rayleigh_beta_s", s.rayleigh_beta_s ? nlohmann::json(*s.rayleigh_beta_s) : nlohmann::json()},
+          {"mass", s.mass ? nlohmann::json(to_string(*s.mass)) : nlohmann::json()},
+          {"gauss_seidel", {{"max_iterations", s.gauss_seidel.max_iterations},
+                            {"tolerance_mm", s.gauss_seidel.tolerance},
+                            {"relaxation", s.gauss_seidel.relaxation}}},
+          {"output", {{"vtu_every", s.vtu_every}}},
+          {"markers", {{"projection_tolerance_mm", s.marker_projection_tolerance_mm}}},
+          {"guide",
+           {{"enabled", g.enabled},
+            {"radius_mm", g.radius_mm},
+            {"length_mm", g.length_mm},
+            {"axis_point_mm", vec(g.axis_point_mm)},
+            {"axis_direction", vec(g.axis_direction)},
+            {"tip_along_axis_mm", g.tip_along_axis_mm},
+            {"placement", g.placement},
+            {"initial_gap_mm", g.initial_gap_mm},
+            {"travel_direction", vec(g.travel_direction)},
+            {"max_placement_shift_mm", g.max_placement_shift_mm},
+            {"trajectory", trajectory},
+            {"contact",
+             {{"node_set", g.contact_node_set},
+              {"surface_subdivision", g.surface_subdivision},
+              {"friction_coefficient", g.contact.friction_coefficient},
+              {"activation_margin_mm", g.contact.activation_margin_mm},
+              {"reach_margin_mm", g.contact.reach_margin_mm},
+              {"start_penetration_tolerance_mm", g.contact.start_penetration_tolerance_mm}}}}}};
+  if (s.needle.enabled) {
+    const NeedleScenarioSettings& n = s.needle;
+    nlohmann::json keyframes = nlohmann::json::array();
+    for (const auto& [key, angle] : n.rotation) keyframes.push_back({key, angle});
+    out["needle"] = {{"enabled", n.enabled},
+                     {"diameter_mm", n.diameter_mm},
+                     {"young_modulus_kpa", n.young_modulus_kpa},
+                     {"poisson_ratio", n.poisson_ratio},
+                     {"length_mm", n.length_mm},
+                     {"element_length_mm", n.element_length_mm},
+                     {"bevel_angle_deg", n.bevel_angle_deg},
+                     {"kappa_bevel_per_mm", n.kappa_bevel_per_mm},
+                     {"shaft_friction_mN_per_mm", n.shaft_friction_mN_per_mm},
+                     {"speed_mm_s", n.speed_mm_s},
+                     {"start_time_s", n.start_time_s},
+                     {"depth_mm", n.depth_mm},
+                     {"point_spacing_mm", n.point_spacing_mm},
+                     {"sliding_spacing_mm", n.sliding_spacing_mm},
+                     {"tube_radius_mm", n.tube_radius_mm},
+                     {"axis", n.axis ? vec(*n.axis) : nlohmann::json()},
+                     {"tip_start_mm", n.tip_start_mm ? vec(*n.tip_start_mm) : nlohmann::json()},
+                     {"bevel_side", vec(n.bevel_side)},
+                     {"along_guide_mm", n.along_guide_mm},
+                     {"inside_guide_mm", n.inside_guide_mm},
+                     {"rotation", {{"key", n.rotation_key}, {"keyframes", keyframes}}}};
+  }
+  return out;
+}
+
+void apply_phantom_geometry(ScenarioSettings& settings, const fs::path& phantom_json) {
+  const nlohmann::json j = read_json_file(phantom_json);
+  const std::string source = phantom_json.string();
+  PROSTASIM_CHECK(j.contains("geometry") && j["geometry"].contains("rectal_axis_point_mm") &&
+                      j["geometry"].contains("rectal_axis_direction"),
+                  InputError,
+                  source + ": no geometry.rectal_axis_point_mm / rectal_axis_direction");
+  try {
+    const auto p = j["geometry"]["rectal_axis_point_mm"].get<std::vector<double>>();
+    const auto d = j["geometry"]["rectal_axis_direction"].get<std::vector<double>>();
+    PROSTASIM_CHECK(p.size() == 3 && d.size() == 3, InputError, source + ": rectal axis needs 3 components");
+    settings.guide.axis_point_mm = {p[0], p[1], p[2]};
+    settings.guide.axis_direction = {d[0], d[1], d[2]};
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(source + ": " + e.what());
+  }
+}
+
+contact::GuideTrajectory make_guide_trajectory(const ScenarioSettings& s) {
+  if (s.guide.trajectory_file.empty())
+    return contact::GuideTrajectory::ramp(s.guide.distance_mm, s.guide.speed_mm_s, s.guide.start_time_s);
+  fs::path file(s.guide.trajectory_file);
+  if (file.is_relative() && !s.source_dir.empty() && !fs::exists(file)) file = s.source_dir / file;
+  return contact::GuideTrajectory::read_csv(file);
+}
+
+namespace {
+// A user's segmentation may hold no rectum (a prostate-only mask in a margin box): then the
+// guide presses the outer boundary from behind (posterior, -y in RAS), below the prostate's
+// centre, with its axis along z as in the rectum.
+GuideSettings guide_on_posterior_boundary(const ScenarioModel& model, GuideSettings g) {
+  const TetMesh& mesh = model.mesh;
+  int prostate = -1;
+  for (const auto& [id, name] : mesh.organ_names)
+    if (name == "prostate") prostate = id;
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  double count = 0.0;
+  double y_min = std::numeric_limits<double>::infinity();
+  for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
+    for (int node : mesh.tets[t]) {
+      y_min = std::min(y_min, mesh.nodes[static_cast<std::size_t>(node)].y());
+      if (prostate < 0 || mesh.tet_organ[t] == prostate) {
+        centre += mesh.nodes[static_cast<std::size_t>(node)];
+        count += 1.0;
+      }
+    }
+  }
+  PROSTASIM_CHECK(count > 0, InputError, model.source + ": empty mesh, nowhere to place the guide");
+  centre /= count;
+  g.contact_node_set = "outer_boundary";
+  g.axis_direction = Eigen::Vector3d::UnitZ();
+  g.travel_direction = Eigen::Vector3d::UnitY();
+  // The rounded tip 15 mm above the prostate's centre, so the guide's side runs under it.
+  g.axis_point_mm = {centre.x(), y_min - g.radius_mm - 1.0, centre.z() + 15.0 - g.tip_along_axis_mm};
+  g.placement = "touch";
+  return g;
+}
+}  // namespace
+
+GuidePlacement place_guide(const ScenarioModel& model, const ScenarioSettings& settings) {
+  const auto lumen = model.node_sets.sets.find(settings.guide.contact_node_set);
+  const bool no_lumen = settings.guide.contact_node_set == "rectal_lumen" &&
+                        (lumen == model.node_sets.sets.end() || lumen->second.empty());
+  const GuideSettings g = no_lumen ? guide_on_posterior_boundary(model, settings.guide) : settings.guide;
+  if (no_lumen)
+    std::cerr << "guide: the model has no rectal lumen; the guide presses the posterior outer "
+                 "boundary below the prostate instead\n";
+  GuidePlacement out;
+  out.geometry.radius_mm = g.radius_mm;
+  out.geometry.length_mm = g.length_mm;
+  out.geometry.axis = g.axis_direction;
+  out.geometry.validate("guide");
+  out.geometry.tip_mm = g.axis_point_mm + g.tip_along_axis_mm * out.geometry.axis;
+  const auto& nodes = model.node_set(g.contact_node_set);
+  PROSTASIM_CHECK(!nodes.empty(), InputError,
+                  fmt::format("{}: node set \"{}\" is empty: no surface for the guide to press",
+                              model.source, g.contact_node_set));
+  out.surface = contact::sample_surface_points(model.mesh, contact::boundary_triangles(model.mesh, nodes), g.surface_subdivision);
+  PROSTASIM_CHECK(!out.surface.empty(), InputError,
+                  fmt::format("{}: node set \"{}\" spans no boundary triangle", model.source,
+                              g.contact_node_set));
+  PROSTASIM_CHECK(g.travel_direction.norm() > 1e-12, InputError, "guide travel_direction is zero");
+  const Eigen::Vector3d travel = g.travel_direction.normalized();
+  if (g.placement == "touch") {
+    out.shift_mm = touch_shift_mm(out.geometry, travel, out.surface, g.initial_gap_mm,
+                                  g.max_placement_shift_mm, g.contact.start_penetration_tolerance_mm);
+    out.geometry.tip_mm += out.shift_mm * travel;
+  }
+  return out;
+}
+
+}  // namespace prostasim::scenario

@@ -1,0 +1,122 @@
+#include "prostasim/scenario/scenario_runner.hpp"
+
+#include <algorithm>
+
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/timing.hpp"
+
+namespace prostasim::scenario {
+
+ScenarioRunner::ScenarioRunner(TissueBackend& tissue, std::vector<ScenarioActor*> actors,
+                               contact::GaussSeidelOptions gauss_seidel)
+    : tissue_(&tissue), actors_(std::move(actors)), gauss_seidel_(gauss_seidel) {}
+
+fem::SolveSummary ScenarioRunner::initialize(const std::vector<int>& observed_nodes) {
+  std::vector<int> constraint, observed = observed_nodes;
+  for (ScenarioActor* a : actors_) {
+    const auto c = a->constraint_nodes();
+    constraint.insert(constraint.end(), c.begin(), c.end());
+    const auto o = a->observed_nodes();
+    observed.insert(observed.end(), o.begin(), o.end());
+  }
+  tissue_->declare_nodes(constraint, observed);
+  fem::SolveSummary s = tissue_->initialize();
+  PROSTASIM_CHECK(s.ok(), InternalError,
+                  fmt::format("{} tissue: initialisation failed ({}): {}", tissue_->name(),
+                              to_string(s.status), s.message));
+  for (ScenarioActor* a : actors_) a->initialize(*tissue_);
+  return s;
+}
+
+StepRecord ScenarioRunner::step() {
+  StepRecord record;
+  record.step = summary_.steps + 1;
+  const double t_next = tissue_->time_s() + tissue_->time_step_s();
+  Stopwatch clock;
+  double constraint = 0.0;
+
+  for (ScenarioActor* a : actors_) a->begin_step(t_next);
+  constraint += clock.seconds();
+  const double predict_before = tissue_->timings().predict_s;
+  record.tissue = tissue_->predict();
+  PROSTASIM_CHECK(record.tissue.ok(), InternalError,
+                  fmt::format("step {} (t = {} s): {} tissue solve failed ({}): {}", record.step,
+                              t_next, tissue_->name(), to_string(record.tissue.status),
+                              record.tissue.message));
+  clock.reset();
+
+  ConstraintAssembly assembly;
+  std::vector<std::pair<int, int>> ranges;  // per actor: first row, count
+  for (ScenarioActor* a : actors_) {
+    const int first = assembly.rows();
+    a->add_constraints(*tissue_, assembly);
+    ranges.emplace_back(first, assembly.rows() - first);
+  }
+  record.rows = assembly.rows();
+  const int loads = assembly.loads();
+  Eigen::VectorXd lambda = assembly.warm_start();
+  if (loads == 0) {
+    if (record.rows > 0) {
+      const contact::ConstraintProblem problem =
+          assembly.finish(tissue_->compliance(assembly.tissue_terms(), record.rows));
+      record.gauss_seidel = contact::solve_projected_gauss_seidel(problem, lambda, gauss_seidel_);
+    } else {
+      record.gauss_seidel.converged = true;
+      record.gauss_seidel.message = "no constraints";
+    }
+  }
+  const double correct_before = tissue_->timings().correct_s;
+  if (loads == 0) {
+    tissue_->correct(assembly.tissue_terms(), lambda);
+  } else {
+    // Known loads (e.g. shaft friction): one compliance for rows and loads, the rows' free values
+    // shifted by the tissue's response to the loads, the loads applied with the rows' forces.
+    const int m = record.rows;
+    std::vector<TissueTerm> terms = assembly.tissue_terms();
+    const std::vector<TissueTerm> load_terms = assembly.load_terms();
+    terms.insert(terms.end(), load_terms.begin(), load_terms.end());
+    const Eigen::MatrixXd w = tissue_->compliance(terms, m + loads);
+    const Eigen::VectorXd& forces = assembly.load_forces();
+    if (m > 0) {
+      contact::ConstraintProblem problem = assembly.finish(w.topLeftCorner(m, m));
+      problem.free_value += w.topRightCorner(m, loads) * forces;
+      record.gauss_seidel = contact::solve_projected_gauss_seidel(problem, lambda, gauss_seidel_);
+    } else {
+      record.gauss_seidel.converged = true;
+      record.gauss_seidel.message = "no constraints";
+    }
+    Eigen::VectorXd all(m + loads);
+    all << lambda, forces;
+    tissue_->correct(terms, all);
+  }
+  const double correct_s = tissue_->timings().correct_s - correct_before;
+  for (std::size_t k = 0; k < actors_.size(); ++k)
+    actors_[k]->apply_multipliers(*tissue_, lambda.segment(ranges[k].first, ranges[k].second));
+  const double commit_before = tissue_->timings().predict_s;
+  tissue_->commit();
+  const double commit_s = tissue_->timings().predict_s - commit_before;
+  for (ScenarioActor* a : actors_) a->end_step(*tissue_);
+  for (ScenarioActor* a : actors_) record.actor_values.push_back(a->step_values());
+  constraint += clock.seconds() - correct_s - commit_s;
+
+  record.time_s = tissue_->time_s();
+  record.solve_s = (tissue_->timings().predict_s - predict_before) + correct_s;
+  record.constraint_s = constraint;
+
+  ++summary_.steps;
+  summary_.solve_s += record.solve_s;
+  summary_.constraint_s += record.constraint_s;
+  summary_.gauss_seidel_s += record.gauss_seidel.seconds;
+  summary_.max_rows = std::max(summary_.max_rows, record.rows);
+  summary_.max_gs_iterations = std::max(summary_.max_gs_iterations, record.gauss_seidel.iterations);
+  summary_.worst_gs_residual_mm = std::max(summary_.worst_gs_residual_mm, record.gauss_seidel.residual);
+  if (!record.gauss_seidel.converged) {
+    if (summary_.unconverged_steps == 0) summary_.first_unconverged_step = record.step;
+    ++summary_.unconverged_steps;
+  }
+  return record;
+}
+
+}  // namespace prostasim::scenario

@@ -1,0 +1,256 @@
+#include "prostasim/scenario/scenario_tissue.hpp"
+
+#include <algorithm>
+
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/timing.hpp"
+
+namespace prostasim::scenario {
+
+std::vector<int> term_nodes(const std::vector<TissueTerm>& terms) {
+  std::vector<int> nodes;
+  for (const auto& t : terms)
+    for (int a = 0; a < t.count; ++a) nodes.push_back(t.nodes[a]);
+  std::sort(nodes.begin(), nodes.end());
+  nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+  return nodes;
+}
+
+NodeResponseCache::NodeResponseCache(fem::SparseCholesky& factor, const fem::DofMap& dofs, bool keep_columns)
+    : factor_(&factor), dofs_(&dofs), keep_columns_(keep_columns),
+      slot_of_node_(static_cast<std::size_t>(dofs.node_count()), -1) {}
+
+int NodeResponseCache::ensure(const std::vector<int>& requested) {
+  std::vector<int> missing;
+  for (int n : requested) {
+    PROSTASIM_CHECK(n >= 0 && n < dofs_->node_count(), InternalError,
+                    fmt::format("constraint node {} outside the mesh", n));
+    if (slot_of_node_[n] < 0) {
+      slot_of_node_[n] = -2;  // mark to skip duplicates
+      missing.push_back(n);
+    }
+  }
+  if (missing.empty()) return 0;
+  const int m = static_cast<int>(missing.size());
+  const int free = dofs_->free_count();
+  Eigen::MatrixXd B = Eigen::MatrixXd::Zero(free, 3 * m);
+  for (int k = 0; k < m; ++k)
+    for (int c = 0; c < 3; ++c) {
+      const int f = dofs_->free_index(3 * missing[k] + c);
+      if (f >= 0) B(f, 3 * k + c) = 1.0;
+    }
+  Eigen::MatrixXd X;
+  const fem::SolveSummary s = factor_->solve(B, X);
+  PROSTASIM_CHECK(s.ok(), InternalError, "constraint response back-solve failed: " + s.message);
+
+  const int old = size();
+  const int total = old + m;
+  for (int k = 0; k < m; ++k) {
+    slot_of_node_[missing[k]] = old + k;
+    nodes_.push_back(missing[k]);
+  }
+  if (keep_columns_) {
+    if (columns_.cols() < 3 * total) {
+      // Capacity doubling: growing one node at a time must not copy the whole block each time.
+      Eigen::MatrixXd grown(free, std::max(3 * total, 2 * static_cast<int>(columns_.cols())));
+      if (old > 0) grown.leftCols(3 * old) = columns_.leftCols(3 * old);
+      columns_.swap(grown);
+    }
+    columns_.middleCols(3 * old, 3 * m) = X;
+  }
+  // Gathered blocks: rows of the new columns at every cached node's DOFs (A is symmetric, so
+  // the transposed block fills the new rows).
+  Eigen::MatrixXd grown = Eigen::MatrixXd::Zero(3 * total, 3 * total);
+  if (old > 0) grown.topLeftCorner(3 * old, 3 * old) = gathered_.topLeftCorner(3 * old, 3 * old);
+  for (int i = 0; i < total; ++i)
+    for (int a = 0; a < 3; ++a) {
+      const int f = dofs_->free_index(3 * nodes_[i] + a);
+      if (f < 0) continue;
+      for (int j = 0; j < 3 * m; ++j) {
+        const double v = X(f, j);
+        grown(3 * i + a, 3 * old + j) = v;
+        grown(3 * old + j, 3 * i + a) = v;
+      }
+    }
+  gathered_.swap(grown);
+  return 3 * m;
+}
+
+namespace {
+struct SlotEntry {
+  int index;     // 3 * slot + component
+  double value;  // weight * direction component
+};
+
+std::vector<std::vector<SlotEntry>> slot_entries(const NodeResponseCache& cache,
+                                                 const std::vector<TissueTerm>& terms) {
+  std::vector<std::vector<SlotEntry>> out(terms.size());
+  for (std::size_t t = 0; t < terms.size(); ++t)
+    for (int a = 0; a < terms[t].count; ++a) {
+      const int slot = cache.slot(terms[t].nodes[a]);
+      PROSTASIM_CHECK(slot >= 0, InternalError,
+                      fmt::format("constraint node {} has no cached response", terms[t].nodes[a]));
+      for (int c = 0; c < 3; ++c) {
+        const double v = terms[t].weights[a] * terms[t].direction[c];
+        if (v != 0.0) out[t].push_back({3 * slot + c, v});
+      }
+    }
+  return out;
+}
+}  // namespace
+
+Eigen::MatrixXd NodeResponseCache::compliance(const std::vector<TissueTerm>& terms, int rows) const {
+  Eigen::MatrixXd W = Eigen::MatrixXd::Zero(rows, rows);
+  const auto entries = slot_entries(*this, terms);
+  // T(:, j) = G h_j evaluated only at the slot indices the terms use.
+  std::vector<int> used;
+  for (const auto& e : entries)
+    for (const auto& s : e) used.push_back(s.index);
+  std::sort(used.begin(), used.end());
+  used.erase(std::unique(used.begin(), used.end()), used.end());
+  std::vector<int> local(gathered_.rows() > 0 ? gathered_.rows() : 1, -1);
+  for (std::size_t k = 0; k < used.size(); ++k) local[used[k]] = static_cast<int>(k);
+  Eigen::MatrixXd T = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(used.size()),
+                                            static_cast<Eigen::Index>(terms.size()));
+  for (std::size_t j = 0; j < terms.size(); ++j)
+    for (const auto& s : entries[j])
+      for (std::size_t k = 0; k < used.size(); ++k) T(k, j) += s.value * gathered_(used[k], s.index);
+  for (std::size_t i = 0; i < terms.size(); ++i)
+    for (std::size_t j = 0; j < terms.size(); ++j) {
+      double w = 0.0;
+      for (const auto& s : entries[i]) w += s.value * T(local[s.index], j);
+      W(terms[i].row, terms[j].row) += w;
+    }
+  return W;
+}
+
+Eigen::VectorXd NodeResponseCache::slot_forces(const std::vector<TissueTerm>& terms,
+                                               const Eigen::VectorXd& lambda) const {
+  Eigen::VectorXd f = Eigen::VectorXd::Zero(3 * size());
+  const auto entries = slot_entries(*this, terms);
+  for (std::size_t t = 0; t < terms.size(); ++t)
+    for (const auto& s : entries[t]) f[s.index] += s.value * lambda[terms[t].row];
+  return f;
+}
+
+DynamicTissue::DynamicTissue(const fem::ElasticBody& body, const std::vector<int>& fixed_nodes,
+                             DynamicTissueOptions options)
+    : body_(&body), dofs_(fem::DofMap::from_constrained_nodes(body.node_count(), fixed_nodes)) {
+  euler_ = std::make_unique<fem::ImplicitEuler>(body, dofs_, options.integrator);
+  committed_ = zero_prescribed_ = Eigen::VectorXd::Zero(body.dof_count());
+}
+
+DynamicTissue::~DynamicTissue() = default;
+
+void DynamicTissue::declare_nodes(const std::vector<int>& constraint_nodes, const std::vector<int>&) {
+  // Observed nodes need no response: the full field is at hand.
+  prefetch_ = constraint_nodes;
+}
+
+fem::SolveSummary DynamicTissue::initialize() {
+  Stopwatch clock;
+  fem::SolveSummary s = euler_->initialize();
+  if (s.ok()) {
+    cache_ = std::make_unique<NodeResponseCache>(euler_->factor(), dofs_, true);
+    // One multi-right-hand-side solve for all declared contact nodes: solving them in the small
+    // batches in which contacts appear costs several times more (BLAS-2 instead of BLAS-3).
+    Stopwatch response;
+    timings_.response_columns += cache_->ensure(prefetch_);
+    timings_.response_s += response.seconds();
+  }
+  timings_.initialize_s += clock.seconds();
+  return s;
+}
+
+namespace {
+// Slot vectors grow with the response cache: new slots start at zero force.
+void zero_extend(Eigen::VectorXd& v, Eigen::Index size) {
+  const Eigen::Index old = v.size();
+  if (size <= old) return;
+  v.conservativeResize(size);
+  v.tail(size - old).setZero();
+}
+}  // namespace
+
+Eigen::VectorXd DynamicTissue::slot_force_to_full(const Eigen::VectorXd& slot_force) const {
+  Eigen::VectorXd full = Eigen::VectorXd::Zero(body_->dof_count());
+  for (int i = 0; i < slot_force.size() / 3; ++i)
+    full.segment<3>(3 * cache_->nodes()[i]) = slot_force.segment<3>(3 * i);
+  return full;
+}
+
+Eigen::VectorXd DynamicTissue::slot_force_response(const Eigen::VectorXd& slot_force) const {
+  Eigen::VectorXd delta = Eigen::VectorXd::Zero(dofs_.free_count());
+  const Eigen::MatrixXd& C = cache_->columns();
+  for (int j = 0; j < slot_force.size(); ++j)
+    if (slot_force[j] != 0.0) delta.noalias() += slot_force[j] * C.col(j);
+  return delta;
+}
+
+void DynamicTissue::record_newton(const fem::SolveSummary& s, int step_iterations) {
+  timings_.newton_iterations += s.iterations;
+  timings_.max_step_newton_iterations = std::max(timings_.max_step_newton_iterations, step_iterations);
+  if (s.residual == s.residual) timings_.worst_newton_residual = std::max(timings_.worst_newton_residual, s.residual);
+}
+
+fem::SolveSummary DynamicTissue::predict() {
+  Stopwatch clock;
+  if (body_->is_linear()) {
+    fem::SolveSummary s = euler_->predict(zero_prescribed_, Eigen::VectorXd());
+    timings_.predict_s += clock.seconds();
+    return s;
+  }
+  zero_extend(carried_slot_force_, 3 * cache_->size());
+  fem::SolveSummary s = euler_->predict(zero_prescribed_, slot_force_to_full(carried_slot_force_));
+  step_newton_iterations_ = s.iterations;
+  record_newton(s, step_newton_iterations_);
+  // The rows see the motion without the carried force (linearised with the cached factor):
+  // their total multipliers then replace it.
+  if (s.ok()) euler_->correct(-slot_force_response(carried_slot_force_));
+  step_slot_force_ = Eigen::VectorXd::Zero(3 * cache_->size());
+  timings_.predict_s += clock.seconds();
+  return s;
+}
+
+Eigen::MatrixXd DynamicTissue::compliance(const std::vector<TissueTerm>& terms, int rows) {
+  Stopwatch clock;
+  timings_.response_columns += cache_->ensure(term_nodes(terms));
+  timings_.response_s += clock.seconds();
+  clock.reset();
+  Eigen::MatrixXd W = cache_->compliance(terms, rows);
+  timings_.compliance_s += clock.seconds();
+  return W;
+}
+
+void DynamicTissue::correct(const std::vector<TissueTerm>& terms, const Eigen::VectorXd& lambda) {
+  if (terms.empty()) return;
+  Stopwatch clock;
+  const Eigen::VectorXd f = cache_->slot_forces(terms, lambda);
+  euler_->correct(slot_force_response(f));
+  if (!body_->is_linear()) {
+    zero_extend(step_slot_force_, f.size());  // the cache may have grown since predict()
+    step_slot_force_ += f;
+  }
+  timings_.correct_s += clock.seconds();
+}
+
+void DynamicTissue::commit() {
+  Stopwatch clock;
+  if (!body_->is_linear()) {
+    last_equilibrium_ = euler_->equilibrate(slot_force_to_full(step_slot_force_));
+    step_newton_iterations_ += last_equilibrium_.iterations;
+    record_newton(last_equilibrium_, step_newton_iterations_);
+    PROSTASIM_CHECK(last_equilibrium_.ok(), InternalError,
+                    fmt::format("t = {} s: {} tissue equilibrium with the constraint forces failed ({}): {}",
+                                euler_->time_s() + euler_->time_step_s(), name(),
+                                to_string(last_equilibrium_.status), last_equilibrium_.message));
+    carried_slot_force_ = step_slot_force_;
+  }
+  euler_->commit();
+  committed_ = euler_->displacement();
+  timings_.predict_s += clock.seconds();
+}
+
+}  // namespace prostasim::scenario

@@ -1,0 +1,133 @@
+// One suite over every Cholesky backend: each must solve what a dense LLT solves, reuse its
+// analysis on refactorisation, and refuse a matrix that is not positive definite.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+
+#include "fem_test_meshes.hpp"
+#include "prostasim/fem/dirichlet_boundary.hpp"
+#include "prostasim/fem/sparse_cholesky.hpp"
+#include "prostasim/fem/system_assembler.hpp"
+
+namespace prostasim {
+using namespace prostasim::fem;
+namespace {
+
+struct BackendCase {
+  CholeskyBackend backend;
+  FillOrdering ordering;
+};
+
+class SparseCholeskyTest : public ::testing::TestWithParam<BackendCase> {
+ protected:
+  void SetUp() override {
+    BoxMeshOptions o;
+    o.nx = 4, o.ny = 3, o.nz = 3;
+    o.size_mm = Eigen::Vector3d(4, 3, 3);
+    o.jitter = 0.15;
+    mesh_ = make_box_tet_mesh(o);
+    body_ = std::make_unique<ElasticBody>(mesh_, prostasim::testing::single_material(1, 10.0, 0.45));
+    DirichletBoundary bc;
+    bc.fixed_nodes = prostasim::testing::nodes_where(mesh_, [](const Eigen::Vector3d& x) { return x.x() < 1e-9; });
+    dofs_ = bc.make_dof_map(body_->node_count());
+    assembler_ = std::make_unique<SystemAssembler>(*body_, dofs_);
+    K_ = assembler_->make_matrix();
+    assembler_->assemble_stiffness(Eigen::VectorXd::Zero(body_->dof_count()), K_);
+  }
+  CholeskyOptions options() const {
+    CholeskyOptions o;
+    o.backend = GetParam().backend;
+    o.ordering = GetParam().ordering;
+    return o;
+  }
+
+  TetMesh mesh_;
+  std::unique_ptr<ElasticBody> body_;
+  DofMap dofs_;
+  std::unique_ptr<SystemAssembler> assembler_;
+  SparseMatrix K_;
+};
+
+TEST_P(SparseCholeskyTest, SolvesLikeDenseCholesky) {
+  auto factor = make_sparse_cholesky(options());
+  ASSERT_TRUE(factor->factorise(K_).ok());
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(K_.rows(), -1.0, 2.0);
+  Eigen::VectorXd x;
+  const SolveSummary s = factor->solve(b, x);
+  ASSERT_TRUE(s.ok()) << s.message;
+  const Eigen::VectorXd dense = Eigen::MatrixXd(K_).llt().solve(b);
+  EXPECT_LT((x - dense).norm() / dense.norm(), 1e-10);
+  EXPECT_LT(s.residual, 1e-12);
+  EXPECT_EQ(s.iterations, 1);
+  EXPECT_GE(s.seconds, 0.0);
+  EXPECT_GT(factor->info().factor_nonzeros, factor->info().matrix_nonzeros_lower - 1);
+}
+
+TEST_P(SparseCholeskyTest, ManyRightHandSidesMatchSingleSolves) {
+  auto factor = make_sparse_cholesky(options());
+  ASSERT_TRUE(factor->factorise(K_).ok());
+  Eigen::MatrixXd B = Eigen::MatrixXd::Random(K_.rows(), 5);
+  Eigen::MatrixXd X;
+  ASSERT_TRUE(factor->solve(B, X).ok());
+  for (int c = 0; c < 5; ++c) {
+    Eigen::VectorXd x;
+    ASSERT_TRUE(factor->solve(Eigen::VectorXd(B.col(c)), x).ok());
+    EXPECT_LT((X.col(c) - x).norm(), 1e-12 * x.norm());
+  }
+}
+
+TEST_P(SparseCholeskyTest, RefactorisationReusesAnalysisWithNewValues) {
+  auto factor = make_sparse_cholesky(options());
+  ASSERT_TRUE(factor->analyse(K_).ok());
+  ASSERT_TRUE(factor->factorise(K_).ok());
+  const double analyse_seconds = factor->info().analyse_seconds;
+  // New values on the same pattern (a mass-like shift): the analysis must stay valid.
+  SparseMatrix A = K_;
+  SparseMatrix M = assembler_->make_matrix();
+  assembler_->assemble_mass(MassKind::consistent, M);
+  SystemAssembler::combine(1.0, K_, 1e5, M, A);
+  ASSERT_TRUE(factor->factorise(A).ok());
+  EXPECT_EQ(factor->info().analyse_seconds, analyse_seconds);  // not re-analysed
+  const Eigen::VectorXd b = Eigen::VectorXd::Ones(A.rows());
+  Eigen::VectorXd x;
+  const SolveSummary s = factor->solve(b, x);
+  ASSERT_TRUE(s.ok());
+  EXPECT_LT((A * x - b).norm() / b.norm(), 1e-11);
+}
+
+TEST_P(SparseCholeskyTest, UnconstrainedBodyIsNotPositiveDefinite) {
+  DofMap all_free(body_->node_count(), {});
+  SystemAssembler assembler(*body_, all_free);
+  SparseMatrix K = assembler.make_matrix();
+  assembler.assemble_stiffness(Eigen::VectorXd::Zero(body_->dof_count()), K);
+  // Rigid motions make K singular; shifting by -1e-3 I makes the null space strictly negative.
+  for (int i = 0; i < K.rows(); ++i) K.coeffRef(i, i) -= 1e-3;
+  auto factor = make_sparse_cholesky(options());
+  const SolveSummary s = factor->factorise(K);
+  EXPECT_EQ(s.status, SolveStatus::not_positive_definite) << s.message;
+  EXPECT_FALSE(s.message.empty());
+  EXPECT_FALSE(factor->is_factorised());
+  Eigen::VectorXd x;
+  EXPECT_EQ(factor->solve(Eigen::VectorXd::Ones(K.rows()), x).status, SolveStatus::invalid_input);
+}
+
+TEST_P(SparseCholeskyTest, SolveBeforeFactorisationIsInvalid) {
+  auto factor = make_sparse_cholesky(options());
+  Eigen::VectorXd x;
+  const SolveSummary s = factor->solve(Eigen::VectorXd::Ones(K_.rows()), x);
+  EXPECT_EQ(s.status, SolveStatus::invalid_input);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Backends, SparseCholeskyTest,
+    ::testing::Values(BackendCase{CholeskyBackend::cholmod_supernodal, FillOrdering::metis},
+                      BackendCase{CholeskyBackend::cholmod_supernodal, FillOrdering::nesdis},
+                      BackendCase{CholeskyBackend::cholmod_supernodal, FillOrdering::amd},
+                      BackendCase{CholeskyBackend::eigen_simplicial_ldlt, FillOrdering::amd},
+                      BackendCase{CholeskyBackend::eigen_simplicial_llt, FillOrdering::amd}),
+    [](const ::testing::TestParamInfo<BackendCase>& info) {
+      return std::string(to_string(info.param.backend)) + "_" + to_string(info.param.ordering);
+    });
+
+}  // namespace
+}  // namespace prostasim

@@ -1,0 +1,250 @@
+// The indentation scenario on a small box with a lumen: the must-hold properties.
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/scenario/condensed_tissue.hpp"
+#include "prostasim/scenario/scenario_simulation.hpp"
+
+using namespace prostasim;
+using namespace prostasim::fem;
+using namespace prostasim::contact;
+using namespace prostasim::scenario;
+
+namespace {
+
+const ScenarioModel& box_model() {
+  static const ScenarioModel model = make_lumen_box_model();
+  return model;
+}
+
+// Guide along the lumen axis (the faceted lumen: radius 6 mm at (20, 13)), pressing +y toward
+// the "prostate".
+ScenarioSettings box_settings(double travel_mm, SimulationMode mode) {
+  ScenarioSettings s;
+  s.mode = mode;
+  s.time_step_s = 0.01;
+  s.vtu_every = 0;
+  s.guide.radius_mm = 2.5;
+  s.guide.length_mm = 30.0;
+  s.guide.axis_point_mm = {20.0, 13.0, 0.0};
+  s.guide.axis_direction = {0, 0, 1};
+  s.guide.tip_along_axis_mm = 24.0;
+  s.guide.travel_direction = {0, 1, 0};
+  s.guide.distance_mm = travel_mm;
+  s.guide.speed_mm_s = 0.5;
+  s.guide.surface_subdivision = 2;
+  s.gauss_seidel.tolerance = 1e-9;
+  s.gauss_seidel.max_iterations = 5000;
+  return s;
+}
+
+// Near the lumen (in front of the guide), mid-way, far.
+std::vector<MarkerDefinition> box_markers() {
+  return {{1, {20, 22, 12}}, {2, {20, 30, 12}}, {3, {20, 37, 12}}, {4, {8, 28, 12}}};
+}
+
+double max_abs(const Eigen::VectorXd& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
+
+}  // namespace
+
+TEST(IndentationScenario, ZeroTravelMovesNothing) {
+  for (auto mode : {SimulationMode::dynamic, SimulationMode::condensed}) {
+    auto s = box_settings(0.0, mode);
+    s.duration_s = 0.2;
+    const auto r = run_simulation(box_model(), s, box_markers());
+    EXPECT_EQ(max_abs(r.final_displacement_mm), 0.0) << to_string(mode);
+    for (const auto& d : r.marker_displacement_mm.back()) EXPECT_EQ(d.norm(), 0.0);
+  }
+}
+
+TEST(IndentationScenario, CompressiveContactWithoutPenetrationAndNearestMarkersMoveMost) {
+  auto s = box_settings(1.5, SimulationMode::dynamic);
+  std::vector<double> min_lambda;
+  const auto r = run_simulation(box_model(), s, box_markers());
+  ASSERT_EQ(r.steps.size(), 300u);
+  for (const auto& step : r.steps) {
+    EXPECT_TRUE(step.gauss_seidel.converged) << "step " << step.step << ": " << step.gauss_seidel.message;
+    double along = 0, active = 0, penetration = 0;
+    for (const auto& [k, v] : step.actor_values[0]) {
+      if (k == "contact_force_along_travel_mN") along = v;
+      if (k == "active_contacts") active = v;
+      if (k == "max_penetration_mm") penetration = v;
+    }
+    EXPECT_GE(along, 0.0);
+    EXPECT_LE(penetration, 1e-3) << "step " << step.step;
+    if (step.step > 5) {
+      EXPECT_GT(active, 0);
+    }
+  }
+  EXPECT_LE(r.summary["max_penetration_mm"].get<double>(), 1e-3);
+  EXPECT_GE(r.summary["guide"]["final_contact_force_mN"].get<double>(), 0.0);
+  const auto& d = r.marker_displacement_mm.back();
+  EXPECT_GT(d[0].norm(), d[1].norm());
+  EXPECT_GT(d[1].norm(), d[2].norm());
+  EXPECT_GT(d[0].y(), 0.05);  // pushed along the travel
+}
+
+// Corotational implicit Euler against the box lumen (the geometric-nonlinearity effect): the run
+// completes with no element inverted, every committed state in equilibrium (Newton converged,
+// contact kept), and the corotational answer tends to the linear one as the travel goes to zero
+// while differing visibly at 1 mm (strains near the guide are tens of percent there).
+TEST(IndentationScenario, CorotationalDynamicCompletesWithoutInversionAndTendsToLinear) {
+  auto run = [&](double travel_mm, ElementFormulation formulation) {
+    auto s = box_settings(travel_mm, SimulationMode::dynamic);
+    s.time_step_s = 0.05;
+    s.formulation = formulation;
+    return run_simulation(box_model(), s, box_markers());
+  };
+  const auto corot = run(1.0, ElementFormulation::corotational);
+  ASSERT_EQ(corot.steps.size(), 40u);
+  for (const auto& step : corot.steps) {
+    EXPECT_TRUE(step.tissue.ok()) << step.tissue.message;
+    EXPECT_TRUE(step.gauss_seidel.converged) << "step " << step.step;
+    for (const auto& [k, v] : step.actor_values[0]) {
+      if (k == "contact_force_along_travel_mN") EXPECT_GE(v, 0.0);
+      if (k == "max_penetration_mm") EXPECT_LE(v, 2e-3) << "step " << step.step;
+    }
+  }
+  EXPECT_GT(corot.tissue_timings.newton_iterations, 40);
+  EXPECT_LE(corot.tissue_timings.worst_newton_residual, 1e-9);
+  auto body = box_model().make_body();
+  const ElementDeformation worst = body->most_compressed_element(corot.final_displacement_mm);
+  EXPECT_EQ(worst.inverted_count, 0);
+  EXPECT_GT(worst.det_F, 0.2) << describe(worst, box_model().mesh);
+
+  const auto linear = run(1.0, ElementFormulation::linear);
+  const Eigen::Vector3d dc = corot.marker_displacement_mm.back()[0], dl = linear.marker_displacement_mm.back()[0];
+  EXPECT_GT((dc - dl).norm(), 0.03 * dl.norm());  // geometric nonlinearity is visible at 1 mm
+  EXPECT_LT((dc - dl).norm(), 0.5 * dl.norm());
+
+  const auto corot_small = run(0.1, ElementFormulation::corotational);
+  const auto linear_small = run(0.1, ElementFormulation::linear);
+  for (std::size_t m = 0; m < 2; ++m) {
+    const Eigen::Vector3d a = corot_small.marker_displacement_mm.back()[m], b = linear_small.marker_displacement_mm.back()[m];
+    EXPECT_GT(b.norm(), 1e-3);
+    EXPECT_LT((a - b).norm(), 0.02 * b.norm()) << "marker " << m;
+  }
+}
+
+TEST(IndentationScenario, MultipliersAreNeverNegative) {
+  // Directly on the actor: every multiplier of every step.
+  const ScenarioModel& model = box_model();
+  auto s = box_settings(1.0, SimulationMode::quasi_static);
+  const GuidePlacement placement = place_guide(model, s);
+  GuideActor guide(placement.geometry, s.guide.travel_direction, make_guide_trajectory(s), placement.surface,
+                   s.guide.contact);
+  auto body = model.make_body();
+  CondensedTissueOptions o;
+  o.lazy_responses = true;
+  CondensedTissue tissue(*body, model.fixed_nodes, o);
+  ScenarioRunner runner(tissue, {&guide}, s.gauss_seidel);
+  runner.initialize();
+  int active_steps = 0;
+  for (int k = 0; k < 200; ++k) {
+    runner.step();
+    for (double l : guide.normal_multipliers()) EXPECT_GE(l, 0.0);
+    active_steps += guide.active_contacts() > 0;
+  }
+  EXPECT_GT(active_steps, 150);
+}
+
+TEST(IndentationScenario, LinearQuasiStaticDisplacementsScaleWithTravel) {
+  // Contact makes the response piecewise linear: it is linear while the set of touching points
+  // stays the same, which travels far below the spacing of the surface points ensure. What is
+  // left is the curvature of the guide (the gap is not linear in the point's motion): ~0.3%.
+  auto run = [&](double travel) {
+    auto s = box_settings(travel, SimulationMode::condensed);
+    return run_simulation(box_model(), s, box_markers());
+  };
+  const auto a = run(0.01), b = run(0.02);
+  auto active = [](const SimulationResult& r) { return r.summary["guide"]["final_active_contacts"].get<int>(); };
+  ASSERT_EQ(active(a), active(b));
+  for (std::size_t m = 0; m < a.markers.size(); ++m) {
+    const Eigen::Vector3d da = a.marker_displacement_mm.back()[m], db = b.marker_displacement_mm.back()[m];
+    EXPECT_LT((db - 2.0 * da).norm(), 1e-2 * db.norm()) << "marker " << a.markers[m].marker.id;
+  }
+}
+
+TEST(IndentationScenario, DynamicAndCondensedAgreeAtHalfMillimetrePerSecond) {
+  auto dyn = box_settings(2.0, SimulationMode::dynamic);
+  auto con = box_settings(2.0, SimulationMode::condensed);
+  const auto d = run_simulation(box_model(), dyn, box_markers());
+  const auto c = run_simulation(box_model(), con, box_markers());
+  ASSERT_EQ(d.time_s.size(), c.time_s.size());
+  double worst = 0.0;
+  for (std::size_t k = 0; k < d.time_s.size(); ++k)
+    for (std::size_t m = 0; m < d.markers.size(); ++m)
+      worst = std::max(worst, (d.marker_displacement_mm[k][m] - c.marker_displacement_mm[k][m]).norm());
+  EXPECT_LT(worst, 0.01);
+  EXPECT_GT(d.marker_displacement_mm.back()[0].norm(), 0.2);  // the comparison is not of zeros
+  // The quasi-static full-field mode is the condensed one with responses on demand.
+  auto qs = box_settings(2.0, SimulationMode::quasi_static);
+  const auto q = run_simulation(box_model(), qs, box_markers());
+  EXPECT_LT((q.final_displacement_mm - c.final_displacement_mm).cwiseAbs().maxCoeff(), 1e-6);
+}
+
+TEST(IndentationScenario, FrictionStaysCompressiveAndAnUnconvergedResolutionIsReported) {
+  // Coulomb friction on this jagged lumen does not reach 1e-6 mm with projected Gauss-Seidel in
+  // every step (a known limit, see docs/indentation.md): it must then be reported, never silent.
+  auto s = box_settings(1.0, SimulationMode::dynamic);
+  s.guide.contact.friction_coefficient = 0.3;
+  s.gauss_seidel.tolerance = 1e-6;
+  s.gauss_seidel.max_iterations = 500;
+  const auto r = run_simulation(box_model(), s, box_markers());
+  for (const auto& step : r.steps)
+    for (const auto& [k, v] : step.actor_values[0])
+      if (k == "contact_force_along_travel_mN") EXPECT_GE(v, 0.0);
+  int unconverged = 0;
+  for (const auto& step : r.steps) unconverged += !step.gauss_seidel.converged;
+  EXPECT_EQ(unconverged, r.run.unconverged_steps);
+  EXPECT_EQ(r.summary["gauss_seidel"]["unconverged_steps"].get<int>(), unconverged);
+  if (unconverged > 0) {
+    ASSERT_FALSE(r.summary["warnings"].empty());
+    EXPECT_NE(r.summary["warnings"].dump().find("Gauss-Seidel did not reach"), std::string::npos);
+  }
+  EXPECT_GT(r.marker_displacement_mm.back()[0].norm(), 0.01);
+}
+
+TEST(IndentationScenario, BadInputIsNamed) {
+  // A guide placed as given across the lumen wall starts inside the tissue.
+  auto s = box_settings(1.0, SimulationMode::condensed);
+  s.guide.placement = "as_given";
+  s.guide.axis_point_mm = {20.0, 17.0, 0.0};
+  try {
+    run_simulation(box_model(), s, box_markers());
+    FAIL() << "guide inside tissue accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("inside the tissue"), std::string::npos) << e.what();
+  }
+  // Marker outside the mesh.
+  auto markers = box_markers();
+  markers.push_back({9, {20, 60, 12}});
+  try {
+    run_simulation(box_model(), box_settings(1.0, SimulationMode::condensed), markers);
+    FAIL() << "marker outside accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("marker 9"), std::string::npos) << e.what();
+  }
+  // Non-monotonic trajectory file.
+  const std::string path = ::testing::TempDir() + "/bad_trajectory.csv";
+  std::ofstream(path) << "time_s,displacement_mm\n0,0\n1,0.5\n1,0.7\n";
+  auto f = box_settings(1.0, SimulationMode::condensed);
+  f.guide.trajectory_file = path;
+  EXPECT_THROW(run_simulation(box_model(), f, box_markers()), InputError);
+}
+
+TEST(ScenarioSettings, UnknownKeysAndBadValuesAreInputErrors) {
+  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"time_step", 0.01}}, "s.json"), InputError);
+  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"guide", {{"radius", 3}}}}, "s.json"), InputError);
+  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"time_step_s", -1}}, "s.json"), InputError);
+  const auto s = scenario_settings_from_json(
+      nlohmann::json{{"mode", "condensed"}, {"guide", {{"trajectory", {{"distance_mm", 3}}}}}}, "s.json");
+  EXPECT_EQ(s.mode, SimulationMode::condensed);
+  EXPECT_EQ(s.guide.distance_mm, 3.0);
+  // Round trip through to_json.
+  const auto again = scenario_settings_from_json(to_json(s), "again");
+  EXPECT_EQ(again.guide.distance_mm, 3.0);
+  EXPECT_EQ(again.mode, SimulationMode::condensed);
+}

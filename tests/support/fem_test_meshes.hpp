@@ -1,0 +1,44 @@
+#pragma once
+// Test-only helpers for the FEM core: box-mesh node selections and simple material maps.
+#include <cmath>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "prostasim/fem/material.hpp"
+#include "prostasim/meshing/box_mesh.hpp"
+
+namespace prostasim::testing {
+
+inline std::vector<int> nodes_where(const TetMesh& mesh, const std::function<bool(const Eigen::Vector3d&)>& keep) {
+  std::vector<int> nodes;
+  for (std::size_t n = 0; n < mesh.nodes.size(); ++n)
+    if (keep(mesh.nodes[n])) nodes.push_back(static_cast<int>(n));
+  return nodes;
+}
+
+// Nodes on the faces of the axis-aligned box [lo, hi].
+inline std::vector<int> box_boundary_nodes(const TetMesh& mesh, const Eigen::Vector3d& lo,
+                                           const Eigen::Vector3d& hi, double eps = 1e-9) {
+  return nodes_where(mesh, [&](const Eigen::Vector3d& x) {
+    for (int a = 0; a < 3; ++a)
+      if (std::abs(x[a] - lo[a]) < eps || std::abs(x[a] - hi[a]) < eps) return true;
+    return false;
+  });
+}
+
+inline fem::Material make_material(double young_kpa, double poisson, double density_kg_m3 = 1000.0) {
+  fem::Material m;
+  m.young_modulus_kpa = young_kpa;
+  m.poisson_ratio = poisson;
+  m.density_kg_m3 = density_kg_m3;
+  return m;
+}
+
+inline std::map<int, fem::Material> single_material(int organ, double young_kpa, double poisson,
+                                               double density_kg_m3 = 1000.0) {
+  return {{organ, make_material(young_kpa, poisson, density_kg_m3)}};
+}
+
+}  // namespace prostasim::testing

@@ -1,0 +1,36 @@
+#pragma once
+// Test-only scenario models built from box meshes (the needle tests' clamped block).
+#include <cmath>
+#include <string>
+
+#include "fem_test_meshes.hpp"
+#include "prostasim/meshing/box_mesh.hpp"
+#include "prostasim/scenario/scenario_model.hpp"
+
+namespace prostasim::testing {
+
+// The needle tests' block: x, y in [-half_width, half_width], z in [0, depth] (mm), one soft
+// organ (id 1, E = 30 kPa, nu = 0.45), clamped on its four sides and the far face z = depth; the
+// needle enters the free face z = 0.
+inline scenario::ScenarioModel clamped_needle_block(double half_width_mm, double depth_mm, int n_xy, int n_z,
+                                          const std::string& source) {
+  scenario::ScenarioModel m;
+  BoxMeshOptions o;
+  o.origin_mm = {-half_width_mm, -half_width_mm, 0.0};
+  o.size_mm = {2.0 * half_width_mm, 2.0 * half_width_mm, depth_mm};
+  o.nx = n_xy;
+  o.ny = n_xy;
+  o.nz = n_z;
+  m.mesh = make_box_tet_mesh(o);
+  m.materials[1] = make_material(30.0, 0.45);
+  for (int n = 0; n < static_cast<int>(m.mesh.nodes.size()); ++n) {
+    const Eigen::Vector3d& x = m.mesh.nodes[n];
+    if (std::abs(std::abs(x.x()) - half_width_mm) < 1e-9 || std::abs(std::abs(x.y()) - half_width_mm) < 1e-9 ||
+        std::abs(x.z() - depth_mm) < 1e-9)
+      m.fixed_nodes.push_back(n);
+  }
+  m.source = source;
+  return m;
+}
+
+}  // namespace prostasim::testing
