@@ -20,7 +20,7 @@ function(prostasim_library_tests name folder library)
 endfunction()
 
 prostasim_library_tests(pipeline pipeline prostasim_pipeline)
-prostasim_library_tests(segmentation segmentation prostasim_segmentation)
+prostasim_library_tests(segmentation segmentation prostasim_segmentation NiftiLib::nifti2)
 prostasim_library_tests(meshing meshing prostasim_meshing)
 
 # The rigid-medium needle (a tissue-free check of the needle coupling) serves the needle and
@@ -60,3 +60,5 @@ foreach(script ${STAGE_TEST_SCRIPTS})
     endif()
   endforeach()
 endforeach()
+
+add_subdirectory(fuzz)
