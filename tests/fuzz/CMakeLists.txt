@@ -72,4 +72,4 @@ prostasim_fuzz_target(pipeline_toml
   SOURCES ${fuzz_driver_sources}
   INCLUDES ${CMAKE_SOURCE_DIR}/pipeline/driver
   LIBRARIES prostasim_pipeline OpenSSL::Crypto Threads::Threads CLI11::CLI11)
-prostasim_fuzz_target(solver_json LIBRARIES prostasim_solver)
+prostasim_fuzz_target(solver_json LIBRARIES prostasim_solver_diagnosis)
