@@ -12,6 +12,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/label_map_reader.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
+#include "input_error_message.hpp"
 
 namespace prostasim {
 namespace {
@@ -19,17 +20,7 @@ namespace fs = std::filesystem;
 using testing::quoted;
 using Json = nlohmann::json;
 
-template <typename Callable>
-std::string input_error_message(Callable&& call) {
-  try {
-    call();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    return std::string("WRONG EXCEPTION TYPE: ") + e.what();
-  }
-  return "NO EXCEPTION";
-}
+using testing::input_error_message;
 
 OrganTable canonical_organs() {
   return OrganTable::read_csv(fs::path(PROSTASIM_SOURCE_DIR) / "data/organs.csv");

@@ -17,22 +17,13 @@
 #include "peer_support.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
+#include "input_error_message.hpp"
 
 namespace prostasim {
 namespace {
 namespace fs = std::filesystem;
 
-template <typename Callable>
-std::string input_error_message(Callable&& call) {
-  try {
-    call();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    return std::string("WRONG EXCEPTION TYPE: ") + e.what();
-  }
-  return "NO EXCEPTION";
-}
+using testing::input_error_message;
 
 nifti_2_header nifti2_header(std::int64_t nx, std::int64_t ny, std::int64_t nz, short datatype,
                              short bitpix) {

@@ -11,6 +11,7 @@
 #include "peer_support.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
+#include "input_error_message.hpp"
 
 namespace prostasim {
 namespace {
@@ -36,17 +37,7 @@ Json describe(const std::vector<fs::path>& files) {
   return Json::parse(run_peer(arguments));
 }
 
-template <typename Callable>
-std::string input_error_message(Callable&& call) {
-  try {
-    call();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    return std::string("WRONG EXCEPTION TYPE: ") + e.what();
-  }
-  return "NO EXCEPTION";
-}
+using testing::input_error_message;
 
 class NiftiPeerFiles : public ::testing::Test {
  protected:

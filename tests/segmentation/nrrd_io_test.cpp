@@ -11,6 +11,7 @@
 #include "peer_support.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/nrrd_io.hpp"
+#include "input_error_message.hpp"
 
 namespace prostasim {
 namespace {
@@ -38,17 +39,7 @@ void expect_affine_near(const Eigen::Matrix4d& ours, const Json& theirs, double 
           << what << " voxel-to-world entry (" << r << "," << c << ")";
 }
 
-template <typename Callable>
-std::string input_error_message(Callable&& call) {
-  try {
-    call();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    return std::string("WRONG EXCEPTION TYPE: ") + e.what();
-  }
-  return "NO EXCEPTION";
-}
+using testing::input_error_message;
 
 std::vector<std::int32_t> read_int32(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);

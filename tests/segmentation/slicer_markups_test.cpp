@@ -9,6 +9,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/slicer_markups.hpp"
+#include "input_error_message.hpp"
 
 namespace prostasim {
 namespace {
@@ -16,17 +17,7 @@ namespace fs = std::filesystem;
 using testing::quoted;
 using Json = nlohmann::json;
 
-template <typename Callable>
-std::string input_error_message(Callable&& call) {
-  try {
-    call();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    return std::string("WRONG EXCEPTION TYPE: ") + e.what();
-  }
-  return "NO EXCEPTION";
-}
+using testing::input_error_message;
 
 // jsonschema (Debian python3-jsonschema) as the independent validator; returns "" when valid.
 std::string schema_violations(const fs::path& file) {
