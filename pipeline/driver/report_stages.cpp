@@ -64,14 +64,20 @@ std::vector<ReportStage> report_stages(const PipelineSpec& spec, const fs::path&
     }
     if (!s.writes_report) {
       try {
-        s.stale_reasons = check_stage(*stage, spec, record, hashes).reasons;
+        s.stale_reasons = check_stage(*stage, spec, record, hashes, lock.find_failure(name)).reasons;
       } catch (const std::exception& e) {
         s.stale_reasons = {std::string("cannot be checked: ") + e.what()};
       }
     }
-    // A failed attempt newer than the recorded run: its log ends with "# failed ...".
+    // The latest attempt failed: the lock says how (exit code, the stage's last error line, log).
     const auto logs = logs_of(spec.case_dir, name);
-    if (!logs.empty()) {
+    if (const nlohmann::json* failure = lock.find_failure(name)) {
+      s.failed_log = failure->value("log", "");
+      const std::string reason = failure->value("reason", "");
+      s.failure = failure->value("exit", std::string("failed")) + (reason.empty() ? "" : ": " + reason);
+      if (s.log.empty() && !record) s.log = s.failed_log;
+    } else if (!logs.empty()) {
+      // A lock written before failures were recorded: a newer log ending "# failed ..." tells.
       const fs::path newest = logs.back();
       const std::string newest_rel = fs::relative(newest, spec.case_dir).string();
       const std::string tail = last_line(newest);

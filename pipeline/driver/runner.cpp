@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -115,6 +116,32 @@ std::string exit_text(int status) {
   return fmt::format("exit code {}{}", code, meaning);
 }
 
+// Why a stage failed, in its own words: the last line of its output that reads like an error
+// ("prostasim-mesh: bad input: ..."), else its last line. The driver's own "# ..." lines are not
+// the stage's.
+std::string failure_reason(const fs::path& log_path) {
+  std::ifstream in(log_path);
+  std::string line, last, last_error;
+  auto lower = [](std::string text) {
+    for (char& c : text) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return text;
+  };
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    last = line;
+    const std::string l = lower(line);
+    for (const char* word : {"error", "bad input", "internal failure", "failed", "failing", "cannot",
+                             "refus", "fatal", "abort", "terminate"})
+      if (l.find(word) != std::string::npos) {
+        last_error = line;
+        break;
+      }
+  }
+  std::string reason = last_error.empty() ? last : last_error;
+  if (reason.size() > 500) reason = reason.substr(0, 497) + "...";
+  return reason;
+}
+
 // Leftovers of writers that died mid-write: ".NAME.tmp.*" beside each output (AtomicFile's names).
 void remove_temporaries(const StageSpec& stage, const PipelineSpec& spec) {
   for (const auto& [name, declared] : stage.outputs) {
@@ -155,6 +182,7 @@ struct Job {
   Clock::time_point started;
   Clock::time_point exited_at;
   std::string failure;
+  std::string reason;  // the stage's own last error line
 };
 
 class Runner {
@@ -316,7 +344,20 @@ void Runner::finish(Job& job) {
     remove_temporaries(stage, spec_);
     job.state = State::failed;
     job.failure = problem;
+    job.log.flush();
+    const std::string reason =
+        problem.rfind("exit code 0 but", 0) == 0 ? std::string() : failure_reason(job.log_path);
     job.log << "# failed after " << fmt::format("{:.2f}", seconds) << " s: " << problem << "\n";
+    job.log.flush();
+    json failure = {{"exit", problem},
+                    {"exit_code", WIFEXITED(job.status) ? json(WEXITSTATUS(job.status)) : json(nullptr)},
+                    {"signal", WIFSIGNALED(job.status) ? json(WTERMSIG(job.status)) : json(nullptr)},
+                    {"reason", reason},
+                    {"log", fs::relative(job.log_path, spec_.case_dir).string()},
+                    {"failed_at", now_text("%Y-%m-%dT%H:%M:%S")},
+                    {"duration_s", std::round(seconds * 1000.0) / 1000.0}};
+    lock_.record_failure(stage.name, failure);
+    job.reason = reason;
     say(fmt::format("prostasim: stage {} FAILED ({}) after {:.1f} s; log: {}", stage.name, problem,
                     seconds, job.log_path.string()));
     return;
@@ -388,7 +429,7 @@ int Runner::run() {
         // Checked now, after upstream ran: an upstream rerun that reproduced the same files
         // leaves this stage up to date (content hashes, not timestamps).
         if (!job.checked) {
-          job.check = check_stage(*job.stage, spec_, lock_.find(name), hashes_);
+          job.check = check_stage(*job.stage, spec_, lock_.find(name), hashes_, lock_.find_failure(name));
           job.checked = true;
         }
         if (job.check.up_to_date() && !forced.count(name)) {
@@ -491,6 +532,7 @@ int Runner::run() {
     const Job& job = jobs_[name];
     std::cerr << fmt::format("prostasim: stage {} failed: {}{}\n", name, job.failure,
                              job.log_path.empty() ? "" : "; see " + job.log_path.string());
+    if (!job.reason.empty()) std::cerr << fmt::format("prostasim:   {}: {}\n", name, job.reason);
   }
   for (const auto& name : skipped)
     std::cerr << fmt::format("prostasim: stage {} {}\n", name,
@@ -509,7 +551,7 @@ std::vector<std::pair<std::string, std::vector<std::string>>> assess(
   std::set<std::string> will_run;
   std::vector<std::pair<std::string, std::vector<std::string>>> result;
   for (const auto& name : order) {
-    StageCheck check = check_stage(*spec.find(name), spec, lock.find(name), hashes);
+    StageCheck check = check_stage(*spec.find(name), spec, lock.find(name), hashes, lock.find_failure(name));
     std::vector<std::string> reasons = check.reasons;
     for (const auto& up : upstream.at(name))
       if (will_run.count(up)) {

@@ -45,8 +45,15 @@ json hash_outputs(const StageSpec& stage, const PipelineSpec& spec, HashCache& h
   return outputs;
 }
 
+std::string failure_text(const json& failure) {
+  const std::string reason = failure.value("reason", std::string());
+  const std::string log = failure.value("log", std::string());
+  return fmt::format("last run failed: {}{}{}", failure.value("exit", std::string("failed")),
+                     reason.empty() ? "" : ": " + reason, log.empty() ? "" : "; log " + log);
+}
+
 StageCheck check_stage(const StageSpec& stage, const PipelineSpec& spec, const json* record,
-                       HashCache& hashes) {
+                       HashCache& hashes, const json* failure) {
   StageCheck check;
   const std::string exe_name = stage.executable_path.filename().string();
   const std::string exe_hash =
@@ -72,8 +79,9 @@ StageCheck check_stage(const StageSpec& stage, const PipelineSpec& spec, const j
   }
 
   if (!stage.executable_problem.empty()) check.reasons.push_back(stage.executable_problem);
+  if (failure) check.reasons.push_back(failure_text(*failure));
   if (!record) {
-    check.reasons.push_back("never run");
+    if (!failure) check.reasons.push_back("never run");
     return check;
   }
   const json& before = *record;

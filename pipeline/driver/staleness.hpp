@@ -19,9 +19,14 @@ struct StageCheck {
 };
 
 // Compares the stage as declared now, its inputs and outputs on disk, with its lock record
-// (nullptr: never run). Inputs that are missing are listed, not hashed.
+// (nullptr: never run) and its recorded failure (nullptr: the latest attempt did not fail).
+// Inputs that are missing are listed, not hashed.
 StageCheck check_stage(const StageSpec& stage, const PipelineSpec& spec,
-                       const nlohmann::json* record, HashCache& hashes);
+                       const nlohmann::json* record, HashCache& hashes,
+                       const nlohmann::json* failure = nullptr);
+
+// "last run failed: exit code 3, bad input: <reason>; log logs/mesh-....log"
+std::string failure_text(const nlohmann::json& failure);
 
 // Output hashes for the record after a successful run; empty map entries for missing outputs.
 nlohmann::json hash_outputs(const StageSpec& stage, const PipelineSpec& spec, HashCache& hashes);

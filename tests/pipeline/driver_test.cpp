@@ -198,6 +198,39 @@ TEST_F(DriverTest, FailingStageStopsDependentsIndependentOnesFinishNothingHalfWr
   EXPECT_EQ(scratch().take_runs(), (Runs{"b", "c"}));
 }
 
+TEST_F(DriverTest, FailedStageIsRecordedAsFailedWithExitCodeLogAndReason) {
+  const auto result = scratch().prostasim("run", "FAKE_FAIL=b");
+  ASSERT_EQ(result.code, 1) << result.output;
+  const json failure = lock()["failures"]["b"];
+  EXPECT_EQ(failure["exit_code"], 3) << lock().dump(2);
+  EXPECT_EQ(failure["exit"], "exit code 3, bad input");
+  EXPECT_EQ(failure["reason"], "fake_stage b: failing as asked");  // the log's last error line
+  EXPECT_NE(read_file(scratch() / failure["log"].get<std::string>()).find("failing as asked"),
+            std::string::npos);
+  EXPECT_NE(result.output.find("b: fake_stage b: failing as asked"), std::string::npos) << result.output;
+
+  const auto status = scratch().prostasim("status");
+  const std::string b_line = status.output.substr(status.output.find("\nb "), 400);
+  EXPECT_NE(b_line.find("stale: last run failed: exit code 3, bad input: fake_stage b: failing as "
+                        "asked; log " + failure["log"].get<std::string>()),
+            std::string::npos) << status.output;
+  EXPECT_EQ(b_line.substr(0, b_line.find('\n', 1)).find("never run"), std::string::npos) << status.output;
+  const json status_json = json::parse(scratch().prostasim("status --json").output);
+  EXPECT_EQ(status_json["b"]["reasons"][0].get<std::string>().rfind("last run failed: exit code 3", 0), 0u);
+
+  const auto report = scratch().prostasim("report");
+  ASSERT_EQ(report.code, 0) << report.output;
+  const std::string page = read_file(scratch() / "report.html");
+  EXPECT_NE(page.find("failed on its last run (exit code 3, bad input: fake_stage b: failing as asked)"),
+            std::string::npos);
+  EXPECT_NE(page.find(failure["log"].get<std::string>() + "\""), std::string::npos);  // a link to its log
+
+  // A later success clears the failure.
+  ASSERT_EQ(scratch().prostasim("run").code, 0);
+  EXPECT_FALSE(lock()["failures"].contains("b")) << lock().dump(2);
+  EXPECT_NE(scratch().prostasim("status").output.find("0 of 4 stages stale"), std::string::npos);
+}
+
 TEST_F(DriverTest, StageExitingZeroWithoutItsOutputIsAFailure) {
   set_pipeline_text(R"(args = ["--name", "d", "--in", "{in.x}", "--out", "{out.z}"])",
                     R"(args = ["--name", "d", "--in", "{in.x}"])");
