@@ -8,16 +8,21 @@
 
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/hashing.hpp"
+#include "run_time_figures.hpp"
 
 namespace prostasim::driver {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
+// 2: JSON files hash without their run-time figures (run_time_figures.hpp); digests cached by
+// version 1 were of the bytes.
+constexpr int kCacheVersion = 2;
+
 HashCache::HashCache(fs::path cache_file) : cache_file_(std::move(cache_file)) {
   if (!fs::is_regular_file(cache_file_)) return;
   try {
     json loaded = read_json_file(cache_file_);
-    if (loaded.is_object() && loaded.value("version", 0) == 1 && loaded.contains("files"))
+    if (loaded.is_object() && loaded.value("version", 0) == kCacheVersion && loaded.contains("files"))
       entries_ = loaded.at("files");
   } catch (const std::exception&) {
     // A damaged cache is only lost time: start empty.
@@ -35,7 +40,10 @@ std::string HashCache::hash_file(const fs::path& path) {
       found->value("mtime_ns", -1LL) == mtime_ns &&
       found->value("inode", -1LL) == static_cast<long long>(info.st_ino))
     return found->value("sha256", "");
-  const std::string digest = sha256_file_hex(path);
+  std::string digest;
+  if (path.extension() == ".json")
+    digest = json_content_sha256(path).value_or(std::string());
+  if (digest.empty()) digest = sha256_file_hex(path);
   // Like git's "racily clean" rule: a file changed within the file system's timestamp
   // granularity of our look could change again without its mtime moving. Trust only old ones.
   const auto now_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -74,7 +82,7 @@ std::string HashCache::hash(const fs::path& path) {
 void HashCache::save() {
   if (!dirty_) return;
   try {
-    write_json_atomic(cache_file_, json{{"version", 1}, {"files", entries_}});
+    write_json_atomic(cache_file_, json{{"version", kCacheVersion}, {"files", entries_}});
     dirty_ = false;
   } catch (const std::exception&) {
   }

@@ -13,7 +13,8 @@ class HashCache {
  public:
   explicit HashCache(std::filesystem::path cache_file);  // loads it when present and valid
 
-  // SHA-256 of a file; of a folder: of its sorted relative paths and their files' hashes
+  // SHA-256 of a file (of a JSON file: of its content without run-time figures, see
+  // run_time_figures.hpp); of a folder: of its sorted relative paths and their files' hashes
   // (hidden names such as half-written temporaries skipped). Empty when the path is missing.
   std::string hash(const std::filesystem::path& path);
   void save();  // atomic; silently keeps the old cache when the case is read-only

@@ -241,6 +241,50 @@ TEST_F(DriverTest, StageExitingZeroWithoutItsOutputIsAFailure) {
   EXPECT_FALSE(lock()["stages"].contains("d"));
 }
 
+TEST_F(DriverTest, ForcedRerunThatDiffersOnlyInRunTimeFiguresLeavesDownstreamUpToDate) {
+  // A stage like the solver's: its JSON report holds wall-clock timings and peak memory, which
+  // differ on every run, beside the results, which do not.
+  write_file(scratch() / "bin" / "timed-stage", R"(#!/bin/bash
+set -eu
+echo sim >> runs.log
+mkdir -p results
+n=$(date +%N)
+printf '{"max_displacement_mm": %s, "time_s": [0.0, 0.5], "wall_s": 1.%s,
+ "timings": {"solve_s": 0.%s, "peak_memory_mib": %s}, "stages": [{"name": "solve", "seconds": 0.%s}],
+ "mesh": {"time_s": {"refine": 0.%s}}, "peak_memory_mib": %s}\n' "$1" "$n" "$n" "1${n:0:3}" "$n" "$n" "1${n:0:3}" \
+  > results/.summary.json.tmp && mv results/.summary.json.tmp results/summary.json
+)");
+  fs::permissions(scratch() / "bin" / "timed-stage", fs::perms::owner_all, fs::perm_options::add);
+  scratch().write_pipeline(R"(use_defaults = false
+bin_dir = "bin"
+[stages.sim]
+executable = "timed-stage"
+outputs = { results = "results" }
+parameters = { displacement_mm = 1.5 }
+args = ["{param.displacement_mm}"]
+[stages.compare]
+executable = "fake-b"
+inputs = { results = "results/summary.json" }
+outputs = { y = "y.txt" }
+args = ["--name", "compare", "--in", "{in.results}", "--out", "{out.y}"]
+)");
+  ASSERT_EQ(scratch().prostasim("run").code, 0);
+  EXPECT_EQ(scratch().take_runs(), (Runs{"sim", "compare"}));
+  const std::string first = read_file(scratch() / "results" / "summary.json");
+
+  const auto forced = scratch().prostasim("run sim --force");
+  ASSERT_EQ(forced.code, 0) << forced.output;
+  EXPECT_EQ(scratch().take_runs(), (Runs{"sim"}));  // compare stays up to date
+  EXPECT_NE(read_file(scratch() / "results" / "summary.json"), first);  // the bytes did change
+  const auto status = scratch().prostasim("status");
+  EXPECT_NE(status.output.find("0 of 2 stages stale"), std::string::npos) << status.output;
+
+  // A changed result (not a timing) still reaches downstream.
+  set_pipeline_text("displacement_mm = 1.5", "displacement_mm = 2.5");
+  ASSERT_EQ(scratch().prostasim("run").code, 0);
+  EXPECT_EQ(scratch().take_runs(), (Runs{"sim", "compare"}));
+}
+
 // The reference an interrupted run must reproduce: the same case built without interruption.
 std::map<std::string, std::string> outputs_of(const ScratchCase& scratch) {
   std::map<std::string, std::string> files;
