@@ -42,9 +42,9 @@ const char* kHeader =
 
 void init_case(const InitOptions& options) {
   if (options.phantom == !options.labels.empty())
-    throw PipelineError("init: give either --phantom or --labels FILE (with --organs TABLE)");
+    throw PipelineError("init: give either --phantom or --labels FILE (with --label-table TABLE)");
   if (!options.labels.empty() && options.label_table.empty())
-    throw PipelineError("init: --labels needs --organs TABLE (CSV label,organ, or segment,organ for a 3D Slicer "
+    throw PipelineError("init: --labels needs --label-table TABLE (CSV label,organ, or segment,organ for a 3D Slicer "
                         "segmentation; see data/label_tables/)");
   const fs::path case_dir = fs::absolute(options.case_dir).lexically_normal();
   const fs::path pipeline_file = case_dir / "pipeline.toml";

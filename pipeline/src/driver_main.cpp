@@ -47,8 +47,13 @@ int main(int argc, char** argv) {
   init_cmd->add_option("case", init.case_dir, "case folder to make")->required();
   init_cmd->add_flag("--phantom", init.phantom, "build from the bundled synthetic phantom");
   init_cmd->add_option("--labels", init.labels, "a label map (NIfTI) of the user's segmentation");
-  init_cmd->add_option("--organs", init.label_table,
-                       "its label table (CSV label,organ; see data/label_tables/)");
+  init_cmd->add_option("--label-table", init.label_table,
+                       "its label table (CSV label,organ; see data/label_tables/), as the segment "
+                       "stage's --label-table");
+  // Every stage's --organs is the organ table; init's old name for the label table stays
+  // accepted, with a warning, so existing scripts keep working.
+  std::string deprecated_organs;
+  init_cmd->add_option("--organs", deprecated_organs, "deprecated: use --label-table");
   init_cmd->add_option("--markers", init.markers, "marker positions (CSV), optional");
   init_cmd->add_option("--seed", init.seed, "phantom seed");
   init_cmd->add_flag("--force", init.force, "overwrite an existing pipeline.toml");
@@ -94,6 +99,13 @@ int main(int argc, char** argv) {
 
   try {
     if (init_cmd->parsed()) {
+      if (!deprecated_organs.empty()) {
+        if (!init.label_table.empty())
+          throw PipelineError("init: give the label table once, with --label-table (--organs is its old name)");
+        std::cerr << "prostasim: warning: init --organs is deprecated (every stage's --organs is the "
+                     "organ table); use --label-table " << deprecated_organs << "\n";
+        init.label_table = deprecated_organs;
+      }
       init_case(init);
       return kExitOk;
     }

@@ -105,7 +105,8 @@ LabelImage map_to_canonical(const LabelImage& raw, const LabelMapping& mapping,
     throw InputError(fmt::format(
         "{}: {} label values ({}) are not in the label table {} ({} voxels, {:.1f}% of the "
         "labelled voxels): this label map does not match the table. Map them in the table, or "
-        "pass --ignore-unmapped to treat them as outside",
+        "pass --ignore-unmapped (pipeline.toml: [stages.segment.parameters] ignore_unmapped = "
+        "true) to treat them as outside",
         label_map_name, report.unmapped_label_voxels.size(), list, table_name, unmapped,
         100.0 * unmapped / std::max<std::int64_t>(1, labelled)));
   }

@@ -75,8 +75,9 @@ TEST(DriverInit, UserSegmentationCaseCopiesInputsAndSkipsPhantomStages) {
   const fs::path case_dir = scratch / "case";
   const fs::path table = fs::path(PROSTASIM_SOURCE_DIR) / "data/label_tables/msd_task05_prostate.csv";
   const auto made = run_shell(prostasim_cmd("init " + quote(case_dir.string()) + " --labels " +
-                                            quote(labels.string()) + " --organs " + quote(table.string())));
+                                            quote(labels.string()) + " --label-table " + quote(table.string())));
   ASSERT_EQ(made.code, 0) << made.output;
+  EXPECT_EQ(made.output.find("deprecated"), std::string::npos) << made.output;
   EXPECT_EQ(prostasim::sha256_file_hex(case_dir / "input/labels.nii"), prostasim::sha256_file_hex(labels));
   EXPECT_EQ(read_file(case_dir / "input/label_table.csv"), read_file(table));
 
@@ -98,6 +99,14 @@ TEST(DriverInit, UserSegmentationCaseCopiesInputsAndSkipsPhantomStages) {
                                                " --labels /no/such.nii.gz --organs " + quote(table.string())));
   EXPECT_EQ(missing.code, 3);
   EXPECT_NE(missing.output.find("/no/such.nii.gz: no such file"), std::string::npos) << missing.output;
+  // The old name of --label-table still works, with a warning naming the new one.
+  EXPECT_NE(missing.output.find("init --organs is deprecated (every stage's --organs is the organ table); "
+                                "use --label-table"),
+            std::string::npos) << missing.output;
+  const auto twice = run_shell(prostasim_cmd("init " + quote((scratch / "other").string()) + " --labels " +
+                                             quote(labels.string()) + " --organs a.csv --label-table b.csv"));
+  EXPECT_EQ(twice.code, 3) << twice.output;
+  EXPECT_NE(twice.output.find("give the label table once, with --label-table"), std::string::npos) << twice.output;
 }
 
 TEST(DriverReport, SummaryWarningsAssetsAndEveryJsonFileOfTheCase) {

@@ -169,7 +169,13 @@ TEST(LabelCleaning, MappingRefusesForeignMapsAndUnknownOrgans) {
   LabelMapping mapping;
   mapping.organ_of_label = {{1, "prostate"}, {2, "prostate"}};
   MappingReport report;
-  EXPECT_THROW(map_to_canonical(raw, mapping, organs, false, "map.nii", "t.csv", report), InputError);
+  try {
+    map_to_canonical(raw, mapping, organs, false, "map.nii", "t.csv", report);
+    ADD_FAILURE() << "a label value missing from the table was accepted";
+  } catch (const InputError& e) {  // the advice says how a driver user sets it, too
+    EXPECT_NE(std::string(e.what()).find("[stages.segment.parameters] ignore_unmapped = true"),
+              std::string::npos) << e.what();
+  }
   MappingReport relaxed;
   const LabelImage mapped = map_to_canonical(raw, mapping, organs, true, "map.nii", "t.csv", relaxed);
   EXPECT_EQ(mapped.at(1, 1, 1), 2);

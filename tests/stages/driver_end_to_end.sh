@@ -13,7 +13,7 @@ if [ ! -f "$labels" ]; then echo "SKIP: $labels absent (shared data)"; exit 0; f
 
 rm -rf "$work"; mkdir -p "$work"
 case_dir=$work/real_prostate
-"$bin/prostasim" init "$case_dir" --labels "$labels" --organs "$src/data/label_tables/msd_task05_prostate.csv"
+"$bin/prostasim" init "$case_dir" --labels "$labels" --label-table "$src/data/label_tables/msd_task05_prostate.csv"
 expected=(segment/labels_clean.nii.gz segment/segmentation.json surfaces mesh/mesh.msh mesh/mesh_quality.json
           model/model.json results/indentation/markers.csv results/indentation/force.csv)
 if "$bin/prostasim" status -C "$case_dir" | grep -q "^simulate_insertion *disabled"; then

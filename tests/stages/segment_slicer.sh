@@ -127,7 +127,7 @@ grep -q "segment,organ" "$W/numeric.err" || fail "the message must say which tab
 grep -q "left lung" "$W/no_table.err" || fail "the message must list the segment names"
 
 # The driver takes the file as it is: init copies it with its extension, segment runs on it.
-"$BIN/prostasim" init "$W/case" --labels "$REAL/SegmentationOverlapping.seg.nrrd" --organs "$TABLE" > /dev/null
+"$BIN/prostasim" init "$W/case" --labels "$REAL/SegmentationOverlapping.seg.nrrd" --label-table "$TABLE" > /dev/null
 [ -f "$W/case/input/labels.seg.nrrd" ] || fail "init must keep the .seg.nrrd extension"
 "$BIN/prostasim" run -C "$W/case" segment > "$W/case.log" 2>&1 || { cat "$W/case.log"; fail "driver segment"; }
 cmp <(gzip -dc "$W/case/segment/labels_clean.nii.gz") <(gzip -dc "$W/SegmentationOverlapping/labels_clean.nii.gz") \
