@@ -122,8 +122,22 @@ std::string export_snakefile(const PipelineSpec& spec) {
   out += "# written by `prostasim export --format snakemake`. Run it with the case as working\n";
   out += "# directory:  snakemake -s Snakefile -d CASE -j 2   (add -n for a dry run;\n";
   out += "# --config prostasim_bin=/path/to/bin to use another build, e.g. on a cluster).\n\n";
+  std::error_code ec;
+  const std::filesystem::path driver = std::filesystem::read_symlink("/proc/self/exe", ec);
+  out += "import os, shlex\n\n";
   out += "PROSTASIM_BIN = config.get(\"prostasim_bin\", " + python_string(spec.bin_dir.string()) + ")\n";
-  out += "PROSTASIM_DATA = config.get(\"prostasim_data\", " + python_string(data_dir()) + ")\n\n";
+  out += "PROSTASIM_DATA = config.get(\"prostasim_data\", " + python_string(data_dir()) + ")\n";
+  out += "# `prostasim record` writes each job's run into prostasim.lock.json, as `prostasim run`\n";
+  out += "# would, so `prostasim status` agrees afterwards.\n";
+  out += "PROSTASIM_DRIVER = config.get(\"prostasim_driver\", " +
+         python_string(ec ? (spec.bin_dir / "prostasim").string() : driver.string()) + ")\n";
+  out += "# Snakemake sets these to the rule's threads (1) in every job, while `prostasim run` leaves\n";
+  out += "# the caller's environment alone: put back what the caller had (or its absence), so BLAS\n";
+  out += "# runs with the same threads, and gives the same round-off, under both.\n";
+  out += "THREAD_ENV = \"\".join(\"export {}={}; \".format(v, shlex.quote(os.environ[v])) if v in os.environ\n";
+  out += "                     else \"unset {}; \".format(v) for v in [\"OMP_NUM_THREADS\", \"GOTO_NUM_THREADS\",\n";
+  out += "                     \"OPENBLAS_NUM_THREADS\", \"MKL_NUM_THREADS\", \"VECLIB_MAXIMUM_THREADS\",\n";
+  out += "                     \"NUMEXPR_NUM_THREADS\"])\n\n";
   std::vector<std::string> all;
   for (const auto& name : order)
     for (const auto& [k, path] : spec.find(name)->outputs) all.push_back(python_string(path));
@@ -184,7 +198,12 @@ std::string export_snakefile(const PipelineSpec& spec) {
         escaped += command[i];
       }
     }
-    out += fmt::format("    shell: {}\n\n", python_string(escaped + " > {log} 2>&1"));
+    // Under Snakemake's `set -euo pipefail`: keep the exit code, record it, then exit with it.
+    out += fmt::format(
+        "    shell: THREAD_ENV + {}\n\n",
+        python_string(escaped + " > {log} 2>&1 && code=0 || code=$?; {PROSTASIM_DRIVER} record " + name +
+                      " -C . --bin-dir {PROSTASIM_BIN} --log {log} --exit-code $code >> {log} 2>&1; "
+                      "exit $code"));
   }
   return out;
 }

@@ -11,14 +11,19 @@
 
 namespace prostasim::driver {
 
-RunMutex::RunMutex(const std::filesystem::path& case_dir, const std::string& what) {
+RunMutex::RunMutex(const std::filesystem::path& case_dir, const std::string& what, double wait_s) {
   const std::string path = (case_dir / ".prostasim.run.lock").string();
   // O_CLOEXEC: stages must not inherit the lock, or a stage outliving a killed driver would
   // keep the case locked.
   fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (fd_ < 0)
     throw std::runtime_error(fmt::format("cannot open {}: {}", path, std::strerror(errno)));
-  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+  bool locked = ::flock(fd_, LOCK_EX | LOCK_NB) == 0;
+  for (double waited_s = 0.0; !locked && waited_s < wait_s; waited_s += 0.05) {
+    ::usleep(50000);
+    locked = ::flock(fd_, LOCK_EX | LOCK_NB) == 0;
+  }
+  if (!locked) {
     char holder[256] = {0};
     const ssize_t n = ::pread(fd_, holder, sizeof holder - 1, 0);
     std::string who = n > 0 ? std::string(holder, static_cast<size_t>(n)) : "";

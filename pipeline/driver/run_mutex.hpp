@@ -13,8 +13,9 @@ class CaseBusyError : public std::runtime_error {
 
 class RunMutex {
  public:
-  // Throws CaseBusyError naming the other driver's pid when the case is locked.
-  RunMutex(const std::filesystem::path& case_dir, const std::string& what);
+  // Throws CaseBusyError naming the other driver's pid when the case is locked (after waiting
+  // up to wait_s seconds for it: `prostasim record` calls from parallel Snakemake jobs queue).
+  RunMutex(const std::filesystem::path& case_dir, const std::string& what, double wait_s = 0.0);
   ~RunMutex();
   RunMutex(const RunMutex&) = delete;
   RunMutex& operator=(const RunMutex&) = delete;

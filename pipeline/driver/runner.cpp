@@ -629,6 +629,48 @@ int print_status(const PipelineSpec& spec, bool as_json) {
   return kExitOk;
 }
 
+int record_external_run(const PipelineSpec& spec, const std::string& name, int exit_code,
+                        const std::string& log) {
+  const StageSpec* stage = spec.find(name);
+  if (!stage) throw PipelineError(fmt::format("record: no stage named {}", name));
+  // Parallel jobs of the other engine record one at a time.
+  RunMutex mutex(spec.case_dir, "prostasim record " + name, 300.0);
+  LockFile lock(spec.case_dir / "prostasim.lock.json");
+  HashCache hashes(spec.case_dir / ".prostasim" / "hash_cache.json");
+  std::string problem = exit_code == 0 ? "" : fmt::format("exit code {}", exit_code);
+  if (problem.empty())
+    for (const auto& [key, declared] : stage->outputs)
+      if (!fs::exists(spec.resolve(declared))) {
+        problem = fmt::format("exit code 0 but output {} was not written", declared);
+        break;
+      }
+  const std::string log_rel =
+      log.empty() ? "" : fs::path(log).is_absolute() ? fs::relative(log, spec.case_dir).string() : log;
+  int code = kExitOk;
+  if (problem.empty()) {
+    json entry = check_stage(*stage, spec, nullptr, hashes).planned;
+    entry["outputs"] = hash_outputs(*stage, spec, hashes);
+    entry["completed_at"] = now_text("%Y-%m-%dT%H:%M:%S");
+    entry["log"] = log_rel;
+    entry["recorded_from"] = "snakemake";
+    lock.record(name, entry);
+    say(fmt::format("prostasim: recorded {} in {}", name, lock.path().string()));
+  } else {
+    const std::string reason =
+        exit_code == 0 || log.empty() ? std::string() : failure_reason(spec.resolve(log_rel));
+    lock.record_failure(name, json{{"exit", problem},
+                                   {"exit_code", exit_code},
+                                   {"signal", nullptr},
+                                   {"reason", reason},
+                                   {"log", log_rel},
+                                   {"failed_at", now_text("%Y-%m-%dT%H:%M:%S")}});
+    say(fmt::format("prostasim: recorded {} as failed ({}) in {}", name, problem, lock.path().string()));
+    if (exit_code == 0) code = kExitStageFailed;
+  }
+  hashes.save();
+  return code;
+}
+
 int clean_stages(const PipelineSpec& spec, const std::vector<std::string>& names) {
   RunMutex mutex(spec.case_dir, "prostasim clean");
   std::vector<std::string> chosen = names;

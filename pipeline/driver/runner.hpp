@@ -30,6 +30,12 @@ int run_pipeline(const PipelineSpec& spec, const RunOptions& options);
 // One line per stage: "up to date" or "stale: reason; reason". Returns 0.
 int print_status(const PipelineSpec& spec, bool as_json);
 
+// Records a run made by another engine (the Snakemake export) in the lock, as `run` would have:
+// exit code 0 with every output present: a successful record; otherwise a failure with the
+// log's last error line. Returns 0, or kExitStageFailed when the outputs are incomplete.
+int record_external_run(const PipelineSpec& spec, const std::string& stage, int exit_code,
+                        const std::string& log);
+
 // Removes the outputs of the named stages (all when none) and forgets their records.
 int clean_stages(const PipelineSpec& spec, const std::vector<std::string>& names);
 

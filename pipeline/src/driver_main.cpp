@@ -71,6 +71,15 @@ int main(int argc, char** argv) {
   add_case(status_cmd);
   status_cmd->add_flag("--json", status_json, "machine-readable output");
 
+  std::string record_stage, record_log;
+  int record_exit_code = 0;
+  auto* record_cmd = app.add_subcommand(
+      "record", "record a stage run by another engine (the Snakemake export) in the lock file");
+  add_case(record_cmd);
+  record_cmd->add_option("stage", record_stage, "the stage that ran")->required();
+  record_cmd->add_option("--exit-code", record_exit_code, "its exit code");
+  record_cmd->add_option("--log", record_log, "its log (relative to the case)");
+
   std::vector<std::string> clean_targets;
   auto* clean_cmd = app.add_subcommand("clean", "remove the outputs of stages (logs are kept)");
   add_case(clean_cmd);
@@ -113,6 +122,7 @@ int main(int argc, char** argv) {
     if (run_cmd->parsed()) return run_pipeline(spec, run);
     if (status_cmd->parsed()) return print_status(spec, status_json);
     if (clean_cmd->parsed()) return clean_stages(spec, clean_targets);
+    if (record_cmd->parsed()) return record_external_run(spec, record_stage, record_exit_code, record_log);
     if (report_cmd->parsed()) {
       std::cout << "prostasim: wrote " << write_report(spec, report_output).string() << "\n";
       return kExitOk;

@@ -466,17 +466,37 @@ TEST_F(DriverTest, ExportedSnakefileIsAcceptedBySnakemakeDryRun) {
   const auto dry = run_shell("cd " + quote(scratch().dir().string()) +
                              " && snakemake -n -s Snakefile -d . -j 1");
   ASSERT_EQ(dry.code, 0) << dry.output << "\n" << read_file(scratch() / "Snakefile");
-  const auto real = run_shell("cd " + quote(scratch().dir().string()) + " && snakemake -s Snakefile -d . -j 2");
+  // Snakemake would set OPENBLAS_NUM_THREADS=1 in each job; the caller's 3 must reach the stages,
+  // as under `prostasim run`.
+  const auto real = run_shell("cd " + quote(scratch().dir().string()) +
+                              " && OPENBLAS_NUM_THREADS=3 snakemake -s Snakefile -d . -j 2");
   ASSERT_EQ(real.code, 0) << real.output;
   auto runs = scratch().take_runs();
   std::sort(runs.begin(), runs.end());
   EXPECT_EQ(runs, (Runs{"a", "b", "c", "d"}));
+  EXPECT_NE(read_file(scratch() / "logs" / "b.snakemake.log").find("OPENBLAS_NUM_THREADS=3"), std::string::npos)
+      << read_file(scratch() / "logs" / "b.snakemake.log");
+  // Its runs are in the lock: status agrees, and `prostasim run` has nothing to do.
+  const auto status = scratch().prostasim("status");
+  EXPECT_NE(status.output.find("0 of 4 stages stale"), std::string::npos) << status.output;
+  EXPECT_EQ(lock()["stages"]["b"]["log"], "logs/b.snakemake.log");
+  const auto after = scratch().prostasim("run");
+  ASSERT_EQ(after.code, 0) << after.output;
+  EXPECT_TRUE(scratch().take_runs().empty()) << after.output;
   // Its params rerun trigger notices a changed parameter after a re-export.
   set_pipeline_text("parameters = { level = 1 }", "parameters = { level = 2 }");
   ASSERT_EQ(scratch().prostasim("export --format snakemake").code, 0);
   const auto changed = run_shell("cd " + quote(scratch().dir().string()) + " && snakemake -n -s Snakefile -d . -j 1");
   EXPECT_NE(changed.output.find("Params have changed"), std::string::npos) << changed.output;
   EXPECT_EQ(changed.output.find("rule a:"), std::string::npos) << changed.output;
+  // A job that fails is recorded as failed, as under `prostasim run`.
+  const auto failing = run_shell("cd " + quote(scratch().dir().string()) +
+                                 " && FAKE_FAIL=d snakemake -s Snakefile -d . -j 1 --forcerun d");
+  EXPECT_NE(failing.code, 0) << failing.output;
+  EXPECT_EQ(lock()["failures"]["d"]["exit_code"], 3) << lock().dump(2);
+  EXPECT_EQ(lock()["failures"]["d"]["reason"], "fake_stage d: failing as asked");
+  EXPECT_NE(scratch().prostasim("status").output.find("d                      stale: last run failed: exit code 3"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -27,6 +27,7 @@ done
 echo "$name" >> runs.log
 echo "[$name] 1. Read ${#ins[@]} inputs"
 echo "fake $name says hello on stderr" >&2
+echo "[$name] BLAS threads: OPENBLAS_NUM_THREADS=${OPENBLAS_NUM_THREADS-unset}"
 content="stage $name"$'\n'
 for p in "${params[@]+"${params[@]}"}"; do content+="param $p"$'\n'; done
 for f in "${ins[@]+"${ins[@]}"}"; do
