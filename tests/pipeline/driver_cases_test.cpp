@@ -144,7 +144,8 @@ args = ["--name", "b", "--in", "{in.x}", "--out", "{out.y}"]
   EXPECT_NE(html.find("<th>prostate</th><td>0.947</td><td>21991.5</td><td>21000</td>"), std::string::npos);
   EXPECT_NE(html.find("<th>rmse_mm</th><td>0.36</td>"), std::string::npos);
   // The summary says what failed, in words, with the failed run's log.
-  EXPECT_NE(html.find("stage <a href=\"#stage-b\">b</a> failed on its last run (failed after"), std::string::npos)
+  EXPECT_NE(html.find("stage <a href=\"#stage-b\">b</a> failed on its last run (exit code 3, bad input: "
+                      "fake_stage b: failing as asked)"), std::string::npos)
       << html.substr(0, 4000);
   EXPECT_NE(html.find("<a href=\"" + failed_log + "\">log</a>"), std::string::npos);
   EXPECT_NE(html.find("id=\"stage-a\""), std::string::npos);
