@@ -47,8 +47,13 @@ int main(int argc, char** argv) {
   init_cmd->add_option("case", init.case_dir, "case folder to make")->required();
   init_cmd->add_flag("--phantom", init.phantom, "build from the bundled synthetic phantom");
   init_cmd->add_option("--labels", init.labels, "a label map (NIfTI) of the user's segmentation");
-  init_cmd->add_option("--organs", init.label_table,
-                       "its label table (CSV label,organ; see data/label_tables/)");
+  init_cmd->add_option("--label-table", init.label_table,
+                       "its label table (CSV label,organ; see data/label_tables/), as the segment "
+                       "stage's --label-table");
+  // Every stage's --organs is the organ table; init's old name for the label table stays
+  // accepted, with a warning, so existing scripts keep working.
+  std::string deprecated_organs;
+  init_cmd->add_option("--organs", deprecated_organs, "deprecated: use --label-table");
   init_cmd->add_option("--markers", init.markers, "marker positions (CSV), optional");
   init_cmd->add_option("--seed", init.seed, "phantom seed");
   init_cmd->add_flag("--force", init.force, "overwrite an existing pipeline.toml");
@@ -65,6 +70,15 @@ int main(int argc, char** argv) {
   auto* status_cmd = app.add_subcommand("status", "list every stage as up to date or stale, with reasons");
   add_case(status_cmd);
   status_cmd->add_flag("--json", status_json, "machine-readable output");
+
+  std::string record_stage, record_log;
+  int record_exit_code = 0;
+  auto* record_cmd = app.add_subcommand(
+      "record", "record a stage run by another engine (the Snakemake export) in the lock file");
+  add_case(record_cmd);
+  record_cmd->add_option("stage", record_stage, "the stage that ran")->required();
+  record_cmd->add_option("--exit-code", record_exit_code, "its exit code");
+  record_cmd->add_option("--log", record_log, "its log (relative to the case)");
 
   std::vector<std::string> clean_targets;
   auto* clean_cmd = app.add_subcommand("clean", "remove the outputs of stages (logs are kept)");
@@ -94,6 +108,13 @@ int main(int argc, char** argv) {
 
   try {
     if (init_cmd->parsed()) {
+      if (!deprecated_organs.empty()) {
+        if (!init.label_table.empty())
+          throw PipelineError("init: give the label table once, with --label-table (--organs is its old name)");
+        std::cerr << "prostasim: warning: init --organs is deprecated (every stage's --organs is the "
+                     "organ table); use --label-table " << deprecated_organs << "\n";
+        init.label_table = deprecated_organs;
+      }
       init_case(init);
       return kExitOk;
     }
@@ -101,6 +122,7 @@ int main(int argc, char** argv) {
     if (run_cmd->parsed()) return run_pipeline(spec, run);
     if (status_cmd->parsed()) return print_status(spec, status_json);
     if (clean_cmd->parsed()) return clean_stages(spec, clean_targets);
+    if (record_cmd->parsed()) return record_external_run(spec, record_stage, record_exit_code, record_log);
     if (report_cmd->parsed()) {
       std::cout << "prostasim: wrote " << write_report(spec, report_output).string() << "\n";
       return kExitOk;

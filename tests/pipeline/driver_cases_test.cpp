@@ -75,8 +75,9 @@ TEST(DriverInit, UserSegmentationCaseCopiesInputsAndSkipsPhantomStages) {
   const fs::path case_dir = scratch / "case";
   const fs::path table = fs::path(PROSTASIM_SOURCE_DIR) / "data/label_tables/msd_task05_prostate.csv";
   const auto made = run_shell(prostasim_cmd("init " + quote(case_dir.string()) + " --labels " +
-                                            quote(labels.string()) + " --organs " + quote(table.string())));
+                                            quote(labels.string()) + " --label-table " + quote(table.string())));
   ASSERT_EQ(made.code, 0) << made.output;
+  EXPECT_EQ(made.output.find("deprecated"), std::string::npos) << made.output;
   EXPECT_EQ(prostasim::sha256_file_hex(case_dir / "input/labels.nii"), prostasim::sha256_file_hex(labels));
   EXPECT_EQ(read_file(case_dir / "input/label_table.csv"), read_file(table));
 
@@ -98,6 +99,14 @@ TEST(DriverInit, UserSegmentationCaseCopiesInputsAndSkipsPhantomStages) {
                                                " --labels /no/such.nii.gz --organs " + quote(table.string())));
   EXPECT_EQ(missing.code, 3);
   EXPECT_NE(missing.output.find("/no/such.nii.gz: no such file"), std::string::npos) << missing.output;
+  // The old name of --label-table still works, with a warning naming the new one.
+  EXPECT_NE(missing.output.find("init --organs is deprecated (every stage's --organs is the organ table); "
+                                "use --label-table"),
+            std::string::npos) << missing.output;
+  const auto twice = run_shell(prostasim_cmd("init " + quote((scratch / "other").string()) + " --labels " +
+                                             quote(labels.string()) + " --organs a.csv --label-table b.csv"));
+  EXPECT_EQ(twice.code, 3) << twice.output;
+  EXPECT_NE(twice.output.find("give the label table once, with --label-table"), std::string::npos) << twice.output;
 }
 
 TEST(DriverReport, SummaryWarningsAssetsAndEveryJsonFileOfTheCase) {
@@ -135,7 +144,8 @@ args = ["--name", "b", "--in", "{in.x}", "--out", "{out.y}"]
   EXPECT_NE(html.find("<th>prostate</th><td>0.947</td><td>21991.5</td><td>21000</td>"), std::string::npos);
   EXPECT_NE(html.find("<th>rmse_mm</th><td>0.36</td>"), std::string::npos);
   // The summary says what failed, in words, with the failed run's log.
-  EXPECT_NE(html.find("stage <a href=\"#stage-b\">b</a> failed on its last run (failed after"), std::string::npos)
+  EXPECT_NE(html.find("stage <a href=\"#stage-b\">b</a> failed on its last run (exit code 3, bad input: "
+                      "fake_stage b: failing as asked)"), std::string::npos)
       << html.substr(0, 4000);
   EXPECT_NE(html.find("<a href=\"" + failed_log + "\">log</a>"), std::string::npos);
   EXPECT_NE(html.find("id=\"stage-a\""), std::string::npos);

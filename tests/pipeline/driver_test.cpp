@@ -198,6 +198,39 @@ TEST_F(DriverTest, FailingStageStopsDependentsIndependentOnesFinishNothingHalfWr
   EXPECT_EQ(scratch().take_runs(), (Runs{"b", "c"}));
 }
 
+TEST_F(DriverTest, FailedStageIsRecordedAsFailedWithExitCodeLogAndReason) {
+  const auto result = scratch().prostasim("run", "FAKE_FAIL=b");
+  ASSERT_EQ(result.code, 1) << result.output;
+  const json failure = lock()["failures"]["b"];
+  EXPECT_EQ(failure["exit_code"], 3) << lock().dump(2);
+  EXPECT_EQ(failure["exit"], "exit code 3, bad input");
+  EXPECT_EQ(failure["reason"], "fake_stage b: failing as asked");  // the log's last error line
+  EXPECT_NE(read_file(scratch() / failure["log"].get<std::string>()).find("failing as asked"),
+            std::string::npos);
+  EXPECT_NE(result.output.find("b: fake_stage b: failing as asked"), std::string::npos) << result.output;
+
+  const auto status = scratch().prostasim("status");
+  const std::string b_line = status.output.substr(status.output.find("\nb "), 400);
+  EXPECT_NE(b_line.find("stale: last run failed: exit code 3, bad input: fake_stage b: failing as "
+                        "asked; log " + failure["log"].get<std::string>()),
+            std::string::npos) << status.output;
+  EXPECT_EQ(b_line.substr(0, b_line.find('\n', 1)).find("never run"), std::string::npos) << status.output;
+  const json status_json = json::parse(scratch().prostasim("status --json").output);
+  EXPECT_EQ(status_json["b"]["reasons"][0].get<std::string>().rfind("last run failed: exit code 3", 0), 0u);
+
+  const auto report = scratch().prostasim("report");
+  ASSERT_EQ(report.code, 0) << report.output;
+  const std::string page = read_file(scratch() / "report.html");
+  EXPECT_NE(page.find("failed on its last run (exit code 3, bad input: fake_stage b: failing as asked)"),
+            std::string::npos);
+  EXPECT_NE(page.find(failure["log"].get<std::string>() + "\""), std::string::npos);  // a link to its log
+
+  // A later success clears the failure.
+  ASSERT_EQ(scratch().prostasim("run").code, 0);
+  EXPECT_FALSE(lock()["failures"].contains("b")) << lock().dump(2);
+  EXPECT_NE(scratch().prostasim("status").output.find("0 of 4 stages stale"), std::string::npos);
+}
+
 TEST_F(DriverTest, StageExitingZeroWithoutItsOutputIsAFailure) {
   set_pipeline_text(R"(args = ["--name", "d", "--in", "{in.x}", "--out", "{out.z}"])",
                     R"(args = ["--name", "d", "--in", "{in.x}"])");
@@ -206,6 +239,50 @@ TEST_F(DriverTest, StageExitingZeroWithoutItsOutputIsAFailure) {
   EXPECT_NE(result.output.find("exit code 0 but output z.txt was not written"), std::string::npos)
       << result.output;
   EXPECT_FALSE(lock()["stages"].contains("d"));
+}
+
+TEST_F(DriverTest, ForcedRerunThatDiffersOnlyInRunTimeFiguresLeavesDownstreamUpToDate) {
+  // A stage like the solver's: its JSON report holds wall-clock timings and peak memory, which
+  // differ on every run, beside the results, which do not.
+  write_file(scratch() / "bin" / "timed-stage", R"(#!/bin/bash
+set -eu
+echo sim >> runs.log
+mkdir -p results
+n=$(date +%N)
+printf '{"max_displacement_mm": %s, "time_s": [0.0, 0.5], "wall_s": 1.%s,
+ "timings": {"solve_s": 0.%s, "peak_memory_mib": %s}, "stages": [{"name": "solve", "seconds": 0.%s}],
+ "mesh": {"time_s": {"refine": 0.%s}}, "peak_memory_mib": %s}\n' "$1" "$n" "$n" "1${n:0:3}" "$n" "$n" "1${n:0:3}" \
+  > results/.summary.json.tmp && mv results/.summary.json.tmp results/summary.json
+)");
+  fs::permissions(scratch() / "bin" / "timed-stage", fs::perms::owner_all, fs::perm_options::add);
+  scratch().write_pipeline(R"(use_defaults = false
+bin_dir = "bin"
+[stages.sim]
+executable = "timed-stage"
+outputs = { results = "results" }
+parameters = { displacement_mm = 1.5 }
+args = ["{param.displacement_mm}"]
+[stages.compare]
+executable = "fake-b"
+inputs = { results = "results/summary.json" }
+outputs = { y = "y.txt" }
+args = ["--name", "compare", "--in", "{in.results}", "--out", "{out.y}"]
+)");
+  ASSERT_EQ(scratch().prostasim("run").code, 0);
+  EXPECT_EQ(scratch().take_runs(), (Runs{"sim", "compare"}));
+  const std::string first = read_file(scratch() / "results" / "summary.json");
+
+  const auto forced = scratch().prostasim("run sim --force");
+  ASSERT_EQ(forced.code, 0) << forced.output;
+  EXPECT_EQ(scratch().take_runs(), (Runs{"sim"}));  // compare stays up to date
+  EXPECT_NE(read_file(scratch() / "results" / "summary.json"), first);  // the bytes did change
+  const auto status = scratch().prostasim("status");
+  EXPECT_NE(status.output.find("0 of 2 stages stale"), std::string::npos) << status.output;
+
+  // A changed result (not a timing) still reaches downstream.
+  set_pipeline_text("displacement_mm = 1.5", "displacement_mm = 2.5");
+  ASSERT_EQ(scratch().prostasim("run").code, 0);
+  EXPECT_EQ(scratch().take_runs(), (Runs{"sim", "compare"}));
 }
 
 // The reference an interrupted run must reproduce: the same case built without interruption.
@@ -389,17 +466,37 @@ TEST_F(DriverTest, ExportedSnakefileIsAcceptedBySnakemakeDryRun) {
   const auto dry = run_shell("cd " + quote(scratch().dir().string()) +
                              " && snakemake -n -s Snakefile -d . -j 1");
   ASSERT_EQ(dry.code, 0) << dry.output << "\n" << read_file(scratch() / "Snakefile");
-  const auto real = run_shell("cd " + quote(scratch().dir().string()) + " && snakemake -s Snakefile -d . -j 2");
+  // Snakemake would set OPENBLAS_NUM_THREADS=1 in each job; the caller's 3 must reach the stages,
+  // as under `prostasim run`.
+  const auto real = run_shell("cd " + quote(scratch().dir().string()) +
+                              " && OPENBLAS_NUM_THREADS=3 snakemake -s Snakefile -d . -j 2");
   ASSERT_EQ(real.code, 0) << real.output;
   auto runs = scratch().take_runs();
   std::sort(runs.begin(), runs.end());
   EXPECT_EQ(runs, (Runs{"a", "b", "c", "d"}));
+  EXPECT_NE(read_file(scratch() / "logs" / "b.snakemake.log").find("OPENBLAS_NUM_THREADS=3"), std::string::npos)
+      << read_file(scratch() / "logs" / "b.snakemake.log");
+  // Its runs are in the lock: status agrees, and `prostasim run` has nothing to do.
+  const auto status = scratch().prostasim("status");
+  EXPECT_NE(status.output.find("0 of 4 stages stale"), std::string::npos) << status.output;
+  EXPECT_EQ(lock()["stages"]["b"]["log"], "logs/b.snakemake.log");
+  const auto after = scratch().prostasim("run");
+  ASSERT_EQ(after.code, 0) << after.output;
+  EXPECT_TRUE(scratch().take_runs().empty()) << after.output;
   // Its params rerun trigger notices a changed parameter after a re-export.
   set_pipeline_text("parameters = { level = 1 }", "parameters = { level = 2 }");
   ASSERT_EQ(scratch().prostasim("export --format snakemake").code, 0);
   const auto changed = run_shell("cd " + quote(scratch().dir().string()) + " && snakemake -n -s Snakefile -d . -j 1");
   EXPECT_NE(changed.output.find("Params have changed"), std::string::npos) << changed.output;
   EXPECT_EQ(changed.output.find("rule a:"), std::string::npos) << changed.output;
+  // A job that fails is recorded as failed, as under `prostasim run`.
+  const auto failing = run_shell("cd " + quote(scratch().dir().string()) +
+                                 " && FAKE_FAIL=d snakemake -s Snakefile -d . -j 1 --forcerun d");
+  EXPECT_NE(failing.code, 0) << failing.output;
+  EXPECT_EQ(lock()["failures"]["d"]["exit_code"], 3) << lock().dump(2);
+  EXPECT_EQ(lock()["failures"]["d"]["reason"], "fake_stage d: failing as asked");
+  EXPECT_NE(scratch().prostasim("status").output.find("d                      stale: last run failed: exit code 3"),
+            std::string::npos);
 }
 
 }  // namespace
