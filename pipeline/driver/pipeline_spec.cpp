@@ -7,11 +7,11 @@
 #include <sstream>
 
 #include <fmt/format.h>
-#include <toml++/toml.h>
 #include <type_traits>
 
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
+#include "toml_parser.hpp"
 #include "stage_graph.hpp"
 
 namespace prostasim::driver {
