@@ -1,6 +1,12 @@
 // gmsh MSH 4.1 through the gmsh C++ API: one discrete volume entity per organ, with a physical
 // group whose tag is the organ id and whose name is the organ name.
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstdio>
 #include <cstdlib>
 #include <map>
 #include <mutex>
@@ -138,9 +144,8 @@ void write_mesh_msh(const fs::path& path, const TetMesh& mesh) {
   file.commit();
 }
 
-TetMesh read_mesh_msh(const fs::path& path) {
-  PROSTASIM_CHECK(fs::is_regular_file(path), InputError,
-                  fmt::format("{}: no such mesh file", path.string()));
+namespace {
+TetMesh read_mesh_msh_in_this_process(const fs::path& path) {
   TetMesh mesh;
   std::string problem;
   try {
@@ -211,6 +216,45 @@ TetMesh read_mesh_msh(const fs::path& path) {
     throw InputError(fmt::format("{}: not a readable gmsh mesh: {} {}", path.string(), problem,
                                  detail::GmshSession::last_error()));
   return mesh;
+}
+
+// gmsh 4.8 corrupts memory on some malformed files and crashes, at once or at gmsh::finalize
+// (a physical name of dimension 7 in $PhysicalNames, found by fuzz_msh). A crash inside the
+// library must not take the stage down, and gmsh's parser is the only MSH parser we use: the whole
+// read runs first in a child process (a copy of this one, so it goes the same way), and the file
+// is refused when gmsh dies there. Costs one extra read of the file.
+void require_gmsh_survives_reading(const fs::path& path) {
+  std::fflush(nullptr);
+  const pid_t pid = ::fork();
+  if (pid < 0) return;  // no child possible: read it directly, as before
+  if (pid == 0) {
+    const int null_fd = ::open("/dev/null", O_WRONLY);
+    if (null_fd >= 0) {
+      ::dup2(null_fd, 1);
+      ::dup2(null_fd, 2);
+    }
+    try {
+      (void)read_mesh_msh_in_this_process(path);
+    } catch (...) {
+    }
+    ::_exit(0);  // no exit handlers: the parent does the real read
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFSIGNALED(status)) {
+    throw InputError(fmt::format("{}: not a readable gmsh mesh: gmsh crashed reading it (signal "
+                                 "{}); a damaged or foreign file",
+                                 path.string(), WTERMSIG(status)));
+  }
+}
+}  // namespace
+
+TetMesh read_mesh_msh(const fs::path& path) {
+  PROSTASIM_CHECK(fs::is_regular_file(path), InputError,
+                  fmt::format("{}: no such mesh file", path.string()));
+  require_gmsh_survives_reading(path);
+  return read_mesh_msh_in_this_process(path);
 }
 
 }  // namespace prostasim
