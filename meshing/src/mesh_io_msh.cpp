@@ -1,6 +1,7 @@
 // gmsh MSH 4.1 through the gmsh C++ API: one discrete volume entity per organ, with a physical
 // group whose tag is the organ id and whose name is the organ name.
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -228,6 +229,9 @@ void require_gmsh_survives_reading(const fs::path& path) {
   const pid_t pid = ::fork();
   if (pid < 0) return;  // no child possible: read it directly, as before
   if (pid == 0) {
+    // The kernel's default for a crash: not a sanitizer's or fuzzer's handler, which would
+    // report the child's crash as the parent's.
+    for (int signal_number : {SIGSEGV, SIGBUS, SIGILL, SIGFPE, SIGABRT}) ::signal(signal_number, SIG_DFL);
     const int null_fd = ::open("/dev/null", O_WRONLY);
     if (null_fd >= 0) {
       ::dup2(null_fd, 1);
@@ -242,10 +246,12 @@ void require_gmsh_survives_reading(const fs::path& path) {
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
-  if (WIFSIGNALED(status)) {
-    throw InputError(fmt::format("{}: not a readable gmsh mesh: gmsh crashed reading it (signal "
-                                 "{}); a damaged or foreign file",
-                                 path.string(), WTERMSIG(status)));
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    throw InputError(fmt::format("{}: not a readable gmsh mesh: gmsh crashed reading it ({}); a "
+                                 "damaged or foreign file",
+                                 path.string(),
+                                 WIFSIGNALED(status) ? fmt::format("signal {}", WTERMSIG(status))
+                                                     : fmt::format("exit {}", WEXITSTATUS(status))));
   }
 }
 }  // namespace
