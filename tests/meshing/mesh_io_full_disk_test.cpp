@@ -4,9 +4,10 @@
 
 #include <string>
 
-#include "../pipeline/tiny_tmpfs.hpp"
 #include "prostasim/meshing/mesh_io.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "error_message.hpp"
+#include "tiny_tmpfs.hpp"
 
 namespace prostasim {
 namespace {
@@ -36,17 +37,7 @@ TetMesh block_mesh(int n) {
   return mesh;
 }
 
-template <typename Callable>
-std::string internal_error_message(Callable&& call) {
-  try {
-    call();
-  } catch (const InternalError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    return std::string("WRONG EXCEPTION TYPE: ") + e.what();
-  }
-  return "NO EXCEPTION";
-}
+using testing::internal_error_message;
 
 TEST(MeshFullDisk, MshWriteFailsNamingTheFileAndKeepsThePreviousMesh) {
   testing::TinyTmpfs disk("msh");

@@ -7,6 +7,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/csv_table.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "error_message.hpp"
 #include "tiny_tmpfs.hpp"
 
 namespace prostasim {
@@ -23,17 +24,7 @@ std::string bytes_larger_than_the_disk() {
   return text;
 }
 
-template <typename Callable>
-std::string internal_error_message(Callable&& call) {
-  try {
-    call();
-  } catch (const InternalError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    return std::string("WRONG EXCEPTION TYPE: ") + e.what();
-  }
-  return "NO EXCEPTION";
-}
+using testing::internal_error_message;
 
 TEST(FullDisk, TextWriteFailsNamingTheFileAndKeepsThePreviousOutput) {
   testing::TinyTmpfs disk("text");

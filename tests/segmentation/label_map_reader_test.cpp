@@ -12,7 +12,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/label_map_reader.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
-#include "input_error_message.hpp"
+#include "error_message.hpp"
 
 namespace prostasim {
 namespace {

@@ -5,7 +5,7 @@
 
 #include <string>
 
-#include "../pipeline/tiny_tmpfs.hpp"
+#include "tiny_tmpfs.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
 

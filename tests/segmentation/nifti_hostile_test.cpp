@@ -17,7 +17,7 @@
 #include "peer_support.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
-#include "input_error_message.hpp"
+#include "error_message.hpp"
 
 namespace prostasim {
 namespace {

@@ -9,7 +9,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/slicer_markups.hpp"
-#include "input_error_message.hpp"
+#include "error_message.hpp"
 
 namespace prostasim {
 namespace {
