@@ -62,8 +62,8 @@ expect_code 2 "$BIN/prostasim-materials" --mesh mesh/mesh.msh --output bad.json
 expect_code 3 "$BIN/prostasim-materials" --mesh nothing.msh --organs phantom/organs.csv --output bad.json
 
 # The solver against CalculiX on this phantom.
-TESTS="$BIN/../tests/solver_tests"
-[ -x "$TESTS" ] || fail "solver_tests not built"
+TESTS="$BIN/../tests/fem_tests"
+[ -x "$TESTS" ] || fail "fem_tests not built"
 PROSTASIM_PHANTOM_MODEL="$W/model.json" "$TESTS" --gtest_filter='CalculixPeer.Phantom*' > peer.log 2>&1 \
   || { cat peer.log; fail "CalculiX peer on the phantom"; }
 grep -q "\[  PASSED  \] 1 test" peer.log || { cat peer.log; fail "peer test did not run"; }
