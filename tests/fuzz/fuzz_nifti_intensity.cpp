@@ -17,11 +17,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     } catch (const InputError&) {
     }
   };
-  if (fuzz::starts_like_gzip(data, size)) {
-    read(fuzz::write_input("as_given.nii.gz", data, size));
-    return 0;
-  }
-  read(fuzz::write_input("image.nii", data, size));
-  read(fuzz::write_gzipped("image.nii.gz", data, size));
+  fuzz::read_as_nifti_forms("image", data, size, read);
   return 0;
 }

@@ -53,4 +53,17 @@ inline std::string as_text(const std::uint8_t* data, std::size_t size) {
   return std::string(reinterpret_cast<const char*>(data), size);
 }
 
+// The NIfTI readers see a fuzz input in every form a user's file can take: a gzip stream as given
+// (name .nii.gz), otherwise the bytes as a .nii and the same bytes gzip-compressed as a .nii.gz.
+template <typename Read>
+void read_as_nifti_forms(const std::string& stem, const std::uint8_t* data, std::size_t size,
+                         Read&& read) {
+  if (starts_like_gzip(data, size)) {
+    read(write_input("as_given.nii.gz", data, size));
+    return;
+  }
+  read(write_input(stem + ".nii", data, size));
+  read(write_gzipped(stem + ".nii.gz", data, size));
+}
+
 }  // namespace prostasim::fuzz
