@@ -15,10 +15,12 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "prostasim/diagnosis/experiment_case.hpp"
 #include "prostasim/diagnosis/insertion_measurements.hpp"
-#include "prostasim/diagnosis/twin_case.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
+
+#include "experiment_case_options.hpp"
 
 using namespace prostasim;
 using namespace prostasim::contact;
@@ -35,14 +37,14 @@ struct TrialRange {
 int main(int argc, char** argv) {
   std::cout << std::unitbuf;
   CLI::App app{"Hidden-effect trials of prostasim's insertion diagnosis"};
-  TwinCaseOptions c;
+  ExperimentCaseOptions c;
   int trials = 20, nulls = 5;
   unsigned seed = 1;
   std::string json_path, effects = "bevel_curvature,shaft_friction";
   bool no_markers = false, no_force = false;
   // |delta kappa| below ~0.0015 /mm is below detection on the coarse phantom (tip SNR 0.35).
   double bevel_floor = 0.001;
-  add_twin_case_options(app, c);
+  add_experiment_case_options(app, c);
   app.add_option("--trials", trials, "hidden-effect trials");
   app.add_option("--nulls", nulls, "negative controls (noise only)");
   app.add_option("--seed", seed, "seed of the draws");

@@ -10,7 +10,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
-#include "prostasim/diagnosis/twin.hpp"
+#include "prostasim/diagnosis/indentation_forward.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/scenario/scenario_simulation.hpp"
 

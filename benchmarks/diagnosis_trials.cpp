@@ -12,10 +12,12 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
-#include "prostasim/diagnosis/residual_analysis.hpp"
-#include "prostasim/diagnosis/twin_case.hpp"
+#include "prostasim/diagnosis/experiment_case.hpp"
+#include "prostasim/diagnosis/indentation_residuals.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
+
+#include "experiment_case_options.hpp"
 
 using namespace prostasim;
 using namespace prostasim::diagnosis;
@@ -30,12 +32,12 @@ struct TrialRange {
 int main(int argc, char** argv) {
   std::cout << std::unitbuf;
   CLI::App app{"Hidden-effect trials of prostasim's diagnosis"};
-  TwinCaseOptions c;
+  ExperimentCaseOptions c;
   int trials = 24, nulls = 6;
   unsigned seed = 1;
   std::string json_path;
   bool with_nonlinear = false;
-  add_twin_case_options(app, c);
+  add_experiment_case_options(app, c);
   app.add_option("--trials", trials, "hidden-effect trials");
   app.add_option("--nulls", nulls, "negative controls (noise only)");
   app.add_option("--seed", seed, "seed of the draws");
@@ -43,7 +45,7 @@ int main(int argc, char** argv) {
   app.add_flag("--with-nonlinear", with_nonlinear, "include geometric_nonlinearity trials");
   CLI11_PARSE(app, argc, argv);
 
-  auto twin = load_twin_case(c, 0.0);
+  auto twin = load_indentation_case(c, 0.0);
   const std::vector<TrialRange> ranges = {
       {"boundary_penalty", {{0.1, 2.0}}},
       {"organ_stiffness_bias:prostate", {{0.5, 2.0}}},
@@ -85,16 +87,16 @@ int main(int argc, char** argv) {
     }
     const unsigned noise_seed = 1000u + static_cast<unsigned>(k);
     const auto truth = twin->forward->predict(hidden);
-    const auto measured = synthesize_measurements(truth, twin->markers, twin->noise, noise_seed);
-    const EffectSignal signal = effect_signal(truth, twin->forward->predict({}), measured, twin->noise);
+    const auto measured = synthesize_indentation_measurements(truth, twin->markers, twin->noise, noise_seed);
+    const IndentationSignal signal = indentation_signal(truth, twin->forward->predict({}), measured, twin->noise);
     Stopwatch watch;
     // A fresh forward per diagnosis, so no cached run of the truth helps it.
-    auto fresh = load_twin_case(c, measured.last_time_s());
-    const Observations o = make_observations(measured, fresh->noise);
-    const ForwardModel model = [&](const EffectValues& v) { return predicted_observations(fresh->forward->predict(v), measured); };
+    auto fresh = load_indentation_case(c, measured.last_time_s());
+    const Observations o = make_indentation_observations(measured, fresh->noise);
+    const ForwardModel model = [&](const EffectValues& v) { return predicted_indentation_observations(fresh->forward->predict(v), measured); };
     const DiagnosisResult result = diagnose(model, o, fresh->forward->candidates());
     const auto after = fresh->forward->predict(result.final_values);
-    const ResidualAnalysis residual = analyse_residuals(measured, after, fresh->noise, make_residual_context(*fresh->forward));
+    const IndentationResidualAnalysis residual = analyse_indentation_residuals(measured, after, fresh->noise, make_residual_context(*fresh->forward));
     const double seconds = watch.seconds();
     total_s += seconds;
     const std::string named = result.added_effects.empty() ? "none" : result.added_effects.front();

@@ -1,9 +1,5 @@
 # CGAL and gmsh headers stay inside this folder's .cpp files (one CGAL Mesh_3 TU costs ~45 s, 3 GB).
 file(GLOB MESHING_SOURCES CONFIGURE_DEPENDS src/*.cpp)
-if(NOT MESHING_SOURCES)
-  # Why: a library folder may be empty early on; keep the tree configurable.
-  set(MESHING_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/../pipeline/src/empty_translation_unit.cpp)
-endif()
 add_library(prostasim_meshing ${MESHING_SOURCES})
 target_include_directories(prostasim_meshing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -1,8 +1,4 @@
 file(GLOB SEGMENTATION_SOURCES CONFIGURE_DEPENDS src/*.cpp)
-if(NOT SEGMENTATION_SOURCES)
-  # Why: a library folder may be empty early on; keep the tree configurable.
-  set(SEGMENTATION_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/../pipeline/src/empty_translation_unit.cpp)
-endif()
 add_library(prostasim_segmentation ${SEGMENTATION_SOURCES})
 target_include_directories(prostasim_segmentation PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -8,13 +8,12 @@
 // are fixed: every node of their tetrahedra, i.e. the nodes touching them.
 #include <filesystem>
 #include <iostream>
-#include <limits>
-#include <set>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
 #include "prostasim/fem/model.hpp"
+#include "prostasim/fem/model_organs.hpp"
 #include "prostasim/meshing/mesh_io.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
@@ -84,57 +83,11 @@ int main(int argc, char** argv) {
 
     // 3. One entry per organ in the mesh: rigid (fixed) or soft with its material.
     print_step("materials", 3, "Per-organ parameters");
-    std::set<int> present(mesh.tet_organ.begin(), mesh.tet_organ.end());
-    for (int id : present) {
-      const Organ* organ = organs.find_by_id(id);
-      PROSTASIM_CHECK(organ != nullptr, InputError,
-                      fmt::format("{}: organ id {} of the mesh is not in {}", mesh_path, id, organs_path));
-      OrganModel entry;
-      entry.id = id;
-      entry.name = organ->name;
-      entry.rigid = organ->kind == OrganKind::rigid;
-      if (entry.rigid) {
-        model.fixed.rigid_organs.push_back(organ->name);
-        if (sets.sets.count("rigid:" + organ->name)) model.fixed.node_sets.push_back("rigid:" + organ->name);
-        std::cout << fmt::format("  {:<12} rigid: nodes fixed\n", organ->name);
-      } else {
-        const auto row = table.find(organ->name);
-        const auto speed = speeds.find(organ->name);
-        PROSTASIM_CHECK(row != table.end() || speed != speeds.end(), InputError,
-                        fmt::format("no material for organ '{}': add it to {}{}", organ->name, materials_path,
-                                    shear_wave_path.empty() ? "" : " or " + shear_wave_path));
-        if (row != table.end()) entry.material = row->second;
-        if (speed != speeds.end()) {
-          entry.material.young_modulus_kpa = young_modulus_from_shear_wave_kpa(
-              speed->second, entry.material.density_kg_m3, entry.material.poisson_ratio);
-          entry.material.source = fmt::format("shear-wave speed {} m/s ({})", speed->second, shear_wave_path);
-        }
-        entry.material.validate(organ->name);
-        std::cout << fmt::format("  {:<12} E {:.4g} kPa, nu {:.4g}, rho {:.4g} kg/m^3 ({})\n", organ->name,
-                                 entry.material.young_modulus_kpa, entry.material.poisson_ratio,
-                                 entry.material.density_kg_m3, entry.material.source);
-      }
-      model.organs.push_back(entry);
-    }
+    add_organ_models(model, mesh, sets, organs, table, speeds, {mesh_path, organs_path, materials_path, shear_wave_path});
 
     // 4. Resolve the boundary conditions once, so a bad model fails here, not in simulate.
     print_step("materials", 4, "Fixed nodes and penalties");
-    // A segmentation without bones (a prostate-only mask in a margin box) would float freely:
-    // hold its outer boundary's anterior quarter, where the pubic bone holds the pelvis, and
-    // leave the posterior side free for the guide and the needle.
-    if (model.fixed.rigid_organs.empty() && sets.sets.count("outer_boundary")) {
-      double y_min = std::numeric_limits<double>::infinity(), y_max = -y_min;
-      for (const auto& node : mesh.nodes) {
-        y_min = std::min(y_min, node.y());
-        y_max = std::max(y_max, node.y());
-      }
-      const double threshold = y_max - 0.25 * (y_max - y_min);
-      for (int node : sets.sets.at("outer_boundary"))
-        if (mesh.nodes[static_cast<std::size_t>(node)].y() >= threshold) model.fixed.nodes.push_back(node);
-      std::cout << fmt::format("  no rigid organ: {} outer-boundary nodes of the anterior quarter "
-                               "(y >= {:.1f} mm) fixed\n",
-                               model.fixed.nodes.size(), threshold);
-    }
+    fix_anterior_quarter_without_bones(model, mesh, sets);
     const fs::path out_folder = fs::absolute(fs::path(output_path)).parent_path();
     model.mesh = fs::relative(fs::absolute(mesh_path), out_folder);
     model.node_sets = fs::relative(fs::absolute(node_sets_path), out_folder);

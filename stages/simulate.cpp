@@ -14,6 +14,7 @@
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/scenario/scenario_model.hpp"
 #include "prostasim/scenario/scenario_simulation.hpp"
+#include "prostasim/scenario/simulation_output.hpp"
 
 #include "parse_stage_options.hpp"
 
@@ -101,16 +102,7 @@ int main(int argc, char** argv) {
     progress.finish();
 
     // 4. A corrected model's prediction-level effects (force relaxation) on the written files.
-    const nlohmann::json model_json = read_json_file(model_path);
-    if (model_json.contains("prediction_effects") && !model_json.at("prediction_effects").empty()) {
-      print_step("simulate", 4, "Apply the model's prediction effects");
-      const PredictionEffectsReport effects =
-          apply_prediction_effects(model_json.at("prediction_effects"), model_path, fs::path(out_dir) / "force.csv");
-      result.summary["prediction_effects"] = {{"applied", effects.applied}, {"warnings", effects.warnings}};
-      for (const auto& w : effects.warnings) result.summary["warnings"].push_back(w);
-      for (const auto& [name, values] : effects.applied.items())
-        std::cout << fmt::format("applied {} {} to force.csv (relaxed columns)\n", name, values.dump());
-    }
+    apply_model_prediction_effects(model_path, fs::path(out_dir) / "force.csv", result.summary);
 
     // 5. Report (summary.json is written by the run; add the end-to-end wall time).
     print_step("simulate", 5, "Summary");
@@ -118,31 +110,7 @@ int main(int argc, char** argv) {
     result.summary["timings"]["wall_s"] = wall.seconds();
     result.summary["timings"]["peak_memory_mib"] = peak_memory_mib();
     write_json_atomic(fs::path(out_dir) / "summary.json", result.summary);
-    const auto& t = result.summary["timings"];
-    std::cout << fmt::format(
-        "{} steps in {:.3f} s ({:.0f} steps/s; per step {:.3f} ms solve + {:.3f} ms constraints); "
-        "wall {:.3f} s, peak {:.0f} MiB\n",
-        result.run.steps, t["stepping_s"].get<double>(), t["steps_per_s"].get<double>(),
-        t["per_step_solve_ms"].get<double>(), t["per_step_constraint_ms"].get<double>(),
-        t["wall_s"].get<double>(), t["peak_memory_mib"].get<double>());
-    if (result.summary.contains("guide")) {
-      const auto& g = result.summary["guide"];
-      std::cout << fmt::format("guide: depth {:.3f} mm, force {:.2f} mN, {} contacts, max penetration {:.2e} mm\n",
-                               g["final_depth_mm"].get<double>(), g["final_contact_force_mN"].get<double>(),
-                               g["final_active_contacts"].get<int>(), g["max_penetration_mm"].get<double>());
-    }
-    if (result.summary.contains("needle")) {
-      const auto& n = result.summary["needle"];
-      const auto& tip = n["final_tip_mm"];
-      std::cout << fmt::format("needle: depth {:.2f} mm, tip ({:.3f}, {:.3f}, {:.3f}) mm, worst constraint residual "
-                               "{:.2e} mm, peak sum |lambda| {:.1f} mN; wrote tip.csv, needle.csv\n",
-                               n["final_depth_mm"].get<double>(), tip[0].get<double>(), tip[1].get<double>(),
-                               tip[2].get<double>(), n["worst_constraint_residual_mm"].get<double>(),
-                               n["peak_sum_abs_lambda_mN"].get<double>());
-    }
-    for (const auto& m : result.summary["final_markers"])
-      std::cout << fmt::format("marker {}: |d| = {:.4f} mm\n", m["marker"].get<int>(), m["magnitude_mm"].get<double>());
-    for (const auto& w : result.summary["warnings"]) std::cerr << "warning: " << w.get<std::string>() << "\n";
+    print_run_summary(result.summary, result.run.steps);
     std::cout << "wrote " << (fs::path(out_dir) / "summary.json").string() << "\n";
   });
 }

@@ -35,10 +35,14 @@ prostasim_library_tests(needle solver/needle prostasim_solver_needle prostasim_n
 prostasim_library_tests(scenario solver/scenario prostasim_solver_scenario prostasim_needle_stiff_medium)
 prostasim_library_tests(diagnosis solver/diagnosis prostasim_solver_diagnosis)
 
-# The architecture: no source includes a header of a library above its own.
+# The architecture: no source includes a header of a library above its own ...
 add_test(NAME architecture.include_layers
   COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/architecture/check_layers.py ${CMAKE_SOURCE_DIR} layers)
 set_tests_properties(architecture.include_layers PROPERTIES LABELS architecture)
+# ... and every stage main stays short (a header comment, numbered steps, the logic in libraries).
+add_test(NAME architecture.stage_main_length
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/architecture/check_layers.py ${CMAKE_SOURCE_DIR} stage-length)
+set_tests_properties(architecture.stage_main_length PROPERTIES LABELS architecture)
 
 # Stage smoke and end-to-end tests are shell scripts: tests/stages/*.sh, run with the built bin/.
 file(GLOB STAGE_TEST_SCRIPTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/stages/*.sh)

@@ -26,6 +26,9 @@ BELOW = {
 BELOW["diagnosis"] = BELOW["scenario"] | {"scenario"}
 EVERYTHING = set(BELOW) | {"diagnosis"}
 STAGE_MAIN_MAX_LINES = 120
+# Stage mains whose logic belongs in segmentation/ and meshing/, which another change holds at the
+# moment; each is listed with its length today and must not grow (remove the entry once moved).
+LONG_STAGE_MAINS = {"segment.cpp": 205, "surface.cpp": 147, "mesh.cpp": 127}
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
 
 
@@ -89,9 +92,10 @@ def main():
                 if what != "layers" and top == "stages" and name.endswith(".cpp"):
                     with open(path, encoding="utf-8") as f:
                         lines = sum(1 for _ in f)
-                    if lines > STAGE_MAIN_MAX_LINES:
+                    if lines > LONG_STAGE_MAINS.get(name, STAGE_MAIN_MAX_LINES):
                         problems.append(f"{relative}: {lines} lines; a stage main stays within "
-                                        f"{STAGE_MAIN_MAX_LINES} (move the logic into a library)")
+                                        f"{LONG_STAGE_MAINS.get(name, STAGE_MAIN_MAX_LINES)} (move the logic "
+                                        f"into a library)")
     for problem in problems:
         print(problem)
     print(f"checked {checked} files: {len(problems)} problem(s)")

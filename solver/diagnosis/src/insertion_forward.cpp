@@ -5,7 +5,6 @@
 
 #include <fmt/format.h>
 
-#include "prostasim/diagnosis/time_bracket.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/timing.hpp"
 #include "prostasim/scenario/condensed_tissue.hpp"
@@ -13,6 +12,7 @@
 #include "prostasim/scenario/needle_actor.hpp"
 #include "prostasim/scenario/scenario_runner.hpp"
 #include "prostasim/scenario/scenario_simulation.hpp"
+#include "time_bracket.hpp"
 
 namespace prostasim::diagnosis {
 
@@ -152,7 +152,7 @@ InsertionPrediction InsertionForward::predict(const EffectValues& values) {
                   "the insertion forward model needs a fixed guide (guide travel 0): the merged scenario is not a "
                   "diagnosis scenario yet");
   if (s.guide.enabled) {
-    placement = scenario::place_guide(t.model, s);
+    placement = scenario::place_guide(t.model, s.guide);
     owned.push_back(std::make_unique<scenario::GuideActor>(placement.geometry, s.guide.travel_direction, trajectory,
                                                  placement.surface, s.guide.contact));
   }

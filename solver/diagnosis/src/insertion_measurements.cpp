@@ -96,9 +96,7 @@ InsertionMeasurements synthesize_insertion_measurements(const InsertionPredictio
   std::mt19937 random(seed);
   std::normal_distribution<double> unit(0.0, 1.0);
   const double end = p.end_time_s();
-  const int tips = static_cast<int>(std::floor(end / noise.tip_interval_s + 1e-9));
-  for (int k = 0; k <= tips; ++k) {
-    const double t = k * noise.tip_interval_s;
+  for (double t : instrument_sample_times(end, noise.tip_interval_s)) {
     TipMeasurement s{t, p.depth_at(t), p.tip_at(t)};
     if (s.depth_mm <= 1e-9) continue;  // still in the guide: the ultrasound does not see it
     if (add_noise)
@@ -107,22 +105,12 @@ InsertionMeasurements synthesize_insertion_measurements(const InsertionPredictio
   }
   if (with_markers) {
     for (const auto& d : markers) m.markers.reference_position_mm[d.id] = d.position_mm;
-    const int samples = static_cast<int>(std::floor(end / noise.marker_interval_s + 1e-9));
-    for (int k = 0; k <= samples; ++k)
-      for (const auto& d : markers) {
-        MarkerMeasurement s;
-        s.marker = d.id;
-        s.time_s = k * noise.marker_interval_s;
-        s.displacement_mm = p.displacement_at(p.marker_index(d.id), s.time_s);
-        if (add_noise)
-          for (int a = 0; a < 3; ++a) s.displacement_mm[a] += noise.marker_sigma_mm * unit(random);
-        m.markers.markers.push_back(s);
-      }
+    append_marker_samples(m.markers.markers, markers, end, noise, [&](int id, double t) {
+      return p.displacement_at(p.marker_index(id), t);
+    }, random, unit, add_noise);
   }
   if (with_force) {
-    const int samples = static_cast<int>(std::floor(end / noise.force_interval_s + 1e-9));
-    for (int k = 0; k <= samples; ++k) {
-      const double t = k * noise.force_interval_s;
+    for (double t : instrument_sample_times(end, noise.force_interval_s)) {
       ForceMeasurement f{t, p.axial_force_at(t)};
       if (add_noise) f.force_mN += noise.force_sigma_mN * unit(random);
       m.force.push_back(f);

@@ -1,11 +1,15 @@
 #include "prostasim/diagnosis/prediction_effects_output.hpp"
 
+#include <iostream>
+
 #include <fmt/format.h>
 
 #include "prostasim/diagnosis/effect_library.hpp"
 #include "prostasim/diagnosis/effect_relaxation.hpp"
+#include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/csv_table.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/stage.hpp"
 
 namespace fs = std::filesystem;
 
@@ -86,6 +90,19 @@ PredictionEffectsReport apply_prediction_effects(const nlohmann::json& predictio
     }
   }
   return report;
+}
+
+void apply_model_prediction_effects(const std::filesystem::path& model_path, const std::filesystem::path& force_csv,
+                                    nlohmann::json& summary) {
+  const nlohmann::json model_json = read_json_file(model_path);
+  if (!model_json.contains("prediction_effects") || model_json.at("prediction_effects").empty()) return;
+  print_step("simulate", 4, "Apply the model's prediction effects");
+  const PredictionEffectsReport effects =
+      apply_prediction_effects(model_json.at("prediction_effects"), model_path.string(), force_csv);
+  summary["prediction_effects"] = {{"applied", effects.applied}, {"warnings", effects.warnings}};
+  for (const auto& w : effects.warnings) summary["warnings"].push_back(w);
+  for (const auto& [name, values] : effects.applied.items())
+    std::cout << fmt::format("applied {} {} to force.csv (relaxed columns)\n", name, values.dump());
 }
 
 }  // namespace prostasim::diagnosis

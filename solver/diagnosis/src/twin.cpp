@@ -1,113 +1,118 @@
 #include "prostasim/diagnosis/twin.hpp"
 
-#include <algorithm>
-#include <cmath>
+#include <iostream>
+#include <optional>
 
 #include <fmt/format.h>
 
-#include "prostasim/diagnosis/effect_relaxation.hpp"
-#include "prostasim/diagnosis/time_bracket.hpp"
-#include "prostasim/pipeline/errors.hpp"
-#include "prostasim/pipeline/timing.hpp"
-#include "prostasim/scenario/scenario_simulation.hpp"
+#include "prostasim/diagnosis/indentation_measurements.hpp"
+#include "prostasim/diagnosis/insertion_measurements.hpp"
+#include "prostasim/pipeline/stage.hpp"
+
+namespace fs = std::filesystem;
 
 namespace prostasim::diagnosis {
 
-Eigen::Vector3d IndentationPrediction::displacement_at(std::size_t marker, double t) const {
-  const auto [k, w] = time_bracket(time_s, t);
-  if (w == 0.0) return displacement_mm[k][marker];
-  return (1.0 - w) * displacement_mm[k][marker] + w * displacement_mm[k + 1][marker];
-}
+void write_indentation_twin(IndentationCase& indentation, const EffectValues& hidden, unsigned seed, bool noise_free,
+                            const fs::path& out, nlohmann::json& truth_json) {
+  std::cout << fmt::format("model: {} nodes, {} tetrahedra; {} markers; {:.1f} s simulated\n",
+                           indentation.model.mesh.nodes.size(), indentation.model.mesh.tets.size(), indentation.markers.size(),
+                           indentation.forward->settings().duration_s);
+  std::cout << "hidden effects: " << describe_effect_values(hidden, indentation.forward->candidates()) << "\n";
 
-double IndentationPrediction::force_at(double t) const {
-  const auto [k, w] = time_bracket(time_s, t);
-  return w == 0.0 ? force_mN[k] : (1.0 - w) * force_mN[k] + w * force_mN[k + 1];
-}
-
-double IndentationPrediction::depth_at(double t) const {
-  const auto [k, w] = time_bracket(time_s, t);
-  return w == 0.0 ? guide_depth_mm[k] : (1.0 - w) * guide_depth_mm[k] + w * guide_depth_mm[k + 1];
-}
-
-std::size_t IndentationPrediction::marker_index(int marker_id) const {
-  const auto it = std::find(marker_ids.begin(), marker_ids.end(), marker_id);
-  PROSTASIM_CHECK(it != marker_ids.end(), InputError, fmt::format("the model has no marker {}", marker_id));
-  return static_cast<std::size_t>(it - marker_ids.begin());
-}
-
-IndentationForward::IndentationForward(const scenario::ScenarioModel& model, const scenario::ScenarioSettings& settings,
-                                       std::vector<contact::MarkerDefinition> markers, IndentationForwardOptions options)
-    : model_(&model), settings_(settings), markers_(std::move(markers)), options_(options) {
-  PROSTASIM_CHECK(options_.time_step_s > 0.0, UsageError, "forward time step must be positive");
-  PROSTASIM_CHECK(!markers_.empty(), InputError, "no markers to predict");
-  PROSTASIM_CHECK(settings_.guide.enabled, InputError, "the indentation forward model needs the guide");
-  const double end = options_.end_time_s > 0.0
-                         ? options_.end_time_s
-                         : settings_.step_count(scenario::make_guide_trajectory(settings_).end_time_s()) * settings_.time_step_s;
-  settings_.duration_s = end;
-  settings_.time_step_s = options_.time_step_s;
-  settings_.vtu_every = 0;
-  settings_.formulation.reset();
-  specs_ = indentation_effect_specs(model, options_.interface_pair);
-  if (model.formulation == fem::ElementFormulation::corotational)
-    specs_.erase(std::remove_if(specs_.begin(), specs_.end(),
-                                [](const EffectSpec& s) { return s.name == effect_names::geometric_nonlinearity; }),
-                 specs_.end());
-}
-
-const IndentationPrediction& IndentationForward::elastic_run(const EffectValues& values, bool corotational) {
-  const std::string key = structural_key(values, specs_) + (corotational ? "|corotational" : "|linear");
-  const auto found = cache_.find(key);
-  if (found != cache_.end()) return found->second;
-
+  // 3. Simulate with the hidden effects, and without them (for the signal-to-noise).
+  print_step("twin", 3, "Simulate with and without the hidden effects");
   Stopwatch watch;
-  scenario::ScenarioModel model = apply_structural_effects(*model_, values, specs_, options_.interface_pair);
-  if (corotational) model.formulation = fem::ElementFormulation::corotational;
-  scenario::ScenarioSettings s = settings_;
-  s.mode = model.formulation == fem::ElementFormulation::linear ? scenario::SimulationMode::quasi_static : scenario::SimulationMode::dynamic;
-  const scenario::SimulationResult r = scenario::run_simulation(model, s, markers_);
-  IndentationPrediction p;
-  p.time_s = r.time_s;
-  for (const auto& m : r.markers) p.marker_ids.push_back(m.marker.id);
-  p.displacement_mm = r.marker_displacement_mm;
-  const contact::GuideTrajectory trajectory = scenario::make_guide_trajectory(s);
-  p.force_mN.push_back(0.0);
-  for (const scenario::StepRecord& step : r.steps) {
-    double along = 0.0;
-    for (const auto& [name, value] : step.actor_values.at(0))
-      if (name == "contact_force_along_travel_mN") along = value;
-    p.force_mN.push_back(along);
-  }
-  for (double t : p.time_s) p.guide_depth_mm.push_back(trajectory.displacement_mm(t));
-  PROSTASIM_CHECK(p.force_mN.size() == p.time_s.size(), InternalError, "force and time samples differ");
-  unconverged_ += r.run.unconverged_steps;
-  ++runs_;
-  seconds_ += watch.seconds();
-  return cache_.emplace(key, std::move(p)).first->second;
+  const IndentationPrediction truth = indentation.forward->predict(hidden);
+  const IndentationPrediction null = indentation.forward->predict({});
+  std::cout << fmt::format("{} elastic runs in {:.2f} s; final guide force {:.1f} mN\n", indentation.forward->elastic_runs(),
+                           watch.seconds(), truth.force_mN.back());
+
+  // 4. Sample like the instruments, add noise.
+  print_step("twin", 4, "Sample like the instruments and add noise");
+  const IndentationMeasurements measured =
+      synthesize_indentation_measurements(truth, indentation.markers, indentation.noise, seed, !noise_free);
+  nlohmann::json signals = nlohmann::json::object();
+  auto report = [&](const std::string& name, const IndentationSignal& s) {
+    nlohmann::json j = to_json(s);
+    // Probability that a one-parameter score test at level 0.01 / candidates notices it.
+    const double alpha = 0.01 / static_cast<double>(indentation.forward->candidates().size());
+    j["detection_probability"] = detection_probability(s.noncentrality, 1, alpha);
+    j["detectable"] = j["detection_probability"].get<double>() >= 0.5;
+    std::cout << fmt::format(
+        "  {:<34} markers: RMS {:.4f} mm = {:.2f} sigma (one final snapshot {:.2f} sigma); force: RMS {:.1f} mN "
+        "= {:.1f} sigma; noncentrality {:.1f}, detection probability {:.2f}\n",
+        name, s.marker_rms_mm, s.marker_snr, s.final_snapshot_snr, s.force_rms_mN, s.force_snr, s.noncentrality,
+        j["detection_probability"].get<double>());
+    signals[name] = j;
+  };
+  std::cout << "signal to noise (signature = prediction with the effect - without it, sampled as measured):\n";
+  for (const auto& [name, v] : hidden) report(name, indentation_signal(indentation.forward->predict({{name, v}}), null, measured, indentation.noise));
+  if (hidden.size() > 1) report("all hidden effects", indentation_signal(truth, null, measured, indentation.noise));
+
+  // 5. Write.
+  print_step("twin", 5, "Write markers.csv, force.csv");
+  fs::create_directories(out);
+  measured.write(out / "markers.csv", out / "force.csv");
+  truth_json["noise"] = to_json(indentation.noise);
+  truth_json["signal_to_noise"] = signals;
+  truth_json["case"] = indentation.provenance;
+  truth_json["marker_samples"] = measured.markers.size();
+  truth_json["force_samples"] = measured.force.size();
+  truth_json["elastic_runs"] = indentation.forward->elastic_runs();
+  truth_json["unconverged_gauss_seidel_steps"] = indentation.forward->unconverged_steps();
+  std::cout << fmt::format("wrote {} marker samples and {} force samples to {}\n", measured.markers.size(),
+                           measured.force.size(), out.string());
 }
 
-IndentationPrediction IndentationForward::predict(const EffectValues& values) {
-  for (const auto& [name, v] : values) {
-    const EffectSpec& spec = find_effect(specs_, name);
-    PROSTASIM_CHECK(v.size() == spec.parameters.size(), InternalError,
-                    fmt::format("{} needs {} values", name, spec.parameters.size()));
-  }
-  IndentationPrediction p = elastic_run(values, false);
-  const auto blend = values.find(effect_names::geometric_nonlinearity);
-  if (blend != values.end() && blend->second.at(0) != 0.0) {
-    const double s = blend->second.at(0);
-    const IndentationPrediction& c = elastic_run(values, true);
-    PROSTASIM_CHECK(c.time_s.size() == p.time_s.size(), InternalError, "corotational run has other samples");
-    for (std::size_t k = 0; k < p.time_s.size(); ++k) {
-      for (std::size_t m = 0; m < p.marker_ids.size(); ++m)
-        p.displacement_mm[k][m] += s * (c.displacement_mm[k][m] - p.displacement_mm[k][m]);
-      p.force_mN[k] += s * (c.force_mN[k] - p.force_mN[k]);
-    }
-  }
-  const auto relaxation = values.find(effect_names::viscoelastic_relaxation);
-  if (relaxation != values.end() && relaxation->second.at(1) != 0.0)
-    p.force_mN = relax_force(p.time_s, p.force_mN, relaxation->second.at(0), relaxation->second.at(1));
-  return p;
+void write_insertion_twin(InsertionCase& ins, const EffectValues& hidden, unsigned seed, bool noise_free,
+                          bool insertion_markers, bool insertion_force, const fs::path& out,
+                          nlohmann::json& truth_json) {
+  print_step("twin", 6, "Simulate the needle insertion and sample the ultrasound tip and the markers");
+  std::cout << "hidden effects (insertion): " << describe_effect_values(hidden, ins.forward->candidates()) << "\n";
+  Stopwatch watch;
+  const InsertionPrediction truth = ins.forward->predict(hidden);
+  const InsertionPrediction null = ins.forward->predict({});
+  const bool with_markers = insertion_markers && !ins.markers.empty();
+  // Its own noise stream: the insertion data do not depend on whether the indentation ran.
+  const InsertionMeasurements measured = synthesize_insertion_measurements(
+      truth, ins.markers, ins.noise, seed * 2654435761u + 1u, !noise_free, with_markers, insertion_force);
+  std::cout << fmt::format("{} runs ({} condensations) in {:.2f} s; final tip ({:.3f}, {:.3f}, {:.3f}) mm at {:.1f} mm\n",
+                           ins.forward->runs(), ins.forward->condensations(), watch.seconds(), truth.tip_mm.back().x(),
+                           truth.tip_mm.back().y(), truth.tip_mm.back().z(), truth.depth_mm.back());
+  nlohmann::json signals = nlohmann::json::object();
+  const double alpha = 0.01 / static_cast<double>(ins.forward->candidates().size());
+  auto report = [&](const std::string& name, const InsertionSignal& s) {
+    nlohmann::json j = to_json(s);
+    j["detection_probability"] = detection_probability(s.noncentrality, 1, alpha);
+    j["detectable"] = j["detection_probability"].get<double>() >= 0.5;
+    std::cout << fmt::format("  {:<34} tip: RMS {:.4f} mm = {:.2f} sigma (max {:.3f} mm); markers: RMS {:.4f} mm = "
+                             "{:.2f} sigma; axial force: RMS {:.1f} mN = {:.2f} sigma; noncentrality {:.1f}, "
+                             "detection probability {:.2f}\n",
+                             name, s.tip_rms_mm, s.tip_snr, s.tip_max_mm, s.marker_rms_mm, s.marker_snr,
+                             s.force_rms_mN, s.force_snr, s.noncentrality, j["detection_probability"].get<double>());
+    signals[name] = j;
+  };
+  std::cout << "insertion signal to noise (prediction with the effect - without it, sampled as measured):\n";
+  for (const auto& [name, v] : hidden)
+    report(name, insertion_signal(ins.forward->predict({{name, v}}), null, measured, ins.noise));
+  if (hidden.size() > 1) report("all hidden effects", insertion_signal(truth, null, measured, ins.noise));
+  fs::create_directories(out);
+  measured.write(out / "tip.csv", with_markers ? std::optional<fs::path>(out / "insertion_markers.csv") : std::nullopt,
+                 insertion_force ? std::optional<fs::path>(out / "needle_force.csv") : std::nullopt);
+  truth_json["insertion"] = {{"effects", effect_values_to_json(hidden, ins.forward->candidates())},
+                             {"description", describe_effect_values(hidden, ins.forward->candidates())},
+                             {"noise", to_json(ins.noise)},
+                             {"signal_to_noise", signals},
+                             {"case", ins.provenance},
+                             {"tip_samples", measured.tip.size()},
+                             {"marker_samples", measured.markers.markers.size()},
+                             {"force_samples", measured.force.size()},
+                             {"runs", ins.forward->runs()},
+                             {"unconverged_gauss_seidel_steps", ins.forward->unconverged_steps()}};
+  std::cout << fmt::format("wrote {} tip samples{} to {}\n", measured.tip.size(),
+                           with_markers ? fmt::format(" and {} marker samples", measured.markers.markers.size()) : "",
+                           out.string());
 }
 
 }  // namespace prostasim::diagnosis

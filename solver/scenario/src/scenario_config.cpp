@@ -1,5 +1,3 @@
-#include <iostream>
-#include <limits>
 #include "prostasim/scenario/scenario_config.hpp"
 
 #include <cmath>
@@ -320,71 +318,6 @@ contact::GuideTrajectory make_guide_trajectory(const ScenarioSettings& s) {
   fs::path file(s.guide.trajectory_file);
   if (file.is_relative() && !s.source_dir.empty() && !fs::exists(file)) file = s.source_dir / file;
   return contact::GuideTrajectory::read_csv(file);
-}
-
-namespace {
-// A user's segmentation may hold no rectum (a prostate-only mask in a margin box): then the
-// guide presses the outer boundary from behind (posterior, -y in RAS), below the prostate's
-// centre, with its axis along z as in the rectum.
-GuideSettings guide_on_posterior_boundary(const ScenarioModel& model, GuideSettings g) {
-  const TetMesh& mesh = model.mesh;
-  int prostate = -1;
-  for (const auto& [id, name] : mesh.organ_names)
-    if (name == "prostate") prostate = id;
-  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
-  double count = 0.0;
-  double y_min = std::numeric_limits<double>::infinity();
-  for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
-    for (int node : mesh.tets[t]) {
-      y_min = std::min(y_min, mesh.nodes[static_cast<std::size_t>(node)].y());
-      if (prostate < 0 || mesh.tet_organ[t] == prostate) {
-        centre += mesh.nodes[static_cast<std::size_t>(node)];
-        count += 1.0;
-      }
-    }
-  }
-  PROSTASIM_CHECK(count > 0, InputError, model.source + ": empty mesh, nowhere to place the guide");
-  centre /= count;
-  g.contact_node_set = "outer_boundary";
-  g.axis_direction = Eigen::Vector3d::UnitZ();
-  g.travel_direction = Eigen::Vector3d::UnitY();
-  // The rounded tip 15 mm above the prostate's centre, so the guide's side runs under it.
-  g.axis_point_mm = {centre.x(), y_min - g.radius_mm - 1.0, centre.z() + 15.0 - g.tip_along_axis_mm};
-  g.placement = "touch";
-  return g;
-}
-}  // namespace
-
-GuidePlacement place_guide(const ScenarioModel& model, const ScenarioSettings& settings) {
-  const auto lumen = model.node_sets.sets.find(settings.guide.contact_node_set);
-  const bool no_lumen = settings.guide.contact_node_set == "rectal_lumen" &&
-                        (lumen == model.node_sets.sets.end() || lumen->second.empty());
-  const GuideSettings g = no_lumen ? guide_on_posterior_boundary(model, settings.guide) : settings.guide;
-  if (no_lumen)
-    std::cerr << "guide: the model has no rectal lumen; the guide presses the posterior outer "
-                 "boundary below the prostate instead\n";
-  GuidePlacement out;
-  out.geometry.radius_mm = g.radius_mm;
-  out.geometry.length_mm = g.length_mm;
-  out.geometry.axis = g.axis_direction;
-  out.geometry.validate("guide");
-  out.geometry.tip_mm = g.axis_point_mm + g.tip_along_axis_mm * out.geometry.axis;
-  const auto& nodes = model.node_set(g.contact_node_set);
-  PROSTASIM_CHECK(!nodes.empty(), InputError,
-                  fmt::format("{}: node set \"{}\" is empty: no surface for the guide to press",
-                              model.source, g.contact_node_set));
-  out.surface = contact::sample_surface_points(model.mesh, contact::boundary_triangles(model.mesh, nodes), g.surface_subdivision);
-  PROSTASIM_CHECK(!out.surface.empty(), InputError,
-                  fmt::format("{}: node set \"{}\" spans no boundary triangle", model.source,
-                              g.contact_node_set));
-  PROSTASIM_CHECK(g.travel_direction.norm() > 1e-12, InputError, "guide travel_direction is zero");
-  const Eigen::Vector3d travel = g.travel_direction.normalized();
-  if (g.placement == "touch") {
-    out.shift_mm = touch_shift_mm(out.geometry, travel, out.surface, g.initial_gap_mm,
-                                  g.max_placement_shift_mm, g.contact.start_penetration_tolerance_mm);
-    out.geometry.tip_mm += out.shift_mm * travel;
-  }
-  return out;
 }
 
 }  // namespace prostasim::scenario

@@ -32,45 +32,6 @@ std::unique_ptr<fem::ElasticBody> ScenarioModel::make_body() const {
   return body;
 }
 
-ScenarioModel scenario_model_from_mesh(TetMesh mesh, NodeSets node_sets,
-                                       const std::map<std::string, fem::Material>& materials,
-                                       const std::map<int, std::string>& rigid_organs,
-                                       const MeshModelOptions& options, std::string source) {
-  ScenarioModel model;
-  model.source = std::move(source);
-  std::set<int> organ_ids(mesh.tet_organ.begin(), mesh.tet_organ.end());
-  std::set<int> fixed;
-  for (int id : organ_ids) {
-    const auto rigid = rigid_organs.find(id);
-    if (rigid != rigid_organs.end()) {
-      model.rigid_organs.push_back(id);
-      const auto set = node_sets.sets.find("rigid:" + rigid->second);
-      if (set != node_sets.sets.end()) fixed.insert(set->second.begin(), set->second.end());
-      for (std::size_t t = 0; t < mesh.tets.size(); ++t)
-        if (mesh.tet_organ[t] == id) fixed.insert(mesh.tets[t].begin(), mesh.tets[t].end());
-      continue;
-    }
-    const auto name = mesh.organ_names.find(id);
-    PROSTASIM_CHECK(name != mesh.organ_names.end(), InputError,
-                    fmt::format("{}: organ id {} of the mesh has no name", model.source, id));
-    const auto material = materials.find(name->second);
-    PROSTASIM_CHECK(material != materials.end(), InputError,
-                    fmt::format("{}: no material for organ \"{}\"", model.source, name->second));
-    model.materials[id] = material->second;
-  }
-  model.fixed_nodes.assign(fixed.begin(), fixed.end());
-  if (options.outer_boundary_penalty_mN_per_mm > 0.0) {
-    const auto it = node_sets.sets.find("outer_boundary");
-    if (it != node_sets.sets.end())
-      for (int n : it->second)
-        if (!fixed.count(n))
-          model.springs.push_back({n, options.outer_boundary_penalty_mN_per_mm * Eigen::Matrix3d::Identity()});
-  }
-  model.mesh = std::move(mesh);
-  model.node_sets = std::move(node_sets);
-  return model;
-}
-
 ScenarioModel read_scenario_model(const fs::path& model_json) {
   fem::LoadedModel loaded = fem::load_model(model_json);
   ScenarioModel model;

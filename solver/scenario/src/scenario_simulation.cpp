@@ -118,7 +118,7 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   GuideActor* guide = nullptr;
   const contact::GuideTrajectory trajectory = make_guide_trajectory(settings);
   if (settings.guide.enabled) {
-    result.guide = place_guide(model, settings);
+    result.guide = place_guide(model, settings.guide);
     auto actor = std::make_unique<GuideActor>(result.guide.geometry, settings.guide.travel_direction,
                                               trajectory, result.guide.surface, settings.guide.contact);
     guide = actor.get();
@@ -276,18 +276,8 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
                       result.marker_displacement_mm);
     write_force_csv(options.out_dir / "force.csv", result.steps, guide ? 0 : -1);
     if (needle) {
-      std::string tip = "time_s,depth_mm,x_mm,y_mm,z_mm,rows,max_residual_mm,sum_abs_lambda_mN,shaft_friction_mN\n";
-      for (const NeedleStepValues& v : needle->trajectory())
-        tip += fmt::format("{:.6f},{:.9g},{:.9g},{:.9g},{:.9g},{},{:.3e},{:.6g},{:.6g}\n", v.time_s, v.depth_mm,
-                           v.tip_mm.x(), v.tip_mm.y(), v.tip_mm.z(), v.rows, v.max_residual_mm, v.sum_abs_lambda_mN,
-                           v.friction_mN);
-      write_text_atomic(options.out_dir / "tip.csv", tip);
-      std::string shape = "time_s,node,x_mm,y_mm,z_mm\n";
-      for (std::size_t k = 0; k < needle_shapes.size(); ++k)
-        for (std::size_t i = 0; i < needle_shapes[k].size(); ++i)
-          shape += fmt::format("{:.6f},{},{:.9g},{:.9g},{:.9g}\n", needle_times[k], i, needle_shapes[k][i].x(),
-                               needle_shapes[k][i].y(), needle_shapes[k][i].z());
-      write_text_atomic(options.out_dir / "needle.csv", shape);
+      write_tip_csv(options.out_dir / "tip.csv", needle->trajectory());
+      write_needle_csv(options.out_dir / "needle.csv", needle_times, needle_shapes);
       s["outputs_needle"] = {{"tip", "tip.csv"}, {"shape", "needle.csv"}};
     }
     s["outputs"] = {{"markers", "markers.csv"}, {"force", "force.csv"},

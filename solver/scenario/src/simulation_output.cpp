@@ -1,5 +1,7 @@
 #include "prostasim/scenario/simulation_output.hpp"
 
+#include <iostream>
+
 #include <fmt/format.h>
 
 #include "prostasim/pipeline/atomic_file.hpp"
@@ -39,6 +41,53 @@ void write_force_csv(const std::filesystem::path& path, const std::vector<StepRe
                      r.gauss_seidel.iterations, r.gauss_seidel.residual, r.gauss_seidel.converged ? 1 : 0);
   }
   write_text_atomic(path, s);
+}
+
+void write_tip_csv(const std::filesystem::path& path, const std::vector<NeedleStepValues>& trajectory) {
+  std::string tip = "time_s,depth_mm,x_mm,y_mm,z_mm,rows,max_residual_mm,sum_abs_lambda_mN,shaft_friction_mN\n";
+  for (const NeedleStepValues& v : trajectory)
+    tip += fmt::format("{:.6f},{:.9g},{:.9g},{:.9g},{:.9g},{},{:.3e},{:.6g},{:.6g}\n", v.time_s, v.depth_mm,
+                       v.tip_mm.x(), v.tip_mm.y(), v.tip_mm.z(), v.rows, v.max_residual_mm, v.sum_abs_lambda_mN,
+                       v.friction_mN);
+  write_text_atomic(path, tip);
+}
+
+void write_needle_csv(const std::filesystem::path& path, const std::vector<double>& time_s,
+                      const std::vector<std::vector<Eigen::Vector3d>>& shapes) {
+  std::string shape = "time_s,node,x_mm,y_mm,z_mm\n";
+  for (std::size_t k = 0; k < shapes.size(); ++k)
+    for (std::size_t i = 0; i < shapes[k].size(); ++i)
+      shape += fmt::format("{:.6f},{},{:.9g},{:.9g},{:.9g}\n", time_s[k], i, shapes[k][i].x(), shapes[k][i].y(),
+                           shapes[k][i].z());
+  write_text_atomic(path, shape);
+}
+
+void print_run_summary(const nlohmann::json& summary, int steps) {
+  const auto& t = summary["timings"];
+  std::cout << fmt::format(
+      "{} steps in {:.3f} s ({:.0f} steps/s; per step {:.3f} ms solve + {:.3f} ms constraints); "
+      "wall {:.3f} s, peak {:.0f} MiB\n",
+      steps, t["stepping_s"].get<double>(), t["steps_per_s"].get<double>(),
+      t["per_step_solve_ms"].get<double>(), t["per_step_constraint_ms"].get<double>(),
+      t["wall_s"].get<double>(), t["peak_memory_mib"].get<double>());
+  if (summary.contains("guide")) {
+    const auto& g = summary["guide"];
+    std::cout << fmt::format("guide: depth {:.3f} mm, force {:.2f} mN, {} contacts, max penetration {:.2e} mm\n",
+                             g["final_depth_mm"].get<double>(), g["final_contact_force_mN"].get<double>(),
+                             g["final_active_contacts"].get<int>(), g["max_penetration_mm"].get<double>());
+  }
+  if (summary.contains("needle")) {
+    const auto& n = summary["needle"];
+    const auto& tip = n["final_tip_mm"];
+    std::cout << fmt::format("needle: depth {:.2f} mm, tip ({:.3f}, {:.3f}, {:.3f}) mm, worst constraint residual "
+                             "{:.2e} mm, peak sum |lambda| {:.1f} mN; wrote tip.csv, needle.csv\n",
+                             n["final_depth_mm"].get<double>(), tip[0].get<double>(), tip[1].get<double>(),
+                             tip[2].get<double>(), n["worst_constraint_residual_mm"].get<double>(),
+                             n["peak_sum_abs_lambda_mN"].get<double>());
+  }
+  for (const auto& m : summary["final_markers"])
+    std::cout << fmt::format("marker {}: |d| = {:.4f} mm\n", m["marker"].get<int>(), m["magnitude_mm"].get<double>());
+  for (const auto& w : summary["warnings"]) std::cerr << "warning: " << w.get<std::string>() << "\n";
 }
 
 }  // namespace prostasim::scenario

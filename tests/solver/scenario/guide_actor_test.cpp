@@ -5,23 +5,15 @@
 
 #include "prostasim/contact/guide.hpp"
 #include "prostasim/pipeline/errors.hpp"
+
+#include "guide_shapes.hpp"
 #include "prostasim/scenario/guide_actor.hpp"
 
 using namespace prostasim;
 using namespace prostasim::contact;
 using namespace prostasim::scenario;
 
-namespace {
-GuideGeometry unit_guide() {
-  GuideGeometry g;
-  g.radius_mm = 2.0;
-  g.length_mm = 10.0;
-  g.tip_mm = Eigen::Vector3d(0, 0, 10);
-  g.axis = Eigen::Vector3d(0, 0, 1);
-  g.validate("test");
-  return g;
-}
-}  // namespace
+using prostasim::testing::unit_guide;
 
 TEST(GuidePlacement, TouchAdvancesToTheFirstPointAndRefusesAStartInside) {
   const GuideGeometry g = unit_guide();

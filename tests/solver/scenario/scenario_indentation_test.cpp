@@ -132,7 +132,7 @@ TEST(IndentationScenario, MultipliersAreNeverNegative) {
   // Directly on the actor: every multiplier of every step.
   const ScenarioModel& model = box_model();
   auto s = box_settings(1.0, SimulationMode::quasi_static);
-  const GuidePlacement placement = place_guide(model, s);
+  const GuidePlacement placement = place_guide(model, s.guide);
   GuideActor guide(placement.geometry, s.guide.travel_direction, make_guide_trajectory(s), placement.surface,
                    s.guide.contact);
   auto body = model.make_body();

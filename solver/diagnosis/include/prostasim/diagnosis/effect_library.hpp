@@ -12,7 +12,7 @@
 //   interface_sliding             a thin compliant layer at the prostate-rectal wall interface
 //
 // Structural effects (springs, moduli, relabelled tetrahedra, formulation) change the model;
-// the blend and the relaxation act on predictions (twin.hpp applies them).
+// the blend and the relaxation act on predictions (indentation_forward.hpp applies them).
 #include <map>
 #include <string>
 #include <vector>

@@ -17,8 +17,8 @@
 #include <nlohmann/json.hpp>
 
 #include "prostasim/diagnosis/diagnosis.hpp"
+#include "prostasim/diagnosis/indentation_measurements.hpp"
 #include "prostasim/diagnosis/insertion_forward.hpp"
-#include "prostasim/diagnosis/twin_measurements.hpp"
 
 namespace prostasim::diagnosis {
 

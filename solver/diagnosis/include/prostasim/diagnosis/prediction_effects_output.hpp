@@ -28,4 +28,9 @@ PredictionEffectsReport apply_prediction_effects(const nlohmann::json& predictio
                                                  const std::string& model_source,
                                                  const std::filesystem::path& force_csv);
 
+// prostasim-simulate's step 4: when the model file at model_path has prediction effects, prints
+// the step, applies them to force_csv and records them (and their warnings) in the run's summary.
+void apply_model_prediction_effects(const std::filesystem::path& model_path, const std::filesystem::path& force_csv,
+                                    nlohmann::json& summary);
+
 }  // namespace prostasim::diagnosis

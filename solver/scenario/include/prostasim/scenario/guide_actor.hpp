@@ -7,11 +7,15 @@
 //   g_free = phi(x_ref) + n . (u_free - u_ref),   direction n = grad phi (out of the guide),
 // so lambda >= 0 pushes the tissue out of the guide (compressive only). Coulomb friction adds two
 // tangent rows per contact on the slip increment relative to the guide.
+#include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "prostasim/contact/contact_surface.hpp"
 #include "prostasim/contact/guide.hpp"
 #include "prostasim/scenario/scenario_actor.hpp"
+#include "prostasim/scenario/scenario_model.hpp"
 
 namespace prostasim::scenario {
 
@@ -24,6 +28,33 @@ struct GuideContactOptions {
   double friction_coefficient = 0.0;  // Coulomb mu; 0 = frictionless
   // A guide that starts deeper than this inside the tissue is an input error (mm).
   double start_penetration_tolerance_mm = 0.05;
+};
+
+// The "guide" section of a scenario file (scenario_config.hpp reads it).
+struct GuideSettings {
+  bool enabled = true;
+  double radius_mm = 7.0;
+  double length_mm = 60.0;
+  // The guide's axis passes through axis_point_mm along axis_direction (base toward tip); the tip
+  // apex sits tip_along_axis_mm beyond the point. Defaults: the default phantom's rectal axis.
+  Eigen::Vector3d axis_point_mm{0.0, -23.0, -12.0};
+  Eigen::Vector3d axis_direction{0.0, 0.0, 1.0};
+  double tip_along_axis_mm = 12.0;
+  // "touch": advance from that pose along the travel direction until the nearest lumen point is
+  // initial_gap_mm away (against the anterior wall); "as_given": use the pose as it is.
+  std::string placement = "touch";
+  double initial_gap_mm = 0.0;
+  Eigen::Vector3d travel_direction{0.0, 1.0, 0.0};  // toward the prostate (anterior, +y in RAS)
+  // Ramp distance_mm at speed_mm_s from start_time_s, then held; or a (time_s, displacement_mm)
+  // CSV file (relative paths: to the scenario file's folder).
+  double distance_mm = 5.0;
+  double speed_mm_s = 0.5;
+  double start_time_s = 0.0;
+  std::string trajectory_file;
+  std::string contact_node_set = "rectal_lumen";
+  int surface_subdivision = 2;
+  GuideContactOptions contact;
+  double max_placement_shift_mm = 40.0;
 };
 
 // The least signed distance of the points to the guide translated by offset_mm; `which` gets
@@ -95,5 +126,17 @@ class GuideActor : public ScenarioActor {
   double min_lambda_ = 0.0;
   double peak_force_mN_ = 0.0;
 };
+
+struct GuidePlacement {
+  contact::GuideGeometry geometry;      // after placement
+  double shift_mm = 0.0;       // advance along the travel direction applied by "touch"
+  std::vector<contact::SurfacePoint> surface;  // all contact surface points of the node set
+};
+// The guide of the settings placed on the model: its geometry at the pose the settings give,
+// advanced until it touches the contact surface (placement "touch"). A model without a rectal
+// lumen gets the guide on its posterior outer boundary below the prostate instead.
+// InputError: a guide that starts inside tissue, an empty contact node set, no contact within
+// reach.
+GuidePlacement place_guide(const ScenarioModel& model, const GuideSettings& settings);
 
 }  // namespace prostasim::scenario

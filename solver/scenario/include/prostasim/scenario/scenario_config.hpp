@@ -23,32 +23,6 @@ enum class SimulationMode { dynamic, quasi_static, condensed };
 const char* to_string(SimulationMode mode);
 SimulationMode simulation_mode_from_string(const std::string& text);  // throws UsageError
 
-struct GuideSettings {
-  bool enabled = true;
-  double radius_mm = 7.0;
-  double length_mm = 60.0;
-  // The guide's axis passes through axis_point_mm along axis_direction (base toward tip); the tip
-  // apex sits tip_along_axis_mm beyond the point. Defaults: the default phantom's rectal axis.
-  Eigen::Vector3d axis_point_mm{0.0, -23.0, -12.0};
-  Eigen::Vector3d axis_direction{0.0, 0.0, 1.0};
-  double tip_along_axis_mm = 12.0;
-  // "touch": advance from that pose along the travel direction until the nearest lumen point is
-  // initial_gap_mm away (against the anterior wall); "as_given": use the pose as it is.
-  std::string placement = "touch";
-  double initial_gap_mm = 0.0;
-  Eigen::Vector3d travel_direction{0.0, 1.0, 0.0};  // toward the prostate (anterior, +y in RAS)
-  // Ramp distance_mm at speed_mm_s from start_time_s, then held; or a (time_s, displacement_mm)
-  // CSV file (relative paths: to the scenario file's folder).
-  double distance_mm = 5.0;
-  double speed_mm_s = 0.5;
-  double start_time_s = 0.0;
-  std::string trajectory_file;
-  std::string contact_node_set = "rectal_lumen";
-  int surface_subdivision = 2;
-  GuideContactOptions contact;
-  double max_placement_shift_mm = 40.0;
-};
-
 // The needle (needle_actor.hpp), off unless the scenario file has a "needle" section.
 // Start pose: through the guide toward the tissue, along `axis` (default: the guide's travel
 // direction, toward the prostate); the tip starts `inside_guide_mm` inside the guide's surface at
@@ -112,14 +86,5 @@ nlohmann::json to_json(const ScenarioSettings& settings);
 void apply_phantom_geometry(ScenarioSettings& settings, const std::filesystem::path& phantom_json);
 
 contact::GuideTrajectory make_guide_trajectory(const ScenarioSettings& settings);
-
-struct GuidePlacement {
-  contact::GuideGeometry geometry;      // after placement
-  double shift_mm = 0.0;       // advance along the travel direction applied by "touch"
-  std::vector<contact::SurfacePoint> surface;  // all contact surface points of the node set
-};
-// InputError: a guide that starts inside tissue, an empty contact node set, no contact within
-// reach.
-GuidePlacement place_guide(const ScenarioModel& model, const ScenarioSettings& settings);
 
 }  // namespace prostasim::scenario

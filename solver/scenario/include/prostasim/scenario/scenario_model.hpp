@@ -1,8 +1,7 @@
 #pragma once
 // What a scenario runs on: the mesh, its node sets, per-organ materials, fixed (bone) nodes and
-// penalty springs, and the element formulation. Built from a mesh and its node sets (the
-// materials table), from the model file prostasim-materials writes, or as a small box with a
-// lumen for tests and benchmarks.
+// penalty springs, and the element formulation. Read from the model file prostasim-materials
+// writes, or made as a small box with a lumen for tests and benchmarks.
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -32,19 +31,6 @@ struct ScenarioModel {
   const std::vector<int>& node_set(const std::string& name) const;
   std::unique_ptr<fem::ElasticBody> make_body() const;
 };
-
-struct MeshModelOptions {
-  // Isotropic springs on "outer_boundary" nodes (mN/mm per node); 0 = none.
-  double outer_boundary_penalty_mN_per_mm = 0.0;
-};
-
-// organs: canonical table (kind rigid -> fixed); materials by organ name (data/materials.csv).
-// Nodes of rigid organs ("rigid:<organ>" sets, else the rigid tetrahedra's nodes) are fixed.
-// InputError when a soft organ of the mesh has no material.
-ScenarioModel scenario_model_from_mesh(TetMesh mesh, NodeSets node_sets,
-                                       const std::map<std::string, fem::Material>& materials,
-                                       const std::map<int, std::string>& rigid_organs,
-                                       const MeshModelOptions& options, std::string source);
 
 // The model file written by prostasim-materials (model.json, model.hpp's load_model): mesh,
 // node sets, materials, fixed nodes, penalty springs, element, mass and damping.

@@ -11,8 +11,8 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
-#include "prostasim/diagnosis/twin.hpp"
-#include "prostasim/diagnosis/twin_measurements.hpp"
+#include "prostasim/diagnosis/indentation_forward.hpp"
+#include "prostasim/diagnosis/indentation_measurements.hpp"
 
 namespace prostasim::diagnosis {
 
@@ -39,7 +39,7 @@ struct MarkerResidual {
   double chi_square = 0.0;      // sum of squared per-axis residuals over sigma^2
 };
 
-struct ResidualAnalysis {
+struct IndentationResidualAnalysis {
   int observations = 0;
   double chi_square = 0.0;
   double p_value = 1.0;          // chi-square test against the noise (dof = observations)
@@ -66,8 +66,8 @@ struct ResidualAnalysis {
   std::vector<std::string> findings;  // readable sentences
 };
 
-ResidualAnalysis analyse_residuals(const IndentationMeasurements& measured, const IndentationPrediction& predicted,
+IndentationResidualAnalysis analyse_indentation_residuals(const IndentationMeasurements& measured, const IndentationPrediction& predicted,
                                    const InstrumentNoise& noise, const ResidualContext& context);
-nlohmann::json to_json(const ResidualAnalysis& analysis);
+nlohmann::json to_json(const IndentationResidualAnalysis& analysis);
 
 }  // namespace prostasim::diagnosis

@@ -1,21 +1,20 @@
-#include "prostasim/diagnosis/twin_case.hpp"
+#include "prostasim/diagnosis/experiment_case.hpp"
 
 #include <filesystem>
 
 #include <fmt/format.h>
 
 #include "prostasim/pipeline/errors.hpp"
-#include "prostasim/pipeline/stage.hpp"
 
 namespace fs = std::filesystem;
 
 namespace prostasim::diagnosis {
 
-std::unique_ptr<TwinCase> load_twin_case(const TwinCaseOptions& o, double end_time_s,
+std::unique_ptr<IndentationCase> load_indentation_case(const ExperimentCaseOptions& o, double end_time_s,
                                          std::optional<std::vector<contact::MarkerDefinition>> markers_override) {
-  auto c = std::make_unique<TwinCase>();
+  auto c = std::make_unique<IndentationCase>();
   const fs::path scenario_path = o.scenario_file.empty()
-                                     ? fs::path(data_dir()) / "scenarios" / (o.scenario + ".json")
+                                     ? o.bundled_data_dir / "scenarios" / (o.scenario + ".json")
                                      : fs::path(o.scenario_file);
   PROSTASIM_CHECK(!o.scenario_file.empty() || fs::exists(scenario_path), UsageError,
                   fmt::format("unknown scenario \"{}\" (no {})", o.scenario, scenario_path.string()));
@@ -24,7 +23,7 @@ std::unique_ptr<TwinCase> load_twin_case(const TwinCaseOptions& o, double end_ti
   if (o.travel_mm >= 0.0) c->settings.guide.distance_mm = o.travel_mm;
   if (o.hold_s >= 0.0) c->settings.hold_s = o.hold_s;
   else if (c->settings.hold_s <= 0.0 && c->settings.duration_s <= 0.0) c->settings.hold_s = 10.0;
-  const fs::path noise_path = o.noise.empty() ? fs::path(data_dir()) / "instruments.json" : fs::path(o.noise);
+  const fs::path noise_path = o.noise.empty() ? o.bundled_data_dir / "instruments.json" : fs::path(o.noise);
   c->noise = read_instrument_noise(noise_path);
   c->model = scenario::read_scenario_model(o.model);
   if (markers_override) c->markers = *markers_override;
@@ -51,11 +50,11 @@ std::unique_ptr<TwinCase> load_twin_case(const TwinCaseOptions& o, double end_ti
   return c;
 }
 
-std::unique_ptr<InsertionCase> load_insertion_case(const TwinCaseOptions& o,
+std::unique_ptr<InsertionCase> load_insertion_case(const ExperimentCaseOptions& o,
                                                    std::optional<std::vector<contact::MarkerDefinition>> markers_override) {
   auto c = std::make_unique<InsertionCase>();
   c->scenario_file = o.insertion_scenario_file.empty()
-                         ? fs::path(data_dir()) / "scenarios" / (o.insertion_scenario + ".json")
+                         ? o.bundled_data_dir / "scenarios" / (o.insertion_scenario + ".json")
                          : fs::path(o.insertion_scenario_file);
   PROSTASIM_CHECK(!o.insertion_scenario_file.empty() || fs::exists(c->scenario_file), UsageError,
                   fmt::format("unknown insertion scenario \"{}\" (no {})", o.insertion_scenario,
@@ -64,7 +63,7 @@ std::unique_ptr<InsertionCase> load_insertion_case(const TwinCaseOptions& o,
   PROSTASIM_CHECK(c->settings.needle.enabled, InputError,
                   fmt::format("{}: the insertion scenario has no needle section", c->scenario_file.string()));
   if (!o.phantom.empty()) scenario::apply_phantom_geometry(c->settings, o.phantom);
-  const fs::path noise_path = o.noise.empty() ? fs::path(data_dir()) / "instruments.json" : fs::path(o.noise);
+  const fs::path noise_path = o.noise.empty() ? o.bundled_data_dir / "instruments.json" : fs::path(o.noise);
   c->noise = read_instrument_noise(noise_path);
   c->model = scenario::read_scenario_model(o.model);
   if (markers_override) c->markers = *markers_override;

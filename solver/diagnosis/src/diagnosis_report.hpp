@@ -3,23 +3,24 @@
 // (the story a person reads: what disagreed, which effect was named and why, the value with its
 // uncertainty, the runners-up, what the data cannot tell apart or detect, and the gap before and
 // after the correction).
+#include <ostream>
 #include <string>
 
 #include <nlohmann/json.hpp>
 
 #include "prostasim/diagnosis/diagnosis.hpp"
 #include "prostasim/diagnosis/effect_model_file.hpp"
-#include "prostasim/diagnosis/residual_analysis.hpp"
-#include "prostasim/diagnosis/twin_case.hpp"
+#include "prostasim/diagnosis/experiment_case.hpp"
+#include "prostasim/diagnosis/indentation_residuals.hpp"
 
 namespace prostasim::diagnosis {
 
 struct DiagnosisReportInputs {
   const IndentationMeasurements& measured;
-  const TwinCase& twin;
+  const IndentationCase& experiment;
   const DiagnosisResult& result;
-  const ResidualAnalysis& before;
-  const ResidualAnalysis& after;
+  const IndentationResidualAnalysis& before;
+  const IndentationResidualAnalysis& after;
   const IndentationPrediction& predicted_before;
   const IndentationPrediction& predicted_after;
   const CorrectedModelFiles& files;
@@ -34,6 +35,17 @@ const FitResult* find_fit(const DiagnosisRound& round, const std::string& effect
 // "name = value +- se, ..." of one effect's parameters.
 std::string format_values(const EffectSpec& spec, const std::vector<double>& values,
                           const std::vector<double>& standard_errors);
+
+// Part 2 of both stories ("Naming the effect"): per round the residual chi-square, the screening,
+// the fits, the decision and the winner with what cannot be told apart from it, then the
+// candidates too weak to detect. headers: the indentation's sub-headings ("screening ...",
+// "fits ..."); runners_up: list the other fitted candidates after the winner.
+struct NamingRoundsStyle {
+  bool headers = true;
+  bool runners_up = true;
+};
+void append_naming_rounds(std::ostream& story, const DiagnosisResult& result, const std::vector<EffectSpec>& specs,
+                          NamingRoundsStyle style);
 
 nlohmann::json diagnosis_report_json(const DiagnosisReportInputs& inputs);
 std::string diagnosis_story(const DiagnosisReportInputs& inputs);

@@ -7,7 +7,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "prostasim/diagnosis/twin_measurements.hpp"
+#include "prostasim/diagnosis/indentation_measurements.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
 using namespace prostasim;
@@ -63,14 +63,14 @@ void write_file(const fs::path& path, const std::string& text) { std::ofstream(p
 
 }  // namespace
 
-TEST(Twin, NoiseHasTheInstrumentSizeAndTheNoiseFreeDataMatchThePrediction) {
+TEST(IndentationMeasurements, NoiseHasTheInstrumentSizeAndTheNoiseFreeDataMatchThePrediction) {
   IndentationForward forward(box(), settings(), markers(), {0.1, 0.0, {"prostate", "adipose"}});
   const auto p = forward.predict({});
-  const auto clean = synthesize_measurements(p, markers(), noise(), 1, false);
-  const Observations o = make_observations(clean, noise());
-  EXPECT_LT((o.values - predicted_observations(p, clean)).cwiseAbs().maxCoeff(), 1e-12);
-  const auto noisy = synthesize_measurements(p, markers(), noise(), 1, true);
-  const Observations n = make_observations(noisy, noise());
+  const auto clean = synthesize_indentation_measurements(p, markers(), noise(), 1, false);
+  const Observations o = make_indentation_observations(clean, noise());
+  EXPECT_LT((o.values - predicted_indentation_observations(p, clean)).cwiseAbs().maxCoeff(), 1e-12);
+  const auto noisy = synthesize_indentation_measurements(p, markers(), noise(), 1, true);
+  const Observations n = make_indentation_observations(noisy, noise());
   const Eigen::VectorXd z = (n.values - o.values).cwiseQuotient(n.sigma);
   const double rms = std::sqrt(z.squaredNorm() / z.size());
   EXPECT_NEAR(rms, 1.0, 4.0 / std::sqrt(static_cast<double>(z.size())));  // about 4 standard errors
@@ -81,13 +81,13 @@ TEST(Twin, NoiseHasTheInstrumentSizeAndTheNoiseFreeDataMatchThePrediction) {
   EXPECT_EQ(o.group.front(), 1);
   EXPECT_LT(o.group.back(), 0);
   // Different seeds, different noise; same seed, same noise.
-  EXPECT_EQ(synthesize_measurements(p, markers(), noise(), 1).markers[7].displacement_mm,
+  EXPECT_EQ(synthesize_indentation_measurements(p, markers(), noise(), 1).markers[7].displacement_mm,
             noisy.markers[7].displacement_mm);
-  EXPECT_NE(synthesize_measurements(p, markers(), noise(), 2).markers[7].displacement_mm,
+  EXPECT_NE(synthesize_indentation_measurements(p, markers(), noise(), 2).markers[7].displacement_mm,
             noisy.markers[7].displacement_mm);
 }
 
-TEST(Twin, ExchangeFilesRoundTripAndBadFilesAreNamed) {
+TEST(IndentationMeasurements, ExchangeFilesRoundTripAndBadFilesAreNamed) {
   const fs::path dir = scratch("files");
   IndentationMeasurements m;
   m.reference_position_mm = {{1, {1, 2, 3}}, {2, {4, 5, 6}}};
@@ -121,7 +121,7 @@ TEST(Twin, ExchangeFilesRoundTripAndBadFilesAreNamed) {
                "positions and displacements disagree");
 }
 
-TEST(Twin, InstrumentNoiseFileIsReadAndCheckedAndTheBundledOneHasTheStudyValues) {
+TEST(IndentationMeasurements, InstrumentNoiseFileIsReadAndCheckedAndTheBundledOneHasTheStudyValues) {
   const auto bundled = read_instrument_noise(fs::path(PROSTASIM_SOURCE_DIR) / "data" / "instruments.json");
   EXPECT_DOUBLE_EQ(bundled.marker_sigma_mm, 0.08);
   EXPECT_DOUBLE_EQ(bundled.tip_sigma_mm, 0.1);
@@ -132,12 +132,12 @@ TEST(Twin, InstrumentNoiseFileIsReadAndCheckedAndTheBundledOneHasTheStudyValues)
   EXPECT_THROW(read_instrument_noise(dir / "n.json"), InputError);
 }
 
-TEST(Twin, DiagnosisOnTheBoxNamesAHiddenStiffnessBiasAndLeavesNoiseAlone) {
+TEST(IndentationMeasurements, DiagnosisOnTheBoxNamesAHiddenStiffnessBiasAndLeavesNoiseAlone) {
   IndentationForward forward(box(), settings(), markers(), {0.1, 0.0, {"prostate", "adipose"}});
   const auto truth = forward.predict({{"organ_stiffness_bias:adipose", {1.5}}});
-  const auto measured = synthesize_measurements(truth, markers(), noise(), 5);
-  const Observations o = make_observations(measured, noise());
-  const ForwardModel model = [&](const EffectValues& v) { return predicted_observations(forward.predict(v), measured); };
+  const auto measured = synthesize_indentation_measurements(truth, markers(), noise(), 5);
+  const Observations o = make_indentation_observations(measured, noise());
+  const ForwardModel model = [&](const EffectValues& v) { return predicted_indentation_observations(forward.predict(v), measured); };
   // The corotational candidate is left out here: it needs dynamic runs (slow for a unit test).
   std::vector<EffectSpec> candidates;
   for (const auto& s : forward.candidates())
@@ -148,8 +148,8 @@ TEST(Twin, DiagnosisOnTheBoxNamesAHiddenStiffnessBiasAndLeavesNoiseAlone) {
   EXPECT_NEAR(result.final_values.at("organ_stiffness_bias:adipose")[0], 1.5, 0.2 * 0.5);
   EXPECT_GT(result.final_p_value, 0.01);
 
-  const auto null = synthesize_measurements(forward.predict({}), markers(), noise(), 6);
-  const ForwardModel null_model = [&](const EffectValues& v) { return predicted_observations(forward.predict(v), null); };
-  const auto nothing = diagnose(null_model, make_observations(null, noise()), candidates);
+  const auto null = synthesize_indentation_measurements(forward.predict({}), markers(), noise(), 6);
+  const ForwardModel null_model = [&](const EffectValues& v) { return predicted_indentation_observations(forward.predict(v), null); };
+  const auto nothing = diagnose(null_model, make_indentation_observations(null, noise()), candidates);
   EXPECT_TRUE(nothing.added_effects.empty()) << nothing.conclusion;
 }

@@ -7,7 +7,7 @@
 #include <functional>
 #include <random>
 
-#include "prostasim/diagnosis/residual_analysis.hpp"
+#include "prostasim/diagnosis/indentation_residuals.hpp"
 
 using namespace prostasim;
 using namespace prostasim::diagnosis;
@@ -46,12 +46,12 @@ InstrumentNoise noise() {
 
 }  // namespace
 
-TEST(ResidualAnalysis, ConstantOffsetAlongTheTravel) {
+TEST(IndentationResidualAnalysis, ConstantOffsetAlongTheTravel) {
   const auto zero = [](int, double) { return Eigen::Vector3d::Zero(); };
   const auto model = prediction(zero, [](double) { return 0.0; });
   const auto truth = prediction([](int, double) { return Eigen::Vector3d(0, 0.2, 0); }, [](double) { return 0.0; });
-  const auto measured = synthesize_measurements(truth, {{1, {0, 0, 0}}, {2, {1, 0, 0}}, {3, {2, 0, 0}}}, noise(), 1, false);
-  const auto a = analyse_residuals(measured, model, noise(), context());
+  const auto measured = synthesize_indentation_measurements(truth, {{1, {0, 0, 0}}, {2, {1, 0, 0}}, {3, {2, 0, 0}}}, noise(), 1, false);
+  const auto a = analyse_indentation_residuals(measured, model, noise(), context());
   EXPECT_NEAR(a.along_fraction, 1.0, 1e-12);
   EXPECT_NEAR(a.marker_vector_rmse_mm, 0.2, 1e-12);
   EXPECT_NEAR(a.marker_rms_mm, 0.2 / std::sqrt(3.0), 1e-12);
@@ -61,7 +61,7 @@ TEST(ResidualAnalysis, ConstantOffsetAlongTheTravel) {
   EXPECT_NEAR(a.hold_marker_drift_mm, 0.0, 1e-12);
 }
 
-TEST(ResidualAnalysis, QuadraticGrowthTransversalAndForceDriftInTheHold) {
+TEST(IndentationResidualAnalysis, QuadraticGrowthTransversalAndForceDriftInTheHold) {
   const auto model = prediction([](int, double) { return Eigen::Vector3d::Zero(); }, [](double) { return 0.0; });
   // Marker 1 (near the contact) off by 0.02 depth^2 in x, marker 2 by half, marker 3 by a
   // quarter of it; the force residual grows by 10 mN during the hold. With noise, as measured.
@@ -71,8 +71,8 @@ TEST(ResidualAnalysis, QuadraticGrowthTransversalAndForceDriftInTheHold) {
         return Eigen::Vector3d((m == 1 ? 0.04 : m == 2 ? 0.02 : 0.01) * depth * depth, 0, 0);
       },
       [](double t) { return t > 10.0 ? 2.0 * (t - 10.0) : 0.0; });
-  const auto measured = synthesize_measurements(truth, {{1, {0, 0, 0}}, {2, {1, 0, 0}}, {3, {2, 0, 0}}}, noise(), 3, true);
-  const auto a = analyse_residuals(measured, model, noise(), context());
+  const auto measured = synthesize_indentation_measurements(truth, {{1, {0, 0, 0}}, {2, {1, 0, 0}}, {3, {2, 0, 0}}}, noise(), 3, true);
+  const auto a = analyse_indentation_residuals(measured, model, noise(), context());
   EXPECT_LT(a.along_fraction, 0.05);
   ASSERT_TRUE(a.growth_fitted);
   // The fit uses the excess over the noise floor, so it is close to, not exactly, 2.
@@ -81,12 +81,12 @@ TEST(ResidualAnalysis, QuadraticGrowthTransversalAndForceDriftInTheHold) {
   EXPECT_GT(a.proximity_correlation.at("guide_contact"), 0.99);  // the nearer marker is worse
 }
 
-TEST(ResidualAnalysis, PureNoiseIsAtTheNoiseLevel) {
+TEST(IndentationResidualAnalysis, PureNoiseIsAtTheNoiseLevel) {
   const auto model = prediction([](int, double) { return Eigen::Vector3d(0.1, 0.2, 0.3); }, [](double t) { return t; });
   int rejected = 0;
   for (unsigned seed = 1; seed <= 20; ++seed) {
-    const auto measured = synthesize_measurements(model, {{1, {0, 0, 0}}, {2, {1, 0, 0}}, {3, {2, 0, 0}}}, noise(), seed, true);
-    const auto a = analyse_residuals(measured, model, noise(), context());
+    const auto measured = synthesize_indentation_measurements(model, {{1, {0, 0, 0}}, {2, {1, 0, 0}}, {3, {2, 0, 0}}}, noise(), seed, true);
+    const auto a = analyse_indentation_residuals(measured, model, noise(), context());
     rejected += a.p_value < 0.01;
     EXPECT_EQ(a.observations, 31 * 3 * 3 + 31);
   }

@@ -1,4 +1,4 @@
-#include "prostasim/diagnosis/twin_measurements.hpp"
+#include "prostasim/diagnosis/indentation_measurements.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -12,79 +12,14 @@
 #include "prostasim/pipeline/errors.hpp"
 
 namespace prostasim::diagnosis {
-namespace {
-
-// A column that carries the expected quantity in another unit, e.g. "dx_cm" for "dx_mm".
-void refuse_other_units(const CsvTable& table, const std::string& wanted) {
-  if (table.has_column(wanted)) return;
-  const auto underscore = wanted.rfind('_');
-  if (underscore == std::string::npos) return;
-  const std::string stem = wanted.substr(0, underscore);
-  for (const std::string& column : table.columns()) {
-    const bool same_stem = column == stem || (column.rfind(stem + "_", 0) == 0 &&
-                                              column.find('_', stem.size() + 1) == std::string::npos);
-    PROSTASIM_CHECK(!same_stem, InputError,
-                    fmt::format("{}: unit mismatch: column \"{}\" where \"{}\" ({}) is expected; convert "
-                                "the file to the expected unit",
-                                table.source(), column, wanted, wanted.substr(underscore + 1)));
-  }
-}
-
-double positive(const nlohmann::json& j, const std::string& key, const std::string& where) {
-  PROSTASIM_CHECK(j.is_object() && j.contains(key) && j.at(key).is_number(), InputError,
-                  fmt::format("{}: missing number \"{}\"", where, key));
-  const double v = j.at(key).get<double>();
-  PROSTASIM_CHECK(std::isfinite(v) && v > 0.0, InputError, fmt::format("{}: \"{}\" must be positive", where, key));
-  return v;
-}
-
-std::vector<double> sample_times(double end_s, double interval_s) {
-  std::vector<double> times;
-  const int n = static_cast<int>(std::floor(end_s / interval_s + 1e-9));
-  for (int k = 0; k <= n; ++k) times.push_back(k * interval_s);
-  return times;
-}
-
-void require(const CsvTable& table, const std::vector<std::string>& columns) {
-  for (const auto& c : columns) refuse_other_units(table, c);
-  table.require_columns(columns);
-}
-
-}  // namespace
-
-void require_unit_columns(const CsvTable& table, const std::vector<std::string>& columns) { require(table, columns); }
-
-InstrumentNoise read_instrument_noise(const std::filesystem::path& path) {
-  const nlohmann::json j = read_json_file(path);
-  const std::string where = path.string();
-  InstrumentNoise noise;
-  noise.source = where;
-  PROSTASIM_CHECK(j.is_object(), InputError, where + ": expected a JSON object");
-  for (const char* key : {"camera_marker_tracking", "ultrasound_tip_tracking", "load_cell"})
-    PROSTASIM_CHECK(j.contains(key), InputError, fmt::format("{}: missing instrument \"{}\"", where, key));
-  noise.marker_sigma_mm = positive(j["camera_marker_tracking"], "sigma_mm_per_axis", where + " camera_marker_tracking");
-  noise.marker_interval_s = positive(j["camera_marker_tracking"], "sample_interval_s", where + " camera_marker_tracking");
-  noise.tip_sigma_mm = positive(j["ultrasound_tip_tracking"], "sigma_mm_per_axis", where + " ultrasound_tip_tracking");
-  noise.tip_interval_s = positive(j["ultrasound_tip_tracking"], "sample_interval_s", where + " ultrasound_tip_tracking");
-  noise.force_sigma_mN = positive(j["load_cell"], "sigma_mN", where + " load_cell");
-  noise.force_interval_s = positive(j["load_cell"], "sample_interval_s", where + " load_cell");
-  return noise;
-}
-
-nlohmann::json to_json(const InstrumentNoise& n) {
-  return {{"marker_sigma_mm_per_axis", n.marker_sigma_mm}, {"tip_sigma_mm_per_axis", n.tip_sigma_mm},
-          {"force_sigma_mN", n.force_sigma_mN},          {"marker_interval_s", n.marker_interval_s},
-          {"force_interval_s", n.force_interval_s},      {"tip_interval_s", n.tip_interval_s},
-          {"source", n.source}};
-}
 
 IndentationMeasurements IndentationMeasurements::read(const std::filesystem::path& markers_csv,
                                                       const std::optional<std::filesystem::path>& force_csv) {
   IndentationMeasurements m;
   const CsvTable table = CsvTable::read(markers_csv);
-  require(table, {"time_s", "marker", "dx_mm", "dy_mm", "dz_mm"});
+  require_unit_columns(table, {"time_s", "marker", "dx_mm", "dy_mm", "dz_mm"});
   const bool positions = table.has_column("x_mm") || table.has_column("y_mm") || table.has_column("z_mm");
-  if (positions) require(table, {"x_mm", "y_mm", "z_mm"});
+  if (positions) require_unit_columns(table, {"x_mm", "y_mm", "z_mm"});
   std::map<int, double> last_time;
   for (std::size_t r = 0; r < table.row_count(); ++r) {
     MarkerMeasurement s;
@@ -114,7 +49,7 @@ IndentationMeasurements IndentationMeasurements::read(const std::filesystem::pat
   PROSTASIM_CHECK(!m.markers.empty(), InputError, fmt::format("{}: no marker samples", markers_csv.string()));
   if (force_csv) {
     const CsvTable force = CsvTable::read(*force_csv);
-    require(force, {"time_s", "contact_force_mN"});
+    require_unit_columns(force, {"time_s", "contact_force_mN"});
     for (std::size_t r = 0; r < force.row_count(); ++r) {
       ForceMeasurement f{force.number(r, "time_s"), force.number(r, "contact_force_mN")};
       PROSTASIM_CHECK(m.force.empty() || f.time_s > m.force.back().time_s, InputError,
@@ -170,7 +105,24 @@ double IndentationMeasurements::last_time_s() const {
   return t;
 }
 
-IndentationMeasurements synthesize_measurements(const IndentationPrediction& prediction,
+void append_marker_samples(std::vector<MarkerMeasurement>& samples,
+                           const std::vector<contact::MarkerDefinition>& markers, double end_s,
+                           const InstrumentNoise& noise,
+                           const std::function<Eigen::Vector3d(int marker_id, double time_s)>& displacement_mm,
+                           std::mt19937& random, std::normal_distribution<double>& unit, bool add_noise) {
+  for (double t : instrument_sample_times(end_s, noise.marker_interval_s))
+    for (const auto& d : markers) {
+      MarkerMeasurement s;
+      s.marker = d.id;
+      s.time_s = t;
+      s.displacement_mm = displacement_mm(d.id, t);
+      if (add_noise)
+        for (int a = 0; a < 3; ++a) s.displacement_mm[a] += noise.marker_sigma_mm * unit(random);
+      samples.push_back(s);
+    }
+}
+
+IndentationMeasurements synthesize_indentation_measurements(const IndentationPrediction& prediction,
                                                 const std::vector<contact::MarkerDefinition>& markers,
                                                 const InstrumentNoise& noise, unsigned seed, bool add_noise) {
   IndentationMeasurements m;
@@ -178,17 +130,10 @@ IndentationMeasurements synthesize_measurements(const IndentationPrediction& pre
   std::normal_distribution<double> unit(0.0, 1.0);
   const double end = prediction.time_s.back();
   for (const auto& d : markers) m.reference_position_mm[d.id] = d.position_mm;
-  for (double t : sample_times(end, noise.marker_interval_s))
-    for (const auto& d : markers) {
-      MarkerMeasurement s;
-      s.marker = d.id;
-      s.time_s = t;
-      s.displacement_mm = prediction.displacement_at(prediction.marker_index(d.id), t);
-      if (add_noise)
-        for (int a = 0; a < 3; ++a) s.displacement_mm[a] += noise.marker_sigma_mm * unit(random);
-      m.markers.push_back(s);
-    }
-  for (double t : sample_times(end, noise.force_interval_s)) {
+  append_marker_samples(m.markers, markers, end, noise, [&](int id, double t) {
+    return prediction.displacement_at(prediction.marker_index(id), t);
+  }, random, unit, add_noise);
+  for (double t : instrument_sample_times(end, noise.force_interval_s)) {
     ForceMeasurement f{t, prediction.force_at(t)};
     if (add_noise) f.force_mN += noise.force_sigma_mN * unit(random);
     m.force.push_back(f);
@@ -196,7 +141,7 @@ IndentationMeasurements synthesize_measurements(const IndentationPrediction& pre
   return m;
 }
 
-Observations make_observations(const IndentationMeasurements& measured, const InstrumentNoise& noise) {
+Observations make_indentation_observations(const IndentationMeasurements& measured, const InstrumentNoise& noise) {
   Observations o;
   const std::size_t rows = 3 * measured.markers.size() + measured.force.size();
   o.values.resize(static_cast<Eigen::Index>(rows));
@@ -221,7 +166,7 @@ Observations make_observations(const IndentationMeasurements& measured, const In
   return o;
 }
 
-Eigen::VectorXd predicted_observations(const IndentationPrediction& p, const IndentationMeasurements& measured) {
+Eigen::VectorXd predicted_indentation_observations(const IndentationPrediction& p, const IndentationMeasurements& measured) {
   Eigen::VectorXd v(static_cast<Eigen::Index>(3 * measured.markers.size() + measured.force.size()));
   Eigen::Index r = 0;
   std::map<int, std::size_t> index;
@@ -235,11 +180,11 @@ Eigen::VectorXd predicted_observations(const IndentationPrediction& p, const Ind
   return v;
 }
 
-EffectSignal effect_signal(const IndentationPrediction& with_effect, const IndentationPrediction& without,
+IndentationSignal indentation_signal(const IndentationPrediction& with_effect, const IndentationPrediction& without,
                            const IndentationMeasurements& sampling, const InstrumentNoise& noise) {
-  EffectSignal s;
-  const Eigen::VectorXd a = predicted_observations(with_effect, sampling);
-  const Eigen::VectorXd b = predicted_observations(without, sampling);
+  IndentationSignal s;
+  const Eigen::VectorXd a = predicted_indentation_observations(with_effect, sampling);
+  const Eigen::VectorXd b = predicted_indentation_observations(without, sampling);
   const Eigen::Index marker_rows = static_cast<Eigen::Index>(3 * sampling.markers.size());
   const Eigen::VectorXd dm = (a - b).head(marker_rows);
   const Eigen::VectorXd df = (a - b).tail(a.size() - marker_rows);
@@ -263,7 +208,7 @@ EffectSignal effect_signal(const IndentationPrediction& with_effect, const Inden
   return s;
 }
 
-nlohmann::json to_json(const EffectSignal& s) {
+nlohmann::json to_json(const IndentationSignal& s) {
   return {{"marker_rms_mm", s.marker_rms_mm},   {"marker_max_mm", s.marker_max_mm},
           {"marker_snr", s.marker_snr},         {"force_rms_mN", s.force_rms_mN},
           {"force_snr", s.force_snr},           {"noncentrality", s.noncentrality},

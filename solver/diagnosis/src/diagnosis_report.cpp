@@ -1,4 +1,4 @@
-#include "prostasim/diagnosis/twin_report.hpp"
+#include "diagnosis_report.hpp"
 
 #include <cmath>
 #include <sstream>
@@ -56,9 +56,9 @@ nlohmann::json diagnosis_report_json(const DiagnosisReportInputs& in) {
         for (const auto& name : in.result.added_effects) added[name] = in.result.final_values.at(name);
         return added;
       }(),
-      in.twin.forward->candidates());
+      in.experiment.forward->candidates());
   nlohmann::json candidates = nlohmann::json::array();
-  for (const auto& s : in.twin.forward->candidates()) {
+  for (const auto& s : in.experiment.forward->candidates()) {
     nlohmann::json parameters = nlohmann::json::array();
     for (const auto& p : s.parameters)
       parameters.push_back({{"name", p.name}, {"null", p.null_value}, {"lower", p.lower}, {"upper", p.upper},
@@ -86,7 +86,7 @@ nlohmann::json diagnosis_report_json(const DiagnosisReportInputs& in) {
                        {"rms_error_after_mm", rms_after}});
   }
   j["markers"] = markers;
-  const double sigma = in.twin.noise.marker_sigma_mm;
+  const double sigma = in.experiment.noise.marker_sigma_mm;
   j["rmse"] = {{"before_mm", in.before.marker_vector_rmse_mm},
                {"after_mm", in.after.marker_vector_rmse_mm},
                {"noise_rms_mm", std::sqrt(3.0) * sigma},
@@ -94,7 +94,7 @@ nlohmann::json diagnosis_report_json(const DiagnosisReportInputs& in) {
                {"after_over_noise", in.after.marker_rms_mm / sigma},
                {"force_before_mN", in.before.force_rms_mN},
                {"force_after_mN", in.after.force_rms_mN},
-               {"force_noise_mN", in.twin.noise.force_sigma_mN}};
+               {"force_noise_mN", in.experiment.noise.force_sigma_mN}};
   j["corrected_model"] = {{"model", in.files.model.string()}, {"mesh", in.files.mesh.string()},
                           {"notes", in.files.notes}};
   // Series for the figures.
@@ -107,50 +107,39 @@ nlohmann::json diagnosis_report_json(const DiagnosisReportInputs& in) {
   return j;
 }
 
-std::string diagnosis_story(const DiagnosisReportInputs& in) {
-  std::ostringstream s;
-  const auto& specs = in.twin.forward->candidates();
-  const double sigma = in.twin.noise.marker_sigma_mm;
-  s << "ProstaSim diagnosis\n===================\n\n";
-  s << fmt::format("Measured: {} marker samples of {} markers, {} force samples (noise {:.3g} mm per axis, {:.3g} mN).\n\n",
-                   in.measured.markers.size(), in.measured.marker_ids().size(), in.measured.force.size(), sigma,
-                   in.twin.noise.force_sigma_mN);
-  s << "1. Where the model and the measurement disagree\n";
-  for (const auto& line : in.before.findings) s << "   - " << line << "\n";
-  s << "\n2. Naming the effect\n";
+void append_naming_rounds(std::ostream& s, const DiagnosisResult& result, const std::vector<EffectSpec>& specs,
+                          NamingRoundsStyle style) {
   int round_number = 0;
-  for (const auto& round : in.result.rounds) {
+  for (const auto& round : result.rounds) {
     ++round_number;
     s << fmt::format("   Round {}: residual chi-square {:.1f} on {} dof (p = {:.3g}).\n", round_number, round.chi_square,
                      round.degrees_of_freedom, round.p_value);
-    if (!round.screening.empty()) {
+    if (style.headers && !round.screening.empty())
       s << "     screening (share of the residual each candidate's sensitivity explains):\n";
-      for (const auto& c : round.screening) {
-        if (!c.unavailable.empty()) {
-          s << fmt::format("       {:<34} unavailable ({})\n", c.effect, c.unavailable);
-          continue;
-        }
-        s << fmt::format("       {:<34} {:6.1f}%  (score {:.1f}, p = {:.2g})\n", c.effect, 100.0 * c.explained_fraction,
-                         c.score_statistic, c.p_value);
+    for (const auto& c : round.screening) {
+      if (!c.unavailable.empty()) {
+        s << fmt::format("       {:<34} unavailable ({})\n", c.effect, c.unavailable);
+        continue;
       }
+      s << fmt::format("       {:<34} {:6.1f}%  (score {:.1f}, p = {:.2g})\n", c.effect, 100.0 * c.explained_fraction,
+                       c.score_statistic, c.p_value);
     }
-    if (!round.fits.empty()) {
-      s << "     fits (held-out prediction error in sigma; AIC):\n";
-      for (const auto& f : round.fits)
-        s << fmt::format("       {:<34} {}  held-out {:.3f}, AIC {:.1f}, chi-square drop {:.1f}\n", f.effect,
-                         format_values(find_effect(specs, f.effect), f.effect_values, f.standard_errors), f.held_out_rms,
-                         f.aic, f.chi_square_drop);
-    }
+    if (style.headers && !round.fits.empty()) s << "     fits (held-out prediction error in sigma; AIC):\n";
+    for (const auto& f : round.fits)
+      s << fmt::format(fmt::runtime(style.headers
+                                        ? "       {:<34} {}  held-out {:.3f}, AIC {:.1f}, chi-square drop {:.1f}\n"
+                                        : "       fit {:<30} {}  held-out {:.3f}, AIC {:.1f}, chi-square drop {:.1f}\n"),
+                       f.effect, format_values(find_effect(specs, f.effect), f.effect_values, f.standard_errors),
+                       f.held_out_rms, f.aic, f.chi_square_drop);
     s << "     decision: " << round.decision << "\n";
     if (!round.winner.empty()) {
-      const FitResult* w = find_fit(round, round.winner);
-      if (w)
+      if (const FitResult* w = find_fit(round, round.winner))
         s << fmt::format("     named: {} with {}\n", round.winner,
                          format_values(find_effect(specs, round.winner), w->effect_values, w->standard_errors));
       std::string runners;
       for (const auto& f : round.fits)
         if (f.effect != round.winner) runners += (runners.empty() ? "" : ", ") + f.effect;
-      if (!runners.empty()) s << "     runners-up: " << runners << "\n";
+      if (style.runners_up && !runners.empty()) s << "     runners-up: " << runners << "\n";
       if (!round.indistinguishable.empty()) {
         std::string names;
         for (const auto& n : round.indistinguishable) names += (names.empty() ? "" : ", ") + n;
@@ -158,12 +147,25 @@ std::string diagnosis_story(const DiagnosisReportInputs& in) {
       }
     }
   }
-  const auto undetectable = undetectable_candidates(in.result);
+  const auto undetectable = undetectable_candidates(result);
   if (!undetectable.empty()) {
     s << "   Not detectable in these data at their typical magnitude (so never named, even if present):\n";
-    for (const auto& [name, p] : undetectable)
-      s << fmt::format("     {:<34} detection probability {:.2f}\n", name, p);
+    for (const auto& [name, p] : undetectable) s << fmt::format("     {:<34} detection probability {:.2f}\n", name, p);
   }
+}
+
+std::string diagnosis_story(const DiagnosisReportInputs& in) {
+  std::ostringstream s;
+  const auto& specs = in.experiment.forward->candidates();
+  const double sigma = in.experiment.noise.marker_sigma_mm;
+  s << "ProstaSim diagnosis\n===================\n\n";
+  s << fmt::format("Measured: {} marker samples of {} markers, {} force samples (noise {:.3g} mm per axis, {:.3g} mN).\n\n",
+                   in.measured.markers.size(), in.measured.marker_ids().size(), in.measured.force.size(), sigma,
+                   in.experiment.noise.force_sigma_mN);
+  s << "1. Where the model and the measurement disagree\n";
+  for (const auto& line : in.before.findings) s << "   - " << line << "\n";
+  s << "\n2. Naming the effect\n";
+  append_naming_rounds(s, in.result, specs, {true, true});
   s << "\n3. Conclusion: " << in.result.conclusion << "\n";
   if (in.result.added_effects.empty()) s << "   No effect is added: the model file is written unchanged in content.\n";
   s << "\n4. The corrected model and the gap before and after\n";
@@ -174,7 +176,7 @@ std::string diagnosis_story(const DiagnosisReportInputs& in) {
                    in.before.marker_vector_rmse_mm, in.after.marker_vector_rmse_mm, std::sqrt(3.0) * sigma,
                    in.after.marker_rms_mm / sigma);
   s << fmt::format("   force RMS error: {:.1f} mN before, {:.1f} mN after; noise {:.1f} mN\n", in.before.force_rms_mN,
-                   in.after.force_rms_mN, in.twin.noise.force_sigma_mN);
+                   in.after.force_rms_mN, in.experiment.noise.force_sigma_mN);
   s << "   per marker (error at the last sample, mm): marker  before  after\n";
   const auto before = final_marker_errors(in.measured, in.predicted_before);
   const auto after = final_marker_errors(in.measured, in.predicted_after);

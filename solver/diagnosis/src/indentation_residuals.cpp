@@ -1,4 +1,4 @@
-#include "prostasim/diagnosis/residual_analysis.hpp"
+#include "prostasim/diagnosis/indentation_residuals.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -42,7 +42,7 @@ ResidualContext make_residual_context(const IndentationForward& forward) {
   c.travel_direction = settings.guide.travel_direction.normalized();
   c.push_end_s = scenario::make_guide_trajectory(settings).end_time_s();
   std::vector<Eigen::Vector3d> contact;
-  const scenario::GuidePlacement placement = scenario::place_guide(model, settings);
+  const scenario::GuidePlacement placement = scenario::place_guide(model, settings.guide);
   int which = -1;
   scenario::nearest_point_distance_mm(placement.geometry, Eigen::Vector3d::Zero(), placement.surface, &which);
   if (which >= 0) contact.push_back(placement.surface[static_cast<std::size_t>(which)].position_mm);
@@ -73,9 +73,9 @@ ResidualContext make_residual_context(const IndentationForward& forward) {
   return c;
 }
 
-ResidualAnalysis analyse_residuals(const IndentationMeasurements& measured, const IndentationPrediction& predicted,
+IndentationResidualAnalysis analyse_indentation_residuals(const IndentationMeasurements& measured, const IndentationPrediction& predicted,
                                    const InstrumentNoise& noise, const ResidualContext& context) {
-  ResidualAnalysis a;
+  IndentationResidualAnalysis a;
   a.noise_rms_mm = noise.marker_sigma_mm;
   const Eigen::Vector3d travel = context.travel_direction.normalized();
   std::map<int, MarkerResidual> per_marker;
@@ -223,7 +223,7 @@ ResidualAnalysis analyse_residuals(const IndentationMeasurements& measured, cons
   return a;
 }
 
-nlohmann::json to_json(const ResidualAnalysis& a) {
+nlohmann::json to_json(const IndentationResidualAnalysis& a) {
   nlohmann::json markers = nlohmann::json::array();
   for (const auto& m : a.markers)
     markers.push_back({{"marker", m.marker},

@@ -1,18 +1,16 @@
 #pragma once
-// Residual analysis and report of the insertion diagnosis (prostasim-diagnose --measured-tip):
+// Residual analysis of the insertion (beside indentation_residuals.hpp for the indentation):
 // where the measured tip leaves the simulated one (along the needle, toward the bevel side,
 // transversal), how the gap grows with depth (an offset, an angle, a curvature), the markers'
-// drag along the needle, the chi-square against the ultrasound noise, and the story a person
-// reads: the effect named, its value and uncertainty, runners-up, what cannot be told apart,
-// and the tip RMSE per depth before and after the correction.
+// drag along the needle, and the chi-square against the ultrasound noise.
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
-#include "prostasim/diagnosis/diagnosis.hpp"
 #include "prostasim/diagnosis/insertion_measurements.hpp"
+#include "prostasim/diagnosis/instrument_noise.hpp"
 
 namespace prostasim::diagnosis {
 
@@ -40,16 +38,5 @@ InsertionResidualAnalysis analyse_insertion_residuals(const InsertionMeasurement
                                                       const InstrumentNoise& noise, const Eigen::Vector3d& axis,
                                                       const Eigen::Vector3d& bevel_side);
 nlohmann::json to_json(const InsertionResidualAnalysis& analysis);
-
-struct InsertionReportInputs {
-  const InsertionMeasurements& measured;
-  const DiagnosisResult& result;
-  const std::vector<EffectSpec>& candidates;
-  const InsertionResidualAnalysis& before;
-  const InsertionResidualAnalysis& after;
-  std::vector<std::string> written;  // files written (corrected model/scenario), for the story
-};
-nlohmann::json insertion_report_json(const InsertionReportInputs& inputs);
-std::string insertion_story(const InsertionReportInputs& inputs);
 
 }  // namespace prostasim::diagnosis

@@ -12,7 +12,7 @@
 #include "prostasim/contact/contact_surface.hpp"
 #include "prostasim/diagnosis/effect_library.hpp"
 #include "prostasim/diagnosis/effect_relaxation.hpp"
-#include "prostasim/diagnosis/twin.hpp"
+#include "prostasim/diagnosis/indentation_forward.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
 using namespace prostasim;
@@ -59,7 +59,7 @@ double max_difference(const IndentationPrediction& a, const IndentationPredictio
 
 }  // namespace
 
-TEST(Effects, SpecsCoverEveryCandidateWithNullInsideRange) {
+TEST(EffectLibrary, SpecsCoverEveryCandidateWithNullInsideRange) {
   const auto specs = indentation_effect_specs(small_box(), box_pair());
   std::vector<std::string> names;
   for (const auto& s : specs) {
@@ -78,7 +78,7 @@ TEST(Effects, SpecsCoverEveryCandidateWithNullInsideRange) {
   for (const auto& s : none) EXPECT_NE(s.name, "interface_sliding");
 }
 
-TEST(Effects, ParsesEffectTextAndJsonAndRefusesBadValues) {
+TEST(EffectLibrary, ParsesEffectTextAndJsonAndRefusesBadValues) {
   const auto specs = indentation_effect_specs(small_box(), box_pair());
   const auto v = parse_effect_values("boundary_penalty=0.5; viscoelastic_relaxation=4,0.3", specs);
   ASSERT_EQ(v.size(), 2u);
@@ -95,7 +95,7 @@ TEST(Effects, ParsesEffectTextAndJsonAndRefusesBadValues) {
   EXPECT_EQ(effect_values_from_json(effect_values_to_json(v, specs), specs, "test"), v);
 }
 
-TEST(Effects, TangentialSpringsResistNoNormalMotion) {
+TEST(EffectLibrary, TangentialSpringsResistNoNormalMotion) {
   const ScenarioModel& model = small_box();
   const double k = 0.7;
   const auto springs = tangential_boundary_springs(model, k);
@@ -118,7 +118,7 @@ TEST(Effects, TangentialSpringsResistNoNormalMotion) {
   EXPECT_TRUE(tangential_boundary_springs(model, 0.0).empty());
 }
 
-TEST(Effects, NullValuesReproduceTheBaselineExactly) {
+TEST(EffectLibrary, NullValuesReproduceTheBaselineExactly) {
   IndentationForward forward(small_box(), box_settings(), box_markers(), {0.1, 0.0, box_pair()});
   const auto baseline = forward.predict({});
   EffectValues nulls;
@@ -137,7 +137,7 @@ TEST(Effects, NullValuesReproduceTheBaselineExactly) {
   EXPECT_GT(baseline.displacement_mm.back()[0].norm(), 0.1);
 }
 
-TEST(Effects, UniformStiffnessFactorScalesOnlyTheForce) {
+TEST(EffectLibrary, UniformStiffnessFactorScalesOnlyTheForce) {
   // Displacement-controlled frictionless contact on a linear body: multiplying every modulus by c
   // leaves the displacements unchanged and multiplies the contact force by c.
   IndentationForward forward(small_box(), box_settings(), box_markers(), {0.1, 0.0, box_pair()});
@@ -151,7 +151,7 @@ TEST(Effects, UniformStiffnessFactorScalesOnlyTheForce) {
   EXPECT_GT(max_difference(baseline, prostate), 1e-3);
 }
 
-TEST(Effects, BoundaryPenaltyReducesTransversalMotionAndStiffensTheForce) {
+TEST(EffectLibrary, BoundaryPenaltyReducesTransversalMotionAndStiffensTheForce) {
   IndentationForward forward(small_box(), box_settings(), box_markers(), {0.1, 0.0, box_pair()});
   const auto baseline = forward.predict({});
   const auto penalised = forward.predict({{"boundary_penalty", {2.0}}});
@@ -159,7 +159,7 @@ TEST(Effects, BoundaryPenaltyReducesTransversalMotionAndStiffensTheForce) {
   EXPECT_GT(max_difference(baseline, penalised), 1e-3);
 }
 
-TEST(Effects, InterfaceLayerRelabelsTheTetrahedraTouchingTheInterface) {
+TEST(EffectLibrary, InterfaceLayerRelabelsTheTetrahedraTouchingTheInterface) {
   const ScenarioModel& model = small_box();
   const auto specs = indentation_effect_specs(model, box_pair());
   const auto tets = interface_tetrahedra(model.mesh, 2, 1);
@@ -179,7 +179,7 @@ TEST(Effects, InterfaceLayerRelabelsTheTetrahedraTouchingTheInterface) {
   EXPECT_GT(max_difference(forward.predict({}), forward.predict({{"interface_sliding", {0.1}}})), 1e-3);
 }
 
-TEST(Effects, RelaxationMatchesTheClosedFormOfARampAndHold) {
+TEST(EffectLibrary, RelaxationMatchesTheClosedFormOfARampAndHold) {
   // F_el = c t up to T, then held: F(t > T) = c [(1 - g) T + g tau (exp(-(t - T)/tau) - exp(-t/tau))].
   const double c = 3.0, T = 4.0, tau = 1.7, g = 0.35;
   std::vector<double> t, f;
@@ -197,7 +197,7 @@ TEST(Effects, RelaxationMatchesTheClosedFormOfARampAndHold) {
   EXPECT_EQ(relax_force(t, f, tau, 0.0), f);                    // no relaxation, no change
 }
 
-TEST(Effects, RelaxationChangesOnlyTheForce) {
+TEST(EffectLibrary, RelaxationChangesOnlyTheForce) {
   IndentationForward forward(small_box(), box_settings(), box_markers(), {0.1, 0.0, box_pair()});
   const auto baseline = forward.predict({});
   const auto relaxed = forward.predict({{"viscoelastic_relaxation", {0.5, 0.3}}});

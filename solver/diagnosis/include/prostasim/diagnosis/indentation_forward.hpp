@@ -1,0 +1,81 @@
+#pragma once
+// The indentation scenario as a forward model of effect values: the elastic run of the model
+// with the structural effects switched on (effect_library.hpp), then the prediction-level
+// effects (corotational blend, force relaxation). prostasim-twin uses it to make synthetic
+// measurements with hidden effects; prostasim-diagnose uses the same object as its forward model.
+//
+// Speed: linear runs use the condensed quasi-static mode with responses on demand (the contact
+// is frictionless and rate independent, so a coarse forward time step is faithful); corotational
+// runs use implicit Euler with the same coarse step, whose inertia term M/dt^2 is negligible next
+// to K (quasi-static as well). Elastic runs are cached by their structural effects, so fitting a
+// relaxation or a blend costs no new simulation.
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "prostasim/contact/marker_embedding.hpp"
+#include "prostasim/diagnosis/effect_library.hpp"
+#include "prostasim/scenario/scenario_config.hpp"
+#include "prostasim/scenario/scenario_model.hpp"
+
+namespace prostasim::diagnosis {
+
+// Simulated (or predicted) histories at the forward model's sample times.
+struct IndentationPrediction {
+  std::vector<double> time_s;
+  std::vector<int> marker_ids;
+  std::vector<std::vector<Eigen::Vector3d>> displacement_mm;  // [time][marker]
+  std::vector<double> guide_depth_mm;                         // [time]
+  std::vector<double> force_mN;  // guide contact force along the travel (on the tissue), [time]
+
+  // Linear interpolation in time (held beyond the ends). marker: index into marker_ids.
+  Eigen::Vector3d displacement_at(std::size_t marker, double time_s) const;
+  double force_at(double time_s) const;
+  double depth_at(double time_s) const;
+  std::size_t marker_index(int marker_id) const;  // InputError when absent
+};
+
+struct IndentationForwardOptions {
+  double time_step_s = 0.1;  // forward (quasi-static) time step
+  double end_time_s = 0.0;   // <= 0: the scenario's duration (trajectory end + hold)
+  InterfacePair interface_pair;
+};
+
+class IndentationForward {
+ public:
+  // The scenario's guide, contact and Gauss-Seidel settings are used; its mode and time step
+  // are replaced by the forward ones. InputError on bad markers or guide placement.
+  IndentationForward(const scenario::ScenarioModel& model, const scenario::ScenarioSettings& settings,
+                     std::vector<contact::MarkerDefinition> markers, IndentationForwardOptions options = {});
+
+  const std::vector<EffectSpec>& candidates() const { return specs_; }
+  const scenario::ScenarioModel& model() const { return *model_; }
+  const scenario::ScenarioSettings& settings() const { return settings_; }
+  const std::vector<contact::MarkerDefinition>& markers() const { return markers_; }
+  const IndentationForwardOptions& options() const { return options_; }
+
+  IndentationPrediction predict(const EffectValues& values);
+
+  int elastic_runs() const { return runs_; }
+  double elastic_seconds() const { return seconds_; }
+  // Gauss-Seidel steps above tolerance over all runs (should stay 0).
+  int unconverged_steps() const { return unconverged_; }
+
+ private:
+  const IndentationPrediction& elastic_run(const EffectValues& values, bool corotational);
+
+  const scenario::ScenarioModel* model_;
+  scenario::ScenarioSettings settings_;
+  std::vector<contact::MarkerDefinition> markers_;
+  IndentationForwardOptions options_;
+  std::vector<EffectSpec> specs_;
+  std::map<std::string, IndentationPrediction> cache_;
+  int runs_ = 0;
+  double seconds_ = 0.0;
+  int unconverged_ = 0;
+};
+
+}  // namespace prostasim::diagnosis

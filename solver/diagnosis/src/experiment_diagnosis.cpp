@@ -1,0 +1,251 @@
+#include "prostasim/diagnosis/experiment_diagnosis.hpp"
+
+#include <algorithm>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+
+#include <fmt/format.h>
+
+#include "diagnosis_report.hpp"
+#include "insertion_report.hpp"
+#include "prostasim/diagnosis/effect_model_file.hpp"
+#include "prostasim/diagnosis/indentation_residuals.hpp"
+#include "prostasim/diagnosis/insertion_measurements.hpp"
+#include "prostasim/diagnosis/insertion_residuals.hpp"
+#include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/stage.hpp"
+
+namespace fs = std::filesystem;
+
+namespace prostasim::diagnosis {
+namespace {
+
+// The measured markers' definitions: from --markers (only those measured; unknown ids named) or
+// from the positions in the measured file.
+std::vector<contact::MarkerDefinition> measured_marker_definitions(const IndentationMeasurements& measured,
+                                                          const std::string& markers_file,
+                                                          const std::string& measured_file) {
+  if (markers_file.empty()) return measured.marker_definitions();
+  std::vector<contact::MarkerDefinition> defined = contact::read_marker_definitions(markers_file);
+  std::vector<contact::MarkerDefinition> used;
+  std::string missing;
+  for (int id : measured.marker_ids()) {
+    const auto it = std::find_if(defined.begin(), defined.end(), [&](const auto& d) { return d.id == id; });
+    if (it == defined.end()) missing += (missing.empty() ? "" : ", ") + std::to_string(id);
+    else used.push_back(*it);
+  }
+  PROSTASIM_CHECK(missing.empty(), InputError,
+                  fmt::format("{}: measured markers {} are not among the model's markers ({})", measured_file, missing,
+                              markers_file));
+  return used;
+}
+
+}  // namespace
+
+void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
+  Stopwatch wall;
+  const ExperimentCaseOptions& c = in.case_options;
+  const fs::path out(in.out_dir);
+
+  // 2. Measured data, model, scenario (everything is checked before anything is written).
+  print_step("diagnose", 2, "Read the measured tip (and markers), the model and the insertion scenario");
+  const InsertionMeasurements measured = InsertionMeasurements::read(
+      in.measured_tip, in.measured_markers.empty() ? std::nullopt : std::optional<fs::path>(in.measured_markers),
+      in.measured_force.empty() ? std::nullopt : std::optional<fs::path>(in.measured_force));
+  std::vector<contact::MarkerDefinition> markers;
+  if (measured.has_markers())
+    markers = measured_marker_definitions(measured.markers, c.markers, in.measured_markers);
+  const auto insertion_case = load_insertion_case(c, markers);
+  InsertionCase& ins = *insertion_case;
+  const InsertionPrediction before = ins.forward->predict({});
+  check_insertion_measurements(measured, before);
+  const Observations observations = make_insertion_observations(measured, ins.noise);
+  print_effective_options("diagnose", {{"experiment", "insertion"},
+                                       {"case", ins.provenance},
+                                       {"measured_tip", in.measured_tip},
+                                       {"measured_insertion_markers", in.measured_markers},
+                                       {"measured_insertion_force", in.measured_force},
+                                       {"out_dir", in.out_dir},
+                                       {"significance", in.options.significance},
+                                       {"max_rounds", in.options.max_rounds},
+                                       {"fits_per_round", in.options.fits_per_round},
+                                       {"held_out", "fit_prefix_predict_rest"},
+                                       {"prefix_fraction", in.options.prefix_fraction},
+                                       {"figures", in.figures}});
+  std::cout << fmt::format("{} tip samples, {} marker samples, {} force samples; {} candidate effects\n",
+                           measured.tip.size(), measured.markers.markers.size(), measured.force.size(),
+                           ins.forward->candidates().size());
+
+  // 3. Residual analysis of the model as it is.
+  print_step("diagnose", 3, "Residual analysis: where and how the simulated and the measured tip disagree");
+  const Eigen::Vector3d axis = ins.settings.needle.axis.value_or(ins.settings.guide.travel_direction).normalized();
+  const InsertionResidualAnalysis residual_before =
+      analyse_insertion_residuals(measured, before, ins.noise, axis, ins.settings.needle.bevel_side);
+  for (const auto& line : residual_before.findings) std::cout << "  " << line << "\n";
+
+  // 4. Screen, fit, choose; fit the first part of the insertion and predict the rest.
+  print_step("diagnose", 4, "Name the effect: screen, fit, held-out prediction, information criteria");
+  DiagnosisOptions options = in.options;
+  options.held_out = HeldOutScheme::fit_prefix_predict_rest;
+  options.progress = [](const std::string& line) { std::cout << line << std::endl; };
+  const ForwardModel forward = [&](const EffectValues& v) {
+    return predicted_insertion_observations(ins.forward->predict(v), measured);
+  };
+  const DiagnosisResult result = diagnose(forward, observations, ins.forward->candidates(), options);
+  std::cout << result.conclusion << "\n";
+
+  // 5. The corrected model and scenario, rerun from their files.
+  print_step("diagnose", 5, "Write the corrected model and scenario and rerun them");
+  fs::create_directories(out);
+  const CorrectedModelFiles files = write_corrected_model(c.model, ins.model, result.final_values,
+                                                          ins.forward->candidates(), ins.forward->options().interface_pair, out);
+  const fs::path scenario = write_corrected_scenario(ins.scenario_file, result.final_values, ins.forward->candidates(),
+                                                     out / "scenario_corrected.json");
+  ExperimentCaseOptions rerun_options = c;
+  rerun_options.model = files.model.string();
+  rerun_options.insertion_scenario_file = scenario.string();
+  const auto rerun_case = load_insertion_case(rerun_options, markers);
+  const InsertionPrediction after = rerun_case->forward->predict({});
+  const InsertionPrediction in_memory = ins.forward->predict(result.final_values);
+  const InsertionSignal mismatch = insertion_signal(after, in_memory, measured, ins.noise);
+  const InsertionResidualAnalysis residual_after =
+      analyse_insertion_residuals(measured, after, ins.noise, axis, ins.settings.needle.bevel_side);
+  std::cout << fmt::format("rerun of {} with {}: differs from the fitted prediction by {:.2e} mm (tip), {:.2e} mm "
+                           "(markers)\n",
+                           files.model.string(), scenario.string(), mismatch.tip_rms_mm, mismatch.marker_rms_mm);
+  for (const auto& line : residual_after.findings) std::cout << "  after: " << line << "\n";
+
+  // 6. Report.
+  print_step("diagnose", 6, "Write diagnosis.json, diagnosis.txt and figures");
+  std::vector<std::string> written = {files.model.string(), scenario.string()};
+  for (const auto& note : files.notes) written.push_back("  " + note);
+  InsertionReportInputs report_inputs{measured, result, ins.forward->candidates(), residual_before, residual_after,
+                                      written};
+  nlohmann::json report = insertion_report_json(report_inputs);
+  report["rerun_mismatch"] = to_json(mismatch);
+  report["inputs"] = ins.provenance;
+  report["inputs"]["measured_tip"] = in.measured_tip;
+  report["inputs"]["measured_insertion_markers"] = in.measured_markers;
+  report["inputs"]["measured_insertion_force"] = in.measured_force;
+  report["runs"] = ins.forward->runs();
+  report["condensations"] = ins.forward->condensations();
+  report["run_seconds"] = ins.forward->run_seconds();
+  report["unconverged_gauss_seidel_steps"] = ins.forward->unconverged_steps();
+  report["wall_s"] = wall.seconds();
+  if (in.figures) {
+    const fs::path staged = out / ".diagnosis_for_plot.json";
+    write_json_atomic(staged, report);
+    run_python_script("plots/plot_insertion_diagnosis.py", {staged.string(), out.string()});
+    fs::remove(staged);
+    report["figures"] = {"diagnosis_tip.png"};
+  }
+  const std::string story = insertion_story(report_inputs);
+  write_text_atomic(out / "diagnosis.txt", story);
+  write_json_atomic(out / "diagnosis.json", report);
+  std::cout << story;
+  std::cout << fmt::format("wrote {} in {:.1f} s ({} runs, {} condensations), peak {:.0f} MiB\n", out.string(),
+                           wall.seconds(), ins.forward->runs(), ins.forward->condensations(), peak_memory_mib());
+}
+
+void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
+  Stopwatch wall;
+  const ExperimentCaseOptions& c = in.case_options;
+  const std::string& measured_markers = in.measured_markers;
+  const std::string& measured_force = in.measured_force;
+  const std::string& out_dir = in.out_dir;
+  DiagnosisOptions options = in.options;
+  const bool figures = in.figures;
+  const fs::path out(out_dir);
+
+  // 2. Measured data, model, markers (everything is checked before anything is written).
+  print_step("diagnose", 2, "Read the measured data, the model and the scenario");
+  const IndentationMeasurements measured = IndentationMeasurements::read(
+      measured_markers, measured_force.empty() ? std::nullopt : std::optional<fs::path>(measured_force));
+  std::optional<std::vector<contact::MarkerDefinition>> markers =
+      measured_marker_definitions(measured, c.markers, measured_markers);
+  const auto indentation_case = load_indentation_case(c, measured.last_time_s(), markers);
+  IndentationCase& indentation = *indentation_case;
+  const Observations observations = make_indentation_observations(measured, indentation.noise);
+  std::size_t most_parameters = 0;
+  for (const auto& s : indentation.forward->candidates()) most_parameters = std::max(most_parameters, s.parameters.size());
+  PROSTASIM_CHECK(observations.values.size() >= 10 &&
+                      static_cast<std::size_t>(observations.values.size()) > 3 * (most_parameters + 1) &&
+                      measured.marker_ids().size() >= 2,
+                  InputError,
+                  fmt::format("{}: {} observations of {} markers are too few to fit an effect (need at least 10 "
+                              "values and 2 markers)",
+                              measured_markers, observations.values.size(), measured.marker_ids().size()));
+  print_effective_options("diagnose", {{"case", indentation.provenance},
+                                       {"measured_markers", measured_markers},
+                                       {"measured_force", measured_force},
+                                       {"out_dir", out_dir},
+                                       {"significance", options.significance},
+                                       {"max_rounds", options.max_rounds},
+                                       {"fits_per_round", options.fits_per_round},
+                                       {"figures", figures}});
+  std::cout << fmt::format("{} marker samples of {} markers, {} force samples; {} candidate effects\n",
+                           measured.markers.size(), measured.marker_ids().size(), measured.force.size(),
+                           indentation.forward->candidates().size());
+
+  // 3. Residual analysis of the model as it is.
+  print_step("diagnose", 3, "Residual analysis: where and how the model and the measurement disagree");
+  const ResidualContext context = make_residual_context(*indentation.forward);
+  const IndentationPrediction before = indentation.forward->predict({});
+  const IndentationResidualAnalysis residual_before = analyse_indentation_residuals(measured, before, indentation.noise, context);
+  for (const auto& line : residual_before.findings) std::cout << "  " << line << "\n";
+
+  // 4. Screen, fit, choose; round after round until the residual is at the noise level.
+  print_step("diagnose", 4, "Name the effect: screen, fit, held-out prediction, information criteria");
+  options.progress = [](const std::string& line) { std::cout << line << std::endl; };
+  const ForwardModel forward = [&](const EffectValues& v) {
+    return predicted_indentation_observations(indentation.forward->predict(v), measured);
+  };
+  const DiagnosisResult result = diagnose(forward, observations, indentation.forward->candidates(), options);
+  std::cout << result.conclusion << "\n";
+
+  // 5. The corrected model, rerun from its file.
+  print_step("diagnose", 5, "Write the corrected model and rerun it");
+  fs::create_directories(out);
+  const CorrectedModelFiles files =
+      write_corrected_model(c.model, indentation.model, result.final_values, indentation.forward->candidates(),
+                            indentation.forward->options().interface_pair, out);
+  ExperimentCaseOptions rerun_options = c;
+  rerun_options.model = files.model.string();
+  const auto rerun_case = load_indentation_case(rerun_options, measured.last_time_s(), markers);
+  const IndentationPrediction after =
+      rerun_case->forward->predict(prediction_effects_of(files.model, rerun_case->forward->candidates()));
+  const IndentationPrediction in_memory = indentation.forward->predict(result.final_values);
+  const IndentationSignal mismatch = indentation_signal(after, in_memory, measured, indentation.noise);
+  const IndentationResidualAnalysis residual_after = analyse_indentation_residuals(measured, after, indentation.noise, context);
+  std::cout << fmt::format("rerun of {}: differs from the fitted prediction by {:.2e} mm (markers), {:.2e} mN (force)\n",
+                           files.model.string(), mismatch.marker_rms_mm, mismatch.force_rms_mN);
+  for (const auto& line : residual_after.findings) std::cout << "  after: " << line << "\n";
+
+  // 6. Report: diagnosis.json, diagnosis.txt, figures.
+  print_step("diagnose", 6, "Write diagnosis.json, diagnosis.txt and figures");
+  DiagnosisReportInputs report_inputs{measured, indentation, result, residual_before, residual_after, before, after, files};
+  nlohmann::json report = diagnosis_report_json(report_inputs);
+  report["rerun_mismatch"] = to_json(mismatch);
+  report["inputs"] = indentation.provenance;
+  report["inputs"]["measured_markers"] = measured_markers;
+  report["inputs"]["measured_force"] = measured_force;
+  report["elastic_runs"] = indentation.forward->elastic_runs();
+  report["elastic_run_seconds"] = indentation.forward->elastic_seconds();
+  report["wall_s"] = wall.seconds();
+  if (figures) {
+    const fs::path staged = out / ".diagnosis_for_plot.json";
+    write_json_atomic(staged, report);
+    run_python_script("plots/plot_diagnosis.py", {staged.string(), out.string()});
+    fs::remove(staged);
+    report["figures"] = {"diagnosis_markers.png", "diagnosis_over_time.png", "diagnosis_screening.png"};
+  }
+  const std::string story = diagnosis_story(report_inputs);
+  write_text_atomic(out / "diagnosis.txt", story);
+  write_json_atomic(out / "diagnosis.json", report);
+  std::cout << story;
+  std::cout << fmt::format("wrote {} in {:.1f} s ({} elastic runs), peak {:.0f} MiB\n", out.string(), wall.seconds(),
+                           indentation.forward->elastic_runs(), peak_memory_mib());
+}
+
+}  // namespace prostasim::diagnosis

@@ -1,0 +1,33 @@
+#pragma once
+// The options prostasim-twin, prostasim-diagnose and the diagnosis benchmarks share: the model,
+// the scenarios (bundled names or files), markers, phantom, noise and the forward models' steps
+// (diagnosis/experiment_case.hpp turns them into the simulated experiments).
+#include <CLI/CLI.hpp>
+
+#include "prostasim/diagnosis/experiment_case.hpp"
+#include "prostasim/pipeline/stage.hpp"
+
+namespace prostasim {
+
+// Registers the options on a stage's command line; bundled names and the default noise are
+// looked up in the build's data folder.
+inline void add_experiment_case_options(CLI::App& app, diagnosis::ExperimentCaseOptions& o) {
+  o.bundled_data_dir = data_dir();
+  app.add_option("--model", o.model, "model file (model.json from prostasim-materials)")->required();
+  app.add_option("--scenario", o.scenario, "bundled scenario name (data/scenarios/NAME.json)");
+  app.add_option("--scenario-file", o.scenario_file, "scenario file (JSON); overrides --scenario");
+  app.add_option("--phantom", o.phantom, "phantom.json: take the guide axis from its rectal lumen");
+  app.add_option("--markers", o.markers, "markers CSV (marker, x_mm, y_mm, z_mm), e.g. the phantom's");
+  app.add_option("--noise", o.noise, "instrument noise (default: data/instruments.json)");
+  app.add_option("--hold-s", o.hold_s, "hold after the push in s (default: the scenario's, or 10 s)");
+  app.add_option("--travel-mm", o.travel_mm, "guide travel in mm (default: the scenario's)");
+  app.add_option("--forward-time-step", o.forward_time_step_s, "quasi-static forward time step in s (> 0)");
+  app.add_option("--insertion-scenario", o.insertion_scenario,
+                 "bundled needle-insertion scenario name (data/scenarios/NAME.json)");
+  app.add_option("--insertion-scenario-file", o.insertion_scenario_file,
+                 "needle-insertion scenario file (JSON); overrides --insertion-scenario");
+  app.add_option("--insertion-time-step", o.insertion_time_step_s,
+                 "insertion forward time step in s (default: the scenario's)");
+}
+
+}  // namespace prostasim
