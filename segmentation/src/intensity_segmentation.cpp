@@ -6,7 +6,9 @@
 #include <Eigen/Dense>
 #include <fmt/format.h>
 
+#include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/label_ops.hpp"
 
 namespace prostasim {
@@ -311,6 +313,20 @@ LabelImage segment_intensity_image(const IntensityImage& image, const OrganTable
       if (comp >= 0 && outside[comp]) labels.voxels[v] = 0;
     }
   }
+  return labels;
+}
+
+LabelImage segment_mr_image(const std::filesystem::path& mr_path, const std::filesystem::path& phantom_json_path,
+                            const OrganTable& organs, nlohmann::json& report) {
+  const IntensityImage mr = read_intensity_image(mr_path);
+  PROSTASIM_CHECK(std::filesystem::exists(phantom_json_path), InputError,
+                  fmt::format("{}: not found; the intensity path needs seeds and intensities (--phantom-json)",
+                              phantom_json_path.string()));
+  const IntensityAtlas atlas =
+      IntensityAtlas::from_phantom_json(read_json_file(phantom_json_path), phantom_json_path.string());
+  IntensitySegmentationReport intensity_report;
+  LabelImage labels = segment_intensity_image(mr, organs, atlas, IntensitySegmentationOptions{}, intensity_report);
+  report["intensity_segmentation"] = intensity_report.to_json();
   return labels;
 }
 

@@ -11,6 +11,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/csv_table.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/segmentation/label_cleaning.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
 
 namespace prostasim {
@@ -293,6 +294,21 @@ LabelMapping label_mapping_for(const fs::path& labels_path, const fs::path& labe
   throw InputError(fmt::format("{}: the header must be \"label,organ\" (label values) or "
                                "\"segment,organ\" (3D Slicer segment names), found \"{}\"",
                                label_table_path.string(), fmt::join(table.columns(), ",")));
+}
+
+LabelImage read_canonical_labels(const std::filesystem::path& labels_path,
+                                 const std::filesystem::path& label_table_path,
+                                 const OrganTable& organs, const std::filesystem::path& organs_path,
+                                 bool ignore_unmapped, nlohmann::json& report) {
+  const LabelImage raw = read_label_volume(labels_path);
+  const LabelMapping mapping = label_mapping_for(labels_path, label_table_path, organs, ignore_unmapped);
+  MappingReport mapping_report;
+  LabelImage canonical = map_to_canonical(raw, mapping, organs, ignore_unmapped, labels_path.string(),
+                                          (label_table_path.empty() ? organs_path : label_table_path).string(),
+                                          mapping_report);
+  report["mapping"] = to_json(mapping_report);
+  report["source"] = describe_label_source(labels_path);
+  return canonical;
 }
 
 }  // namespace prostasim

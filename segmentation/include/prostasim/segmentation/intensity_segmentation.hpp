@@ -8,6 +8,7 @@
 // component of its class that holds its atlas seed point; the rectal lumen likewise becomes 0;
 // (4) boundary voxels of a mixed intensity (partial volume) that fell into another non-tissue
 // class join the organ next to them, up to 2 voxels deep; everything else is surrounding tissue. The caller then runs the label clean-up.
+#include <filesystem>
 #include <map>
 #include <string>
 #include <vector>
@@ -46,5 +47,11 @@ LabelImage segment_intensity_image(const IntensityImage& image, const OrganTable
                                    const IntensityAtlas& atlas,
                                    const IntensitySegmentationOptions& options,
                                    IntensitySegmentationReport& report);
+
+// The intensity path of the segment stage: the image at `mr_path` segmented with the seeds and
+// intensities of `phantom_json_path` (InputError naming it when missing); `report` gains
+// `intensity_segmentation`.
+LabelImage segment_mr_image(const std::filesystem::path& mr_path, const std::filesystem::path& phantom_json_path,
+                            const OrganTable& organs, nlohmann::json& report);
 
 }  // namespace prostasim

@@ -52,6 +52,15 @@ LabelMapping label_mapping_for(const std::filesystem::path& labels_path,
 // later overlapping segments) and the overlapping voxels.
 nlohmann::json describe_label_source(const std::filesystem::path& labels_path);
 
+// A user's label map read (read_label_volume), its values mapped to organs (label_mapping_for)
+// and brought to the canonical ids of `organs` (map_to_canonical); `report` gains `mapping` and
+// `source` (describe_label_source) for segmentation.json. `organs_path` names the organ table in
+// messages when there is no label table.
+LabelImage read_canonical_labels(const std::filesystem::path& labels_path,
+                                 const std::filesystem::path& label_table_path,
+                                 const OrganTable& organs, const std::filesystem::path& organs_path,
+                                 bool ignore_unmapped, nlohmann::json& report);
+
 // "Right  Lung" -> "right lung": how segment names are compared.
 std::string normalized_segment_name(const std::string& name);
 
