@@ -18,12 +18,25 @@ using nlohmann::json;
 // version 1 were of the bytes.
 constexpr int kCacheVersion = 2;
 
+namespace {
+// An entry hash_file can compare without a type error; others are dropped (they only cost time).
+bool well_formed(const json& entry) {
+  if (!entry.is_object() || !entry.contains("sha256") || !entry["sha256"].is_string()) return false;
+  for (const char* key : {"size", "mtime_ns", "inode"})
+    if (!entry.contains(key) || !entry[key].is_number_integer()) return false;
+  return true;
+}
+}  // namespace
+
 HashCache::HashCache(fs::path cache_file) : cache_file_(std::move(cache_file)) {
   if (!fs::is_regular_file(cache_file_)) return;
   try {
     json loaded = read_json_file(cache_file_);
-    if (loaded.is_object() && loaded.value("version", 0) == kCacheVersion && loaded.contains("files"))
-      entries_ = loaded.at("files");
+    // json == int is false for any other type, so a damaged file cannot throw here.
+    if (loaded.is_object() && loaded.contains("version") && loaded["version"] == kCacheVersion &&
+        loaded.contains("files") && loaded["files"].is_object())
+      for (const auto& [path, entry] : loaded.at("files").items())
+        if (well_formed(entry)) entries_[path] = entry;
   } catch (const std::exception&) {
     // A damaged cache is only lost time: start empty.
   }

@@ -341,6 +341,42 @@ TEST_F(DriverTest, InterruptedDriverStopsItsStagesAndLeavesLockConsistent) {
   EXPECT_EQ(lock()["stages"]["b"]["parameters"]["level"], 2);
 }
 
+TEST_F(DriverTest, DamagedLockAndHashCacheEntriesCountAsNeverRunNotAsATypeError) {
+  build_all();
+  json damaged = lock();
+  damaged["stages"]["b"]["parameters"] = "level=1";           // not an object
+  damaged["stages"]["c"]["inputs"]["y"]["sha256"] = 42;        // not a digest string
+  damaged["failures"]["d"] = {{"exit", 3}, {"reason", "x"}};   // exit is text in a failure
+  write_file(scratch() / "prostasim.lock.json", damaged.dump());
+  // Digests are cached only for files older than 2 s, so write the damaged cache by hand.
+  const json cache = {{"version", 2},
+                      {"files",
+                       {{(scratch() / "x.txt").string(), {{"size", "big"}, {"mtime_ns", 1}, {"inode", 1}, {"sha256", 5}}},
+                        {"/nowhere", 7}}}};
+  fs::create_directories(scratch() / ".prostasim");
+  write_file(scratch() / ".prostasim" / "hash_cache.json", cache.dump());
+
+  const auto status = scratch().prostasim("status");
+  EXPECT_EQ(status.output.find("internal failure"), std::string::npos) << status.output;
+  const auto result = scratch().prostasim("run");
+  ASSERT_EQ(result.code, 0) << result.output;
+  EXPECT_NE(result.output.find("prostasim.lock.json: ignored the record of stage b (parameters is not an object)"),
+            std::string::npos) << result.output;
+  EXPECT_NE(result.output.find("the record of stage c (input y is not {path, sha256})"), std::string::npos)
+      << result.output;
+  EXPECT_NE(result.output.find("the failure of stage d (exit is not a string)"), std::string::npos) << result.output;
+  // b and c count as never run and rerun; d follows its changed inputs only if they changed.
+  const Runs runs = scratch().take_runs();
+  EXPECT_EQ(std::count(runs.begin(), runs.end(), "b"), 1) << ::testing::PrintToString(runs);
+  EXPECT_EQ(std::count(runs.begin(), runs.end(), "c"), 1) << ::testing::PrintToString(runs);
+  EXPECT_EQ(std::count(runs.begin(), runs.end(), "a"), 0) << ::testing::PrintToString(runs);
+  // The lock written afterwards is whole again: a second run has nothing to do.
+  const auto again = scratch().prostasim("run");
+  ASSERT_EQ(again.code, 0) << again.output;
+  EXPECT_TRUE(scratch().take_runs().empty()) << again.output;
+  EXPECT_EQ(again.output.find("ignored"), std::string::npos) << again.output;
+}
+
 TEST_F(DriverTest, SecondDriverOnTheSameCaseRefusesAndChangesNothing) {
   BackgroundDriver first(scratch(), {"run"},
                          {{"FAKE_HANG", "b"}, {"FAKE_HANG_READY", (scratch() / "hang.ready").string()}});
