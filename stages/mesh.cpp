@@ -74,8 +74,11 @@ int main(int argc, char** argv) {
     const VolumeMeshResult result = mesh_label_image(labels, organs, settings, labels_path, optimise);
     const double mesh_seconds = watch.seconds();
     for (const auto& t : result.trials)
-      std::cout << fmt::format("  trial cell_size_mm {:.3f}: {} tets ({:.2f} s)\n", t.cell_size_mm,
-                               t.tets, t.seconds);
+      std::cout << fmt::format("  refine to cell_size_mm {:.3f}: {} tets ({:.2f} s)\n",
+                               t.cell_size_mm, t.tets, t.seconds);
+    for (const auto& s : result.slivers)
+      std::cout << fmt::format("  warning: {} tet {} at ({:.1f}, {:.1f}, {:.1f}) mm: min dihedral {:.2f} deg\n",
+                               s.organ, s.tet, s.centroid_mm.x(), s.centroid_mm.y(), s.centroid_mm.z(), s.min_dihedral_deg);
 
     // 4. Quality, node sets; refuse a mesh with inverted elements before writing anything.
     print_step("mesh", 4, "Quality report and node sets");
@@ -88,6 +91,10 @@ int main(int argc, char** argv) {
     report["input"] = labels_path;
     report["criteria"] = to_json(c);
     report["criteria"]["cell_size_mm_used"] = result.cell_size_mm;
+    report["criteria"]["facet_size_mm_used"] = result.facet_size_mm_used;
+    report["criteria"]["facet_distance_mm_used"] = result.facet_distance_mm_used;
+    report["optimisation"]["rounds_run"] = to_json(result.optimisation_rounds);
+    report["slivers_below_min_dihedral"] = to_json(result.slivers);
     report["optimisation"] = to_json(o);
     report["optimisation"]["enabled"] = optimise;
     report["seed"] = settings.seed;

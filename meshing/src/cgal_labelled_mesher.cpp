@@ -4,13 +4,18 @@
 #include <algorithm>
 #include <cstring>
 #include <iostream>
+#include <memory>
 #include <sstream>
 #include <unordered_map>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Image_3.h>
 #include <CGAL/Labeled_mesh_domain_3.h>
+#include <CGAL/Mesh_3/Sliver_perturber.h>
+#include <CGAL/Mesh_3/dihedral_angle_3.h>
 #include <CGAL/Mesh_3/initialize_triangulation_from_labeled_image.h>
+#include <CGAL/Mesh_3/sliver_criteria.h>
+#include <CGAL/Mesh_3/vertex_perturbation.h>
 #include <CGAL/Mesh_complex_3_in_triangulation_3.h>
 #include <CGAL/Mesh_criteria_3.h>
 #include <CGAL/Mesh_triangulation_3.h>
@@ -81,9 +86,97 @@ struct PatchFacetDistance {
   }
 };
 
+using SliverCriterion = CGAL::Mesh_3::Min_dihedral_angle_criterion<Triangulation>;
+using Perturbation = CGAL::Mesh_3::Abstract_perturbation<Complex, MeshDomain, SliverCriterion>;
+
+// Wraps one of CGAL's perturbations and charges each attempt (`cost`: the random tries it may
+// make) to a shared budget; once spent, every attempt fails at once, so the perturber ends its
+// current bound step quickly. A count, not a clock: the mesh stays the same on any machine.
+class BudgetedPerturbation : public Perturbation {
+ public:
+  BudgetedPerturbation(std::unique_ptr<Perturbation> inner, long long cost, long long* budget,
+                       long long* attempts)
+      : inner_(std::move(inner)), cost_(cost), budget_(budget), attempts_(attempts) {}
+
+ protected:
+  std::pair<bool, Vertex_handle> do_perturb(const Vertex_handle& v,
+                                            const std::vector<Cell_handle>& slivers,
+                                            Complex& c3t3, const MeshDomain& domain,
+                                            const SliverCriterion& criterion,
+                                            const FT& sliver_bound,
+                                            std::vector<Vertex_handle>& modified_vertices,
+                                            bool* could_lock_zone) const override {
+    if (*budget_ < cost_) return {false, v};
+    *budget_ -= cost_;
+    *attempts_ += cost_;
+    return (*inner_)(v, slivers, c3t3, domain, criterion, sliver_bound, modified_vertices,
+                     could_lock_zone);
+  }
+
+ private:
+  std::unique_ptr<Perturbation> inner_;
+  long long cost_;
+  long long* budget_;
+  long long* attempts_;
+};
+
+// Records the last sliver bound the perturber reached.
+struct BoundVisitor {
+  double* reached = nullptr;
+  void bound_reached(double bound) { *reached = bound; }
+  void end_of_perturbation_iteration(std::size_t) {}
+};
+
+// CGAL's default perturbation sequence (as perturb_mesh_3 builds it), with the random
+// perturbation's tries as a setting, all under one attempt budget.
+double perturb_within_budget(Complex& c3t3, const MeshDomain& domain, const MeshOptimisation& o,
+                             long long* attempts) {
+  using namespace CGAL::Mesh_3;
+  const SliverCriterion criterion(o.sliver_bound_deg, c3t3.triangulation());
+  Sliver_perturber<Complex, MeshDomain, SliverCriterion, BoundVisitor> perturber(c3t3, domain,
+                                                                                 criterion);
+  long long budget = static_cast<long long>(
+      o.perturb_attempts_per_vertex * double(c3t3.triangulation().number_of_vertices()));
+  // The perturber owns (and deletes) what it is given.
+  auto add = [&](Perturbation* inner, long long cost) {
+    perturber.add_perturbation(new BudgetedPerturbation(std::unique_ptr<Perturbation>(inner), cost,
+                                                        &budget, attempts));
+  };
+  add(new Sq_radius_perturbation<Complex, MeshDomain, SliverCriterion>(40, 0.05), 1);
+  add(new Volume_perturbation<Complex, MeshDomain, SliverCriterion>(40, 0.05), 1);
+  add(new Dihedral_angle_perturbation<Complex, MeshDomain, SliverCriterion>(40, 0.05), 1);
+  if (o.perturb_random_tries > 0)
+    add(new Li_random_perturbation<Complex, MeshDomain, SliverCriterion>(
+            static_cast<unsigned>(o.perturb_random_tries), 0.15),
+        o.perturb_random_tries);
+  double reached = 0;
+  BoundVisitor visitor;
+  visitor.reached = &reached;
+  perturber.set_time_limit(0);
+  perturber(visitor);
+  return reached;
+}
+
+double min_dihedral_deg(const Complex& c3t3) {
+  const Triangulation& triangulation = c3t3.triangulation();
+  double lowest = 180;
+  for (auto cit = c3t3.cells_in_complex_begin(); cit != c3t3.cells_in_complex_end(); ++cit) {
+    Kernel::Point_3 v[4];
+    for (int i = 0; i < 4; ++i) v[i] = triangulation.point(cit->vertex(i)).point();
+    // The dihedral angle at edge (a, b) between the faces through c and through d.
+    static constexpr int kEdges[6][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2},
+                                         {1, 2, 0, 3}, {1, 3, 0, 2}, {2, 3, 0, 1}};
+    for (const auto& e : kEdges)
+      lowest = std::min(lowest, std::abs(CGAL::to_double(CGAL::Mesh_3::dihedral_angle(
+                                    v[e[0]], v[e[1]], v[e[2]], v[e[3]]))));
+  }
+  return lowest;
+}
+
 }  // namespace
 
-RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParameters& p) {
+RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParameters& p,
+                                const NextCellSize& next_cell_size) {
   CGAL::get_default_random() = CGAL::Random(p.seed);
   CGAL::Random domain_random(p.seed + 1);
   const CGAL::Image_3 cgal_image = make_padded_image(image);
@@ -111,7 +204,7 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
           : MeshDomain::create_labeled_image_mesh_domain(cgal_image,
                                                          params::p_rng = &domain_random);
 
-  const double cell_size = p.cell_size_mm > 0 ? p.cell_size_mm : 0.0;
+  double cell_size = p.cell_size_mm > 0 ? p.cell_size_mm : 0.0;
   PatchFacetDistance distance;
   distance.global = p.facet_distance_mm;
   distance.per_organ = p.organ_facet_distance_mm;
@@ -130,7 +223,31 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
                                                 static_cast<unsigned char>(0));
     CGAL::refine_mesh_3(c3t3, domain, criteria, params::no_perturb(), params::no_exude(),
                         params::no_lloyd(), params::no_odt());
+    out.refine_steps.push_back(
+        {cell_size, static_cast<long long>(c3t3.number_of_cells_in_complex()), watch.seconds()});
     out.refine_seconds = watch.seconds();
+    double next = next_cell_size ? next_cell_size(out.refine_steps.back().cells) : 0.0;
+    while (next > 0) {
+      // Why only ever smaller: refinement adds points; a larger bound would change nothing.
+      PROSTASIM_CHECK(cell_size <= 0 || next < cell_size, InternalError,
+                      "the cell size of an incremental refinement must decrease");
+      watch.reset();
+      cell_size = next;
+      const Criteria finer(params::facet_angle = p.facet_angle_deg,
+                           params::facet_size = p.facet_size_mm, params::facet_distance = distance,
+                           params::cell_radius_edge_ratio = p.cell_radius_edge_ratio,
+                           params::cell_size = cell_size);
+      CGAL::refine_mesh_3(c3t3, domain, finer, params::no_perturb(), params::no_exude(),
+                          params::no_lloyd(), params::no_odt(), params::no_reset_c3t3());
+      out.refine_steps.push_back(
+          {cell_size, static_cast<long long>(c3t3.number_of_cells_in_complex()), watch.seconds()});
+      out.refine_seconds += watch.seconds();
+      next = next_cell_size(out.refine_steps.back().cells);
+    }
+    if (next < 0) {
+      out.stopped_before_optimisation = true;
+      return out;
+    }
     if (p.optimise) {
       const MeshOptimisation& o = p.optimisation;
       if (o.lloyd) {
@@ -145,21 +262,30 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
                                   params::max_iteration_number = o.smoothing_iterations);
         out.odt_seconds = watch.seconds();
       }
-      // Why rounds: the perturber gives up on a sliver it cannot lift in one pass; after
-      // exudation changed the neighbourhood a second pass often can.
+      // Why rounds: the perturber stops at the first bound where one vertex cannot be moved;
+      // after exudation changed the neighbourhood the next pass often gets further. The rounds
+      // end early when one gains nothing or the bound is met.
+      double previous_min = -1;
       for (int round = 0; round < std::max(1, o.rounds); ++round) {
+        OptimisationRound r;
         if (o.perturb) {
           watch.reset();
-          CGAL::perturb_mesh_3(c3t3, domain, params::time_limit = 0,
-                               params::sliver_bound = o.sliver_bound_deg);
-          out.perturb_seconds += watch.seconds();
+          r.perturb_bound_reached_deg = perturb_within_budget(c3t3, domain, o, &r.perturb_attempts);
+          r.perturb_seconds = watch.seconds();
+          out.perturb_seconds += r.perturb_seconds;
         }
         if (o.exude) {
           watch.reset();
           CGAL::exude_mesh_3(c3t3, params::time_limit = 0,
                              params::sliver_bound = o.sliver_bound_deg);
-          out.exude_seconds += watch.seconds();
+          r.exude_seconds = watch.seconds();
+          out.exude_seconds += r.exude_seconds;
         }
+        r.min_dihedral_deg = min_dihedral_deg(c3t3);
+        out.rounds.push_back(r);
+        if (r.min_dihedral_deg >= o.sliver_bound_deg || r.min_dihedral_deg <= previous_min + 1e-9)
+          break;
+        previous_min = r.min_dihedral_deg;
       }
     }
   }

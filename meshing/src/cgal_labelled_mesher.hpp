@@ -3,6 +3,7 @@
 // unit is cgal_labelled_mesher.cpp: it costs ~45 s and ~3 GB to compile).
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "prostasim/meshing/mesh_criteria.hpp"
@@ -40,6 +41,21 @@ struct RawFacet {
   std::array<int, 2> patch{0, 0};
 };
 
+// One refinement of the triangulation: to `cell_size_mm` (0 = no cell size bound), giving `cells`.
+struct RefineStep {
+  double cell_size_mm = 0;
+  long long cells = 0;
+  double seconds = 0;
+};
+
+// One perturb + exude round of the optimiser.
+struct OptimisationRound {
+  double perturb_bound_reached_deg = 0;  // the last sliver bound the perturber reached
+  long long perturb_attempts = 0;        // perturbation attempts (a Li random try counts 1 each)
+  double min_dihedral_deg = 0;           // of the complex after the round's exudation
+  double perturb_seconds = 0, exude_seconds = 0;
+};
+
 struct RawComplex {
   // Scaled voxel frame: voxel centre (i, j, k) sits at (i*sx, j*sy, k*sz).
   std::vector<std::array<double, 3>> points;
@@ -48,17 +64,29 @@ struct RawComplex {
   std::vector<RawFacet> facets;
   double refine_seconds = 0, lloyd_seconds = 0, odt_seconds = 0, perturb_seconds = 0,
          exude_seconds = 0;
+  std::vector<RefineStep> refine_steps;
+  std::vector<OptimisationRound> rounds;
+  bool stopped_before_optimisation = false;  // next_cell_size asked to stop (returned < 0)
 };
+
+// After each refinement: the cell count so far -> the next, smaller cell size to refine the same
+// triangulation to (> 0), 0 to go on to the optimisers, < 0 to stop (no optimisation, no output
+// cells needed: the caller will mesh again with other criteria).
+using NextCellSize = std::function<double(long long cells)>;
 
 // Pads the image with one voxel of label 0 (so an organ touching the image border ends half a
 // voxel outside it, like its voxels do), initialises the triangulation from the labelled image
 // (every connected component gets seed points, so small organs are not missed), refines, and
-// optimises when asked. Deterministic for a given seed.
+// optimises when asked. Deterministic for a given seed: CGAL's generators are seeded and the
+// optimisers are bounded by counts (rounds, attempts), never by time.
 // Weights for CGAL's weighted labelled-image domain (one uint8 per voxel, same layout).
 std::vector<std::uint8_t> label_weights(const std::vector<std::uint8_t>& labels,
                                         const std::array<std::int64_t, 3>& dims,
                                         const std::array<double, 3>& spacing_mm, double sigma_mm);
 
-RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParameters& parameters);
+// With `next_cell_size` the triangulation is refined again, incrementally, to each cell size it
+// returns (refinement only adds points, so a coarse first pass is never wasted).
+RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParameters& parameters,
+                                const NextCellSize& next_cell_size = {});
 
 }  // namespace prostasim::detail

@@ -27,7 +27,10 @@ nlohmann::json to_json(const MeshOptimisation& o) {
           {"perturb", o.perturb},
           {"exude", o.exude},
           {"sliver_bound_deg", o.sliver_bound_deg},
-          {"rounds", o.rounds}};
+          {"rounds", o.rounds},
+          {"perturb_random_tries", o.perturb_random_tries},
+          {"perturb_attempts_per_vertex", o.perturb_attempts_per_vertex},
+          {"min_dihedral_deg", o.min_dihedral_deg}};
 }
 
 void validate(const MeshSettings& settings) {
@@ -35,10 +38,12 @@ void validate(const MeshSettings& settings) {
   auto require = [](bool ok, const std::string& message) {
     PROSTASIM_CHECK(ok, UsageError, message);
   };
-  require(std::isfinite(c.facet_size_mm) && c.facet_size_mm > 0,
-          fmt::format("facet_size_mm must be > 0 (got {})", c.facet_size_mm));
-  require(std::isfinite(c.facet_distance_mm) && c.facet_distance_mm > 0,
-          fmt::format("facet_distance_mm must be > 0 (got {})", c.facet_distance_mm));
+  require(std::isfinite(c.facet_size_mm) && c.facet_size_mm >= 0,
+          fmt::format("facet_size_mm must be >= 0, 0 = chosen from the input (got {})",
+                      c.facet_size_mm));
+  require(std::isfinite(c.facet_distance_mm) && c.facet_distance_mm >= 0,
+          fmt::format("facet_distance_mm must be >= 0, 0 = chosen from the input (got {})",
+                      c.facet_distance_mm));
   require(c.facet_angle_deg > 0 && c.facet_angle_deg <= 30,
           fmt::format("facet_angle_deg must be in (0, 30], where CGAL is guaranteed to terminate "
                       "(got {})", c.facet_angle_deg));
@@ -62,6 +67,15 @@ void validate(const MeshSettings& settings) {
   const MeshOptimisation& o = settings.optimisation;
   require(o.sliver_bound_deg >= 0 && o.sliver_bound_deg < 70,
           fmt::format("sliver_bound_deg must be in [0, 70) (got {})", o.sliver_bound_deg));
+  require(o.perturb_random_tries >= 0 && o.perturb_random_tries <= 1000,
+          fmt::format("perturb_random_tries must be in [0, 1000] (got {})",
+                      o.perturb_random_tries));
+  require(std::isfinite(o.perturb_attempts_per_vertex) && o.perturb_attempts_per_vertex > 0 &&
+              o.perturb_attempts_per_vertex <= 1e6,
+          fmt::format("perturb_attempts_per_vertex must be in (0, 1e6] (got {})",
+                      o.perturb_attempts_per_vertex));
+  require(o.min_dihedral_deg >= 0 && o.min_dihedral_deg < 70,
+          fmt::format("min_dihedral_deg must be in [0, 70) (got {})", o.min_dihedral_deg));
   require(o.rounds >= 1 && o.rounds <= 10,
           fmt::format("optimisation rounds must be in [1, 10] (got {})", o.rounds));
   require(o.smoothing_iterations >= 1 && o.smoothing_iterations <= 1000,

@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "cgal_labelled_mesher.hpp"
+#include "prostasim/meshing/mesh_quality.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
@@ -32,6 +33,8 @@ detail::LabelledVoxels to_cgal_voxels(const LabelImage& labels) {
     v.labels[i] = static_cast<std::uint8_t>(labels.voxels[i]);
   return v;
 }
+
+std::string setting_name(const std::string& field);
 
 struct DomainExtent {
   double smallest_side_mm = 0;
@@ -211,8 +214,8 @@ VolumeMeshResult to_world(const detail::RawComplex& raw, const LabelImage& label
 }
 
 void require_every_organ_meshed(const VolumeMeshResult& result, const OrganTable& organs,
-                                const MeshCriteria& c, const std::string& source,
-                                bool need_tets) {
+                                const MeshCriteria& c, const std::map<int, double>& volume_to_area,
+                                const std::string& source, bool need_tets) {
   std::map<int, long long> tets, facets;
   std::map<int, double> volume;
   for (std::size_t t = 0; t < result.mesh.tets.size(); ++t) {
@@ -223,6 +226,10 @@ void require_every_organ_meshed(const VolumeMeshResult& result, const OrganTable
         (n[tet[1]] - n[tet[0]]).dot((n[tet[2]] - n[tet[0]]).cross(n[tet[3]] - n[tet[0]])) / 6.0;
   }
   for (const auto& f : result.facets) ++facets[f.inside_organ], ++facets[f.outside_organ];
+  auto thickness = [&](int id) {
+    const auto it = volume_to_area.find(id);
+    return it == volume_to_area.end() ? 0.0 : 2 * it->second;
+  };
   for (const auto& organ : organs.organs()) {
     const long long n = need_tets ? tets[organ.id] : facets[organ.id];
     const auto it = result.organ_voxel_volume_mm3.find(organ.id);
@@ -231,34 +238,147 @@ void require_every_organ_meshed(const VolumeMeshResult& result, const OrganTable
       // An organ thinner than the sizes comes out as a few tetrahedra of the wrong volume.
       const double error = volume[organ.id] / 1000.0 / voxel_cm3 - 1;
       PROSTASIM_CHECK(std::abs(error) <= 0.5, InputError,
-                      fmt::format("{}: organ '{}' (id {}) is too small or thin for facet_size_mm "
-                                  "{} / facet_distance_mm {}: its {} tetrahedra hold {:.2f} cm^3 "
-                                  "against {:.2f} cm^3 of voxels; lower the sizes or clean the "
-                                  "label map", source, organ.name, organ.id, c.facet_size_mm,
-                                  c.facet_distance_mm, n, volume[organ.id] / 1000.0, voxel_cm3));
+                      fmt::format("{}: organ '{}' (id {}, about {:.1f} mm thick) is too small or "
+                                  "thin for facet_size_mm {:.2f} / facet_distance_mm {:.2f}: its "
+                                  "{} tetrahedra hold {:.2f} cm^3 against {:.2f} cm^3 of voxels; "
+                                  "set smaller {} and {}, or clean the label map",
+                                  source, organ.name, organ.id, thickness(organ.id), c.facet_size_mm,
+                                  c.facet_distance_mm, n, volume[organ.id] / 1000.0, voxel_cm3,
+                                  setting_name("facet_size_mm"), setting_name("facet_distance_mm")));
     }
     if (n > 0) continue;
     throw InputError(fmt::format(
-        "{}: organ '{}' (id {}, {:.2f} cm^3 of voxels) got no {} : too small or thin for "
-        "facet_size_mm {} / facet_distance_mm {}; lower the sizes or clean the label map",
-        source, organ.name, organ.id, voxel_cm3, need_tets ? "tetrahedra" : "surface triangles",
-        c.facet_size_mm, c.facet_distance_mm));
+        "{}: organ '{}' (id {}, {:.2f} cm^3 of voxels, about {:.1f} mm thick) got no {}: too "
+        "small or thin for facet_size_mm {:.2f} / facet_distance_mm {:.2f}; set smaller {} and "
+        "{}, or clean the label map",
+        source, organ.name, organ.id, voxel_cm3, thickness(organ.id),
+        need_tets ? "tetrahedra" : "surface triangles", c.facet_size_mm, c.facet_distance_mm,
+        setting_name("facet_size_mm"), setting_name("facet_distance_mm")));
   }
 }
 
-long long count_cells(const LabelImage& labels, const MeshCriteria& c, double cell_size,
-                      unsigned seed, const detail::LabelledVoxels& voxels, double* seconds) {
-  Stopwatch watch;
-  auto p = run_parameters(c, cell_size, organ_volume_to_area_mm(labels));
-  p.optimise = false;
-  p.seed = seed;
-  const auto raw = detail::mesh_labelled_voxels(voxels, p);
-  (void)labels;
-  *seconds = watch.seconds();
-  return static_cast<long long>(raw.cells.size());
+// The stage option and pipeline.toml key of a criterion, for messages.
+std::string setting_name(const std::string& field) {
+  // The stage spells the count option --target-tets (pipeline.toml key target_tets).
+  const std::string key = field == "target_tet_count" ? "target_tets" : field;
+  std::string option = key;
+  std::replace(option.begin(), option.end(), '_', '-');
+  return fmt::format("--{} (pipeline.toml [stages.mesh.parameters] {})", option, key);
+}
+
+struct InputAnalysis {
+  std::array<double, 3> spacing_mm{};
+  double smallest_spacing_mm = 0, largest_spacing_mm = 0;
+  DomainExtent extent;
+  std::map<int, double> volume_to_area;  // organ id -> volume / voxel-face area (mm)
+  int thinnest_organ = 0;
+  std::string thinnest_name;
+  double thinnest_mm = 0;  // 2 x volume / area: the thickness of a slab of that organ
+};
+
+InputAnalysis analyse_input(const LabelImage& labels, const OrganTable& organs) {
+  InputAnalysis a;
+  a.spacing_mm = column_norms(labels.geometry);
+  a.smallest_spacing_mm = *std::min_element(a.spacing_mm.begin(), a.spacing_mm.end());
+  a.largest_spacing_mm = *std::max_element(a.spacing_mm.begin(), a.spacing_mm.end());
+  a.extent = labelled_extent(labels);
+  a.volume_to_area = organ_volume_to_area_mm(labels);
+  a.thinnest_mm = std::numeric_limits<double>::max();
+  for (const auto& [id, ratio] : a.volume_to_area)
+    if (2 * ratio < a.thinnest_mm) {
+      a.thinnest_mm = 2 * ratio;
+      a.thinnest_organ = id;
+      const Organ* organ = organs.find_by_id(id);
+      a.thinnest_name = organ ? organ->name : std::to_string(id);
+    }
+  return a;
+}
+
+// Why half the largest spacing: a labelled image's boundary is a staircase of voxel steps; a facet
+// distance below about half a step makes the surface follow every step (on 3 mm voxels a 1 mm
+// distance gave ~3x the tetrahedra of 2 mm).
+constexpr double kStudyFacetSizeMm = 4.5;
+constexpr double kMaxFacetCoarsening = 3.0;
+
+MeshCriteria coarsened(const MeshCriteria& given, const InputAnalysis& input, double factor) {
+  MeshCriteria c = given;
+  if (given.facet_size_mm <= 0) c.facet_size_mm = kStudyFacetSizeMm * factor;
+  if (given.facet_distance_mm <= 0)
+    c.facet_distance_mm = std::max(1.0, 0.5 * input.largest_spacing_mm) * factor;
+  return c;
+}
+
+MeshCriteria with_input_defaults(const MeshCriteria& given, const InputAnalysis& input) {
+  return coarsened(given, input, 1.0);
+}
+
+std::string too_many_for_facets(const MeshCriteria& given, const MeshCriteria& c,
+                                const InputAnalysis& input, double fewest,
+                                const std::string& source) {
+  const bool auto_facets = given.facet_size_mm <= 0 || given.facet_distance_mm <= 0;
+  return fmt::format(
+      "{}: target_tet_count {} cannot be reached: the facet criteria alone (facet_size_mm {:.2f}, "
+      "facet_distance_mm {:.2f}) give {:.0f} tetrahedra{}. The input: voxels {:.2f} x {:.2f} x "
+      "{:.2f} mm, thinnest organ '{}' about {:.1f} mm thick. Raise {}, or set larger {} and {} "
+      "(organs thinner than about twice the facet distance lose volume)",
+      source, given.target_tet_count, c.facet_size_mm, c.facet_distance_mm, fewest,
+      auto_facets ? fmt::format(" after coarsening the input's defaults {:.1f}x", kMaxFacetCoarsening)
+                  : "",
+      input.spacing_mm[0], input.spacing_mm[1], input.spacing_mm[2], input.thinnest_name,
+      input.thinnest_mm, setting_name("target_tet_count"), setting_name("facet_size_mm"),
+      setting_name("facet_distance_mm"));
+}
+
+// Tetrahedra below the documented minimum dihedral angle: organ, place, angle (worst first).
+std::vector<SliverReport> slivers_below(const VolumeMeshResult& result, const OrganTable& organs,
+                                        double bound_deg) {
+  std::vector<SliverReport> out;
+  const auto& m = result.mesh;
+  for (std::size_t t = 0; t < m.tets.size(); ++t) {
+    const auto& tet = m.tets[t];
+    const auto angles = dihedral_angles_deg(m.nodes[tet[0]], m.nodes[tet[1]], m.nodes[tet[2]],
+                                            m.nodes[tet[3]]);
+    const double lowest = *std::min_element(angles.begin(), angles.end());
+    if (lowest >= bound_deg) continue;
+    SliverReport s;
+    s.tet = static_cast<long long>(t);
+    s.organ_id = m.tet_organ[t];
+    const Organ* organ = organs.find_by_id(s.organ_id);
+    s.organ = organ ? organ->name : std::to_string(s.organ_id);
+    s.min_dihedral_deg = lowest;
+    s.centroid_mm = (m.nodes[tet[0]] + m.nodes[tet[1]] + m.nodes[tet[2]] + m.nodes[tet[3]]) / 4.0;
+    out.push_back(s);
+  }
+  std::sort(out.begin(), out.end(), [](const SliverReport& a, const SliverReport& b) {
+    return a.min_dihedral_deg != b.min_dihedral_deg ? a.min_dihedral_deg < b.min_dihedral_deg
+                                                    : a.tet < b.tet;
+  });
+  return out;
 }
 
 }  // namespace
+
+nlohmann::json to_json(const std::vector<OptimisationRoundReport>& rounds) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& r : rounds)
+    out.push_back({{"perturb_bound_reached_deg", r.perturb_bound_reached_deg},
+                   {"perturb_attempts", r.perturb_attempts},
+                   {"min_dihedral_deg", r.min_dihedral_deg},
+                   {"perturb_seconds", r.perturb_seconds},
+                   {"exude_seconds", r.exude_seconds}});
+  return out;
+}
+
+nlohmann::json to_json(const std::vector<SliverReport>& slivers) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& s : slivers)
+    out.push_back({{"tet", s.tet},
+                   {"organ", s.organ},
+                   {"organ_id", s.organ_id},
+                   {"min_dihedral_deg", s.min_dihedral_deg},
+                   {"centroid_mm", {s.centroid_mm.x(), s.centroid_mm.y(), s.centroid_mm.z()}}});
+  return out;
+}
 
 void check_label_image_for_meshing(const LabelImage& labels, const OrganTable& organs,
                                    const MeshCriteria& c, const std::string& source) {
@@ -287,103 +407,142 @@ void check_label_image_for_meshing(const LabelImage& labels, const OrganTable& o
                                 "label)", source, organ.name, organ.id));
   const DomainExtent extent = labelled_extent(labels);
   PROSTASIM_CHECK(c.facet_size_mm < extent.smallest_side_mm, UsageError,
-                  fmt::format("facet_size_mm {} is not smaller than the labelled domain (its "
-                              "smallest side is {:.1f} mm)", c.facet_size_mm,
-                              extent.smallest_side_mm));
+                  fmt::format("{}: facet_size_mm {:.2f} is not smaller than the labelled domain "
+                              "(its smallest side is {:.1f} mm); set a smaller {}", source,
+                              c.facet_size_mm, extent.smallest_side_mm,
+                              setting_name("facet_size_mm")));
   PROSTASIM_CHECK(c.facet_distance_mm < extent.smallest_side_mm / 2, UsageError,
-                  fmt::format("facet_distance_mm {} is too large for the labelled domain (its "
-                              "smallest side is {:.1f} mm)", c.facet_distance_mm,
-                              extent.smallest_side_mm));
+                  fmt::format("{}: facet_distance_mm {:.2f} is too large for the labelled domain "
+                              "(its smallest side is {:.1f} mm); set a smaller {}", source,
+                              c.facet_distance_mm, extent.smallest_side_mm,
+                              setting_name("facet_distance_mm")));
   PROSTASIM_CHECK(c.cell_size_mm < extent.smallest_side_mm, UsageError,
-                  fmt::format("cell_size_mm {} is not smaller than the labelled domain (its "
-                              "smallest side is {:.1f} mm)", c.cell_size_mm,
-                              extent.smallest_side_mm));
+                  fmt::format("{}: cell_size_mm {:.2f} is not smaller than the labelled domain "
+                              "(its smallest side is {:.1f} mm); set a smaller {}", source,
+                              c.cell_size_mm, extent.smallest_side_mm,
+                              setting_name("cell_size_mm")));
 }
 
 VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& organs,
                                   const MeshSettings& settings, const std::string& source,
                                   bool optimise) {
   validate(settings);
-  const MeshCriteria& c = settings.criteria;
+  const MeshCriteria& given = settings.criteria;
+  const InputAnalysis input = analyse_input(labels, organs);
+  MeshCriteria c = with_input_defaults(given, input);
   check_label_image_for_meshing(labels, organs, c, source);
   const detail::LabelledVoxels voxels = to_cgal_voxels(labels);
 
+  const bool by_count = given.cell_size_mm <= 0;
+  const bool adapt_facets = by_count && (given.facet_size_mm <= 0 || given.facet_distance_mm <= 0);
+  const double target = double(given.target_tet_count);
+  const double tolerance = given.target_tolerance;
+  // Why 1.02: exudation removes a few percent of the refined cells (2-4% measured).
+  const double aim = 1.02 * target;
+  auto off = [&](double n) { return n / aim - 1; };
+
   std::vector<SizeTrial> trials;
   double trial_seconds = 0;
-  double cell_size = c.cell_size_mm;
-  if (cell_size <= 0) {
-    const double target = double(c.target_tet_count);
-    const double tolerance = c.target_tolerance;
-    auto run_trial = [&](double h) {
-      SizeTrial trial;
-      trial.cell_size_mm = h;
-      trial.tets = count_cells(labels, c, h, settings.seed, voxels, &trial.seconds);
-      trial_seconds += trial.seconds;
-      trials.push_back(trial);
-      return trial.tets;
-    };
-    // The facet criteria alone set the fewest tetrahedra any cell size can give.
-    const long long fewest = run_trial(0.0);
-    PROSTASIM_CHECK(double(fewest) <= target * (1 + tolerance), UsageError,
-                    fmt::format("target_tet_count {} cannot be reached: the facet criteria alone "
-                                "(facet_size_mm {}, facet_distance_mm {}) give {} tetrahedra; "
-                                "raise target_tet_count or facet_size_mm",
-                                c.target_tet_count, c.facet_size_mm, c.facet_distance_mm, fewest));
-    const DomainExtent extent = labelled_extent(labels);
-    // Why 0.234: Delaunay refinement to circumradius h gives about V / (0.234 h^3) tetrahedra
-    // (measured on the phantom); the secant steps below correct it.
-    double h = std::cbrt(extent.volume_mm3 / (0.234 * target));
-    h = std::min(h, 0.9 * extent.smallest_side_mm);
-    const double smallest_spacing = *std::min_element(voxels.spacing_mm.begin(), voxels.spacing_mm.end());
-    double previous_h = 0, previous_n = 0;
-    double best_h = h, best_error = std::numeric_limits<double>::max();
-    if (std::abs(double(fewest) / target - 1) <= tolerance / 3) {
-      best_h = 0;
-      best_error = std::abs(double(fewest) / target - 1);
-    }
-    for (int trial = 1; trial < settings.max_size_trials && best_error > tolerance / 3; ++trial) {
-      const double n = double(run_trial(h));
-      const double error = std::abs(n / target - 1);
-      if (error < best_error) best_error = error, best_h = h;
-      if (error <= tolerance / 3) break;
+  double restart_cell_size = given.cell_size_mm > 0 ? given.cell_size_mm : 0.0;
+  double facet_factor = 1.0, previous_fewest = 0;
+  std::vector<std::pair<double, double>> fewest_at;  // (facet coarsening factor, facet-only count)
+  for (int attempt = 0;; ++attempt) {
+    PROSTASIM_CHECK(attempt < settings.max_size_trials, UsageError,
+                    fmt::format("{}: target_tet_count {} was not reached within {:.0f}% in {} "
+                                "meshes; set {} instead", source, given.target_tet_count,
+                                tolerance * 100, attempt, setting_name("cell_size_mm")));
+    // Each refinement's count decides the next: coarser facets (start again), a smaller cell
+    // size (refine the same triangulation further), or done.
+    enum class Next { optimise, coarser_facets, restart } decision = Next::optimise;
+    double h = restart_cell_size, previous_h = 0, previous_n = 0;
+    auto next_cell_size = [&](long long cells) -> double {
+      const double n = double(cells);
+      trials.push_back({h, cells, 0.0});
+      if (!by_count) return 0.0;
+      if (h <= 0) {
+        // The facet criteria alone: the fewest tetrahedra any cell size can give.
+        if (off(n) > 0.8 * tolerance) {
+          if (adapt_facets) {
+            decision = Next::coarser_facets;
+            previous_fewest = n;
+            return -1.0;
+          }
+          throw UsageError(too_many_for_facets(given, c, input, n, source));
+        }
+        if (off(n) >= -tolerance / 2) return 0.0;
+        h = std::min(std::cbrt(input.extent.volume_mm3 / (0.234 * 0.85 * aim)),
+                     0.9 * input.extent.smallest_side_mm);
+        return h;
+      }
+      if (off(n) > 0.8 * tolerance) {
+        // Overshot: refinement cannot take points out, so mesh again from the secant estimate.
+        double slope = -3.0;
+        if (previous_h > 0) slope = std::clamp(std::log(n / previous_n) / std::log(h / previous_h), -4.0, -0.5);
+        restart_cell_size = h * std::exp(std::log(aim / n) / slope);
+        decision = Next::restart;
+        return -1.0;
+      }
+      if (std::abs(off(n)) <= tolerance / 3) return 0.0;
       double slope = -3.0;  // N ~ h^-3 while the cell size bound is active
       if (previous_h > 0 && std::abs(std::log(h / previous_h)) > 1e-6)
         slope = std::clamp(std::log(n / previous_n) / std::log(h / previous_h), -4.0, -0.5);
       previous_h = h, previous_n = n;
-      double next = h * std::exp(std::log(target / n) / slope);
-      next = std::clamp(next, h / 2, h * 2);
-      PROSTASIM_CHECK(next >= 0.5 * smallest_spacing, UsageError,
-                      fmt::format("target_tet_count {} cannot be reached: it needs a cell size "
-                                  "below half a voxel ({:.2f} mm)", c.target_tet_count, next));
+      const double next = std::clamp(h * std::exp(std::log(aim / n) / slope), h / 2, 0.995 * h);
+      PROSTASIM_CHECK(next >= 0.5 * input.smallest_spacing_mm, UsageError,
+                      fmt::format("{}: target_tet_count {} cannot be reached: it needs a cell "
+                                  "size below half a voxel ({:.2f} mm); lower {}", source,
+                                  given.target_tet_count, next, setting_name("target_tet_count")));
       h = next;
+      return h;
+    };
+    auto p = run_parameters(c, restart_cell_size, input.volume_to_area);
+    p.optimise = optimise;
+    p.optimisation = settings.optimisation;
+    p.seed = settings.seed;
+    Stopwatch watch;
+    detail::RawComplex raw = detail::mesh_labelled_voxels(voxels, p, next_cell_size);
+    for (std::size_t i = 0; i < raw.refine_steps.size() && i < trials.size(); ++i)
+      trials[trials.size() - raw.refine_steps.size() + i].seconds = raw.refine_steps[i].seconds;
+    if (raw.stopped_before_optimisation) {
+      trial_seconds += watch.seconds();
+      if (decision == Next::coarser_facets) {
+        fewest_at.emplace_back(facet_factor, previous_fewest);
+        // Surface-bound counts fall about as factor^-1.5 here; a secant corrects it per input.
+        double slope = -1.5;
+        if (fewest_at.size() >= 2) {
+          const auto [f0, n0] = fewest_at[fewest_at.size() - 2];
+          const auto [f1, n1] = fewest_at.back();
+          slope = std::clamp(std::log(n1 / n0) / std::log(f1 / f0), -3.0, -0.5);
+        }
+        facet_factor *= std::clamp(std::exp(std::log(0.95 * aim / previous_fewest) / slope), 1.05, 2.5);
+        PROSTASIM_CHECK(facet_factor <= kMaxFacetCoarsening, UsageError,
+                        too_many_for_facets(given, c, input, previous_fewest, source));
+        c = coarsened(given, input, facet_factor);
+        check_label_image_for_meshing(labels, organs, c, source);
+      }
+      continue;
     }
-    // 0.8: leave room for the few percent the optimisers add or remove.
-    PROSTASIM_CHECK(best_error <= 0.8 * tolerance, UsageError,
-                    fmt::format("target_tet_count {} was not reached within {:.0f}% in {} trial "
-                                "meshes (closest: {:.1f}% off); set cell_size_mm instead",
-                                c.target_tet_count, tolerance * 100, trials.size(),
-                                best_error * 100));
-    cell_size = best_h;
+    VolumeMeshResult result = to_world(raw, labels, organs);
+    result.cell_size_mm = raw.refine_steps.empty() ? 0.0 : raw.refine_steps.back().cell_size_mm;
+    result.facet_size_mm_used = c.facet_size_mm;
+    result.facet_distance_mm_used = c.facet_distance_mm;
+    result.trials = std::move(trials);
+    result.trial_seconds = trial_seconds;
+    for (const auto& r : raw.rounds)
+      result.optimisation_rounds.push_back({r.perturb_bound_reached_deg, r.perturb_attempts,
+                                            r.min_dihedral_deg, r.perturb_seconds, r.exude_seconds});
+    require_every_organ_meshed(result, organs, c, input.volume_to_area, source, true);
+    if (by_count) {
+      const double miss = double(result.mesh.tet_count()) / target - 1;
+      PROSTASIM_CHECK(std::abs(miss) <= tolerance, UsageError,
+                      fmt::format("{}: target_tet_count {} missed: the optimised mesh has {} "
+                                  "tetrahedra ({:+.1f}%, allowed {:.0f}%); set {} instead",
+                                  source, given.target_tet_count, result.mesh.tet_count(),
+                                  miss * 100, tolerance * 100, setting_name("cell_size_mm")));
+    }
+    if (optimise) result.slivers = slivers_below(result, organs, settings.optimisation.min_dihedral_deg);
+    return result;
   }
-
-  auto p = run_parameters(c, cell_size, organ_volume_to_area_mm(labels));
-  p.optimise = optimise;
-  p.optimisation = settings.optimisation;
-  p.seed = settings.seed;
-  const detail::RawComplex raw = detail::mesh_labelled_voxels(voxels, p);
-  VolumeMeshResult result = to_world(raw, labels, organs);
-  result.cell_size_mm = cell_size;
-  result.trials = std::move(trials);
-  result.trial_seconds = trial_seconds;
-  require_every_organ_meshed(result, organs, c, source, true);
-  if (c.cell_size_mm <= 0) {
-    const double off = double(result.mesh.tet_count()) / double(c.target_tet_count) - 1;
-    PROSTASIM_CHECK(std::abs(off) <= c.target_tolerance, UsageError,
-                    fmt::format("target_tet_count {} missed: the optimised mesh has {} "
-                                "tetrahedra ({:+.1f}%); set cell_size_mm instead",
-                                c.target_tet_count, result.mesh.tet_count(), off * 100));
-  }
-  return result;
 }
 
 VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable& organs,
@@ -405,7 +564,7 @@ VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable&
   const detail::RawComplex raw = detail::mesh_labelled_voxels(to_cgal_voxels(labels), p);
   VolumeMeshResult result = to_world(raw, labels, organs);
   result.refine_seconds = raw.refine_seconds;
-  require_every_organ_meshed(result, organs, criteria, source, false);
+  require_every_organ_meshed(result, organs, criteria, organ_volume_to_area_mm(labels), source, false);
   return result;
 }
 

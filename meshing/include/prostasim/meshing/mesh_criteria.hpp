@@ -12,13 +12,17 @@ namespace prostasim {
 // facet_distance_mm the distance between a facet and the organ boundary, cell_size_mm the
 // circumradius of the tetrahedra.
 struct MeshCriteria {
-  double facet_size_mm = 4.5;
+  // <= 0: chosen from the input (4.5 mm, the study's, coarsened when the facet criteria alone
+  // would exceed target_tet_count; see mesh_label_image).
+  double facet_size_mm = 0.0;
   // Why 1.0 with the thin-organ rule below: a uniform 1.0 lost 3.4% of the prostate and 4.9% of
   // the pubic bone on the default phantom (chords of convex boundaries); a uniform 0.7 still
   // lost 3.2% of the pubic bone, and tightening every organ leaves too many surface facets for
   // 35,000 tetrahedra. Radius-edge 2 (instead of CGAL's usual 3) leaves the perturber fewer
   // slivers (see docs/benchmarks/meshing.md).
-  double facet_distance_mm = 1.0;
+  // <= 0: chosen from the input: max(1.0 mm, half the largest voxel spacing), coarsened with the
+  // facet size (a facet distance below the voxel staircase makes the surface follow every step).
+  double facet_distance_mm = 0.0;
   double facet_angle_deg = 30.0;        // CGAL guarantees termination only up to 30
   double cell_radius_edge_ratio = 2.0;  // and only from 2 up
   // <= 0: chosen by the mesher so the mesh has target_tet_count tetrahedra (within tolerance).
@@ -43,8 +47,20 @@ struct MeshOptimisation {
   int smoothing_iterations = 20;  // for lloyd / odt
   bool perturb = true;
   bool exude = true;
-  double sliver_bound_deg = 14.0;  // perturb/exude aim to lift every dihedral angle above this
-  int rounds = 2;                  // perturb + exude passes
+  double sliver_bound_deg = 13.0;  // perturb/exude aim to lift every dihedral angle above this
+  // Perturb + exude passes at most; they stop earlier once a pass gains nothing or the bound is
+  // met (see docs/benchmarks/meshing.md for the trials behind these three numbers).
+  int rounds = 4;
+  // Tries of CGAL's random perturbation per vertex (the last resort after the gradient moves;
+  // CGAL's own default is 100): 50 reached the same minimum at a third of the time.
+  int perturb_random_tries = 50;
+  // Work bound of one perturbation pass: attempts per mesh vertex (a random try counts one).
+  // A count, not a clock, so the mesh is the same on any machine; on the phantom a pass needs
+  // about 10.
+  double perturb_attempts_per_vertex = 40.0;
+  // The minimum dihedral angle the mesh is documented to reach: tetrahedra below it are listed
+  // (organ and place) in the result, and the stage reports them.
+  double min_dihedral_deg = 12.0;
 };
 
 struct MeshSettings {

@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "prostasim/meshing/mesh_criteria.hpp"
 #include "prostasim/meshing/tet_mesh.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
@@ -28,11 +30,35 @@ struct SizeTrial {
   double seconds = 0;
 };
 
+// One perturb + exude round of the optimiser.
+struct OptimisationRoundReport {
+  double perturb_bound_reached_deg = 0;  // the last sliver bound CGAL's perturber reached
+  long long perturb_attempts = 0;
+  double min_dihedral_deg = 0;  // after the round
+  double perturb_seconds = 0, exude_seconds = 0;
+};
+
+// A tetrahedron below the documented minimum dihedral angle (MeshOptimisation::min_dihedral_deg).
+struct SliverReport {
+  long long tet = 0;
+  int organ_id = 0;
+  std::string organ;
+  double min_dihedral_deg = 0;
+  Eigen::Vector3d centroid_mm = Eigen::Vector3d::Zero();  // world mm
+};
+
+nlohmann::json to_json(const std::vector<OptimisationRoundReport>& rounds);
+nlohmann::json to_json(const std::vector<SliverReport>& slivers);  // place in world mm
+
 struct VolumeMeshResult {
   TetMesh mesh;
   std::vector<LabelledFacet> facets;
-  double cell_size_mm = 0;          // the cell size the final mesh used
-  std::vector<SizeTrial> trials;    // unoptimised trial meshes of the cell-size search
+  double cell_size_mm = 0;          // the cell size the final mesh used (0: no cell size bound)
+  double facet_size_mm_used = 0;    // the facet criteria the final mesh used (auto resolved)
+  double facet_distance_mm_used = 0;
+  std::vector<OptimisationRoundReport> optimisation_rounds;
+  std::vector<SliverReport> slivers;  // worst first; empty when the documented minimum holds
+  std::vector<SizeTrial> trials;    // each refinement's count (facet-only trials and cell sizes)
   double trial_seconds = 0;
   double refine_seconds = 0, lloyd_seconds = 0, odt_seconds = 0, perturb_seconds = 0,
          exude_seconds = 0;
@@ -48,11 +74,15 @@ struct VolumeMeshResult {
 void check_label_image_for_meshing(const LabelImage& labels, const OrganTable& organs,
                                    const MeshCriteria& criteria, const std::string& source);
 
-// Meshes the label map. With criteria.cell_size_mm <= 0 the cell size is chosen so the mesh has
-// target_tet_count tetrahedra within target_tolerance: a few unoptimised trial meshes and a secant
-// step on log(cell size), then one optimised final mesh. Throws UsageError when the target cannot
-// be reached, InputError naming the organ when an organ gets no tetrahedra (too small or thin for
-// the sizes). Nodes are in world mm (full affine, oblique included); every tetrahedron positively
+// Meshes the label map. Facet size and distance <= 0 are chosen from the input (4.5 mm; the larger
+// of 1 mm and half the largest voxel spacing), coarsened together (up to 3x) when the facet
+// criteria alone give more than target_tet_count. With criteria.cell_size_mm <= 0 the cell size
+// is then chosen so the mesh has target_tet_count tetrahedra within target_tolerance: the same
+// triangulation is refined further to smaller cell sizes (secant on log count against log cell
+// size) and optimised once. Throws UsageError when the target cannot be reached (the message
+// names the input's voxel size and thinnest organ and the settings to change), InputError
+// naming the organ when an organ gets no tetrahedra or loses half its volume (too small or thin
+// for the sizes). Nodes are in world mm (full affine, oblique included); every tetrahedron positively
 // oriented (a mirroring affine flips the vertex order).
 VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& organs,
                                   const MeshSettings& settings, const std::string& source,
