@@ -71,14 +71,13 @@ int main(int argc, char** argv) {
     print_step("mesh", 3, c.cell_size_mm > 0 ? "Mesh with the given cell size"
                                              : fmt::format("Mesh to {} tetrahedra", c.target_tet_count));
     Stopwatch watch;
+    settings.progress = [](const std::string& line) { std::cout << line << std::endl; };
     const VolumeMeshResult result = mesh_label_image(labels, organs, settings, labels_path, optimise);
     const double mesh_seconds = watch.seconds();
-    for (const auto& t : result.trials)
-      std::cout << fmt::format("  refine to cell_size_mm {:.3f}: {} tets ({:.2f} s)\n",
-                               t.cell_size_mm, t.tets, t.seconds);
-    for (const auto& s : result.slivers)
-      std::cout << fmt::format("  warning: {} tet {} at ({:.1f}, {:.1f}, {:.1f}) mm: min dihedral {:.2f} deg\n",
-                               s.organ, s.tet, s.centroid_mm.x(), s.centroid_mm.y(), s.centroid_mm.z(), s.min_dihedral_deg);
+    for (std::size_t i = 0; i < result.slivers.size() && i < 5; ++i)
+      std::cout << fmt::format("  warning: {} of {} tets below min_dihedral_deg {}: {} at ({:.1f}, {:.1f}, {:.1f}) mm, {:.2f} deg\n",
+                               i + 1, result.slivers.size(), o.min_dihedral_deg, result.slivers[i].organ, result.slivers[i].centroid_mm.x(),
+                               result.slivers[i].centroid_mm.y(), result.slivers[i].centroid_mm.z(), result.slivers[i].min_dihedral_deg);
 
     // 4. Quality, node sets; refuse a mesh with inverted elements before writing anything.
     print_step("mesh", 4, "Quality report and node sets");
@@ -93,10 +92,10 @@ int main(int argc, char** argv) {
     report["criteria"]["cell_size_mm_used"] = result.cell_size_mm;
     report["criteria"]["facet_size_mm_used"] = result.facet_size_mm_used;
     report["criteria"]["facet_distance_mm_used"] = result.facet_distance_mm_used;
-    report["optimisation"]["rounds_run"] = to_json(result.optimisation_rounds);
     report["slivers_below_min_dihedral"] = to_json(result.slivers);
     report["optimisation"] = to_json(o);
     report["optimisation"]["enabled"] = optimise;
+    report["optimisation_rounds"] = to_json(result.optimisation_rounds);
     report["seed"] = settings.seed;
     nlohmann::json trials = nlohmann::json::array();
     for (const auto& t : result.trials)

@@ -41,6 +41,16 @@ class SilenceStdout {
  public:
   SilenceStdout() : saved_(std::cout.rdbuf(sink_.rdbuf())) {}
   ~SilenceStdout() { std::cout.rdbuf(saved_); }
+  // Runs `f` with std::cout restored (our own progress lines).
+  template <class F>
+  auto unsilenced(F&& f) {
+    std::cout.rdbuf(saved_);
+    struct Again {
+      SilenceStdout* s;
+      ~Again() { std::cout.rdbuf(s->sink_.rdbuf()); }
+    } again{this};
+    return f();
+  }
 
  private:
   std::ostringstream sink_;
@@ -226,7 +236,10 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
     out.refine_steps.push_back(
         {cell_size, static_cast<long long>(c3t3.number_of_cells_in_complex()), watch.seconds()});
     out.refine_seconds = watch.seconds();
-    double next = next_cell_size ? next_cell_size(out.refine_steps.back().cells) : 0.0;
+    const auto ask = [&] {
+      return quiet.unsilenced([&] { return next_cell_size(out.refine_steps.back().cells); });
+    };
+    double next = next_cell_size ? ask() : 0.0;
     while (next > 0) {
       // Why only ever smaller: refinement adds points; a larger bound would change nothing.
       PROSTASIM_CHECK(cell_size <= 0 || next < cell_size, InternalError,
@@ -242,7 +255,7 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
       out.refine_steps.push_back(
           {cell_size, static_cast<long long>(c3t3.number_of_cells_in_complex()), watch.seconds()});
       out.refine_seconds += watch.seconds();
-      next = next_cell_size(out.refine_steps.back().cells);
+      next = ask();
     }
     if (next < 0) {
       out.stopped_before_optimisation = true;

@@ -353,6 +353,8 @@ std::vector<SliverReport> slivers_below(const VolumeMeshResult& result, const Or
     return a.min_dihedral_deg != b.min_dihedral_deg ? a.min_dihedral_deg < b.min_dihedral_deg
                                                     : a.tet < b.tet;
   });
+  // The worst 100 are enough to say where; mesh_quality counts them all.
+  if (out.size() > 100) out.resize(100);
   return out;
 }
 
@@ -444,7 +446,8 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
   std::vector<SizeTrial> trials;
   double trial_seconds = 0;
   double restart_cell_size = given.cell_size_mm > 0 ? given.cell_size_mm : 0.0;
-  double facet_factor = 1.0, previous_fewest = 0;
+  double facet_factor = 1.0, previous_fewest = 0, fewest_here = 0;
+  std::vector<std::pair<double, double>> cell_points;  // (cell size, count), these facet criteria
   std::vector<std::pair<double, double>> fewest_at;  // (facet coarsening factor, facet-only count)
   for (int attempt = 0;; ++attempt) {
     PROSTASIM_CHECK(attempt < settings.max_size_trials, UsageError,
@@ -454,10 +457,32 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
     // Each refinement's count decides the next: coarser facets (start again), a smaller cell
     // size (refine the same triangulation further), or done.
     enum class Next { optimise, coarser_facets, restart } decision = Next::optimise;
-    double h = restart_cell_size, previous_h = 0, previous_n = 0;
+    double h = restart_cell_size;
+    // First guess: the cells a cell size adds to the facet-only count, about V / (0.234 h^3)
+    // (measured on the phantom). Then log(count) against log(cell size) through the two
+    // refinements that bracket the wanted count (interpolation), or the last two (secant).
+    auto cell_size_for = [&](double count) {
+      if (cell_points.size() < 2)
+        return std::cbrt(input.extent.volume_mm3 /
+                         (0.234 * std::max(count - fewest_here, 0.1 * count)));
+      std::pair<double, double> a = cell_points[cell_points.size() - 2], b = cell_points.back();
+      for (const auto& lo : cell_points)
+        for (const auto& hi : cell_points)
+          if (lo.second < count && hi.second > count &&
+              (a.second >= count || b.second <= count || hi.second - lo.second < b.second - a.second))
+            a = lo, b = hi;
+      double slope = -3.0;
+      if (std::abs(std::log(a.first / b.first)) > 1e-6)
+        slope = std::clamp(std::log(a.second / b.second) / std::log(a.first / b.first), -4.0, -0.3);
+      return b.first * std::exp(std::log(count / b.second) / slope);
+    };
     auto next_cell_size = [&](long long cells) -> double {
       const double n = double(cells);
       trials.push_back({h, cells, 0.0});
+      if (settings.progress)
+        settings.progress(fmt::format("  refined: facet_size_mm {:.2f}, facet_distance_mm {:.2f}, "
+                                      "cell_size_mm {:.2f} (0 = none): {} tetrahedra",
+                                      c.facet_size_mm, c.facet_distance_mm, h, cells));
       if (!by_count) return 0.0;
       if (h <= 0) {
         // The facet criteria alone: the fewest tetrahedra any cell size can give.
@@ -467,27 +492,25 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
             previous_fewest = n;
             return -1.0;
           }
+          // The user's own facet criteria: a setting to change (usage).
           throw UsageError(too_many_for_facets(given, c, input, n, source));
         }
-        if (off(n) >= -tolerance / 2) return 0.0;
-        h = std::min(std::cbrt(input.extent.volume_mm3 / (0.234 * 0.85 * aim)),
-                     0.9 * input.extent.smallest_side_mm);
+        if (off(n) >= -tolerance / 3) return 0.0;
+        fewest_here = n;
+        cell_points.clear();
+        h = std::min(cell_size_for(aim), 0.9 * input.extent.smallest_side_mm);
         return h;
       }
+      // Refinement only adds points: a count above the window's lower edge is final (or, past
+      // the upper edge, a reason to mesh again from the interpolated cell size).
+      cell_points.emplace_back(h, n);
       if (off(n) > 0.8 * tolerance) {
-        // Overshot: refinement cannot take points out, so mesh again from the secant estimate.
-        double slope = -3.0;
-        if (previous_h > 0) slope = std::clamp(std::log(n / previous_n) / std::log(h / previous_h), -4.0, -0.5);
-        restart_cell_size = h * std::exp(std::log(aim / n) / slope);
+        restart_cell_size = cell_size_for(aim);
         decision = Next::restart;
         return -1.0;
       }
-      if (std::abs(off(n)) <= tolerance / 3) return 0.0;
-      double slope = -3.0;  // N ~ h^-3 while the cell size bound is active
-      if (previous_h > 0 && std::abs(std::log(h / previous_h)) > 1e-6)
-        slope = std::clamp(std::log(n / previous_n) / std::log(h / previous_h), -4.0, -0.5);
-      previous_h = h, previous_n = n;
-      const double next = std::clamp(h * std::exp(std::log(aim / n) / slope), h / 2, 0.995 * h);
+      if (off(n) >= -tolerance / 3) return 0.0;
+      const double next = std::clamp(cell_size_for(aim), h / 2, 0.995 * h);
       PROSTASIM_CHECK(next >= 0.5 * input.smallest_spacing_mm, UsageError,
                       fmt::format("{}: target_tet_count {} cannot be reached: it needs a cell "
                                   "size below half a voxel ({:.2f} mm); lower {}", source,
@@ -515,7 +538,9 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
           slope = std::clamp(std::log(n1 / n0) / std::log(f1 / f0), -3.0, -0.5);
         }
         facet_factor *= std::clamp(std::exp(std::log(0.95 * aim / previous_fewest) / slope), 1.05, 2.5);
-        PROSTASIM_CHECK(facet_factor <= kMaxFacetCoarsening, UsageError,
+        // Even the coarsest facets that still resolve the input's organs give too many: the
+        // input's fault (organs too thin or too detailed for that count), exit 3.
+        PROSTASIM_CHECK(facet_factor <= kMaxFacetCoarsening, InputError,
                         too_many_for_facets(given, c, input, previous_fewest, source));
         c = coarsened(given, input, facet_factor);
         check_label_image_for_meshing(labels, organs, c, source);

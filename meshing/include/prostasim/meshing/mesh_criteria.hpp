@@ -1,6 +1,7 @@
 #pragma once
 // The settings of the multi-material volume mesher, in one place with named fields and units.
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -67,8 +68,11 @@ struct MeshSettings {
   MeshCriteria criteria;
   MeshOptimisation optimisation;
   unsigned seed = 1;  // CGAL's random generator (initial points, perturbation)
-  // Cheap unoptimised trial meshes allowed when choosing the cell size.
+  // Meshes allowed when choosing the facet criteria and the cell size (each may refine
+  // several times).
   int max_size_trials = 8;
+  // Called with a line of progress after each refinement and optimisation round (may be empty).
+  std::function<void(const std::string&)> progress;
 };
 
 nlohmann::json to_json(const MeshCriteria& criteria);
