@@ -75,8 +75,8 @@ int main(int argc, char** argv) {
     const VolumeMeshResult result = mesh_label_image(labels, organs, settings, labels_path, optimise);
     const double mesh_seconds = watch.seconds();
     for (std::size_t i = 0; i < result.slivers.size() && i < 5; ++i)
-      std::cout << fmt::format("  warning: {} of {} tets below min_dihedral_deg {}: {} at ({:.1f}, {:.1f}, {:.1f}) mm, {:.2f} deg\n",
-                               i + 1, result.slivers.size(), o.min_dihedral_deg, result.slivers[i].organ, result.slivers[i].centroid_mm.x(),
+      std::cout << fmt::format("  warning: tet below min_dihedral_deg {} (worst first; all in mesh_quality.json): {} at ({:.1f}, {:.1f}, {:.1f}) mm, {:.2f} deg\n",
+                               o.min_dihedral_deg, result.slivers[i].organ, result.slivers[i].centroid_mm.x(),
                                result.slivers[i].centroid_mm.y(), result.slivers[i].centroid_mm.z(), result.slivers[i].min_dihedral_deg);
 
     // 4. Quality, node sets; refuse a mesh with inverted elements before writing anything.

@@ -322,7 +322,8 @@ std::string too_many_for_facets(const MeshCriteria& given, const MeshCriteria& c
       "{:.2f} mm, thinnest organ '{}' about {:.1f} mm thick. Raise {}, or set larger {} and {} "
       "(organs thinner than about twice the facet distance lose volume)",
       source, given.target_tet_count, c.facet_size_mm, c.facet_distance_mm, fewest,
-      auto_facets ? fmt::format(" after coarsening the input's defaults {:.1f}x", kMaxFacetCoarsening)
+      auto_facets ? fmt::format(" (the input's defaults coarsened {:.1f}x, the most allowed)",
+                                kMaxFacetCoarsening)
                   : "",
       input.spacing_mm[0], input.spacing_mm[1], input.spacing_mm[2], input.thinnest_name,
       input.thinnest_mm, setting_name("target_tet_count"), setting_name("facet_size_mm"),
@@ -537,11 +538,14 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
           const auto [f1, n1] = fewest_at.back();
           slope = std::clamp(std::log(n1 / n0) / std::log(f1 / f0), -3.0, -0.5);
         }
-        facet_factor *= std::clamp(std::exp(std::log(0.95 * aim / previous_fewest) / slope), 1.05, 2.5);
-        // Even the coarsest facets that still resolve the input's organs give too many: the
-        // input's fault (organs too thin or too detailed for that count), exit 3.
-        PROSTASIM_CHECK(facet_factor <= kMaxFacetCoarsening, InputError,
+        // Even the coarsest facets allowed give too many: the input's fault (organs too thin or
+        // too detailed for that count), exit 3.
+        PROSTASIM_CHECK(facet_factor < kMaxFacetCoarsening, InputError,
                         too_many_for_facets(given, c, input, previous_fewest, source));
+        facet_factor = std::min(
+            kMaxFacetCoarsening,
+            facet_factor *
+                std::clamp(std::exp(std::log(0.95 * aim / previous_fewest) / slope), 1.05, 2.5));
         c = coarsened(given, input, facet_factor);
         check_label_image_for_meshing(labels, organs, c, source);
       }
