@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
     const double s = w.seconds();
     return nlohmann::json{{"seconds", s}, {"quality", quality_json(r.mesh, r.facets, r.organ_voxel_volume_mm3)}};
   }));
-  if (!peer_only) rows.push_back(in_child("CGAL Mesh_3, perturb + exude x2 (default)", [&] {
+  if (!peer_only) rows.push_back(in_child("CGAL Mesh_3, perturb + exude (default rounds)", [&] {
     Stopwatch w;
     const auto r = mesh_label_image(labels, organs, settings, labels_path, true);
     const double s = w.seconds();

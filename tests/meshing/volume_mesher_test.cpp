@@ -284,13 +284,50 @@ TEST(VolumeMesherBadInput, SizesLargerThanTheDomainNameTheSetting) {
                UsageError);
 }
 
-TEST(VolumeMesherBadInput, UnreachableTargetCountNamesTheSetting) {
+TEST(VolumeMesherBadInput, UnreachableTargetCountWithChosenFacetsIsTheInputsFault) {
+  // Facet criteria chosen from the input: even coarsened 3x this map needs far more than 500
+  // tetrahedra, so the map is too detailed for the count (exit 3), and the message says why in
+  // the input's terms and names the settings with their pipeline.toml keys.
   MeshSettings s;
-  s.criteria.target_tet_count = 500;  // the facet criteria alone need far more
+  s.criteria.target_tet_count = 500;
+  try {
+    mesh_label_image(synthetic_pelvis(2.0), canonical_organs(), s, "synthetic", false);
+    FAIL();
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    for (const char* word : {"target_tet_count 500", "thinnest organ", "voxels 2.00 x 2.00 x 2.00 mm",
+                             "--target-tets (pipeline.toml [stages.mesh.parameters] target_tets)",
+                             "facet_distance_mm"})
+      EXPECT_NE(m.find(word), std::string::npos) << word << " in " << m;
+  }
+}
+
+TEST(VolumeMesherBadInput, UnreachableTargetCountWithGivenFacetsNamesTheSetting) {
+  // The user's own facet criteria: a setting to change (usage, exit 2).
+  MeshSettings s;
+  s.criteria.target_tet_count = 500;
+  s.criteria.facet_size_mm = 4.5;
+  s.criteria.facet_distance_mm = 1.0;
   try {
     mesh_label_image(synthetic_pelvis(2.0), canonical_organs(), s, "synthetic", false);
     FAIL();
   } catch (const UsageError& e) {
-    EXPECT_NE(std::string(e.what()).find("target_tet_count"), std::string::npos) << e.what();
+    const std::string m = e.what();
+    EXPECT_NE(m.find("target_tet_count"), std::string::npos) << m;
+    EXPECT_NE(m.find("pipeline.toml [stages.mesh.parameters] facet_size_mm"), std::string::npos) << m;
   }
+}
+
+TEST(VolumeMesher, FacetCriteriaFollowTheVoxelSize) {
+  // 4 mm voxels: the facet distance starts at half a voxel (2 mm), not 1 mm, so the surface does
+  // not follow the voxel staircase; the facet size stays the study's 4.5 mm when the count allows.
+  MeshSettings s;
+  s.criteria.target_tet_count = 6000;
+  const VolumeMeshResult r =
+      mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic", false);
+  EXPECT_GE(r.facet_distance_mm_used, 2.0 - 1e-12);
+  EXPECT_GE(r.facet_size_mm_used, 4.5 - 1e-12);
+  EXPECT_NEAR(double(r.mesh.tet_count()), 6000, 600);
+  ASSERT_FALSE(r.trials.empty());
+  EXPECT_EQ(r.trials.front().cell_size_mm, 0.0);  // the facet criteria alone come first
 }

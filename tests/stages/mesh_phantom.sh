@@ -63,7 +63,10 @@ expect_failure() {  # code, text, out-dir, args...
   [[ ! -e $out ]] || [[ -z $(ls -A "$out") ]] || fail "output left in $out"
 }
 expect_failure 2 facet_size_mm bad1 --labels phantom/labels.nii.gz --organs phantom/organs.csv --facet-size-mm 1000
-expect_failure 2 target_tet_count bad2 --labels phantom/labels.nii.gz --organs phantom/organs.csv --target-tets 2000
+# Too few tetrahedra for this anatomy: with the facet criteria chosen from the input that is the
+# input's fault (3); with the user's own facet criteria, a setting to change (2).
+expect_failure 3 "thinnest organ" bad2 --labels phantom/labels.nii.gz --organs phantom/organs.csv --target-tets 2000
+expect_failure 2 "pipeline.toml \[stages.mesh.parameters\] facet_size_mm" bad2b --labels phantom/labels.nii.gz --organs phantom/organs.csv --target-tets 2000 --facet-size-mm 4.5 --facet-distance-mm 1
 $PY -c "
 import nibabel as nib, numpy as np
 im = nib.load('phantom/labels.nii.gz'); a = np.zeros(im.shape, np.int16)
