@@ -120,6 +120,23 @@ TEST(VolumeMesher, SameSeedSameMeshOtherSeedOtherMesh) {
   EXPECT_NE(different.mesh.tets, first.mesh.tets);
 }
 
+TEST(VolumeMesher, OptimisedMeshIsTheSameTwice) {
+  // The optimisers are bounded by counts (rounds, perturbation attempts), never by time: the
+  // same input and seed give the same optimised mesh however busy the machine is.
+  MeshSettings s;
+  s.criteria.target_tet_count = 6000;
+  const VolumeMeshResult a = mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic");
+  const VolumeMeshResult b = mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic");
+  ASSERT_FALSE(a.optimisation_rounds.empty());
+  EXPECT_GT(a.optimisation_rounds.front().perturb_attempts, 0);
+  EXPECT_EQ(a.mesh.tets, b.mesh.tets);
+  ASSERT_EQ(a.mesh.nodes.size(), b.mesh.nodes.size());
+  for (std::size_t n = 0; n < a.mesh.nodes.size(); ++n) ASSERT_EQ(a.mesh.nodes[n], b.mesh.nodes[n]);
+  // The sliver list agrees with the mesh: present exactly when an angle is below the minimum.
+  const MeshQuality q = compute_mesh_quality(a.mesh, a.facets, a.organ_voxel_volume_mm3);
+  EXPECT_EQ(q.min_dihedral_deg < s.optimisation.min_dihedral_deg, !a.slivers.empty());
+}
+
 // A mirrored (negative determinant) and an oblique affine: the same voxel array meshes to the
 // same mesh in the scaled voxel frame, so the world nodes must be the plain ones mapped by
 // A_new * A_plain^-1, every tetrahedron positively oriented, volumes unchanged.
