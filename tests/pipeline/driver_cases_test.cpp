@@ -47,7 +47,9 @@ TEST(DriverInit, PhantomCaseRunsTheDefaultChainInDependencyOrder) {
   EXPECT_LT(at("twin: would run"), at("compare_indentation: would run"));
   EXPECT_LT(at("twin: would run"), at("diagnose: would run"));
   EXPECT_NE(at("prostasim-phantom --out-dir phantom --seed 3"), std::string::npos) << dry.output;
-  EXPECT_NE(at("--facet-size-mm 4.5"), std::string::npos);
+  EXPECT_NE(at("--target-tets 35000"), std::string::npos) << dry.output;
+  // The mesh stage chooses its facet criteria from the input: the defaults set none.
+  EXPECT_EQ(at("--facet-size-mm"), std::string::npos) << dry.output;
   EXPECT_NE(at("--markers phantom/markers.csv"), std::string::npos);
 
   // The exported graph is accepted by make's own dry run.
