@@ -2,6 +2,7 @@
 #include "cgal_labelled_mesher.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <iostream>
 #include <memory>
@@ -91,6 +92,26 @@ struct PatchFacetDistance {
       for (const int organ : {patch->first, patch->second})
         if (organ > 0 && organ < 256 && per_organ[organ] > 0) bound = std::min(bound, per_organ[organ]);
       return bound;
+    }
+    return global;
+  }
+};
+
+// Facet size per surface patch: the geometric mean of its organs' own sizes (one organ's when the
+// other side is outside or has none); the global size elsewhere.
+struct PatchFacetSize {
+  using FT = Kernel::FT;
+  using Point_3 = Kernel::Point_3;
+  using Index = MeshDomain::Index;
+  double global = 4.5;
+  std::array<double, 256> per_organ{};
+  FT operator()(const Point_3&, const int, const Index& index) const {
+    if (const auto* patch = boost::get<MeshDomain::Surface_patch_index>(&index)) {
+      double log_sum = 0;
+      int count = 0;
+      for (const int organ : {patch->first, patch->second})
+        if (organ > 0 && organ < 256 && per_organ[organ] > 0) log_sum += std::log(per_organ[organ]), ++count;
+      if (count > 0) return std::exp(log_sum / count);
     }
     return global;
   }
@@ -218,7 +239,19 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
   PatchFacetDistance distance;
   distance.global = p.facet_distance_mm;
   distance.per_organ = p.organ_facet_distance_mm;
-  const Criteria criteria(params::facet_angle = p.facet_angle_deg,
+  PatchFacetSize size;
+  size.global = p.facet_size_mm;
+  size.per_organ = p.organ_facet_size_mm;
+  const bool sized_per_organ = std::any_of(p.organ_facet_size_mm.begin(), p.organ_facet_size_mm.end(),
+                                           [](double v) { return v > 0; });
+  // A constant size when no organ has its own: CGAL's scalar criterion is what the volume mesher
+  // has always used (same meshes, same bytes).
+  const Criteria criteria = sized_per_organ
+      ? Criteria(params::facet_angle = p.facet_angle_deg, params::facet_size = size,
+                 params::facet_distance = distance,
+                 params::cell_radius_edge_ratio = p.cell_radius_edge_ratio,
+                 params::cell_size = cell_size)
+      : Criteria(params::facet_angle = p.facet_angle_deg,
                           params::facet_size = p.facet_size_mm,
                           params::facet_distance = distance,
                           params::cell_radius_edge_ratio = p.cell_radius_edge_ratio,

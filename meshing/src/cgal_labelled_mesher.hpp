@@ -25,6 +25,9 @@ struct CgalRunParameters {
   double label_smoothing_sigma_mm = 0.0;  // > 0: weighted labelled domain (smooth boundaries)
   // Per subdomain (label value): a tighter facet distance for the patches it bounds; 0 = global.
   std::array<double, 256> organ_facet_distance_mm{};
+  // Per subdomain: its own facet size (0 = global); a patch between two organs takes the
+  // geometric mean of theirs (the surface stage sizes each organ's triangles to one mean edge).
+  std::array<double, 256> organ_facet_size_mm{};
   bool optimise = true;
   MeshOptimisation optimisation;
   unsigned seed = 1;

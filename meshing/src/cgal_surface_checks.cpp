@@ -3,6 +3,7 @@
 #include <CGAL/Polygon_mesh_processing/connected_components.h>
 #include <CGAL/Polygon_mesh_processing/measure.h>
 #include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
+#include <CGAL/Polygon_mesh_processing/orient_polygon_soup_extension.h>
 #include <CGAL/Polygon_mesh_processing/orientation.h>
 #include <CGAL/Polygon_mesh_processing/polygon_soup_to_polygon_mesh.h>
 #include <CGAL/Polygon_mesh_processing/self_intersections.h>
@@ -31,16 +32,29 @@ SurfaceCheck check_surface(const OrganSurface& surface) {
   if (polygons.empty()) return check;
 
   check.manifold = PMP::is_polygon_soup_a_polygon_mesh(polygons);
+  const std::size_t before = points.size();
   if (!check.manifold) {
-    // Duplicate the points at non-manifold vertices so the rest of the checks can run.
-    const std::size_t before = points.size();
-    PMP::orient_polygon_soup(points, polygons);
+    // Split non-manifold edges and vertices into umbrellas, keeping our (outward) orientation.
+    PMP::duplicate_non_manifold_edges_in_polygon_soup(points, polygons);
+    // Whatever that left (it should leave nothing): CGAL's general orienter.
+    if (!PMP::is_polygon_soup_a_polygon_mesh(polygons)) PMP::orient_polygon_soup(points, polygons);
     check.non_manifold_vertices = static_cast<long long>(points.size() - before);
   }
   Mesh mesh;
   PMP::polygon_soup_to_polygon_mesh(points, polygons, mesh);
   check.closed = CGAL::is_closed(mesh);
-  check.self_intersecting = PMP::does_self_intersect(mesh);
+  std::vector<std::pair<Mesh::Face_index, Mesh::Face_index>> pairs;
+  PMP::self_intersections(mesh, std::back_inserter(pairs));
+  // Two faces that share a point position (a split vertex) touch there; anything else crosses.
+  auto shares_a_point = [&](Mesh::Face_index a, Mesh::Face_index b) {
+    for (const auto va : CGAL::vertices_around_face(mesh.halfedge(a), mesh))
+      for (const auto vb : CGAL::vertices_around_face(mesh.halfedge(b), mesh))
+        if (mesh.point(va) == mesh.point(vb)) return true;
+    return false;
+  };
+  long long crossing = 0;
+  for (const auto& [a, b] : pairs) (shares_a_point(a, b) ? check.touching_face_pairs : crossing) += 1;
+  check.self_intersecting = crossing > 0;
   auto component_map = mesh.add_property_map<Mesh::Face_index, std::size_t>("f:cc", 0).first;
   check.components = static_cast<long long>(PMP::connected_components(mesh, component_map));
   if (check.closed) {

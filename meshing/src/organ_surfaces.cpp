@@ -1,10 +1,13 @@
 #include "prostasim/meshing/organ_surfaces.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstring>
 #include <fstream>
 #include <map>
 #include <set>
+#include <tuple>
 #include <sstream>
 
 #include <Eigen/Geometry>
@@ -51,48 +54,78 @@ SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable
                   fmt::format("edge length must be > 0 (got {})", settings.target_mean_edge_mm));
   PROSTASIM_CHECK(settings.max_iterations >= 1, UsageError, "max_iterations must be >= 1");
   Stopwatch watch;
+  const double target = settings.target_mean_edge_mm;
   SurfaceMeshResult best;
-  double best_error = std::numeric_limits<double>::max();
-  bool best_sound = false;
-  auto all_sound = [&](const VolumeMeshResult& complex) {
-    for (const auto& surface : organ_surfaces(complex.mesh, complex.facets, organs)) {
-      const SurfaceCheck check = check_surface(surface);
-      if (!check.closed || !check.manifold || check.self_intersecting) return false;
-    }
-    return true;
-  };
   // Why 1/1.1: CGAL's facet size bounds the surface Delaunay ball radius; on label maps the mean
-  // edge comes out about 10% longer than it. The loop corrects the ratio per input.
-  double facet_size = settings.target_mean_edge_mm / 1.1;
+  // edge comes out about 10% longer than it. The loop corrects the ratio per organ.
+  std::map<int, double> sizes;
+  for (const auto& organ : organs.organs()) sizes[organ.id] = target / 1.1;
+  std::map<int, double> best_sizes;
   // Unprotected curves where three regions meet occasionally come out pinched (a non-manifold
   // vertex) at one facet size and not at a slightly different one: a few extra tries.
   const int tries = settings.max_iterations + 3;
   for (int iteration = 0; iteration < tries; ++iteration) {
+    Stopwatch one;
     MeshCriteria criteria;
-    criteria.facet_size_mm = facet_size;
+    criteria.facet_size_mm = target / 1.1;
     criteria.facet_distance_mm = settings.facet_distance_mm;
     criteria.facet_angle_deg = settings.facet_angle_deg;
     VolumeMeshResult complex =
-        mesh_label_surfaces(labels, organs, criteria, settings.seed, source);
+        mesh_label_surfaces(labels, organs, criteria, settings.seed, source, sizes);
+    const std::vector<OrganSurface> cut = organ_surfaces(complex.mesh, complex.facets, organs);
+    SurfaceIteration it;
+    it.facet_size_mm = sizes;
+    // The voxel volumes list every organ, so the quality has a row (and edges) for each.
     const MeshQuality quality = compute_mesh_quality(TetMesh{complex.mesh.nodes, {}, {}, {}},
-                                                     complex.facets, {});
-    const double mean_edge = quality.surface_edges_mm.mean;
-    best.iterations.push_back({facet_size, mean_edge});
-    const double error = std::abs(mean_edge / settings.target_mean_edge_mm - 1);
-    const bool sound = all_sound(complex);
-    if ((sound && !best_sound) || (sound == best_sound && error < best_error)) {
-      best_error = error;
-      best_sound = sound;
-      best.complex = std::move(complex);
-      best.facet_size_mm = facet_size;
+                                                     complex.facets, complex.organ_voxel_volume_mm3);
+    for (const auto& organ : organs.organs()) it.mean_edge_mm[organ.id] = 0.0;
+    for (const auto& o : quality.organs) it.mean_edge_mm[o.id] = o.surface_edges_mm.mean;
+    for (const auto& surface : cut) {
+      const SurfaceCheck check = check_surface(surface);
+      if (check.closed && !check.self_intersecting) {
+        ++it.sound_organs;
+        if (check.manifold) ++it.manifold_organs;
+      }
+      it.worst_edge_error =
+          std::max(it.worst_edge_error, std::abs(it.mean_edge_mm[surface.organ_id] / target - 1));
     }
-    if (best_sound && best_error <= settings.edge_tolerance) break;
-    if (iteration >= settings.max_iterations - 1 && best_error <= 2 * settings.edge_tolerance) {
-      facet_size = best.facet_size_mm * (1.0 + 0.02 * (iteration % 2 ? -1 : 1) * (iteration + 1));
+    it.seconds = one.seconds();
+    auto rank = [](const SurfaceIteration& i) {
+      return std::make_tuple(i.sound_organs, i.manifold_organs, -i.worst_edge_error);
+    };
+    const bool better = best.kept_iteration < 0 || rank(it) > rank(best.iterations[best.kept_iteration]);
+    best.iterations.push_back(it);
+    if (better) {
+      best.kept_iteration = iteration;
+      best.complex = std::move(complex);
+      best_sizes = sizes;
+    }
+    if (settings.progress) {
+      double lo = std::numeric_limits<double>::max(), hi = 0;
+      for (const auto& [id, edge] : it.mean_edge_mm) lo = std::min(lo, edge), hi = std::max(hi, edge);
+      settings.progress(fmt::format(
+          "  try {}: organ mean edges {:.2f}-{:.2f} mm, {} of {} organs closed ({} manifold), {:.1f} s",
+          iteration + 1, lo, hi, it.sound_organs, cut.size(), it.manifold_organs, it.seconds));
+    }
+    const SurfaceIteration& kept = best.iterations[best.kept_iteration];
+    const bool all_manifold = kept.manifold_organs == static_cast<int>(cut.size());
+    if (all_manifold && kept.worst_edge_error <= settings.edge_tolerance) break;
+    if (iteration >= settings.max_iterations - 1) {
+      if (all_manifold) break;  // the edge target is as close as it gets; nothing to unpinch
+      // Unpinching: the kept sizes, all scaled by a slightly different factor each try.
+      const double factor = 1.0 + 0.02 * (iteration % 2 ? -1 : 1) * (iteration + 1);
+      sizes = best_sizes;
+      for (auto& [id, size] : sizes) size *= factor;
       continue;
     }
-    if (mean_edge > 0) facet_size *= settings.target_mean_edge_mm / mean_edge;
+    // Each organ's own correction; bounded because an organ whose edges the facet distance caps
+    // (curved, thin) does not respond to its size.
+    for (auto& [id, size] : sizes) {
+      const double edge = it.mean_edge_mm[id];
+      if (edge > 0) size = std::clamp(size * target / edge, 0.3 * target, 3.0 * target);
+    }
   }
+  best.organ_facet_size_mm = best_sizes;
   best.complex.mesh.tets.clear();
   best.complex.mesh.tet_organ.clear();
   for (const auto& organ : organs.organs()) best.complex.mesh.organ_names[organ.id] = organ.name;

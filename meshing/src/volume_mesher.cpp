@@ -576,7 +576,8 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
 
 VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable& organs,
                                      const MeshCriteria& criteria, unsigned seed,
-                                     const std::string& source) {
+                                     const std::string& source,
+                                     const std::map<int, double>& organ_facet_size_mm) {
   MeshSettings settings;
   settings.criteria = criteria;
   settings.criteria.cell_size_mm = 0.0;
@@ -588,6 +589,11 @@ VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable&
   // boundary complex cleanly where organs meet the image border (without any cell criterion,
   // non-manifold rims appeared there).
   p.cell_radius_edge_ratio = 2.0;
+  for (const auto& [organ, size] : organ_facet_size_mm) {
+    PROSTASIM_CHECK(organ > 0 && organ < 256 && size > 0, InternalError,
+                    fmt::format("organ facet size {} for label {} out of range", size, organ));
+    p.organ_facet_size_mm[organ] = size;
+  }
   p.optimise = false;
   p.seed = seed;
   const detail::RawComplex raw = detail::mesh_labelled_voxels(to_cgal_voxels(labels), p);

@@ -3,6 +3,7 @@
 #include <fstream>
 #include <map>
 #include <set>
+#include <utility>
 
 #include <gtest/gtest.h>
 
@@ -14,6 +15,20 @@ using namespace prostasim;
 namespace fs = std::filesystem;
 
 namespace {
+// Per organ, the mean length of its surface's distinct edges, from the triangles themselves.
+std::map<int, double> organ_mean_edge_mm(const std::vector<OrganSurface>& surfaces) {
+  std::map<int, double> out;
+  for (const auto& s : surfaces) {
+    std::set<std::pair<int, int>> edges;
+    for (const auto& t : s.triangles)
+      for (int k = 0; k < 3; ++k) edges.insert(std::minmax(t[k], t[(k + 1) % 3]));
+    double sum = 0;
+    for (const auto& [a, b] : edges) sum += (s.vertices[a] - s.vertices[b]).norm();
+    out[s.organ_id] = edges.empty() ? 0.0 : sum / double(edges.size());
+  }
+  return out;
+}
+
 const SurfaceMeshResult& surfaces() {
   static const SurfaceMeshResult r = [] {
     SurfaceSettings s;
@@ -42,16 +57,19 @@ TEST(OrganSurfaces, ClosedManifoldNotSelfIntersectingOutwardWithVoxelVolume) {
   }
 }
 
-TEST(OrganSurfaces, MeanEdgeHitsTheTarget) {
+TEST(OrganSurfaces, EveryOrgansMeanEdgeHitsTheTarget) {
   const auto& r = surfaces();
   ASSERT_FALSE(r.iterations.empty());
-  // On this coarse 2 mm map the facet-distance bound caps the edge length: within 10%.
-  const MeshQuality q = compute_mesh_quality(r.complex.mesh, r.complex.facets, {});
-  EXPECT_NEAR(q.surface_edges_mm.mean, 4.5, 0.45);
-  bool kept_one_of_the_tries = false;
-  for (const auto& [size, edge] : r.iterations)
-    kept_one_of_the_tries |= size == r.facet_size_mm && std::abs(edge - q.surface_edges_mm.mean) < 1e-9;
-  EXPECT_TRUE(kept_one_of_the_tries);
+  ASSERT_GE(r.kept_iteration, 0);
+  // Each organ has its own facet size: every organ's mean edge within 0.5 mm of 4.5 mm, measured
+  // here on the written triangles (not on the loop's own figures).
+  const std::map<int, double> edges = organ_mean_edge_mm(r.surfaces);
+  ASSERT_EQ(edges.size(), 6u);
+  for (const auto& s : r.surfaces) EXPECT_NEAR(edges.at(s.organ_id), 4.5, 0.5) << s.organ;
+  // The kept try is the one returned: its recorded means are those of the surfaces.
+  const SurfaceIteration& kept = r.iterations.at(r.kept_iteration);
+  for (const auto& [id, edge] : edges) EXPECT_NEAR(kept.mean_edge_mm.at(id), edge, 1e-9) << id;
+  EXPECT_EQ(kept.facet_size_mm, r.organ_facet_size_mm);
 }
 
 TEST(OrganSurfaces, NeighboursShareTheirInterfaceTrianglesWithOppositeOrientation) {

@@ -8,6 +8,8 @@
 // would appear mirrored in x and y against the label map).
 #include <array>
 #include <filesystem>
+#include <functional>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -33,12 +35,18 @@ std::vector<OrganSurface> organ_surfaces(const TetMesh& complex_nodes,
                                          const std::vector<LabelledFacet>& facets,
                                          const OrganTable& organs);
 
-// Polygon_mesh_processing checks (CGAL).
+// Polygon_mesh_processing checks (CGAL). The surfaces are faces of one tetrahedral complex, so
+// they are closed 2-cycles whose faces never cross; where an organ touches itself along an edge
+// or at a vertex (an adipose layer closing around another organ), the triangle set is not a
+// manifold as given. The check then splits those edges and vertices (keeping the orientation,
+// PMP::duplicate_non_manifold_edges_in_polygon_soup) and checks the repaired surface; faces that
+// meet only at such a split place touch, they do not cross, and are counted apart.
 struct SurfaceCheck {
   bool manifold = false;             // an oriented 2-manifold triangle set as given
-  long long non_manifold_vertices = 0;
-  bool closed = false;
-  bool self_intersecting = true;
+  long long non_manifold_vertices = 0;  // points the repair had to duplicate
+  bool closed = false;               // after the repair
+  bool self_intersecting = true;     // faces that cross (not merely touch at a split place)
+  long long touching_face_pairs = 0;  // face pairs that meet only at a split place
   bool outward_oriented = false;
   long long components = 0;
   double enclosed_volume_mm3 = 0;
@@ -47,23 +55,39 @@ SurfaceCheck check_surface(const OrganSurface& surface);
 
 struct SurfaceSettings {
   double target_mean_edge_mm = 4.5;
-  double edge_tolerance = 0.03;  // relative, on the mean edge over all organs
+  double edge_tolerance = 0.05;  // relative, on every organ's own mean edge
   double facet_distance_mm = 1.0;
   double facet_angle_deg = 30.0;
   unsigned seed = 1;
   int max_iterations = 5;
+  // Called with one line after every meshing try (what was tried, what it gave, how long).
+  std::function<void(const std::string&)> progress;
+};
+
+// One meshing try: the facet size each organ was given and the mean edge it got.
+struct SurfaceIteration {
+  std::map<int, double> facet_size_mm;  // organ id -> CGAL facet size
+  std::map<int, double> mean_edge_mm;   // organ id -> mean edge of its surface
+  int sound_organs = 0;     // closed (after splitting where it touches itself), no crossing faces
+  int manifold_organs = 0;  // of those, manifold as given (nothing to split)
+  double worst_edge_error = 0;          // max over organs of |mean / target - 1|
+  double seconds = 0;
 };
 
 struct SurfaceMeshResult {
   VolumeMeshResult complex;  // nodes + boundary facets (cells are not needed by users)
   std::vector<OrganSurface> surfaces;
-  double facet_size_mm = 0;  // the CGAL facet size that gave the mean edge
-  std::vector<std::pair<double, double>> iterations;  // (facet_size_mm, mean_edge_mm)
+  std::map<int, double> organ_facet_size_mm;  // the sizes of the try that was kept
+  std::vector<SurfaceIteration> iterations;
+  int kept_iteration = -1;
   double seconds = 0;
 };
 
-// Meshes the boundary complex, adjusting CGAL's facet size until the mean edge length over all
-// surfaces is within edge_tolerance of target_mean_edge_mm (or the closest of max_iterations).
+// Meshes the boundary complex, giving every organ its own CGAL facet size (a patch between two
+// organs takes the geometric mean of theirs) and correcting each by target / its mean edge until
+// every organ's mean edge is within edge_tolerance of target_mean_edge_mm (or max_iterations,
+// then a few slightly different sizes if a surface came out pinched). Keeps the try with the
+// most sound organs, then the most manifold ones, then the smallest worst edge error.
 SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable& organs,
                                       const SurfaceSettings& settings, const std::string& source);
 
