@@ -1,4 +1,5 @@
-// VTU (VTK XML unstructured grid, ASCII) for ParaView and meshio, with cell data "organ".
+// VTU (VTK XML unstructured grid, ASCII) for ParaView and 3D Slicer, with cell data "organ" and
+// field data SPACE = RAS.
 #include <sstream>
 
 #include <fmt/format.h>
@@ -21,7 +22,14 @@ void write_mesh_vtu(const std::filesystem::path& path, const TetMesh& mesh,
   out.precision(17);
   out << "<?xml version=\"1.0\"?>\n"
          "<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
-         "  <UnstructuredGrid>\n";
+         "  <UnstructuredGrid>\n"
+         "    <FieldData>\n"
+         // "SPACE" = "RAS" as a VTK string array (characters as bytes, NUL-terminated): 3D Slicer
+         // reads it (vtkMRMLModelStorageNode); without it Slicer takes the nodes for LPS and shows
+         // the mesh mirrored in x and y against the label map.
+         "      <DataArray type=\"String\" Name=\"SPACE\" NumberOfTuples=\"1\" format=\"ascii\">"
+         "82 65 83 0</DataArray>\n"
+         "    </FieldData>\n";
   out << fmt::format("    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">\n", mesh.nodes.size(),
                      mesh.tets.size());
   out << "      <Points>\n        <DataArray type=\"Float64\" NumberOfComponents=\"3\" "

@@ -66,6 +66,10 @@ def read_csv(path):
 
 def read_mesh(path):
     """meshio.read, except that meshio 5 ends the process (sys.exit) on a file it cannot read."""
+    # Our VTUs carry field data SPACE = "RAS" as a VTK string array (3D Slicer reads it); meshio 5
+    # refuses that type, so it reads string arrays as their bytes.
+    import meshio.vtu._vtu
+    meshio.vtu._vtu.vtu_to_numpy_type.setdefault("String", numpy.uint8)
     try:
         return meshio.read(path)
     except SystemExit:

@@ -33,7 +33,9 @@ grep -E "steps in|guide:" condensed.log dynamic.log
 
 $PY - <<'PY' || fail "simulation outputs"
 import csv, json, math
-import meshio
+import meshio, meshio.vtu._vtu, numpy
+# meshio 5 refuses VTK string arrays (our VTUs' SPACE field data): read them as their bytes.
+meshio.vtu._vtu.vtu_to_numpy_type.setdefault("String", numpy.uint8)
 def rows(path):
     with open(path) as f:
         return list(csv.DictReader(f))
@@ -89,6 +91,8 @@ u = last.point_data["displacement_mm"]
 assert u.shape == (len(mesh.points), 3) and abs(u).max() > 1.0
 assert set(last.cell_data["organ"][0].tolist()) >= {1, 2, 3, 4}
 zero = meshio.read("results/condensed/" + entries[0].get("file"))
+# 3D Slicer shows a VTU without SPACE = RAS mirrored (it assumes LPS): the field series says RAS.
+assert bytes(last.field_data["SPACE"]).rstrip(b"\0") == b"RAS", last.field_data
 assert abs(zero.point_data["displacement_mm"]).max() == 0.0
 PY
 

@@ -25,7 +25,9 @@ grep -E "steps in|needle:" insertion.log
 
 $PY - <<'PY' || fail "insertion outputs"
 import csv, json, math
-import meshio
+import meshio, meshio.vtu._vtu, numpy
+# meshio 5 refuses VTK string arrays (our VTUs' SPACE field data): read them as their bytes.
+meshio.vtu._vtu.vtu_to_numpy_type.setdefault("String", numpy.uint8)
 def rows(path):
     with open(path) as f:
         return list(csv.DictReader(f))

@@ -75,6 +75,10 @@ void write_displacement_vtu(const fs::path& path, const TetMesh& mesh, const Eig
   std::string s;
   s += "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" "
        "byte_order=\"LittleEndian\" header_type=\"UInt32\">\n  <UnstructuredGrid>\n";
+  // Field data SPACE = RAS (a VTK string array: the characters as bytes, NUL-terminated), the tag
+  // 3D Slicer reads; without it Slicer takes the nodes for LPS and shows the field mirrored.
+  s += "    <FieldData>\n      <DataArray type=\"String\" Name=\"SPACE\" NumberOfTuples=\"1\" "
+       "format=\"ascii\">82 65 83 0</DataArray>\n    </FieldData>\n";
   s += fmt::format("    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">\n", mesh.nodes.size(), mesh.tets.size());
   s += "      <Points>\n" + data_array("Float64", "Points", 3, points) + "      </Points>\n";
   s += "      <Cells>\n" + data_array("Int64", "connectivity", 1, connectivity) +
