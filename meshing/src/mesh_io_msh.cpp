@@ -56,6 +56,7 @@ std::string GmshSession::last_error() {
 
 namespace {
 constexpr int tetrahedron_type = 4;  // gmsh element type: 4-node tetrahedron
+constexpr int triangle_type = 2;     // gmsh element type: 3-node triangle
 
 // gmsh::write neither reports a failed write nor a failed close: on a full disk it left a
 // truncated mesh. The written file is read back and must hold every node and tetrahedron.
@@ -90,7 +91,10 @@ void verify_written_mesh(const fs::path& target, const fs::path& written, std::s
 }
 }  // namespace
 
-void write_mesh_msh(const fs::path& path, const TetMesh& mesh) {
+void write_mesh_msh(const fs::path& path, const TetMesh& mesh) { write_mesh_msh(path, mesh, {}); }
+
+void write_mesh_msh(const fs::path& path, const TetMesh& mesh,
+                    const std::map<std::string, std::vector<std::array<int, 3>>>& surface_groups) {
   PROSTASIM_CHECK(mesh.tet_organ.size() == mesh.tets.size(), InternalError,
                   "write_mesh_msh: one organ id per tetrahedron expected");
   // Why the suffix: gmsh picks the format from the extension, so the temporary ends in ".msh".
@@ -129,6 +133,27 @@ void write_mesh_msh(const fs::path& path, const TetMesh& mesh) {
       const auto name = mesh.organ_names.find(organ);
       gmsh::model::setPhysicalName(
           3, organ, name == mesh.organ_names.end() ? fmt::format("organ_{}", organ) : name->second);
+    }
+    std::size_t next_element_tag = mesh.tets.size() + 1;
+    int surface_tag = 0;
+    for (const auto& [name, triangles] : surface_groups) {
+      ++surface_tag;
+      gmsh::model::addDiscreteEntity(2, surface_tag);
+      std::vector<std::size_t> element_tags, element_nodes;
+      element_tags.reserve(triangles.size());
+      element_nodes.reserve(3 * triangles.size());
+      for (const auto& t : triangles) {
+        element_tags.push_back(next_element_tag++);
+        for (int k = 0; k < 3; ++k) {
+          PROSTASIM_CHECK(t[k] >= 0 && std::size_t(t[k]) < mesh.nodes.size(), InternalError,
+                          fmt::format("write_mesh_msh: surface group {} uses node {} of {}", name,
+                                      t[k], mesh.nodes.size()));
+          element_nodes.push_back(std::size_t(t[k]) + 1);
+        }
+      }
+      gmsh::model::mesh::addElementsByType(surface_tag, triangle_type, element_tags, element_nodes);
+      gmsh::model::addPhysicalGroup(2, {surface_tag}, surface_tag);
+      gmsh::model::setPhysicalName(2, surface_tag, name);
     }
     gmsh::option::setNumber("Mesh.MshFileVersion", 4.1);
     gmsh::option::setNumber("Mesh.Binary", 0);

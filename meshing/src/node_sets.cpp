@@ -4,6 +4,26 @@
 
 namespace prostasim {
 
+std::map<std::string, std::vector<std::array<int, 3>>> boundary_triangle_groups(
+    const std::vector<LabelledFacet>& facets, const OrganTable& organs) {
+  std::map<std::string, std::vector<std::array<int, 3>>> groups;
+  auto& lumen = groups["rectal_lumen"];
+  auto& outer = groups["outer_boundary"];
+  const Organ* wall = organs.find_by_name("rectal_wall");
+  for (const auto& f : facets) {
+    if (f.outside_organ != 0) continue;
+    const bool is_lumen = wall != nullptr && f.inside_organ == wall->id && !f.on_image_box;
+    (is_lumen ? lumen : outer).push_back(f.nodes);
+  }
+  for (const auto& organ : organs.organs()) {
+    if (organ.kind != OrganKind::rigid) continue;
+    auto& surface = groups["rigid:" + organ.name];
+    for (const auto& f : facets)
+      if (f.inside_organ == organ.id || f.outside_organ == organ.id) surface.push_back(f.nodes);
+  }
+  return groups;
+}
+
 NodeSets build_node_sets(const TetMesh& mesh, const std::vector<LabelledFacet>& facets,
                          const OrganTable& organs) {
   NodeSets out;
@@ -14,15 +34,12 @@ NodeSets build_node_sets(const TetMesh& mesh, const std::vector<LabelledFacet>& 
       if (mesh.tet_organ[t] == organ.id) nodes.insert(mesh.tets[t].begin(), mesh.tets[t].end());
     out.sets["rigid:" + organ.name] = std::vector<int>(nodes.begin(), nodes.end());
   }
-  const Organ* wall = organs.find_by_name("rectal_wall");
-  std::set<int> lumen, outer;
-  for (const auto& f : facets) {
-    if (f.outside_organ != 0) continue;
-    const bool is_lumen = wall != nullptr && f.inside_organ == wall->id && !f.on_image_box;
-    (is_lumen ? lumen : outer).insert(f.nodes.begin(), f.nodes.end());
+  const auto groups = boundary_triangle_groups(facets, organs);
+  for (const char* name : {"rectal_lumen", "outer_boundary"}) {
+    std::set<int> nodes;
+    for (const auto& t : groups.at(name)) nodes.insert(t.begin(), t.end());
+    out.sets[name] = std::vector<int>(nodes.begin(), nodes.end());
   }
-  out.sets["rectal_lumen"] = std::vector<int>(lumen.begin(), lumen.end());
-  out.sets["outer_boundary"] = std::vector<int>(outer.begin(), outer.end());
   return out;
 }
 

@@ -1,10 +1,15 @@
-// MSH / VTU / node-set files, checked by independent readers: the gmsh CLI and meshio.
+// MSH / VTU / node-set files, checked by independent readers: the gmsh CLI and Python API,
+// meshio, Python's XML parser.
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include <algorithm>
+#include <map>
+
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include "prostasim/meshing/mesh_io.hpp"
@@ -92,7 +97,10 @@ TEST(MeshIo, MeshioReadsMshAndVtuWithOrganDataIntact) {
   write_mesh_msh(msh, small_mesh());
   write_mesh_vtu(vtu, small_mesh());
   const fs::path script = scratch("read.py");
-  std::ofstream(script) << R"(import sys, meshio, numpy as np
+  // meshio 5 refuses VTK string arrays (the VTU's SPACE field data): taught to read them as their
+  // bytes, the one line a meshio user of our VTUs needs (docs/meshing.md).
+  std::ofstream(script) << R"(import sys, meshio, meshio.vtu._vtu, numpy as np
+meshio.vtu._vtu.vtu_to_numpy_type.setdefault('String', np.uint8)
 for path, key in ((sys.argv[1], 'gmsh:physical'), (sys.argv[2], 'organ')):
     m = meshio.read(path)
     organ = m.cell_data_dict[key]['tetra']
@@ -102,6 +110,7 @@ for path, key in ((sys.argv[1], 'gmsh:physical'), (sys.argv[2], 'organ')):
     print(path.split('.')[-1], len(m.points), len(t), counts, int((vol <= 0).sum()))
 m = meshio.read(sys.argv[1])
 print('names', ' '.join(sorted(k for k in m.field_data)))
+print('space', bytes(meshio.read(sys.argv[2]).field_data['SPACE']).rstrip(b'\0').decode())
 )";
   const std::string out = run("/usr/bin/python3 " + script.string() + " " + msh.string() + " " + vtu.string());
   std::map<int, int> counts;
@@ -113,6 +122,51 @@ print('names', ' '.join(sorted(k for k in m.field_data)))
   EXPECT_NE(out.find("msh " + expected.str()), std::string::npos) << out << "\nexpected " << expected.str();
   EXPECT_NE(out.find("vtu " + expected.str()), std::string::npos) << out;
   EXPECT_NE(out.find("names adipose bladder prostate pubic_bone rectal_wall spine"), std::string::npos) << out;
+  EXPECT_NE(out.find("space RAS"), std::string::npos) << out;
+}
+
+TEST(MeshIo, VtuSaysSpaceRasInItsFieldDataAsSlicerReadsIt) {
+  // Python's XML parser, not our bytes: the dataset's FieldData holds a String array SPACE whose
+  // characters (VTK's ascii string encoding: codes, NUL-terminated) spell RAS.
+  const fs::path vtu = scratch("space.vtu");
+  write_mesh_vtu(vtu, small_mesh());
+  const fs::path script = scratch("space.py");
+  std::ofstream(script) << R"(import sys, xml.etree.ElementTree as ET
+grid = ET.parse(sys.argv[1]).getroot().find('UnstructuredGrid')
+arrays = [a for a in grid.find('FieldData') if a.get('Name') == 'SPACE']
+assert len(arrays) == 1 and arrays[0].get('type') == 'String', arrays
+print('SPACE=' + bytes(int(c) for c in arrays[0].text.split()).split(b'\0')[0].decode())
+)";
+  const std::string out = run("/usr/bin/python3 " + script.string() + " " + vtu.string());
+  EXPECT_NE(out.find("SPACE=RAS"), std::string::npos) << out;
+}
+
+TEST(MeshIo, MshSurfaceGroupsHoldTheirTrianglesForGmsh) {
+  // Two named triangle groups on the small mesh, read back by gmsh's own Python API: dimension-2
+  // physical groups with those names whose nodes are the triangles' nodes.
+  const TetMesh& m = small_mesh();
+  std::map<std::string, std::vector<std::array<int, 3>>> groups;
+  groups["first"] = {{0, 1, 2}, {1, 2, 3}};
+  groups["second"] = {{m.tets[5][0], m.tets[5][1], m.tets[5][2]}};
+  const fs::path msh = scratch("groups.msh");
+  write_mesh_msh(msh, m, groups);
+  EXPECT_EQ(read_mesh_msh(msh).tets, m.tets);  // the volume reader ignores the surfaces
+  const fs::path script = scratch("groups.py");
+  std::ofstream(script) << R"(import sys, gmsh
+gmsh.initialize(); gmsh.option.setNumber('General.Terminal', 0); gmsh.open(sys.argv[1])
+for dim, tag in gmsh.model.getPhysicalGroups(2):
+    nodes, _ = gmsh.model.mesh.getNodesForPhysicalGroup(dim, tag)
+    types, elements, _ = gmsh.model.mesh.getElements(dim, gmsh.model.getEntitiesForPhysicalGroup(dim, tag)[0])
+    print('group', gmsh.model.getPhysicalName(dim, tag), list(types), len(elements[0]),
+          ' '.join(str(int(n) - 1) for n in sorted(nodes)))
+gmsh.finalize()
+)";
+  const std::string out = run("/usr/bin/python3 " + script.string() + " " + msh.string());
+  EXPECT_NE(out.find("group first [2] 2 0 1 2 3\n"), std::string::npos) << out;
+  std::vector<int> second{m.tets[5][0], m.tets[5][1], m.tets[5][2]};
+  std::sort(second.begin(), second.end());
+  EXPECT_NE(out.find(fmt::format("group second [2] 1 {} {} {}\n", second[0], second[1], second[2])),
+            std::string::npos) << out;
 }
 
 TEST(MeshIo, ReadingAMissingOrBrokenMshIsAnInputError) {

@@ -1,5 +1,8 @@
 #pragma once
 // The node sets later stages constrain or load.
+#include <array>
+#include <map>
+#include <string>
 #include <vector>
 
 #include "prostasim/meshing/tet_mesh.hpp"
@@ -16,5 +19,13 @@ namespace prostasim {
 // Sets are sorted node indices; "outer_boundary" and "rectal_lumen" are always present.
 NodeSets build_node_sets(const TetMesh& mesh, const std::vector<LabelledFacet>& facets,
                          const OrganTable& organs);
+
+// The boundary triangles behind the node sets, for mesh.msh's surface groups (gmsh/FEniCS users
+// get boundaries, not only tetrahedra): "rectal_lumen" and "outer_boundary" are exactly the
+// triangles whose nodes make those sets; "rigid:<organ>" is the rigid organ's surface (every
+// boundary triangle with it on one side), whose nodes are the set's nodes on that surface.
+// Triangles are oriented out of their inside organ.
+std::map<std::string, std::vector<std::array<int, 3>>> boundary_triangle_groups(
+    const std::vector<LabelledFacet>& facets, const OrganTable& organs);
 
 }  // namespace prostasim
