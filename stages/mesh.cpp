@@ -11,7 +11,9 @@
 
 #include "prostasim/meshing/mesh_io.hpp"
 #include "prostasim/meshing/mesh_quality.hpp"
+#include "prostasim/meshing/mesh_report.hpp"
 #include "prostasim/meshing/node_sets.hpp"
+#include "prostasim/meshing/simulate_memory_estimate.hpp"
 #include "prostasim/meshing/volume_mesher.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
@@ -53,14 +55,22 @@ int main(int argc, char** argv) {
     app.add_option("--sliver-bound-deg", o.sliver_bound_deg, "perturb/exude dihedral target");
     app.add_option("--optimisation-rounds", o.rounds, "perturb + exude passes");
     app.add_option("--seed", settings.seed, "random seed (same input and seed, same mesh)");
+    SimulateMemoryBudget memory_budget;
+    app.add_option("--memory-warn-mib", memory_budget.warn_mib, "warn when simulating would need more");
+    app.add_option("--memory-limit-mib", memory_budget.limit_mib, "refuse a mesh needing more to simulate");
     parse_stage_options(app, argc, argv);
     nlohmann::json options = {{"labels", labels_path}, {"organs", organs_path},
                               {"out_dir", out_dir},    {"optimise", optimise},
-                              {"seed", settings.seed}};
+                              {"seed", settings.seed},
+                              {"memory_warn_mib", memory_budget.warn_mib},
+                              {"memory_limit_mib", memory_budget.limit_mib}};
     options.update(to_json(c));
     options.update(to_json(o));
     print_effective_options("mesh", options);
     validate(settings);
+    PROSTASIM_CHECK(memory_budget.warn_mib > 0 && memory_budget.limit_mib > 0, UsageError,
+                    "--memory-warn-mib and --memory-limit-mib (pipeline.toml memory_warn_mib, "
+                    "memory_limit_mib) must be > 0");
 
     // 2. Read the label map and the organ table.
     print_step("mesh", 2, "Read the label map and the organ table");
@@ -79,55 +89,30 @@ int main(int argc, char** argv) {
                                o.min_dihedral_deg, result.slivers[i].organ, result.slivers[i].centroid_mm.x(),
                                result.slivers[i].centroid_mm.y(), result.slivers[i].centroid_mm.z(), result.slivers[i].min_dihedral_deg);
 
-    // 4. Quality, node sets; refuse a mesh with inverted elements before writing anything.
-    print_step("mesh", 4, "Quality report and node sets");
+    // 4. Quality, node sets, the simulation's memory estimate; refuse a mesh with inverted
+    //    elements, or one too large to simulate, before writing anything.
+    print_step("mesh", 4, "Quality report, node sets, simulation memory estimate");
     const MeshQuality quality =
         compute_mesh_quality(result.mesh, result.facets, result.organ_voxel_volume_mm3);
     PROSTASIM_CHECK(quality.inverted == 0, InternalError,
                     fmt::format("{} inverted tetrahedra in the mesh", quality.inverted));
     const NodeSets node_sets = build_node_sets(result.mesh, result.facets, organs);
-    nlohmann::json report = to_json(quality);
-    report["input"] = labels_path;
-    report["criteria"] = to_json(c);
-    report["criteria"]["cell_size_mm_used"] = result.cell_size_mm;
-    report["criteria"]["facet_size_mm_used"] = result.facet_size_mm_used;
-    report["criteria"]["facet_distance_mm_used"] = result.facet_distance_mm_used;
-    report["slivers_below_min_dihedral"] = to_json(result.slivers);
-    report["optimisation"] = to_json(o);
-    report["optimisation"]["enabled"] = optimise;
-    report["optimisation_rounds"] = to_json(result.optimisation_rounds);
-    report["seed"] = settings.seed;
-    nlohmann::json trials = nlohmann::json::array();
-    for (const auto& t : result.trials)
-      trials.push_back({{"cell_size_mm", t.cell_size_mm}, {"tets", t.tets}, {"seconds", t.seconds}});
-    report["size_trials"] = trials;
-    report["cgal_patch_disagreements"] = result.patch_mismatches;
-    report["time_s"] = {{"total_meshing", mesh_seconds},       {"size_trials", result.trial_seconds},
-                        {"refine", result.refine_seconds},     {"lloyd", result.lloyd_seconds},
-                        {"odt", result.odt_seconds},           {"perturb", result.perturb_seconds},
-                        {"exude", result.exude_seconds}};
-    report["peak_memory_mib"] = peak_memory_mib();
-    nlohmann::json set_sizes;
-    for (const auto& [name, nodes] : node_sets.sets) set_sizes[name] = nodes.size();
-    report["node_set_sizes"] = set_sizes;
-    report["coordinates"] = "world millimetres, RAS (NIfTI world of the label map)";
-    std::string summary = quality_summary_text(quality);
-    summary += fmt::format("cell size {:.3f} mm; meshing {:.2f} s (trials {:.2f}, refine {:.2f}, "
-                           "perturb {:.2f}, exude {:.2f}); peak memory {:.0f} MiB\n",
-                           result.cell_size_mm, mesh_seconds, result.trial_seconds,
-                           result.refine_seconds, result.perturb_seconds, result.exude_seconds,
-                           peak_memory_mib());
-    for (const auto& [name, n] : set_sizes.items())
-      summary += fmt::format("node set {}: {} nodes\n", name, n.get<long long>());
+    const std::string memory_warning =
+        check_simulate_memory(quality.nodes, quality.tets, memory_budget, labels_path);
+    if (!memory_warning.empty()) std::cout << "  warning: " << memory_warning << std::endl;
+    const MeshRunFigures run{optimise, mesh_seconds, peak_memory_mib(),
+                             simulate_peak_memory_estimate_mib(quality.nodes)};
+    const std::string summary = mesh_quality_summary(result, quality, node_sets, run);
     std::cout << summary;
 
-    // 5. Write the files (each atomically).
+    // 5. Write the files (each atomically); mesh.msh also holds the node sets' boundary triangles.
     print_step("mesh", 5, "Write mesh.msh, mesh.vtu, node_sets.json, mesh_quality.json/.txt");
     const fs::path out(out_dir);
-    write_mesh_msh(out / "mesh.msh", result.mesh);
+    write_mesh_msh(out / "mesh.msh", result.mesh, boundary_triangle_groups(result.facets, organs));
     write_mesh_vtu(out / "mesh.vtu", result.mesh);
     write_node_sets(out / "node_sets.json", node_sets);
     write_text_atomic(out / "mesh_quality.txt", summary);
-    write_json_atomic(out / "mesh_quality.json", report);
+    write_json_atomic(out / "mesh_quality.json",
+                      mesh_quality_report(labels_path, settings, result, quality, node_sets, run));
   });
 }

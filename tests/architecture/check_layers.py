@@ -28,7 +28,7 @@ EVERYTHING = set(BELOW) | {"diagnosis"}
 STAGE_MAIN_MAX_LINES = 120
 # Stage mains whose logic belongs in segmentation/ and meshing/, which another change holds at the
 # moment; each is listed with its length today and must not grow (remove the entry once moved).
-LONG_STAGE_MAINS = {"segment.cpp": 205, "surface.cpp": 147, "mesh.cpp": 127}
+LONG_STAGE_MAINS = {"segment.cpp": 205}
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
 
 

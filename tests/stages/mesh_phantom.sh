@@ -25,7 +25,10 @@ grep -qi "negative volume" gmsh_check.log && fail "gmsh -check reports negative 
 
 # Quality figures and meshio on both files, against the quality report.
 $PY - mesh <<'PYEOF' || fail "quality / meshio checks"
-import json, sys, meshio, numpy as np
+import json, sys, meshio, meshio.vtu._vtu, numpy as np
+import xml.etree.ElementTree as ET
+# meshio 5 refuses VTK string arrays (the VTU's SPACE field data): read them as their bytes.
+meshio.vtu._vtu.vtu_to_numpy_type.setdefault("String", np.uint8)
 d = sys.argv[1]
 q = json.load(open(f"{d}/mesh_quality.json"))
 assert abs(q["tets"] - 35000) <= 3500, q["tets"]
@@ -47,11 +50,44 @@ for path, key in ((f"{d}/mesh.msh", "gmsh:physical"), (f"{d}/mesh.vtu", "organ")
     vol = np.einsum("ij,ij->i", p[:, 1] - p[:, 0], np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]))
     assert (vol > 0).all(), path
 m = meshio.read(f"{d}/mesh.msh")
-assert set(m.field_data) == set(names), m.field_data
+groups = {"outer_boundary", "rectal_lumen", "rigid:pubic_bone", "rigid:spine"}
+assert set(m.field_data) == set(names) | groups, m.field_data
 s = json.load(open(f"{d}/node_sets.json"))["sets"]
 for k in ("rigid:pubic_bone", "rigid:spine", "outer_boundary", "rectal_lumen"):
     assert len(s[k]) > 10, k
+# SPACE=RAS in the VTU's field data (Python's XML parser, then meshio), as 3D Slicer reads it.
+grid = ET.parse(f"{d}/mesh.vtu").getroot().find("UnstructuredGrid")
+space = [a for a in grid.find("FieldData") if a.get("Name") == "SPACE"]
+assert len(space) == 1 and space[0].get("type") == "String", space
+assert bytes(meshio.read(f"{d}/mesh.vtu").field_data["SPACE"]).rstrip(b"\0") == b"RAS"
+# The simulation memory estimate, in MiB: prostasim-simulate --mode dynamic on this mesh peaked at
+# 630 MiB (docs/benchmarks/meshing.md).
+assert abs(q["simulate_peak_memory_estimate_mib"] / 630 - 1) < 0.10, q["simulate_peak_memory_estimate_mib"]
 print("mesh ok:", q["tets"], "tets, min dihedral", round(q["dihedral_angle_deg"]["min"], 2))
+PYEOF
+
+# Boundary surface groups in mesh.msh, read by gmsh's own Python API: triangles only, and their
+# nodes are the node sets' (outer boundary and lumen exactly; a bone's surface inside its set).
+$PY - mesh <<'PYEOF' || fail "mesh.msh surface groups"
+import json, sys, gmsh
+d = sys.argv[1]
+sets = json.load(open(f"{d}/node_sets.json"))["sets"]
+gmsh.initialize(); gmsh.option.setNumber("General.Terminal", 0); gmsh.open(f"{d}/mesh.msh")
+found = {}
+for dim, tag in gmsh.model.getPhysicalGroups(2):
+    name = gmsh.model.getPhysicalName(dim, tag)
+    nodes, _ = gmsh.model.mesh.getNodesForPhysicalGroup(dim, tag)
+    for entity in gmsh.model.getEntitiesForPhysicalGroup(dim, tag):
+        types, _, _ = gmsh.model.mesh.getElements(dim, entity)
+        assert list(types) == [2], (name, types)  # 3-node triangles
+    found[name] = {int(n) - 1 for n in nodes}
+gmsh.finalize()
+assert set(found) == {"outer_boundary", "rectal_lumen", "rigid:pubic_bone", "rigid:spine"}, found.keys()
+for name in ("outer_boundary", "rectal_lumen"):
+    assert found[name] == set(sets[name]), name
+for name in ("rigid:pubic_bone", "rigid:spine"):
+    assert found[name] and found[name] < set(sets[name]), name
+print("surface groups:", {k: len(v) for k, v in found.items()})
 PYEOF
 
 # Bad input: a clear message naming the setting or the problem, the right exit code, no output.
@@ -75,4 +111,6 @@ a = np.asarray(im.dataobj).astype(np.int16); a[a == 5] = 1; a[60, 20, 40] = 5
 nib.save(nib.Nifti1Image(a, im.affine), 'tiny_bone.nii.gz')"
 expect_failure 3 empty bad3 --labels empty.nii.gz --organs phantom/organs.csv
 expect_failure 3 pubic_bone bad4 --labels tiny_bone.nii.gz --organs phantom/organs.csv --cell-size-mm 8 --no-optimise
+# A mesh too large to simulate within the budget is refused before anything is written.
+expect_failure 3 "memory_limit_mib" bad5 --labels phantom/labels.nii.gz --organs phantom/organs.csv --cell-size-mm 8 --no-optimise --memory-limit-mib 50
 echo "mesh_phantom: all checks passed"
