@@ -55,6 +55,12 @@ foreach(script ${STAGE_TEST_SCRIPTS})
   # A script's header may declare a shared case it makes ("# ctest-fixture-setup: NAME") or
   # uses ("# ctest-fixture: NAME"), so the phantom is meshed once per test run, not per script.
   file(STRINGS ${script} fixture_lines REGEX "^# ctest-fixture(-setup)?: ")
+  # "# ctest-label: NAME" adds a label (e.g. real: the tests on real label maps, ctest -L real).
+  file(STRINGS ${script} label_lines REGEX "^# ctest-label: ")
+  foreach(line ${label_lines})
+    string(REGEX REPLACE "^# ctest-label: *" "" label "${line}")
+    set_property(TEST stage.${name} APPEND PROPERTY LABELS ${label})
+  endforeach()
   foreach(line ${fixture_lines})
     string(REGEX REPLACE "^# ctest-fixture(-setup)?: *" "" fixture "${line}")
     if(line MATCHES "^# ctest-fixture-setup:")
