@@ -26,9 +26,9 @@ BELOW = {
 BELOW["diagnosis"] = BELOW["scenario"] | {"scenario"}
 EVERYTHING = set(BELOW) | {"diagnosis"}
 STAGE_MAIN_MAX_LINES = 120
-# Stage mains whose logic belongs in segmentation/ and meshing/, which another change holds at the
-# moment; each is listed with its length today and must not grow (remove the entry once moved).
-LONG_STAGE_MAINS = {"surface.cpp": 147, "mesh.cpp": 127}
+# Stage mains allowed past the limit while their logic moves into a library, each with its length
+# then (it must not grow); empty: every stage main is within the limit.
+LONG_STAGE_MAINS = {}
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
 
 
