@@ -34,6 +34,7 @@ prostasim_library_tests(contact solver/contact prostasim_solver_contact)
 prostasim_library_tests(needle solver/needle prostasim_solver_needle prostasim_needle_stiff_medium)
 prostasim_library_tests(scenario solver/scenario prostasim_solver_scenario prostasim_needle_stiff_medium)
 prostasim_library_tests(diagnosis solver/diagnosis prostasim_solver_diagnosis)
+prostasim_library_tests(planning solver/planning prostasim_solver_planning)
 
 # The architecture: no source includes a header of a library above its own ...
 add_test(NAME architecture.include_layers

@@ -3,6 +3,7 @@
 
 The libraries and what each may include (itself and everything below it):
     pipeline <- segmentation <- meshing <- fem <- contact <- scenario <- diagnosis <- stages
+    scenario <- planning <- stages  (planning beside diagnosis: neither includes the other)
     pipeline <- needle <- scenario
 Files are assigned to a library by folder: pipeline/, segmentation/, meshing/, solver/<library>/,
 tests/<library>/ and tests/solver/<library>/ (a library's tests may use what it may). Test
@@ -24,7 +25,8 @@ BELOW = {
     "scenario": {"contact", "needle", "fem", "meshing", "segmentation", "pipeline"},
 }
 BELOW["diagnosis"] = BELOW["scenario"] | {"scenario"}
-EVERYTHING = set(BELOW) | {"diagnosis"}
+BELOW["planning"] = BELOW["scenario"] | {"scenario"}
+EVERYTHING = set(BELOW) | {"diagnosis", "planning"}
 STAGE_MAIN_MAX_LINES = 120
 # Stage mains whose logic belongs in segmentation/ and meshing/, which another change holds at the
 # moment; each is listed with its length today and must not grow (remove the entry once moved).

@@ -1,0 +1,251 @@
+#include "prostasim/planning/insertion_planner.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
+
+#include <Eigen/Dense>
+#include <fmt/format.h>
+
+#include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/timing.hpp"
+
+namespace prostasim::planning {
+
+namespace {
+
+// Finite-difference steps per variable (mm, deg, mm, deg): large enough to stay above the path's
+// discretisation noise (0.5 mm path points), small against the ranges.
+double difference_step(int variable) {
+  switch (variable) {
+    case offset_along:
+    case offset_lateral: return 0.5;
+    case tilt_along:
+    case tilt_lateral: return 0.5;
+    case depth: return 0.5;
+    case bevel: return 10.0;
+    default: return 1.0;
+  }
+}
+
+// A margin counts as kept within this slack (the penalty rows leave micrometres).
+constexpr double kMarginSlackMm = 0.05;
+
+struct Evaluation {
+  Eigen::VectorXd residual;  // miss (3), margin violations, regularisation
+  InsertionOutcome outcome;
+};
+
+double violation(const InsertionOutcome& o) {
+  double v = 0.0;
+  for (const auto& c : o.clearances) v = std::max(v, c.margin_mm - c.clearance_mm);
+  return v;
+}
+
+}  // namespace
+
+PlanResult plan_insertion(PlanningForward& forward, const PlanningTarget& target) {
+  Stopwatch watch;
+  const int runs_before = forward.runs();
+  const PlanningSettings& s = forward.scenario().planning;
+  const GuideFrame& frame = forward.frame();
+  PlanResult result;
+  result.target = target;
+  const contact::EmbeddedPoint embedded =
+      embed_target(forward.model(), forward.locator(), target, forward.scenario().source.empty() ? "targets" : "targets");
+
+  // 1. The straight line to the undeformed target.
+  PlanVariables x = straight_line_plan(frame, s, target.position_ras_mm, s.bevel_deg);
+  x[depth] = s.depth_mm.clamp(x[depth] - forward.gap_mm(x));
+  result.straight = x;
+  const Eigen::Vector3d r0 = target.position_ras_mm - frame.centre;
+  result.active.push_back(s.offset_along_mm.contains(r0.dot(frame.along)) ? offset_along : tilt_along);
+  result.active.push_back(s.offset_lateral_mm.contains(r0.dot(frame.lateral)) ? offset_lateral : tilt_lateral);
+  result.active.push_back(depth);
+  if (s.steer_bevel) result.active.push_back(bevel);
+  const int n = static_cast<int>(result.active.size());
+  const bool regularise = n > 3;
+  const PlanVariables start = x;
+
+  auto evaluate = [&](const PlanVariables& p) -> std::optional<Evaluation> {
+    Evaluation e;
+    try {
+      e.outcome = forward.run(p, embedded);
+    } catch (const InputError&) {
+      return std::nullopt;  // a trial outside what the instrument can do (tip in tissue, path leaving the mesh)
+    }
+    const int m = 3 + static_cast<int>(e.outcome.clearances.size()) + (regularise ? n : 0);
+    e.residual = Eigen::VectorXd::Zero(m);
+    e.residual.head<3>() = e.outcome.miss_mm();
+    int row = 3;
+    for (const auto& c : e.outcome.clearances) e.residual[row++] = std::max(0.0, c.margin_mm - c.clearance_mm);
+    if (regularise)
+      for (int i = 0; i < n; ++i) {
+        const int v = result.active[i];
+        e.residual[row++] = 1e-2 * (p[v] - start[v]) / difference_step(v);
+      }
+    return e;
+  };
+  auto done = [&](const Evaluation& e) {
+    return e.outcome.miss_mm().norm() <= s.tolerance_mm && violation(e.outcome) <= kMarginSlackMm;
+  };
+
+  std::optional<Evaluation> current = evaluate(x);
+  PROSTASIM_CHECK(current.has_value(), InputError,
+                  fmt::format("target \"{}\": the straight-line plan cannot be run (the needle would start in the tissue "
+                              "or its path leave the mesh): check the target and planning ranges",
+                              target.name));
+  result.straight_outcome = current->outcome;
+
+  // 2. Levenberg-Marquardt with finite-difference / Broyden Jacobians.
+  auto jacobian = [&](const PlanVariables& p, const Evaluation& at) -> Eigen::MatrixXd {
+    Eigen::MatrixXd J(at.residual.size(), n);
+    for (int i = 0; i < n; ++i) {
+      const int v = result.active[i];
+      const Range range = variable_range(s, v);
+      double h = difference_step(v);
+      if (p[v] + h > range.hi) h = -h;
+      PlanVariables q = p;
+      q[v] += h;
+      std::optional<Evaluation> e = evaluate(q);
+      if (!e) {
+        q[v] = p[v] - h;
+        h = -h;
+        e = evaluate(q);
+      }
+      PROSTASIM_CHECK(e.has_value(), InputError,
+                      fmt::format("target \"{}\": the plan cannot be varied in {} (both sides fail)", target.name,
+                                  variable_name(v)));
+      J.col(i) = (e->residual - at.residual) / h;
+    }
+    return J;
+  };
+
+  Eigen::MatrixXd J;
+  bool fresh = false;
+  double mu = 1e-4;
+  int iteration = 0;
+  while (!done(*current) && iteration < s.max_iterations) {
+    if (J.size() == 0) {
+      J = jacobian(x, *current);
+      fresh = true;
+    }
+    ++iteration;
+    const Eigen::MatrixXd A = J.transpose() * J;
+    const Eigen::VectorXd g = J.transpose() * current->residual;
+    Eigen::MatrixXd M = A;
+    for (int i = 0; i < n; ++i) M(i, i) += mu * std::max(A(i, i), 1e-12);
+    const Eigen::VectorXd step = M.ldlt().solve(-g);
+    PlanVariables trial = x;
+    Eigen::VectorXd moved(n);
+    for (int i = 0; i < n; ++i) {
+      const int v = result.active[i];
+      trial[v] = variable_range(s, v).clamp(x[v] + step[i]);
+      moved[i] = trial[v] - x[v];
+    }
+    PlanIteration record{iteration, current->outcome.miss_mm().norm(), current->residual.norm(), false, mu};
+    if (moved.norm() < 1e-9) {
+      result.history.push_back(record);
+      if (fresh) break;  // held at the bounds: nothing left to move
+      J = jacobian(x, *current);
+      fresh = true;
+      continue;
+    }
+    std::optional<Evaluation> e = evaluate(trial);
+    if (e && e->residual.norm() < current->residual.norm()) {
+      // Broyden's rank-one update keeps the Jacobian without new differences.
+      J += ((e->residual - current->residual) - J * moved) * moved.transpose() / moved.squaredNorm();
+      fresh = false;
+      x = trial;
+      current = std::move(e);
+      mu = std::max(mu / 4.0, 1e-8);
+      record.accepted = true;
+      record.miss_mm = current->outcome.miss_mm().norm();
+      record.residual_mm = current->residual.norm();
+    } else {
+      mu *= 8.0;
+      if (!fresh) {
+        J = jacobian(x, *current);
+        fresh = true;
+      } else if (mu > 1e6) {
+        result.history.push_back(record);
+        break;
+      }
+    }
+    result.history.push_back(record);
+  }
+
+  // 3. The verdict: reached, or unreachable with what binds.
+  result.plan = x;
+  result.outcome = current->outcome;
+  result.iterations = iteration;
+  for (int v : result.active) {
+    const Range range = variable_range(s, v);
+    if (std::abs(x[v] - range.lo) < 1e-9 || std::abs(x[v] - range.hi) < 1e-9)
+      result.binding.push_back(fmt::format("{} at its {} bound {}", variable_name(v),
+                                           std::abs(x[v] - range.lo) < 1e-9 ? "lower" : "upper",
+                                           std::abs(x[v] - range.lo) < 1e-9 ? range.lo : range.hi));
+  }
+  for (const auto& c : result.outcome.clearances)
+    if (c.clearance_mm < c.margin_mm + kMarginSlackMm)
+      result.binding.push_back(fmt::format("avoid {}: clearance {:.2f} mm, margin {} mm", c.organ, c.clearance_mm, c.margin_mm));
+  result.reached = result.miss_mm() <= s.accept_mm && violation(result.outcome) <= kMarginSlackMm;
+  result.status = result.reached ? "reached" : "unreachable";
+  if (!result.reached && result.binding.empty())
+    result.binding.push_back(fmt::format("none: no constraint binds, the planner stopped after {} iterations", iteration));
+  result.forward_runs = forward.runs() - runs_before;
+  result.seconds = watch.seconds();
+  return result;
+}
+
+namespace {
+
+nlohmann::json vec(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
+
+nlohmann::json outcome_json(const InsertionOutcome& o) {
+  nlohmann::json clear = nlohmann::json::array();
+  for (const auto& c : o.clearances)
+    clear.push_back({{"organ", c.organ}, {"margin_mm", c.margin_mm}, {"clearance_mm", c.clearance_mm}});
+  return {{"tip_mm", vec(o.tip_mm)},
+          {"target_deformed_mm", vec(o.target_mm)},
+          {"target_displacement_mm", vec(o.target_displacement_mm)},
+          {"miss_mm", vec(o.miss_mm())},
+          {"miss_norm_mm", o.miss_mm().norm()},
+          {"tip_start_mm", vec(o.tip_start_mm)},
+          {"entry_mm", vec(o.entry_mm)},
+          {"gap_mm", o.gap_mm},
+          {"depth_reached_mm", o.depth_mm},
+          {"clearances", clear},
+          {"steps", o.steps},
+          {"unconverged_gauss_seidel_steps", o.unconverged_steps}};
+}
+
+}  // namespace
+
+nlohmann::json to_json(const PlanResult& r) {
+  nlohmann::json active = nlohmann::json::array();
+  for (int v : r.active) active.push_back(variable_name(v));
+  nlohmann::json history = nlohmann::json::array();
+  for (const auto& h : r.history)
+    history.push_back({{"iteration", h.iteration}, {"miss_mm", h.miss_mm}, {"residual_mm", h.residual_mm},
+                       {"accepted", h.accepted}, {"damping", h.damping}});
+  nlohmann::json j = {{"target", r.target.name},
+                      {"target_ras_mm", vec(r.target.position_ras_mm)},
+                      {"status", r.status},
+                      {"reached", r.reached},
+                      {"binding_constraints", r.binding},
+                      {"variables", to_json(r.plan)},
+                      {"active_variables", active},
+                      {"predicted", outcome_json(r.outcome)},
+                      {"residual_error_mm", r.miss_mm()},
+                      {"straight_line", {{"variables", to_json(r.straight)}, {"predicted", outcome_json(r.straight_outcome)},
+                                         {"error_mm", r.straight_miss_mm()}}},
+                      {"iterations", r.iterations},
+                      {"forward_runs", r.forward_runs},
+                      {"wall_s", r.seconds},
+                      {"history", history}};
+  if (!r.reached) j["closest_reachable_point_mm"] = vec(r.outcome.tip_mm);
+  return j;
+}
+
+}  // namespace prostasim::planning
