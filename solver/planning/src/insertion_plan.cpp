@@ -124,12 +124,18 @@ PlanVariables straight_line_plan(const GuideFrame& f, const PlanningSettings& s,
     p[offsets[k]] = range.clamp(wanted[k]);
     tilted[k] = p[offsets[k]] != wanted[k];
   }
-  // Aim from the exit point (which moves with the direction): a few fixed-point passes.
-  for (int pass = 0; pass < 6; ++pass) {
+  // Aim from the exit point (which moves with the direction): fixed-point passes until it stays.
+  for (int pass = 0; pass < 100 && (tilted[0] || tilted[1]); ++pass) {
     const Eigen::Vector3d w = target - tip_start_mm(f, p);
     const Eigen::Vector3d e[2] = {f.along, f.lateral};
+    double change = 0.0;
     for (int k = 0; k < 2; ++k)
-      if (tilted[k]) p[tilts[k]] = variable_range(s, tilts[k]).clamp(std::atan(w.dot(e[k]) / w.dot(f.axis)) / kDegree);
+      if (tilted[k]) {
+        const double t = variable_range(s, tilts[k]).clamp(std::atan(w.dot(e[k]) / w.dot(f.axis)) / kDegree);
+        change = std::max(change, std::abs(t - p[tilts[k]]));
+        p[tilts[k]] = t;
+      }
+    if (change < 1e-12) break;
   }
   p[depth] = (target - tip_start_mm(f, p)).norm();
   return p;

@@ -52,7 +52,7 @@ PlanResult plan_insertion(PlanningForward& forward, const PlanningTarget& target
   PlanResult result;
   result.target = target;
   const contact::EmbeddedPoint embedded =
-      embed_target(forward.model(), forward.locator(), target, forward.scenario().source.empty() ? "targets" : "targets");
+      embed_target(forward.model(), forward.locator(), target, "targets");
 
   // 1. The straight line to the undeformed target.
   PlanVariables x = straight_line_plan(frame, s, target.position_ras_mm, s.bevel_deg);
@@ -181,18 +181,23 @@ PlanResult plan_insertion(PlanningForward& forward, const PlanningTarget& target
   result.iterations = iteration;
   for (int v : result.active) {
     const Range range = variable_range(s, v);
-    if (std::abs(x[v] - range.lo) < 1e-9 || std::abs(x[v] - range.hi) < 1e-9)
-      result.binding.push_back(fmt::format("{} at its {} bound {}", variable_name(v),
-                                           std::abs(x[v] - range.lo) < 1e-9 ? "lower" : "upper",
-                                           std::abs(x[v] - range.lo) < 1e-9 ? range.lo : range.hi));
+    const bool low = std::abs(x[v] - range.lo) < 1e-9, high = std::abs(x[v] - range.hi) < 1e-9;
+    if (low || high)
+      result.at_bounds.push_back(
+          fmt::format("{} at its {} bound {}", variable_name(v), low ? "lower" : "upper", low ? range.lo : range.hi));
   }
-  for (const auto& c : result.outcome.clearances)
-    if (c.clearance_mm < c.margin_mm + kMarginSlackMm)
-      result.binding.push_back(fmt::format("avoid {}: clearance {:.2f} mm, margin {} mm", c.organ, c.clearance_mm, c.margin_mm));
   result.reached = result.miss_mm() <= s.accept_mm && violation(result.outcome) <= kMarginSlackMm;
   result.status = result.reached ? "reached" : "unreachable";
-  if (!result.reached && result.binding.empty())
-    result.binding.push_back(fmt::format("none: no constraint binds, the planner stopped after {} iterations", iteration));
+  if (!result.reached) {
+    result.binding = result.at_bounds;
+    for (const auto& c : result.outcome.clearances)
+      if (c.clearance_mm < c.margin_mm + kMarginSlackMm)
+        result.binding.push_back(
+            fmt::format("avoid {}: clearance {:.2f} mm, margin {} mm", c.organ, c.clearance_mm, c.margin_mm));
+    if (result.binding.empty())
+      result.binding.push_back(
+          fmt::format("none: no constraint binds, the planner stopped after {} iterations", iteration));
+  }
   result.forward_runs = forward.runs() - runs_before;
   result.seconds = watch.seconds();
   return result;
@@ -234,6 +239,7 @@ nlohmann::json to_json(const PlanResult& r) {
                       {"status", r.status},
                       {"reached", r.reached},
                       {"binding_constraints", r.binding},
+                      {"variables_at_bounds", r.at_bounds},
                       {"variables", to_json(r.plan)},
                       {"active_variables", active},
                       {"predicted", outcome_json(r.outcome)},

@@ -23,8 +23,13 @@ bool is_markups(const std::filesystem::path& path) {
 std::vector<PlanningTarget> read_planning_targets(const std::filesystem::path& path) {
   std::vector<PlanningTarget> out;
   if (is_markups(path)) {
-    for (const Markup& m : read_slicer_markups(path)) {
-      if (m.type != MarkupType::fiducial) continue;
+    const std::vector<Markup> markups = read_slicer_markups(path);
+    // A file with a point list named "targets" (plan.mrk.json) gives that list only.
+    const bool named = std::any_of(markups.begin(), markups.end(), [](const Markup& m) {
+      return m.type == MarkupType::fiducial && m.name == "targets";
+    });
+    for (const Markup& m : markups) {
+      if (m.type != MarkupType::fiducial || (named && m.name != "targets")) continue;
       for (std::size_t i = 0; i < m.points.size(); ++i) {
         const MarkupControlPoint& p = m.points[i];
         if (!p.defined) continue;

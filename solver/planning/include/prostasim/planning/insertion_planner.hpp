@@ -38,7 +38,10 @@ struct PlanResult {
   std::vector<int> active;             // variable indices the planner changed
   bool reached = false;                // miss <= accept_mm and every margin kept
   std::string status;                  // "reached" or "unreachable"
-  std::vector<std::string> binding;    // constraints active at the end (variable at a bound, organ margin)
+  // An unreachable target's binding constraints (variables at a bound, organ margins at their
+  // limit); empty when reached. at_bounds: the variables at a bound whatever the verdict.
+  std::vector<std::string> binding;
+  std::vector<std::string> at_bounds;
   int iterations = 0;
   int forward_runs = 0;                // runs for this target (straight line included)
   double seconds = 0.0;                // wall time of this target's planning

@@ -1,7 +1,8 @@
 #pragma once
 // Targets to plan for: world points (RAS mm) from a CSV (columns target, x_mm, y_mm, z_mm) or a
 // 3D Slicer markups file (.mrk.json, LPS or RAS as its coordinateSystem says; every defined
-// control point of its point lists is a target, named by its label).
+// control point of its point lists is a target, named by its label; a file with a point list
+// named "targets", like plan.mrk.json, gives that list only).
 #include <filesystem>
 #include <string>
 #include <vector>
