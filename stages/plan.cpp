@@ -3,7 +3,9 @@
 // Levenberg-Marquardt on the project's insertion model (docs/planning.md).
 //   prostasim-plan --model model/model.json --scenario insertion --targets targets.csv --out-dir plan
 // Targets: CSV target,x_mm,y_mm,z_mm (RAS) or a Slicer .mrk.json (LPS or RAS). Writes plan.json,
-// plan.mrk.json, paths/*.vtu, fields/*.pvd and plan.png; on bad input nothing.
+// plan.mrk.json, paths/*.vtu, fields/*.pvd and plan.png; on bad input nothing. With
+// --execute plan.json instead of --targets: runs those plans unchanged on this model and scenario
+// (e.g. the twin's truth) and writes execution.json (the tip's error against each target there).
 #include <filesystem>
 #include <iostream>
 
@@ -13,7 +15,9 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/pipeline/timing.hpp"
+#include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/planning/insertion_planner.hpp"
+#include "prostasim/planning/plan_execution.hpp"
 #include "prostasim/planning/plan_output.hpp"
 #include "prostasim/planning/planning_targets.hpp"
 #include "prostasim/scenario/scenario_model.hpp"
@@ -29,18 +33,21 @@ int main(int argc, char** argv) {
     Stopwatch wall;
     // 1. Options.
     CLI::App app{"Plan needle insertions that reach targets despite tissue deformation and needle bending"};
-    std::string model_path, scenario = "insertion", scenario_file, targets_path, out_dir;
+    std::string model_path, scenario = "insertion", scenario_file, targets_path, execute_path, out_dir;
     PlanOutputOptions output;
     app.add_option("--model", model_path, "model.json (prostasim-materials, or a diagnosis' model_corrected.json)")
         ->required();
     app.add_option("--scenario", scenario, "bundled scenario name (data/scenarios/NAME.json)");
     app.add_option("--scenario-file", scenario_file, "scenario file with an optional \"planning\" section");
-    app.add_option("--targets", targets_path, "targets: CSV (target,x_mm,y_mm,z_mm RAS) or .mrk.json")->required();
+    auto* targets_option = app.add_option("--targets", targets_path, "targets: CSV (target,x_mm,y_mm,z_mm RAS) or .mrk.json");
+    app.add_option("--execute", execute_path, "run the plans of this plan.json instead of planning")
+        ->excludes(targets_option);
     app.add_option("--out-dir", out_dir, "folder for plan.json, plan.mrk.json, paths/, fields/, plan.png")->required();
     app.add_option("--field-every", output.field_every_steps, "tissue field VTU every N steps (0 = none)")
         ->check(CLI::NonNegativeNumber);
     app.add_flag("!--no-figures", output.figures, "skip the matplotlib figure");
     parse_stage_options(app, argc, argv);
+    if (targets_path.empty() && execute_path.empty()) throw UsageError("give --targets FILE (or --execute plan.json)");
     const fs::path scenario_path =
         scenario_file.empty() ? fs::path(data_dir()) / "scenarios" / (scenario + ".json") : fs::path(scenario_file);
     if (scenario_file.empty() && !fs::exists(scenario_path))
@@ -49,6 +56,7 @@ int main(int argc, char** argv) {
     print_effective_options("plan", {{"model", model_path},
                                      {"scenario_file", scenario_path.string()},
                                      {"targets", targets_path},
+                                     {"execute", execute_path},
                                      {"out_dir", out_dir},
                                      {"field_every", output.field_every_steps},
                                      {"figures", output.figures},
@@ -56,8 +64,20 @@ int main(int argc, char** argv) {
 
     // 2. Model, targets (all checked before anything is planned or written), forward model.
     print_step("plan", 2, "Read the model and the targets; set up the insertion model");
-    const std::vector<PlanningTarget> targets = read_planning_targets(targets_path);
     const scenario::ScenarioModel model = scenario::read_scenario_model(model_path);
+    if (!execute_path.empty()) {
+      const std::vector<PlannedInsertion> plans = read_plan_file(execute_path);
+      PlanningForward forward(model, planning);
+      nlohmann::json report = to_json(execute_plans(forward, plans));
+      report["inputs"] = {{"model", model_path}, {"scenario_file", scenario_path.string()}, {"plan", execute_path}};
+      fs::create_directories(out_dir);
+      write_json_atomic(fs::path(out_dir) / "execution.json", report);
+      std::cout << fmt::format("executed {} plans: rms error {:.4f} mm, max {:.4f} mm; wrote {}\n", plans.size(),
+                               report["rms_error_mm"].get<double>(), report["max_error_mm"].get<double>(),
+                               (fs::path(out_dir) / "execution.json").string());
+      return;
+    }
+    const std::vector<PlanningTarget> targets = read_planning_targets(targets_path);
     PlanningForward forward(model, planning);
     for (const auto& t : targets) embed_target(model, forward.locator(), t, targets_path);
     std::cout << fmt::format("{} targets; model {} nodes, {} tetrahedra; set-up {:.2f} s\n", targets.size(),
