@@ -15,34 +15,7 @@ PY=/usr/bin/python3
 mkdir -p "$W"
 export PROSTASIM_QUIET=1
 echo "load before: $(uptime)"
-$PY - "$CASE/mesh/mesh.vtu" "$W/targets.csv" "$SEED" "$TARGETS" <<'PY'
-import sys
-import meshio
-import numpy as np
-mesh = meshio.read(sys.argv[1])
-cells = mesh.cells_dict["tetra"]
-organ = None
-for name, data in mesh.cell_data_dict.items():
-    if name in ("organ", "gmsh:physical", "organ_id"):
-        organ = np.asarray(data["tetra"])
-        break
-if organ is None:
-    sys.exit(f"no organ cell data in {sys.argv[1]}: {list(mesh.cell_data_dict)}")
-ids = np.flatnonzero(organ == 2)  # canonical organ id 2 = prostate (data/organs.csv)
-if len(ids) == 0:
-    sys.exit("no prostate tetrahedra")
-p = mesh.points[cells[ids]]
-vol = np.abs(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])) / 6
-rng = np.random.default_rng(int(sys.argv[3]))
-with open(sys.argv[2], "w") as f:
-    f.write("target,x_mm,y_mm,z_mm\n")
-    for k in range(int(sys.argv[4])):
-        t = rng.choice(len(ids), p=vol / vol.sum())
-        w = rng.dirichlet(np.ones(4))
-        x = w @ p[t]
-        f.write(f"t{k + 1:02d},{x[0]:.4f},{x[1]:.4f},{x[2]:.4f}\n")
-print(f"{sys.argv[4]} targets in {len(ids)} prostate tetrahedra ({vol.sum() / 1000:.1f} mL), seed {sys.argv[3]}")
-PY
+$PY "$(dirname "$0")/prostate_targets.py" "$CASE/mesh/mesh.vtu" "$W/targets.csv" "$SEED" "$TARGETS"
 SCEN=()
 [ -n "$SCENARIO" ] && SCEN=(--scenario-file "$SCENARIO")
 rm -rf "$W/all"

@@ -90,6 +90,15 @@ void init_case(const InitOptions& options) {
           "comparison_insertion = false\ndiagnosis = false\ndiagnosis_insertion = false\n";
     }
   }
+  if (!options.targets.empty()) {
+    const std::string name = options.targets.size() > 5 && options.targets.compare(options.targets.size() - 5, 5, ".json") == 0
+                                 ? "targets.mrk.json"
+                                 : "targets.csv";
+    copy_input(options.targets, case_dir / "input" / name);
+    text += fmt::format("\n# Needle targets given: plan the insertions that reach them.\n[stages.plan]\nenabled = true\n\n"
+                        "[stages.plan.inputs]\ntargets = \"input/{}\"\n",
+                        name);
+  }
   write_text_atomic(pipeline_file, text);
   std::cout << "prostasim: made case " << case_dir.string() << " (" << pipeline_file.filename().string()
             << "); next: prostasim run -C " << case_dir.string() << "\n";

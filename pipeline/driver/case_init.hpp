@@ -10,6 +10,7 @@ struct InitOptions {
   std::string labels;       // a user's label map (NIfTI), copied into CASE/input/
   std::string label_table;  // its label,organ table, copied into CASE/input/
   std::string markers;      // optional marker CSV (enables twin/compare/diagnose on user data)
+  std::string targets;      // optional needle targets (CSV or .mrk.json): enables the plan stage
   bool phantom = false;
   long long seed = -1;      // phantom seed override; -1 keeps the default
   bool force = false;       // overwrite an existing pipeline.toml

@@ -55,6 +55,8 @@ int main(int argc, char** argv) {
   std::string deprecated_organs;
   init_cmd->add_option("--organs", deprecated_organs, "deprecated: use --label-table");
   init_cmd->add_option("--markers", init.markers, "marker positions (CSV), optional");
+  init_cmd->add_option("--targets", init.targets,
+                       "needle targets (CSV target,x_mm,y_mm,z_mm RAS, or .mrk.json): turns the plan stage on");
   init_cmd->add_option("--seed", init.seed, "phantom seed");
   init_cmd->add_flag("--force", init.force, "overwrite an existing pipeline.toml");
 
