@@ -10,6 +10,8 @@
 
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/planning/insertion_planner.hpp"
+#include "prostasim/planning/plan_execution.hpp"
+#include "prostasim/planning/plan_output.hpp"
 #include "prostasim/planning/planning_settings.hpp"
 #include "prostasim/planning/planning_targets.hpp"
 #include "prostasim/scenario/scenario_model.hpp"
@@ -120,6 +122,23 @@ TEST(InsertionPlanner, TargetOutOfRangeIsUnreachableWithItsBindingConstraint) {
   // The closest reachable point: the tip at full depth on the line to the target.
   EXPECT_GT(r.miss_mm(), 5.0);
   EXPECT_EQ(to_json(r)["closest_reachable_point_mm"].size(), 3u);
+}
+
+TEST(InsertionPlanner, WrittenPlanExecutedOnTheSameModelReproducesItsPrediction) {
+  BoxCase c(0.03, 0.5, 0.005);
+  const PlanResult r = plan_insertion(*c.forward, {"t", {20.5, 31.0, 13.0}});
+  const std::filesystem::path out =
+      std::filesystem::temp_directory_path() / ("planning_execute_test_" + std::to_string(::getpid()));
+  write_plan_outputs(out, *c.forward, {r}, {{"format", "prostasim-plan"}}, {0, false});
+  const std::vector<PlannedInsertion> plans = read_plan_file(out / "plan.json");
+  ASSERT_EQ(plans.size(), 1u);
+  for (int v = 0; v < plan_variable_count; ++v) EXPECT_EQ(plans[0].plan[v], r.plan[v]) << variable_name(v);
+  const std::vector<PlanExecution> e = execute_plans(*c.forward, plans);
+  // Same model, same plan: the same tip and deformed target (the run is deterministic; the
+  // tissue reset keeps no state but its cached responses).
+  EXPECT_LT((e[0].outcome.tip_mm - r.outcome.tip_mm).norm(), 1e-9);
+  EXPECT_NEAR(e[0].error_mm(), r.miss_mm(), 1e-9);
+  std::filesystem::remove_all(out);
 }
 
 TEST(InsertionPlanner, BadTargetsAndSettingsAreInputErrors) {
