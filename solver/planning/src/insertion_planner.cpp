@@ -190,10 +190,17 @@ PlanResult plan_insertion(PlanningForward& forward, const PlanningTarget& target
   result.status = result.reached ? "reached" : "unreachable";
   if (!result.reached) {
     result.binding = result.at_bounds;
-    for (const auto& c : result.outcome.clearances)
+    const std::vector<OrganClearance> at_target = forward.clearances({target.position_ras_mm});
+    for (std::size_t i = 0; i < result.outcome.clearances.size(); ++i) {
+      const OrganClearance& c = result.outcome.clearances[i];
       if (c.clearance_mm < c.margin_mm + kMarginSlackMm)
-        result.binding.push_back(
-            fmt::format("avoid {}: clearance {:.2f} mm, margin {} mm", c.organ, c.clearance_mm, c.margin_mm));
+        result.binding.push_back(fmt::format("avoid {}: path clearance {:.2f} mm, margin {} mm{}", c.organ, c.clearance_mm,
+                                             c.margin_mm,
+                                             at_target[i].clearance_mm < c.margin_mm
+                                                 ? fmt::format(" (the target itself is {:.2f} mm from it)",
+                                                               at_target[i].clearance_mm)
+                                                 : std::string()));
+    }
     if (result.binding.empty())
       result.binding.push_back(
           fmt::format("none: no constraint binds, the planner stopped after {} iterations", iteration));

@@ -69,6 +69,20 @@ PlanningForward::~PlanningForward() = default;
 
 int PlanningForward::response_nodes() const { return tissue_->tissue->condensed_nodes(); }
 
+std::vector<OrganClearance> PlanningForward::clearances(const std::vector<Eigen::Vector3d>& points) const {
+  std::vector<OrganClearance> out;
+  for (const AvoidCloud& c : avoid_) {
+    double least = std::numeric_limits<double>::infinity();
+    bool inside = false;
+    for (const Eigen::Vector3d& x : points) {
+      for (const Eigen::Vector3d& n : c.nodes_mm) least = std::min(least, (x - n).norm());
+      if (c.inside->locate(x, 0.0)) inside = true;
+    }
+    out.push_back({c.organ.organ, c.organ.margin_mm, inside ? -least : least});
+  }
+  return out;
+}
+
 double PlanningForward::gap_mm(const PlanVariables& plan) const {
   const scenario::NeedleActor needle(needle_settings_for_plan(scenario_.scenario, frame_, plan), model_->mesh);
   return needle.gap_mm();
@@ -112,16 +126,7 @@ InsertionOutcome PlanningForward::run(const PlanVariables& plan, const contact::
   out.target_mm = target.embedded_position_mm + out.target_displacement_mm;
   out.path_mm = needle.path_points_mm();
 
-  // Clearance of the cut path to each avoided organ (its nodes; negative inside it).
-  for (const AvoidCloud& c : avoid_) {
-    double least = std::numeric_limits<double>::infinity();
-    bool inside = false;
-    for (const Eigen::Vector3d& x : out.path_mm) {
-      for (const Eigen::Vector3d& n : c.nodes_mm) least = std::min(least, (x - n).norm());
-      if (c.inside->locate(x, 0.0)) inside = true;
-    }
-    out.clearances.push_back({c.organ.organ, c.organ.margin_mm, inside ? -least : least});
-  }
+  out.clearances = clearances(out.path_mm);
   out.seconds = watch.seconds();
   ++runs_;
   run_seconds_ += out.seconds;

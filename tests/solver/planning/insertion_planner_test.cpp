@@ -124,6 +124,32 @@ TEST(InsertionPlanner, TargetOutOfRangeIsUnreachableWithItsBindingConstraint) {
   EXPECT_EQ(to_json(r)["closest_reachable_point_mm"].size(), 3u);
 }
 
+TEST(InsertionPlanner, PathThroughAnAvoidedOrganIsUnreachableNamingTheOrgan) {
+  BoxCase c(0.0, 1.0, 0.02);
+  // A "urethra" across the straight path to (20, 31, 14): the adipose tetrahedra around y = 23.
+  scenario::ScenarioModel model = c.model;
+  model.mesh.organ_names[4] = "urethra";
+  model.materials[4] = model.materials.begin()->second;
+  for (std::size_t t = 0; t < model.mesh.tets.size(); ++t) {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (int n : model.mesh.tets[t]) centroid += model.mesh.nodes[n] / 4.0;
+    if (std::abs(centroid.y() - 23.0) < 1.5 && std::abs(centroid.x() - 20.0) < 5.0 && std::abs(centroid.z() - 14.0) < 5.0)
+      model.mesh.tet_organ[t] = 4;
+  }
+  nlohmann::json j = box_scenario(0.0, 1.0, 0.02);
+  j["planning"]["avoid"] = {{{"organ", "urethra"}, {"margin_mm", 1.0}}, {{"organ", "bladder"}, {"margin_mm", 1.0}}};
+  j["planning"]["max_iterations"] = 3;
+  PlanningForward forward(model, planning_scenario_from_json(j, "avoid"));
+  EXPECT_EQ(forward.missing_avoided_organs(), std::vector<std::string>{"bladder"});
+  const PlanResult r = plan_insertion(forward, {"behind", {20.0, 31.0, 14.0}});
+  ASSERT_EQ(r.straight_outcome.clearances.size(), 1u);
+  EXPECT_LT(r.straight_outcome.clearances[0].clearance_mm, 0.0) << "the straight path crosses the urethra";
+  EXPECT_FALSE(r.reached);
+  bool named = false;
+  for (const auto& b : r.binding) named = named || b.find("avoid urethra") != std::string::npos;
+  EXPECT_TRUE(named) << (r.binding.empty() ? "no binding constraint" : r.binding.front());
+}
+
 TEST(InsertionPlanner, WrittenPlanExecutedOnTheSameModelReproducesItsPrediction) {
   BoxCase c(0.03, 0.5, 0.005);
   const PlanResult r = plan_insertion(*c.forward, {"t", {20.5, 31.0, 13.0}});

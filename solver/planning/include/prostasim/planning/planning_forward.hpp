@@ -54,6 +54,8 @@ class PlanningForward {
   const contact::TetLocator& locator() const { return *locator_; }
   const std::vector<std::string>& missing_avoided_organs() const { return missing_avoided_; }
 
+  // The clearance of a point to each avoided organ present (as the path's: nodes; < 0 inside).
+  std::vector<OrganClearance> clearances(const std::vector<Eigen::Vector3d>& points_mm) const;
   // The gap from the plan's tip start to the tissue along its direction (no run).
   double gap_mm(const PlanVariables& plan) const;
   // One insertion. on_step (optional) sees the tissue after every step (VTU output).
