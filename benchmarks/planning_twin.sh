@@ -58,8 +58,8 @@ echo "load after: $(uptime)"
 $PY - "$W" "$KAPPA" $CASES <<'PY'
 import json, sys
 w, kappa, cases = sys.argv[1], float(sys.argv[2]), sys.argv[3:]
-print("| case (seed) | truth kappa (1/mm) | diagnosed kappa (1/mm) | added effects | straight-line error in truth, RMS (mm) | uncorrected plan in truth, RMS / max (mm) | corrected plan in truth, RMS / max (mm) | ratio |")
-print("|---|---|---|---|---|---|---|---|")
+print("| case (seed) | truth kappa (1/mm) | diagnosed kappa (1/mm) | added effects | uncorrected plan in truth, RMS / max (mm) | corrected plan in truth, RMS / max (mm) | ratio |")
+print("|---|---|---|---|---|---|---|")
 ratios = []
 for c in cases:
     seed, delta = c.split(":")
@@ -70,8 +70,7 @@ for c in cases:
     k = json.load(open(f"{d}/executed_corrected/execution.json"))
     ratio = k["rms_error_mm"] / u["rms_error_mm"] if u["rms_error_mm"] > 0 else float("nan")
     ratios.append(ratio)
-    plans = json.load(open(f"{d}/plan_uncorrected/plan.json"))["plans"]
     print(f"| {seed} | {kappa + float(delta):.4f} | {corrected:.4f} | {', '.join(diag['diagnosis']['added_effects']) or '-'} | "
-          f"- | {u['rms_error_mm']:.4f} / {u['max_error_mm']:.4f} | {k['rms_error_mm']:.4f} / {k['max_error_mm']:.4f} | {ratio:.2f} |")
+          f"{u['rms_error_mm']:.4f} / {u['max_error_mm']:.4f} | {k['rms_error_mm']:.4f} / {k['max_error_mm']:.4f} | {ratio:.2f} |")
 print(f"\ncorrected / uncorrected RMS target error: max {max(ratios):.2f}, all <= 0.5: {all(r <= 0.5 for r in ratios)}")
 PY
