@@ -32,6 +32,8 @@ def main():
                         label="planned path" if first else None)
             u, d = proj(t["target"])
             ax.plot(u, d, "kx", ms=6, label="target (undeformed)" if first else None)
+            if not t["planned_path"]:
+                continue  # no insertion could be run for this target
             u, d = proj(t["deformed"])
             ax.plot(u, d, "o", mfc="none", mec="tab:blue", ms=7, label="target (deformed)" if first else None)
             u, d = proj(t["tip"])

@@ -56,7 +56,27 @@ PlanResult plan_insertion(PlanningForward& forward, const PlanningTarget& target
 
   // 1. The straight line to the undeformed target.
   PlanVariables x = straight_line_plan(frame, s, target.position_ras_mm, s.bevel_deg);
-  x[depth] = s.depth_mm.clamp(x[depth] - forward.gap_mm(x));
+  // The needle's length caps the travel: gap + depth <= length (its base stays out of the tissue).
+  const double needle_length = forward.scenario().scenario.needle.length_mm;
+  auto depth_limit = [&](const PlanVariables& p) {
+    PlanVariables q = p;
+    q[depth] = s.depth_mm.lo;
+    try {
+      return std::min(s.depth_mm.hi, needle_length - forward.gap_mm(q) - 1e-6);
+    } catch (const InputError&) {
+      return s.depth_mm.hi;  // the run will say why it cannot start
+    }
+  };
+  {
+    PlanVariables q = x;
+    q[depth] = s.depth_mm.lo;
+    double gap = 0.0;
+    try {
+      gap = forward.gap_mm(q);
+    } catch (const InputError&) {
+    }
+    x[depth] = std::max(s.depth_mm.lo, std::min(x[depth] - gap, depth_limit(x)));
+  }
   result.straight = x;
   const Eigen::Vector3d r0 = target.position_ras_mm - frame.centre;
   result.active.push_back(s.offset_along_mm.contains(r0.dot(frame.along)) ? offset_along : tilt_along);
@@ -90,11 +110,22 @@ PlanResult plan_insertion(PlanningForward& forward, const PlanningTarget& target
     return e.outcome.miss_mm().norm() <= s.tolerance_mm && violation(e.outcome) <= kMarginSlackMm;
   };
 
-  std::optional<Evaluation> current = evaluate(x);
-  PROSTASIM_CHECK(current.has_value(), InputError,
-                  fmt::format("target \"{}\": the straight-line plan cannot be run (the needle would start in the tissue "
-                              "or its path leave the mesh): check the target and planning ranges",
-                              target.name));
+  std::optional<Evaluation> current;
+  try {
+    current = evaluate(x);
+    if (!current) {
+      forward.run(x, embedded);  // throws the reason evaluate() swallowed
+      throw InternalError("the straight-line run failed once and then ran");
+    }
+  } catch (const InputError& e) {
+    // Not bad input: this target cannot be reached by the instrument from this guide.
+    result.plan = x;
+    result.status = "unreachable";
+    result.binding.push_back(fmt::format("the straight-line insertion cannot be run: {}", e.what()));
+    result.forward_runs = forward.runs() - runs_before;
+    result.seconds = watch.seconds();
+    return result;
+  }
   result.straight_outcome = current->outcome;
 
   // 2. Levenberg-Marquardt with finite-difference / Broyden Jacobians.
@@ -104,18 +135,22 @@ PlanResult plan_insertion(PlanningForward& forward, const PlanningTarget& target
       const int v = result.active[i];
       const Range range = variable_range(s, v);
       double h = difference_step(v);
-      if (p[v] + h > range.hi) h = -h;
+      if (p[v] + h > (v == depth ? depth_limit(p) : range.hi)) h = -h;
       PlanVariables q = p;
       q[v] += h;
+      // Other variables moving the entry change the gap: keep the travel within the needle.
+      if (v != depth) q[depth] = std::max(s.depth_mm.lo, std::min(q[depth], depth_limit(q)));
       std::optional<Evaluation> e = evaluate(q);
       if (!e) {
         q[v] = p[v] - h;
+        if (v != depth) q[depth] = std::max(s.depth_mm.lo, std::min(p[depth], depth_limit(q)));
         h = -h;
         e = evaluate(q);
       }
-      PROSTASIM_CHECK(e.has_value(), InputError,
-                      fmt::format("target \"{}\": the plan cannot be varied in {} (both sides fail)", target.name,
-                                  variable_name(v)));
+      if (!e) {  // the instrument cannot move this way at all here: the variable stays
+        J.col(i).setZero();
+        continue;
+      }
       J.col(i) = (e->residual - at.residual) / h;
     }
     return J;
@@ -141,8 +176,9 @@ PlanResult plan_insertion(PlanningForward& forward, const PlanningTarget& target
     for (int i = 0; i < n; ++i) {
       const int v = result.active[i];
       trial[v] = variable_range(s, v).clamp(x[v] + step[i]);
-      moved[i] = trial[v] - x[v];
     }
+    trial[depth] = std::max(s.depth_mm.lo, std::min(trial[depth], depth_limit(trial)));
+    for (int i = 0; i < n; ++i) moved[i] = trial[result.active[i]] - x[result.active[i]];
     PlanIteration record{iteration, current->outcome.miss_mm().norm(), current->residual.norm(), false, mu};
     if (moved.norm() < 1e-9) {
       result.history.push_back(record);
@@ -182,7 +218,10 @@ PlanResult plan_insertion(PlanningForward& forward, const PlanningTarget& target
   for (int v : result.active) {
     const Range range = variable_range(s, v);
     const bool low = std::abs(x[v] - range.lo) < 1e-9, high = std::abs(x[v] - range.hi) < 1e-9;
-    if (low || high)
+    if (v == depth && !high && std::abs(x[v] - depth_limit(x)) < 1e-6)
+      result.at_bounds.push_back(fmt::format("depth_mm at the needle length (gap {:.2f} mm + depth {:.2f} mm = {} mm)",
+                                             result.outcome.gap_mm, x[v], needle_length));
+    else if (low || high)
       result.at_bounds.push_back(
           fmt::format("{} at its {} bound {}", variable_name(v), low ? "lower" : "upper", low ? range.lo : range.hi));
   }
@@ -257,7 +296,7 @@ nlohmann::json to_json(const PlanResult& r) {
                       {"forward_runs", r.forward_runs},
                       {"wall_s", r.seconds},
                       {"history", history}};
-  if (!r.reached) j["closest_reachable_point_mm"] = vec(r.outcome.tip_mm);
+  if (!r.reached && r.outcome.steps > 0) j["closest_reachable_point_mm"] = vec(r.outcome.tip_mm);
   return j;
 }
 

@@ -28,15 +28,18 @@ std::string file_stem(const std::string& name) {
 std::vector<Markup> plan_markups(const std::vector<PlanResult>& results) {
   std::vector<std::string> labels;
   std::vector<Eigen::Vector3d> targets, deformed, tips, entries;
+  std::vector<std::string> run_labels;
   for (const auto& r : results) {
     labels.push_back(r.target.name);
     targets.push_back(r.target.position_ras_mm);
+    if (r.outcome.steps == 0) continue;  // no insertion could be run for it
+    run_labels.push_back(r.target.name);
     deformed.push_back(r.outcome.target_mm);
     tips.push_back(r.outcome.tip_mm);
     entries.push_back(r.outcome.entry_mm);
   }
-  std::vector<Markup> m{point_list("targets", labels, targets), point_list("deformed_targets", labels, deformed),
-                        point_list("planned_tips", labels, tips), point_list("entries", labels, entries)};
+  std::vector<Markup> m{point_list("targets", labels, targets), point_list("deformed_targets", run_labels, deformed),
+                        point_list("planned_tips", run_labels, tips), point_list("entries", run_labels, entries)};
   m[1].color = {0.2, 0.4, 1.0};
   m[2].color = {0.1, 0.8, 0.2};
   m[3].color = {0.9, 0.9, 0.2};
@@ -80,7 +83,7 @@ void write_plan_outputs(const fs::path& out, PlanningForward& forward, const std
     write_polyline_vtu(out / "paths" / (stem + "_planned.vtu"), r.outcome.path_mm);
     write_polyline_vtu(out / "paths" / (stem + "_straight.vtu"), r.straight_outcome.path_mm);
     j["files"] = {{"planned_path", "paths/" + stem + "_planned.vtu"}, {"straight_path", "paths/" + stem + "_straight.vtu"}};
-    if (options.field_every_steps > 0) {
+    if (options.field_every_steps > 0 && r.outcome.steps > 0) {
       fem::VtuSeries series(out / "fields", stem, forward.model().mesh);
       const contact::EmbeddedPoint target =
           embed_target(forward.model(), forward.locator(), r.target, "targets");

@@ -111,7 +111,7 @@ TEST(InsertionPlanner, TargetMovedInTheGuidePlaneIsReachedByTheSameOffset) {
 TEST(InsertionPlanner, TargetOutOfRangeIsUnreachableWithItsBindingConstraint) {
   BoxCase c(0.0, 1.0, 0.02);
   nlohmann::json j = box_scenario(0.0, 1.0, 0.02);
-  j["planning"]["depth_mm"] = {1.0, 5.0};  // too short for a target 12 mm in
+  j["planning"]["depth_mm"] = {1.0, 5.0};  // too shallow for a target 12 mm in
   PlanningScenario s = planning_scenario_from_json(j, "short needle");
   PlanningForward forward(c.model, s);
   const PlanResult r = plan_insertion(forward, {"deep", {20.0, 33.0, 14.0}});
@@ -122,6 +122,17 @@ TEST(InsertionPlanner, TargetOutOfRangeIsUnreachableWithItsBindingConstraint) {
   // The closest reachable point: the tip at full depth on the line to the target.
   EXPECT_GT(r.miss_mm(), 5.0);
   EXPECT_EQ(to_json(r)["closest_reachable_point_mm"].size(), 3u);
+
+  // A needle too short for the travel: the depth stops where its base would reach the tissue.
+  j = box_scenario(0.0, 1.0, 0.02);
+  j["needle"]["length_mm"] = 14.0;
+  j["planning"]["depth_mm"] = {1.0, 13.0};
+  PlanningForward short_needle(c.model, planning_scenario_from_json(j, "short needle"));
+  const PlanResult q = plan_insertion(short_needle, {"deep", {20.0, 33.0, 14.0}});
+  EXPECT_FALSE(q.reached);
+  ASSERT_FALSE(q.binding.empty());
+  EXPECT_NE(q.binding.front().find("depth_mm at the needle length"), std::string::npos) << q.binding.front();
+  EXPECT_NEAR(q.outcome.gap_mm + q.plan[depth], 14.0, 1e-5);
 }
 
 TEST(InsertionPlanner, PathThroughAnAvoidedOrganIsUnreachableNamingTheOrgan) {
