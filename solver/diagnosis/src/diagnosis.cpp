@@ -133,12 +133,26 @@ std::vector<std::pair<std::vector<Eigen::Index>, std::vector<Eigen::Index>>> hel
   return splits;
 }
 
-// Held-out prediction error (RMS in units of sigma), linearised about the full-data fit:
-// refitting without the held-out rows moves theta by (J_R^T J_R)^+ J_R^T r_R to first order.
-double held_out_rms(const Eigen::VectorXd& residual, const Eigen::MatrixXd& jacobian,
-                    const Observations& observations, const DiagnosisOptions& options) {
+// The channel of a row ("all" when the observations name none).
+const std::string& channel_of(const Observations& observations, Eigen::Index row) {
+  static const std::string all = "all";
+  return observations.channel.empty() ? all : observations.channel[static_cast<std::size_t>(row)];
+}
+
+// Held-out prediction error (RMS in units of sigma), in total and per channel, linearised about
+// the full-data fit: refitting without the held-out rows moves theta by (J_R^T J_R)^+ J_R^T r_R
+// to first order. Every row is predicted by a fit that did not see it (its marker, force block
+// or the later part of the insertion left out).
+struct HeldOut {
+  double rms = 0.0;
+  std::map<std::string, double> channel_rms;
+};
+
+HeldOut held_out_error(const Eigen::VectorXd& residual, const Eigen::MatrixXd& jacobian,
+                       const Observations& observations, const DiagnosisOptions& options) {
   double sum = 0.0;
   std::size_t count = 0;
+  std::map<std::string, std::pair<double, std::size_t>> channels;
   for (const auto& [fit_rows, predict_rows] : held_out_splits(observations, options)) {
     Eigen::VectorXd correction = Eigen::VectorXd::Zero(jacobian.cols());
     if (jacobian.cols() > 0) {
@@ -155,9 +169,71 @@ double held_out_rms(const Eigen::VectorXd& residual, const Eigen::MatrixXd& jaco
       const double predicted = residual[row] - jacobian.row(row).dot(correction);
       sum += predicted * predicted;
       ++count;
+      auto& [channel_sum, channel_count] = channels[channel_of(observations, row)];
+      channel_sum += predicted * predicted;
+      ++channel_count;
     }
   }
-  return count ? std::sqrt(sum / static_cast<double>(count)) : 0.0;
+  HeldOut out;
+  out.rms = count ? std::sqrt(sum / static_cast<double>(count)) : 0.0;
+  for (const auto& [name, entry] : channels)
+    out.channel_rms[name] = std::sqrt(entry.first / static_cast<double>(entry.second));
+  return out;
+}
+
+// In-sample RMS of the weighted residual per channel.
+std::map<std::string, double> channel_rms(const Eigen::VectorXd& residual, const Observations& observations) {
+  std::map<std::string, std::pair<double, std::size_t>> channels;
+  for (Eigen::Index row = 0; row < residual.size(); ++row) {
+    auto& [sum, count] = channels[channel_of(observations, row)];
+    sum += residual[row] * residual[row];
+    ++count;
+  }
+  std::map<std::string, double> out;
+  for (const auto& [name, entry] : channels) out[name] = std::sqrt(entry.first / static_cast<double>(entry.second));
+  return out;
+}
+
+// Sum over each channel's rows of the squared change between two weighted residuals.
+std::map<std::string, double> channel_noncentrality(const Eigen::VectorXd& a, const Eigen::VectorXd& b,
+                                                    const Observations& observations) {
+  std::map<std::string, double> out;
+  for (Eigen::Index row = 0; row < a.size(); ++row) {
+    const double d = a[row] - b[row];
+    out[channel_of(observations, row)] += d * d;
+  }
+  return out;
+}
+
+// The score of a candidate restricted to the directions its range allows at the null value
+// (active set: a parameter whose null is a bound and whose unrestricted step leaves the range is
+// held at the bound and the rest refitted). Returns the restricted score; `held` names the
+// parameters held at their bound.
+double feasible_score(const Eigen::MatrixXd& sensitivity, const Eigen::VectorXd& residual, const EffectSpec& spec,
+                      std::vector<std::string>& held) {
+  std::vector<bool> free(spec.parameters.size(), true);
+  for (std::size_t pass = 0; pass <= spec.parameters.size(); ++pass) {
+    std::vector<Eigen::Index> columns;
+    for (std::size_t k = 0; k < free.size(); ++k)
+      if (free[k]) columns.push_back(static_cast<Eigen::Index>(k));
+    if (columns.empty()) return 0.0;
+    Eigen::MatrixXd s(sensitivity.rows(), static_cast<Eigen::Index>(columns.size()));
+    for (std::size_t c = 0; c < columns.size(); ++c) s.col(static_cast<Eigen::Index>(c)) = sensitivity.col(columns[c]);
+    const Eigen::VectorXd projected = s.transpose() * residual;
+    const Eigen::VectorXd step = pseudo_inverse_normal(s) * projected;
+    bool changed = false;
+    for (std::size_t c = 0; c < columns.size(); ++c) {
+      const EffectParameter& p = spec.parameters[static_cast<std::size_t>(columns[c])];
+      const double d = step[static_cast<Eigen::Index>(c)];
+      if ((p.null_value <= p.lower && d < 0.0) || (p.null_value >= p.upper && d > 0.0)) {
+        free[static_cast<std::size_t>(columns[c])] = false;
+        held.push_back(p.name);
+        changed = true;
+      }
+    }
+    if (!changed) return projected.dot(step);
+  }
+  return 0.0;
 }
 
 struct FitState {
@@ -251,6 +327,21 @@ FitState fit_parameters(Problem& problem, const ParameterLayout& layout, Eigen::
 
 double log_n(std::size_t n) { return std::log(static_cast<double>(n)); }
 
+// A candidate's start for a restart: its typical value, or the middle of its range.
+Eigen::VectorXd restart_point(const ParameterLayout& layout, Eigen::VectorXd theta, std::size_t first) {
+  for (std::size_t k = first; k < layout.size(); ++k) {
+    const EffectParameter& p = layout.parameter(k);
+    theta[static_cast<Eigen::Index>(k)] = std::isfinite(p.typical) ? p.typical : 0.5 * (p.lower + p.upper);
+  }
+  return layout.clamp(std::move(theta));
+}
+
+std::string join(const std::vector<std::string>& names, const char* separator = ", ") {
+  std::string text;
+  for (const auto& name : names) text += (text.empty() ? "" : separator) + name;
+  return text;
+}
+
 }  // namespace
 
 double chi_square_upper_quantile(double alpha, int dof) {
@@ -276,8 +367,9 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   const auto n = static_cast<std::size_t>(observations.values.size());
   PROSTASIM_CHECK(n > 0, InputError, "no observations to diagnose");
   PROSTASIM_CHECK(static_cast<std::size_t>(observations.sigma.size()) == n &&
-                      observations.group.size() == n,
-                  InputError, "observations, noise levels and groups differ in length");
+                      observations.group.size() == n &&
+                      (observations.channel.empty() || observations.channel.size() == n),
+                  InputError, "observations, noise levels, groups and channels differ in length");
   PROSTASIM_CHECK((observations.sigma.array() > 0).all(), InputError,
                   "measurement noise levels must be positive");
   std::size_t largest = 0;
@@ -294,9 +386,11 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   ParameterLayout active;
   std::set<std::string> used, unavailable;
   Eigen::VectorXd residual = problem.residual({});
+  result.channel_rms_before = channel_rms(residual, observations);
   Eigen::MatrixXd active_jacobian(static_cast<Eigen::Index>(n), 0);
   const double alpha_per_candidate =
       options.significance / static_cast<double>(std::max<std::size_t>(1, candidates.size()));
+  bool stopped_at_noise = false;
 
   for (int round_index = 0; round_index < options.max_rounds; ++round_index) {
     DiagnosisRound round;
@@ -311,6 +405,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
           "further effect detected",
           round.chi_square, round.degrees_of_freedom, round.p_value, options.significance);
       result.rounds.push_back(round);
+      stopped_at_noise = true;
       break;
     }
 
@@ -343,6 +438,12 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       screening.score_statistic = score;
       screening.p_value = chi_square_upper_tail(score, static_cast<int>(candidate.parameters.size()));
       screening.explained_fraction = score / std::max(round.chi_square, 1e-300);
+      std::vector<std::string> held;
+      screening.feasible_score = feasible_score(sensitivity, residual, candidate, held);
+      if (screening.feasible_score <= 1e-9 * std::max(score, 1e-300))
+        screening.infeasible = fmt::format(
+            "the residual asks for {} beyond {} null bound: a fit can only end at the null value",
+            join(held), held.size() == 1 ? "its" : "their");
       Eigen::VectorXd typical_shift = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(candidate.parameters.size()));
       bool has_typical = false;
       for (std::size_t k = 0; k < candidate.parameters.size(); ++k)
@@ -359,31 +460,50 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
     }
     std::stable_sort(round.screening.begin(), round.screening.end(), [](const auto& a, const auto& b) {
       if (a.unavailable.empty() != b.unavailable.empty()) return a.unavailable.empty();
-      return a.explained_fraction > b.explained_fraction;
+      if (a.infeasible.empty() != b.infeasible.empty()) return a.infeasible.empty();
+      return a.feasible_score > b.feasible_score;
     });
-    for (const auto& s : round.screening)
-      if (s.unavailable.empty())
-        say(fmt::format("  screen {:<40} explains {:5.1f}% (score {:.1f}, p = {:.2g})", s.effect,
-                      100.0 * s.explained_fraction, s.score_statistic, s.p_value));
+    for (const auto& s : round.screening) {
+      if (!s.unavailable.empty()) continue;
+      say(fmt::format("  screen {:<40} explains {:5.1f}% (score {:.1f}, p = {:.2g}){}", s.effect,
+                      100.0 * s.explained_fraction, s.score_statistic, s.p_value,
+                      s.infeasible.empty() ? "" : "; infeasible: " + s.infeasible));
+    }
 
-    // 2. Fit the best candidates together with what is already in the model.
-    const double current_held_out = held_out_rms(residual, active_jacobian, observations, options);
+    // 2. Fit the best feasible candidates together with what is already in the model; a fit
+    // that ends unconverged is restarted, and reported without standard errors if it never converges.
+    const HeldOut current_held_out = held_out_error(residual, active_jacobian, observations, options);
+    round.held_out_channel_rms = current_held_out.channel_rms;
     int fitted = 0;
     for (std::size_t i = 0; i < round.screening.size() && fitted < options.fits_per_round; ++i) {
-      if (!round.screening[i].unavailable.empty()) continue;
+      if (!round.screening[i].unavailable.empty() || !round.screening[i].infeasible.empty()) continue;
       ++fitted;
       const auto* candidate = &*std::find_if(candidates.begin(), candidates.end(), [&](const auto& c) {
         return c.name == round.screening[i].effect;
       });
       ParameterLayout layout = active;
       layout.add(candidate);
+      const std::size_t first = layout.size() - candidate->parameters.size();
       const Eigen::MatrixXd& raw = raw_sensitivity.at(candidate->name);
       Eigen::MatrixXd start_jacobian(raw.rows(), active_jacobian.cols() + raw.cols());
       start_jacobian << active_jacobian, raw;
       FitState state;
+      int starts = 0;
       try {
         state = fit_parameters(problem, layout, layout.flatten(result.final_values), result.final_values, options,
                                &start_jacobian);
+        starts = 1;
+        DiagnosisOptions exact = options;
+        exact.broyden = false;
+        for (int start = 1; start < options.fit_starts && !state.converged; ++start) {
+          const Eigen::VectorXd from = start == 1 ? state.theta : restart_point(layout, state.theta, first);
+          FitState again = fit_parameters(problem, layout, from, result.final_values, exact, nullptr);
+          ++starts;
+          const bool better = again.converged || again.residual.squaredNorm() < state.residual.squaredNorm();
+          const int iterations = state.iterations + again.iterations;
+          if (better) state = std::move(again);
+          state.iterations = iterations;
+        }
       } catch (const std::exception& e) {
         say(fmt::format("  fit    {:<40} failed: {}", candidate->name, e.what()));
         unavailable.insert(candidate->name);
@@ -393,36 +513,88 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       fit.effect = candidate->name;
       fit.values = layout.unflatten(state.theta, result.final_values);
       fit.effect_values = fit.values.at(candidate->name);
-      const Eigen::MatrixXd covariance = pseudo_inverse_normal(state.jacobian);
-      const std::size_t first = layout.size() - candidate->parameters.size();
-      for (std::size_t k = first; k < layout.size(); ++k)
-        fit.standard_errors.push_back(std::sqrt(std::max(0.0, covariance(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k)))));
       fit.chi_square = state.residual.squaredNorm();
       fit.chi_square_drop = round.chi_square - fit.chi_square;
       fit.drop_p_value = chi_square_upper_tail(fit.chi_square_drop, static_cast<int>(candidate->parameters.size()));
       fit.aic = fit.chi_square + 2.0 * static_cast<double>(layout.size());
       fit.bic = fit.chi_square + log_n(n) * static_cast<double>(layout.size());
-      fit.held_out_rms = held_out_rms(state.residual, state.jacobian, observations, options);
+      const HeldOut held_out = held_out_error(state.residual, state.jacobian, observations, options);
+      fit.held_out_rms = held_out.rms;
+      fit.held_out_channel_rms = held_out.channel_rms;
+      fit.channel_change_noncentrality = channel_noncentrality(state.residual, residual, observations);
       fit.iterations = state.iterations;
       fit.converged = state.converged;
+      fit.starts = starts;
+      if (fit.converged) {
+        // Model error (a residual above the noise) widens the uncertainty: scale the covariance
+        // by the reduced chi-square when it exceeds 1.
+        const double dof = static_cast<double>(std::max<std::size_t>(1, n - layout.size()));
+        const Eigen::MatrixXd covariance =
+            pseudo_inverse_normal(state.jacobian) * std::max(1.0, fit.chi_square / dof);
+        const auto k = static_cast<Eigen::Index>(candidate->parameters.size());
+        const auto f = static_cast<Eigen::Index>(first);
+        Eigen::VectorXd offset(k);
+        for (Eigen::Index j = 0; j < k; ++j) {
+          fit.standard_errors.push_back(std::sqrt(std::max(0.0, covariance(f + j, f + j))));
+          offset[j] = fit.effect_values[static_cast<std::size_t>(j)] - candidate->parameters[static_cast<std::size_t>(j)].null_value;
+        }
+        const Eigen::MatrixXd block = covariance.block(f, f, k, k);
+        Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(block);
+        const Eigen::VectorXd values = eigen.eigenvalues();
+        const double cutoff = 1e-12 * std::max(values.maxCoeff(), 1e-300);
+        const Eigen::VectorXd rotated = eigen.eigenvectors().transpose() * offset;
+        for (Eigen::Index j = 0; j < k; ++j)
+          if (values[j] > cutoff) fit.wald_statistic += rotated[j] * rotated[j] / values[j];
+        fit.wald_p_value = chi_square_upper_tail(fit.wald_statistic, static_cast<int>(k));
+      }
       for (std::size_t k = 0; k < candidate->parameters.size(); ++k) {
         const EffectParameter& p = candidate->parameters[k];
         const double v = fit.effect_values[k], tolerance = 1e-6 * (p.upper - p.lower);
         if (v != p.null_value && (v <= p.lower + tolerance || v >= p.upper - tolerance)) fit.at_range_edge = true;
       }
-      say(fmt::format("  fit    {:<40} chi-square {:.1f} (drop {:.1f}), held-out {:.3f} sigma, AIC {:.1f}",
-                      fit.effect, fit.chi_square, fit.chi_square_drop, fit.held_out_rms, fit.aic));
+      // Every channel the correction moves enough to judge must be predicted better held-out.
+      std::vector<std::string> better_channels;
+      for (const auto& [channel, lambda] : fit.channel_change_noncentrality) {
+        if (lambda < options.judged_channel_noncentrality) continue;
+        const auto before = current_held_out.channel_rms.find(channel);
+        const auto after = fit.held_out_channel_rms.find(channel);
+        if (before == current_held_out.channel_rms.end() || after == fit.held_out_channel_rms.end()) continue;
+        (after->second < before->second ? better_channels : fit.worse_channels).push_back(channel);
+      }
+      if (!fit.converged)
+        fit.rejected = fmt::format("did not converge ({} iterations from {} starts): unavailable", fit.iterations,
+                                   fit.starts);
+      else if (fit.drop_p_value >= alpha_per_candidate)
+        fit.rejected = fmt::format("chi-square drop {:.1f} not significant (p = {:.2g})", fit.chi_square_drop,
+                                   fit.drop_p_value);
+      else if (!fit.worse_channels.empty())
+        fit.rejected = fmt::format("explains the {} but not the {}",
+                                   better_channels.empty() ? std::string("total chi-square") : join(better_channels, " and "),
+                                   join(fit.worse_channels, " and "));
+      else if (fit.wald_p_value >= alpha_per_candidate)
+        fit.rejected = fmt::format("fitted value within its own uncertainty of the null value (Wald {:.2f}, p = {:.2g})",
+                                   fit.wald_statistic, fit.wald_p_value);
+      else if (fit.held_out_rms >= current_held_out.rms)
+        fit.rejected = fmt::format("held-out prediction {:.3f} sigma not better than {:.3f}", fit.held_out_rms,
+                                   current_held_out.rms);
+      std::string channels;
+      for (const auto& [channel, rms] : fit.held_out_channel_rms)
+        channels += fmt::format("{}{} {:.3f}", channels.empty() ? "" : ", ", channel, rms);
+      say(fmt::format("  fit    {:<40} chi-square {:.1f} (drop {:.1f}), held-out {:.3f} sigma ({}), AIC {:.1f}{}",
+                      fit.effect, fit.chi_square, fit.chi_square_drop, fit.held_out_rms, channels, fit.aic,
+                      fit.rejected.empty() ? "" : "; " + fit.rejected));
       round.fits.push_back(std::move(fit));
     }
     std::sort(round.fits.begin(), round.fits.end(),
               [](const auto& a, const auto& b) { return a.held_out_rms < b.held_out_rms; });
 
-    // 3. Choose: significant improvement and better held-out prediction than the current model.
+    // 3. Choose among eligible fits (converged, significant, away from the null value, better
+    // held-out on every judged channel and in total); a fit on its range edge only as a last resort.
     const FitResult* winner = nullptr;
     for (bool allow_edge : {false, true}) {
       for (const auto& fit : round.fits) {
         if (fit.at_range_edge && !allow_edge) continue;
-        if (fit.drop_p_value < alpha_per_candidate && fit.held_out_rms < current_held_out) {
+        if (fit.rejected.empty()) {
           winner = &fit;
           break;
         }
@@ -430,21 +602,22 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       if (winner) break;
     }
     if (!winner) {
+      std::string reasons;
+      for (const auto& fit : round.fits) reasons += fmt::format("; {} {}", fit.effect, fit.rejected);
       round.decision = fmt::format(
-          "no candidate explains the residual significantly (best held-out {:.3f} sigma against "
-          "{:.3f} now): nothing added",
-          round.fits.empty() ? 0.0 : round.fits.front().held_out_rms, current_held_out);
+          "no candidate explains the residual (held-out {:.3f} sigma now){}: nothing added", current_held_out.rms,
+          round.fits.empty() ? std::string("; no feasible candidate to fit") : reasons);
+      say("  " + round.decision);
       result.rounds.push_back(round);
       break;
     }
     round.winner = winner->effect;
     for (const auto& fit : round.fits) {
-      if (fit.effect != winner->effect && fit.drop_p_value < alpha_per_candidate &&
-          std::abs(fit.aic - winner->aic) < 2.0)
+      if (fit.effect != winner->effect && fit.rejected.empty() && std::abs(fit.aic - winner->aic) < 2.0)
         round.indistinguishable.push_back(fit.effect);
     }
     round.decision = fmt::format("added {} (held-out {:.3f} sigma, was {:.3f}; chi-square {:.1f} -> {:.1f})",
-                                 winner->effect, winner->held_out_rms, current_held_out,
+                                 winner->effect, winner->held_out_rms, current_held_out.rms,
                                  round.chi_square, winner->chi_square);
     say("  " + round.decision);
 
@@ -460,15 +633,26 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   }
 
   result.final_chi_square = residual.squaredNorm();
-  result.final_p_value = chi_square_upper_tail(result.final_chi_square, static_cast<int>(n - active.size()));
+  const int final_dof = static_cast<int>(n - active.size());
+  result.final_p_value = chi_square_upper_tail(result.final_chi_square, final_dof);
+  result.channel_rms_after = channel_rms(residual, observations);
   result.forward_evaluations = problem.evaluations;
-  if (result.added_effects.empty()) {
+  result.unexplained = !stopped_at_noise && result.final_p_value <= options.significance;
+  const std::string added =
+      result.added_effects.empty() ? std::string("nothing added") : "added " + join(result.added_effects);
+  if (result.unexplained) {
+    result.conclusion = fmt::format(
+        "{}; the residual is not explained by the library: chi-square {:.1f} on {} dof (p = {:.3g}) is still "
+        "above the noise{}",
+        added, result.final_chi_square, final_dof, result.final_p_value,
+        static_cast<int>(result.rounds.size()) >= options.max_rounds && !result.rounds.back().winner.empty()
+            ? fmt::format(" after {} rounds", options.max_rounds)
+            : std::string());
+  } else if (result.added_effects.empty()) {
     result.conclusion = result.rounds.empty() ? "no rounds run" : result.rounds.back().decision;
   } else {
-    std::string names;
-    for (const auto& name : result.added_effects) names += (names.empty() ? "" : ", ") + name;
-    result.conclusion = fmt::format("added {}; final chi-square {:.1f} on {} dof (p = {:.3g})", names,
-                                    result.final_chi_square, n - active.size(), result.final_p_value);
+    result.conclusion = fmt::format("{}; final chi-square {:.1f} on {} dof (p = {:.3g})", added,
+                                    result.final_chi_square, final_dof, result.final_p_value);
   }
   return result;
 }
@@ -482,12 +666,14 @@ nlohmann::json to_json(const DiagnosisResult& result) {
       nlohmann::json entry = {{"effect", s.effect},
                               {"score_statistic", s.score_statistic},
                               {"p_value", s.p_value},
-                              {"explained_fraction", s.explained_fraction}};
+                              {"explained_fraction", s.explained_fraction},
+                              {"feasible_score", s.feasible_score}};
       if (std::isfinite(s.typical_noncentrality)) {
         entry["typical_noncentrality"] = s.typical_noncentrality;
         entry["typical_detection_probability"] = s.typical_detection_probability;
       }
       if (!s.unavailable.empty()) entry["unavailable"] = s.unavailable;
+      if (!s.infeasible.empty()) entry["infeasible"] = s.infeasible;
       screening.push_back(entry);
     }
     nlohmann::json fits = nlohmann::json::array();
@@ -498,15 +684,23 @@ nlohmann::json to_json(const DiagnosisResult& result) {
                       {"chi_square", f.chi_square},
                       {"chi_square_drop", f.chi_square_drop},
                       {"drop_p_value", f.drop_p_value},
+                      {"wald_statistic", f.wald_statistic},
+                      {"wald_p_value", f.wald_p_value},
                       {"aic", f.aic},
                       {"bic", f.bic},
                       {"held_out_rms_sigma", f.held_out_rms},
+                      {"held_out_channel_rms_sigma", f.held_out_channel_rms},
+                      {"channel_change_noncentrality", f.channel_change_noncentrality},
+                      {"worse_channels", f.worse_channels},
                       {"iterations", f.iterations},
+                      {"starts", f.starts},
                       {"converged", f.converged},
-                      {"at_range_edge", f.at_range_edge}});
+                      {"at_range_edge", f.at_range_edge},
+                      {"rejected", f.rejected}});
     rounds.push_back({{"chi_square", round.chi_square},
                       {"degrees_of_freedom", round.degrees_of_freedom},
                       {"p_value", round.p_value},
+                      {"held_out_channel_rms_sigma", round.held_out_channel_rms},
                       {"screening", screening},
                       {"fits", fits},
                       {"winner", round.winner},
@@ -520,6 +714,9 @@ nlohmann::json to_json(const DiagnosisResult& result) {
           {"final_values", values},
           {"final_chi_square", result.final_chi_square},
           {"final_p_value", result.final_p_value},
+          {"channel_rms_before_sigma", result.channel_rms_before},
+          {"channel_rms_after_sigma", result.channel_rms_after},
+          {"unexplained", result.unexplained},
           {"forward_evaluations", result.forward_evaluations},
           {"conclusion", result.conclusion}};
 }

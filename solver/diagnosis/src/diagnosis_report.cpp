@@ -30,9 +30,18 @@ const FitResult* find_fit(const DiagnosisRound& round, const std::string& effect
 std::string format_values(const EffectSpec& spec, const std::vector<double>& v, const std::vector<double>& se) {
   std::string text;
   for (std::size_t i = 0; i < spec.parameters.size() && i < v.size(); ++i)
-    text += fmt::format("{}{} = {:.4g} +- {:.2g}", text.empty() ? "" : ", ", spec.parameters[i].name, v[i],
-                        i < se.size() ? se[i] : 0.0);
+    text += i < se.size() ? fmt::format("{}{} = {:.4g} +- {:.2g}", text.empty() ? "" : ", ", spec.parameters[i].name,
+                                        v[i], se[i])
+                          : fmt::format("{}{} = {:.4g} (no standard error: unconverged)", text.empty() ? "" : ", ",
+                                        spec.parameters[i].name, v[i]);
   return text;
+}
+
+std::string format_channels(const std::map<std::string, double>& channel_rms) {
+  if (channel_rms.size() < 2) return "";
+  std::string text;
+  for (const auto& [channel, rms] : channel_rms) text += fmt::format("{}{} {:.3f}", text.empty() ? "" : ", ", channel, rms);
+  return " (" + text + ")";
 }
 
 std::vector<std::pair<std::string, double>> undetectable_candidates(const DiagnosisResult& result) {
@@ -121,16 +130,17 @@ void append_naming_rounds(std::ostream& s, const DiagnosisResult& result, const 
         s << fmt::format("       {:<34} unavailable ({})\n", c.effect, c.unavailable);
         continue;
       }
-      s << fmt::format("       {:<34} {:6.1f}%  (score {:.1f}, p = {:.2g})\n", c.effect, 100.0 * c.explained_fraction,
-                       c.score_statistic, c.p_value);
+      s << fmt::format("       {:<34} {:6.1f}%  (score {:.1f}, p = {:.2g}){}\n", c.effect, 100.0 * c.explained_fraction,
+                       c.score_statistic, c.p_value, c.infeasible.empty() ? "" : "; not fitted: " + c.infeasible);
     }
     if (style.headers && !round.fits.empty()) s << "     fits (held-out prediction error in sigma; AIC):\n";
     for (const auto& f : round.fits)
       s << fmt::format(fmt::runtime(style.headers
-                                        ? "       {:<34} {}  held-out {:.3f}, AIC {:.1f}, chi-square drop {:.1f}\n"
-                                        : "       fit {:<30} {}  held-out {:.3f}, AIC {:.1f}, chi-square drop {:.1f}\n"),
+                                        ? "       {:<34} {}  held-out {:.3f}{}, AIC {:.1f}, chi-square drop {:.1f}{}\n"
+                                        : "       fit {:<30} {}  held-out {:.3f}{}, AIC {:.1f}, chi-square drop {:.1f}{}\n"),
                        f.effect, format_values(find_effect(specs, f.effect), f.effect_values, f.standard_errors),
-                       f.held_out_rms, f.aic, f.chi_square_drop);
+                       f.held_out_rms, format_channels(f.held_out_channel_rms), f.aic, f.chi_square_drop,
+                       f.rejected.empty() ? "" : "; not added: " + f.rejected);
     s << "     decision: " << round.decision << "\n";
     if (!round.winner.empty()) {
       if (const FitResult* w = find_fit(round, round.winner))

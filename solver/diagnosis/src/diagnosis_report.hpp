@@ -35,6 +35,8 @@ const FitResult* find_fit(const DiagnosisRound& round, const std::string& effect
 // "name = value +- se, ..." of one effect's parameters.
 std::string format_values(const EffectSpec& spec, const std::vector<double>& values,
                           const std::vector<double>& standard_errors);
+// " (force 1.012, markers 0.998)": held-out RMS per channel in sigma; empty for one channel.
+std::string format_channels(const std::map<std::string, double>& channel_rms);
 
 // Part 2 of both stories ("Naming the effect"): per round the residual chi-square, the screening,
 // the fits, the decision and the winner with what cannot be told apart from it, then the

@@ -153,6 +153,7 @@ Observations make_indentation_observations(const IndentationMeasurements& measur
       o.sigma[r] = noise.marker_sigma_mm;
       o.group.push_back(s.marker);
       o.labels.push_back(fmt::format("marker {} d{}_mm at {} s", s.marker, "xyz"[a], s.time_s));
+      o.channel.emplace_back("markers");
     }
   const double end = measured.force.empty() ? 1.0 : measured.force.back().time_s;
   for (const auto& f : measured.force) {
@@ -161,6 +162,7 @@ Observations make_indentation_observations(const IndentationMeasurements& measur
     const int block = std::min(4, static_cast<int>(std::floor(5.0 * f.time_s / std::max(end, 1e-9))));
     o.group.push_back(-1 - block);
     o.labels.push_back(fmt::format("contact_force_mN at {} s", f.time_s));
+    o.channel.emplace_back("force");
     ++r;
   }
   return o;

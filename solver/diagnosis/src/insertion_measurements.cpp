@@ -166,6 +166,7 @@ Observations make_insertion_observations(const InsertionMeasurements& measured, 
       o.sigma[r] = noise.tip_sigma_mm;
       o.group.push_back(time_index(s.time_s, noise.tip_interval_s));
       o.labels.push_back(fmt::format("tip {}_mm at {:.1f} mm", "xyz"[a], s.depth_mm));
+      o.channel.emplace_back("tip");
     }
   for (const auto& s : measured.markers.markers)
     for (int a = 0; a < 3; ++a, ++r) {
@@ -173,12 +174,14 @@ Observations make_insertion_observations(const InsertionMeasurements& measured, 
       o.sigma[r] = noise.marker_sigma_mm;
       o.group.push_back(time_index(s.time_s, noise.tip_interval_s));
       o.labels.push_back(fmt::format("marker {} d{}_mm at {} s", s.marker, "xyz"[a], s.time_s));
+      o.channel.emplace_back("markers");
     }
   for (const auto& f : measured.force) {
     o.values[r] = f.force_mN;
     o.sigma[r] = noise.force_sigma_mN;
     o.group.push_back(time_index(f.time_s, noise.tip_interval_s));
     o.labels.push_back(fmt::format("axial_force_mN at {} s", f.time_s));
+    o.channel.emplace_back("force");
     ++r;
   }
   return o;

@@ -169,13 +169,25 @@ SolveSummary ImplicitEuler::newton(Eigen::VectorXd u, const Eigen::VectorXd& for
   double first = -1.0;
   residual_history_.clear();
   int last_refresh = -2;  // iteration of the last tangent refresh in this solve
+  Eigen::VectorXd u_from, step;  // the iterate the last Newton step started from, and that step
   for (int it = 0; it <= options_.max_newton_iterations; ++it) {
-    if (!body_->internal_force(u, f_int)) {
-      s.status = SolveStatus::inverted_element;
-      s.message = fmt::format("an element inverted in {} Newton iteration {}: {}", what, it,
-                              describe(body_->most_compressed_element(u), body_->mesh()));
-      predicted_ = u;
-      return s;
+    // Corotational elements are linear in the stretch, with no volumetric barrier: a Newton step
+    // computed with a stale tangent far from equilibrium can overshoot into inverted elements
+    // although the equilibrium itself is not inverted. Backtrack along the step before failing.
+    int halvings = 0;
+    while (!body_->internal_force(u, f_int)) {
+      if (step.size() == 0 || halvings == options_.max_step_halvings) {
+        s.status = SolveStatus::inverted_element;
+        s.message = fmt::format("an element inverted in {} Newton iteration {}{}: {}", what, it,
+                                halvings ? fmt::format(" (step halved {} times)", halvings) : "",
+                                describe(body_->most_compressed_element(u), body_->mesh()));
+        predicted_ = u;
+        return s;
+      }
+      step *= 0.5;
+      u = u_from + step;
+      ++halvings;
+      ++step_halvings_;
     }
     body_->apply_mass(options_.mass, u, mass_u);
     const Eigen::VectorXd residual =
@@ -210,7 +222,10 @@ SolveSummary ImplicitEuler::newton(Eigen::VectorXd u, const Eigen::VectorXd& for
     SparseCholesky& newton_factor = tangent_factor_ ? *tangent_factor_ : *factor_;
     SolveSummary solve = newton_factor.solve(-residual, delta);
     if (!solve.ok()) return solve;
-    for (int f = 0; f < dofs_->free_count(); ++f) u[dofs_->free_dofs()[f]] += delta[f];
+    u_from = u;
+    step = Eigen::VectorXd::Zero(u.size());
+    for (int f = 0; f < dofs_->free_count(); ++f) step[dofs_->free_dofs()[f]] = delta[f];
+    u += step;
   }
   s.status = SolveStatus::not_converged;
   s.message = fmt::format("{}: Newton did not converge in {} iterations (relative residual {:.3g})", what,

@@ -1,6 +1,7 @@
 // The diagnosis statistics on analytic forward models where the truth is known.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -103,4 +104,149 @@ TEST(Diagnosis, RefusesTooFewObservationsAndBadNoise) {
   auto bad = observe({}, 0.05, 1);
   bad.sigma[3] = 0.0;
   EXPECT_THROW(diagnose(forward, bad, candidates()), InputError);
+}
+
+namespace {
+// Two channels on x in [0, 4]: "markers" (baseline y = x) and "force" (baseline y = 2 x).
+// Candidates: `stiffness` adds k x to the force and moves the markers by 0.2 k sin x (a stiffness
+// knob also changes the displacement pattern); `softening` (null at its lower bound 0) takes
+// s x^2 / 4 off the force; `marker_shift` moves the markers only. The outside-the-library law
+// adds a stiffening b x^2 / 4 to the force and leaves the markers alone: only stiffness can take
+// up part of it, at the price of the markers.
+Eigen::VectorXd two_channel_forward(const EffectValues& values, double stiffening) {
+  Eigen::VectorXd y(2 * kPoints);
+  const double k = at(values, "stiffness", 0, 0.0), s = at(values, "softening", 0, 0.0);
+  const double m = at(values, "marker_shift", 0, 0.0);
+  for (int i = 0; i < kPoints; ++i) {
+    const double x = 4.0 * i / (kPoints - 1);
+    y[i] = x + 0.2 * k * std::sin(x) + m * std::cos(3.0 * x);
+    y[kPoints + i] = 2.0 * x + k * x + (stiffening - s) * x * x / 4.0;
+  }
+  return y;
+}
+
+std::vector<EffectSpec> two_channel_candidates() {
+  return {{"stiffness", "force and marker pattern", {{"k", 0.0, -1.0, 1.0, 1e-3, ""}}},
+          {"softening", "force only, one-sided", {{"s", 0.0, 0.0, 1.0, 1e-3, ""}}},
+          {"marker_shift", "markers only", {{"m", 0.0, -1.0, 1.0, 1e-3, ""}}}};
+}
+
+Observations two_channel_observations(const Eigen::VectorXd& truth, double sigma, unsigned seed) {
+  std::mt19937 random(seed);
+  std::normal_distribution<double> noise(0.0, sigma);
+  Observations o;
+  o.values = truth;
+  for (Eigen::Index i = 0; i < o.values.size(); ++i) o.values[i] += noise(random);
+  o.sigma = Eigen::VectorXd::Constant(o.values.size(), sigma);
+  for (int i = 0; i < kPoints; ++i) {
+    o.group.push_back(i % 8);  // eight "markers"
+    o.channel.emplace_back("markers");
+  }
+  for (int i = 0; i < kPoints; ++i) {
+    o.group.push_back(-1 - i / 8);  // five force blocks
+    o.channel.emplace_back("force");
+  }
+  return o;
+}
+
+const FitResult* fit_of(const DiagnosisRound& round, const std::string& effect) {
+  for (const auto& f : round.fits)
+    if (f.effect == effect) return &f;
+  return nullptr;
+}
+}  // namespace
+
+TEST(Diagnosis, ACorrectionThatExplainsTheForceButWorsensTheMarkersIsNotAdded) {
+  const auto forward = [](const EffectValues& v) { return two_channel_forward(v, 0.0); };
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    const Observations o = two_channel_observations(two_channel_forward({}, 0.3), 0.05, seed);
+    const auto result = diagnose(forward, o, two_channel_candidates());
+    ASSERT_FALSE(result.rounds.empty());
+    const DiagnosisRound& round = result.rounds.front();
+    const FitResult* stiffness = fit_of(round, "stiffness");
+    ASSERT_NE(stiffness, nullptr) << round.decision;
+    // It explains much of the force chi-square...
+    EXPECT_LT(stiffness->drop_p_value, 1e-6);
+    EXPECT_LT(stiffness->held_out_channel_rms.at("force"), round.held_out_channel_rms.at("force"));
+    // ...but predicts the markers worse, so it is reported and not added.
+    EXPECT_GT(stiffness->held_out_channel_rms.at("markers"), round.held_out_channel_rms.at("markers"));
+    EXPECT_EQ(stiffness->rejected, "explains the force but not the markers");
+    // The one-sided softening would need s < 0: no fit slot.
+    const auto softening = std::find_if(round.screening.begin(), round.screening.end(),
+                                        [](const auto& s) { return s.effect == "softening"; });
+    ASSERT_NE(softening, round.screening.end());
+    EXPECT_FALSE(softening->infeasible.empty());
+    EXPECT_GT(softening->score_statistic, 100.0);  // the unrestricted score would have ranked it first
+    EXPECT_EQ(fit_of(round, "softening"), nullptr);
+    EXPECT_TRUE(result.added_effects.empty()) << result.conclusion;
+    EXPECT_TRUE(result.unexplained);
+    EXPECT_NE(result.conclusion.find("not explained by the library"), std::string::npos) << result.conclusion;
+    for (const auto& [channel, rms] : result.channel_rms_before)
+      EXPECT_LE(result.channel_rms_after.at(channel), rms * (1.0 + 1e-12)) << channel;
+  }
+}
+
+TEST(Diagnosis, AnEffectThatImprovesBothChannelsIsStillAdded) {
+  const auto forward = [](const EffectValues& v) { return two_channel_forward(v, 0.0); };
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    const Observations o = two_channel_observations(two_channel_forward({{"stiffness", {0.3}}}, 0.0), 0.05, seed);
+    const auto result = diagnose(forward, o, two_channel_candidates());
+    ASSERT_EQ(result.added_effects, std::vector<std::string>{"stiffness"}) << result.conclusion;
+    EXPECT_NEAR(result.final_values.at("stiffness")[0], 0.3, 0.02);
+    EXPECT_FALSE(result.unexplained);
+  }
+}
+
+TEST(Diagnosis, AnEffectWithinItsOwnUncertaintyOfTheNullIsNotAdded) {
+  // Model error far above the noise (a stiffening 2.0 outside the library) widens the standard
+  // errors by sqrt(chi-square / dof): a marker shift whose chi-square drop is "significant"
+  // against the instrument noise alone is within its own uncertainty of zero.
+  const auto forward = [](const EffectValues& v) { return two_channel_forward(v, 0.0); };
+  Eigen::VectorXd truth = two_channel_forward({{"marker_shift", {0.012}}}, 2.0);
+  const Observations o = two_channel_observations(truth, 0.02, 5);
+  std::vector<EffectSpec> candidates = two_channel_candidates();
+  candidates.erase(candidates.begin());  // no stiffness knob
+  const auto result = diagnose(forward, o, candidates);
+  ASSERT_FALSE(result.rounds.empty());
+  const FitResult* shift = fit_of(result.rounds.front(), "marker_shift");
+  ASSERT_NE(shift, nullptr) << result.rounds.front().decision;
+  EXPECT_LT(shift->drop_p_value, 0.01 / 2);                 // significant against the noise alone
+  ASSERT_EQ(shift->standard_errors.size(), 1u);
+  EXPECT_LT(std::abs(shift->effect_values[0]), 3.5 * shift->standard_errors[0]);
+  EXPECT_NE(shift->rejected.find("within its own uncertainty"), std::string::npos) << shift->rejected;
+  EXPECT_TRUE(result.added_effects.empty());
+  EXPECT_TRUE(result.unexplained);
+}
+
+TEST(Diagnosis, AnUnconvergedFitIsRestartedOrReportedWithoutStandardErrors) {
+  DiagnosisOptions one_start;
+  one_start.max_iterations = 1;
+  one_start.fit_starts = 1;
+  const Observations o = observe({{"saturation", {0.8, 2.0}}}, 0.02, 7);
+  const auto unconverged = diagnose(forward, o, candidates(), one_start);
+  ASSERT_FALSE(unconverged.rounds.empty());
+  const FitResult* saturation = fit_of(unconverged.rounds.front(), "saturation");
+  ASSERT_NE(saturation, nullptr);
+  EXPECT_FALSE(saturation->converged);
+  EXPECT_TRUE(saturation->standard_errors.empty());
+  EXPECT_NE(saturation->rejected.find("did not converge"), std::string::npos);
+  for (const auto& name : unconverged.added_effects) {
+    const FitResult* f = nullptr;
+    for (const auto& round : unconverged.rounds)
+      if (round.winner == name) f = fit_of(round, name);
+    ASSERT_NE(f, nullptr);
+    EXPECT_TRUE(f->converged) << name << " added unconverged";
+  }
+
+  DiagnosisOptions restarts = one_start;
+  restarts.max_iterations = 8;
+  restarts.fit_starts = 3;
+  const auto restarted = diagnose(forward, o, candidates(), restarts);
+  ASSERT_FALSE(restarted.added_effects.empty()) << restarted.conclusion;
+  EXPECT_EQ(restarted.added_effects.front(), "saturation");
+  const FitResult* refit = fit_of(restarted.rounds.front(), "saturation");
+  ASSERT_NE(refit, nullptr);
+  EXPECT_TRUE(refit->converged);
+  EXPECT_EQ(refit->standard_errors.size(), 2u);
+  EXPECT_NEAR(restarted.final_values.at("saturation")[0], 0.8, 0.16);
 }

@@ -45,6 +45,9 @@ struct Observations {
   Eigen::VectorXd sigma;            // noise standard deviation of each observation (> 0)
   std::vector<int> group;           // held-out group: marker id, or depth order for insertion
   std::vector<std::string> labels;  // "marker 3 dy_mm", "tip x_mm at 20 mm"
+  // The measuring instrument of each row ("markers", "force", "tip"); empty: one channel. A
+  // correction must predict every channel it changes better, not only the total chi-square.
+  std::vector<std::string> channel;
 };
 
 enum class HeldOutScheme {
@@ -63,6 +66,14 @@ struct DiagnosisOptions {
   bool broyden = true;
   HeldOutScheme held_out = HeldOutScheme::leave_one_group_out;
   double prefix_fraction = 0.6;  // fit_prefix_predict_rest: share of groups used to fit
+  // A channel is judged when the correction moves its prediction by at least this noncentrality
+  // (sum over its rows of (change / sigma)^2): a correct effect then lowers the channel's held-out
+  // sum of squares by lambda +- 2 sqrt(lambda), so requiring a decrease rejects it with probability
+  // Phi(-sqrt(lambda) / 2) <= 2.3%. Channels moved less cannot tell and are not judged.
+  double judged_channel_noncentrality = 16.0;
+  // Starts of a fit that ends unconverged: the first from the current model (secant Jacobians),
+  // then from its end point and from the candidate's typical value (finite-difference Jacobians).
+  int fit_starts = 3;
   std::function<void(const std::string&)> progress;  // optional progress lines
 };
 
@@ -76,13 +87,21 @@ struct ScreeningResult {
   double typical_noncentrality = std::numeric_limits<double>::quiet_NaN();
   double typical_detection_probability = std::numeric_limits<double>::quiet_NaN();
   std::string unavailable;  // non-empty when the forward model failed for this candidate
+  // The score restricted to the directions the range allows at the null value (a parameter whose
+  // null is a bound can only move inward); candidates are ranked by it. Zero with `infeasible`
+  // set: the residual asks for the effect with the wrong sign (e.g. a negative relaxed fraction),
+  // so fitting it can only end at its null value and it gets no fit slot.
+  double feasible_score = 0.0;
+  std::string infeasible;
 };
 
 struct FitResult {
   std::string effect;
   EffectValues values;                  // all active effects, this one included
   std::vector<double> effect_values;    // this effect's fitted parameters
-  std::vector<double> standard_errors;  // from the Gauss-Newton covariance
+  // From the Gauss-Newton covariance scaled by max(1, chi-square / dof) (model error widens
+  // them); empty when the fit did not converge.
+  std::vector<double> standard_errors;
   double chi_square = 0.0;
   double chi_square_drop = 0.0;         // likelihood-ratio statistic against the round's start
   double drop_p_value = 1.0;
@@ -92,6 +111,18 @@ struct FitResult {
   int iterations = 0;
   int forward_evaluations = 0;
   bool converged = false;
+  int starts = 1;                       // fits run (restarts after an unconverged one)
+  // Wald statistic of the new effect's parameters against their null values (covariance as for
+  // the standard errors) and its p-value; an effect within its own uncertainty of its null value
+  // is never added.
+  double wald_statistic = 0.0;
+  double wald_p_value = 1.0;
+  // Per channel: held-out RMS (sigma units) of this fit, and the noncentrality of the change of
+  // the prediction against the round's model (whether the channel is judged).
+  std::map<std::string, double> held_out_channel_rms;
+  std::map<std::string, double> channel_change_noncentrality;
+  std::vector<std::string> worse_channels;  // judged channels whose held-out prediction got worse
+  std::string rejected;                     // why the fit cannot be added (empty: eligible)
   // The new effect's fitted value sits on the edge of its documented range: the effect could not
   // explain the data inside its range. Such a fit wins only when no fit inside its range qualifies.
   bool at_range_edge = false;
@@ -106,6 +137,7 @@ struct DiagnosisRound {
   std::string winner;                      // empty when nothing was added
   std::vector<std::string> indistinguishable;  // candidates the data cannot tell from the winner
   std::string decision;                    // one sentence: what was decided and why
+  std::map<std::string, double> held_out_channel_rms;  // of the round's model, per channel
 };
 
 struct DiagnosisResult {
@@ -115,6 +147,11 @@ struct DiagnosisResult {
   double final_chi_square = 0.0;
   double final_p_value = 1.0;
   int forward_evaluations = 0;
+  // In-sample RMS of the weighted residual (sigma units) per channel, before and after.
+  std::map<std::string, double> channel_rms_before, channel_rms_after;
+  // The residual is still above the noise when the diagnosis stops: nothing in the candidate
+  // library (within max_rounds effects) explains it; the conclusion says so.
+  bool unexplained = false;
   std::string conclusion;
 };
 

@@ -34,6 +34,9 @@ struct ImplicitEulerOptions {
   // iterations and steps (0: never). The cached factor of the reference state that constraint
   // compliances use (factor()) is never replaced.
   double refresh_contraction = 0.25;
+  // Corotational: a Newton step that inverts an element is halved up to this many times before
+  // the solve reports the inversion.
+  int max_step_halvings = 6;
 };
 
 class ImplicitEuler {
@@ -77,6 +80,8 @@ class ImplicitEuler {
   SparseCholesky& factor() { return *factor_; }
   // Nonlinear models: how often the Newton matrix was refactorised at a current tangent.
   int tangent_refreshes() const { return tangent_refreshes_; }
+  // Nonlinear models: how often a Newton step was halved because it inverted an element.
+  int step_halvings() const { return step_halvings_; }
   const SparseMatrix& system_matrix() const { return system_; }
   const ImplicitEulerOptions& options() const { return options_; }
   // Free-DOF residual norms (mN) of every iteration of the last Newton solve (nonlinear models).
@@ -104,6 +109,7 @@ class ImplicitEuler {
   std::unique_ptr<SparseCholesky> tangent_factor_;
   SparseMatrix tangent_system_;
   int tangent_refreshes_ = 0;
+  int step_halvings_ = 0;
   SolveSummary refresh_tangent(const Eigen::VectorXd& u);
   Eigen::VectorXd displacement_, velocity_, predicted_;
   Eigen::VectorXd force_at_start_;  // f_int(u_n), corotational
