@@ -108,7 +108,7 @@ TEST(Diagnosis, RefusesTooFewObservationsAndBadNoise) {
 
 namespace {
 // Two channels on x in [0, 4]: "markers" (baseline y = x) and "force" (baseline y = 2 x).
-// Candidates: `stiffness` adds k x to the force and moves the markers by 0.2 k sin x (a stiffness
+// Candidates: `stiffness` adds k x to the force and moves the markers by 0.5 k sin x (a stiffness
 // knob also changes the displacement pattern); `softening` (null at its lower bound 0) takes
 // s x^2 / 4 off the force; `marker_shift` moves the markers only. The outside-the-library law
 // adds a stiffening b x^2 / 4 to the force and leaves the markers alone: only stiffness can take
@@ -119,7 +119,7 @@ Eigen::VectorXd two_channel_forward(const EffectValues& values, double stiffenin
   const double m = at(values, "marker_shift", 0, 0.0);
   for (int i = 0; i < kPoints; ++i) {
     const double x = 4.0 * i / (kPoints - 1);
-    y[i] = x + 0.2 * k * std::sin(x) + m * std::cos(3.0 * x);
+    y[i] = x + 0.5 * k * std::sin(x) + m * std::cos(3.0 * x);
     y[kPoints + i] = 2.0 * x + k * x + (stiffening - s) * x * x / 4.0;
   }
   return y;
@@ -202,7 +202,7 @@ TEST(Diagnosis, AnEffectWithinItsOwnUncertaintyOfTheNullIsNotAdded) {
   // errors by sqrt(chi-square / dof): a marker shift whose chi-square drop is "significant"
   // against the instrument noise alone is within its own uncertainty of zero.
   const auto forward = [](const EffectValues& v) { return two_channel_forward(v, 0.0); };
-  Eigen::VectorXd truth = two_channel_forward({{"marker_shift", {0.012}}}, 2.0);
+  Eigen::VectorXd truth = two_channel_forward({{"marker_shift", {0.03}}}, 2.0);
   const Observations o = two_channel_observations(truth, 0.02, 5);
   std::vector<EffectSpec> candidates = two_channel_candidates();
   candidates.erase(candidates.begin());  // no stiffness knob
