@@ -474,19 +474,31 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
     // that ends unconverged is restarted, and reported without standard errors if it never converges.
     const HeldOut current_held_out = held_out_error(residual, active_jacobian, observations, options);
     round.held_out_channel_rms = current_held_out.channel_rms;
-    int fitted = 0;
-    for (std::size_t i = 0; i < round.screening.size() && fitted < options.fits_per_round; ++i) {
-      if (!round.screening[i].unavailable.empty() || !round.screening[i].infeasible.empty()) continue;
-      ++fitted;
-      const auto* candidate = &*std::find_if(candidates.begin(), candidates.end(), [&](const auto& c) {
-        return c.name == round.screening[i].effect;
-      });
+    auto spec_of = [&](const std::string& name) {
+      return &*std::find_if(candidates.begin(), candidates.end(), [&](const auto& c) { return c.name == name; });
+    };
+    // Fits the new effects (one, or two together) with the active ones; false when the forward
+    // model failed (the effects are then unavailable).
+    auto fit_new = [&](const std::vector<const EffectSpec*>& news) -> bool {
       ParameterLayout layout = active;
-      layout.add(candidate);
-      const std::size_t first = layout.size() - candidate->parameters.size();
-      const Eigen::MatrixXd& raw = raw_sensitivity.at(candidate->name);
-      Eigen::MatrixXd start_jacobian(raw.rows(), active_jacobian.cols() + raw.cols());
-      start_jacobian << active_jacobian, raw;
+      std::vector<std::size_t> firsts;
+      Eigen::MatrixXd start_jacobian = active_jacobian;
+      std::size_t new_parameters = 0;
+      for (const EffectSpec* spec : news) {
+        firsts.push_back(layout.size());
+        layout.add(spec);
+        new_parameters += spec->parameters.size();
+        const Eigen::MatrixXd& raw = raw_sensitivity.at(spec->name);
+        Eigen::MatrixXd grown(raw.rows(), start_jacobian.cols() + raw.cols());
+        grown << start_jacobian, raw;
+        start_jacobian = std::move(grown);
+      }
+      const std::size_t first = firsts.front();
+      FitResult fit;
+      for (const EffectSpec* spec : news) {
+        fit.effects.push_back(spec->name);
+        fit.effect += (fit.effect.empty() ? "" : " + ") + spec->name;
+      }
       FitState state;
       int starts = 0;
       try {
@@ -505,17 +517,16 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
           state.iterations = iterations;
         }
       } catch (const std::exception& e) {
-        say(fmt::format("  fit    {:<40} failed: {}", candidate->name, e.what()));
-        unavailable.insert(candidate->name);
-        continue;
+        say(fmt::format("  fit    {:<40} failed: {}", fit.effect, e.what()));
+        if (news.size() == 1) unavailable.insert(news.front()->name);
+        return false;
       }
-      FitResult fit;
-      fit.effect = candidate->name;
       fit.values = layout.unflatten(state.theta, result.final_values);
-      fit.effect_values = fit.values.at(candidate->name);
+      for (const EffectSpec* spec : news)
+        for (double v : fit.values.at(spec->name)) fit.effect_values.push_back(v);
       fit.chi_square = state.residual.squaredNorm();
       fit.chi_square_drop = round.chi_square - fit.chi_square;
-      fit.drop_p_value = chi_square_upper_tail(fit.chi_square_drop, static_cast<int>(candidate->parameters.size()));
+      fit.drop_p_value = chi_square_upper_tail(fit.chi_square_drop, static_cast<int>(new_parameters));
       fit.aic = fit.chi_square + 2.0 * static_cast<double>(layout.size());
       fit.bic = fit.chi_square + log_n(n) * static_cast<double>(layout.size());
       const HeldOut held_out = held_out_error(state.residual, state.jacobian, observations, options);
@@ -525,32 +536,48 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       fit.iterations = state.iterations;
       fit.converged = state.converged;
       fit.starts = starts;
+      double weakest_wald_p = 0.0;
+      std::string weakest;
       if (fit.converged) {
         // Model error (a residual above the noise) widens the uncertainty: scale the covariance
         // by the reduced chi-square when it exceeds 1.
         const double dof = static_cast<double>(std::max<std::size_t>(1, n - layout.size()));
         const Eigen::MatrixXd covariance =
             pseudo_inverse_normal(state.jacobian) * std::max(1.0, fit.chi_square / dof);
-        const auto k = static_cast<Eigen::Index>(candidate->parameters.size());
-        const auto f = static_cast<Eigen::Index>(first);
-        Eigen::VectorXd offset(k);
-        for (Eigen::Index j = 0; j < k; ++j) {
-          fit.standard_errors.push_back(std::sqrt(std::max(0.0, covariance(f + j, f + j))));
-          offset[j] = fit.effect_values[static_cast<std::size_t>(j)] - candidate->parameters[static_cast<std::size_t>(j)].null_value;
+        // Every new effect must be away from its null value on its own.
+        for (std::size_t e = 0; e < news.size(); ++e) {
+          const EffectSpec& spec = *news[e];
+          const auto k = static_cast<Eigen::Index>(spec.parameters.size());
+          const auto f = static_cast<Eigen::Index>(firsts[e]);
+          Eigen::VectorXd offset(k);
+          const std::vector<double>& v = fit.values.at(spec.name);
+          for (Eigen::Index j = 0; j < k; ++j) {
+            fit.standard_errors.push_back(std::sqrt(std::max(0.0, covariance(f + j, f + j))));
+            offset[j] = v[static_cast<std::size_t>(j)] - spec.parameters[static_cast<std::size_t>(j)].null_value;
+          }
+          Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(covariance.block(f, f, k, k));
+          const Eigen::VectorXd values = eigen.eigenvalues();
+          const double cutoff = 1e-12 * std::max(values.maxCoeff(), 1e-300);
+          const Eigen::VectorXd rotated = eigen.eigenvectors().transpose() * offset;
+          double wald = 0.0;
+          for (Eigen::Index j = 0; j < k; ++j)
+            if (values[j] > cutoff) wald += rotated[j] * rotated[j] / values[j];
+          const double p = chi_square_upper_tail(wald, static_cast<int>(k));
+          if (e == 0 || p > weakest_wald_p) {
+            weakest_wald_p = p;
+            fit.wald_statistic = wald;
+            fit.wald_p_value = p;
+            weakest = spec.name;
+          }
         }
-        const Eigen::MatrixXd block = covariance.block(f, f, k, k);
-        Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(block);
-        const Eigen::VectorXd values = eigen.eigenvalues();
-        const double cutoff = 1e-12 * std::max(values.maxCoeff(), 1e-300);
-        const Eigen::VectorXd rotated = eigen.eigenvectors().transpose() * offset;
-        for (Eigen::Index j = 0; j < k; ++j)
-          if (values[j] > cutoff) fit.wald_statistic += rotated[j] * rotated[j] / values[j];
-        fit.wald_p_value = chi_square_upper_tail(fit.wald_statistic, static_cast<int>(k));
       }
-      for (std::size_t k = 0; k < candidate->parameters.size(); ++k) {
-        const EffectParameter& p = candidate->parameters[k];
-        const double v = fit.effect_values[k], tolerance = 1e-6 * (p.upper - p.lower);
-        if (v != p.null_value && (v <= p.lower + tolerance || v >= p.upper - tolerance)) fit.at_range_edge = true;
+      for (const EffectSpec* spec : news) {
+        const std::vector<double>& v = fit.values.at(spec->name);
+        for (std::size_t k = 0; k < spec->parameters.size(); ++k) {
+          const EffectParameter& p = spec->parameters[k];
+          const double tolerance = 1e-6 * (p.upper - p.lower);
+          if (v[k] != p.null_value && (v[k] <= p.lower + tolerance || v[k] >= p.upper - tolerance)) fit.at_range_edge = true;
+        }
       }
       // Every channel the correction moves enough to judge must be predicted better held-out.
       std::vector<std::string> better_channels;
@@ -572,8 +599,8 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
                                    better_channels.empty() ? std::string("total chi-square") : join(better_channels, " and "),
                                    join(fit.worse_channels, " and "));
       else if (fit.wald_p_value >= alpha_per_candidate)
-        fit.rejected = fmt::format("fitted value within its own uncertainty of the null value (Wald {:.2f}, p = {:.2g})",
-                                   fit.wald_statistic, fit.wald_p_value);
+        fit.rejected = fmt::format("{}fitted value within its own uncertainty of the null value (Wald {:.2f}, p = {:.2g})",
+                                   news.size() > 1 ? weakest + ": " : "", fit.wald_statistic, fit.wald_p_value);
       else if (fit.held_out_rms >= current_held_out.rms)
         fit.rejected = fmt::format("held-out prediction {:.3f} sigma not better than {:.3f}", fit.held_out_rms,
                                    current_held_out.rms);
@@ -584,22 +611,56 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
                       fit.effect, fit.chi_square, fit.chi_square_drop, fit.held_out_rms, channels, fit.aic,
                       fit.rejected.empty() ? "" : "; " + fit.rejected));
       round.fits.push_back(std::move(fit));
-    }
-    std::sort(round.fits.begin(), round.fits.end(),
-              [](const auto& a, const auto& b) { return a.held_out_rms < b.held_out_rms; });
-
+      return true;
+    };
     // 3. Choose among eligible fits (converged, significant, away from the null value, better
     // held-out on every judged channel and in total); a fit on its range edge only as a last resort.
-    const FitResult* winner = nullptr;
-    for (bool allow_edge : {false, true}) {
-      for (const auto& fit : round.fits) {
-        if (fit.at_range_edge && !allow_edge) continue;
-        if (fit.rejected.empty()) {
-          winner = &fit;
-          break;
+    auto choose = [&]() -> const FitResult* {
+      std::stable_sort(round.fits.begin(), round.fits.end(),
+                       [](const auto& a, const auto& b) { return a.held_out_rms < b.held_out_rms; });
+      for (bool allow_edge : {false, true})
+        for (const auto& fit : round.fits)
+          if ((!fit.at_range_edge || allow_edge) && fit.rejected.empty()) return &fit;
+      return nullptr;
+    };
+
+    std::vector<const EffectSpec*> feasible;
+    for (const auto& screened : round.screening)
+      if (screened.unavailable.empty() && screened.infeasible.empty()) feasible.push_back(spec_of(screened.effect));
+    int fitted = 0;
+    for (const EffectSpec* spec : feasible) {
+      if (fitted >= options.fits_per_round) break;
+      if (unavailable.count(spec->name)) continue;
+      ++fitted;
+      fit_new({spec});
+    }
+    const FitResult* winner = choose();
+    // No single effect qualifies although some explain part of the residual: two missing effects
+    // can each take up the dominant channel (the force) at the price of another (the markers).
+    // Fit the pairs of the best feasible candidates that screen best together.
+    bool single_significant = false;
+    for (const auto& fit : round.fits) single_significant |= fit.converged && fit.drop_p_value < alpha_per_candidate;
+    if (!winner && single_significant && options.pair_fits > 0) {
+      std::vector<const EffectSpec*> pool;
+      for (const EffectSpec* spec : feasible)
+        if (!unavailable.count(spec->name) && pool.size() < static_cast<std::size_t>(options.fits_per_round + 1))
+          pool.push_back(spec);
+      std::vector<std::pair<double, std::pair<const EffectSpec*, const EffectSpec*>>> pairs;
+      for (std::size_t a = 0; a < pool.size(); ++a)
+        for (std::size_t b = a + 1; b < pool.size(); ++b) {
+          const Eigen::MatrixXd& ra = raw_sensitivity.at(pool[a]->name);
+          const Eigen::MatrixXd& rb = raw_sensitivity.at(pool[b]->name);
+          Eigen::MatrixXd joint(ra.rows(), ra.cols() + rb.cols());
+          joint << ra, rb;
+          EffectSpec both{pool[a]->name + " + " + pool[b]->name, "", pool[a]->parameters};
+          both.parameters.insert(both.parameters.end(), pool[b]->parameters.begin(), pool[b]->parameters.end());
+          std::vector<std::string> held;
+          pairs.push_back({feasible_score(project_out(joint, active_jacobian), residual, both, held), {pool[a], pool[b]}});
         }
-      }
-      if (winner) break;
+      std::stable_sort(pairs.begin(), pairs.end(), [](const auto& x, const auto& y) { return x.first > y.first; });
+      for (std::size_t i = 0; i < pairs.size() && i < static_cast<std::size_t>(options.pair_fits); ++i)
+        fit_new({pairs[i].second.first, pairs[i].second.second});
+      winner = choose();
     }
     if (!winner) {
       std::string reasons;
@@ -621,12 +682,12 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
                                  round.chi_square, winner->chi_square);
     say("  " + round.decision);
 
-    const auto* spec = &*std::find_if(candidates.begin(), candidates.end(),
-                                      [&](const auto& c) { return c.name == winner->effect; });
-    active.add(spec);
-    used.insert(spec->name);
+    for (const std::string& name : winner->effects) {
+      active.add(spec_of(name));
+      used.insert(name);
+      result.added_effects.push_back(name);
+    }
     result.final_values = winner->values;
-    result.added_effects.push_back(spec->name);
     residual = problem.residual(result.final_values);
     active_jacobian = problem.jacobian(active, active.flatten(result.final_values), result.final_values, residual);
     result.rounds.push_back(std::move(round));
@@ -679,6 +740,7 @@ nlohmann::json to_json(const DiagnosisResult& result) {
     nlohmann::json fits = nlohmann::json::array();
     for (const auto& f : round.fits)
       fits.push_back({{"effect", f.effect},
+                      {"effects", f.effects},
                       {"values", f.effect_values},
                       {"standard_errors", f.standard_errors},
                       {"chi_square", f.chi_square},

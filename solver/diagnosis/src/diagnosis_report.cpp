@@ -37,6 +37,23 @@ std::string format_values(const EffectSpec& spec, const std::vector<double>& v, 
   return text;
 }
 
+std::string format_fit_values(const std::vector<EffectSpec>& specs, const FitResult& fit) {
+  std::string text;
+  std::size_t offset = 0;
+  for (const std::string& name : fit.effects.empty() ? std::vector<std::string>{fit.effect} : fit.effects) {
+    const EffectSpec& spec = find_effect(specs, name);
+    const auto count = static_cast<std::ptrdiff_t>(spec.parameters.size());
+    const auto slice = [&](const std::vector<double>& v) {
+      if (v.size() < offset + spec.parameters.size()) return std::vector<double>{};
+      return std::vector<double>(v.begin() + static_cast<std::ptrdiff_t>(offset), v.begin() + static_cast<std::ptrdiff_t>(offset) + count);
+    };
+    const std::string values = format_values(spec, slice(fit.effect_values), slice(fit.standard_errors));
+    text += (text.empty() ? "" : "; ") + (fit.effects.size() > 1 ? name + ": " : std::string()) + values;
+    offset += spec.parameters.size();
+  }
+  return text;
+}
+
 std::string format_channels(const std::map<std::string, double>& channel_rms) {
   if (channel_rms.size() < 2) return "";
   std::string text;
@@ -138,14 +155,14 @@ void append_naming_rounds(std::ostream& s, const DiagnosisResult& result, const 
       s << fmt::format(fmt::runtime(style.headers
                                         ? "       {:<34} {}  held-out {:.3f}{}, AIC {:.1f}, chi-square drop {:.1f}{}\n"
                                         : "       fit {:<30} {}  held-out {:.3f}{}, AIC {:.1f}, chi-square drop {:.1f}{}\n"),
-                       f.effect, format_values(find_effect(specs, f.effect), f.effect_values, f.standard_errors),
+                       f.effect, format_fit_values(specs, f),
                        f.held_out_rms, format_channels(f.held_out_channel_rms), f.aic, f.chi_square_drop,
                        f.rejected.empty() ? "" : "; not added: " + f.rejected);
     s << "     decision: " << round.decision << "\n";
     if (!round.winner.empty()) {
       if (const FitResult* w = find_fit(round, round.winner))
         s << fmt::format("     named: {} with {}\n", round.winner,
-                         format_values(find_effect(specs, round.winner), w->effect_values, w->standard_errors));
+                         format_fit_values(specs, *w));
       std::string runners;
       for (const auto& f : round.fits)
         if (f.effect != round.winner) runners += (runners.empty() ? "" : ", ") + f.effect;

@@ -35,6 +35,8 @@ const FitResult* find_fit(const DiagnosisRound& round, const std::string& effect
 // "name = value +- se, ..." of one effect's parameters.
 std::string format_values(const EffectSpec& spec, const std::vector<double>& values,
                           const std::vector<double>& standard_errors);
+// The values of a fit's new effects (one, or two fitted together), "name: ..." for each of two.
+std::string format_fit_values(const std::vector<EffectSpec>& specs, const FitResult& fit);
 // " (force 1.012, markers 0.998)": held-out RMS per channel in sigma; empty for one channel.
 std::string format_channels(const std::map<std::string, double>& channel_rms);
 

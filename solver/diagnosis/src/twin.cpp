@@ -7,6 +7,7 @@
 
 #include "prostasim/diagnosis/indentation_measurements.hpp"
 #include "prostasim/diagnosis/insertion_measurements.hpp"
+#include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
 namespace fs = std::filesystem;
@@ -23,7 +24,19 @@ void write_indentation_twin(IndentationCase& indentation, const EffectValues& hi
   // 3. Simulate with the hidden effects, and without them (for the signal-to-noise).
   print_step("twin", 3, "Simulate with and without the hidden effects");
   Stopwatch watch;
-  const IndentationPrediction truth = indentation.forward->predict(hidden);
+  // A hidden effect the forward model cannot run for this case (the corotational model crushing
+  // an element under the guide: linear-in-stretch elements have no volumetric barrier) is an
+  // unavailable effect for this input, said with the element and the time, not an internal failure.
+  const IndentationPrediction truth = [&] {
+    try {
+      return indentation.forward->predict(hidden);
+    } catch (const InternalError& e) {
+      throw InputError(fmt::format(
+          "the hidden effects ({}) cannot be simulated for this case: {}. Leave the effect out, or lower "
+          "--travel-mm",
+          describe_effect_values(hidden, indentation.forward->candidates()), e.what()));
+    }
+  }();
   const IndentationPrediction null = indentation.forward->predict({});
   std::cout << fmt::format("{} elastic runs in {:.2f} s; final guide force {:.1f} mN\n", indentation.forward->elastic_runs(),
                            watch.seconds(), truth.force_mN.back());

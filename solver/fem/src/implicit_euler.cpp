@@ -172,11 +172,28 @@ SolveSummary ImplicitEuler::newton(Eigen::VectorXd u, const Eigen::VectorXd& for
   Eigen::VectorXd u_from, step;  // the iterate the last Newton step started from, and that step
   for (int it = 0; it <= options_.max_newton_iterations; ++it) {
     // Corotational elements are linear in the stretch, with no volumetric barrier: a Newton step
-    // computed with a stale tangent far from equilibrium can overshoot into inverted elements
-    // although the equilibrium itself is not inverted. Backtrack along the step before failing.
+    // computed with a stale tangent far from equilibrium can overshoot into inverted elements (or
+    // a larger residual) although the equilibrium itself is not inverted. Backtrack along the
+    // step (halving it) before failing or accepting a growing residual.
     int halvings = 0;
-    while (!body_->internal_force(u, f_int)) {
-      if (step.size() == 0 || halvings == options_.max_step_halvings) {
+    Eigen::VectorXd residual;
+    double norm = 0.0;
+    for (;;) {
+      const bool inverted = !body_->internal_force(u, f_int);
+      if (!inverted) {
+        body_->apply_mass(options_.mass, u, mass_u);
+        residual = dofs_->restrict_to_free(mass_coefficient() * mass_u + stiffness_coefficient() * f_int - constant);
+        norm = residual.norm();
+      }
+      const bool grew = !inverted && !residual_history_.empty() && norm > residual_history_.back();
+      if ((inverted || grew) && step.size() != 0 && halvings < options_.max_step_halvings) {
+        step *= 0.5;
+        u = u_from + step;
+        ++halvings;
+        ++step_halvings_;
+        continue;
+      }
+      if (inverted) {
         s.status = SolveStatus::inverted_element;
         s.message = fmt::format("an element inverted in {} Newton iteration {}{}: {}", what, it,
                                 halvings ? fmt::format(" (step halved {} times)", halvings) : "",
@@ -184,15 +201,8 @@ SolveSummary ImplicitEuler::newton(Eigen::VectorXd u, const Eigen::VectorXd& for
         predicted_ = u;
         return s;
       }
-      step *= 0.5;
-      u = u_from + step;
-      ++halvings;
-      ++step_halvings_;
+      break;
     }
-    body_->apply_mass(options_.mass, u, mass_u);
-    const Eigen::VectorXd residual =
-        dofs_->restrict_to_free(mass_coefficient() * mass_u + stiffness_coefficient() * f_int - constant);
-    const double norm = residual.norm();
     residual_history_.push_back(norm);
     // Element forces carry round-off of their own size (reactions at constrained DOFs
     // included): the tolerance is relative to the largest of the force scales.

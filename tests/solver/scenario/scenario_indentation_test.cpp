@@ -128,6 +128,33 @@ TEST(IndentationScenario, CorotationalDynamicCompletesWithoutInversionAndTendsTo
   }
 }
 
+// The corotational run through a 2 mm push and a 10 s hold at the diagnosis' forward step (0.1 s):
+// every step of the hold converges (Newton and contact), no element inverts, and the held state
+// stays put (a quasi-static push into a held guide: the markers drift by less than 1 % in the hold).
+// At 3 mm the box's coarse elements in front of the 2.5 mm guide tip are crushed (det F < 0 at
+// equilibrium: linear-in-stretch elements have no volumetric barrier); the run then stops with the
+// element named, and the diagnosis reports the candidate unavailable with that reason.
+TEST(IndentationScenario, CorotationalRunSurvivesATenSecondHold) {
+  auto s = box_settings(2.0, SimulationMode::dynamic);
+  s.time_step_s = 0.1;
+  s.hold_s = 10.0;
+  s.formulation = ElementFormulation::corotational;
+  const auto r = run_simulation(box_model(), s, box_markers());
+  ASSERT_EQ(r.steps.size(), 140u);
+  for (const auto& step : r.steps) {
+    ASSERT_TRUE(step.tissue.ok()) << "step " << step.step << ": " << step.tissue.message;
+    EXPECT_TRUE(step.gauss_seidel.converged) << "step " << step.step;
+  }
+  EXPECT_LE(r.tissue_timings.worst_newton_residual, 1e-9);
+  auto body = box_model().make_body();
+  const ElementDeformation worst = body->most_compressed_element(r.final_displacement_mm);
+  EXPECT_EQ(worst.inverted_count, 0) << describe(worst, box_model().mesh);
+  const auto& at_push_end = r.marker_displacement_mm[40];  // samples: 0, then each step
+  const auto& at_hold_end = r.marker_displacement_mm.back();
+  for (std::size_t m = 0; m < at_hold_end.size(); ++m)
+    EXPECT_LT((at_hold_end[m] - at_push_end[m]).norm(), 0.01 * at_push_end[m].norm() + 1e-3) << "marker " << m;
+}
+
 TEST(IndentationScenario, MultipliersAreNeverNegative) {
   // Directly on the actor: every multiplier of every step.
   const ScenarioModel& model = box_model();

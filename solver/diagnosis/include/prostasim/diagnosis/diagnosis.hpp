@@ -74,6 +74,9 @@ struct DiagnosisOptions {
   // Starts of a fit that ends unconverged: the first from the current model (secant Jacobians),
   // then from its end point and from the candidate's typical value (finite-difference Jacobians).
   int fit_starts = 3;
+  // When no single candidate qualifies although some explain part of the residual, this many
+  // pairs of the best screened candidates (those that screen best together) are fitted jointly.
+  int pair_fits = 3;
   std::function<void(const std::string&)> progress;  // optional progress lines
 };
 
@@ -96,9 +99,10 @@ struct ScreeningResult {
 };
 
 struct FitResult {
-  std::string effect;
-  EffectValues values;                  // all active effects, this one included
-  std::vector<double> effect_values;    // this effect's fitted parameters
+  std::string effect;                   // the new effect, or "a + b" for two fitted together
+  std::vector<std::string> effects;     // the new effects (one, or two when fitted together)
+  EffectValues values;                  // all active effects, the new ones included
+  std::vector<double> effect_values;    // the new effects' fitted parameters, in `effects` order
   // From the Gauss-Newton covariance scaled by max(1, chi-square / dof) (model error widens
   // them); empty when the fit did not converge.
   std::vector<double> standard_errors;

@@ -34,8 +34,8 @@ struct ImplicitEulerOptions {
   // iterations and steps (0: never). The cached factor of the reference state that constraint
   // compliances use (factor()) is never replaced.
   double refresh_contraction = 0.25;
-  // Corotational: a Newton step that inverts an element is halved up to this many times before
-  // the solve reports the inversion.
+  // Corotational: a Newton step that inverts an element or increases the residual is halved up
+  // to this many times (then an inversion is reported, a larger residual accepted).
   int max_step_halvings = 6;
 };
 
@@ -80,7 +80,8 @@ class ImplicitEuler {
   SparseCholesky& factor() { return *factor_; }
   // Nonlinear models: how often the Newton matrix was refactorised at a current tangent.
   int tangent_refreshes() const { return tangent_refreshes_; }
-  // Nonlinear models: how often a Newton step was halved because it inverted an element.
+  // Nonlinear models: how often a Newton step was halved (it inverted an element or increased
+  // the residual).
   int step_halvings() const { return step_halvings_; }
   const SparseMatrix& system_matrix() const { return system_; }
   const ImplicitEulerOptions& options() const { return options_; }
