@@ -169,18 +169,40 @@ SolveSummary ImplicitEuler::newton(Eigen::VectorXd u, const Eigen::VectorXd& for
   double first = -1.0;
   residual_history_.clear();
   int last_refresh = -2;  // iteration of the last tangent refresh in this solve
+  Eigen::VectorXd u_from, step;  // the iterate the last Newton step started from, and that step
   for (int it = 0; it <= options_.max_newton_iterations; ++it) {
-    if (!body_->internal_force(u, f_int)) {
-      s.status = SolveStatus::inverted_element;
-      s.message = fmt::format("an element inverted in {} Newton iteration {}: {}", what, it,
-                              describe(body_->most_compressed_element(u), body_->mesh()));
-      predicted_ = u;
-      return s;
+    // Corotational elements are linear in the stretch, with no volumetric barrier: a Newton step
+    // computed with a stale tangent far from equilibrium can overshoot into inverted elements (or
+    // a larger residual) although the equilibrium itself is not inverted. Backtrack along the
+    // step (halving it) before failing or accepting a growing residual.
+    int halvings = 0;
+    Eigen::VectorXd residual;
+    double norm = 0.0;
+    for (;;) {
+      const bool inverted = !body_->internal_force(u, f_int);
+      if (!inverted) {
+        body_->apply_mass(options_.mass, u, mass_u);
+        residual = dofs_->restrict_to_free(mass_coefficient() * mass_u + stiffness_coefficient() * f_int - constant);
+        norm = residual.norm();
+      }
+      const bool grew = !inverted && !residual_history_.empty() && norm > residual_history_.back();
+      if ((inverted || grew) && step.size() != 0 && halvings < options_.max_step_halvings) {
+        step *= 0.5;
+        u = u_from + step;
+        ++halvings;
+        ++step_halvings_;
+        continue;
+      }
+      if (inverted) {
+        s.status = SolveStatus::inverted_element;
+        s.message = fmt::format("an element inverted in {} Newton iteration {}{}: {}", what, it,
+                                halvings ? fmt::format(" (step halved {} times)", halvings) : "",
+                                describe(body_->most_compressed_element(u), body_->mesh()));
+        predicted_ = u;
+        return s;
+      }
+      break;
     }
-    body_->apply_mass(options_.mass, u, mass_u);
-    const Eigen::VectorXd residual =
-        dofs_->restrict_to_free(mass_coefficient() * mass_u + stiffness_coefficient() * f_int - constant);
-    const double norm = residual.norm();
     residual_history_.push_back(norm);
     // Element forces carry round-off of their own size (reactions at constrained DOFs
     // included): the tolerance is relative to the largest of the force scales.
@@ -210,7 +232,10 @@ SolveSummary ImplicitEuler::newton(Eigen::VectorXd u, const Eigen::VectorXd& for
     SparseCholesky& newton_factor = tangent_factor_ ? *tangent_factor_ : *factor_;
     SolveSummary solve = newton_factor.solve(-residual, delta);
     if (!solve.ok()) return solve;
-    for (int f = 0; f < dofs_->free_count(); ++f) u[dofs_->free_dofs()[f]] += delta[f];
+    u_from = u;
+    step = Eigen::VectorXd::Zero(u.size());
+    for (int f = 0; f < dofs_->free_count(); ++f) step[dofs_->free_dofs()[f]] = delta[f];
+    u += step;
   }
   s.status = SolveStatus::not_converged;
   s.message = fmt::format("{}: Newton did not converge in {} iterations (relative residual {:.3g})", what,
