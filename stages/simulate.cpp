@@ -5,6 +5,7 @@
 // Writes markers.csv, force.csv, fields.pvd (+ fields/*.vtu) and summary.json.
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -12,9 +13,11 @@
 #include "prostasim/diagnosis/prediction_effects_output.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
+#include "prostasim/scenario/guide_pose.hpp"
 #include "prostasim/scenario/scenario_model.hpp"
 #include "prostasim/scenario/scenario_simulation.hpp"
 #include "prostasim/scenario/simulation_output.hpp"
+#include "prostasim/scenario/slicer_output.hpp"
 
 #include "parse_stage_options.hpp"
 
@@ -39,7 +42,18 @@ int main(int argc, char** argv) {
     app.add_option("--scenario", scenario, "bundled scenario name (data/scenarios/NAME.json)");
     app.add_option("--scenario-file", scenario_file, "scenario file (JSON); overrides --scenario");
     app.add_option("--markers", markers_path, "markers CSV (marker,x_mm,y_mm,z_mm), e.g. the phantom's");
-    app.add_option("--phantom", phantom_json, "phantom.json: take the guide axis from its rectal lumen");
+    app.add_option("--phantom", phantom_json, "phantom.json: its rectal axis is compared with the guide pose used");
+    std::string guide_pose, guide_markups;
+    std::vector<double> guide_point, guide_axis, guide_travel;
+    app.add_option("--guide-pose", guide_pose, "where the guide pose comes from (default: the scenario's)")
+        ->check(CLI::IsMember({"anatomy", "scenario", "markups"}));
+    app.add_option("--guide-axis-point-mm", guide_point, "guide axis point x y z (mm, RAS); pose \"scenario\"")
+        ->expected(3);
+    app.add_option("--guide-axis-direction", guide_axis, "guide axis, base toward tip; pose \"scenario\"")->expected(3);
+    app.add_option("--guide-travel-direction", guide_travel, "guide travel, toward the prostate; pose \"scenario\"")
+        ->expected(3);
+    app.add_option("--guide-markups", guide_markups, "Slicer .mrk.json: a Line from the entry point along the "
+                                                     "insertion direction; pose \"markups\"");
     app.add_option("--mode", mode, "dynamic, quasi-static or condensed")
         ->check(CLI::IsMember({"dynamic", "quasi-static", "condensed"}));
     app.add_option("--time-step", time_step, "time step in s (default: the scenario's)")
@@ -54,6 +68,9 @@ int main(int argc, char** argv) {
         ->check(CLI::NonNegativeNumber);
     app.add_option("--seed", seed, "random seed (the scenario has no random choices; recorded only)");
     app.add_option("--out-dir", out_dir, "output folder (default results/<scenario>)");
+    std::string scene_labels, scene_organs;
+    app.add_option("--scene-labels", scene_labels, "label map for scene.mrml (segment/labels_clean.nii.gz)");
+    app.add_option("--scene-organs", scene_organs, "organ table colouring it (segment/organs.csv)");
     parse_stage_options(app, argc, argv);
 
     fs::path scenario_path = scenario_file.empty()
@@ -63,6 +80,7 @@ int main(int argc, char** argv) {
       throw UsageError(fmt::format("unknown scenario \"{}\" (no {})", scenario, scenario_path.string()));
     ScenarioSettings settings = read_scenario_settings(scenario_path);
     if (!phantom_json.empty()) apply_phantom_geometry(settings, phantom_json);
+    apply_guide_pose_options(settings.guide, guide_pose, guide_point, guide_axis, guide_travel, guide_markups);
     if (!mode.empty()) settings.mode = simulation_mode_from_string(mode);
     if (time_step > 0.0) settings.time_step_s = time_step;
     if (!formulation.empty()) settings.formulation = element_formulation_from_string(formulation);
@@ -87,6 +105,7 @@ int main(int argc, char** argv) {
                              model.springs.size());
     std::vector<MarkerDefinition> markers;
     if (!markers_path.empty()) markers = read_marker_definitions(markers_path);
+    resolve_scenario_pose(model, settings);  // prints the pose; summary.json records it
     const double load_s = wall.seconds();
 
     // 3. Simulate.
@@ -104,8 +123,16 @@ int main(int argc, char** argv) {
     // 4. A corrected model's prediction-level effects (force relaxation) on the written files.
     apply_model_prediction_effects(model_path, fs::path(out_dir) / "force.csv", result.summary);
 
-    // 5. Report (summary.json is written by the run; add the end-to-end wall time).
-    print_step("simulate", 5, "Summary");
+    // 5. For 3D Slicer: markers, guide and tip as .mrk.json, and scene.mrml of the run.
+    print_step("simulate", 5, "Slicer markups and scene");
+    std::optional<SceneLabels> labels;
+    if (!scene_labels.empty())
+      labels = SceneLabels{scene_labels, scene_organs.empty() ? OrganTable::read_csv(fs::path(data_dir()) / "organs.csv")
+                                                              : OrganTable::read_csv(scene_organs)};
+    result.summary["outputs_slicer"] = write_run_slicer_files(out_dir, result, settings, labels);
+
+    // 6. Report (summary.json is written by the run; add the end-to-end wall time).
+    print_step("simulate", 6, "Summary");
     result.summary["timings"]["load_s"] = load_s;
     result.summary["timings"]["wall_s"] = wall.seconds();
     result.summary["timings"]["peak_memory_mib"] = peak_memory_mib();

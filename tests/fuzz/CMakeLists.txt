@@ -73,3 +73,4 @@ prostasim_fuzz_target(pipeline_toml
   INCLUDES ${CMAKE_SOURCE_DIR}/pipeline/driver
   LIBRARIES prostasim_pipeline OpenSSL::Crypto Threads::Threads CLI11::CLI11)
 prostasim_fuzz_target(solver_json LIBRARIES prostasim_solver_diagnosis)
+prostasim_fuzz_target(measurement_csv LIBRARIES prostasim_solver_diagnosis)

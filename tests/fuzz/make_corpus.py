@@ -106,6 +106,27 @@ def table_seeds():
             out.write(head)
 
 
+def measurement_seeds():
+    """Markers, tip and force files as the stages write and read them, and unit variants."""
+    out = folder("fuzz_measurement_csv")
+    measured = os.path.join(SOURCE, "data", "measured")
+    for name in sorted(os.listdir(measured)):
+        if name.endswith(".csv"):
+            with open(os.path.join(measured, name)) as f:
+                head = "".join(f.readlines()[:30])
+            with open(os.path.join(out, name), "w") as g:
+                g.write(head)
+    seeds = {
+        "definitions.csv": "marker,x_mm,y_mm,z_mm\n1,0,5,-12\n2,10,5,-12\n",
+        "time_ms.csv": "time_ms,marker,x_mm,y_mm,z_mm,dx_mm,dy_mm,dz_mm\n0,1,1,2,3,0,0,0\n500,1,1,2,3,0,0.1,0\n",
+        "trajectory.csv": "time_s,displacement_mm\n0,0\n1,0.5\n2,0.5\n",
+        "tip_cm.csv": "time_s,depth_cm,x_cm,y_cm,z_cm\n0,0,0,0,0\n",
+    }
+    for name, text in seeds.items():
+        with open(os.path.join(out, name), "w") as f:
+            f.write(text)
+
+
 def toml_seeds():
     out = folder("fuzz_pipeline_toml")
     shutil.copy(os.path.join(SOURCE, "data", "pipeline", "default.toml"), out)
@@ -155,6 +176,7 @@ def msh_seeds():
 if __name__ == "__main__":
     nifti_seeds()
     table_seeds()
+    measurement_seeds()
     toml_seeds()
     json_seeds()
     msh_seeds()

@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "prostasim/diagnosis/instrument_noise.hpp"
 #include "prostasim/pipeline/csv_table.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
@@ -63,9 +64,19 @@ Eigen::Vector3d read_vector(const CsvTable& table, std::size_t row, const char* 
 }
 }  // namespace
 
+namespace {
+// time_s is optional in these files, so a time column in another unit (time_ms) would be
+// ignored and every sample taken at t = 0: refuse it, naming the column and time_s.
+void refuse_time_in_other_units(const CsvTable& table) {
+  for (const std::string& column : table.columns())
+    if (column != "time_s" && (column == "time" || column.rfind("time_", 0) == 0)) require_unit_columns(table, {"time_s"});
+}
+}  // namespace
+
 MarkerTracks MarkerTracks::read_csv(const std::filesystem::path& path) {
   const CsvTable table = CsvTable::read(path);
-  table.require_columns({"marker", "dx_mm", "dy_mm", "dz_mm"});
+  refuse_time_in_other_units(table);
+  require_unit_columns(table, {"marker", "dx_mm", "dy_mm", "dz_mm"});
   PROSTASIM_CHECK(table.row_count() > 0, InputError, fmt::format("{}: no marker rows", path.string()));
   MarkerTracks tracks;
   tracks.has_time = table.has_column("time_s");
@@ -131,7 +142,8 @@ MarkerComparison compare_markers(const MarkerTracks& simulated, const MarkerTrac
 
 TipTrajectory TipTrajectory::read_csv(const std::filesystem::path& path) {
   const CsvTable table = CsvTable::read(path);
-  table.require_columns({"depth_mm", "x_mm", "y_mm", "z_mm"});
+  refuse_time_in_other_units(table);
+  require_unit_columns(table, {"depth_mm", "x_mm", "y_mm", "z_mm"});
   PROSTASIM_CHECK(table.row_count() >= 1, InputError, fmt::format("{}: no tip rows", path.string()));
   TipTrajectory trajectory;
   for (std::size_t row = 0; row < table.row_count(); ++row) {

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/scenario/guide_pose.hpp"
 
 namespace fs = std::filesystem;
 
@@ -26,6 +27,7 @@ std::unique_ptr<IndentationCase> load_indentation_case(const ExperimentCaseOptio
   const fs::path noise_path = o.noise.empty() ? o.bundled_data_dir / "instruments.json" : fs::path(o.noise);
   c->noise = read_instrument_noise(noise_path);
   c->model = scenario::read_scenario_model(o.model);
+  scenario::resolve_scenario_pose(c->model, c->settings);  // once, printed; the forward runs reuse it
   if (markers_override) c->markers = *markers_override;
   else {
     PROSTASIM_CHECK(!o.markers.empty(), UsageError, "no markers: give --markers");
@@ -40,6 +42,7 @@ std::unique_ptr<IndentationCase> load_indentation_case(const ExperimentCaseOptio
   c->provenance = {{"model", o.model},
                    {"scenario_file", scenario_path.string()},
                    {"phantom", o.phantom},
+                   {"guide_pose", c->settings.guide.pose_report},
                    {"markers", o.markers},
                    {"noise", noise_path.string()},
                    {"hold_s", c->settings.hold_s},
@@ -66,6 +69,7 @@ std::unique_ptr<InsertionCase> load_insertion_case(const ExperimentCaseOptions& 
   const fs::path noise_path = o.noise.empty() ? o.bundled_data_dir / "instruments.json" : fs::path(o.noise);
   c->noise = read_instrument_noise(noise_path);
   c->model = scenario::read_scenario_model(o.model);
+  scenario::resolve_scenario_pose(c->model, c->settings);
   if (markers_override) c->markers = *markers_override;
   else if (!o.markers.empty()) c->markers = contact::read_marker_definitions(o.markers);
   InsertionForwardOptions f;
@@ -74,6 +78,7 @@ std::unique_ptr<InsertionCase> load_insertion_case(const ExperimentCaseOptions& 
   c->provenance = {{"model", o.model},
                    {"insertion_scenario_file", c->scenario_file.string()},
                    {"phantom", o.phantom},
+                   {"guide_pose", c->settings.guide.pose_report},
                    {"markers", o.markers},
                    {"noise", noise_path.string()},
                    {"depth_mm", c->settings.needle.depth_mm},

@@ -3,10 +3,16 @@
 #include <algorithm>
 #include <cmath>
 
+#include <fmt/format.h>
+
 #include "prostasim/pipeline/csv_table.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
 namespace prostasim::fem {
+namespace {
+// Above this Poisson ratio a material is refused: nearly incompressible linear tetrahedra lock.
+constexpr double kMaxPoissonRatio = 0.4999;
+}  // namespace
 
 double Material::lame_lambda_kpa() const {
   const double nu = poisson_ratio;
@@ -20,8 +26,14 @@ void Material::validate(const std::string& what) const {
     throw InputError(what + ": young_modulus_kpa must be positive, got " +
                      std::to_string(young_modulus_kpa));
   if (!(poisson_ratio > -1.0 && poisson_ratio < 0.5))
-    throw InputError(what + ": poisson_ratio must lie in (-1, 0.5), got " +
-                     std::to_string(poisson_ratio));
+    throw InputError(fmt::format("{}: poisson_ratio must lie in (-1, 0.5), got {}", what, poisson_ratio));
+  // Nearly incompressible: linear tetrahedra lock and the stiffness is ill-conditioned
+  // (lambda/mu = 2 nu / (1 - 2 nu)), so the answer depends on the round-off of nu.
+  if (poisson_ratio > kMaxPoissonRatio)
+    throw InputError(fmt::format(
+        "{}: poisson_ratio = {} is above {} (nearly incompressible: lambda/mu = {:.3g}; linear tetrahedra "
+        "lock and the stiffness matrix is ill-conditioned); set poisson_ratio to at most {} (the study uses 0.495)",
+        what, poisson_ratio, kMaxPoissonRatio, 2.0 * poisson_ratio / (1.0 - 2.0 * poisson_ratio), kMaxPoissonRatio));
   if (!(density_kg_m3 > 0.0) || !std::isfinite(density_kg_m3))
     throw InputError(what + ": density_kg_m3 must be positive, got " +
                      std::to_string(density_kg_m3));

@@ -7,7 +7,9 @@
 
 #include <fmt/format.h>
 
+#include "prostasim/contact/marker_embedding.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/scenario/guide_pose.hpp"
 
 namespace prostasim::scenario {
 
@@ -214,48 +216,58 @@ nlohmann::json GuideActor::summary() const {
           {"friction_coefficient", options_.friction_coefficient}};
 }
 
-namespace {
-// A user's segmentation may hold no rectum (a prostate-only mask in a margin box): then the
-// guide presses the outer boundary from behind (posterior, -y in RAS), below the prostate's
-// centre, with its axis along z as in the rectum.
-GuideSettings guide_on_posterior_boundary(const ScenarioModel& model, GuideSettings g) {
-  const TetMesh& mesh = model.mesh;
-  int prostate = -1;
-  for (const auto& [id, name] : mesh.organ_names)
-    if (name == "prostate") prostate = id;
-  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
-  double count = 0.0;
-  double y_min = std::numeric_limits<double>::infinity();
-  for (std::size_t t = 0; t < mesh.tets.size(); ++t) {
-    for (int node : mesh.tets[t]) {
-      y_min = std::min(y_min, mesh.nodes[static_cast<std::size_t>(node)].y());
-      if (prostate < 0 || mesh.tet_organ[t] == prostate) {
-        centre += mesh.nodes[static_cast<std::size_t>(node)];
-        count += 1.0;
-      }
-    }
+const char* to_string(GuidePoseSource source) {
+  switch (source) {
+    case GuidePoseSource::anatomy: return "anatomy";
+    case GuidePoseSource::scenario: return "scenario";
+    case GuidePoseSource::markups: return "markups";
   }
-  PROSTASIM_CHECK(count > 0, InputError, model.source + ": empty mesh, nowhere to place the guide");
-  centre /= count;
-  g.contact_node_set = "outer_boundary";
-  g.axis_direction = Eigen::Vector3d::UnitZ();
-  g.travel_direction = Eigen::Vector3d::UnitY();
-  // The rounded tip 15 mm above the prostate's centre, so the guide's side runs under it.
-  g.axis_point_mm = {centre.x(), y_min - g.radius_mm - 1.0, centre.z() + 15.0 - g.tip_along_axis_mm};
-  g.placement = "touch";
-  return g;
+  return "?";
+}
+
+GuidePoseSource guide_pose_source_from_string(const std::string& text, const std::string& where) {
+  if (text == "anatomy") return GuidePoseSource::anatomy;
+  if (text == "scenario") return GuidePoseSource::scenario;
+  if (text == "markups") return GuidePoseSource::markups;
+  throw InputError(fmt::format("{}: guide pose \"{}\" is not one of anatomy, scenario, markups", where, text));
+}
+
+namespace {
+std::string vec3(const Eigen::Vector3d& v) { return fmt::format("({:.2f}, {:.2f}, {:.2f})", v.x(), v.y(), v.z()); }
+
+// What the error messages say about the pose: which it was and where to change it.
+std::string pose_hint(const GuideSettings& g) {
+  std::string source = g.pose_report.is_object() && g.pose_report.contains("source")
+                           ? g.pose_report["source"].get<std::string>()
+                           : to_string(g.pose);
+  std::string hint = fmt::format(
+      "guide pose from the {}: axis point {} mm, axis {}, travel {}, tip {} mm beyond the point, "
+      "radius {} mm; set guide.axis_point_mm, guide.axis_direction and guide.travel_direction in the "
+      "scenario file (prostasim-simulate --guide-axis-point-mm/--guide-axis-direction/"
+      "--guide-travel-direction), or a Slicer line in guide.markups_file (--guide-markups)",
+      source, vec3(g.axis_point_mm), vec3(g.axis_direction), vec3(g.travel_direction), g.tip_along_axis_mm,
+      g.radius_mm);
+  if (g.pose_report.is_object() && g.pose_report.contains("lumen_radius_mm")) {
+    const double lumen = g.pose_report["lumen_radius_mm"].get<double>();
+    if (lumen < g.radius_mm)
+      hint += fmt::format("; the rectal lumen (radius {:.1f} mm near the guide) is narrower than the guide: "
+                          "lower guide.radius_mm", lumen);
+  }
+  return hint;
 }
 }  // namespace
 
 GuidePlacement place_guide(const ScenarioModel& model, const GuideSettings& settings) {
-  const auto lumen = model.node_sets.sets.find(settings.contact_node_set);
-  const bool no_lumen = settings.contact_node_set == "rectal_lumen" &&
-                        (lumen == model.node_sets.sets.end() || lumen->second.empty());
-  const GuideSettings g = no_lumen ? guide_on_posterior_boundary(model, settings) : settings;
-  if (no_lumen)
-    std::cerr << "guide: the model has no rectal lumen; the guide presses the posterior outer "
-                 "boundary below the prostate instead\n";
+  GuideSettings g = settings;
+  if (!g.pose_resolved) {
+    ScenarioSettings s;
+    s.guide = g;
+    s.needle.enabled = false;
+    resolve_scenario_pose(model, s, false);
+    g = s.guide;
+  }
   GuidePlacement out;
+  out.pose = g.pose_report;
   out.geometry.radius_mm = g.radius_mm;
   out.geometry.length_mm = g.length_mm;
   out.geometry.axis = g.axis_direction;
@@ -263,18 +275,42 @@ GuidePlacement place_guide(const ScenarioModel& model, const GuideSettings& sett
   out.geometry.tip_mm = g.axis_point_mm + g.tip_along_axis_mm * out.geometry.axis;
   const auto& nodes = model.node_set(g.contact_node_set);
   PROSTASIM_CHECK(!nodes.empty(), InputError,
-                  fmt::format("{}: node set \"{}\" is empty: no surface for the guide to press",
-                              model.source, g.contact_node_set));
+                  fmt::format("{}: node set \"{}\" is empty: no surface for the guide to press ({})",
+                              model.source, g.contact_node_set, pose_hint(g)));
   out.surface = contact::sample_surface_points(model.mesh, contact::boundary_triangles(model.mesh, nodes), g.surface_subdivision);
   PROSTASIM_CHECK(!out.surface.empty(), InputError,
                   fmt::format("{}: node set \"{}\" spans no boundary triangle", model.source,
                               g.contact_node_set));
-  PROSTASIM_CHECK(g.travel_direction.norm() > 1e-12, InputError, "guide travel_direction is zero");
+  PROSTASIM_CHECK(g.travel_direction.allFinite() && g.travel_direction.norm() > 1e-12, InputError,
+                  "guide travel_direction is zero");
   const Eigen::Vector3d travel = g.travel_direction.normalized();
+  out.travel_direction = travel;
   if (g.placement == "touch") {
-    out.shift_mm = touch_shift_mm(out.geometry, travel, out.surface, g.initial_gap_mm,
-                                  g.max_placement_shift_mm, g.contact.start_penetration_tolerance_mm);
+    try {
+      out.shift_mm = touch_shift_mm(out.geometry, travel, out.surface, g.initial_gap_mm,
+                                    g.max_placement_shift_mm, g.contact.start_penetration_tolerance_mm);
+    } catch (const InputError& e) {
+      throw InputError(fmt::format("{}: {} ({})", model.source, e.what(), pose_hint(g)));
+    }
     out.geometry.tip_mm += out.shift_mm * travel;
+  } else {
+    const double start = nearest_point_distance_mm(out.geometry, Eigen::Vector3d::Zero(), out.surface);
+    PROSTASIM_CHECK(start >= -g.contact.start_penetration_tolerance_mm, InputError,
+                    fmt::format("{}: the guide starts inside the tissue: a surface point is {:.3f} mm inside it ({})",
+                                model.source, -start, pose_hint(g)));
+  }
+  // A guide buried in tissue touches no surface point and would press nothing (0 contacts, 0 mN):
+  // its tip centre must lie outside every tetrahedron (in the lumen or outside the body).
+  const contact::TetLocator locator(model.mesh);
+  if (const auto inside = locator.locate(out.geometry.tip_centre_mm(), 0.0);
+      inside && inside->projection_distance_mm == 0.0) {
+    const int organ = model.mesh.tet_organ[static_cast<std::size_t>(inside->tet)];
+    const auto name = model.mesh.organ_names.find(organ);
+    throw InputError(fmt::format(
+        "{}: the guide lies inside the tissue: its tip centre {} mm is in tetrahedron {} ({}), so it "
+        "touches no tissue surface ({})",
+        model.source, vec3(out.geometry.tip_centre_mm()), inside->tet,
+        name != model.mesh.organ_names.end() ? name->second : fmt::format("organ {}", organ), pose_hint(g)));
   }
   return out;
 }

@@ -141,6 +141,21 @@ ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std:
     q.get("enabled", g.enabled);
     q.number("radius_mm", g.radius_mm, 1e-3, 1e3);
     q.number("length_mm", g.length_mm, 1e-3, 1e4);
+    // The pose: "pose" when given; else a markups file, or axis keys, say where it is; else the
+    // anatomy (the bundled scenarios give none).
+    const bool gives_axis = q.has("axis_point_mm") || q.has("axis_direction") || q.has("travel_direction");
+    q.get("markups_file", g.markups_file);
+    if (q.has("pose")) {
+      q.get("pose", text);
+      g.pose = guide_pose_source_from_string(text, source + ": guide.pose");
+    } else {
+      g.pose = !g.markups_file.empty() ? GuidePoseSource::markups
+               : gives_axis            ? GuidePoseSource::scenario
+                                       : GuidePoseSource::anatomy;
+    }
+    PROSTASIM_CHECK(g.markups_file.empty() || g.pose == GuidePoseSource::markups, InputError,
+                    fmt::format("{}: guide.markups_file is given but guide.pose is \"{}\" (use \"markups\" or "
+                                "drop the file)", source, to_string(g.pose)));
     q.vector("axis_point_mm", g.axis_point_mm);
     q.vector("axis_direction", g.axis_direction);
     q.number("tip_along_axis_mm", g.tip_along_axis_mm, -1e4, 1e4);
@@ -169,6 +184,7 @@ ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std:
       c.number("start_penetration_tolerance_mm", g.contact.start_penetration_tolerance_mm, 0.0, 100.0);
     }
   }
+  if (!r.has("guide")) s.guide.pose = GuidePoseSource::anatomy;
   if (r.has("needle")) {
     NeedleScenarioSettings& n = s.needle;
     n.enabled = true;
@@ -223,6 +239,10 @@ ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std:
 ScenarioSettings read_scenario_settings(const fs::path& path) {
   ScenarioSettings s = scenario_settings_from_json(read_json_file(path), path.string());
   s.source_dir = path.parent_path();
+  // A markups file relative to the scenario file's folder (as a trajectory file).
+  fs::path markups(s.guide.markups_file);
+  if (!markups.empty() && markups.is_relative() && !fs::exists(markups) && !s.source_dir.empty())
+    s.guide.markups_file = (s.source_dir / markups).string();
   return s;
 }
 
@@ -248,6 +268,8 @@ nlohmann::json to_json(const ScenarioSettings& s) {
           {"markers", {{"projection_tolerance_mm", s.marker_projection_tolerance_mm}}},
           {"guide",
            {{"enabled", g.enabled},
+            {"pose", to_string(g.pose)},
+            {"markups_file", g.markups_file.empty() ? nlohmann::json() : nlohmann::json(g.markups_file)},
             {"radius_mm", g.radius_mm},
             {"length_mm", g.length_mm},
             {"axis_point_mm", vec(g.axis_point_mm)},
@@ -305,11 +327,47 @@ void apply_phantom_geometry(ScenarioSettings& settings, const fs::path& phantom_
     const auto p = j["geometry"]["rectal_axis_point_mm"].get<std::vector<double>>();
     const auto d = j["geometry"]["rectal_axis_direction"].get<std::vector<double>>();
     PROSTASIM_CHECK(p.size() == 3 && d.size() == 3, InputError, source + ": rectal axis needs 3 components");
-    settings.guide.axis_point_mm = {p[0], p[1], p[2]};
-    settings.guide.axis_direction = {d[0], d[1], d[2]};
+    // The phantom's axis is only compared with the pose used: the pose comes from the anatomy,
+    // the scenario or a markups file, never silently from here.
+    settings.guide.reference_axis_point_mm = Eigen::Vector3d(p[0], p[1], p[2]);
+    settings.guide.reference_axis_direction = Eigen::Vector3d(d[0], d[1], d[2]);
+    settings.guide.reference_source = source;
   } catch (const nlohmann::json::exception& e) {
     throw InputError(source + ": " + e.what());
   }
+}
+
+void apply_guide_pose_options(GuideSettings& g, const std::string& pose, const std::vector<double>& point,
+                              const std::vector<double>& axis, const std::vector<double>& travel,
+                              const std::string& markups_file) {
+  auto take = [](const std::vector<double>& v, Eigen::Vector3d& out, const char* option, bool direction) {
+    if (v.empty()) return false;
+    PROSTASIM_CHECK(v.size() == 3 && std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]), UsageError,
+                    fmt::format("{} needs three finite numbers", option));
+    out = {v[0], v[1], v[2]};
+    PROSTASIM_CHECK(!direction || out.norm() > 1e-12, UsageError, fmt::format("{} must not be zero", option));
+    return true;
+  };
+  bool scenario = take(point, g.axis_point_mm, "--guide-axis-point-mm", false);
+  scenario = take(axis, g.axis_direction, "--guide-axis-direction", true) || scenario;
+  scenario = take(travel, g.travel_direction, "--guide-travel-direction", true) || scenario;
+  PROSTASIM_CHECK(!(scenario && !markups_file.empty()), UsageError,
+                  "give the guide pose either as --guide-axis-point-mm/--guide-axis-direction/--guide-travel-direction "
+                  "or as --guide-markups, not both");
+  if (scenario) g.pose = GuidePoseSource::scenario;
+  if (!markups_file.empty()) {
+    g.pose = GuidePoseSource::markups;
+    g.markups_file = fs::absolute(markups_file).string();
+  }
+  if (!pose.empty()) {
+    const GuidePoseSource asked = guide_pose_source_from_string(pose, "--guide-pose");
+    PROSTASIM_CHECK(!(scenario || !markups_file.empty()) || asked == g.pose, UsageError,
+                    fmt::format("--guide-pose {} conflicts with the pose options given (they make it \"{}\")", pose,
+                                to_string(g.pose)));
+    g.pose = asked;
+  }
+  if (g.pose != GuidePoseSource::markups) g.markups_file.clear();
+  g.pose_resolved = false;
 }
 
 contact::GuideTrajectory make_guide_trajectory(const ScenarioSettings& s) {

@@ -11,6 +11,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/timing.hpp"
 #include "prostasim/scenario/condensed_tissue.hpp"
+#include "prostasim/scenario/guide_pose.hpp"
 #include "prostasim/scenario/needle_actor.hpp"
 #include "prostasim/scenario/simulation_output.hpp"
 
@@ -64,7 +65,7 @@ NeedleActorSettings needle_actor_settings(const ScenarioSettings& settings, cons
       keys);
   if (guide) {
     const contact::GuideGeometry& g = guide->geometry;
-    const Eigen::Vector3d travel = settings.guide.travel_direction.normalized();
+    const Eigen::Vector3d travel = guide->travel_direction.normalized();
     a.axis = n.axis.value_or(travel).normalized();
     const Eigen::Vector3d tip = n.tip_start_mm.value_or(g.tip_centre_mm() - n.along_guide_mm * g.axis +
                                                         (g.radius_mm - n.inside_guide_mm) * a.axis);
@@ -85,10 +86,13 @@ NeedleActorSettings needle_actor_settings(const ScenarioSettings& settings, cons
   return a;
 }
 
-SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettings& settings,
+SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettings& given_settings,
                                 const std::vector<contact::MarkerDefinition>& marker_definitions,
                                 const SimulationOptions& options) {
   Stopwatch total;
+  // The pose on this model (a no-op when the caller resolved it already).
+  ScenarioSettings settings = given_settings;
+  resolve_scenario_pose(model, settings, false);
   SimulationResult result;
   nlohmann::json warnings = nlohmann::json::array();
 
@@ -119,16 +123,24 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   const contact::GuideTrajectory trajectory = make_guide_trajectory(settings);
   if (settings.guide.enabled) {
     result.guide = place_guide(model, settings.guide);
-    auto actor = std::make_unique<GuideActor>(result.guide.geometry, settings.guide.travel_direction,
+    auto actor = std::make_unique<GuideActor>(result.guide.geometry, result.guide.travel_direction,
                                               trajectory, result.guide.surface, settings.guide.contact);
     guide = actor.get();
     owned.push_back(std::move(actor));
   }
   NeedleActor* needle = nullptr;
   double needle_end_s = 0.0;
+  nlohmann::json needle_pose = nlohmann::json::object();
   if (settings.needle.enabled) {
     const NeedleScenarioSettings& n = settings.needle;
     const NeedleActorSettings a = needle_actor_settings(settings, guide ? &result.guide : nullptr, trajectory);
+    if (settings.guide.pose_report.is_object() && settings.guide.pose_report.contains("needle"))
+      needle_pose = settings.guide.pose_report["needle"];
+    else
+      needle_pose["source"] = "needle.tip_start_mm and needle.axis of the scenario";
+    needle_pose["base_mm"] = vec(a.base_mm);
+    needle_pose["axis"] = vec(a.axis.normalized());
+    needle_pose["tip_start_mm"] = vec(a.base_mm + n.length_mm * a.axis.normalized());
     auto actor = std::make_unique<NeedleActor>(a, model.mesh);
     needle = actor.get();
     needle_end_s = n.start_time_s + (needle->gap_mm() + n.depth_mm) / n.speed_mm_s;
@@ -255,19 +267,29 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
                              {"projection_distance_mm", result.markers[i].point.projection_distance_mm}});
   }
   s["final_markers"] = final_markers;
+  if (guide && trajectory.max_abs_displacement_mm() > 0.0 && guide->summary()["peak_contact_force_mN"].get<double>() <= 0.0)
+    warnings.push_back(fmt::format("the guide moved {} mm and never pressed the tissue (0 contacts in every step): "
+                                   "check its pose ({})",
+                                   trajectory.max_abs_displacement_mm(),
+                                   settings.guide.pose_report.value("description", std::string("as given"))));
   if (guide) {
     nlohmann::json g = guide->summary();
     g["radius_mm"] = result.guide.geometry.radius_mm;
     g["length_mm"] = result.guide.geometry.length_mm;
     g["initial_tip_mm"] = vec(result.guide.geometry.tip_mm);
     g["axis"] = vec(result.guide.geometry.axis);
-    g["travel_direction"] = vec(settings.guide.travel_direction.normalized());
+    g["travel_direction"] = vec(result.guide.travel_direction);
     g["placement_shift_mm"] = result.guide.shift_mm;
+    g["pose"] = settings.guide.pose_report;
     g["max_penetration_mm"] = guide->max_penetration_mm();
     s["guide"] = g;
     s["max_penetration_mm"] = guide->max_penetration_mm();
   }
-  if (needle) s["needle"] = needle->summary();
+  if (needle) {
+    result.needle_trajectory = needle->trajectory();
+    s["needle"] = needle->summary();
+    s["needle"]["pose"] = needle_pose;
+  }
   s["settings"] = to_json(settings);
   s["provenance"] = options.provenance;
 

@@ -7,6 +7,7 @@
 //   g_free = phi(x_ref) + n . (u_free - u_ref),   direction n = grad phi (out of the guide),
 // so lambda >= 0 pushes the tissue out of the guide (compressive only). Coulomb friction adds two
 // tangent rows per contact on the slip increment relative to the guide.
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,9 +31,21 @@ struct GuideContactOptions {
   double start_penetration_tolerance_mm = 0.05;
 };
 
+// Where the guide's pose comes from (guide_pose.hpp): the rectal lumen and the prostate of the
+// model ("anatomy"), the scenario's axis_point_mm / axis_direction / travel_direction
+// ("scenario"), or a 3D Slicer markups file's entry point and direction ("markups").
+enum class GuidePoseSource { anatomy, scenario, markups };
+const char* to_string(GuidePoseSource source);
+// InputError naming `where` for an unknown name.
+GuidePoseSource guide_pose_source_from_string(const std::string& text, const std::string& where);
+
 // The "guide" section of a scenario file (scenario_config.hpp reads it).
 struct GuideSettings {
   bool enabled = true;
+  // In code the pose is the one below (the default phantom's); a scenario file that gives no
+  // axis_point_mm, axis_direction or travel_direction (the bundled ones) gets "anatomy".
+  GuidePoseSource pose = GuidePoseSource::scenario;
+  std::string markups_file;  // pose "markups": a .mrk.json with a Line (entry -> direction)
   double radius_mm = 7.0;
   double length_mm = 60.0;
   // The guide's axis passes through axis_point_mm along axis_direction (base toward tip); the tip
@@ -55,6 +68,14 @@ struct GuideSettings {
   int surface_subdivision = 2;
   GuideContactOptions contact;
   double max_placement_shift_mm = 40.0;
+  // Set by resolve_scenario_pose: the fields above are the model's resolved pose, and the
+  // report of how it was found (written to summary.json as guide.pose).
+  bool pose_resolved = false;
+  nlohmann::json pose_report;
+  // A rectal axis known from elsewhere (prostasim-phantom's phantom.json): never the pose, only
+  // compared with it in the report.
+  std::optional<Eigen::Vector3d> reference_axis_point_mm, reference_axis_direction;
+  std::string reference_source;
 };
 
 // The least signed distance of the points to the guide translated by offset_mm; `which` gets
@@ -131,12 +152,14 @@ struct GuidePlacement {
   contact::GuideGeometry geometry;      // after placement
   double shift_mm = 0.0;       // advance along the travel direction applied by "touch"
   std::vector<contact::SurfacePoint> surface;  // all contact surface points of the node set
+  Eigen::Vector3d travel_direction = Eigen::Vector3d::UnitY();  // unit, of the resolved pose
+  nlohmann::json pose;  // the resolved pose's report (guide_pose.hpp)
 };
-// The guide of the settings placed on the model: its geometry at the pose the settings give,
-// advanced until it touches the contact surface (placement "touch"). A model without a rectal
-// lumen gets the guide on its posterior outer boundary below the prostate instead.
-// InputError: a guide that starts inside tissue, an empty contact node set, no contact within
-// reach.
+// The guide of the settings placed on the model: its geometry at the pose the settings give
+// (resolved first when not yet: guide_pose.hpp), advanced until it touches the contact surface
+// (placement "touch"). InputError naming the pose used and the settings that change it: a guide
+// that starts inside tissue (a surface point in it, or its tip inside a tetrahedron), an empty
+// contact node set, no contact within reach.
 GuidePlacement place_guide(const ScenarioModel& model, const GuideSettings& settings);
 
 }  // namespace prostasim::scenario

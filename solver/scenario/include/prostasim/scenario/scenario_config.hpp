@@ -81,9 +81,17 @@ ScenarioSettings read_scenario_settings(const std::filesystem::path& path);
 ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std::string& source);
 nlohmann::json to_json(const ScenarioSettings& settings);
 
-// Takes the guide axis from prostasim-phantom's phantom.json (geometry.rectal_axis_point_mm,
-// geometry.rectal_axis_direction); the tip offset along it is kept.
+// Records prostasim-phantom's rectal axis (phantom.json geometry.rectal_axis_point_mm,
+// rectal_axis_direction) as the guide's reference axis: the pose used is compared with it in the
+// report (guide.pose.reference_axis), never replaced by it.
 void apply_phantom_geometry(ScenarioSettings& settings, const std::filesystem::path& phantom_json);
+
+// Command-line overrides of the guide pose (empty = keep): a pose name, an axis point, axis and
+// travel direction (three numbers each; any of them sets pose "scenario"), a markups file (pose
+// "markups", path made absolute). UsageError on a conflicting pose name or a zero direction.
+void apply_guide_pose_options(GuideSettings& guide, const std::string& pose, const std::vector<double>& axis_point_mm,
+                              const std::vector<double>& axis_direction,
+                              const std::vector<double>& travel_direction, const std::string& markups_file);
 
 contact::GuideTrajectory make_guide_trajectory(const ScenarioSettings& settings);
 

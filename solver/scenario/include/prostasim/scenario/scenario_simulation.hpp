@@ -38,6 +38,7 @@ struct SimulationResult {
   ScenarioRunSummary run;
   TissueTimings tissue_timings;
   Eigen::VectorXd final_displacement_mm;  // full field at the end
+  std::vector<NeedleStepValues> needle_trajectory;  // the needle's tip per step (insertion)
   nlohmann::json summary;                 // as written to summary.json
   double total_s = 0.0;
 };
