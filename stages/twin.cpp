@@ -8,7 +8,8 @@
 //                  --effects "boundary_penalty=0.5;bevel_curvature=0.002" --insertion --seed 7 --out-dir measured
 // Writes markers.csv (time_s, marker, x_mm, y_mm, z_mm, dx_mm, dy_mm, dz_mm), force.csv
 // (time_s, contact_force_mN), with --insertion tip.csv (time_s, depth_mm, x_mm, y_mm, z_mm) and
-// insertion_markers.csv, and truth.json (effects, seed, noise, signal-to-noise per effect).
+// insertion_markers.csv, and truth.json (effects, seed, noise, signal-to-noise per effect); for
+// 3D Slicer markers.mrk.json and (--insertion) tip.mrk.json.
 #include <algorithm>
 #include <filesystem>
 
@@ -16,9 +17,12 @@
 
 #include "prostasim/diagnosis/effect_library.hpp"
 #include "prostasim/diagnosis/experiment_case.hpp"
+#include "prostasim/diagnosis/indentation_measurements.hpp"
+#include "prostasim/diagnosis/insertion_measurements.hpp"
 #include "prostasim/diagnosis/twin.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
+#include "prostasim/scenario/slicer_output.hpp"
 
 #include "experiment_case_options.hpp"
 #include "parse_stage_options.hpp"
@@ -102,5 +106,27 @@ int main(int argc, char** argv) {
                            insertion_force, out, truth_json);
     }
     write_json_atomic(out / "truth.json", truth_json);
+
+    // 7. For 3D Slicer: the measured markers (start, end) and tip as .mrk.json, read back from
+    // the files just written (what a user's measurement would give).
+    print_step("twin", 7, "Slicer markups of the measurements");
+    if (indentation_case) {
+      const auto measured = IndentationMeasurements::read(out / "markers.csv", std::nullopt);
+      std::vector<int> ids = measured.marker_ids();
+      std::vector<Eigen::Vector3d> start, end;
+      for (int id : ids) {
+        Eigen::Vector3d last = Eigen::Vector3d::Zero();
+        for (const auto& m : measured.markers)
+          if (m.marker == id) last = m.displacement_mm;  // time order per marker
+        start.push_back(measured.reference_position_mm.at(id));
+        end.push_back(measured.reference_position_mm.at(id) + last);
+      }
+      scenario::write_marker_markups(out / "markers.mrk.json", "measured", ids, start, end);
+    }
+    if (insertion_case) {
+      std::vector<Eigen::Vector3d> tip;
+      for (const auto& t : InsertionMeasurements::read(out / "tip.csv", std::nullopt).tip) tip.push_back(t.tip_mm);
+      scenario::write_tip_markups(out / "tip.mrk.json", "measured", tip);
+    }
   });
 }
