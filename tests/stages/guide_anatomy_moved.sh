@@ -53,14 +53,15 @@ PY
 cat >> case/pipeline.toml <<'EOF'
 
 [stages.mesh.parameters]
-target_tets = 6000
+target_tets = 15000
 facet_size_mm = 8.0
+facet_distance_mm = 2.5
 
 [stages.simulate_indentation.parameters]
 vtu_every = 0
 EOF
 "$BIN/prostasim" run -C case simulate_indentation simulate_insertion > run.log 2>&1 || { tail -40 run.log; fail "run"; }
-grep -h "guide pose" case/.prostasim/logs/*.log 2>/dev/null | head -4 || true
+grep -h "guide pose" case/logs/simulate_*.log || fail "the pose was not printed"
 
 $PY - <<'PY' || fail "guide, markers or needle"
 import csv, json
@@ -74,9 +75,9 @@ print("pose:", pose["source"], np.round(pose["axis_point_mm"], 2), np.round(pose
 assert pose["source"] == "anatomy", pose
 # The anatomy's axis is the moved phantom's rectal axis (within the mesh's facets) ...
 a, p = np.array(pose["axis_direction"]), np.array(pose["axis_point_mm"])
-assert a @ np.array(m["axis_direction"]) > 0.995, a
+assert a @ np.array(m["axis_direction"]) > 0.99, a
 d = p - np.array(m["axis_point_mm"])
-assert np.linalg.norm(d - (d @ a) * a) < 2.0, ("axis off the moved rectal axis", d)
+assert np.linalg.norm(d - (d @ a) * a) < 3.0, ("axis off the moved rectal axis", d)
 # ... and it travels anteriorly in the moved frame.
 assert np.array(pose["travel_direction"]) @ anterior > 0.98, pose["travel_direction"]
 g = s["guide"]

@@ -56,28 +56,28 @@ std::vector<std::string> write_run_slicer_files(const fs::path& out_dir, const S
     }
     write_marker_markups(out_dir / "markers.mrk.json", "simulated", ids, start, end);
     written.push_back("markers.mrk.json");
-    scene.markups.push_back({"markers", out_dir / "markers.mrk.json", MarkupType::fiducial});
+    scene.markups.push_back({"markers", "markers.mrk.json", MarkupType::fiducial});
   }
   if (settings.guide.enabled) {
     write_guide_markups(out_dir / "guide.mrk.json", result.guide,
                         make_guide_trajectory(settings).max_abs_displacement_mm());
     written.push_back("guide.mrk.json");
-    scene.markups.push_back({"guide", out_dir / "guide.mrk.json", MarkupType::line});
+    scene.markups.push_back({"guide", "guide.mrk.json", MarkupType::line});
   }
   if (!result.needle_trajectory.empty()) {
     std::vector<Eigen::Vector3d> tip;
     for (const auto& v : result.needle_trajectory) tip.push_back(v.tip_mm);
     write_tip_markups(out_dir / "tip.mrk.json", "simulated", tip);
     written.push_back("tip.mrk.json");
-    scene.markups.push_back({"needle tip", out_dir / "tip.mrk.json", MarkupType::curve});
+    scene.markups.push_back({"needle tip", "tip.mrk.json", MarkupType::curve});
   }
   if (labels) {
     SceneLabelMap map;
-    map.file = labels->labels;
+    map.file = fs::absolute(labels->labels);  // stored relative to the scene
     for (const Organ& organ : labels->organs.organs()) map.colors.push_back({organ.id, organ.name, organ_color(organ.name)});
     scene.label_map = map;
   }
-  // The field series of this run, in file-name (= time) order.
+  // The field series of this run, in file-name (= time) order. Paths relative to the scene.
   const fs::path fields = out_dir / "fields";
   if (fs::is_directory(fields)) {
     SceneMeshSeries series;
@@ -86,7 +86,7 @@ std::vector<std::string> write_run_slicer_files(const fs::path& out_dir, const S
     for (const auto& entry : fs::directory_iterator(fields))
       if (entry.path().extension() == ".vtu") files.push_back(entry.path());
     std::sort(files.begin(), files.end());
-    for (const auto& f : files) series.frames.push_back({f.stem().string(), f});
+    for (const auto& f : files) series.frames.push_back({f.stem().string(), fs::path("fields") / f.filename()});
     if (!series.frames.empty()) scene.mesh_series.push_back(series);
   }
   write_slicer_scene(out_dir / "scene.mrml", scene);

@@ -163,8 +163,8 @@ TEST(GuidePose, AGuideInsideTheTissueIsRefusedNamingThePose) {
 
 TEST(GuidePose, MarkupsLineGivesEntryAndDirection) {
   const std::filesystem::path file = std::filesystem::path(::testing::TempDir()) / "guide_entry.mrk.json";
-  // Entry on the lumen wall in front of the axis (y = 13 + 6 - 2 mm, inside the lumen), toward +y.
-  write_slicer_markups(file, {line_segment("entry", {20.0, 17.0, 15.0}, {20.0, 30.0, 15.0})});
+  // Entry inside the lumen, 2 mm in front of its axis (the faceted wall is ~3.7 mm further), toward +y.
+  write_slicer_markups(file, {line_segment("entry", {20.0, 15.0, 15.0}, {20.0, 30.0, 15.0})});
   ScenarioSettings s = anatomy_settings(1.0);
   s.guide.pose = GuidePoseSource::markups;
   s.guide.markups_file = file.string();
@@ -175,7 +175,8 @@ TEST(GuidePose, MarkupsLineGivesEntryAndDirection) {
   const GuidePlacement placed = place_guide(box_model(), s.guide);
   const Eigen::Vector3d front = placed.geometry.tip_centre_mm() - placed.shift_mm * s.guide.travel_direction +
                                 s.guide.radius_mm * s.guide.travel_direction;
-  EXPECT_LT((front - Eigen::Vector3d(20.0, 17.0, 15.0)).norm(), 1e-6);
+  EXPECT_LT((front - Eigen::Vector3d(20.0, 15.0, 15.0)).norm(), 1e-6);
+  EXPECT_GT(placed.shift_mm, 0.5);  // then advanced to the wall
   // A missing markups file is an InputError naming it.
   s.guide.pose_resolved = false;
   s.guide.markups_file = "/nonexistent/entry.mrk.json";
