@@ -32,15 +32,26 @@ def rows(path):
 t = rows("results/insertion/tip.csv")
 assert list(t[0].keys())[:5] == ["time_s", "depth_mm", "x_mm", "y_mm", "z_mm"], t[0].keys()
 assert abs(float(t[-1]["depth_mm"]) - 60.0) < 1e-9, t[-1]
-y = [float(r["y_mm"]) for r in t]
-assert all(b > a + 0.5 for a, b in zip(y, y[1:])), "the tip advances along +y every step"
-gap = 1.0 - float(t[1]["depth_mm"])  # the first 1 mm step: gap to the wall, then cutting
-assert abs((y[-1] - y[0]) - (60.0 + gap)) < 0.5, (y[0], y[-1], gap)
-# Bevel side +z: the tip turns toward +z and stays in the bevel plane x = 0.
-z = [float(r["z_mm"]) for r in t]
-assert z[-1] > z[0], (z[0], z[-1])
-assert max(abs(float(r["x_mm"])) for r in t) < 0.05 * (z[-1] - z[0]) + 1e-3
 s = json.load(open("results/insertion/summary.json"))
+# The needle's axis: from the guide's tip toward the prostate centroid (the anatomy's pose).
+pose = s["needle"]["pose"]
+axis = pose["axis"]
+assert pose["source"].startswith("aimed") and axis[1] > 0.9, pose
+dot = lambda u, v: sum(p * q for p, q in zip(u, v))
+tip = [[float(r[k]) for k in ("x_mm", "y_mm", "z_mm")] for r in t]
+along = [dot(p, axis) for p in tip]
+assert all(b > a + 0.5 for a, b in zip(along, along[1:])), "the tip advances along the needle axis every step"
+gap = 1.0 - float(t[1]["depth_mm"])  # the first 1 mm step: gap to the wall, then cutting
+assert abs((along[-1] - along[0]) - (60.0 + gap)) < 0.5, (along[0], along[-1], gap)
+# Bevel side +z: the tip turns toward +z (across the axis) and stays in the bevel plane (the
+# axis and that side), within 5 % of the deflection.
+side = [0.0 - axis[2] * axis[0], 0.0 - axis[2] * axis[1], 1.0 - axis[2] * axis[2]]
+side = [c / math.sqrt(dot(side, side)) for c in side]
+normal = [axis[1] * side[2] - axis[2] * side[1], axis[2] * side[0] - axis[0] * side[2], axis[0] * side[1] - axis[1] * side[0]]
+offset = [[q - p for p, q in zip(tip[0], x)] for x in tip]
+deflection = dot(offset[-1], side)
+assert deflection > 0, (offset[-1], axis)
+assert max(abs(dot(o, normal)) for o in offset) < 0.05 * deflection + 1e-3, (deflection, axis)
 n = s["needle"]
 assert n["worst_constraint_residual_mm"] < 1e-3, n
 assert n["final_depth_mm"] == 60.0

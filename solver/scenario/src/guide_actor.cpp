@@ -285,6 +285,22 @@ GuidePlacement place_guide(const ScenarioModel& model, const GuideSettings& sett
                   "guide travel_direction is zero");
   const Eigen::Vector3d travel = g.travel_direction.normalized();
   out.travel_direction = travel;
+  // A guide buried in tissue touches no surface point and would press nothing (0 contacts, 0 mN):
+  // its tip centre must lie outside every tetrahedron (in the lumen or outside the body), at the
+  // given pose and after placement.
+  const contact::TetLocator locator(model.mesh);
+  auto refuse_if_buried = [&](const contact::GuideGeometry& geometry) {
+    const auto inside = locator.locate(geometry.tip_centre_mm(), 0.0);
+    if (!inside || inside->projection_distance_mm != 0.0) return;
+    const int organ = model.mesh.tet_organ[static_cast<std::size_t>(inside->tet)];
+    const auto name = model.mesh.organ_names.find(organ);
+    throw InputError(fmt::format(
+        "{}: the guide lies inside the tissue: its tip centre {} mm is in tetrahedron {} ({}), so it "
+        "touches no tissue surface ({})",
+        model.source, vec3(geometry.tip_centre_mm()), inside->tet,
+        name != model.mesh.organ_names.end() ? name->second : fmt::format("organ {}", organ), pose_hint(g)));
+  };
+  refuse_if_buried(out.geometry);
   if (g.placement == "touch") {
     try {
       out.shift_mm = touch_shift_mm(out.geometry, travel, out.surface, g.initial_gap_mm,
@@ -293,24 +309,12 @@ GuidePlacement place_guide(const ScenarioModel& model, const GuideSettings& sett
       throw InputError(fmt::format("{}: {} ({})", model.source, e.what(), pose_hint(g)));
     }
     out.geometry.tip_mm += out.shift_mm * travel;
+    refuse_if_buried(out.geometry);
   } else {
     const double start = nearest_point_distance_mm(out.geometry, Eigen::Vector3d::Zero(), out.surface);
     PROSTASIM_CHECK(start >= -g.contact.start_penetration_tolerance_mm, InputError,
                     fmt::format("{}: the guide starts inside the tissue: a surface point is {:.3f} mm inside it ({})",
                                 model.source, -start, pose_hint(g)));
-  }
-  // A guide buried in tissue touches no surface point and would press nothing (0 contacts, 0 mN):
-  // its tip centre must lie outside every tetrahedron (in the lumen or outside the body).
-  const contact::TetLocator locator(model.mesh);
-  if (const auto inside = locator.locate(out.geometry.tip_centre_mm(), 0.0);
-      inside && inside->projection_distance_mm == 0.0) {
-    const int organ = model.mesh.tet_organ[static_cast<std::size_t>(inside->tet)];
-    const auto name = model.mesh.organ_names.find(organ);
-    throw InputError(fmt::format(
-        "{}: the guide lies inside the tissue: its tip centre {} mm is in tetrahedron {} ({}), so it "
-        "touches no tissue surface ({})",
-        model.source, vec3(out.geometry.tip_centre_mm()), inside->tet,
-        name != model.mesh.organ_names.end() ? name->second : fmt::format("organ {}", organ), pose_hint(g)));
   }
   return out;
 }
