@@ -65,7 +65,7 @@ Eigen::Vector3d read_vector(const CsvTable& table, std::size_t row, const char* 
 }  // namespace
 
 namespace {
-// time_s is optional in these files, so a time column in another unit (time_ms) would be
+// time_s is optional in compare's files, so a time column in another unit (time_ms) would be
 // ignored and every sample taken at t = 0: refuse it, naming the column and time_s.
 void refuse_time_in_other_units(const CsvTable& table) {
   for (const std::string& column : table.columns())
@@ -73,29 +73,84 @@ void refuse_time_in_other_units(const CsvTable& table) {
 }
 }  // namespace
 
-MarkerTracks MarkerTracks::read_csv(const std::filesystem::path& path) {
+std::vector<MarkerRow> read_marker_rows(const std::filesystem::path& path, bool time_required) {
   const CsvTable table = CsvTable::read(path);
   refuse_time_in_other_units(table);
   require_unit_columns(table, {"marker", "dx_mm", "dy_mm", "dz_mm"});
-  PROSTASIM_CHECK(table.row_count() > 0, InputError, fmt::format("{}: no marker rows", path.string()));
-  MarkerTracks tracks;
-  tracks.has_time = table.has_column("time_s");
-  for (std::size_t row = 0; row < table.row_count(); ++row) {
-    MarkerSample sample;
-    sample.time_s = tracks.has_time ? table.number(row, "time_s") : 0.0;
-    sample.displacement_mm = read_vector(table, row, "dx_mm", "dy_mm", "dz_mm");
-    const int marker = static_cast<int>(table.integer(row, "marker"));
-    auto& series = tracks.samples_by_marker[marker];
-    if (series.empty() && table.has_column("x_mm") && table.has_column("y_mm") &&
-        table.has_column("z_mm")) {
-      tracks.reference_position_mm[marker] =
-          read_vector(table, row, "x_mm", "y_mm", "z_mm") - sample.displacement_mm;
+  if (time_required) require_unit_columns(table, {"time_s"});
+  const bool has_time = table.has_column("time_s");
+  const bool positions = table.has_column("x_mm") || table.has_column("y_mm") || table.has_column("z_mm");
+  if (positions) require_unit_columns(table, {"x_mm", "y_mm", "z_mm"});
+  std::map<int, double> last_time;
+  std::map<int, Eigen::Vector3d> reference;
+  std::vector<MarkerRow> rows;
+  for (std::size_t r = 0; r < table.row_count(); ++r) {
+    MarkerRow row;
+    row.marker = static_cast<int>(table.integer(r, "marker"));
+    row.displacement_mm = read_vector(table, r, "dx_mm", "dy_mm", "dz_mm");
+    if (has_time) {
+      const double t = table.number(r, "time_s");
+      const auto previous = last_time.find(row.marker);
+      PROSTASIM_CHECK(previous == last_time.end() || t > previous->second, InputError,
+                      fmt::format("{}: marker {}: time_s {} does not increase (row {})", path.string(), row.marker, t,
+                                  r + 1));
+      last_time[row.marker] = t;
+      row.time_s = t;
     }
-    PROSTASIM_CHECK(series.empty() || !tracks.has_time || sample.time_s > series.back().time_s,
-                    InputError,
-                    fmt::format("{}: marker {}: time_s must increase (row {})", path.string(),
-                                table.integer(row, "marker"), row + 1));
-    series.push_back(sample);
+    if (positions) {
+      row.position_mm = read_vector(table, r, "x_mm", "y_mm", "z_mm");
+      const Eigen::Vector3d x0 = *row.position_mm - row.displacement_mm;
+      const auto known = reference.find(row.marker);
+      if (known == reference.end()) {
+        reference[row.marker] = x0;
+      } else {
+        PROSTASIM_CHECK((known->second - x0).norm() < 1e-3, InputError,
+                        fmt::format("{}: marker {}: x - dx changes between rows ({:.4f} mm at row {}); positions "
+                                    "and displacements disagree",
+                                    path.string(), row.marker, (known->second - x0).norm(), r + 1));
+      }
+    }
+    rows.push_back(row);
+  }
+  PROSTASIM_CHECK(!rows.empty(), InputError, fmt::format("{}: no marker samples", path.string()));
+  return rows;
+}
+
+std::vector<TipRow> read_tip_rows(const std::filesystem::path& path, bool time_required) {
+  const CsvTable table = CsvTable::read(path);
+  refuse_time_in_other_units(table);
+  require_unit_columns(table, {"depth_mm", "x_mm", "y_mm", "z_mm"});
+  if (time_required) require_unit_columns(table, {"time_s"});
+  const bool has_time = table.has_column("time_s");
+  std::vector<TipRow> rows;
+  for (std::size_t r = 0; r < table.row_count(); ++r) {
+    TipRow row;
+    row.depth_mm = table.number(r, "depth_mm");
+    row.position_mm = read_vector(table, r, "x_mm", "y_mm", "z_mm");
+    if (has_time) row.time_s = table.number(r, "time_s");
+    if (!rows.empty()) {
+      PROSTASIM_CHECK(!has_time || *row.time_s > *rows.back().time_s, InputError,
+                      fmt::format("{}: time_s {} does not increase (row {})", path.string(), *row.time_s, r + 1));
+      PROSTASIM_CHECK(row.depth_mm >= rows.back().depth_mm, InputError,
+                      fmt::format("{}: depth_mm {} decreases (row {}): a retraction is not an insertion",
+                                  path.string(), row.depth_mm, r + 1));
+    }
+    PROSTASIM_CHECK(row.time_s.value_or(0.0) >= 0.0 && row.depth_mm >= 0.0, InputError,
+                    fmt::format("{}: negative time_s or depth_mm (row {})", path.string(), r + 1));
+    rows.push_back(row);
+  }
+  PROSTASIM_CHECK(!rows.empty(), InputError, fmt::format("{}: no tip samples", path.string()));
+  return rows;
+}
+
+MarkerTracks MarkerTracks::read_csv(const std::filesystem::path& path) {
+  MarkerTracks tracks;
+  const std::vector<MarkerRow> rows = read_marker_rows(path, false);
+  tracks.has_time = rows.front().time_s.has_value();
+  for (const MarkerRow& row : rows) {
+    auto& series = tracks.samples_by_marker[row.marker];
+    if (series.empty() && row.position_mm) tracks.reference_position_mm[row.marker] = *row.position_mm - row.displacement_mm;
+    series.push_back({row.time_s.value_or(0.0), row.displacement_mm});
   }
   return tracks;
 }
@@ -141,17 +196,13 @@ MarkerComparison compare_markers(const MarkerTracks& simulated, const MarkerTrac
 }
 
 TipTrajectory TipTrajectory::read_csv(const std::filesystem::path& path) {
-  const CsvTable table = CsvTable::read(path);
-  refuse_time_in_other_units(table);
-  require_unit_columns(table, {"depth_mm", "x_mm", "y_mm", "z_mm"});
-  PROSTASIM_CHECK(table.row_count() >= 1, InputError, fmt::format("{}: no tip rows", path.string()));
   TipTrajectory trajectory;
-  for (std::size_t row = 0; row < table.row_count(); ++row) {
-    const double depth = table.number(row, "depth_mm");
-    PROSTASIM_CHECK(trajectory.depth_mm.empty() || depth > trajectory.depth_mm.back(), InputError,
+  const std::vector<TipRow> rows = read_tip_rows(path, false);
+  for (std::size_t row = 0; row < rows.size(); ++row) {
+    PROSTASIM_CHECK(trajectory.depth_mm.empty() || rows[row].depth_mm > trajectory.depth_mm.back(), InputError,
                     fmt::format("{}: depth_mm must increase (row {})", path.string(), row + 1));
-    trajectory.depth_mm.push_back(depth);
-    trajectory.position_mm.push_back(read_vector(table, row, "x_mm", "y_mm", "z_mm"));
+    trajectory.depth_mm.push_back(rows[row].depth_mm);
+    trajectory.position_mm.push_back(rows[row].position_mm);
   }
   return trajectory;
 }

@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "prostasim/diagnosis/comparison.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/csv_table.hpp"
 #include "prostasim/pipeline/errors.hpp"
@@ -16,35 +17,11 @@ namespace prostasim::diagnosis {
 IndentationMeasurements IndentationMeasurements::read(const std::filesystem::path& markers_csv,
                                                       const std::optional<std::filesystem::path>& force_csv) {
   IndentationMeasurements m;
-  const CsvTable table = CsvTable::read(markers_csv);
-  require_unit_columns(table, {"time_s", "marker", "dx_mm", "dy_mm", "dz_mm"});
-  const bool positions = table.has_column("x_mm") || table.has_column("y_mm") || table.has_column("z_mm");
-  if (positions) require_unit_columns(table, {"x_mm", "y_mm", "z_mm"});
-  std::map<int, double> last_time;
-  for (std::size_t r = 0; r < table.row_count(); ++r) {
-    MarkerMeasurement s;
-    s.marker = static_cast<int>(table.integer(r, "marker"));
-    s.time_s = table.number(r, "time_s");
-    s.displacement_mm = {table.number(r, "dx_mm"), table.number(r, "dy_mm"), table.number(r, "dz_mm")};
-    const auto previous = last_time.find(s.marker);
-    PROSTASIM_CHECK(previous == last_time.end() || s.time_s > previous->second, InputError,
-                    fmt::format("{}: marker {}: time_s {} does not increase (row {})", markers_csv.string(), s.marker,
-                                s.time_s, r + 1));
-    last_time[s.marker] = s.time_s;
-    if (positions) {
-      const Eigen::Vector3d x{table.number(r, "x_mm"), table.number(r, "y_mm"), table.number(r, "z_mm")};
-      const Eigen::Vector3d reference = x - s.displacement_mm;
-      const auto known = m.reference_position_mm.find(s.marker);
-      if (known == m.reference_position_mm.end()) {
-        m.reference_position_mm[s.marker] = reference;
-      } else {
-        PROSTASIM_CHECK((known->second - reference).norm() < 1e-3, InputError,
-                        fmt::format("{}: marker {}: x - dx changes between rows ({:.4f} mm at row {}); positions "
-                                    "and displacements disagree",
-                                    markers_csv.string(), s.marker, (known->second - reference).norm(), r + 1));
-      }
-    }
-    m.markers.push_back(s);
+  // The one marker-file reader (comparison.hpp): units, increasing time per marker, x - dx fixed.
+  for (const MarkerRow& row : read_marker_rows(markers_csv, true)) {
+    if (row.position_mm && !m.reference_position_mm.count(row.marker))
+      m.reference_position_mm[row.marker] = *row.position_mm - row.displacement_mm;
+    m.markers.push_back({row.marker, *row.time_s, row.displacement_mm});
   }
   PROSTASIM_CHECK(!m.markers.empty(), InputError, fmt::format("{}: no marker samples", markers_csv.string()));
   if (force_csv) {

@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "prostasim/diagnosis/comparison.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/csv_table.hpp"
 #include "prostasim/pipeline/errors.hpp"
@@ -25,25 +26,8 @@ InsertionMeasurements InsertionMeasurements::read(const std::filesystem::path& t
                                                   const std::optional<std::filesystem::path>& force_csv) {
   InsertionMeasurements m;
   m.tip_source = tip_csv.string();
-  const CsvTable table = CsvTable::read(tip_csv);
-  require_unit_columns(table, {"time_s", "depth_mm", "x_mm", "y_mm", "z_mm"});
-  for (std::size_t r = 0; r < table.row_count(); ++r) {
-    TipMeasurement s;
-    s.time_s = table.number(r, "time_s");
-    s.depth_mm = table.number(r, "depth_mm");
-    s.tip_mm = {table.number(r, "x_mm"), table.number(r, "y_mm"), table.number(r, "z_mm")};
-    if (!m.tip.empty()) {
-      PROSTASIM_CHECK(s.time_s > m.tip.back().time_s, InputError,
-                      fmt::format("{}: time_s {} does not increase (row {})", tip_csv.string(), s.time_s, r + 1));
-      PROSTASIM_CHECK(s.depth_mm >= m.tip.back().depth_mm, InputError,
-                      fmt::format("{}: depth_mm {} decreases (row {}): a retraction is not an insertion",
-                                  tip_csv.string(), s.depth_mm, r + 1));
-    }
-    PROSTASIM_CHECK(s.time_s >= 0.0 && s.depth_mm >= 0.0, InputError,
-                    fmt::format("{}: negative time_s or depth_mm (row {})", tip_csv.string(), r + 1));
-    m.tip.push_back(s);
-  }
-  PROSTASIM_CHECK(!m.tip.empty(), InputError, fmt::format("{}: no tip samples", tip_csv.string()));
+  // The one tip-file reader (comparison.hpp): units, increasing time, no retraction.
+  for (const TipRow& row : read_tip_rows(tip_csv, true)) m.tip.push_back({*row.time_s, row.depth_mm, row.position_mm});
   if (markers_csv) m.markers = IndentationMeasurements::read(*markers_csv, std::nullopt);
   if (force_csv) {
     const CsvTable force = CsvTable::read(*force_csv);

@@ -3,6 +3,7 @@
 // (insertion). Pure data analysis; prostasim-compare and the diagnosis both use it.
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -10,6 +11,30 @@
 #include <nlohmann/json.hpp>
 
 namespace prostasim::diagnosis {
+
+// The one reader of each exchange file kind: prostasim-compare's MarkerTracks / TipTrajectory
+// and the diagnosis's IndentationMeasurements / InsertionMeasurements are built from these rows,
+// so every file passes the same checks. InputError naming the file (and row): a quantity in
+// another unit (dx_cm, x_in, time_ms: convert the file), a missing column, non-numbers, time_s
+// not increasing (per marker), x - dx changing for a marker, depth_mm decreasing, a negative
+// time or depth, no rows.
+struct MarkerRow {
+  int marker = 0;
+  std::optional<double> time_s;
+  Eigen::Vector3d displacement_mm = Eigen::Vector3d::Zero();
+  std::optional<Eigen::Vector3d> position_mm;  // x_mm, y_mm, z_mm when the file has them
+};
+// Columns marker, dx_mm, dy_mm, dz_mm; time_s (required when time_required); x_mm, y_mm, z_mm
+// all or none. Rows in file order.
+std::vector<MarkerRow> read_marker_rows(const std::filesystem::path& path, bool time_required);
+
+struct TipRow {
+  std::optional<double> time_s;
+  double depth_mm = 0.0;
+  Eigen::Vector3d position_mm = Eigen::Vector3d::Zero();
+};
+// Columns depth_mm, x_mm, y_mm, z_mm; time_s (required when time_required). Rows in file order.
+std::vector<TipRow> read_tip_rows(const std::filesystem::path& path, bool time_required);
 
 // Marker tracks in the exchange CSV (marker, dx_mm, dy_mm, dz_mm; time_s optional; x_mm, y_mm,
 // z_mm optional: the current position).
@@ -51,7 +76,8 @@ MarkerComparison compare_markers(const MarkerTracks& simulated, const MarkerTrac
                                  const std::string& simulated_name = "simulated",
                                  const std::string& measured_name = "measured");
 
-// Needle tip trajectory (depth_mm, x_mm, y_mm, z_mm; time_s optional).
+// Needle tip trajectory (depth_mm, x_mm, y_mm, z_mm; time_s optional); depth_mm strictly
+// increasing (the comparison interpolates in it).
 struct TipTrajectory {
   std::vector<double> depth_mm;
   std::vector<Eigen::Vector3d> position_mm;
