@@ -2,23 +2,20 @@
 // needle through the guide, tip.csv and needle.csv besides; both: indentation+insertion) on a model.
 //   prostasim-simulate --model model/model.json --scenario indentation
 //                      --markers phantom/markers.csv --out-dir results/indentation
-// Writes markers.csv, force.csv, fields.pvd (+ fields/*.vtu) and summary.json.
+// Writes markers.csv, force.csv, fields.pvd (+ fields/*.vtu), .mrk.json, scene.mrml, summary.json.
 #include <filesystem>
 #include <iostream>
-#include <optional>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
 #include "prostasim/diagnosis/prediction_effects_output.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
-#include "prostasim/pipeline/stage.hpp"
-#include "prostasim/scenario/guide_pose.hpp"
 #include "prostasim/scenario/scenario_model.hpp"
 #include "prostasim/scenario/scenario_simulation.hpp"
 #include "prostasim/scenario/simulation_output.hpp"
-#include "prostasim/scenario/slicer_output.hpp"
 
+#include "guide_pose_options.hpp"
 #include "parse_stage_options.hpp"
 
 namespace fs = std::filesystem;
@@ -33,7 +30,7 @@ int main(int argc, char** argv) {
     Stopwatch wall;
     // 1. Options.
     CLI::App app{"Simulate a scenario (indentation) on a model from prostasim-materials"};
-    std::string model_path, scenario = "indentation", scenario_file, markers_path, phantom_json, out_dir;
+    std::string model_path, scenario = "indentation", scenario_file, markers_path, out_dir;
     std::string mode, formulation, trajectory_file;
     double time_step = 0.0, travel = std::numeric_limits<double>::quiet_NaN(), friction = -1.0;
     int vtu_every = -1;
@@ -42,18 +39,8 @@ int main(int argc, char** argv) {
     app.add_option("--scenario", scenario, "bundled scenario name (data/scenarios/NAME.json)");
     app.add_option("--scenario-file", scenario_file, "scenario file (JSON); overrides --scenario");
     app.add_option("--markers", markers_path, "markers CSV (marker,x_mm,y_mm,z_mm), e.g. the phantom's");
-    app.add_option("--phantom", phantom_json, "phantom.json: its rectal axis is compared with the guide pose used");
-    std::string guide_pose, guide_markups;
-    std::vector<double> guide_point, guide_axis, guide_travel;
-    app.add_option("--guide-pose", guide_pose, "where the guide pose comes from (default: the scenario's)")
-        ->check(CLI::IsMember({"anatomy", "scenario", "markups"}));
-    app.add_option("--guide-axis-point-mm", guide_point, "guide axis point x y z (mm, RAS); pose \"scenario\"")
-        ->expected(3);
-    app.add_option("--guide-axis-direction", guide_axis, "guide axis, base toward tip; pose \"scenario\"")->expected(3);
-    app.add_option("--guide-travel-direction", guide_travel, "guide travel, toward the prostate; pose \"scenario\"")
-        ->expected(3);
-    app.add_option("--guide-markups", guide_markups, "Slicer .mrk.json: a Line from the entry point along the "
-                                                     "insertion direction; pose \"markups\"");
+    GuidePoseOptions pose_options;
+    add_guide_pose_options(app, pose_options);
     app.add_option("--mode", mode, "dynamic, quasi-static or condensed")
         ->check(CLI::IsMember({"dynamic", "quasi-static", "condensed"}));
     app.add_option("--time-step", time_step, "time step in s (default: the scenario's)")
@@ -68,9 +55,6 @@ int main(int argc, char** argv) {
         ->check(CLI::NonNegativeNumber);
     app.add_option("--seed", seed, "random seed (the scenario has no random choices; recorded only)");
     app.add_option("--out-dir", out_dir, "output folder (default results/<scenario>)");
-    std::string scene_labels, scene_organs;
-    app.add_option("--scene-labels", scene_labels, "label map for scene.mrml (segment/labels_clean.nii.gz)");
-    app.add_option("--scene-organs", scene_organs, "organ table colouring it (segment/organs.csv)");
     parse_stage_options(app, argc, argv);
 
     fs::path scenario_path = scenario_file.empty()
@@ -79,8 +63,7 @@ int main(int argc, char** argv) {
     if (scenario_file.empty() && !fs::exists(scenario_path))
       throw UsageError(fmt::format("unknown scenario \"{}\" (no {})", scenario, scenario_path.string()));
     ScenarioSettings settings = read_scenario_settings(scenario_path);
-    if (!phantom_json.empty()) apply_phantom_geometry(settings, phantom_json);
-    apply_guide_pose_options(settings.guide, guide_pose, guide_point, guide_axis, guide_travel, guide_markups);
+    pose_options.apply(settings);
     if (!mode.empty()) settings.mode = simulation_mode_from_string(mode);
     if (time_step > 0.0) settings.time_step_s = time_step;
     if (!formulation.empty()) settings.formulation = element_formulation_from_string(formulation);
@@ -92,7 +75,7 @@ int main(int argc, char** argv) {
     print_effective_options("simulate", {{"model", model_path},
                                          {"scenario_file", scenario_path.string()},
                                          {"markers", markers_path},
-                                         {"phantom", phantom_json},
+                                         {"phantom", pose_options.phantom},
                                          {"out_dir", out_dir},
                                          {"seed", seed},
                                          {"settings", to_json(settings)}});
@@ -113,7 +96,7 @@ int main(int argc, char** argv) {
     SimulationOptions options;
     options.out_dir = out_dir;
     options.provenance = {{"model", model_path}, {"scenario_file", scenario_path.string()},
-                          {"markers", markers_path}, {"phantom", phantom_json}, {"seed", seed}};
+                          {"markers", markers_path}, {"phantom", pose_options.phantom}, {"seed", seed}};
     const int expected = settings.step_count(make_guide_trajectory(settings).end_time_s());
     Progress progress("simulate", "steps", expected);
     options.on_step = [&](const StepRecord& r) { progress.update(r.step); };
@@ -123,16 +106,9 @@ int main(int argc, char** argv) {
     // 4. A corrected model's prediction-level effects (force relaxation) on the written files.
     apply_model_prediction_effects(model_path, fs::path(out_dir) / "force.csv", result.summary);
 
-    // 5. For 3D Slicer: markers, guide and tip as .mrk.json, and scene.mrml of the run.
-    print_step("simulate", 5, "Slicer markups and scene");
-    std::optional<SceneLabels> labels;
-    if (!scene_labels.empty())
-      labels = SceneLabels{scene_labels, scene_organs.empty() ? OrganTable::read_csv(fs::path(data_dir()) / "organs.csv")
-                                                              : OrganTable::read_csv(scene_organs)};
-    result.summary["outputs_slicer"] = write_run_slicer_files(out_dir, result, settings, labels);
-
-    // 6. Report (summary.json is written by the run; add the end-to-end wall time).
-    print_step("simulate", 6, "Summary");
+    // 5. Report (summary.json is written by the run; add the Slicer files and the wall time).
+    print_step("simulate", 5, "Slicer files and summary");
+    result.summary["outputs_slicer"] = write_run_slicer_files(out_dir, result, settings, pose_options.scene());
     result.summary["timings"]["load_s"] = load_s;
     result.summary["timings"]["wall_s"] = wall.seconds();
     result.summary["timings"]["peak_memory_mib"] = peak_memory_mib();

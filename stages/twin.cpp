@@ -17,12 +17,10 @@
 
 #include "prostasim/diagnosis/effect_library.hpp"
 #include "prostasim/diagnosis/experiment_case.hpp"
-#include "prostasim/diagnosis/indentation_measurements.hpp"
-#include "prostasim/diagnosis/insertion_measurements.hpp"
+#include "prostasim/diagnosis/measured_markups.hpp"
 #include "prostasim/diagnosis/twin.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
-#include "prostasim/scenario/slicer_output.hpp"
 
 #include "experiment_case_options.hpp"
 #include "parse_stage_options.hpp"
@@ -107,26 +105,8 @@ int main(int argc, char** argv) {
     }
     write_json_atomic(out / "truth.json", truth_json);
 
-    // 7. For 3D Slicer: the measured markers (start, end) and tip as .mrk.json, read back from
-    // the files just written (what a user's measurement would give).
-    print_step("twin", 7, "Slicer markups of the measurements");
-    if (indentation_case) {
-      const auto measured = IndentationMeasurements::read(out / "markers.csv", std::nullopt);
-      std::vector<int> ids = measured.marker_ids();
-      std::vector<Eigen::Vector3d> start, end;
-      for (int id : ids) {
-        Eigen::Vector3d last = Eigen::Vector3d::Zero();
-        for (const auto& m : measured.markers)
-          if (m.marker == id) last = m.displacement_mm;  // time order per marker
-        start.push_back(measured.reference_position_mm.at(id));
-        end.push_back(measured.reference_position_mm.at(id) + last);
-      }
-      scenario::write_marker_markups(out / "markers.mrk.json", "measured", ids, start, end);
-    }
-    if (insertion_case) {
-      std::vector<Eigen::Vector3d> tip;
-      for (const auto& t : InsertionMeasurements::read(out / "tip.csv", std::nullopt).tip) tip.push_back(t.tip_mm);
-      scenario::write_tip_markups(out / "tip.mrk.json", "measured", tip);
-    }
+    // 7. For 3D Slicer: the measured markers (start, end) and tip, read back from the files.
+    if (indentation_case) write_measured_marker_markups(out / "markers.csv", out / "markers.mrk.json");
+    if (insertion_case) write_measured_tip_markups(out / "tip.csv", out / "tip.mrk.json");
   });
 }
