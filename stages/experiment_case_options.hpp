@@ -16,7 +16,7 @@ inline void add_experiment_case_options(CLI::App& app, diagnosis::ExperimentCase
   app.add_option("--model", o.model, "model file (model.json from prostasim-materials)")->required();
   app.add_option("--scenario", o.scenario, "bundled scenario name (data/scenarios/NAME.json)");
   app.add_option("--scenario-file", o.scenario_file, "scenario file (JSON); overrides --scenario");
-  app.add_option("--phantom", o.phantom, "phantom.json: take the guide axis from its rectal lumen");
+  app.add_option("--phantom", o.phantom, "phantom.json: its rectal axis is compared with the guide pose used");
   app.add_option("--markers", o.markers, "markers CSV (marker, x_mm, y_mm, z_mm), e.g. the phantom's");
   app.add_option("--noise", o.noise, "instrument noise (default: data/instruments.json)");
   app.add_option("--hold-s", o.hold_s, "hold after the push in s (default: the scenario's, or 10 s)");
