@@ -2,7 +2,7 @@
 // needle through the guide, tip.csv and needle.csv besides; both: indentation+insertion) on a model.
 //   prostasim-simulate --model model/model.json --scenario indentation
 //                      --markers phantom/markers.csv --out-dir results/indentation
-// Writes markers.csv, force.csv, fields.pvd (+ fields/*.vtu) and summary.json.
+// Writes markers.csv, force.csv, fields.pvd (+ fields/*.vtu), .mrk.json, scene.mrml, summary.json.
 #include <filesystem>
 #include <iostream>
 
@@ -11,11 +11,11 @@
 
 #include "prostasim/diagnosis/prediction_effects_output.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
-#include "prostasim/pipeline/stage.hpp"
 #include "prostasim/scenario/scenario_model.hpp"
 #include "prostasim/scenario/scenario_simulation.hpp"
 #include "prostasim/scenario/simulation_output.hpp"
 
+#include "guide_pose_options.hpp"
 #include "parse_stage_options.hpp"
 
 namespace fs = std::filesystem;
@@ -30,7 +30,7 @@ int main(int argc, char** argv) {
     Stopwatch wall;
     // 1. Options.
     CLI::App app{"Simulate a scenario (indentation) on a model from prostasim-materials"};
-    std::string model_path, scenario = "indentation", scenario_file, markers_path, phantom_json, out_dir;
+    std::string model_path, scenario = "indentation", scenario_file, markers_path, out_dir;
     std::string mode, formulation, trajectory_file;
     double time_step = 0.0, travel = std::numeric_limits<double>::quiet_NaN(), friction = -1.0;
     int vtu_every = -1;
@@ -39,7 +39,8 @@ int main(int argc, char** argv) {
     app.add_option("--scenario", scenario, "bundled scenario name (data/scenarios/NAME.json)");
     app.add_option("--scenario-file", scenario_file, "scenario file (JSON); overrides --scenario");
     app.add_option("--markers", markers_path, "markers CSV (marker,x_mm,y_mm,z_mm), e.g. the phantom's");
-    app.add_option("--phantom", phantom_json, "phantom.json: take the guide axis from its rectal lumen");
+    GuidePoseOptions pose_options;
+    add_guide_pose_options(app, pose_options);
     app.add_option("--mode", mode, "dynamic, quasi-static or condensed")
         ->check(CLI::IsMember({"dynamic", "quasi-static", "condensed"}));
     app.add_option("--time-step", time_step, "time step in s (default: the scenario's)")
@@ -62,7 +63,7 @@ int main(int argc, char** argv) {
     if (scenario_file.empty() && !fs::exists(scenario_path))
       throw UsageError(fmt::format("unknown scenario \"{}\" (no {})", scenario, scenario_path.string()));
     ScenarioSettings settings = read_scenario_settings(scenario_path);
-    if (!phantom_json.empty()) apply_phantom_geometry(settings, phantom_json);
+    pose_options.apply(settings);
     if (!mode.empty()) settings.mode = simulation_mode_from_string(mode);
     if (time_step > 0.0) settings.time_step_s = time_step;
     if (!formulation.empty()) settings.formulation = element_formulation_from_string(formulation);
@@ -74,7 +75,7 @@ int main(int argc, char** argv) {
     print_effective_options("simulate", {{"model", model_path},
                                          {"scenario_file", scenario_path.string()},
                                          {"markers", markers_path},
-                                         {"phantom", phantom_json},
+                                         {"phantom", pose_options.phantom},
                                          {"out_dir", out_dir},
                                          {"seed", seed},
                                          {"settings", to_json(settings)}});
@@ -87,6 +88,7 @@ int main(int argc, char** argv) {
                              model.springs.size());
     std::vector<MarkerDefinition> markers;
     if (!markers_path.empty()) markers = read_marker_definitions(markers_path);
+    resolve_scenario_pose(model, settings);  // prints the pose; summary.json records it
     const double load_s = wall.seconds();
 
     // 3. Simulate.
@@ -94,7 +96,7 @@ int main(int argc, char** argv) {
     SimulationOptions options;
     options.out_dir = out_dir;
     options.provenance = {{"model", model_path}, {"scenario_file", scenario_path.string()},
-                          {"markers", markers_path}, {"phantom", phantom_json}, {"seed", seed}};
+                          {"markers", markers_path}, {"phantom", pose_options.phantom}, {"seed", seed}};
     const int expected = settings.step_count(make_guide_trajectory(settings).end_time_s());
     Progress progress("simulate", "steps", expected);
     options.on_step = [&](const StepRecord& r) { progress.update(r.step); };
@@ -104,8 +106,9 @@ int main(int argc, char** argv) {
     // 4. A corrected model's prediction-level effects (force relaxation) on the written files.
     apply_model_prediction_effects(model_path, fs::path(out_dir) / "force.csv", result.summary);
 
-    // 5. Report (summary.json is written by the run; add the end-to-end wall time).
-    print_step("simulate", 5, "Summary");
+    // 5. Report (summary.json is written by the run; add the Slicer files and the wall time).
+    print_step("simulate", 5, "Slicer files and summary");
+    result.summary["outputs_slicer"] = write_run_slicer_files(out_dir, result, settings, pose_options.scene());
     result.summary["timings"]["load_s"] = load_s;
     result.summary["timings"]["wall_s"] = wall.seconds();
     result.summary["timings"]["peak_memory_mib"] = peak_memory_mib();

@@ -8,7 +8,8 @@
 //                  --effects "boundary_penalty=0.5;bevel_curvature=0.002" --insertion --seed 7 --out-dir measured
 // Writes markers.csv (time_s, marker, x_mm, y_mm, z_mm, dx_mm, dy_mm, dz_mm), force.csv
 // (time_s, contact_force_mN), with --insertion tip.csv (time_s, depth_mm, x_mm, y_mm, z_mm) and
-// insertion_markers.csv, and truth.json (effects, seed, noise, signal-to-noise per effect).
+// insertion_markers.csv, and truth.json (effects, seed, noise, signal-to-noise per effect); for
+// 3D Slicer markers.mrk.json and (--insertion) tip.mrk.json.
 #include <algorithm>
 #include <filesystem>
 
@@ -16,6 +17,7 @@
 
 #include "prostasim/diagnosis/effect_library.hpp"
 #include "prostasim/diagnosis/experiment_case.hpp"
+#include "prostasim/diagnosis/measured_markups.hpp"
 #include "prostasim/diagnosis/twin.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/stage.hpp"
@@ -102,5 +104,9 @@ int main(int argc, char** argv) {
                            insertion_force, out, truth_json);
     }
     write_json_atomic(out / "truth.json", truth_json);
+
+    // 7. For 3D Slicer: the measured markers (start, end) and tip, read back from the files.
+    if (indentation_case) write_measured_marker_markups(out / "markers.csv", out / "markers.mrk.json");
+    if (insertion_case) write_measured_tip_markups(out / "tip.csv", out / "tip.mrk.json");
   });
 }
