@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
     print_step("surface", 3, fmt::format("Triangulate organ boundaries (mean edge {} mm per organ)",
                                          settings.target_mean_edge_mm));
     settings.progress = [](const std::string& line) { std::cout << line << std::endl; };
+    settings.volume_tolerance = volume_tolerance;
     const SurfaceMeshResult result = mesh_organ_surfaces(labels, organs, settings, labels_path);
 
     // 4. Check every surface (CGAL Polygon_mesh_processing); an organ that fails is reported with

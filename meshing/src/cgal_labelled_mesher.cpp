@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstring>
 #include <iostream>
 #include <memory>
@@ -78,7 +79,7 @@ CGAL::Image_3 make_padded_image(const LabelledVoxels& image) {
   return CGAL::Image_3(raw);
 }
 
-// Facet distance per surface patch: the tighter of the two organs' bounds (thin organs lose
+// Facet distance per surface patch: the tighter of the two organs' own bounds (thin organs lose
 // volume to the chords of their boundary first).
 struct PatchFacetDistance {
   using FT = Kernel::FT;
@@ -88,10 +89,13 @@ struct PatchFacetDistance {
   std::array<double, 256> per_organ{};
   FT operator()(const Point_3&, const int, const Index& index) const {
     if (const auto* patch = boost::get<MeshDomain::Surface_patch_index>(&index)) {
-      double bound = global;
+      // The tighter of the organs' own bounds; the global one when neither has its own. (The
+      // thin-organ rule never sets one above the global bound, so for the volume mesher this is
+      // min(global, per-organ) as before; the surface stage may set one above it.)
+      double bound = std::numeric_limits<double>::max();
       for (const int organ : {patch->first, patch->second})
         if (organ > 0 && organ < 256 && per_organ[organ] > 0) bound = std::min(bound, per_organ[organ]);
-      return bound;
+      return bound == std::numeric_limits<double>::max() ? global : bound;
     }
     return global;
   }

@@ -58,9 +58,12 @@ SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable
   SurfaceMeshResult best;
   // Why 1/1.1: CGAL's facet size bounds the surface Delaunay ball radius; on label maps the mean
   // edge comes out about 10% longer than it. The loop corrects the ratio per organ.
-  std::map<int, double> sizes;
-  for (const auto& organ : organs.organs()) sizes[organ.id] = target / 1.1;
-  std::map<int, double> best_sizes;
+  std::map<int, double> sizes, distances;
+  for (const auto& organ : organs.organs()) {
+    sizes[organ.id] = target / 1.1;
+    distances[organ.id] = settings.facet_distance_mm;
+  }
+  std::map<int, double> best_sizes, best_distances;
   // Unprotected curves where three regions meet occasionally come out pinched (a non-manifold
   // vertex) at one facet size and not at a slightly different one: a few extra tries.
   const int tries = settings.max_iterations + 3;
@@ -71,18 +74,23 @@ SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable
     criteria.facet_distance_mm = settings.facet_distance_mm;
     criteria.facet_angle_deg = settings.facet_angle_deg;
     VolumeMeshResult complex =
-        mesh_label_surfaces(labels, organs, criteria, settings.seed, source, sizes);
+        mesh_label_surfaces(labels, organs, criteria, settings.seed, source, sizes, distances);
     const std::vector<OrganSurface> cut = organ_surfaces(complex.mesh, complex.facets, organs);
     SurfaceIteration it;
     it.facet_size_mm = sizes;
+    it.facet_distance_mm = distances;
     // The voxel volumes list every organ, so the quality has a row (and edges) for each.
     const MeshQuality quality = compute_mesh_quality(TetMesh{complex.mesh.nodes, {}, {}, {}},
                                                      complex.facets, complex.organ_voxel_volume_mm3);
     for (const auto& organ : organs.organs()) it.mean_edge_mm[organ.id] = 0.0;
     for (const auto& o : quality.organs) it.mean_edge_mm[o.id] = o.surface_edges_mm.mean;
+    std::map<int, bool> volume_ok;
     for (const auto& surface : cut) {
       const SurfaceCheck check = check_surface(surface);
-      if (check.closed && !check.self_intersecting) {
+      const double voxel = complex.organ_voxel_volume_mm3.at(surface.organ_id);
+      volume_ok[surface.organ_id] =
+          voxel < 10000 || std::abs(check.enclosed_volume_mm3 / voxel - 1) <= settings.volume_tolerance;
+      if (check.closed && !check.self_intersecting && volume_ok[surface.organ_id]) {
         ++it.sound_organs;
         if (check.manifold) ++it.manifold_organs;
       }
@@ -99,6 +107,7 @@ SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable
       best.kept_iteration = iteration;
       best.complex = std::move(complex);
       best_sizes = sizes;
+      best_distances = distances;
     }
     if (settings.progress) {
       double lo = std::numeric_limits<double>::max(), hi = 0;
@@ -115,17 +124,27 @@ SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable
       // Unpinching: the kept sizes, all scaled by a slightly different factor each try.
       const double factor = 1.0 + 0.02 * (iteration % 2 ? -1 : 1) * (iteration + 1);
       sizes = best_sizes;
+      distances = best_distances;
       for (auto& [id, size] : sizes) size *= factor;
       continue;
     }
-    // Each organ's own correction; bounded because an organ whose edges the facet distance caps
-    // (curved, thin) does not respond to its size.
+    // Each organ's own correction: f on the size, f^2 on the distance (an edge grows like the
+    // size where the size bounds it, like the distance's square root where the distance does),
+    // both bounded; the distance never above a third of the size (chords that far off the
+    // boundary would cost the organ's volume, which the stage checks).
     for (auto& [id, size] : sizes) {
       const double edge = it.mean_edge_mm[id];
-      if (edge > 0) size = std::clamp(size * target / edge, 0.3 * target, 3.0 * target);
+      if (edge <= 0) continue;
+      const double f = target / edge;
+      size = std::clamp(size * f, 0.3 * target, 3.0 * target);
+      // An organ that lost too much volume gets a tighter distance whatever its edges.
+      const double g = volume_ok[id] ? f * f : 0.7;
+      distances[id] = std::clamp(distances[id] * g, 0.25 * settings.facet_distance_mm,
+                                 std::max(settings.facet_distance_mm, size / 3.0));
     }
   }
   best.organ_facet_size_mm = best_sizes;
+  best.organ_facet_distance_mm = best_distances;
   best.complex.mesh.tets.clear();
   best.complex.mesh.tet_organ.clear();
   for (const auto& organ : organs.organs()) best.complex.mesh.organ_names[organ.id] = organ.name;

@@ -26,6 +26,8 @@ std::vector<OrganSurfaceVerdict> judge_organ_surfaces(const SurfaceMeshResult& r
       if (o.id == surface.organ_id) v.edges_mm = o.surface_edges_mm;
     const auto size = result.organ_facet_size_mm.find(surface.organ_id);
     v.facet_size_mm = size == result.organ_facet_size_mm.end() ? 0.0 : size->second;
+    const auto distance = result.organ_facet_distance_mm.find(surface.organ_id);
+    v.facet_distance_mm = distance == result.organ_facet_distance_mm.end() ? 0.0 : distance->second;
     if (surface.triangles.empty()) v.reasons.push_back("has no boundary triangles");
     if (!v.check.closed) v.reasons.push_back("is not closed");
     if (v.check.self_intersecting) v.reasons.push_back("has crossing triangles");
@@ -74,6 +76,7 @@ nlohmann::json to_json(const OrganSurfaceVerdict& v) {
           {"voxel_volume_mm3", v.voxel_volume_mm3},
           {"volume_error_relative", v.volume_error},
           {"facet_size_mm", v.facet_size_mm},
+          {"facet_distance_mm", v.facet_distance_mm},
           {"edge_length_mm",
            {{"mean", v.edges_mm.mean}, {"stddev", v.edges_mm.stddev}, {"min", v.edges_mm.min},
             {"max", v.edges_mm.max}}},
@@ -86,6 +89,7 @@ nlohmann::json surface_tries_json(const SurfaceMeshResult& result) {
     nlohmann::json per_organ = nlohmann::json::object();
     for (const auto& surface : result.surfaces)
       per_organ[surface.organ] = {{"facet_size_mm", it.facet_size_mm.at(surface.organ_id)},
+                                  {"facet_distance_mm", it.facet_distance_mm.at(surface.organ_id)},
                                   {"mean_edge_mm", it.mean_edge_mm.at(surface.organ_id)}};
     tries.push_back({{"organs", per_organ},
                      {"sound_organs", it.sound_organs},

@@ -577,7 +577,8 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
 VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable& organs,
                                      const MeshCriteria& criteria, unsigned seed,
                                      const std::string& source,
-                                     const std::map<int, double>& organ_facet_size_mm) {
+                                     const std::map<int, double>& organ_facet_size_mm,
+                                     const std::map<int, double>& organ_facet_distance_mm) {
   MeshSettings settings;
   settings.criteria = criteria;
   settings.criteria.cell_size_mm = 0.0;
@@ -593,6 +594,11 @@ VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable&
     PROSTASIM_CHECK(organ > 0 && organ < 256 && size > 0, InternalError,
                     fmt::format("organ facet size {} for label {} out of range", size, organ));
     p.organ_facet_size_mm[organ] = size;
+  }
+  for (const auto& [organ, distance] : organ_facet_distance_mm) {
+    PROSTASIM_CHECK(organ > 0 && organ < 256 && distance > 0, InternalError,
+                    fmt::format("organ facet distance {} for label {} out of range", distance, organ));
+    p.organ_facet_distance_mm[organ] = distance;
   }
   p.optimise = false;
   p.seed = seed;

@@ -3,4 +3,4 @@
 # The MSD Task05 prostate mask (oblique, 0.6 x 0.6 x 4 mm; segment resamples it to 1 mm) through
 # segment, mesh and surface at the defaults (checks: tests/stages/support/mesh_real_case.sh).
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/mesh_real_case.sh"
-run_real_case msd "$REAL/msd_task05_prostate_mask_00.nii" "$TABLES/msd_task05_prostate.csv"
+run_real_case msd "$REAL/msd_task05_prostate_mask_00.nii" "$TABLES/msd_task05_prostate.csv" mesh

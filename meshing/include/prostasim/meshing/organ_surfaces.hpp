@@ -60,15 +60,20 @@ struct SurfaceSettings {
   double facet_angle_deg = 30.0;
   unsigned seed = 1;
   int max_iterations = 5;
+  // Organs of 10 cm^3 and more must enclose their voxel volume within this (relative): a try that
+  // loses more counts the organ unsound, and its facet distance is tightened, not relaxed.
+  double volume_tolerance = 0.05;
   // Called with one line after every meshing try (what was tried, what it gave, how long).
   std::function<void(const std::string&)> progress;
 };
 
 // One meshing try: the facet size each organ was given and the mean edge it got.
 struct SurfaceIteration {
-  std::map<int, double> facet_size_mm;  // organ id -> CGAL facet size
+  std::map<int, double> facet_size_mm;      // organ id -> CGAL facet size
+  std::map<int, double> facet_distance_mm;  // organ id -> CGAL facet distance
   std::map<int, double> mean_edge_mm;   // organ id -> mean edge of its surface
-  int sound_organs = 0;     // closed (after splitting where it touches itself), no crossing faces
+  int sound_organs = 0;     // closed (after splitting where it touches itself), no crossing faces,
+                            // volume within volume_tolerance
   int manifold_organs = 0;  // of those, manifold as given (nothing to split)
   double worst_edge_error = 0;          // max over organs of |mean / target - 1|
   double seconds = 0;
@@ -77,14 +82,17 @@ struct SurfaceIteration {
 struct SurfaceMeshResult {
   VolumeMeshResult complex;  // nodes + boundary facets (cells are not needed by users)
   std::vector<OrganSurface> surfaces;
-  std::map<int, double> organ_facet_size_mm;  // the sizes of the try that was kept
+  std::map<int, double> organ_facet_size_mm;      // the sizes of the try that was kept
+  std::map<int, double> organ_facet_distance_mm;  // and its facet distances
   std::vector<SurfaceIteration> iterations;
   int kept_iteration = -1;
   double seconds = 0;
 };
 
 // Meshes the boundary complex, giving every organ its own CGAL facet size (a patch between two
-// organs takes the geometric mean of theirs) and correcting each by target / its mean edge until
+// organs takes the geometric mean of theirs) and facet distance (a patch takes the tighter),
+// correcting each organ's size by f = target / its mean edge and its distance by f^2 (where the
+// distance bounds the edges, on curved or thin organs, an edge grows like its square root) until
 // every organ's mean edge is within edge_tolerance of target_mean_edge_mm (or max_iterations,
 // then a few slightly different sizes if a surface came out pinched). Keeps the try with the
 // most sound organs, then the most manifold ones, then the smallest worst edge error.

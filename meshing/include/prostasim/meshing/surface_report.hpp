@@ -18,6 +18,7 @@ struct OrganSurfaceVerdict {
   double volume_error = 0;  // relative: (enclosed - voxel) / voxel
   LengthStats edges_mm;
   double facet_size_mm = 0;
+  double facet_distance_mm = 0;
   std::vector<std::string> reasons;  // empty: written
   bool ok() const { return reasons.empty(); }
   std::string reason_text() const;  // the reasons, comma-separated

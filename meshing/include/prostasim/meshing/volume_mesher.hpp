@@ -91,10 +91,12 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
 // The multi-material boundary complex alone (facet criteria only, no cell criteria, no
 // optimisation): what the surface stage triangulates per organ. `organ_facet_size_mm` (organ id
 // -> size) gives organs their own facet size (a patch between two takes the geometric mean);
-// organs not in it use criteria.facet_size_mm.
+// organs not in it use criteria.facet_size_mm. `organ_facet_distance_mm` likewise replaces an
+// organ's facet distance (a patch takes the tighter of its two organs').
 VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable& organs,
                                      const MeshCriteria& criteria, unsigned seed,
                                      const std::string& source,
-                                     const std::map<int, double>& organ_facet_size_mm = {});
+                                     const std::map<int, double>& organ_facet_size_mm = {},
+                                     const std::map<int, double>& organ_facet_distance_mm = {});
 
 }  // namespace prostasim
