@@ -58,11 +58,11 @@ SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable
   SurfaceMeshResult best;
   // Why 1/1.1: CGAL's facet size bounds the surface Delaunay ball radius; on label maps the mean
   // edge comes out about 10% longer than it. The loop corrects the ratio per organ.
+  // No organ has its own facet distance at first: the mesher's thin-organ rule then gives thin
+  // organs a tighter one (their boundary vertices stay on their voxels); an organ gets its own
+  // only when its edges come out short.
   std::map<int, double> sizes, distances;
-  for (const auto& organ : organs.organs()) {
-    sizes[organ.id] = target / 1.1;
-    distances[organ.id] = settings.facet_distance_mm;
-  }
+  for (const auto& organ : organs.organs()) sizes[organ.id] = target / 1.1;
   std::map<int, double> best_sizes, best_distances;
   // Unprotected curves where three regions meet occasionally come out pinched (a non-manifold
   // vertex) at one facet size and not at a slightly different one: a few extra tries.
@@ -139,7 +139,10 @@ SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable
       size = std::clamp(size * f, 0.3 * target, 3.0 * target);
       // An organ that lost too much volume gets a tighter distance whatever its edges.
       const double g = volume_ok[id] ? f * f : 0.7;
-      distances[id] = std::clamp(distances[id] * g, 0.25 * settings.facet_distance_mm,
+      const auto own = distances.find(id);
+      if (own == distances.end() && (f <= 1.0 || !volume_ok[id])) continue;
+      const double base = own == distances.end() ? settings.facet_distance_mm : own->second;
+      distances[id] = std::clamp(base * g, 0.25 * settings.facet_distance_mm,
                                  std::max(settings.facet_distance_mm, size / 3.0));
     }
   }

@@ -89,7 +89,8 @@ nlohmann::json surface_tries_json(const SurfaceMeshResult& result) {
     nlohmann::json per_organ = nlohmann::json::object();
     for (const auto& surface : result.surfaces)
       per_organ[surface.organ] = {{"facet_size_mm", it.facet_size_mm.at(surface.organ_id)},
-                                  {"facet_distance_mm", it.facet_distance_mm.at(surface.organ_id)},
+                                  {"facet_distance_mm", it.facet_distance_mm.count(surface.organ_id)
+                                                            ? it.facet_distance_mm.at(surface.organ_id) : 0.0},
                                   {"mean_edge_mm", it.mean_edge_mm.at(surface.organ_id)}};
     tries.push_back({{"organs", per_organ},
                      {"sound_organs", it.sound_organs},

@@ -70,7 +70,7 @@ struct SurfaceSettings {
 // One meshing try: the facet size each organ was given and the mean edge it got.
 struct SurfaceIteration {
   std::map<int, double> facet_size_mm;      // organ id -> CGAL facet size
-  std::map<int, double> facet_distance_mm;  // organ id -> CGAL facet distance
+  std::map<int, double> facet_distance_mm;  // organ id -> own facet distance (absent: thin-organ rule)
   std::map<int, double> mean_edge_mm;   // organ id -> mean edge of its surface
   int sound_organs = 0;     // closed (after splitting where it touches itself), no crossing faces,
                             // volume within volume_tolerance
