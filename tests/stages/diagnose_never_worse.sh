@@ -2,7 +2,7 @@
 # The diagnosis never makes the model worse (coarse default phantom, ~14k tetrahedra):
 # 1. two hidden effects (boundary penalty 4.0 kPa/mm + prostate x1.6) end with exactly those
 #    two, each fit converged, each value away from its null by more than its uncertainty;
-# 2. data made with a law outside the library end with "not explained by the library" and a
+# 2. (PROSTASIM_DIAGNOSE_TRIALS=full) data made with a law outside the library end with "not explained by the library" and a
 #    corrected model that is no worse on any measured channel (markers, force) than the input.
 #    The law: a homogeneous strain-stiffening tissue whose secant modulus grows with the
 #    indentation, E(d) = E0 (1 + beta d / d_max) in every organ. Under displacement control a
@@ -60,6 +60,10 @@ sys.exit(0 if ok else 1)
 PY
 
 # 2. A law outside the library: the linear model's noise-free prediction, the force stiffened.
+# Every single and pair fit of this trial is refused, several of them with the corotational
+# candidate (a corotational run per structural value): ~5 min of CPU, so ctest leaves it to
+# PROSTASIM_DIAGNOSE_TRIALS=full; the analytic version is Diagnosis.ACorrectionThatExplainsTheForce...
+if [ "${PROSTASIM_DIAGNOSE_TRIALS:-}" != full ]; then echo "two hidden effects hold (outside-law trial: PROSTASIM_DIAGNOSE_TRIALS=full)"; exit 0; fi
 rm -rf outside && mkdir -p outside
 "$BIN/prostasim-twin" "${CASE[@]}" --effects "" --noise-free --seed 32 --out-dir outside/clean \
   > outside/twin.log 2>&1 || { cat outside/twin.log; fail "twin outside"; }
