@@ -104,10 +104,13 @@ npose = ins["needle"]["pose"]
 tips = list(csv.DictReader(open("case/results/insertion/tip.csv")))
 first = np.array([float(tips[0][k]) for k in ("x_mm", "y_mm", "z_mm")])
 last = np.array([float(tips[-1][k]) for k in ("x_mm", "y_mm", "z_mm")])
-toward = np.array(m["prostate_centre_mm"]) - first
-print("needle:", npose["source"], "tip", np.round(first, 1), "->", np.round(last, 1))
+path = np.array([[float(r[k]) for k in ("x_mm", "y_mm", "z_mm")] for r in tips])
+closest = np.linalg.norm(path - np.array(m["prostate_centre_mm"]), axis=1).min()
+print("needle:", npose["source"], "tip", np.round(first, 1), "->", np.round(last, 1),
+      "passes", round(float(closest), 2), "mm from the moved prostate centre")
 assert ins["guide"]["pose"]["source"] == "anatomy"
 assert np.linalg.norm(last - first) > 40, "the needle did not advance"
-assert (last - first) @ toward / np.linalg.norm(last - first) / np.linalg.norm(toward) > 0.97, "needle not toward the prostate"
+assert (last - first) @ anterior / np.linalg.norm(last - first) > 0.9, "needle not anterior in the moved frame"
+assert closest < 10.0, "the needle misses the moved prostate"
 print("guide_anatomy_moved: OK")
 PY

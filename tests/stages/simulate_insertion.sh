@@ -33,10 +33,11 @@ t = rows("results/insertion/tip.csv")
 assert list(t[0].keys())[:5] == ["time_s", "depth_mm", "x_mm", "y_mm", "z_mm"], t[0].keys()
 assert abs(float(t[-1]["depth_mm"]) - 60.0) < 1e-9, t[-1]
 s = json.load(open("results/insertion/summary.json"))
-# The needle's axis: from the guide's tip toward the prostate centroid (the anatomy's pose).
+# The needle's axis: the guide's travel from the anatomy's pose (across the rectal axis, toward
+# the prostate centroid: anterior on the default phantom).
 pose = s["needle"]["pose"]
 axis = pose["axis"]
-assert pose["source"].startswith("aimed") and axis[1] > 0.9, pose
+assert pose["source"] == "the guide's travel direction" and axis[1] > 0.99, pose
 dot = lambda u, v: sum(p * q for p, q in zip(u, v))
 tip = [[float(r[k]) for k in ("x_mm", "y_mm", "z_mm")] for r in t]
 along = [dot(p, axis) for p in tip]

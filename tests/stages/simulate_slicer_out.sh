@@ -41,7 +41,11 @@ assert pose["source"] == "anatomy" and ref["distance_from_used_axis_mm"] < 1.5 a
 assert s["guide"]["final_contact_force_mN"] > 0 and s["guide"]["final_active_contacts"] > 0
 ins = json.load(open("results/insertion/summary.json"))
 print("needle", ins["needle"]["pose"])
-assert ins["needle"]["pose"]["source"].startswith("aimed"), ins["needle"]["pose"]
+# The needle goes through the prostate: its tip passes within 10 mm of the centroid.
+centroid = np.array(ins["needle"]["pose"]["target_mm"])
+path = np.array([[float(r[k]) for k in ("x_mm", "y_mm", "z_mm")] for r in csv.DictReader(open("results/insertion/tip.csv"))])
+print("needle passes", round(float(np.linalg.norm(path - centroid, axis=1).min()), 2), "mm from the prostate centroid")
+assert np.linalg.norm(path - centroid, axis=1).min() < 10.0
 for run in ("indentation", "insertion"):
     files = json.load(open(f"results/{run}/summary.json"))["outputs_slicer"]
     assert "scene.mrml" in files, files

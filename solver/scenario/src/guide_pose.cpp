@@ -305,7 +305,7 @@ void resolve_scenario_pose(const ScenarioModel& model, ScenarioSettings& setting
   if (n.enabled) {
     const bool fixed_guide = make_guide_trajectory(settings).max_abs_displacement_mm() == 0.0;
     nlohmann::json needle = nlohmann::json::object();
-    if (!n.axis && !n.tip_start_mm && pose.target_mm && fixed_guide) {
+    if (n.aim_at_target && !n.axis && !n.tip_start_mm && pose.target_mm && fixed_guide) {
       // From the guide's tip section (where the needle leaves it) toward the target.
       const GuidePlacement placed = place_guide(model, g);
       const Eigen::Vector3d from = placed.geometry.tip_centre_mm() - n.along_guide_mm * placed.geometry.axis;
@@ -319,6 +319,7 @@ void resolve_scenario_pose(const ScenarioModel& model, ScenarioSettings& setting
                 {"target_mm", vec(*pose.target_mm)}};
     } else {
       needle = {{"source", n.axis ? "needle.axis of the scenario" : "the guide's travel direction"}};
+      if (pose.target_mm) needle["target_mm"] = vec(*pose.target_mm);
     }
     needle["axis"] = vec(n.axis.value_or(g.travel_direction).normalized());
     g.pose_report["needle"] = needle;

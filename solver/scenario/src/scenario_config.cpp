@@ -209,6 +209,7 @@ ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std:
       q.vector("axis", v);
       n.axis = v;
     }
+    q.get("aim_at_target", n.aim_at_target);
     if (q.has("tip_start_mm")) {
       Eigen::Vector3d v;
       q.vector("tip_start_mm", v);
@@ -307,6 +308,7 @@ nlohmann::json to_json(const ScenarioSettings& s) {
                      {"sliding_spacing_mm", n.sliding_spacing_mm},
                      {"tube_radius_mm", n.tube_radius_mm},
                      {"axis", n.axis ? vec(*n.axis) : nlohmann::json()},
+                     {"aim_at_target", n.aim_at_target},
                      {"tip_start_mm", n.tip_start_mm ? vec(*n.tip_start_mm) : nlohmann::json()},
                      {"bevel_side", vec(n.bevel_side)},
                      {"along_guide_mm", n.along_guide_mm},

@@ -220,6 +220,11 @@ TEST(GuidePose, NeedleAimsFromTheFixedGuideAtTheTarget) {
   s.needle.enabled = true;
   s.needle.length_mm = 30.0;
   s.needle.bevel_side = {1.0, 0.0, 0.0};
+  ScenarioSettings along = s;
+  resolve_scenario_pose(box_model(), along, false);
+  EXPECT_FALSE(along.needle.axis);  // by default along the guide's travel
+  EXPECT_EQ(along.guide.pose_report["needle"]["source"], "the guide's travel direction");
+  s.needle.aim_at_target = true;
   resolve_scenario_pose(box_model(), s, false);
   ASSERT_TRUE(s.needle.axis);
   const GuidePlacement placed = place_guide(box_model(), s.guide);

@@ -6,7 +6,7 @@
 // largest-variance direction of their positions, oriented superior, +z in RAS); the guide's axis
 // point is the point of that axis nearest the prostate centroid (kept far enough below the
 // lumen's closed end for the tip), and it travels from there toward the centroid. The needle
-// enters from the guide toward the centroid. A model without a lumen gets the guide on its
+// enters from the guide along that travel (needle.aim_at_target: straight at the centroid). A model without a lumen gets the guide on its
 // posterior outer boundary below the prostate (said so, with the settings that place it).
 // Every pose is printed by resolve_scenario_pose and recorded in the run's summary.json.
 #include <optional>
@@ -56,7 +56,8 @@ GuidePose resolve_guide_pose(const ScenarioModel& model, const GuideSettings& se
 
 // Resolves the scenario's guide pose on the model once, in place: axis point, direction, travel
 // direction and contact node set become the pose's (pose_resolved set, pose_report filled), and
-// a fixed guide's needle without needle.axis is aimed from the guide's tip toward the target.
+// with needle.aim_at_target a fixed guide's needle without needle.axis is aimed from the guide's
+// tip at the target.
 // Prints the pose. Idempotent; place_guide and run_simulation call it on their copy too, so a
 // caller that reads settings.guide.travel_direction itself should call it first.
 void resolve_scenario_pose(const ScenarioModel& model, ScenarioSettings& settings, bool print = true);

@@ -45,6 +45,9 @@ struct NeedleScenarioSettings {
   double sliding_spacing_mm = 6.0;
   double tube_radius_mm = 4.0;
   std::optional<Eigen::Vector3d> axis;
+  // With a fixed guide and no axis: aim from the guide's tip at the pose's target (the prostate
+  // centroid) instead of along the guide's travel (across the lumen axis, toward the centroid).
+  bool aim_at_target = false;
   std::optional<Eigen::Vector3d> tip_start_mm;
   Eigen::Vector3d bevel_side{1.0, 0.0, 0.0};
   double along_guide_mm = 0.0;
