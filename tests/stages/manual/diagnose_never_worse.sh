@@ -1,4 +1,6 @@
 #!/bin/bash
+# Not in ctest (it takes ~10 min and its first case fails on main, see docs/benchmarks/diagnosis.md).
+# Run by hand: PROSTASIM_BIN_DIR=build/bin PROSTASIM_WORK_DIR=/tmp/nw tests/stages/manual/diagnose_never_worse.sh
 # The diagnosis never makes the model worse (coarse default phantom, ~14k tetrahedra):
 # 1. two hidden effects (boundary penalty 4.0 kPa/mm + prostate x1.6) end with exactly those
 #    two, each fit converged, each value away from its null by more than its uncertainty;
