@@ -136,7 +136,18 @@ TEST(DriverKill, KilledDuringMeshAndSimulateThenRerunEqualsUninterruptedRun) {
            std::chrono::steady_clock::now() < deadline)
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     ASSERT_NE(read_file(out).find(running), std::string::npos) << read_file(out);
-    std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // into the stage's work
+    // Into the stage's work: its step 3 (the meshing, the time stepping) has begun ("[mesh] 3. ...",
+    // "[simulate_indentation] [simulate] 3. ..."). A fixed delay after the start let a fast mesher
+    // finish before the kill on an idle machine.
+    const auto step_three_begun = [&] {
+      const std::string text = read_file(out);
+      const auto started = text.find(running);
+      return started != std::string::npos && text.find("] 3. ", started) != std::string::npos;
+    };
+    while (!step_three_begun() && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    ASSERT_TRUE(step_three_begun()) << read_file(out);
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
     ::kill(pid, SIGKILL);
     int status = 0;
     ::waitpid(pid, &status, 0);
