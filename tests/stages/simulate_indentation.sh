@@ -7,19 +7,8 @@
 # series read by meshio, summary), the physics (markers 6 and 8 move most, compressive contact,
 # no penetration, dynamic = condensed within 0.01 mm) and bad input (exit code 3, named problem,
 # no outputs left).
-set -euo pipefail
-BIN="$PROSTASIM_BIN_DIR"
-SRC="$PROSTASIM_SOURCE_DIR"
-W="$PROSTASIM_WORK_DIR/simulate_indentation"
-rm -rf "$W" && mkdir -p "$W" && cd "$W"
-PY=/usr/bin/python3
-fail() { echo "FAIL: $*"; exit 1; }
-export PROSTASIM_QUIET=1
-
-# The shared phantom case (tests/stages/phantom_case.sh): read-only parts linked, the model copied.
-CASE="$PROSTASIM_WORK_DIR/phantom_case"
-[ -f "$CASE/ready" ] || fail "the phantom_case fixture is missing (run through ctest: stage.phantom_case)"
-ln -s "$CASE/phantom" phantom && ln -s "$CASE/segment" segment && ln -s "$CASE/mesh" mesh && cp -r "$CASE/model" model
+source "$PROSTASIM_SOURCE_DIR/tests/stages/support/phantom_case_work.sh"
+phantom_case_work simulate_indentation copy
 
 # 1. Condensed quasi-static, the full protocol, with a VTU every 250 steps.
 "$BIN/prostasim-simulate" --model model/model.json --scenario indentation --markers phantom/markers.csv \

@@ -5,19 +5,8 @@
 # 1 mm/s, 1 s steps). Checks tip.csv (columns, depth reaching 60 mm, the tip on the insertion
 # axis within the bevel plane, tip advancing ~1 mm per step), needle.csv, the VTU series and the
 # summary (constraint residual), and bad input (a needle starting inside the tissue: exit 3).
-set -euo pipefail
-BIN="$PROSTASIM_BIN_DIR"
-SRC="$PROSTASIM_SOURCE_DIR"
-W="$PROSTASIM_WORK_DIR/simulate_insertion"
-rm -rf "$W" && mkdir -p "$W" && cd "$W"
-PY=/usr/bin/python3
-fail() { echo "FAIL: $*"; exit 1; }
-export PROSTASIM_QUIET=1
-
-# The shared phantom case (tests/stages/phantom_case.sh): read-only parts linked, the model copied.
-CASE="$PROSTASIM_WORK_DIR/phantom_case"
-[ -f "$CASE/ready" ] || fail "the phantom_case fixture is missing (run through ctest: stage.phantom_case)"
-ln -s "$CASE/phantom" phantom && ln -s "$CASE/segment" segment && ln -s "$CASE/mesh" mesh && cp -r "$CASE/model" model
+source "$PROSTASIM_SOURCE_DIR/tests/stages/support/phantom_case_work.sh"
+phantom_case_work simulate_insertion copy
 
 "$BIN/prostasim-simulate" --model model/model.json --scenario insertion --out-dir results/insertion \
   > insertion.log 2>&1 || { cat insertion.log; fail "simulate insertion"; }

@@ -5,17 +5,8 @@
 # (.mrk.json validated by python3-jsonschema against the fields Slicer requires, LPS = RAS with x,
 # y negated; scene.mrml naming files that exist), a pose given on the command line, and refusals:
 # a guide buried in tissue, a measured file with time_ms, a Poisson ratio of 0.4999999999.
-set -euo pipefail
-BIN="$PROSTASIM_BIN_DIR"
-SRC="$PROSTASIM_SOURCE_DIR"
-W="$PROSTASIM_WORK_DIR/simulate_slicer_out"
-rm -rf "$W" && mkdir -p "$W" && cd "$W"
-PY=/usr/bin/python3
-fail() { echo "FAIL: $*"; exit 1; }
-export PROSTASIM_QUIET=1
-CASE="$PROSTASIM_WORK_DIR/phantom_case"
-[ -f "$CASE/ready" ] || fail "the phantom_case fixture is missing (run through ctest: stage.phantom_case)"
-ln -s "$CASE/phantom" phantom && ln -s "$CASE/segment" segment && ln -s "$CASE/mesh" mesh && ln -s "$CASE/model" model
+source "$PROSTASIM_SOURCE_DIR/tests/stages/support/phantom_case_work.sh"
+phantom_case_work simulate_slicer_out
 
 # 1. Both scenarios with the default (anatomy) pose, the scene over the case's label map.
 "$BIN/prostasim-simulate" --model model/model.json --scenario indentation --markers phantom/markers.csv \
