@@ -35,29 +35,29 @@ int main(int argc, char** argv) {
   app.add_option("--repeats", repeats, "repetitions (median)");
   CLI11_PARSE(app, argc, argv);
 
-  Stopwatch clock;
-  double cpu = process_cpu_seconds();
+  pipeline::Stopwatch clock;
+  double cpu = pipeline::process_cpu_seconds();
   const ScenarioModel model = read_scenario_model(model_path);
   fmt::print("read model        {:8.3f} s wall {:8.3f} s cpu ({} nodes, {} tets)\n", clock.seconds(),
-             process_cpu_seconds() - cpu, model.mesh.nodes.size(), model.mesh.tets.size());
+             pipeline::process_cpu_seconds() - cpu, model.mesh.nodes.size(), model.mesh.tets.size());
   clock.reset();
-  cpu = process_cpu_seconds();
+  cpu = pipeline::process_cpu_seconds();
   auto body = model.make_body();
-  fmt::print("build body        {:8.3f} s wall {:8.3f} s cpu\n", clock.seconds(), process_cpu_seconds() - cpu);
+  fmt::print("build body        {:8.3f} s wall {:8.3f} s cpu\n", clock.seconds(), pipeline::process_cpu_seconds() - cpu);
   const DofMap dofs = DofMap::from_constrained_nodes(body->node_count(), model.fixed_nodes);
   clock.reset();
-  cpu = process_cpu_seconds();
+  cpu = pipeline::process_cpu_seconds();
   SystemAssembler assembler(*body, dofs);
   SparseMatrix K = assembler.make_matrix();
   assembler.assemble_stiffness(Eigen::VectorXd::Zero(body->dof_count()), K);
-  fmt::print("assemble K        {:8.3f} s wall {:8.3f} s cpu ({} free DOFs)\n", clock.seconds(), process_cpu_seconds() - cpu,
+  fmt::print("assemble K        {:8.3f} s wall {:8.3f} s cpu ({} free DOFs)\n", clock.seconds(), pipeline::process_cpu_seconds() - cpu,
              dofs.free_count());
   auto factor = make_sparse_cholesky({CholeskyBackend::cholmod_supernodal, FillOrdering::metis, false});
   clock.reset();
-  cpu = process_cpu_seconds();
+  cpu = pipeline::process_cpu_seconds();
   if (!factor->factorise(K).ok()) return 1;
   fmt::print("factorise         {:8.3f} s wall {:8.3f} s cpu (analyse {:.3f} s, numeric {:.3f} s, nnz(L) {})\n",
-             clock.seconds(), process_cpu_seconds() - cpu, factor->info().analyse_seconds,
+             clock.seconds(), pipeline::process_cpu_seconds() - cpu, factor->info().analyse_seconds,
              factor->info().factorise_seconds, factor->info().factor_nonzeros);
 
   // Unit forces at free DOFs spread over the mesh.
@@ -71,14 +71,14 @@ int main(int argc, char** argv) {
     for (int r = 0; r < repeats; ++r) {
       Eigen::MatrixXd X;
       clock.reset();
-      cpu = process_cpu_seconds();
+      cpu = pipeline::process_cpu_seconds();
       factor->solve(B, X);
       wall.push_back(clock.seconds());
-      cpus.push_back(process_cpu_seconds() - cpu);
+      cpus.push_back(pipeline::process_cpu_seconds() - cpu);
     }
     fmt::print("solve {:4d} nodes ({:5d} columns) {:8.4f} s wall {:8.4f} s cpu: {:6.2f} ms per column\n", k, cols,
                median(wall), median(cpus), 1e3 * median(wall) / cols);
   }
-  fmt::print("peak memory {:.0f} MiB\n", peak_memory_mib());
+  fmt::print("peak memory {:.0f} MiB\n", pipeline::peak_memory_mib());
   return 0;
 }

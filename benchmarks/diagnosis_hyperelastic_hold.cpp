@@ -40,8 +40,8 @@ Outcome run(const scenario::ScenarioModel& model, scenario::ScenarioSettings s, 
   Outcome o;
   s.time_step_s = time_step_s;
   s.mode = all_tissue_linear(model) ? scenario::SimulationMode::quasi_static : scenario::SimulationMode::dynamic;
-  Stopwatch watch;
-  const double cpu = process_cpu_seconds();
+  pipeline::Stopwatch watch;
+  const double cpu = pipeline::process_cpu_seconds();
   try {
     o.result = scenario::run_simulation(model, s, c.markers);
     const scenario::SimulationResult& r = o.result;
@@ -59,7 +59,7 @@ Outcome run(const scenario::ScenarioModel& model, scenario::ScenarioSettings s, 
     o.message = e.what();
   }
   o.wall_s = watch.seconds();
-  o.cpu_s = process_cpu_seconds() - cpu;
+  o.cpu_s = pipeline::process_cpu_seconds() - cpu;
   return o;
 }
 
@@ -101,7 +101,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> variants;
   double neo_hookean_step = IndentationForwardOptions{}.neo_hookean_time_step_s;
   bool accuracy = false;
-  add_experiment_case_options(app, c);
+  stages::add_experiment_case_options(app, c);
   app.add_option("--neo-hookean-step", neo_hookean_step, "time step of the neo-Hookean runs in s");
   app.add_flag("--accuracy", accuracy, "also run the neo-Hookean model at the linear step and compare");
   app.add_option("--variant", variants, "name=effects (prostasim-twin --effects syntax), repeatable");

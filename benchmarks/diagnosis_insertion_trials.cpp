@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
   bool no_markers = false, no_force = false;
   // |delta kappa| below ~0.0015 /mm is below detection on the coarse phantom (tip SNR 0.35).
   double bevel_floor = 0.001;
-  add_experiment_case_options(app, c);
+  stages::add_experiment_case_options(app, c);
   app.add_option("--trials", trials, "hidden-effect trials");
   app.add_option("--nulls", nulls, "negative controls (noise only)");
   app.add_option("--seed", seed, "seed of the draws");
@@ -67,7 +67,7 @@ int main(int argc, char** argv) {
   for (std::string name; std::getline(list, name, ',');)
     for (const auto& r : ranges)
       if (r.effect == name) usable.push_back(r);
-  PROSTASIM_CHECK(!usable.empty() || trials == 0, UsageError, "--effects: none of the known trial effects");
+  PROSTASIM_CHECK(!usable.empty() || trials == 0, pipeline::UsageError, "--effects: none of the known trial effects");
   const std::vector<MarkerDefinition> markers = no_markers ? std::vector<MarkerDefinition>{} : ins->markers;
 
   std::mt19937 random(seed);
@@ -95,7 +95,7 @@ int main(int argc, char** argv) {
     const InsertionMeasurements measured =
         synthesize_insertion_measurements(truth, markers, ins->noise, noise_seed, true, !markers.empty(), !no_force);
     const InsertionSignal signal = insertion_signal(truth, ins->forward->predict({}), measured, ins->noise);
-    Stopwatch watch;
+    pipeline::Stopwatch watch;
     const double cpu_start = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
     auto fresh = load_insertion_case(c, markers);
     const Observations o = make_insertion_observations(measured, fresh->noise);
@@ -143,10 +143,10 @@ int main(int argc, char** argv) {
       "{:.1f} s CPU (mean); peak memory {:.0f} MiB\n",
       correct, hidden_trials, 100.0 * correct / std::max(1, hidden_trials), within_20, hidden_trials, false_positives,
       nulls, 100.0 * false_positives / std::max(1, nulls), rmse_ok, trials + nulls,
-      total_s / std::max(1, trials + nulls), total_cpu_s / std::max(1, trials + nulls), peak_memory_mib());
+      total_s / std::max(1, trials + nulls), total_cpu_s / std::max(1, trials + nulls), pipeline::peak_memory_mib());
   std::cout << "confusion (hidden -> named first):\n";
   for (const auto& [truth, row] : confusion)
     for (const auto& [named, count] : row) std::cout << fmt::format("  {:<34} -> {:<34} {}\n", truth, named, count);
-  if (!json_path.empty()) write_json_atomic(json_path, {{"trials", all}});
+  if (!json_path.empty()) pipeline::write_json_atomic(json_path, {{"trials", all}});
   return 0;
 }

@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
     s.mode = SimulationMode::dynamic;
     s.time_step_s = corotational_step;
     s.duration_s = std::round(s.duration_s / corotational_step) * corotational_step;
-    Stopwatch w;
+    pipeline::Stopwatch w;
     try {
       const auto r = run_simulation(corot, s, markers);
       std::cout << "corotational dynamic run " << w.seconds() << " s\n" << r.summary["timings"].dump(1) << "\n";
@@ -96,7 +96,7 @@ int main(int argc, char** argv) {
   }
   std::cout << std::flush << fmt::format("model {}: {} nodes, {} tets; {} candidates\n" , model_path, model.mesh.nodes.size(),
                            model.mesh.tets.size(), forward.candidates().size());
-  Stopwatch watch;
+  pipeline::Stopwatch watch;
   const IndentationPrediction baseline = forward.predict({});
   std::cout << std::flush << fmt::format("baseline run {:.3f} s; final force {:.1f} mN; largest marker displacement {:.3f} mm\n",
                            watch.seconds(), baseline.force_mN.back(), [&] {
@@ -112,7 +112,7 @@ int main(int argc, char** argv) {
     IndentationForwardOptions fine = options;
     fine.time_step_s = 0.01;
     IndentationForward reference(model, settings, markers, fine);
-    Stopwatch w;
+    pipeline::Stopwatch w;
     const auto r = reference.predict({});
     const Signature s = signature(baseline, r);
     std::cout << std::flush << fmt::format("forward step {} s against 0.01 s: marker RMS {:.2e} mm (max {:.2e}), force RMS {:.2e} mN "
@@ -134,7 +134,7 @@ int main(int argc, char** argv) {
       EffectValues values;
       values[spec.name] = spec.parameters.size() == 2 ? std::vector<double>{spec.parameters[0].null_value, v}
                                                       : std::vector<double>{v};
-      Stopwatch w;
+      pipeline::Stopwatch w;
       const auto pred = forward.predict(values);
       const Signature s = signature(pred, baseline);
       std::cout << std::flush << fmt::format("{:<36} {:>10.3g} {:>12.4f} {:>12.4f} {:>12.2f} {:>8.3f}\n" , spec.name, v,

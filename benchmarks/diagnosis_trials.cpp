@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
   unsigned seed = 1;
   std::string json_path;
   bool with_nonlinear = false;
-  add_experiment_case_options(app, c);
+  stages::add_experiment_case_options(app, c);
   app.add_option("--trials", trials, "hidden-effect trials");
   app.add_option("--nulls", nulls, "negative controls (noise only)");
   app.add_option("--seed", seed, "seed of the draws");
@@ -89,7 +89,7 @@ int main(int argc, char** argv) {
     const auto truth = twin->forward->predict(hidden);
     const auto measured = synthesize_indentation_measurements(truth, twin->markers, twin->noise, noise_seed);
     const IndentationSignal signal = indentation_signal(truth, twin->forward->predict({}), measured, twin->noise);
-    Stopwatch watch;
+    pipeline::Stopwatch watch;
     // A fresh forward per diagnosis, so no cached run of the truth helps it.
     auto fresh = load_indentation_case(c, measured.last_time_s());
     const Observations o = make_indentation_observations(measured, fresh->noise);
@@ -141,10 +141,10 @@ int main(int argc, char** argv) {
       "(mean); peak memory {:.0f} MiB\n",
       correct, hidden_trials, 100.0 * correct / std::max(1, hidden_trials), within_20, hidden_trials, false_positives,
       nulls, 100.0 * false_positives / std::max(1, nulls), rmse_ok, trials + nulls, total_s / (trials + nulls),
-      peak_memory_mib());
+      pipeline::peak_memory_mib());
   std::cout << "confusion (hidden -> named first):\n";
   for (const auto& [truth, row] : confusion)
     for (const auto& [named, count] : row) std::cout << fmt::format("  {:<34} -> {:<34} {}\n", truth, named, count);
-  if (!json_path.empty()) write_json_atomic(json_path, {{"trials", all}});
+  if (!json_path.empty()) pipeline::write_json_atomic(json_path, {{"trials", all}});
   return 0;
 }

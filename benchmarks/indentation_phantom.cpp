@@ -20,7 +20,7 @@ using namespace prostasim::scenario;
 
 int main(int argc, char** argv) {
   CLI::App app{"Indentation protocol benchmark"};
-  std::string model_path, markers_path, scenario_path = data_dir() + "/scenarios/indentation.json";
+  std::string model_path, markers_path, scenario_path = pipeline::data_dir() + "/scenarios/indentation.json";
   std::vector<std::string> modes = {"dynamic", "condensed"};
   int repeats = 1;
   app.add_option("--model", model_path, "model.json")->required();
@@ -30,12 +30,12 @@ int main(int argc, char** argv) {
   app.add_option("--repeats", repeats, "runs per mode (best reported)");
   CLI11_PARSE(app, argc, argv);
 
-  Stopwatch load_wall;
-  const double load_cpu0 = process_cpu_seconds();
+  pipeline::Stopwatch load_wall;
+  const double load_cpu0 = pipeline::process_cpu_seconds();
   const ScenarioModel model = read_scenario_model(model_path);
   std::vector<MarkerDefinition> markers;
   if (!markers_path.empty()) markers = read_marker_definitions(markers_path);
-  const double load_wall_s = load_wall.seconds(), load_cpu_s = process_cpu_seconds() - load_cpu0;
+  const double load_wall_s = load_wall.seconds(), load_cpu_s = pipeline::process_cpu_seconds() - load_cpu0;
   fmt::print("model: {} nodes, {} tets, {} fixed; load {:.3f} s wall, {:.3f} s CPU\n", model.mesh.nodes.size(),
              model.mesh.tets.size(), model.fixed_nodes.size(), load_wall_s, load_cpu_s);
 
@@ -47,19 +47,19 @@ int main(int argc, char** argv) {
     const int n = 200;
     Eigen::VectorXd b = Eigen::VectorXd::Ones(tissue.integrator().dofs().free_count()), x;
     auto& factor = const_cast<ImplicitEuler&>(tissue.integrator()).factor();
-    Stopwatch w;
-    double c0 = process_cpu_seconds();
+    pipeline::Stopwatch w;
+    double c0 = pipeline::process_cpu_seconds();
     for (int k = 0; k < n; ++k) factor.solve(b, x);
     fmt::print("back-solve ({} free DOFs, fill {}): {:.3f} ms wall, {:.3f} ms CPU\n", b.size(),
-               factor.info().factor_nonzeros, 1e3 * w.seconds() / n, 1e3 * (process_cpu_seconds() - c0) / n);
+               factor.info().factor_nonzeros, 1e3 * w.seconds() / n, 1e3 * (pipeline::process_cpu_seconds() - c0) / n);
     w.reset();
-    c0 = process_cpu_seconds();
+    c0 = pipeline::process_cpu_seconds();
     for (int k = 0; k < n; ++k) {
       tissue.predict();
       tissue.commit();
     }
     fmt::print("free-motion step (predict + commit): {:.3f} ms wall, {:.3f} ms CPU\n", 1e3 * w.seconds() / n,
-               1e3 * (process_cpu_seconds() - c0) / n);
+               1e3 * (pipeline::process_cpu_seconds() - c0) / n);
   }
 
   for (const auto& mode : modes) {
@@ -68,10 +68,10 @@ int main(int argc, char** argv) {
     settings.vtu_every = 0;
     double best_wall = 1e30;
     for (int r = 0; r < repeats; ++r) {
-      Stopwatch wall;
-      const double c0 = process_cpu_seconds();
+      pipeline::Stopwatch wall;
+      const double c0 = pipeline::process_cpu_seconds();
       const SimulationResult result = run_simulation(model, settings, markers);
-      const double wall_s = wall.seconds(), cpu_s = process_cpu_seconds() - c0;
+      const double wall_s = wall.seconds(), cpu_s = pipeline::process_cpu_seconds() - c0;
       const auto& t = result.summary["timings"];
       if (wall_s < best_wall) best_wall = wall_s;
       fmt::print(
@@ -83,7 +83,7 @@ int main(int argc, char** argv) {
           t["stepping_s"].get<double>(), t["steps_per_s"].get<double>(), t["per_step_solve_ms"].get<double>(),
           t["per_step_constraint_ms"].get<double>(), 1e3 * result.run.gauss_seidel_s / result.run.steps,
           t["response_back_solves_s"].get<double>(), t["response_columns"].get<int>(), result.run.max_gs_iterations,
-          result.run.unconverged_steps, peak_memory_mib());
+          result.run.unconverged_steps, pipeline::peak_memory_mib());
       std::string line = "  final |d| per marker:";
       for (const auto& m : result.summary["final_markers"])
         line += fmt::format(" {}:{:.4f}", m["marker"].get<int>(), m["magnitude_mm"].get<double>());

@@ -57,7 +57,7 @@ Row in_child(const std::string& name, const std::function<nlohmann::json()>& wor
   row.name = name;
   row.peak_mib = usage.ru_maxrss / 1024.0;
   if (WIFEXITED(status) && WEXITSTATUS(status) == 0) {
-    const nlohmann::json j = read_json_file(file);
+    const nlohmann::json j = pipeline::read_json_file(file);
     row.seconds = j.at("seconds");
     row.quality = j.at("quality");
   }
@@ -65,9 +65,9 @@ Row in_child(const std::string& name, const std::function<nlohmann::json()>& wor
   return row;
 }
 
-nlohmann::json quality_json(const TetMesh& mesh, const std::vector<LabelledFacet>& facets,
+nlohmann::json quality_json(const meshing::TetMesh& mesh, const std::vector<meshing::LabelledFacet>& facets,
                             const std::map<int, double>& voxels) {
-  return to_json(compute_mesh_quality(mesh, facets, voxels));
+  return to_json(meshing::compute_mesh_quality(mesh, facets, voxels));
 }
 
 }  // namespace
@@ -79,29 +79,29 @@ int main(int argc, char** argv) {
   app.add_option("--organs", organs_path, "organ table")->required();
   app.add_option("--json", out_json, "also write the figures here");
   CLI11_PARSE(app, argc, argv);
-  const LabelImage labels = read_label_image(labels_path);
-  const OrganTable organs = OrganTable::read_csv(organs_path);
-  const MeshSettings settings;
+  const segmentation::LabelImage labels = segmentation::read_label_image(labels_path);
+  const segmentation::OrganTable organs = segmentation::OrganTable::read_csv(organs_path);
+  const meshing::MeshSettings settings;
 
   std::vector<Row> rows;
   const bool peer_only = std::getenv("MESH_BENCH_PEER_ONLY") != nullptr;
   if (!peer_only) rows.push_back(in_child("CGAL Mesh_3, no optimisation", [&] {
-    Stopwatch w;
-    const auto r = mesh_label_image(labels, organs, settings, labels_path, false);
+    pipeline::Stopwatch w;
+    const auto r = meshing::mesh_label_image(labels, organs, settings, labels_path, false);
     const double s = w.seconds();
     return nlohmann::json{{"seconds", s}, {"quality", quality_json(r.mesh, r.facets, r.organ_voxel_volume_mm3)}};
   }));
   if (!peer_only) rows.push_back(in_child("CGAL Mesh_3, perturb + exude (default rounds)", [&] {
-    Stopwatch w;
-    const auto r = mesh_label_image(labels, organs, settings, labels_path, true);
+    pipeline::Stopwatch w;
+    const auto r = meshing::mesh_label_image(labels, organs, settings, labels_path, true);
     const double s = w.seconds();
     return nlohmann::json{{"seconds", s}, {"quality", quality_json(r.mesh, r.facets, r.organ_voxel_volume_mm3)}};
   }));
   if (!peer_only) rows.push_back(in_child("CGAL Mesh_3, lloyd + odt + perturb + exude", [&] {
-    MeshSettings s = settings;
+    meshing::MeshSettings s = settings;
     s.optimisation.lloyd = s.optimisation.odt = true;
-    Stopwatch w;
-    const auto r = mesh_label_image(labels, organs, s, labels_path, true);
+    pipeline::Stopwatch w;
+    const auto r = meshing::mesh_label_image(labels, organs, s, labels_path, true);
     const double sec = w.seconds();
     return nlohmann::json{{"seconds", sec}, {"quality", quality_json(r.mesh, r.facets, r.organ_voxel_volume_mm3)}};
   }));
@@ -109,12 +109,12 @@ int main(int argc, char** argv) {
   // largest interior size chosen (outside the timing) so the count is near ours.
   for (const bool optimise : {true}) {
     rows.push_back(in_child("gmsh 4.8 Delaunay 3-D on the same surfaces", [&] {
-      const auto ours = mesh_label_image(labels, organs, settings, labels_path, false);
+      const auto ours = meshing::mesh_label_image(labels, organs, settings, labels_path, false);
       const double target = double(ours.mesh.tet_count());
       double size = 8.0, best_size = size, best_error = 1e9;
-      PeerMeshResult best;
+      meshing::PeerMeshResult best;
       for (int trial = 0; trial < 5; ++trial) {
-        PeerMeshResult peer = mesh_surfaces_with_gmsh(ours.mesh, ours.facets, size, optimise);
+        meshing::PeerMeshResult peer = meshing::mesh_surfaces_with_gmsh(ours.mesh, ours.facets, size, optimise);
         const double error = double(peer.mesh.tet_count()) / target - 1;
         if (std::abs(error) < best_error) best_error = std::abs(error), best_size = size, best = peer;
         if (std::abs(error) < 0.03) break;
@@ -153,6 +153,6 @@ int main(int argc, char** argv) {
       std::cout << fmt::format(" {} {:+.2f}", o["organ"].get<std::string>(),
                                100 * o["volume_error_relative"].get<double>());
   std::cout << "\n";
-  if (!out_json.empty()) write_json_atomic(out_json, all);
+  if (!out_json.empty()) pipeline::write_json_atomic(out_json, all);
   return 0;
 }

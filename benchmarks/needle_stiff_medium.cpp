@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
   for (double dt : steps_s) {
     prostasim::testing::NeedleInStiffMedium sim(p, guide, axis, side, guide + length_mm * axis, kappa);
     const int steps = static_cast<int>(depth_mm / dt + 0.5);
-    prostasim::Stopwatch watch;
+    prostasim::pipeline::Stopwatch watch;
     long newton = 0;
     double worst_gap = 0.0;
     for (int k = 0; k < steps; ++k) {
@@ -53,6 +53,6 @@ int main(int argc, char** argv) {
     std::printf("%10.3f %8d %10.3f %12.1f %10.2f %14.2e %14.6f\n", dt, steps, wall, steps / wall,
                 static_cast<double>(newton) / steps, worst_gap, std::hypot(tip.x(), tip.y()));
   }
-  std::printf("peak memory %.1f MiB\n", prostasim::peak_memory_mib());
+  std::printf("peak memory %.1f MiB\n", prostasim::pipeline::peak_memory_mib());
   return 0;
 }

@@ -61,24 +61,24 @@ int main(int argc, char** argv) {
     SparseMatrix K = assembler.make_matrix();
     Eigen::VectorXd f;
     const int repeats = 5;
-    double t0 = process_cpu_seconds();
+    double t0 = pipeline::process_cpu_seconds();
     for (int r = 0; r < repeats; ++r) nh.internal_force(lin.displacement_mm, f);
-    const double force_s = (process_cpu_seconds() - t0) / repeats;
-    t0 = process_cpu_seconds();
+    const double force_s = (pipeline::process_cpu_seconds() - t0) / repeats;
+    t0 = pipeline::process_cpu_seconds();
     for (int r = 0; r < repeats; ++r) linear.internal_force(lin.displacement_mm, f);
-    const double linear_force_s = (process_cpu_seconds() - t0) / repeats;
-    t0 = process_cpu_seconds();
+    const double linear_force_s = (pipeline::process_cpu_seconds() - t0) / repeats;
+    t0 = pipeline::process_cpu_seconds();
     for (int r = 0; r < repeats; ++r) assembler.assemble_stiffness(lin.displacement_mm, K);
-    const double assembly_s = (process_cpu_seconds() - t0) / repeats;
+    const double assembly_s = (pipeline::process_cpu_seconds() - t0) / repeats;
     auto factor = make_sparse_cholesky({});
     factor->factorise(K);  // analysis + first numeric factorisation
-    t0 = process_cpu_seconds();
+    t0 = pipeline::process_cpu_seconds();
     for (int r = 0; r < repeats; ++r) factor->factorise(K);
-    const double factor_s = (process_cpu_seconds() - t0) / repeats;
+    const double factor_s = (pipeline::process_cpu_seconds() - t0) / repeats;
     Eigen::VectorXd x;
-    t0 = process_cpu_seconds();
+    t0 = pipeline::process_cpu_seconds();
     for (int r = 0; r < repeats; ++r) factor->solve(dofs.restrict_to_free(f), x);
-    const double solve_s = (process_cpu_seconds() - t0) / repeats;
+    const double solve_s = (pipeline::process_cpu_seconds() - t0) / repeats;
     std::cout << fmt::format("per Newton iteration (CPU s): neo-Hookean force {:.4f} (linear K u {:.4f}), tangent "
                              "assembly {:.4f}, refactorisation {:.4f}, back-solve {:.4f}\n",
                              force_s, linear_force_s, assembly_s, factor_s, solve_s);
@@ -86,16 +86,16 @@ int main(int argc, char** argv) {
 
   for (double push_mm : pushes) {
     const PatchPush push = make_patch_push(loaded, "rectal_lumen", "prostate", 11.5, push_mm);
-    double t0 = process_cpu_seconds();
-    Stopwatch wall;
+    double t0 = pipeline::process_cpu_seconds();
+    pipeline::Stopwatch wall;
     const StaticResult lin = solve_static(linear, push.boundary, {});
-    const double linear_cpu = process_cpu_seconds() - t0, linear_wall = wall.seconds();
+    const double linear_cpu = pipeline::process_cpu_seconds() - t0, linear_wall = wall.seconds();
     StaticOptions options;
     options.load_steps = load_steps;
-    t0 = process_cpu_seconds();
-    wall = Stopwatch();
+    t0 = pipeline::process_cpu_seconds();
+    wall = pipeline::Stopwatch();
     const StaticResult ours = solve_static(nh, push.boundary, {}, options);
-    const double nh_cpu = process_cpu_seconds() - t0, nh_wall = wall.seconds();
+    const double nh_cpu = pipeline::process_cpu_seconds() - t0, nh_wall = wall.seconds();
     if (!ours.summary.ok()) {
       std::cout << fmt::format("push {} mm: neo-Hookean solve failed: {}\n", push_mm, ours.summary.message);
       continue;

@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
   if (!model_path.empty()) {
     loaded = load_model(model_path);
   } else {
-    BoxMeshOptions o;
+    meshing::BoxMeshOptions o;
     o.nx = o.ny = o.nz = std::max(box, 4);
     o.size_mm = Eigen::Vector3d(100, 100, 100);
     o.organ_id = 2;
@@ -59,8 +59,8 @@ int main(int argc, char** argv) {
     prostate.id = 2, prostate.name = "prostate";
     prostate.material.young_modulus_kpa = 75;
     m.organs = {prostate};
-    TetMesh mesh = make_box_tet_mesh(o);
-    NodeSets sets;
+    meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
+    meshing::NodeSets sets;
     for (std::size_t n = 0; n < mesh.nodes.size(); ++n) {
       if (mesh.nodes[n].z() < 1e-9) m.fixed.nodes.push_back(static_cast<int>(n));
       if (mesh.nodes[n].z() > 100 - 1e-9) sets.sets["top"].push_back(static_cast<int>(n));
@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
                            dofs.free_count(), push.patch_nodes);
 
   // Assembly: pattern + first fill, then refills into the fixed pattern.
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   SystemAssembler assembler(body, dofs);
   SparseMatrix K = assembler.make_matrix();
   assembler.assemble_stiffness(Eigen::VectorXd::Zero(body.dof_count()), K);
@@ -102,18 +102,18 @@ int main(int argc, char** argv) {
     Eigen::VectorXd x;
     for (int r = 0; r < repeats; ++r) {
       clock.reset();
-      const double c0 = process_cpu_seconds();
+      const double c0 = pipeline::process_cpu_seconds();
       const SolveSummary s = factor->factorise(K);
       fact.push_back(clock.seconds());
-      fact_cpu.push_back(process_cpu_seconds() - c0);
+      fact_cpu.push_back(pipeline::process_cpu_seconds() - c0);
       if (!s.ok()) { std::cerr << s.message << "\n"; return 1; }
     }
     for (int r = 0; r < 20; ++r) {
       clock.reset();
-      const double c0 = process_cpu_seconds();
+      const double c0 = pipeline::process_cpu_seconds();
       factor->solve(b, x);
       solve.push_back(clock.seconds());
-      solve_cpu.push_back(process_cpu_seconds() - c0);
+      solve_cpu.push_back(pipeline::process_cpu_seconds() - c0);
     }
     std::cout << fmt::format("cholmod {:<6}: analyse {:.3f} s, factorise {:.3f} s wall / {:.3f} s cpu "
                              "(median of {}), back-solve {:.2f} ms wall / {:.2f} ms cpu (median of 20), fill {}\n",
@@ -150,13 +150,13 @@ int main(int argc, char** argv) {
     const double init_seconds = clock.seconds();
     if (!init.ok()) { std::cerr << init.message << "\n"; return 1; }
     clock.reset();
-    const double c0 = process_cpu_seconds();
+    const double c0 = pipeline::process_cpu_seconds();
     for (int s = 1; s <= steps; ++s) {
       const double depth = std::min(5.0, 0.5 * s * options.time_step_s);
       const SolveSummary r = euler.step(push.boundary.prescribed_vector(body.node_count(), depth / 5.0), {});
       if (!r.ok()) { std::cerr << r.message << "\n"; return 1; }
     }
-    const double seconds = clock.seconds(), cpu = process_cpu_seconds() - c0;
+    const double seconds = clock.seconds(), cpu = pipeline::process_cpu_seconds() - c0;
     std::cout << fmt::format("implicit Euler (linear, lumped, dt 0.01 s): initialise {:.3f} s, {} steps {:.2f} s "
                              "wall / {:.2f} s cpu ({:.2f} ms/step wall)\n", init_seconds, steps, seconds, cpu,
                              1e3 * seconds / steps);
@@ -178,6 +178,6 @@ int main(int argc, char** argv) {
                              (ours.displacement_mm - peer).norm() / peer.norm());
     std::filesystem::remove_all(dir);
   }
-  std::cout << fmt::format("peak memory {:.0f} MiB\n", peak_memory_mib());
+  std::cout << fmt::format("peak memory {:.0f} MiB\n", pipeline::peak_memory_mib());
   return 0;
 }

@@ -20,7 +20,7 @@ using namespace prostasim;
 using namespace prostasim::diagnosis;
 
 int main(int argc, char** argv) {
-  return run_stage("compare", [&] {
+  return pipeline::run_stage("compare", [&] {
     // 1. Options.
     CLI::App app{"Compare simulated with measured markers or needle-tip positions"};
     std::string kind = "markers", simulated_path, measured_path, out_dir;
@@ -31,15 +31,15 @@ int main(int argc, char** argv) {
     app.add_option("--out-dir", out_dir, "folder for comparison.json, comparison.txt, figures")
         ->required();
     app.add_flag("!--no-figures", figures, "skip the matplotlib figures");
-    parse_stage_options(app, argc, argv);
-    print_effective_options("compare", {{"kind", kind},
+    stages::parse_stage_options(app, argc, argv);
+    pipeline::print_effective_options("compare", {{"kind", kind},
                                         {"simulated", simulated_path},
                                         {"measured", measured_path},
                                         {"out_dir", out_dir},
                                         {"figures", figures}});
 
     // 2. Read both data sets and compare.
-    print_step("compare", 2, "Read and compare " + kind);
+    pipeline::print_step("compare", 2, "Read and compare " + kind);
     nlohmann::json report;
     std::string table;
     if (kind == "markers") {
@@ -59,13 +59,13 @@ int main(int argc, char** argv) {
     std::cout << table;
 
     // 3. Write the report, the table and the figures.
-    print_step("compare", 3, "Write comparison.json, comparison.txt and figures");
+    pipeline::print_step("compare", 3, "Write comparison.json, comparison.txt and figures");
     const fs::path out(out_dir);
     if (figures) {
       nlohmann::json figure_list = nlohmann::json::array();
       const fs::path staged = out / ".comparison_for_plot.json";
-      write_json_atomic(staged, report);
-      run_python_script("plots/plot_comparison.py", {staged.string(), out.string()});
+      pipeline::write_json_atomic(staged, report);
+      pipeline::run_python_script("plots/plot_comparison.py", {staged.string(), out.string()});
       fs::remove(staged);
       for (const char* name : kind == "markers"
                                   ? std::vector<const char*>{"marker_arrows.png", "marker_errors.png"}
@@ -73,8 +73,8 @@ int main(int argc, char** argv) {
         figure_list.push_back(name);
       report["figures"] = figure_list;
     }
-    write_text_atomic(out / "comparison.txt", table);
-    write_json_atomic(out / "comparison.json", report);
+    pipeline::write_text_atomic(out / "comparison.txt", table);
+    pipeline::write_json_atomic(out / "comparison.json", report);
     std::cout << "wrote " << (out / "comparison.json").string() << "\n";
   });
 }

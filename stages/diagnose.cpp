@@ -26,14 +26,14 @@ using namespace prostasim;
 using namespace prostasim::diagnosis;
 
 int main(int argc, char** argv) {
-  return run_stage("diagnose", [&] {
+  return pipeline::run_stage("diagnose", [&] {
     // 1. Options.
     CLI::App app{"Name the effect that explains a simulation-measurement gap, correct the model, prove it"};
     ExperimentCaseOptions c;
     std::string measured_markers, measured_force, out_dir;
     DiagnosisOptions options;
     bool figures = true;
-    add_experiment_case_options(app, c);
+    stages::add_experiment_case_options(app, c);
     std::string measured_tip, measured_insertion_markers, measured_insertion_force;
     app.add_option("--measured-markers", measured_markers,
                    "indentation: measured markers.csv (time_s, marker, [x_mm..], dx_mm..)");
@@ -54,24 +54,24 @@ int main(int argc, char** argv) {
     app.add_option("--threads", options.threads,
                    "indentation: forward runs at the same time (0: one per core); the result does not depend on it");
     app.add_flag("!--no-figures", figures, "skip the matplotlib figures");
-    parse_stage_options(app, argc, argv);
-    PROSTASIM_CHECK(options.significance > 0 && options.significance < 0.5, UsageError,
+    stages::parse_stage_options(app, argc, argv);
+    PROSTASIM_CHECK(options.significance > 0 && options.significance < 0.5, pipeline::UsageError,
                     "--significance must lie in (0, 0.5)");
-    PROSTASIM_CHECK(options.max_rounds >= 1 && options.fits_per_round >= 1, UsageError,
+    PROSTASIM_CHECK(options.max_rounds >= 1 && options.fits_per_round >= 1, pipeline::UsageError,
                     "--max-rounds and --fits-per-round must be at least 1");
-    PROSTASIM_CHECK(options.threads >= 0, UsageError, "--threads must be 0 (one per core) or positive");
+    PROSTASIM_CHECK(options.threads >= 0, pipeline::UsageError, "--threads must be 0 (one per core) or positive");
     const fs::path out(out_dir);
-    PROSTASIM_CHECK(fs::weakly_canonical(out / "model_corrected.json") != fs::weakly_canonical(c.model), UsageError,
+    PROSTASIM_CHECK(fs::weakly_canonical(out / "model_corrected.json") != fs::weakly_canonical(c.model), pipeline::UsageError,
                     "--out-dir would overwrite the input model");
     const bool insertion = !measured_tip.empty();
-    PROSTASIM_CHECK(insertion != !measured_markers.empty(), UsageError,
+    PROSTASIM_CHECK(insertion != !measured_markers.empty(), pipeline::UsageError,
                     "give the indentation data (--measured-markers [--measured-force]) or the insertion data "
                     "(--measured-tip [--measured-insertion-markers]): one experiment per run");
-    PROSTASIM_CHECK(insertion || (measured_insertion_markers.empty() && measured_insertion_force.empty()), UsageError,
+    PROSTASIM_CHECK(insertion || (measured_insertion_markers.empty() && measured_insertion_force.empty()), pipeline::UsageError,
                     "--measured-insertion-markers and --measured-insertion-force need --measured-tip");
-    PROSTASIM_CHECK(!insertion || measured_force.empty(), UsageError,
+    PROSTASIM_CHECK(!insertion || measured_force.empty(), pipeline::UsageError,
                     "--measured-force belongs to the indentation (no guide force is measured in the insertion)");
-    PROSTASIM_CHECK(options.prefix_fraction > 0.0 && options.prefix_fraction < 1.0, UsageError,
+    PROSTASIM_CHECK(options.prefix_fraction > 0.0 && options.prefix_fraction < 1.0, pipeline::UsageError,
                     "--prefix-fraction must lie in (0, 1)");
     if (insertion) {
       diagnose_insertion_experiment(

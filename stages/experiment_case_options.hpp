@@ -8,12 +8,12 @@
 #include "prostasim/diagnosis/truth_model.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
-namespace prostasim {
+namespace prostasim::stages {
 
 // Registers the options on a stage's command line; bundled names and the default noise are
 // looked up in the build's data folder.
 inline void add_experiment_case_options(CLI::App& app, diagnosis::ExperimentCaseOptions& o) {
-  o.bundled_data_dir = data_dir();
+  o.bundled_data_dir = pipeline::data_dir();
   app.add_option("--model", o.model, "model file (model.json from prostasim-materials)")->required();
   app.add_option("--scenario", o.scenario, "bundled scenario name (data/scenarios/NAME.json)");
   app.add_option("--scenario-file", o.scenario_file, "scenario file (JSON); overrides --scenario");
@@ -44,4 +44,4 @@ inline void add_truth_options(CLI::App& app, diagnosis::TruthOptions& o) {
   app.add_option("--truth-mesh-seed", o.seed, "fine-mesh: mesher seed (default: the model mesh's + 1)");
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::stages

@@ -14,7 +14,7 @@
 #include "prostasim/scenario/scenario_config.hpp"
 #include "prostasim/scenario/slicer_output.hpp"
 
-namespace prostasim {
+namespace prostasim::stages {
 
 struct GuidePoseOptions {
   std::string phantom;  // phantom.json: its rectal axis only compared with the pose used
@@ -31,8 +31,8 @@ struct GuidePoseOptions {
   std::optional<scenario::SceneLabels> scene() const {
     if (scene_labels.empty()) return std::nullopt;
     const std::filesystem::path organs =
-        scene_organs.empty() ? std::filesystem::path(data_dir()) / "organs.csv" : std::filesystem::path(scene_organs);
-    return scenario::SceneLabels{scene_labels, OrganTable::read_csv(organs)};
+        scene_organs.empty() ? std::filesystem::path(pipeline::data_dir()) / "organs.csv" : std::filesystem::path(scene_organs);
+    return scenario::SceneLabels{scene_labels, segmentation::OrganTable::read_csv(organs)};
   }
 };
 
@@ -52,4 +52,4 @@ inline void add_guide_pose_options(CLI::App& app, GuidePoseOptions& o) {
   app.add_option("--scene-organs", o.scene_organs, "organ table colouring it (segment/organs.csv)");
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::stages

@@ -28,11 +28,11 @@ using namespace prostasim;
 using namespace prostasim::fem;
 
 int main(int argc, char** argv) {
-  return run_stage("materials", [&] {
+  return pipeline::run_stage("materials", [&] {
     // 1. Options.
     CLI::App app{"Per-organ materials, fixed nodes and penalties: the model file"};
     std::string mesh_path, node_sets_path, organs_path, output_path;
-    std::string materials_path = (fs::path(data_dir()) / "materials.csv").string();
+    std::string materials_path = (fs::path(pipeline::data_dir()) / "materials.csv").string();
     std::string shear_wave_path, element = "linear", law, mass = "lumped", penalty_direction = "tangential";
     std::string penalty_node_set = "outer_boundary";
     double penalty_stiffness = 0.0, alpha = 0.0, beta = 0.0;
@@ -51,11 +51,11 @@ int main(int argc, char** argv) {
                    "boundary penalty springs, stiffness per area (0 = off, the default)");
     app.add_option("--penalty-direction", penalty_direction, "tangential (I - n n^T), normal or all");
     app.add_option("--penalty-node-set", penalty_node_set, "node set carrying the penalty springs");
-    parse_stage_options(app, argc, argv);
+    stages::parse_stage_options(app, argc, argv);
     if (node_sets_path.empty()) node_sets_path = (fs::path(mesh_path).parent_path() / "node_sets.json").string();
-    PROSTASIM_CHECK(penalty_stiffness >= 0.0, UsageError, "penalty stiffness must be >= 0");
-    PROSTASIM_CHECK(alpha >= 0.0 && beta >= 0.0, UsageError, "Rayleigh coefficients must be >= 0");
-    print_effective_options("materials", {{"mesh", mesh_path}, {"node_sets", node_sets_path},
+    PROSTASIM_CHECK(penalty_stiffness >= 0.0, pipeline::UsageError, "penalty stiffness must be >= 0");
+    PROSTASIM_CHECK(alpha >= 0.0 && beta >= 0.0, pipeline::UsageError, "Rayleigh coefficients must be >= 0");
+    pipeline::print_effective_options("materials", {{"mesh", mesh_path}, {"node_sets", node_sets_path},
                                           {"organs", organs_path}, {"materials", materials_path},
                                           {"shear_wave_speeds", shear_wave_path}, {"output", output_path},
                                           {"element", element}, {"law", law}, {"mass", mass},
@@ -75,25 +75,25 @@ int main(int argc, char** argv) {
     model.penalty.node_set = penalty_node_set;
 
     // 2. Read the mesh, node sets, organ table and material sources.
-    print_step("materials", 2, "Read the mesh, node sets, organ table and materials");
-    TetMesh mesh = read_mesh_msh(mesh_path);
-    NodeSets sets = read_node_sets(node_sets_path);
-    const OrganTable organs = OrganTable::read_csv(organs_path);
+    pipeline::print_step("materials", 2, "Read the mesh, node sets, organ table and materials");
+    meshing::TetMesh mesh = meshing::read_mesh_msh(mesh_path);
+    meshing::NodeSets sets = meshing::read_node_sets(node_sets_path);
+    const segmentation::OrganTable organs = segmentation::OrganTable::read_csv(organs_path);
     const auto table = read_material_table(materials_path);
     std::map<std::string, double> speeds;
     if (!shear_wave_path.empty()) speeds = read_shear_wave_speeds(shear_wave_path);
     for (const auto& [name, c] : speeds)
-      PROSTASIM_CHECK(organs.find_by_name(name) != nullptr, InputError,
+      PROSTASIM_CHECK(organs.find_by_name(name) != nullptr, pipeline::InputError,
                       shear_wave_path + ": organ '" + name + "' is not in " + organs_path);
 
     // 3. One entry per organ in the mesh: rigid (fixed) or soft with its material.
-    print_step("materials", 3, "Per-organ parameters");
+    pipeline::print_step("materials", 3, "Per-organ parameters");
     add_organ_models(model, mesh, sets, organs, table, speeds, {mesh_path, organs_path, materials_path, shear_wave_path});
     for (auto& organ : model.organs)
       if (every_organ_law && !organ.rigid) organ.material.law = every_organ_law;
 
     // 4. Resolve the boundary conditions once, so a bad model fails here, not in simulate.
-    print_step("materials", 4, "Fixed nodes and penalties");
+    pipeline::print_step("materials", 4, "Fixed nodes and penalties");
     fix_anterior_quarter_without_bones(model, mesh, sets);
     const fs::path out_folder = fs::absolute(fs::path(output_path)).parent_path();
     model.mesh = fs::relative(fs::absolute(mesh_path), out_folder);
@@ -108,7 +108,7 @@ int main(int argc, char** argv) {
                    "needs prescribed displacements to be well posed\n";
 
     // 5. Write the model.
-    print_step("materials", 5, "Write " + output_path);
+    pipeline::print_step("materials", 5, "Write " + output_path);
     write_model(output_path, model);
   });
 }

@@ -7,7 +7,7 @@
 
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::stages {
 
 inline void parse_stage_options(CLI::App& app, int argc, char** argv) {
   try {
@@ -15,8 +15,8 @@ inline void parse_stage_options(CLI::App& app, int argc, char** argv) {
   } catch (const CLI::CallForHelp& e) {
     std::exit(app.exit(e));
   } catch (const CLI::ParseError& e) {
-    throw UsageError(e.what());
+    throw pipeline::UsageError(e.what());
   }
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::stages

@@ -23,11 +23,11 @@ namespace fs = std::filesystem;
 using namespace prostasim;
 
 int main(int argc, char** argv) {
-  return run_stage("phantom", [&] {
+  return pipeline::run_stage("phantom", [&] {
     // 1. Options: defaults from data/phantom/default.json, then the command line.
     CLI::App app{"Generate the synthetic pelvis phantom: labels, MR-like image, markers"};
-    std::string out_dir, parameters_path = (fs::path(data_dir()) / "phantom/default.json").string();
-    std::string organs_path = (fs::path(data_dir()) / "organs.csv").string();
+    std::string out_dir, parameters_path = (fs::path(pipeline::data_dir()) / "phantom/default.json").string();
+    std::string organs_path = (fs::path(pipeline::data_dir()) / "organs.csv").string();
     std::optional<std::uint64_t> seed;
     std::optional<double> spacing, noise_sigma, scale, tilt, bias;
     std::vector<double> prostate_size;
@@ -44,11 +44,11 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(-25.0, 25.0));
     app.add_option("--prostate-size", prostate_size, "prostate widths x,y,z in mm")
         ->expected(3)->delimiter(',');
-    parse_stage_options(app, argc, argv);
-    PhantomParameters parameters =
+    stages::parse_stage_options(app, argc, argv);
+    segmentation::PhantomParameters parameters =
         fs::exists(parameters_path)
-            ? PhantomParameters::from_json(read_json_file(parameters_path), parameters_path)
-            : PhantomParameters{};
+            ? segmentation::PhantomParameters::from_json(pipeline::read_json_file(parameters_path), parameters_path)
+            : segmentation::PhantomParameters{};
     if (seed) parameters.seed = *seed;
     if (spacing) parameters.spacing_mm = *spacing;
     if (noise_sigma) parameters.noise_sigma = *noise_sigma;
@@ -61,35 +61,35 @@ int main(int argc, char** argv) {
     options["out_dir"] = out_dir;
     options["parameters_file"] = fs::exists(parameters_path) ? parameters_path : "(built-in defaults)";
     options["organs"] = organs_path;
-    print_effective_options("phantom", options);
+    pipeline::print_effective_options("phantom", options);
 
     // 2. Build the anatomy, the image and the markers in memory (nothing is written on failure).
-    print_step("phantom", 2, "Generate labels, MR-like image and markers");
-    Stopwatch clock;
-    const OrganTable organs = OrganTable::read_csv(organs_path);
-    OrganIds ids;
-    for (const Organ& organ : organs.organs()) ids[organ.name] = organ.id;
-    const Phantom phantom = generate_phantom(parameters, ids);
+    pipeline::print_step("phantom", 2, "Generate labels, MR-like image and markers");
+    pipeline::Stopwatch clock;
+    const segmentation::OrganTable organs = segmentation::OrganTable::read_csv(organs_path);
+    segmentation::OrganIds ids;
+    for (const segmentation::Organ& organ : organs.organs()) ids[organ.name] = organ.id;
+    const segmentation::Phantom phantom = segmentation::generate_phantom(parameters, ids);
     const auto& dims = phantom.labels.geometry.dims;
     std::cout << fmt::format("  grid {} x {} x {} voxels of {} mm, {} thin-gap voxels closed, {:.2f} s\n",
                              dims[0], dims[1], dims[2], parameters.spacing_mm,
                              phantom.thin_gap_voxels_closed, clock.seconds());
 
     // 3. Write the outputs, each atomically.
-    print_step("phantom", 3, "Write labels.nii.gz, mr.nii.gz, organs.csv, markers.csv, phantom.json");
+    pipeline::print_step("phantom", 3, "Write labels.nii.gz, mr.nii.gz, organs.csv, markers.csv, phantom.json");
     const fs::path out(out_dir);
-    write_label_image(out / "labels.nii.gz", phantom.labels);
-    write_intensity_image(out / "mr.nii.gz", phantom.mr);
+    segmentation::write_label_image(out / "labels.nii.gz", phantom.labels);
+    segmentation::write_intensity_image(out / "mr.nii.gz", phantom.mr);
     organs.write_csv(out / "organs.csv");
-    CsvTable markers({"marker", "x_mm", "y_mm", "z_mm"});
-    for (const PhantomMarker& m : phantom.markers)
-      markers.add_row({std::to_string(m.id), format_number(m.position_mm.x()),
-                       format_number(m.position_mm.y()), format_number(m.position_mm.z())});
+    pipeline::CsvTable markers({"marker", "x_mm", "y_mm", "z_mm"});
+    for (const segmentation::PhantomMarker& m : phantom.markers)
+      markers.add_row({std::to_string(m.id), pipeline::format_number(m.position_mm.x()),
+                       pipeline::format_number(m.position_mm.y()), pipeline::format_number(m.position_mm.z())});
     markers.write(out / "markers.csv");
     nlohmann::json description = phantom.description();
     description["organs_csv"] = "organs.csv";
-    write_json_atomic(out / "phantom.json", description);
+    pipeline::write_json_atomic(out / "phantom.json", description);
     std::cout << fmt::format("  wrote {} in {:.2f} s, peak memory {:.0f} MiB\n", out.string(),
-                             clock.seconds(), peak_memory_mib());
+                             clock.seconds(), pipeline::peak_memory_mib());
   });
 }

@@ -29,8 +29,8 @@ using namespace prostasim;
 using namespace prostasim::planning;
 
 int main(int argc, char** argv) {
-  return run_stage("plan", [&] {
-    Stopwatch wall;
+  return pipeline::run_stage("plan", [&] {
+    pipeline::Stopwatch wall;
     // 1. Options.
     CLI::App app{"Plan needle insertions that reach targets despite tissue deformation and needle bending"};
     std::string model_path, scenario = "insertion", scenario_file, targets_path, execute_path, out_dir;
@@ -46,14 +46,14 @@ int main(int argc, char** argv) {
     app.add_option("--field-every", output.field_every_steps, "tissue field VTU every N steps (0 = none)")
         ->check(CLI::NonNegativeNumber);
     app.add_flag("!--no-figures", output.figures, "skip the matplotlib figure");
-    parse_stage_options(app, argc, argv);
-    if (targets_path.empty() && execute_path.empty()) throw UsageError("give --targets FILE (or --execute plan.json)");
+    stages::parse_stage_options(app, argc, argv);
+    if (targets_path.empty() && execute_path.empty()) throw pipeline::UsageError("give --targets FILE (or --execute plan.json)");
     const fs::path scenario_path =
-        scenario_file.empty() ? fs::path(data_dir()) / "scenarios" / (scenario + ".json") : fs::path(scenario_file);
+        scenario_file.empty() ? fs::path(pipeline::data_dir()) / "scenarios" / (scenario + ".json") : fs::path(scenario_file);
     if (scenario_file.empty() && !fs::exists(scenario_path))
-      throw UsageError(fmt::format("unknown scenario \"{}\" (no {})", scenario, scenario_path.string()));
+      throw pipeline::UsageError(fmt::format("unknown scenario \"{}\" (no {})", scenario, scenario_path.string()));
     const PlanningScenario planning = read_planning_scenario(scenario_path);
-    print_effective_options("plan", {{"model", model_path},
+    pipeline::print_effective_options("plan", {{"model", model_path},
                                      {"scenario_file", scenario_path.string()},
                                      {"targets", targets_path},
                                      {"execute", execute_path},
@@ -63,7 +63,7 @@ int main(int argc, char** argv) {
                                      {"planning", to_json(planning.planning)}});
 
     // 2. Model, targets (all checked before anything is planned or written), forward model.
-    print_step("plan", 2, "Read the model and the targets; set up the insertion model");
+    pipeline::print_step("plan", 2, "Read the model and the targets; set up the insertion model");
     const scenario::ScenarioModel model = scenario::read_scenario_model(model_path);
     if (!execute_path.empty()) {
       const std::vector<PlannedInsertion> plans = read_plan_file(execute_path);
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
       nlohmann::json report = to_json(execute_plans(forward, plans));
       report["inputs"] = {{"model", model_path}, {"scenario_file", scenario_path.string()}, {"plan", execute_path}};
       fs::create_directories(out_dir);
-      write_json_atomic(fs::path(out_dir) / "execution.json", report);
+      pipeline::write_json_atomic(fs::path(out_dir) / "execution.json", report);
       std::cout << fmt::format("executed {} plans: rms error {:.4f} mm, max {:.4f} mm; wrote {}\n", plans.size(),
                                report["rms_error_mm"].get<double>(), report["max_error_mm"].get<double>(),
                                (fs::path(out_dir) / "execution.json").string());
@@ -86,7 +86,7 @@ int main(int argc, char** argv) {
       std::cout << fmt::format("avoid: the model has no {} (nothing to keep clear)\n", organ);
 
     // 3. Plan every target.
-    print_step("plan", 3, "Plan the insertions");
+    pipeline::print_step("plan", 3, "Plan the insertions");
     std::vector<PlanResult> results;
     for (const auto& t : targets) {
       results.push_back(plan_insertion(forward, t));
@@ -97,7 +97,7 @@ int main(int argc, char** argv) {
     }
 
     // 4. Write plan.json, plan.mrk.json, paths, fields and the figure.
-    print_step("plan", 4, "Write plan.json, plan.mrk.json, paths, fields, plan.png");
+    pipeline::print_step("plan", 4, "Write plan.json, plan.mrk.json, paths, fields, plan.png");
     const double planning_s = wall.seconds();
     int reached = 0;
     for (const auto& r : results) reached += r.reached ? 1 : 0;
@@ -114,6 +114,6 @@ int main(int argc, char** argv) {
     write_plan_outputs(out_dir, forward, results, summary, output);
     std::cout << fmt::format("reached {} of {} targets; wrote {} in {:.1f} s, peak {:.0f} MiB\n", reached,
                              results.size(), (fs::path(out_dir) / "plan.json").string(), wall.seconds(),
-                             peak_memory_mib());
+                             pipeline::peak_memory_mib());
   });
 }

@@ -26,8 +26,8 @@ using namespace prostasim::scenario;
 using namespace prostasim::diagnosis;
 
 int main(int argc, char** argv) {
-  return run_stage("simulate", [&] {
-    Stopwatch wall;
+  return pipeline::run_stage("simulate", [&] {
+    pipeline::Stopwatch wall;
     // 1. Options.
     CLI::App app{"Simulate a scenario (indentation) on a model from prostasim-materials"};
     std::string model_path, scenario = "indentation", scenario_file, markers_path, out_dir;
@@ -39,8 +39,8 @@ int main(int argc, char** argv) {
     app.add_option("--scenario", scenario, "bundled scenario name (data/scenarios/NAME.json)");
     app.add_option("--scenario-file", scenario_file, "scenario file (JSON); overrides --scenario");
     app.add_option("--markers", markers_path, "markers CSV (marker,x_mm,y_mm,z_mm), e.g. the phantom's");
-    GuidePoseOptions pose_options;
-    add_guide_pose_options(app, pose_options);
+    stages::GuidePoseOptions pose_options;
+    stages::add_guide_pose_options(app, pose_options);
     app.add_option("--mode", mode, "dynamic, quasi-static or condensed")
         ->check(CLI::IsMember({"dynamic", "quasi-static", "condensed"}));
     app.add_option("--time-step", time_step, "time step in s (default: the scenario's)")
@@ -55,13 +55,13 @@ int main(int argc, char** argv) {
         ->check(CLI::NonNegativeNumber);
     app.add_option("--seed", seed, "random seed (the scenario has no random choices; recorded only)");
     app.add_option("--out-dir", out_dir, "output folder (default results/<scenario>)");
-    parse_stage_options(app, argc, argv);
+    stages::parse_stage_options(app, argc, argv);
 
     fs::path scenario_path = scenario_file.empty()
-                                 ? fs::path(data_dir()) / "scenarios" / (scenario + ".json")
+                                 ? fs::path(pipeline::data_dir()) / "scenarios" / (scenario + ".json")
                                  : fs::path(scenario_file);
     if (scenario_file.empty() && !fs::exists(scenario_path))
-      throw UsageError(fmt::format("unknown scenario \"{}\" (no {})", scenario, scenario_path.string()));
+      throw pipeline::UsageError(fmt::format("unknown scenario \"{}\" (no {})", scenario, scenario_path.string()));
     ScenarioSettings settings = read_scenario_settings(scenario_path);
     pose_options.apply(settings);
     if (!mode.empty()) settings.mode = simulation_mode_from_string(mode);
@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
     if (friction >= 0.0) settings.guide.contact.friction_coefficient = friction;
     if (vtu_every >= 0) settings.vtu_every = vtu_every;
     if (out_dir.empty()) out_dir = (fs::path("results") / settings.name).string();
-    print_effective_options("simulate", {{"model", model_path},
+    pipeline::print_effective_options("simulate", {{"model", model_path},
                                          {"scenario_file", scenario_path.string()},
                                          {"markers", markers_path},
                                          {"phantom", pose_options.phantom},
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
                                          {"settings", to_json(settings)}});
 
     // 2. Model and markers.
-    print_step("simulate", 2, "Read the model and the markers");
+    pipeline::print_step("simulate", 2, "Read the model and the markers");
     const ScenarioModel model = read_scenario_model(model_path);
     std::cout << fmt::format("model: {} nodes, {} tetrahedra, {} fixed nodes, {} penalty springs\n",
                              model.mesh.nodes.size(), model.mesh.tets.size(), model.fixed_nodes.size(),
@@ -92,13 +92,13 @@ int main(int argc, char** argv) {
     const double load_s = wall.seconds();
 
     // 3. Simulate.
-    print_step("simulate", 3, fmt::format("Run {} ({} mode)", settings.name, to_string(settings.mode)));
+    pipeline::print_step("simulate", 3, fmt::format("Run {} ({} mode)", settings.name, to_string(settings.mode)));
     SimulationOptions options;
     options.out_dir = out_dir;
     options.provenance = {{"model", model_path}, {"scenario_file", scenario_path.string()},
                           {"markers", markers_path}, {"phantom", pose_options.phantom}, {"seed", seed}};
     const int expected = settings.step_count(make_guide_trajectory(settings).end_time_s());
-    Progress progress("simulate", "steps", expected);
+    pipeline::Progress progress("simulate", "steps", expected);
     options.on_step = [&](const StepRecord& r) { progress.update(r.step); };
     SimulationResult result = run_simulation(model, settings, markers, options);
     progress.finish();
@@ -107,12 +107,12 @@ int main(int argc, char** argv) {
     apply_model_prediction_effects(model_path, fs::path(out_dir) / "force.csv", result.summary);
 
     // 5. Report (summary.json is written by the run; add the Slicer files and the wall time).
-    print_step("simulate", 5, "Slicer files and summary");
+    pipeline::print_step("simulate", 5, "Slicer files and summary");
     result.summary["outputs_slicer"] = write_run_slicer_files(out_dir, result, settings, pose_options.scene());
     result.summary["timings"]["load_s"] = load_s;
     result.summary["timings"]["wall_s"] = wall.seconds();
-    result.summary["timings"]["peak_memory_mib"] = peak_memory_mib();
-    write_json_atomic(fs::path(out_dir) / "summary.json", result.summary);
+    result.summary["timings"]["peak_memory_mib"] = pipeline::peak_memory_mib();
+    pipeline::write_json_atomic(fs::path(out_dir) / "summary.json", result.summary);
     print_run_summary(result.summary, result.run.steps);
     std::cout << "wrote " << (fs::path(out_dir) / "summary.json").string() << "\n";
   });

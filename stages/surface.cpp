@@ -26,11 +26,11 @@ namespace fs = std::filesystem;
 using namespace prostasim;
 
 int main(int argc, char** argv) {
-  return run_stage("surface", [&] {
+  return pipeline::run_stage("surface", [&] {
     // 1. Options.
     CLI::App app{"Per-organ closed surfaces of a cleaned label map"};
     std::string labels_path, organs_path, out_dir;
-    SurfaceSettings settings;
+    meshing::SurfaceSettings settings;
     double volume_tolerance = 0.05;
     app.add_option("--labels", labels_path, "cleaned label map (canonical organ ids)")->required();
     app.add_option("--organs", organs_path, "organ table (id,organ,kind)")->required();
@@ -42,8 +42,8 @@ int main(int argc, char** argv) {
     app.add_option("--volume-tolerance", volume_tolerance,
                    "allowed relative difference of enclosed and voxel volume (organs > 10 cm^3)");
     app.add_option("--seed", settings.seed, "random seed");
-    parse_stage_options(app, argc, argv);
-    print_effective_options("surface", {{"labels", labels_path},
+    stages::parse_stage_options(app, argc, argv);
+    pipeline::print_effective_options("surface", {{"labels", labels_path},
                                         {"organs", organs_path},
                                         {"out_dir", out_dir},
                                         {"edge_mm", settings.target_mean_edge_mm},
@@ -54,26 +54,26 @@ int main(int argc, char** argv) {
                                         {"seed", settings.seed}});
 
     // 2. Read inputs.
-    print_step("surface", 2, "Read the label map and the organ table");
-    const LabelImage labels = read_label_image(labels_path);
-    const OrganTable organs = OrganTable::read_csv(organs_path);
+    pipeline::print_step("surface", 2, "Read the label map and the organ table");
+    const segmentation::LabelImage labels = segmentation::read_label_image(labels_path);
+    const segmentation::OrganTable organs = segmentation::OrganTable::read_csv(organs_path);
 
     // 3. Mesh the multi-material boundary complex to the target edge length, each organ sized
     //    on its own; a line per try.
-    print_step("surface", 3, fmt::format("Triangulate organ boundaries (mean edge {} mm per organ)",
+    pipeline::print_step("surface", 3, fmt::format("Triangulate organ boundaries (mean edge {} mm per organ)",
                                          settings.target_mean_edge_mm));
     settings.progress = [](const std::string& line) { std::cout << line << std::endl; };
     settings.volume_tolerance = volume_tolerance;
-    const SurfaceMeshResult result = mesh_organ_surfaces(labels, organs, settings, labels_path);
+    const meshing::SurfaceMeshResult result = meshing::mesh_organ_surfaces(labels, organs, settings, labels_path);
 
     // 4. Check every surface (CGAL Polygon_mesh_processing); an organ that fails is reported with
     //    its reasons and not written, the others are.
-    print_step("surface", 4, "Check closed, crossing triangles, orientation, volume per organ");
-    const MeshQuality quality = compute_mesh_quality(result.complex.mesh, result.complex.facets,
+    pipeline::print_step("surface", 4, "Check closed, crossing triangles, orientation, volume per organ");
+    const meshing::MeshQuality quality = meshing::compute_mesh_quality(result.complex.mesh, result.complex.facets,
                                                      result.complex.organ_voxel_volume_mm3);
-    const auto verdicts = judge_organ_surfaces(result, quality, volume_tolerance);
-    std::cout << organ_surface_table(verdicts);
-    std::vector<OrganSurface> written;
+    const auto verdicts = meshing::judge_organ_surfaces(result, quality, volume_tolerance);
+    std::cout << meshing::organ_surface_table(verdicts);
+    std::vector<meshing::OrganSurface> written;
     std::vector<std::string> failures;
     nlohmann::json organ_reports = nlohmann::json::array();
     for (const auto& v : verdicts) {
@@ -83,15 +83,15 @@ int main(int argc, char** argv) {
     }
 
     // 5. Write the files of every organ that passed, and the report of all.
-    print_step("surface", 5, fmt::format("Write STL, PLY, surfaces.vtp and surfaces.json ({} of {} organs)",
+    pipeline::print_step("surface", 5, fmt::format("Write STL, PLY, surfaces.vtp and surfaces.json ({} of {} organs)",
                                          written.size(), verdicts.size()));
     const fs::path out(out_dir);
     for (const auto& surface : written) {
-      write_surface_stl(out / (surface.organ + ".stl"), surface);
-      write_surface_ply(out / (surface.organ + ".ply"), surface);
+      meshing::write_surface_stl(out / (surface.organ + ".stl"), surface);
+      meshing::write_surface_ply(out / (surface.organ + ".ply"), surface);
     }
-    if (!written.empty()) write_surfaces_vtp(out / "surfaces.vtp", written);
-    write_json_atomic(out / "surfaces.json",
+    if (!written.empty()) meshing::write_surfaces_vtp(out / "surfaces.vtp", written);
+    pipeline::write_json_atomic(out / "surfaces.json",
                       {{"input", labels_path},
                        {"coordinates", "world millimetres, RAS; STL header and PLY comment say SPACE=RAS, "
                                        "surfaces.vtp has field data SPACE=RAS (3D Slicer reads these tags)"},
@@ -103,7 +103,7 @@ int main(int argc, char** argv) {
                        {"mean_edge_mm", quality.surface_edges_mm.mean},
                        {"edge_stddev_mm", quality.surface_edges_mm.stddev},
                        {"conforming", "interfaces are shared triangles of one multi-material complex"},
-                       {"tries", surface_tries_json(result)},
+                       {"tries", meshing::surface_tries_json(result)},
                        {"kept_try", result.kept_iteration + 1},
                        {"organs_written", written.size()},
                        {"organs_failed", failures.size()},
@@ -112,7 +112,7 @@ int main(int argc, char** argv) {
     std::cout << fmt::format("mean edge {:.2f} mm (sd {:.2f}) over {} boundary triangles, {:.2f} s\n",
                              quality.surface_edges_mm.mean, quality.surface_edges_mm.stddev,
                              result.complex.facets.size(), result.seconds);
-    PROSTASIM_CHECK(failures.empty(), InputError,
+    PROSTASIM_CHECK(failures.empty(), pipeline::InputError,
                     fmt::format("{}: {} of {} organ surfaces failed their checks and were not written "
                                 "(the others were; see surfaces.json): {}",
                                 labels_path, failures.size(), verdicts.size(), fmt::join(failures, "; ")));

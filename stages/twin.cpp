@@ -31,7 +31,7 @@ using namespace prostasim;
 using namespace prostasim::diagnosis;
 
 int main(int argc, char** argv) {
-  return run_stage("twin", [&] {
+  return pipeline::run_stage("twin", [&] {
     // 1. Options.
     CLI::App app{"Synthetic indentation measurements with hidden effects and instrument noise"};
     ExperimentCaseOptions c;
@@ -39,9 +39,9 @@ int main(int argc, char** argv) {
     unsigned seed = 1;
     bool noise_free = false, insertion = false, skip_indentation = false, insertion_markers = true,
          insertion_force = true;
-    add_experiment_case_options(app, c);
+    stages::add_experiment_case_options(app, c);
     TruthOptions truth_options;
-    add_truth_options(app, truth_options);
+    stages::add_truth_options(app, truth_options);
     app.add_flag("--insertion", insertion, "also simulate the needle insertion: tip.csv, insertion_markers.csv");
     app.add_flag("--skip-indentation", skip_indentation, "the insertion only (implies --insertion)");
     app.add_flag("!--no-insertion-markers", insertion_markers, "no markers during the insertion (tip only)");
@@ -51,14 +51,14 @@ int main(int argc, char** argv) {
     app.add_option("--seed", seed, "noise seed");
     app.add_flag("--noise-free", noise_free, "write the prediction without noise (tests)");
     app.add_option("--out-dir", out_dir, "folder for markers.csv, force.csv, truth.json")->required();
-    parse_stage_options(app, argc, argv);
-    PROSTASIM_CHECK(effects_text.empty() || effects_file.empty(), UsageError,
+    stages::parse_stage_options(app, argc, argv);
+    PROSTASIM_CHECK(effects_text.empty() || effects_file.empty(), pipeline::UsageError,
                     "give --effects or --effects-file, not both");
-    PROSTASIM_CHECK(!c.markers.empty(), UsageError, "--markers is required (the marker positions)");
+    PROSTASIM_CHECK(!c.markers.empty(), pipeline::UsageError, "--markers is required (the marker positions)");
     insertion = insertion || skip_indentation;
 
     // 2. Case: model, scenario(s), markers, noise; the hidden effects split by experiment.
-    print_step("twin", 2, "Read the model, scenario, markers and instrument noise");
+    pipeline::print_step("twin", 2, "Read the model, scenario, markers and instrument noise");
     const auto indentation_case = skip_indentation ? nullptr : load_indentation_case(c, 0.0);
     const auto insertion_case = insertion ? load_insertion_case(c) : nullptr;
     std::vector<EffectSpec> all_specs;
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
     if (insertion_case) add_specs(insertion_case->forward->candidates());
     EffectValues all_hidden;
     if (!effects_file.empty())
-      all_hidden = effect_values_from_json(read_json_file(effects_file), all_specs, effects_file);
+      all_hidden = effect_values_from_json(pipeline::read_json_file(effects_file), all_specs, effects_file);
     else
       all_hidden = parse_effect_values(effects_text, all_specs);
     auto belonging = [&](const std::vector<EffectSpec>& specs) {
@@ -80,7 +80,7 @@ int main(int argc, char** argv) {
         if (std::any_of(specs.begin(), specs.end(), [&](const auto& s) { return s.name == name; })) v[name] = value;
       return v;
     };
-    print_effective_options("twin", {{"case", indentation_case ? indentation_case->provenance : nlohmann::json()},
+    pipeline::print_effective_options("twin", {{"case", indentation_case ? indentation_case->provenance : nlohmann::json()},
                                      {"insertion_case", insertion_case ? insertion_case->provenance : nlohmann::json()},
                                      {"effects", effect_values_to_json(all_hidden, all_specs)},
                                      {"seed", seed},
@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
     if (insertion_case)
       write_insertion_twin(*insertion_case, truth, belonging(insertion_case->forward->candidates()), seed, noise_free,
                            insertion_markers, insertion_force, out, truth_json);
-    write_json_atomic(out / "truth.json", truth_json);
+    pipeline::write_json_atomic(out / "truth.json", truth_json);
 
     // 7. For 3D Slicer: the measured markers (start, end) and tip, read back from the files.
     if (indentation_case) write_measured_marker_markups(out / "markers.csv", out / "markers.mrk.json");

@@ -44,6 +44,10 @@ set_tests_properties(architecture.include_layers PROPERTIES LABELS architecture)
 add_test(NAME architecture.stage_main_length
   COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/architecture/check_layers.py ${CMAKE_SOURCE_DIR} stage-length)
 set_tests_properties(architecture.stage_main_length PROPERTIES LABELS architecture)
+# ... and every library's files open only the library's own namespace (prostasim::<library>).
+add_test(NAME architecture.namespaces_follow_folders
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/architecture/check_layers.py ${CMAKE_SOURCE_DIR} namespaces)
+set_tests_properties(architecture.namespaces_follow_folders PROPERTIES LABELS architecture)
 
 # Stage smoke and end-to-end tests are shell scripts: tests/stages/*.sh, run with the built bin/.
 file(GLOB STAGE_TEST_SCRIPTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/stages/*.sh)

@@ -7,7 +7,7 @@
 
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 namespace {
 
 double signed_volume6(const TetMesh& mesh, const std::array<int, 4>& t) {
@@ -20,7 +20,7 @@ double signed_volume6(const TetMesh& mesh, const std::array<int, 4>& t) {
 }  // namespace
 
 TetMesh make_box_tet_mesh(const BoxMeshOptions& o) {
-  PROSTASIM_CHECK(o.nx > 0 && o.ny > 0 && o.nz > 0, UsageError, "box mesh needs >= 1 cell per axis");
+  PROSTASIM_CHECK(o.nx > 0 && o.ny > 0 && o.nz > 0, pipeline::UsageError, "box mesh needs >= 1 cell per axis");
   TetMesh mesh;
   const int px = o.nx + 1, py = o.ny + 1, pz = o.nz + 1;
   const Eigen::Vector3d h(o.size_mm.x() / o.nx, o.size_mm.y() / o.ny, o.size_mm.z() / o.nz);
@@ -59,7 +59,7 @@ TetMesh make_box_tet_mesh(const BoxMeshOptions& o) {
           std::array<int, 4> tet{corner[pattern[t][0]], corner[pattern[t][1]],
                                  corner[pattern[t][2]], corner[pattern[t][3]]};
           if (signed_volume6(mesh, tet) < 0.0) std::swap(tet[2], tet[3]);
-          PROSTASIM_CHECK(signed_volume6(mesh, tet) > 0.0, UsageError,
+          PROSTASIM_CHECK(signed_volume6(mesh, tet) > 0.0, pipeline::UsageError,
                           "box mesh jitter too large: inverted tetrahedron");
           mesh.tets.push_back(tet);
         }
@@ -80,4 +80,4 @@ void tag_tets_by_centroid(TetMesh& mesh, const std::function<int(const Eigen::Ve
   mesh.organ_names = organ_names;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -28,7 +28,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
-namespace prostasim::detail {
+namespace prostasim::meshing::detail {
 namespace {
 
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
@@ -64,7 +64,7 @@ CGAL::Image_3 make_padded_image(const LabelledVoxels& image) {
   const std::int64_t px = nx + 2, py = ny + 2, pz = nz + 2;
   _image* raw = _createImage(px, py, pz, 1, image.spacing_mm[0], image.spacing_mm[1],
                              image.spacing_mm[2], 1, WK_FIXED, SGN_UNSIGNED);
-  PROSTASIM_CHECK(raw != nullptr, InternalError, "cannot allocate the CGAL image");
+  PROSTASIM_CHECK(raw != nullptr, pipeline::InternalError, "cannot allocate the CGAL image");
   // Why: the padding voxel sits at index -1 of the input, so input voxel (i,j,k) stays at
   // (i*sx, j*sy, k*sz).
   raw->tx = -image.spacing_mm[0];
@@ -238,7 +238,7 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
                       image.spacing_mm, p.label_smoothing_sigma_mm);
     _image* raw = _createImage(padded[0], padded[1], padded[2], 1, image.spacing_mm[0],
                                image.spacing_mm[1], image.spacing_mm[2], 1, WK_FIXED, SGN_UNSIGNED);
-    PROSTASIM_CHECK(raw != nullptr, InternalError, "cannot allocate the CGAL weights image");
+    PROSTASIM_CHECK(raw != nullptr, pipeline::InternalError, "cannot allocate the CGAL weights image");
     raw->tx = cgal_image.image()->tx;
     raw->ty = cgal_image.image()->ty;
     raw->tz = cgal_image.image()->tz;
@@ -279,7 +279,7 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
   Complex c3t3;
   {
     SilenceStdout quiet;
-    Stopwatch watch;
+    pipeline::Stopwatch watch;
     initialize_triangulation_from_labeled_image(c3t3, domain, cgal_image, criteria,
                                                 static_cast<unsigned char>(0));
     CGAL::refine_mesh_3(c3t3, domain, criteria, params::no_perturb(), params::no_exude(),
@@ -293,7 +293,7 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
     double next = next_cell_size ? ask() : 0.0;
     while (next > 0) {
       // Why only ever smaller: refinement adds points; a larger bound would change nothing.
-      PROSTASIM_CHECK(cell_size <= 0 || next < cell_size, InternalError,
+      PROSTASIM_CHECK(cell_size <= 0 || next < cell_size, pipeline::InternalError,
                       "the cell size of an incremental refinement must decrease");
       watch.reset();
       cell_size = next;
@@ -417,4 +417,4 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
   return out;
 }
 
-}  // namespace prostasim::detail
+}  // namespace prostasim::meshing::detail

@@ -8,7 +8,7 @@
 
 #include "prostasim/meshing/mesh_criteria.hpp"
 
-namespace prostasim::detail {
+namespace prostasim::meshing::detail {
 
 struct LabelledVoxels {
   std::array<std::int64_t, 3> dims{0, 0, 0};
@@ -93,4 +93,4 @@ std::vector<std::uint8_t> label_weights(const std::vector<std::uint8_t>& labels,
 RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParameters& parameters,
                                 const NextCellSize& next_cell_size = {});
 
-}  // namespace prostasim::detail
+}  // namespace prostasim::meshing::detail

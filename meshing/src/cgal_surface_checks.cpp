@@ -12,7 +12,7 @@
 
 #include "prostasim/meshing/organ_surfaces.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 namespace {
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Point = Kernel::Point_3;
@@ -64,4 +64,4 @@ SurfaceCheck check_surface(const OrganSurface& surface) {
   return check;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -10,7 +10,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 PeerMeshResult mesh_surfaces_with_gmsh(const TetMesh& complex_nodes,
                                        const std::vector<LabelledFacet>& facets,
@@ -61,7 +61,7 @@ PeerMeshResult mesh_surfaces_with_gmsh(const TetMesh& complex_nodes,
   gmsh::option::setNumber("Mesh.MeshSizeFromPoints", 0);
   gmsh::option::setNumber("Mesh.Optimize", optimise ? 1 : 0);
   gmsh::option::setNumber("Mesh.Algorithm3D", 1);  // Delaunay
-  Stopwatch watch;
+  pipeline::Stopwatch watch;
   gmsh::model::mesh::generate(3);
   out.seconds = watch.seconds();
 
@@ -92,4 +92,4 @@ PeerMeshResult mesh_surfaces_with_gmsh(const TetMesh& complex_nodes,
   return out;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

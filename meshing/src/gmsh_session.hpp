@@ -3,7 +3,7 @@
 #include <mutex>
 #include <string>
 
-namespace prostasim::detail {
+namespace prostasim::meshing::detail {
 
 class GmshSession {
  public:
@@ -18,4 +18,4 @@ class GmshSession {
   std::unique_lock<std::mutex> lock_;
 };
 
-}  // namespace prostasim::detail
+}  // namespace prostasim::meshing::detail

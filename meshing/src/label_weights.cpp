@@ -9,7 +9,7 @@
 
 #include "cgal_labelled_mesher.hpp"
 
-namespace prostasim::detail {
+namespace prostasim::meshing::detail {
 namespace {
 
 std::vector<float> gaussian_kernel(double sigma_voxels) {
@@ -71,4 +71,4 @@ std::vector<std::uint8_t> label_weights(const std::vector<std::uint8_t>& labels,
   return weights;
 }
 
-}  // namespace prostasim::detail
+}  // namespace prostasim::meshing::detail

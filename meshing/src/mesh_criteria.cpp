@@ -6,7 +6,7 @@
 
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 nlohmann::json to_json(const MeshCriteria& c) {
   return {{"facet_size_mm", c.facet_size_mm},
@@ -38,7 +38,7 @@ nlohmann::json to_json(const MeshOptimisation& o) {
 void validate(const MeshSettings& settings) {
   const MeshCriteria& c = settings.criteria;
   auto require = [](bool ok, const std::string& message) {
-    PROSTASIM_CHECK(ok, UsageError, message);
+    PROSTASIM_CHECK(ok, pipeline::UsageError, message);
   };
   require(std::isfinite(c.facet_size_mm) && c.facet_size_mm >= 0,
           fmt::format("facet_size_mm must be >= 0, 0 = chosen from the input (got {})",
@@ -91,4 +91,4 @@ void validate(const MeshSettings& settings) {
           fmt::format("max_size_trials must be in [2, 30] (got {})", settings.max_size_trials));
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -20,7 +20,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 namespace fs = std::filesystem;
 
 namespace detail {
@@ -83,7 +83,7 @@ void verify_written_mesh(const fs::path& target, const fs::path& written, std::s
   if (problem.empty() && nodes_read == nodes && tets_read == tets) return;
   std::error_code ec;
   const auto space = fs::space(written.parent_path().empty() ? fs::path(".") : written.parent_path(), ec);
-  throw InternalError(fmt::format(
+  throw pipeline::InternalError(fmt::format(
       "cannot write {}: gmsh wrote an incomplete file ({} of {} nodes, {} of {} tetrahedra read "
       "back{}{}){}",
       target.string(), nodes_read, nodes, tets_read, tets, problem.empty() ? "" : "; ", problem,
@@ -95,19 +95,19 @@ void write_mesh_msh(const fs::path& path, const TetMesh& mesh) { write_mesh_msh(
 
 void write_mesh_msh(const fs::path& path, const TetMesh& mesh,
                     const std::map<std::string, std::vector<std::array<int, 3>>>& surface_groups) {
-  PROSTASIM_CHECK(mesh.tet_organ.size() == mesh.tets.size(), InternalError,
+  PROSTASIM_CHECK(mesh.tet_organ.size() == mesh.tets.size(), pipeline::InternalError,
                   "write_mesh_msh: one organ id per tetrahedron expected");
   // Why the suffix: gmsh picks the format from the extension, so the temporary ends in ".msh".
-  AtomicFile file(path, path.extension().string());
+  pipeline::AtomicFile file(path, path.extension().string());
   const fs::path& temp = file.temp_path();
   try {
     detail::GmshSession session;
     gmsh::model::add("prostasim");
     std::map<int, std::vector<std::size_t>> tets_of_organ;
     for (std::size_t t = 0; t < mesh.tets.size(); ++t) tets_of_organ[mesh.tet_organ[t]].push_back(t);
-    PROSTASIM_CHECK(!tets_of_organ.empty(), InternalError, "write_mesh_msh: the mesh is empty");
+    PROSTASIM_CHECK(!tets_of_organ.empty(), pipeline::InternalError, "write_mesh_msh: the mesh is empty");
     for (const auto& [organ, tets] : tets_of_organ) {
-      PROSTASIM_CHECK(organ > 0, InternalError,
+      PROSTASIM_CHECK(organ > 0, pipeline::InternalError,
                       fmt::format("write_mesh_msh: organ id {} must be positive", organ));
       gmsh::model::addDiscreteEntity(3, organ);
     }
@@ -145,7 +145,7 @@ void write_mesh_msh(const fs::path& path, const TetMesh& mesh,
       for (const auto& t : triangles) {
         element_tags.push_back(next_element_tag++);
         for (int k = 0; k < 3; ++k) {
-          PROSTASIM_CHECK(t[k] >= 0 && std::size_t(t[k]) < mesh.nodes.size(), InternalError,
+          PROSTASIM_CHECK(t[k] >= 0 && std::size_t(t[k]) < mesh.nodes.size(), pipeline::InternalError,
                           fmt::format("write_mesh_msh: surface group {} uses node {} of {}", name,
                                       t[k], mesh.nodes.size()));
           element_nodes.push_back(std::size_t(t[k]) + 1);
@@ -160,10 +160,10 @@ void write_mesh_msh(const fs::path& path, const TetMesh& mesh,
     gmsh::option::setNumber("Mesh.SaveAll", 0);
     gmsh::write(temp.string());
   } catch (const std::exception& e) {
-    throw InternalError(fmt::format("cannot write {}: {} {}", path.string(), e.what(),
+    throw pipeline::InternalError(fmt::format("cannot write {}: {} {}", path.string(), e.what(),
                                     detail::GmshSession::last_error()));
   } catch (...) {
-    throw InternalError(fmt::format("cannot write {}: {}", path.string(),
+    throw pipeline::InternalError(fmt::format("cannot write {}: {}", path.string(),
                                     detail::GmshSession::last_error()));
   }
   verify_written_mesh(path, temp, mesh.nodes.size(), mesh.tets.size());
@@ -180,7 +180,7 @@ TetMesh read_mesh_msh_in_this_process(const fs::path& path) {
     std::vector<std::size_t> node_tags;
     std::vector<double> coords, parametric;
     gmsh::model::mesh::getNodes(node_tags, coords, parametric, -1, -1, false, false);
-    PROSTASIM_CHECK(!node_tags.empty(), InputError, fmt::format("{}: no nodes", path.string()));
+    PROSTASIM_CHECK(!node_tags.empty(), pipeline::InputError, fmt::format("{}: no nodes", path.string()));
     std::map<std::size_t, int> index_of_tag;
     std::vector<std::size_t> order(node_tags.size());
     for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
@@ -196,7 +196,7 @@ TetMesh read_mesh_msh_in_this_process(const fs::path& path) {
     for (const auto& [dim, entity] : volumes) {
       std::vector<int> physicals;
       gmsh::model::getPhysicalGroupsForEntity(dim, entity, physicals);
-      PROSTASIM_CHECK(physicals.size() == 1, InputError,
+      PROSTASIM_CHECK(physicals.size() == 1, pipeline::InputError,
                       fmt::format("{}: volume entity {} has {} physical groups; expected exactly "
                                   "one organ", path.string(), entity, physicals.size()));
       const int organ = physicals[0];
@@ -207,14 +207,14 @@ TetMesh read_mesh_msh_in_this_process(const fs::path& path) {
       std::vector<std::vector<std::size_t>> element_tags, element_nodes;
       gmsh::model::mesh::getElements(types, element_tags, element_nodes, 3, entity);
       for (std::size_t ty = 0; ty < types.size(); ++ty) {
-        PROSTASIM_CHECK(types[ty] == tetrahedron_type, InputError,
+        PROSTASIM_CHECK(types[ty] == tetrahedron_type, pipeline::InputError,
                         fmt::format("{}: element type {} in volume {}; only linear tetrahedra "
                                     "are supported", path.string(), types[ty], entity));
         for (std::size_t e = 0; e < element_tags[ty].size(); ++e) {
           std::array<int, 4> tet{};
           for (int k = 0; k < 4; ++k) {
             const auto it = index_of_tag.find(element_nodes[ty][4 * e + k]);
-            PROSTASIM_CHECK(it != index_of_tag.end(), InputError,
+            PROSTASIM_CHECK(it != index_of_tag.end(), pipeline::InputError,
                             fmt::format("{}: element {} uses an unknown node", path.string(),
                                         element_tags[ty][e]));
             tet[k] = it->second;
@@ -229,9 +229,9 @@ TetMesh read_mesh_msh_in_this_process(const fs::path& path) {
       mesh.tets.push_back(tet.first);
       mesh.tet_organ.push_back(tet.second);
     }
-    PROSTASIM_CHECK(!mesh.tets.empty(), InputError,
+    PROSTASIM_CHECK(!mesh.tets.empty(), pipeline::InputError,
                     fmt::format("{}: no tetrahedra in any volume", path.string()));
-  } catch (const InputError&) {
+  } catch (const pipeline::InputError&) {
     throw;
   } catch (const std::exception& e) {
     problem = e.what();
@@ -239,7 +239,7 @@ TetMesh read_mesh_msh_in_this_process(const fs::path& path) {
     problem = "gmsh could not read it";
   }
   if (!problem.empty())
-    throw InputError(fmt::format("{}: not a readable gmsh mesh: {} {}", path.string(), problem,
+    throw pipeline::InputError(fmt::format("{}: not a readable gmsh mesh: {} {}", path.string(), problem,
                                  detail::GmshSession::last_error()));
   return mesh;
 }
@@ -272,7 +272,7 @@ void require_gmsh_survives_reading(const fs::path& path) {
   while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    throw InputError(fmt::format("{}: not a readable gmsh mesh: gmsh crashed reading it ({}); a "
+    throw pipeline::InputError(fmt::format("{}: not a readable gmsh mesh: gmsh crashed reading it ({}); a "
                                  "damaged or foreign file",
                                  path.string(),
                                  WIFSIGNALED(status) ? fmt::format("signal {}", WTERMSIG(status))
@@ -282,10 +282,10 @@ void require_gmsh_survives_reading(const fs::path& path) {
 }  // namespace
 
 TetMesh read_mesh_msh(const fs::path& path) {
-  PROSTASIM_CHECK(fs::is_regular_file(path), InputError,
+  PROSTASIM_CHECK(fs::is_regular_file(path), pipeline::InputError,
                   fmt::format("{}: no such mesh file", path.string()));
   require_gmsh_survives_reading(path);
   return read_mesh_msh_in_this_process(path);
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -8,14 +8,14 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 void write_mesh_vtu(const std::filesystem::path& path, const TetMesh& mesh,
                     const std::map<std::string, std::vector<Eigen::Vector3d>>& point_vectors) {
-  PROSTASIM_CHECK(mesh.tet_organ.size() == mesh.tets.size(), InternalError,
+  PROSTASIM_CHECK(mesh.tet_organ.size() == mesh.tets.size(), pipeline::InternalError,
                   "write_mesh_vtu: one organ id per tetrahedron expected");
   for (const auto& [name, values] : point_vectors)
-    PROSTASIM_CHECK(values.size() == mesh.nodes.size(), InternalError,
+    PROSTASIM_CHECK(values.size() == mesh.nodes.size(), pipeline::InternalError,
                     fmt::format("write_mesh_vtu: point data '{}' has {} values for {} nodes", name,
                                 values.size(), mesh.nodes.size()));
   std::ostringstream out;
@@ -58,11 +58,11 @@ void write_mesh_vtu(const std::filesystem::path& path, const TetMesh& mesh,
     out << "      </PointData>\n";
   }
   out << "    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n";
-  write_text_atomic(path, out.str());
+  pipeline::write_text_atomic(path, out.str());
 }
 
 void write_mesh_vtu(const std::filesystem::path& path, const TetMesh& mesh) {
   write_mesh_vtu(path, mesh, {});
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -8,7 +8,7 @@
 #include <Eigen/Geometry>
 #include <fmt/format.h>
 
-namespace prostasim {
+namespace prostasim::meshing {
 namespace {
 constexpr double pi = 3.14159265358979323846;
 
@@ -221,4 +221,4 @@ std::string quality_summary_text(const MeshQuality& q) {
   return out.str();
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

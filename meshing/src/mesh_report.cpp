@@ -2,7 +2,7 @@
 
 #include <fmt/format.h>
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 nlohmann::json mesh_quality_report(const std::string& input, const MeshSettings& settings,
                                    const VolumeMeshResult& result, const MeshQuality& quality,
@@ -51,4 +51,4 @@ std::string mesh_quality_summary(const VolumeMeshResult& result, const MeshQuali
   return summary;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -2,21 +2,21 @@
 
 #include <set>
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 std::map<std::string, std::vector<std::array<int, 3>>> boundary_triangle_groups(
-    const std::vector<LabelledFacet>& facets, const OrganTable& organs) {
+    const std::vector<LabelledFacet>& facets, const segmentation::OrganTable& organs) {
   std::map<std::string, std::vector<std::array<int, 3>>> groups;
   auto& lumen = groups["rectal_lumen"];
   auto& outer = groups["outer_boundary"];
-  const Organ* wall = organs.find_by_name("rectal_wall");
+  const segmentation::Organ* wall = organs.find_by_name("rectal_wall");
   for (const auto& f : facets) {
     if (f.outside_organ != 0) continue;
     const bool is_lumen = wall != nullptr && f.inside_organ == wall->id && !f.on_image_box;
     (is_lumen ? lumen : outer).push_back(f.nodes);
   }
   for (const auto& organ : organs.organs()) {
-    if (organ.kind != OrganKind::rigid) continue;
+    if (organ.kind != segmentation::OrganKind::rigid) continue;
     auto& surface = groups["rigid:" + organ.name];
     for (const auto& f : facets)
       if (f.inside_organ == organ.id || f.outside_organ == organ.id) surface.push_back(f.nodes);
@@ -25,10 +25,10 @@ std::map<std::string, std::vector<std::array<int, 3>>> boundary_triangle_groups(
 }
 
 NodeSets build_node_sets(const TetMesh& mesh, const std::vector<LabelledFacet>& facets,
-                         const OrganTable& organs) {
+                         const segmentation::OrganTable& organs) {
   NodeSets out;
   for (const auto& organ : organs.organs()) {
-    if (organ.kind != OrganKind::rigid) continue;
+    if (organ.kind != segmentation::OrganKind::rigid) continue;
     std::set<int> nodes;
     for (std::size_t t = 0; t < mesh.tets.size(); ++t)
       if (mesh.tet_organ[t] == organ.id) nodes.insert(mesh.tets[t].begin(), mesh.tets[t].end());
@@ -43,4 +43,4 @@ NodeSets build_node_sets(const TetMesh& mesh, const std::vector<LabelledFacet>& 
   return out;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -17,12 +17,12 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 namespace fs = std::filesystem;
 
 std::vector<OrganSurface> organ_surfaces(const TetMesh& complex_nodes,
                                          const std::vector<LabelledFacet>& facets,
-                                         const OrganTable& organs) {
+                                         const segmentation::OrganTable& organs) {
   std::vector<OrganSurface> out;
   for (const auto& organ : organs.organs()) {
     OrganSurface s;
@@ -48,12 +48,12 @@ std::vector<OrganSurface> organ_surfaces(const TetMesh& complex_nodes,
   return out;
 }
 
-SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable& organs,
+SurfaceMeshResult mesh_organ_surfaces(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                       const SurfaceSettings& settings, const std::string& source) {
-  PROSTASIM_CHECK(settings.target_mean_edge_mm > 0, UsageError,
+  PROSTASIM_CHECK(settings.target_mean_edge_mm > 0, pipeline::UsageError,
                   fmt::format("edge length must be > 0 (got {})", settings.target_mean_edge_mm));
-  PROSTASIM_CHECK(settings.max_iterations >= 1, UsageError, "max_iterations must be >= 1");
-  Stopwatch watch;
+  PROSTASIM_CHECK(settings.max_iterations >= 1, pipeline::UsageError, "max_iterations must be >= 1");
+  pipeline::Stopwatch watch;
   const double target = settings.target_mean_edge_mm;
   SurfaceMeshResult best;
   // Why 1/1.1: CGAL's facet size bounds the surface Delaunay ball radius; on label maps the mean
@@ -68,7 +68,7 @@ SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable
   // vertex) at one facet size and not at a slightly different one: a few extra tries.
   const int tries = settings.max_iterations + 3;
   for (int iteration = 0; iteration < tries; ++iteration) {
-    Stopwatch one;
+    pipeline::Stopwatch one;
     MeshCriteria criteria;
     criteria.facet_size_mm = target / 1.1;
     criteria.facet_distance_mm = settings.facet_distance_mm;
@@ -184,17 +184,17 @@ void write_surface_stl(const fs::path& path, const OrganSurface& surface) {
       for (int k = 0; k < 3; ++k) put_float(out, static_cast<float>((*p)[k]));
     out.append(2, '\0');
   }
-  write_text_atomic(path, out);
+  pipeline::write_text_atomic(path, out);
 }
 
 std::vector<std::array<Eigen::Vector3d, 3>> read_stl_triangles(const fs::path& path,
                                                                std::string* header) {
-  const std::string bytes = read_text_file(path);
-  PROSTASIM_CHECK(bytes.size() >= 84, InputError,
+  const std::string bytes = pipeline::read_text_file(path);
+  PROSTASIM_CHECK(bytes.size() >= 84, pipeline::InputError,
                   fmt::format("{}: too short for a binary STL", path.string()));
   std::uint32_t count = 0;
   std::memcpy(&count, bytes.data() + 80, 4);
-  PROSTASIM_CHECK(bytes.size() == 84 + std::size_t(count) * 50, InputError,
+  PROSTASIM_CHECK(bytes.size() == 84 + std::size_t(count) * 50, pipeline::InputError,
                   fmt::format("{}: binary STL size does not match its {} triangles", path.string(),
                               count));
   if (header) *header = bytes.substr(0, 80);
@@ -223,7 +223,7 @@ void write_surface_ply(const fs::path& path, const OrganSurface& surface) {
       << "property list uchar int vertex_indices\nend_header\n";
   for (const auto& v : surface.vertices) out << v.x() << ' ' << v.y() << ' ' << v.z() << '\n';
   for (const auto& t : surface.triangles) out << "3 " << t[0] << ' ' << t[1] << ' ' << t[2] << '\n';
-  write_text_atomic(path, out.str());
+  pipeline::write_text_atomic(path, out.str());
 }
 
 void write_surfaces_vtp(const fs::path& path, const std::vector<OrganSurface>& surfaces) {
@@ -264,7 +264,7 @@ void write_surfaces_vtp(const fs::path& path, const std::vector<OrganSurface>& s
   for (const auto& s : surfaces)
     for (int n : s.neighbour) out << n << '\n';
   out << "        </DataArray>\n      </CellData>\n    </Piece>\n  </PolyData>\n</VTKFile>\n";
-  write_text_atomic(path, out.str());
+  pipeline::write_text_atomic(path, out.str());
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -6,7 +6,7 @@
 
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 double simulate_peak_memory_estimate_mib(long long nodes) {
   // Least-squares fit to the peak RSS of prostasim-simulate --mode dynamic (indentation) on the
@@ -24,7 +24,7 @@ std::string check_simulate_memory(long long nodes, long long tets, const Simulat
       "{}: the mesh has {} nodes ({} tetrahedra); prostasim-simulate would need about {:.0f} MiB "
       "at its peak (dynamic mode, estimated from the node count)",
       source, nodes, tets, estimate);
-  PROSTASIM_CHECK(estimate <= budget.limit_mib, InputError,
+  PROSTASIM_CHECK(estimate <= budget.limit_mib, pipeline::InputError,
                   fmt::format("{}, above the hard budget of {:.0f} MiB: lower --target-tets "
                               "(pipeline.toml [stages.mesh.parameters] target_tets) or raise "
                               "--memory-limit-mib (pipeline.toml [stages.mesh.parameters] "
@@ -36,4 +36,4 @@ std::string check_simulate_memory(long long nodes, long long tets, const Simulat
                      what, budget.warn_mib);
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

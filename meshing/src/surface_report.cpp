@@ -4,7 +4,7 @@
 
 #include <fmt/format.h>
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 std::string OrganSurfaceVerdict::reason_text() const {
   std::string text;
@@ -101,4 +101,4 @@ nlohmann::json surface_tries_json(const SurfaceMeshResult& result) {
   return tries;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

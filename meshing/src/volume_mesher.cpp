@@ -13,10 +13,10 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 namespace {
 
-std::array<double, 3> column_norms(const ImageGeometry& g) {
+std::array<double, 3> column_norms(const segmentation::ImageGeometry& g) {
   const Eigen::Matrix3d a = g.voxel_to_world.topLeftCorner<3, 3>();
   // Why snap to 1e-6 mm: a rotated affine carries float noise in its column norms, and the mesher
   // would turn 2.0000000000000004 mm into a different mesh than 2 mm.
@@ -24,7 +24,7 @@ std::array<double, 3> column_norms(const ImageGeometry& g) {
   return {snap(a.col(0).norm()), snap(a.col(1).norm()), snap(a.col(2).norm())};
 }
 
-detail::LabelledVoxels to_cgal_voxels(const LabelImage& labels) {
+detail::LabelledVoxels to_cgal_voxels(const segmentation::LabelImage& labels) {
   detail::LabelledVoxels v;
   v.dims = labels.geometry.dims;
   v.spacing_mm = column_norms(labels.geometry);
@@ -41,7 +41,7 @@ struct DomainExtent {
   double volume_mm3 = 0;
 };
 
-DomainExtent labelled_extent(const LabelImage& labels) {
+DomainExtent labelled_extent(const segmentation::LabelImage& labels) {
   const auto& g = labels.geometry;
   const auto s = column_norms(g);
   std::array<std::int64_t, 3> lo{g.dims[0], g.dims[1], g.dims[2]}, hi{-1, -1, -1};
@@ -66,7 +66,7 @@ DomainExtent labelled_extent(const LabelImage& labels) {
   return e;
 }
 
-std::map<int, double> organ_voxel_volumes(const LabelImage& labels) {
+std::map<int, double> organ_voxel_volumes(const segmentation::LabelImage& labels) {
   std::map<int, std::int64_t> counts;
   for (const auto v : labels.voxels)
     if (v != 0) ++counts[v];
@@ -76,7 +76,7 @@ std::map<int, double> organ_voxel_volumes(const LabelImage& labels) {
 }
 
 // Volume over voxel-face area per organ (half a typical thickness; a sphere of radius r: ~r/4.5).
-std::map<int, double> organ_volume_to_area_mm(const LabelImage& labels) {
+std::map<int, double> organ_volume_to_area_mm(const segmentation::LabelImage& labels) {
   const auto& g = labels.geometry;
   const auto s = column_norms(g);
   const double face_area[3] = {s[1] * s[2], s[0] * s[2], s[0] * s[1]};
@@ -121,8 +121,8 @@ detail::CgalRunParameters run_parameters(const MeshCriteria& c, double cell_size
 
 // Maps the scaled-voxel-frame complex to world mm, orients tetrahedra and facets, and checks
 // that every organ of the table got elements.
-VolumeMeshResult to_world(const detail::RawComplex& raw, const LabelImage& labels,
-                          const OrganTable& organs) {
+VolumeMeshResult to_world(const detail::RawComplex& raw, const segmentation::LabelImage& labels,
+                          const segmentation::OrganTable& organs) {
   const auto& g = labels.geometry;
   const auto s = column_norms(g);
   const Eigen::Matrix3d a = g.voxel_to_world.topLeftCorner<3, 3>();
@@ -213,7 +213,7 @@ VolumeMeshResult to_world(const detail::RawComplex& raw, const LabelImage& label
   return out;
 }
 
-void require_every_organ_meshed(const VolumeMeshResult& result, const OrganTable& organs,
+void require_every_organ_meshed(const VolumeMeshResult& result, const segmentation::OrganTable& organs,
                                 const MeshCriteria& c, const std::map<int, double>& volume_to_area,
                                 const std::string& source, bool need_tets) {
   std::map<int, long long> tets, facets;
@@ -237,7 +237,7 @@ void require_every_organ_meshed(const VolumeMeshResult& result, const OrganTable
     if (n > 0 && need_tets && voxel_cm3 > 0) {
       // An organ thinner than the sizes comes out as a few tetrahedra of the wrong volume.
       const double error = volume[organ.id] / 1000.0 / voxel_cm3 - 1;
-      PROSTASIM_CHECK(std::abs(error) <= 0.5, InputError,
+      PROSTASIM_CHECK(std::abs(error) <= 0.5, pipeline::InputError,
                       fmt::format("{}: organ '{}' (id {}, about {:.1f} mm thick) is too small or "
                                   "thin for facet_size_mm {:.2f} / facet_distance_mm {:.2f}: its "
                                   "{} tetrahedra hold {:.2f} cm^3 against {:.2f} cm^3 of voxels; "
@@ -247,7 +247,7 @@ void require_every_organ_meshed(const VolumeMeshResult& result, const OrganTable
                                   setting_name("facet_size_mm"), setting_name("facet_distance_mm")));
     }
     if (n > 0) continue;
-    throw InputError(fmt::format(
+    throw pipeline::InputError(fmt::format(
         "{}: organ '{}' (id {}, {:.2f} cm^3 of voxels, about {:.1f} mm thick) got no {}: too "
         "small or thin for facet_size_mm {:.2f} / facet_distance_mm {:.2f}; set smaller {} and "
         "{}, or clean the label map",
@@ -276,7 +276,7 @@ struct InputAnalysis {
   double thinnest_mm = 0;  // 2 x volume / area: the thickness of a slab of that organ
 };
 
-InputAnalysis analyse_input(const LabelImage& labels, const OrganTable& organs) {
+InputAnalysis analyse_input(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs) {
   InputAnalysis a;
   a.spacing_mm = column_norms(labels.geometry);
   a.smallest_spacing_mm = *std::min_element(a.spacing_mm.begin(), a.spacing_mm.end());
@@ -288,7 +288,7 @@ InputAnalysis analyse_input(const LabelImage& labels, const OrganTable& organs) 
     if (2 * ratio < a.thinnest_mm) {
       a.thinnest_mm = 2 * ratio;
       a.thinnest_organ = id;
-      const Organ* organ = organs.find_by_id(id);
+      const segmentation::Organ* organ = organs.find_by_id(id);
       a.thinnest_name = organ ? organ->name : std::to_string(id);
     }
   return a;
@@ -331,7 +331,7 @@ std::string too_many_for_facets(const MeshCriteria& given, const MeshCriteria& c
 }
 
 // Tetrahedra below the documented minimum dihedral angle: organ, place, angle (worst first).
-std::vector<SliverReport> slivers_below(const VolumeMeshResult& result, const OrganTable& organs,
+std::vector<SliverReport> slivers_below(const VolumeMeshResult& result, const segmentation::OrganTable& organs,
                                         double bound_deg) {
   std::vector<SliverReport> out;
   const auto& m = result.mesh;
@@ -344,7 +344,7 @@ std::vector<SliverReport> slivers_below(const VolumeMeshResult& result, const Or
     SliverReport s;
     s.tet = static_cast<long long>(t);
     s.organ_id = m.tet_organ[t];
-    const Organ* organ = organs.find_by_id(s.organ_id);
+    const segmentation::Organ* organ = organs.find_by_id(s.organ_id);
     s.organ = organ ? organ->name : std::to_string(s.organ_id);
     s.min_dihedral_deg = lowest;
     s.centroid_mm = (m.nodes[tet[0]] + m.nodes[tet[1]] + m.nodes[tet[2]] + m.nodes[tet[3]]) / 4.0;
@@ -384,50 +384,50 @@ nlohmann::json to_json(const std::vector<SliverReport>& slivers) {
   return out;
 }
 
-void check_label_image_for_meshing(const LabelImage& labels, const OrganTable& organs,
+void check_label_image_for_meshing(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                    const MeshCriteria& c, const std::string& source) {
   const auto& g = labels.geometry;
-  PROSTASIM_CHECK(g.dims[0] >= 2 && g.dims[1] >= 2 && g.dims[2] >= 2, InputError,
+  PROSTASIM_CHECK(g.dims[0] >= 2 && g.dims[1] >= 2 && g.dims[2] >= 2, pipeline::InputError,
                   fmt::format("{}: the label map is {}x{}x{} voxels; meshing needs at least 2 "
                               "voxels along every axis", source, g.dims[0], g.dims[1], g.dims[2]));
-  PROSTASIM_CHECK(static_cast<std::int64_t>(labels.voxels.size()) == g.voxel_count(), InputError,
+  PROSTASIM_CHECK(static_cast<std::int64_t>(labels.voxels.size()) == g.voxel_count(), pipeline::InputError,
                   fmt::format("{}: voxel array size does not match the dimensions", source));
   PROSTASIM_CHECK(std::abs(g.voxel_to_world.topLeftCorner<3, 3>().determinant()) > 1e-12,
-                  InputError, fmt::format("{}: the voxel-to-world affine is singular", source));
+                  pipeline::InputError, fmt::format("{}: the voxel-to-world affine is singular", source));
   const auto volumes = organ_voxel_volumes(labels);
-  PROSTASIM_CHECK(!volumes.empty(), InputError,
+  PROSTASIM_CHECK(!volumes.empty(), pipeline::InputError,
                   fmt::format("{}: the label map is empty (every voxel is 0)", source));
   for (const auto& [id, volume] : volumes) {
-    PROSTASIM_CHECK(id > 0 && id <= 255, InputError,
+    PROSTASIM_CHECK(id > 0 && id <= 255, pipeline::InputError,
                     fmt::format("{}: label {} is outside 1..255 (expected canonical organ ids)",
                                 source, id));
-    PROSTASIM_CHECK(organs.find_by_id(id) != nullptr, InputError,
+    PROSTASIM_CHECK(organs.find_by_id(id) != nullptr, pipeline::InputError,
                     fmt::format("{}: label {} ({:.2f} cm^3) is not an organ of the organ table",
                                 source, id, volume / 1000.0));
   }
   for (const auto& organ : organs.organs())
-    PROSTASIM_CHECK(volumes.count(organ.id) > 0, InputError,
+    PROSTASIM_CHECK(volumes.count(organ.id) > 0, pipeline::InputError,
                     fmt::format("{}: organ '{}' (id {}) of the organ table has no voxels (empty "
                                 "label)", source, organ.name, organ.id));
   const DomainExtent extent = labelled_extent(labels);
-  PROSTASIM_CHECK(c.facet_size_mm < extent.smallest_side_mm, UsageError,
+  PROSTASIM_CHECK(c.facet_size_mm < extent.smallest_side_mm, pipeline::UsageError,
                   fmt::format("{}: facet_size_mm {:.2f} is not smaller than the labelled domain "
                               "(its smallest side is {:.1f} mm); set a smaller {}", source,
                               c.facet_size_mm, extent.smallest_side_mm,
                               setting_name("facet_size_mm")));
-  PROSTASIM_CHECK(c.facet_distance_mm < extent.smallest_side_mm / 2, UsageError,
+  PROSTASIM_CHECK(c.facet_distance_mm < extent.smallest_side_mm / 2, pipeline::UsageError,
                   fmt::format("{}: facet_distance_mm {:.2f} is too large for the labelled domain "
                               "(its smallest side is {:.1f} mm); set a smaller {}", source,
                               c.facet_distance_mm, extent.smallest_side_mm,
                               setting_name("facet_distance_mm")));
-  PROSTASIM_CHECK(c.cell_size_mm < extent.smallest_side_mm, UsageError,
+  PROSTASIM_CHECK(c.cell_size_mm < extent.smallest_side_mm, pipeline::UsageError,
                   fmt::format("{}: cell_size_mm {:.2f} is not smaller than the labelled domain "
                               "(its smallest side is {:.1f} mm); set a smaller {}", source,
                               c.cell_size_mm, extent.smallest_side_mm,
                               setting_name("cell_size_mm")));
 }
 
-VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& organs,
+VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                   const MeshSettings& settings, const std::string& source,
                                   bool optimise) {
   validate(settings);
@@ -452,7 +452,7 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
   std::vector<std::pair<double, double>> cell_points;  // (cell size, count), these facet criteria
   std::vector<std::pair<double, double>> fewest_at;  // (facet coarsening factor, facet-only count)
   for (int attempt = 0;; ++attempt) {
-    PROSTASIM_CHECK(attempt < settings.max_size_trials, UsageError,
+    PROSTASIM_CHECK(attempt < settings.max_size_trials, pipeline::UsageError,
                     fmt::format("{}: target_tet_count {} was not reached within {:.0f}% in {} "
                                 "meshes; set {} instead", source, given.target_tet_count,
                                 tolerance * 100, attempt, setting_name("cell_size_mm")));
@@ -495,7 +495,7 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
             return -1.0;
           }
           // The user's own facet criteria: a setting to change (usage).
-          throw UsageError(too_many_for_facets(given, c, input, n, source));
+          throw pipeline::UsageError(too_many_for_facets(given, c, input, n, source));
         }
         if (off(n) >= -tolerance / 3) return 0.0;
         fewest_here = n;
@@ -513,7 +513,7 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
       }
       if (off(n) >= -tolerance / 3) return 0.0;
       const double next = std::clamp(cell_size_for(aim), h / 2, 0.995 * h);
-      PROSTASIM_CHECK(next >= 0.5 * input.smallest_spacing_mm, UsageError,
+      PROSTASIM_CHECK(next >= 0.5 * input.smallest_spacing_mm, pipeline::UsageError,
                       fmt::format("{}: target_tet_count {} cannot be reached: it needs a cell "
                                   "size below half a voxel ({:.2f} mm); lower {}", source,
                                   given.target_tet_count, next, setting_name("target_tet_count")));
@@ -524,7 +524,7 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
     p.optimise = optimise;
     p.optimisation = settings.optimisation;
     p.seed = settings.seed;
-    Stopwatch watch;
+    pipeline::Stopwatch watch;
     detail::RawComplex raw = detail::mesh_labelled_voxels(voxels, p, next_cell_size);
     for (std::size_t i = 0; i < raw.refine_steps.size() && i < trials.size(); ++i)
       trials[trials.size() - raw.refine_steps.size() + i].seconds = raw.refine_steps[i].seconds;
@@ -541,7 +541,7 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
         }
         // Even the coarsest facets allowed give too many: the input's fault (organs too thin or
         // too detailed for that count), exit 3.
-        PROSTASIM_CHECK(facet_factor < kMaxFacetCoarsening, InputError,
+        PROSTASIM_CHECK(facet_factor < kMaxFacetCoarsening, pipeline::InputError,
                         too_many_for_facets(given, c, input, previous_fewest, source));
         facet_factor = std::min(
             kMaxFacetCoarsening,
@@ -565,7 +565,7 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
     require_every_organ_meshed(result, organs, c, input.volume_to_area, source, true);
     if (by_count) {
       const double miss = double(result.mesh.tet_count()) / target - 1;
-      PROSTASIM_CHECK(std::abs(miss) <= tolerance, UsageError,
+      PROSTASIM_CHECK(std::abs(miss) <= tolerance, pipeline::UsageError,
                       fmt::format("{}: target_tet_count {} missed: the optimised mesh has {} "
                                   "tetrahedra ({:+.1f}%, allowed {:.0f}%); set {} instead",
                                   source, given.target_tet_count, result.mesh.tet_count(),
@@ -576,7 +576,7 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
   }
 }
 
-VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable& organs,
+VolumeMeshResult mesh_label_surfaces(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                      const MeshCriteria& criteria, unsigned seed,
                                      const std::string& source,
                                      const std::map<int, double>& organ_facet_size_mm,
@@ -593,12 +593,12 @@ VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable&
   // non-manifold rims appeared there).
   p.cell_radius_edge_ratio = 2.0;
   for (const auto& [organ, size] : organ_facet_size_mm) {
-    PROSTASIM_CHECK(organ > 0 && organ < 256 && size > 0, InternalError,
+    PROSTASIM_CHECK(organ > 0 && organ < 256 && size > 0, pipeline::InternalError,
                     fmt::format("organ facet size {} for label {} out of range", size, organ));
     p.organ_facet_size_mm[organ] = size;
   }
   for (const auto& [organ, distance] : organ_facet_distance_mm) {
-    PROSTASIM_CHECK(organ > 0 && organ < 256 && distance > 0, InternalError,
+    PROSTASIM_CHECK(organ > 0 && organ < 256 && distance > 0, pipeline::InternalError,
                     fmt::format("organ facet distance {} for label {} out of range", distance, organ));
     p.organ_facet_distance_mm[organ] = distance;
   }
@@ -611,4 +611,4 @@ VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable&
   return result;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

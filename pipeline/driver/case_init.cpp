@@ -27,7 +27,7 @@ void copy_input(const fs::path& from, const fs::path& to) {
     throw PipelineError(fmt::format("{}: no such file", from.string()));
   fs::create_directories(to.parent_path());
   // Copied, not linked: the case must keep what it was built from even if the original moves.
-  AtomicFile target(to);
+  pipeline::AtomicFile target(to);
   fs::copy_file(from, target.temp_path(), fs::copy_options::overwrite_existing);
   target.commit();
 }
@@ -99,7 +99,7 @@ void init_case(const InitOptions& options) {
                         "[stages.plan.inputs]\ntargets = \"input/{}\"\n",
                         name);
   }
-  write_text_atomic(pipeline_file, text);
+  pipeline::write_text_atomic(pipeline_file, text);
   std::cout << "prostasim: made case " << case_dir.string() << " (" << pipeline_file.filename().string()
             << "); next: prostasim run -C " << case_dir.string() << "\n";
 }

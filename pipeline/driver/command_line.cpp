@@ -74,7 +74,7 @@ std::string expand_piece(const StageSpec& stage, const std::string& piece) {
       // Stages run inside the case folder, so "." keeps command lines (and exports) portable.
       out += ".";
     } else if (token == "data") {
-      out += data_dir();
+      out += pipeline::data_dir();
     } else if (token == "stage") {
       out += stage.name;
     } else if (token.rfind("in.", 0) == 0) {

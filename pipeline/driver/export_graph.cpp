@@ -25,7 +25,7 @@ std::string portable(const std::string& text, const PipelineSpec& spec, const st
       out.replace(at, from.size(), to);
   };
   replace_all(spec.bin_dir.string() + "/", bin_var + "/");
-  replace_all(data_dir(), data_var);
+  replace_all(pipeline::data_dir(), data_var);
   return out;
 }
 
@@ -60,8 +60,8 @@ void write_command_stamps(const PipelineSpec& spec) {
   for (const auto& stage : spec.stages) {
     const std::filesystem::path path = spec.resolve(command_stamp(stage.name));
     const std::string text = shell_join(recorded_command(expand_command(stage))) + "\n";
-    if (std::filesystem::exists(path) && read_text_file(path) == text) continue;  // keep its mtime
-    write_text_atomic(path, text);
+    if (std::filesystem::exists(path) && pipeline::read_text_file(path) == text) continue;  // keep its mtime
+    pipeline::write_text_atomic(path, text);
   }
 }
 
@@ -77,7 +77,7 @@ std::string export_makefile(const PipelineSpec& spec) {
   out += "# whose command line changed, and make then reruns it and what follows.\n";
   out += "# Needs GNU make >= 4.3 (grouped targets '&:').\n\n";
   out += "PROSTASIM_BIN ?= " + spec.bin_dir.string() + "\n";
-  out += "PROSTASIM_DATA ?= " + data_dir() + "\n";
+  out += "PROSTASIM_DATA ?= " + pipeline::data_dir() + "\n";
   out += "SHELL := /bin/bash\n\n";
   std::vector<std::string> all;
   for (const auto& name : order)
@@ -126,7 +126,7 @@ std::string export_snakefile(const PipelineSpec& spec) {
   const std::filesystem::path driver = std::filesystem::read_symlink("/proc/self/exe", ec);
   out += "import os, shlex\n\n";
   out += "PROSTASIM_BIN = config.get(\"prostasim_bin\", " + python_string(spec.bin_dir.string()) + ")\n";
-  out += "PROSTASIM_DATA = config.get(\"prostasim_data\", " + python_string(data_dir()) + ")\n";
+  out += "PROSTASIM_DATA = config.get(\"prostasim_data\", " + python_string(pipeline::data_dir()) + ")\n";
   out += "# `prostasim record` writes each job's run into prostasim.lock.json, as `prostasim run`\n";
   out += "# would, so `prostasim status` agrees afterwards.\n";
   out += "PROSTASIM_DRIVER = config.get(\"prostasim_driver\", " +
@@ -162,7 +162,7 @@ std::string export_snakefile(const PipelineSpec& spec) {
                 producer_of_path_is_inside(spec.resolve(declared), spec.resolve(out_path)))
               path = out_path;
         std::string value = python_string(path);
-        const std::string data = data_dir();
+        const std::string data = pipeline::data_dir();
         if (path.rfind(data, 0) == 0) value = "PROSTASIM_DATA + " + python_string(path.substr(data.size()));
         out += fmt::format("        {}={},\n", identifier(k), value);
       }

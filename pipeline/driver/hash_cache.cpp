@@ -31,7 +31,7 @@ bool well_formed(const json& entry) {
 HashCache::HashCache(fs::path cache_file) : cache_file_(std::move(cache_file)) {
   if (!fs::is_regular_file(cache_file_)) return;
   try {
-    json loaded = read_json_file(cache_file_);
+    json loaded = pipeline::read_json_file(cache_file_);
     // json == int is false for any other type, so a damaged file cannot throw here.
     if (loaded.is_object() && loaded.contains("version") && loaded["version"] == kCacheVersion &&
         loaded.contains("files") && loaded["files"].is_object())
@@ -56,7 +56,7 @@ std::string HashCache::hash_file(const fs::path& path) {
   std::string digest;
   if (path.extension() == ".json")
     digest = json_content_sha256(path).value_or(std::string());
-  if (digest.empty()) digest = sha256_file_hex(path);
+  if (digest.empty()) digest = pipeline::sha256_file_hex(path);
   // Like git's "racily clean" rule: a file changed within the file system's timestamp
   // granularity of our look could change again without its mtime moving. Trust only old ones.
   const auto now_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -89,13 +89,13 @@ std::string HashCache::hash(const fs::path& path) {
   std::string listing = "folder\n";
   for (const auto& [relative, absolute] : files)
     listing += relative + '\0' + hash_file(absolute) + '\n';
-  return sha256_hex(listing);
+  return pipeline::sha256_hex(listing);
 }
 
 void HashCache::save() {
   if (!dirty_) return;
   try {
-    write_json_atomic(cache_file_, json{{"version", kCacheVersion}, {"files", entries_}});
+    pipeline::write_json_atomic(cache_file_, json{{"version", kCacheVersion}, {"files", entries_}});
     dirty_ = false;
   } catch (const std::exception&) {
   }

@@ -70,7 +70,7 @@ json well_formed_entries(const json& section, std::string (*problem)(const json&
 LockFile::LockFile(fs::path path) : path_(std::move(path)) {
   if (!fs::exists(path_)) return;
   try {
-    const json loaded = read_json_file(path_);
+    const json loaded = pipeline::read_json_file(path_);
     if (!loaded.is_object() || loaded.value("version", 0) != 1 || !loaded.contains("stages") ||
         !loaded.at("stages").is_object())
       throw std::runtime_error("not a version 1 prostasim lock file");
@@ -113,7 +113,7 @@ void LockFile::forget(const std::string& stage) {
 }
 
 void LockFile::save() const {
-  write_json_atomic(path_, json{{"version", 1},
+  pipeline::write_json_atomic(path_, json{{"version", 1},
                                 {"note", "written by prostasim after each stage completes; "
                                          "do not edit"},
                                 {"stages", stages_},

@@ -66,7 +66,7 @@ std::string expand_location(const std::string& declared, const fs::path& case_di
   std::string out;
   for (size_t i = 0; i < declared.size();) {
     if (declared.compare(i, 6, "{data}") == 0) {
-      out += data_dir();
+      out += pipeline::data_dir();
       i += 6;
     } else if (declared.compare(i, 6, "{case}") == 0) {
       out += case_dir.string();
@@ -270,16 +270,16 @@ PipelineSpec load_pipeline(const fs::path& case_dir_in, const fs::path& default_
     throw PipelineError(fmt::format(
         "{} not found: is {} a case? (make one with prostasim init)", case_file.string(),
         case_dir.string()));
-  const json case_json = toml_to_json(read_text_file(case_file), case_file.string());
+  const json case_json = toml_to_json(pipeline::read_text_file(case_file), case_file.string());
 
   json merged = json::object();
   std::vector<fs::path> sources;
   if (value_or(case_json, "use_defaults", true, case_file.string())) {
-    const fs::path defaults = fs::path(data_dir()) / "pipeline" / "default.toml";
+    const fs::path defaults = fs::path(pipeline::data_dir()) / "pipeline" / "default.toml";
     if (!fs::is_regular_file(defaults))
       throw PipelineError(fmt::format("default pipeline {} not found (PROSTASIM_DATA_DIR?)",
                                       defaults.string()));
-    merged = toml_to_json(read_text_file(defaults), defaults.string());
+    merged = toml_to_json(pipeline::read_text_file(defaults), defaults.string());
     sources.push_back(defaults);
   }
   merge_json(merged, case_json);

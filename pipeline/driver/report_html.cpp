@@ -35,8 +35,8 @@ fs::path three_dir() {
 // Copies a file into the assets folder being built (fsynced by write_text_atomic).
 void copy_asset(const fs::path& from, const fs::path& to, const std::string& remedy) {
   if (!fs::is_regular_file(from))
-    throw InputError(fmt::format("{}: missing, the report's 3D view needs it ({})", from.string(), remedy));
-  write_text_atomic(to, read_text_file(from));
+    throw pipeline::InputError(fmt::format("{}: missing, the report's 3D view needs it ({})", from.string(), remedy));
+  pipeline::write_text_atomic(to, pipeline::read_text_file(from));
 }
 
 // Builds report_files/ in a hidden folder beside it, then swaps it into place, so a reader
@@ -49,12 +49,12 @@ json write_assets(const PipelineSpec& spec, const ReportCase& rc, const fs::path
     const std::string three_remedy = "apt-get install libjs-three, or set PROSTASIM_THREE_DIR";
     copy_asset(three_dir() / "three.min.js", building / "three.min.js", three_remedy);
     copy_asset(three_dir() / "examples/js/controls/OrbitControls.js", building / "OrbitControls.js", three_remedy);
-    copy_asset(fs::path(scripts_dir()) / "report/view3d.js", building / "view3d.js", "part of ProstaSim's scripts/");
+    copy_asset(fs::path(pipeline::scripts_dir()) / "report/view3d.js", building / "view3d.js", "part of ProstaSim's scripts/");
     const fs::path plan = building / ".plan.json";
-    write_json_atomic(plan, assets_plan(rc, spec));
-    run_python_script("report/report_assets.py", {plan.string(), building.string()});
+    pipeline::write_json_atomic(plan, assets_plan(rc, spec));
+    pipeline::run_python_script("report/report_assets.py", {plan.string(), building.string()});
     fs::remove(plan);
-    json manifest = read_json_file(building / "assets.json");
+    json manifest = pipeline::read_json_file(building / "assets.json");
     const fs::path old = assets.parent_path() / fmt::format(".{}.old.{}", kAssetsFolder, ::getpid());
     fs::remove_all(old);
     if (fs::exists(assets)) fs::rename(assets, old);
@@ -139,7 +139,7 @@ std::string all_json_html(const ReportSources& src, const fs::path& case_dir) {
     const std::string rel = fs::relative(path, case_dir).string();
     h += "<details><summary><a href=\"" + src.href(rel) + "\">" + html_escape(rel) + "</a></summary>\n";
     try {
-      h += json_html(read_json_file(path), 1);
+      h += json_html(pipeline::read_json_file(path), 1);
     } catch (const std::exception& e) {
       h += "<p class=\"missing\">unreadable: " + html_escape(e.what()) + "</p>\n";
     }
@@ -187,7 +187,7 @@ fs::path write_report(const PipelineSpec& spec, const fs::path& output) {
   for (const char* script : {"three.min.js", "OrbitControls.js", "scene.js", "view3d.js"})
     html += "<script src=\"" + std::string(kAssetsFolder) + "/" + script + "\"></script>\n";
   html += "</body></html>\n";
-  write_text_atomic(target, html);
+  pipeline::write_text_atomic(target, html);
   return target;
 }
 

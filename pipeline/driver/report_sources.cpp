@@ -29,7 +29,7 @@ const json* ReportSources::file(const std::string& relative) {
     std::error_code ec;
     if (fs::is_regular_file(path, ec)) {
       try {
-        parsed = read_json_file(path);
+        parsed = pipeline::read_json_file(path);
       } catch (const std::exception& e) {
         problems_[relative] = e.what();
       }

@@ -36,7 +36,7 @@ std::optional<std::string> json_content_sha256(const std::filesystem::path& path
   const json document = json::parse(in, nullptr, /*allow_exceptions=*/false);
   if (document.is_discarded()) return std::nullopt;
   // A prefix keeps these digests apart from byte digests of the same text.
-  return sha256_hex("json without run-time figures\n" + without_run_time_figures(document).dump());
+  return pipeline::sha256_hex("json without run-time figures\n" + without_run_time_figures(document).dump());
 }
 
 }  // namespace prostasim::driver

@@ -27,7 +27,7 @@ void compare_parameters(const json& before, const json& now, std::vector<std::st
 }  // namespace
 
 std::vector<std::string> recorded_command(const std::vector<std::string>& argv) {
-  const std::string data = data_dir();
+  const std::string data = pipeline::data_dir();
   std::vector<std::string> out;
   for (size_t i = 1; i < argv.size(); ++i) {  // the executable is recorded by content instead
     std::string argument = argv[i];

@@ -13,7 +13,7 @@
 
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::pipeline {
 namespace fs = std::filesystem;
 
 namespace {
@@ -137,4 +137,4 @@ nlohmann::json read_json_file(const fs::path& path) {
   }
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline

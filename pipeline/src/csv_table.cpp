@@ -10,7 +10,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::pipeline {
 namespace {
 std::string trim(const std::string& s) {
   const auto first = s.find_first_not_of(" \t\r");
@@ -135,4 +135,4 @@ std::string format_number(double value) {
   return fmt::format("{:.17g}", value);
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline

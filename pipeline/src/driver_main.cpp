@@ -140,7 +140,7 @@ int main(int argc, char** argv) {
       const fs::path target = export_output.empty()
                                   ? spec.case_dir / (export_format == "make" ? "prostasim.mk" : "Snakefile")
                                   : fs::path(export_output);
-      prostasim::write_text_atomic(target, text);
+      prostasim::pipeline::write_text_atomic(target, text);
       std::cout << "prostasim: wrote " << target.string() << "\n";
       return kExitOk;
     }
@@ -150,7 +150,7 @@ int main(int argc, char** argv) {
   } catch (const PipelineError& e) {
     std::cerr << "prostasim: " << e.what() << "\n";
     return kExitBadPipeline;
-  } catch (const prostasim::InputError& e) {
+  } catch (const prostasim::pipeline::InputError& e) {
     std::cerr << "prostasim: " << e.what() << "\n";
     return kExitBadPipeline;
   } catch (const std::exception& e) {

@@ -10,7 +10,7 @@
 
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::pipeline {
 namespace {
 struct DigestContext {
   DigestContext() : context(EVP_MD_CTX_new()) {
@@ -49,4 +49,4 @@ std::string sha256_file_hex(const std::filesystem::path& path) {
   return digest.hex();
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline

@@ -9,7 +9,7 @@
 
 #include <fmt/format.h>
 
-namespace prostasim {
+namespace prostasim::pipeline {
 
 int run_stage(const std::string& stage_name, const std::function<void()>& body) {
   const std::string prefix = "prostasim-" + stage_name;
@@ -98,4 +98,4 @@ void run_python_script(const std::string& script_name, const std::vector<std::st
                   fmt::format("{} failed (status {}): {}", script_name, status, command));
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline

@@ -4,7 +4,7 @@
 
 #include <ctime>
 
-namespace prostasim {
+namespace prostasim::pipeline {
 
 double process_cpu_seconds() {
   timespec t{};
@@ -18,4 +18,4 @@ double peak_memory_mib() {
   return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline

@@ -5,7 +5,7 @@
 
 #include <cstdio>
 
-namespace prostasim::detail {
+namespace prostasim::segmentation::detail {
 
 CapturedStderr::CapturedStderr() {
   std::fflush(stderr);
@@ -62,4 +62,4 @@ std::string CapturedStderr::text() {
   return out;
 }
 
-}  // namespace prostasim::detail
+}  // namespace prostasim::segmentation::detail

@@ -5,7 +5,7 @@
 // another thread's stderr output during the capture is captured too.
 #include <string>
 
-namespace prostasim::detail {
+namespace prostasim::segmentation::detail {
 
 class CapturedStderr {
  public:
@@ -22,4 +22,4 @@ class CapturedStderr {
   int capture_fd_ = -1;
 };
 
-}  // namespace prostasim::detail
+}  // namespace prostasim::segmentation::detail

@@ -11,7 +11,7 @@
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/label_ops.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 
 std::vector<float> median_filter(const IntensityImage& image, int radius) {
@@ -66,11 +66,11 @@ IntensityAtlas IntensityAtlas::from_phantom_json(const nlohmann::json& json, con
     for (const auto& [organ, level] : json.at("parameters").at("intensity").items())
       atlas.intensity[organ] = level.get<double>();
   } catch (const nlohmann::json::exception& e) {
-    throw InputError(fmt::format("{}: not a phantom description with seed points and intensities "
+    throw pipeline::InputError(fmt::format("{}: not a phantom description with seed points and intensities "
                                  "({})",
                                  source, e.what()));
   }
-  PROSTASIM_CHECK(!atlas.seed_points_mm.empty() && !atlas.intensity.empty(), InputError,
+  PROSTASIM_CHECK(!atlas.seed_points_mm.empty() && !atlas.intensity.empty(), pipeline::InputError,
                   fmt::format("{}: no seed points or intensities", source));
   return atlas;
 }
@@ -90,8 +90,8 @@ LabelImage segment_intensity_image(const IntensityImage& image, const OrganTable
   const ImageGeometry& g = image.geometry;
   const std::int64_t n = g.voxel_count();
   const Organ* adipose = organs.find_by_name("adipose");
-  PROSTASIM_CHECK(adipose != nullptr, InputError, "the organ table has no adipose (surrounding tissue)");
-  PROSTASIM_CHECK(atlas.intensity.count("adipose"), InputError, "the atlas has no adipose intensity");
+  PROSTASIM_CHECK(adipose != nullptr, pipeline::InputError, "the organ table has no adipose (surrounding tissue)");
+  PROSTASIM_CHECK(atlas.intensity.count("adipose"), pipeline::InputError, "the atlas has no adipose intensity");
 
   // 1. Denoise.
   const std::vector<float> filtered = median_filter(image, options.median_radius_voxels);
@@ -319,15 +319,15 @@ LabelImage segment_intensity_image(const IntensityImage& image, const OrganTable
 LabelImage segment_mr_image(const std::filesystem::path& mr_path, const std::filesystem::path& phantom_json_path,
                             const OrganTable& organs, nlohmann::json& report) {
   const IntensityImage mr = read_intensity_image(mr_path);
-  PROSTASIM_CHECK(std::filesystem::exists(phantom_json_path), InputError,
+  PROSTASIM_CHECK(std::filesystem::exists(phantom_json_path), pipeline::InputError,
                   fmt::format("{}: not found; the intensity path needs seeds and intensities (--phantom-json)",
                               phantom_json_path.string()));
   const IntensityAtlas atlas =
-      IntensityAtlas::from_phantom_json(read_json_file(phantom_json_path), phantom_json_path.string());
+      IntensityAtlas::from_phantom_json(pipeline::read_json_file(phantom_json_path), phantom_json_path.string());
   IntensitySegmentationReport intensity_report;
   LabelImage labels = segment_intensity_image(mr, organs, atlas, IntensitySegmentationOptions{}, intensity_report);
   report["intensity_segmentation"] = intensity_report.to_json();
   return labels;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -8,7 +8,7 @@
 
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 
 int id_or(const OrganTable& organs, const std::string& name, int fallback) {
@@ -70,7 +70,7 @@ LabelImage map_to_canonical(const LabelImage& raw, const LabelMapping& mapping,
   std::map<int, int> canonical_of;
   for (const auto& [label, organ_name] : mapping.organ_of_label) {
     const Organ* organ = organs.find_by_name(organ_name);
-    PROSTASIM_CHECK(organ != nullptr, InputError,
+    PROSTASIM_CHECK(organ != nullptr, pipeline::InputError,
                     fmt::format("{}: label {} names organ \"{}\", which the organ table does not "
                                 "know",
                                 table_name, label, organ_name));
@@ -89,7 +89,7 @@ LabelImage map_to_canonical(const LabelImage& raw, const LabelMapping& mapping,
       report.unmapped_label_voxels[label] = n;
     }
   }
-  PROSTASIM_CHECK(report.mapped_voxels > 0, InputError,
+  PROSTASIM_CHECK(report.mapped_voxels > 0, pipeline::InputError,
                   fmt::format("{}: none of the labels of {} occurs in this label map (it holds {} "
                               "non-zero label values); is it the right label table?",
                               label_map_name, table_name, histogram.size()));
@@ -102,7 +102,7 @@ LabelImage map_to_canonical(const LabelImage& raw, const LabelMapping& mapping,
       if (shown++ < 12) list += (list.empty() ? "" : ", ") + std::to_string(label);
     }
     if (shown > 12) list += ", ...";
-    throw InputError(fmt::format(
+    throw pipeline::InputError(fmt::format(
         "{}: {} label values ({}) are not in the label table {} ({} voxels, {:.1f}% of the "
         "labelled voxels): this label map does not match the table. Map them in the table, or "
         "pass --ignore-unmapped (pipeline.toml: [stages.segment.parameters] ignore_unmapped = "
@@ -287,4 +287,4 @@ nlohmann::json to_json(const MappingReport& report) {
           {"unmapped_label_voxels", unmapped}};
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -14,7 +14,7 @@
 #include "prostasim/segmentation/label_cleaning.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace fs = std::filesystem;
 
 namespace {
@@ -70,7 +70,7 @@ const Organ* organ_by_normalized_name(const OrganTable& organs, const std::strin
 
 void refuse_unmapped_segments(const fs::path& labels_path, const std::string& table_name,
                               const std::vector<std::string>& unmapped) {
-  throw InputError(fmt::format(
+  throw pipeline::InputError(fmt::format(
       "{}: segment{} {} {} not in the label table {}: add a row \"<segment name>,<organ>\" for "
       "each, or pass {} to leave them outside the model",
       labels_path.string(), unmapped.size() == 1 ? "" : "s", quoted_list(unmapped),
@@ -95,7 +95,7 @@ LabelMapping mapping_by_segment_names(const fs::path& labels_path,
   std::vector<std::string> organ_names;
   for (const Organ& organ : organs.organs()) organ_names.push_back(organ.name);
   if (mapping.organ_of_label.empty()) {
-    throw InputError(fmt::format(
+    throw pipeline::InputError(fmt::format(
         "{}: no segment name ({}) is the name of an organ ({}); name the segments after organs "
         "in Slicer, or give a segment,organ table with {} (example: "
         "data/label_tables/slicer_segmentation.csv)",
@@ -110,7 +110,7 @@ LabelMapping mapping_by_segment_names(const fs::path& labels_path,
 }
 
 LabelMapping mapping_from_segment_table(const fs::path& labels_path, const fs::path& table_path,
-                                        const CsvTable& table,
+                                        const pipeline::CsvTable& table,
                                         const std::vector<SlicerSegment>& segments,
                                         bool ignore_unmapped) {
   std::map<std::string, const SlicerSegment*> segment_by_name;
@@ -118,7 +118,7 @@ LabelMapping mapping_from_segment_table(const fs::path& labels_path, const fs::p
     const std::string key = normalized_segment_name(segment.name);
     const auto [it, inserted] = segment_by_name.emplace(key, &segment);
     if (!inserted) {
-      throw InputError(fmt::format("{}: segments {} and {} are both named \"{}\"; a segment,organ "
+      throw pipeline::InputError(fmt::format("{}: segments {} and {} are both named \"{}\"; a segment,organ "
                                    "table cannot tell them apart (rename one in Slicer)",
                                    labels_path.string(), it->second->index, segment.index,
                                    segment.name));
@@ -133,15 +133,15 @@ LabelMapping mapping_from_segment_table(const fs::path& labels_path, const fs::p
     const std::string& name = table.text(row, table.columns()[0]);
     const std::string& organ = table.text(row, table.columns()[1]);
     const std::string key = normalized_segment_name(name);
-    PROSTASIM_CHECK(!key.empty(), InputError,
+    PROSTASIM_CHECK(!key.empty(), pipeline::InputError,
                     fmt::format("{}: empty segment name", table.location(row)));
     PROSTASIM_CHECK(!organ.empty() && std::all_of(organ.begin(), organ.end(), [](unsigned char c) {
                       return std::islower(c) || std::isdigit(c) || c == '_';
                     }),
-                    InputError,
+                    pipeline::InputError,
                     fmt::format("{}: organ name \"{}\" must be snake_case (see data/organs.csv)",
                                 table.location(row), organ));
-    PROSTASIM_CHECK(seen.insert(key).second, InputError,
+    PROSTASIM_CHECK(seen.insert(key).second, pipeline::InputError,
                     fmt::format("{}: segment \"{}\" appears twice", table.location(row), name));
     table_names.push_back(name);
     const auto it = segment_by_name.find(key);
@@ -150,7 +150,7 @@ LabelMapping mapping_from_segment_table(const fs::path& labels_path, const fs::p
     mapped_segments.insert(it->second->index);
   }
   if (mapping.organ_of_label.empty()) {
-    throw InputError(fmt::format(
+    throw pipeline::InputError(fmt::format(
         "{}: none of the segment names of the label table {} ({}) is a segment of this "
         "file, whose segments are {}; is it the right table?",
         labels_path.string(), table_path.string(), quoted_list(table_names),
@@ -193,8 +193,8 @@ std::string to_string(LabelFileFormat format) {
 
 LabelFileFormat label_file_format(const fs::path& path) {
   std::error_code ec;
-  PROSTASIM_CHECK(fs::exists(path, ec), InputError, fmt::format("{}: file not found", path.string()));
-  PROSTASIM_CHECK(fs::is_regular_file(path, ec), InputError,
+  PROSTASIM_CHECK(fs::exists(path, ec), pipeline::InputError, fmt::format("{}: file not found", path.string()));
+  PROSTASIM_CHECK(fs::is_regular_file(path, ec), pipeline::InputError,
                   fmt::format("{}: is not a regular file", path.string()));
   const std::string name = lowercase(path.filename().string());
   if (ends_with(name, ".nii") || ends_with(name, ".nii.gz") || ends_with(name, ".hdr") ||
@@ -206,7 +206,7 @@ LabelFileFormat label_file_format(const fs::path& path) {
     return read_nrrd_header(path).is_slicer_segmentation ? LabelFileFormat::slicer_segmentation
                                                          : LabelFileFormat::nrrd;
   }
-  throw InputError(fmt::format("{}: the file name does not say the format; label maps are read "
+  throw pipeline::InputError(fmt::format("{}: the file name does not say the format; label maps are read "
                                "from .nii, .nii.gz (NIfTI), .nrrd, .nhdr (NRRD) and .seg.nrrd "
                                "(3D Slicer segmentation)",
                                path.string()));
@@ -218,7 +218,7 @@ LabelImage read_label_volume(const fs::path& path) {
     case LabelFileFormat::nrrd: return read_nrrd_label_image(path);
     case LabelFileFormat::slicer_segmentation: return read_slicer_segmentation(path).labels;
   }
-  throw InternalError("unknown label file format");
+  throw pipeline::InternalError("unknown label file format");
 }
 
 std::vector<SlicerSegment> segments_of(const fs::path& labels_path) {
@@ -267,12 +267,12 @@ LabelMapping label_mapping_for(const fs::path& labels_path, const fs::path& labe
     for (const Organ& organ : organs.organs()) canonical.organ_of_label[organ.id] = organ.name;
     return canonical;
   }
-  const CsvTable table =
-      CsvTable::from_text(strip_utf8_bom(read_text_file(label_table_path)), label_table_path.string());
+  const pipeline::CsvTable table =
+      pipeline::CsvTable::from_text(strip_utf8_bom(pipeline::read_text_file(label_table_path)), label_table_path.string());
   std::vector<std::string> columns;
   for (const std::string& column : table.columns()) columns.push_back(lowercase(column));
   if (columns == std::vector<std::string>{"label", "organ"}) {
-    PROSTASIM_CHECK(!slicer, InputError,
+    PROSTASIM_CHECK(!slicer, pipeline::InputError,
                     fmt::format("{}: a label,organ table maps label values, but {} is a 3D Slicer "
                                 "segmentation whose segments are known by name ({}); write a "
                                 "segment,organ table instead (example: "
@@ -282,7 +282,7 @@ LabelMapping label_mapping_for(const fs::path& labels_path, const fs::path& labe
     return LabelMapping::read_csv(label_table_path);
   }
   if (columns == std::vector<std::string>{"segment", "organ"}) {
-    PROSTASIM_CHECK(slicer, InputError,
+    PROSTASIM_CHECK(slicer, pipeline::InputError,
                     fmt::format("{}: a segment,organ table maps 3D Slicer segment names, but {} is "
                                 "a {} label map without segment names; write a label,organ table "
                                 "(example: data/label_tables/phantom.csv)",
@@ -291,7 +291,7 @@ LabelMapping label_mapping_for(const fs::path& labels_path, const fs::path& labe
     return mapping_from_segment_table(labels_path, label_table_path, table, segments,
                                       ignore_unmapped);
   }
-  throw InputError(fmt::format("{}: the header must be \"label,organ\" (label values) or "
+  throw pipeline::InputError(fmt::format("{}: the header must be \"label,organ\" (label values) or "
                                "\"segment,organ\" (3D Slicer segment names), found \"{}\"",
                                label_table_path.string(), fmt::join(table.columns(), ",")));
 }
@@ -311,4 +311,4 @@ LabelImage read_canonical_labels(const std::filesystem::path& labels_path,
   return canonical;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

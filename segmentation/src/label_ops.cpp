@@ -8,7 +8,7 @@
 
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 
 constexpr int face_offsets[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0},
@@ -335,7 +335,7 @@ void majority_smooth(LabelImage& image, int iterations, const std::vector<std::i
 }
 
 LabelImage resample_isotropic(const LabelImage& image, double spacing_mm) {
-  PROSTASIM_CHECK(spacing_mm > 0 && std::isfinite(spacing_mm), UsageError,
+  PROSTASIM_CHECK(spacing_mm > 0 && std::isfinite(spacing_mm), pipeline::UsageError,
                   fmt::format("resampling spacing {} mm must be positive", spacing_mm));
   const ImageGeometry& g = image.geometry;
   const Eigen::Matrix3d linear = g.voxel_to_world.topLeftCorner<3, 3>();
@@ -377,7 +377,7 @@ LabelImage reframe(const LabelImage& image, const std::array<std::int64_t, 3>& f
   LabelImage out;
   out.geometry = g;
   for (int a = 0; a < 3; ++a) {
-    PROSTASIM_CHECK(last[a] >= first[a], InternalError, "reframe: empty index range");
+    PROSTASIM_CHECK(last[a] >= first[a], pipeline::InternalError, "reframe: empty index range");
     out.geometry.dims[a] = last[a] - first[a] + 1;
   }
   out.geometry.voxel_to_world.topRightCorner<3, 1>() =
@@ -421,4 +421,4 @@ bool bounding_box(const ImageGeometry& geometry, const std::vector<bool>& member
   return any;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -18,7 +18,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace fs = std::filesystem;
 
 namespace {
@@ -44,7 +44,7 @@ void quiet_nifticlib() {
 }
 
 [[noreturn]] void refuse(const fs::path& path, const std::string& problem) {
-  throw InputError(fmt::format("{}: {}", path.string(), problem));
+  throw pipeline::InputError(fmt::format("{}: {}", path.string(), problem));
 }
 
 std::string nifticlib_said(detail::CapturedStderr& captured) {
@@ -542,7 +542,7 @@ void check_writable_name(const fs::path& path) {
     return name.size() > suffix.size() &&
            name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
   };
-  PROSTASIM_CHECK(ends_with(".nii") || ends_with(".nii.gz"), UsageError,
+  PROSTASIM_CHECK(ends_with(".nii") || ends_with(".nii.gz"), pipeline::UsageError,
                   fmt::format("{}: output NIfTI names must end in .nii or .nii.gz", path.string()));
 }
 
@@ -560,14 +560,14 @@ void write_single_file_nifti(const fs::path& temp, bool compressed, nifti_image&
   if (version == NiftiVersion::nifti1) {
     nim.nifti_type = NIFTI_FTYPE_NIFTI1_1;
     nim.iname_offset = static_cast<int64_t>(sizeof(nifti_1_header)) + 4;  // 348 + extender
-    PROSTASIM_CHECK(nifti_convert_nim2n1hdr(&nim, &header1) == 0, InternalError,
+    PROSTASIM_CHECK(nifti_convert_nim2n1hdr(&nim, &header1) == 0, pipeline::InternalError,
                     fmt::format("nifticlib cannot build a NIfTI-1 header for {}", temp.string()));
     header = &header1;
     header_bytes = sizeof(header1);
   } else {
     nim.nifti_type = NIFTI_FTYPE_NIFTI2_1;
     nim.iname_offset = static_cast<int64_t>(sizeof(nifti_2_header)) + 4;  // 540 + extender
-    PROSTASIM_CHECK(nifti_convert_nim2n2hdr(&nim, &header2) == 0, InternalError,
+    PROSTASIM_CHECK(nifti_convert_nim2n2hdr(&nim, &header2) == 0, pipeline::InternalError,
                     fmt::format("nifticlib cannot build a NIfTI-2 header for {}", temp.string()));
     // nifti_convert_nim2n2hdr leaves the magic's last four bytes zero; the standard wants them.
     std::memcpy(header2.magic, "n+2\0\r\n\032\n", 8);
@@ -577,7 +577,7 @@ void write_single_file_nifti(const fs::path& temp, bool compressed, nifti_image&
   detail::CapturedStderr captured;
   znzFile file = znzopen(temp.c_str(), "wb", compressed ? 1 : 0);
   if (znz_isnull(file)) {
-    throw InternalError(fmt::format("cannot create {}: {}{}", temp.string(), std::strerror(errno),
+    throw pipeline::InternalError(fmt::format("cannot create {}: {}{}", temp.string(), std::strerror(errno),
                                     nifticlib_said(captured)));
   }
   const char extender[4] = {0, 0, 0, 0};
@@ -596,7 +596,7 @@ void write_single_file_nifti(const fs::path& temp, bool compressed, nifti_image&
   const int close_errno = errno;
   if (!ok || closed != 0) {
     const int reason = !ok ? write_errno : close_errno;
-    throw InternalError(fmt::format("cannot write {}: {}", temp.string(),
+    throw pipeline::InternalError(fmt::format("cannot write {}: {}", temp.string(),
                                     reason != 0 ? std::strerror(reason) : "short write"));
   }
 }
@@ -607,11 +607,11 @@ void write_nifti(const fs::path& path, const ImageGeometry& geometry, int dataty
   check_writable_name(path);
   const Eigen::Matrix4d& affine = geometry.voxel_to_world;
   PROSTASIM_CHECK(affine.allFinite() && std::abs(affine.topLeftCorner<3, 3>().determinant()) > 0,
-                  InternalError, fmt::format("{}: singular voxel-to-world matrix", path.string()));
+                  pipeline::InternalError, fmt::format("{}: singular voxel-to-world matrix", path.string()));
   const int64_t dims[8] = {3, geometry.dims[0], geometry.dims[1], geometry.dims[2], 1, 1, 1, 1};
   NiftiImagePtr nim(nifti_make_new_nim(dims, datatype, 1));
-  PROSTASIM_CHECK(nim != nullptr, InternalError, "nifticlib cannot create an image");
-  PROSTASIM_CHECK(static_cast<std::size_t>(nim->nvox) * nim->nbyper == bytes, InternalError,
+  PROSTASIM_CHECK(nim != nullptr, pipeline::InternalError, "nifticlib cannot create an image");
+  PROSTASIM_CHECK(static_cast<std::size_t>(nim->nvox) * nim->nbyper == bytes, pipeline::InternalError,
                   "voxel buffer size does not match the image dimensions");
   std::memcpy(nim->data, voxels, bytes);
 
@@ -634,7 +634,7 @@ void write_nifti(const fs::path& path, const ImageGeometry& geometry, int dataty
   nim->qto_ijk = to_nifti(to_eigen(nim->qto_xyz).inverse());
   std::snprintf(nim->descrip, sizeof(nim->descrip), "ProstaSim");
 
-  AtomicFile file(path);
+  pipeline::AtomicFile file(path);
   const std::string name = path.filename().string();
   const bool compressed = name.size() > 3 && name.compare(name.size() - 3, 3, ".gz") == 0;
   write_single_file_nifti(file.temp_path(), compressed, *nim, version);
@@ -681,7 +681,7 @@ IntensityImage read_intensity_image(const fs::path& path, const NiftiReadLimits&
 
 void write_label_image(const fs::path& path, const LabelImage& image, NiftiVersion version) {
   PROSTASIM_CHECK(static_cast<std::int64_t>(image.voxels.size()) == image.geometry.voxel_count(),
-                  InternalError, "label image voxel count does not match its dimensions");
+                  pipeline::InternalError, "label image voxel count does not match its dimensions");
   bool fits_int16 = true;
   for (std::int32_t v : image.voxels) {
     if (v < std::numeric_limits<std::int16_t>::min() ||
@@ -703,9 +703,9 @@ void write_label_image(const fs::path& path, const LabelImage& image, NiftiVersi
 void write_intensity_image(const fs::path& path, const IntensityImage& image,
                            NiftiVersion version) {
   PROSTASIM_CHECK(static_cast<std::int64_t>(image.voxels.size()) == image.geometry.voxel_count(),
-                  InternalError, "intensity image voxel count does not match its dimensions");
+                  pipeline::InternalError, "intensity image voxel count does not match its dimensions");
   write_nifti(path, image.geometry, DT_FLOAT32, image.voxels.data(),
               image.voxels.size() * sizeof(float), version);
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -18,7 +18,7 @@
 
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace fs = std::filesystem;
 
 namespace {
@@ -33,7 +33,7 @@ using NrrdPtr = std::unique_ptr<Nrrd, NrrdDeleter>;
 using NrrdIoStatePtr = std::unique_ptr<NrrdIoState, NrrdIoStateDeleter>;
 
 [[noreturn]] void refuse(const fs::path& path, const std::string& problem) {
-  throw InputError(fmt::format("{}: {}", path.string(), problem));
+  throw pipeline::InputError(fmt::format("{}: {}", path.string(), problem));
 }
 
 // teem reports a stack of "[nrrd] function: message" lines, outermost first; the innermost says
@@ -397,11 +397,11 @@ LoadedNrrd load(const fs::path& path, bool header_only, const NrrdReadLimits& li
   }();
   (void)quiet;
   NrrdIoStatePtr io(nrrdIoStateNew());
-  PROSTASIM_CHECK(io != nullptr, InternalError, "teem cannot allocate its I/O state");
+  PROSTASIM_CHECK(io != nullptr, pipeline::InternalError, "teem cannot allocate its I/O state");
   // Header first: the sizes are checked against the memory cap before teem allocates anything.
   nrrdIoStateSet(io.get(), nrrdIoStateSkipData, AIR_TRUE);
   NrrdPtr header(nrrdNew());
-  PROSTASIM_CHECK(header != nullptr, InternalError, "teem cannot allocate a nrrd");
+  PROSTASIM_CHECK(header != nullptr, pipeline::InternalError, "teem cannot allocate a nrrd");
   if (nrrdLoad(header.get(), path.c_str(), io.get()) != 0) {
     const std::string problem = teem_error();
     if (problem.find("no \"data file\" given") != std::string::npos) {
@@ -422,9 +422,9 @@ LoadedNrrd load(const fs::path& path, bool header_only, const NrrdReadLimits& li
     return loaded;
   }
   NrrdIoStatePtr data_io(nrrdIoStateNew());
-  PROSTASIM_CHECK(data_io != nullptr, InternalError, "teem cannot allocate its I/O state");
+  PROSTASIM_CHECK(data_io != nullptr, pipeline::InternalError, "teem cannot allocate its I/O state");
   loaded.nrrd.reset(nrrdNew());
-  PROSTASIM_CHECK(loaded.nrrd != nullptr, InternalError, "teem cannot allocate a nrrd");
+  PROSTASIM_CHECK(loaded.nrrd != nullptr, pipeline::InternalError, "teem cannot allocate a nrrd");
   if (nrrdLoad(loaded.nrrd.get(), path.c_str(), data_io.get()) != 0) {
     refuse(path, fmt::format("cannot read the voxel data (the file is truncated or its data are "
                              "corrupt): {}",
@@ -691,4 +691,4 @@ SlicerSegmentation read_slicer_segmentation(const fs::path& path, const NrrdRead
   return result;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -9,7 +9,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace fs = std::filesystem;
 
 namespace {
@@ -37,7 +37,7 @@ struct CsvRow {
 };
 
 std::vector<CsvRow> read_csv_rows(const fs::path& path, const std::vector<std::string>& header) {
-  const std::string text = read_text_file(path);
+  const std::string text = pipeline::read_text_file(path);
   std::stringstream stream(text);
   std::string line;
   int line_number = 0;
@@ -55,18 +55,18 @@ std::vector<CsvRow> read_csv_rows(const fs::path& path, const std::vector<std::s
         std::transform(f.begin(), f.end(), f.begin(), [](unsigned char c) { return std::tolower(c); });
       std::string expected;
       for (std::size_t i = 0; i < header.size(); ++i) expected += (i ? "," : "") + header[i];
-      PROSTASIM_CHECK(lowered == header, InputError,
+      PROSTASIM_CHECK(lowered == header, pipeline::InputError,
                       fmt::format("{}:{}: header must be \"{}\", found \"{}\"", path.string(),
                                   line_number, expected, stripped));
       header_seen = true;
       continue;
     }
-    PROSTASIM_CHECK(fields.size() == header.size(), InputError,
+    PROSTASIM_CHECK(fields.size() == header.size(), pipeline::InputError,
                     fmt::format("{}:{}: expected {} fields, found {}", path.string(), line_number,
                                 header.size(), fields.size()));
     rows.push_back({line_number, std::move(fields)});
   }
-  PROSTASIM_CHECK(header_seen, InputError, fmt::format("{}: empty table (no header)", path.string()));
+  PROSTASIM_CHECK(header_seen, pipeline::InputError, fmt::format("{}: empty table (no header)", path.string()));
   return rows;
 }
 
@@ -80,7 +80,7 @@ int parse_int(const fs::path& path, int line_number, const std::string& field, c
   }
   PROSTASIM_CHECK(used == field.size() && !field.empty() && value >= -2147483647L &&
                       value <= 2147483647L,
-                  InputError,
+                  pipeline::InputError,
                   fmt::format("{}:{}: {} \"{}\" is not an integer", path.string(), line_number, what,
                               field));
   return static_cast<int>(value);
@@ -102,25 +102,25 @@ OrganTable OrganTable::read_csv(const fs::path& path) {
     organ.id = parse_int(path, row.line_number, row.fields[0], "id");
     organ.name = row.fields[1];
     const std::string& kind = row.fields[2];
-    PROSTASIM_CHECK(organ.id > 0, InputError,
+    PROSTASIM_CHECK(organ.id > 0, pipeline::InputError,
                     fmt::format("{}:{}: organ id {} must be positive (0 is outside the domain)",
                                 path.string(), row.line_number, organ.id));
-    PROSTASIM_CHECK(is_snake_case_name(organ.name), InputError,
+    PROSTASIM_CHECK(is_snake_case_name(organ.name), pipeline::InputError,
                     fmt::format("{}:{}: organ name \"{}\" must be snake_case", path.string(),
                                 row.line_number, organ.name));
-    PROSTASIM_CHECK(kind == "soft" || kind == "rigid", InputError,
+    PROSTASIM_CHECK(kind == "soft" || kind == "rigid", pipeline::InputError,
                     fmt::format("{}:{}: kind \"{}\" must be soft or rigid", path.string(),
                                 row.line_number, kind));
     organ.kind = kind == "soft" ? OrganKind::soft : OrganKind::rigid;
-    PROSTASIM_CHECK(!table.find_by_id(organ.id), InputError,
+    PROSTASIM_CHECK(!table.find_by_id(organ.id), pipeline::InputError,
                     fmt::format("{}:{}: organ id {} appears twice", path.string(), row.line_number,
                                 organ.id));
-    PROSTASIM_CHECK(!table.find_by_name(organ.name), InputError,
+    PROSTASIM_CHECK(!table.find_by_name(organ.name), pipeline::InputError,
                     fmt::format("{}:{}: organ \"{}\" appears twice", path.string(), row.line_number,
                                 organ.name));
     table.add(std::move(organ));
   }
-  PROSTASIM_CHECK(!table.organs().empty(), InputError,
+  PROSTASIM_CHECK(!table.organs().empty(), pipeline::InputError,
                   fmt::format("{}: the organ table lists no organ", path.string()));
   return table;
 }
@@ -131,7 +131,7 @@ void OrganTable::write_csv(const fs::path& path) const {
     text += fmt::format("{},{},{}\n", organ.id, organ.name,
                         organ.kind == OrganKind::soft ? "soft" : "rigid");
   }
-  write_text_atomic(path, text);
+  pipeline::write_text_atomic(path, text);
 }
 
 const Organ* OrganTable::find_by_id(int id) const {
@@ -147,7 +147,7 @@ const Organ* OrganTable::find_by_name(const std::string& name) const {
 }
 
 void OrganTable::add(Organ organ) {
-  PROSTASIM_CHECK(!find_by_id(organ.id) && !find_by_name(organ.name), InternalError,
+  PROSTASIM_CHECK(!find_by_id(organ.id) && !find_by_name(organ.name), pipeline::InternalError,
                   fmt::format("organ {} ({}) is already in the table", organ.name, organ.id));
   organs_.push_back(std::move(organ));
 }
@@ -157,20 +157,20 @@ LabelMapping LabelMapping::read_csv(const fs::path& path) {
   for (const CsvRow& row : read_csv_rows(path, {"label", "organ"})) {
     const int label = parse_int(path, row.line_number, row.fields[0], "label");
     const std::string& organ = row.fields[1];
-    PROSTASIM_CHECK(label != 0, InputError,
+    PROSTASIM_CHECK(label != 0, pipeline::InputError,
                     fmt::format("{}:{}: label 0 is the background and cannot be an organ",
                                 path.string(), row.line_number));
-    PROSTASIM_CHECK(is_snake_case_name(organ), InputError,
+    PROSTASIM_CHECK(is_snake_case_name(organ), pipeline::InputError,
                     fmt::format("{}:{}: organ name \"{}\" must be snake_case", path.string(),
                                 row.line_number, organ));
-    PROSTASIM_CHECK(mapping.organ_of_label.count(label) == 0, InputError,
+    PROSTASIM_CHECK(mapping.organ_of_label.count(label) == 0, pipeline::InputError,
                     fmt::format("{}:{}: label {} appears twice", path.string(), row.line_number,
                                 label));
     mapping.organ_of_label[label] = organ;
   }
-  PROSTASIM_CHECK(!mapping.organ_of_label.empty(), InputError,
+  PROSTASIM_CHECK(!mapping.organ_of_label.empty(), pipeline::InputError,
                   fmt::format("{}: the label table maps no label", path.string()));
   return mapping;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

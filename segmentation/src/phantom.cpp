@@ -9,7 +9,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/label_ops.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 
 constexpr double pi = 3.14159265358979323846;
@@ -133,7 +133,7 @@ class Anatomy {
 };
 
 void check_range(double value, double low, double high, const std::string& name) {
-  PROSTASIM_CHECK(std::isfinite(value) && value >= low && value <= high, UsageError,
+  PROSTASIM_CHECK(std::isfinite(value) && value >= low && value <= high, pipeline::UsageError,
                   fmt::format("phantom parameter {} = {} is outside [{}, {}]", name, value, low,
                               high));
 }
@@ -190,7 +190,7 @@ void gaussian_blur(IntensityImage& image, double sigma_voxels) {
 
 int organ_id(const OrganIds& ids, const std::string& name) {
   const auto it = ids.find(name);
-  PROSTASIM_CHECK(it != ids.end(), InputError,
+  PROSTASIM_CHECK(it != ids.end(), pipeline::InputError,
                   fmt::format("the organ table has no organ named {} (the phantom needs it)", name));
   return it->second;
 }
@@ -200,16 +200,16 @@ int organ_id(const OrganIds& ids, const std::string& name) {
 nlohmann::json to_json(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
 
 Eigen::Vector3d vector3_from_json(const nlohmann::json& j, const std::string& what) {
-  PROSTASIM_CHECK(j.is_array() && j.size() == 3, InputError,
+  PROSTASIM_CHECK(j.is_array() && j.size() == 3, pipeline::InputError,
                   fmt::format("{} must be an array of three numbers", what));
   return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>());
 }
 
 PhantomParameters PhantomParameters::from_json(const nlohmann::json& json, const std::string& source) {
   PhantomParameters p;
-  PROSTASIM_CHECK(json.is_object(), UsageError, fmt::format("{}: phantom parameters must be a JSON object", source));
+  PROSTASIM_CHECK(json.is_object(), pipeline::UsageError, fmt::format("{}: phantom parameters must be a JSON object", source));
   auto array3 = [&](const nlohmann::json& value, const std::string& key) {
-    PROSTASIM_CHECK(value.is_array() && value.size() == 3, UsageError,
+    PROSTASIM_CHECK(value.is_array() && value.size() == 3, pipeline::UsageError,
                     fmt::format("{}: {} must be an array of three numbers", source, key));
     return std::array<double, 3>{value[0].get<double>(), value[1].get<double>(), value[2].get<double>()};
   };
@@ -235,11 +235,11 @@ PhantomParameters PhantomParameters::from_json(const nlohmann::json& json, const
       } else if (key.rfind("_", 0) == 0 || key == "comment") {
         continue;  // comments
       } else {
-        throw UsageError(fmt::format("{}: unknown phantom parameter \"{}\"", source, key));
+        throw pipeline::UsageError(fmt::format("{}: unknown phantom parameter \"{}\"", source, key));
       }
     }
   } catch (const nlohmann::json::exception& e) {
-    throw UsageError(fmt::format("{}: bad phantom parameter value ({})", source, e.what()));
+    throw pipeline::UsageError(fmt::format("{}: bad phantom parameter value ({})", source, e.what()));
   }
   return p;
 }
@@ -424,7 +424,7 @@ void synthesize_mr(const PhantomParameters& parameters, const OrganIds& organ_id
   std::map<int, double> level_of_label;
   auto level = [&](const std::string& organ) {
     const auto it = parameters.intensity.find(organ);
-    PROSTASIM_CHECK(it != parameters.intensity.end(), UsageError,
+    PROSTASIM_CHECK(it != parameters.intensity.end(), pipeline::UsageError,
                     fmt::format("phantom parameter intensity has no value for {}", organ));
     return it->second;
   };
@@ -480,4 +480,4 @@ Phantom generate_phantom(const PhantomParameters& parameters, const OrganIds& or
   return phantom;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -5,7 +5,7 @@
 
 #include <fmt/format.h>
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 nlohmann::json clean_label_report(const LabelImage& clean, const OrganTable& organs,
                                   const CleaningReport& cleaning, const LabelImage* truth) {
@@ -43,4 +43,4 @@ std::string organ_summary_text(const nlohmann::json& clean_report) {
   return text;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -7,7 +7,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
@@ -29,7 +29,7 @@ constexpr TypeName kTypeNames[] = {
 };
 
 [[noreturn]] void refuse(const std::string& source, const std::string& problem) {
-  throw InputError(fmt::format("{}: {}", source, problem));
+  throw pipeline::InputError(fmt::format("{}: {}", source, problem));
 }
 
 std::string markup_place(std::size_t index, const Json& markup) {
@@ -113,7 +113,7 @@ Json markups_json(const std::vector<Markup>& markups, MarkupsFrame frame) {
     Json points = Json::array();
     for (std::size_t p = 0; p < markup.points.size(); ++p) {
       const MarkupControlPoint& point = markup.points[p];
-      PROSTASIM_CHECK(!point.defined || point.position_ras_mm.allFinite(), InternalError,
+      PROSTASIM_CHECK(!point.defined || point.position_ras_mm.allFinite(), pipeline::InternalError,
                       fmt::format("markup \"{}\" point {} has a non-finite position", markup.name, p));
       const Eigen::Vector3d position = !point.defined ? Eigen::Vector3d::Zero()
                                        : lps ? lps_from_ras(point.position_ras_mm)
@@ -145,9 +145,9 @@ Json markups_json(const std::vector<Markup>& markups, MarkupsFrame frame) {
 }
 
 void write_slicer_markups(const fs::path& path, const std::vector<Markup>& markups, MarkupsFrame frame) {
-  PROSTASIM_CHECK(!markups.empty(), UsageError,
+  PROSTASIM_CHECK(!markups.empty(), pipeline::UsageError,
                   fmt::format("{}: a markups file needs at least one markup", path.string()));
-  write_json_atomic(path, markups_json(markups, frame));
+  pipeline::write_json_atomic(path, markups_json(markups, frame));
 }
 
 std::vector<Markup> markups_from_json(const Json& document, const std::string& source) {
@@ -230,7 +230,7 @@ std::vector<Markup> markups_from_json(const Json& document, const std::string& s
 }
 
 std::vector<Markup> read_slicer_markups(const fs::path& path) {
-  const std::string text = read_text_file(path);
+  const std::string text = pipeline::read_text_file(path);
   Json document;
   try {
     document = Json::parse(text);
@@ -242,7 +242,7 @@ std::vector<Markup> read_slicer_markups(const fs::path& path) {
 
 Markup point_list(const std::string& name, const std::vector<std::string>& labels,
                   const std::vector<Eigen::Vector3d>& positions_ras_mm) {
-  PROSTASIM_CHECK(labels.size() == positions_ras_mm.size(), InternalError,
+  PROSTASIM_CHECK(labels.size() == positions_ras_mm.size(), pipeline::InternalError,
                   fmt::format("point list \"{}\": {} labels for {} points", name, labels.size(),
                               positions_ras_mm.size()));
   Markup markup;
@@ -307,4 +307,4 @@ EntryAndDirection read_entry_and_direction(const fs::path& path) {
   return result;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -9,7 +9,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace fs = std::filesystem;
 
 namespace {
@@ -88,7 +88,7 @@ class SceneXml {
   std::string file_attribute(const fs::path& file, const std::string& what) {
     const fs::path absolute = file.is_absolute() ? file : folder_ / file;
     std::error_code ec;
-    PROSTASIM_CHECK(fs::is_regular_file(absolute, ec), InputError,
+    PROSTASIM_CHECK(fs::is_regular_file(absolute, ec), pipeline::InputError,
                     fmt::format("{}: not found ({} of the Slicer scene in {})", absolute.string(), what,
                                 folder_.string()));
     const fs::path relative = fs::weakly_canonical(absolute).lexically_relative(fs::weakly_canonical(folder_));
@@ -213,8 +213,8 @@ void write_slicer_scene(const fs::path& scene_path, const SlicerScene& scene) {
   const fs::path folder = scene_path.has_parent_path() ? scene_path.parent_path() : fs::path(".");
   const std::string color_table = scene_path.stem().string() + "_labels.ctbl";
   const std::string xml = slicer_scene_xml(scene, folder, color_table);
-  if (scene.label_map) write_text_atomic(folder / color_table, color_table_text(*scene.label_map));
-  write_text_atomic(scene_path, xml);
+  if (scene.label_map) pipeline::write_text_atomic(folder / color_table, color_table_text(*scene.label_map));
+  pipeline::write_text_atomic(scene_path, xml);
 }
 
 SlicerScene case_scene(const fs::path& case_dir, const OrganTable& organs, std::size_t max_frames) {
@@ -287,4 +287,4 @@ SlicerScene case_scene(const fs::path& case_dir, const OrganTable& organs, std::
   return scene;
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

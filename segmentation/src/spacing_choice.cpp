@@ -7,7 +7,7 @@
 
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 SpacingChoice choose_isotropic_spacing(const std::string& option, const ImageGeometry& geometry) {
   const double smallest = *std::min_element(geometry.spacing_mm.begin(), geometry.spacing_mm.end());
@@ -25,11 +25,11 @@ SpacingChoice choose_isotropic_spacing(const std::string& option, const ImageGeo
     value = std::stod(option, &used);
     if (used != option.size()) throw std::invalid_argument(option);
   } catch (const std::exception&) {
-    throw UsageError(fmt::format("--spacing {}: expected auto, 0 or a spacing in mm", option));
+    throw pipeline::UsageError(fmt::format("--spacing {}: expected auto, 0 or a spacing in mm", option));
   }
-  PROSTASIM_CHECK(value >= 0 && value <= 10, UsageError,
+  PROSTASIM_CHECK(value >= 0 && value <= 10, pipeline::UsageError,
                   fmt::format("--spacing {} mm is outside [0, 10]", value));
   return {value, value > 0 ? "requested" : "requested: no resampling"};
 }
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

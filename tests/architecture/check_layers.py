@@ -9,7 +9,10 @@ Files are assigned to a library by folder: pipeline/, segmentation/, meshing/, s
 tests/<library>/ and tests/solver/<library>/ (a library's tests may use what it may). Test
 helpers in tests/support/ are followed: a test including one includes what that helper includes.
 Stages and benchmarks may include every library.
-Usage: check_layers.py SOURCE_DIR [layers|stage-length|all]   (default: all)
+Namespaces follow the folders: a library's sources and headers open only `prostasim::<library>`
+(and namespaces nested in it; the driver in pipeline/driver/ is `prostasim::driver`), or a library
+below it for a forward declaration; never the bare `prostasim`.
+Usage: check_layers.py SOURCE_DIR [layers|stage-length|namespaces|all]   (default: all)
 """
 import os
 import re
@@ -32,6 +35,7 @@ STAGE_MAIN_MAX_LINES = 120
 # then (it must not grow); empty: every stage main is within the limit.
 LONG_STAGE_MAINS = {}
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
+NAMESPACE = re.compile(r'^\s*namespace\s+(prostasim(?:::\w+)*)\s*\{', re.M)
 
 
 def library_of(relative_path):
@@ -66,11 +70,25 @@ def included_libraries(path, support_dir, seen=None):
     return found
 
 
+def namespace_problems(relative, own, allowed, text):
+    """Namespaces a library file opens that are not its own (or a lower library's, to forward-declare)."""
+    own_namespace = "driver" if relative.startswith("pipeline/driver/") else own
+    problems = []
+    for name in NAMESPACE.findall(text):
+        parts = name.split("::")
+        if len(parts) == 1:
+            problems.append(f"{relative}: opens namespace prostasim; use prostasim::{own_namespace}")
+        elif parts[1] != own_namespace and parts[1] not in allowed - {own}:
+            problems.append(f"{relative}: opens namespace {name}; a file of '{own}' uses "
+                            f"prostasim::{own_namespace}")
+    return problems
+
+
 def main():
     root = os.path.abspath(sys.argv[1] if len(sys.argv) > 1 else ".")
     what = sys.argv[2] if len(sys.argv) > 2 else "all"
-    if what not in ("layers", "stage-length", "all"):
-        print(f"unknown check '{what}': use layers, stage-length or all")
+    if what not in ("layers", "stage-length", "namespaces", "all"):
+        print(f"unknown check '{what}': use layers, stage-length, namespaces or all")
         return 2
     support_dir = os.path.join(root, "tests", "support")
     problems = []
@@ -85,13 +103,16 @@ def main():
                 own = library_of(relative)
                 allowed = EVERYTHING if own is None else BELOW[own] | {own}
                 checked += 1
-                for library, header in (included_libraries(path, support_dir) if what != "stage-length" else []):
+                if what in ("namespaces", "all") and own is not None and top != "tests":
+                    with open(path, encoding="utf-8") as f:
+                        problems += namespace_problems(relative, own, allowed, f.read())
+                for library, header in (included_libraries(path, support_dir) if what in ("layers", "all") else []):
                     if library not in EVERYTHING:
                         problems.append(f"{relative}: includes {header}: unknown library '{library}'")
                     elif library not in allowed:
                         problems.append(f"{relative}: includes {header}: library '{library}' is above "
                                         f"'{own}' (it may include: {', '.join(sorted(allowed))})")
-                if what != "layers" and top == "stages" and name.endswith(".cpp"):
+                if what in ("stage-length", "all") and top == "stages" and name.endswith(".cpp"):
                     with open(path, encoding="utf-8") as f:
                         lines = sum(1 for _ in f)
                     if lines > LONG_STAGE_MAINS.get(name, STAGE_MAIN_MAX_LINES):

@@ -10,7 +10,7 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace prostasim;
   try {
-    const CsvTable table = CsvTable::from_text(fuzz::as_text(data, size), "fuzz.csv");
+    const pipeline::CsvTable table = pipeline::CsvTable::from_text(fuzz::as_text(data, size), "fuzz.csv");
     // The first rows and columns: cells are looked up by column name, so a table of thousands
     // of columns would make this loop (not the reader) quadratic.
     const std::size_t columns = std::min<std::size_t>(table.columns().size(), 16);
@@ -19,25 +19,25 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         const std::string& column = table.columns()[c];
         try {
           (void)table.number(row, column);
-        } catch (const InputError&) {
+        } catch (const pipeline::InputError&) {
         }
         try {
           (void)table.integer(row, column);
-        } catch (const InputError&) {
+        } catch (const pipeline::InputError&) {
         }
       }
     }
     (void)table.to_text();
-  } catch (const InputError&) {
+  } catch (const pipeline::InputError&) {
   }
   const auto path = fuzz::write_input("table.csv", data, size);
   try {
-    (void)OrganTable::read_csv(path);
-  } catch (const InputError&) {
+    (void)segmentation::OrganTable::read_csv(path);
+  } catch (const pipeline::InputError&) {
   }
   try {
-    (void)LabelMapping::read_csv(path);
-  } catch (const InputError&) {
+    (void)segmentation::LabelMapping::read_csv(path);
+  } catch (const pipeline::InputError&) {
   }
   return 0;
 }

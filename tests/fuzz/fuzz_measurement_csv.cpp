@@ -24,7 +24,7 @@ template <typename Read>
 void refused_only_as_input_error(Read&& read) {
   try {
     read();
-  } catch (const prostasim::InputError&) {
+  } catch (const prostasim::pipeline::InputError&) {
   }
 }
 }  // namespace

@@ -6,8 +6,8 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace prostasim;
   try {
-    (void)read_mesh_msh(fuzz::write_input("mesh.msh", data, size));
-  } catch (const InputError&) {
+    (void)meshing::read_mesh_msh(fuzz::write_input("mesh.msh", data, size));
+  } catch (const pipeline::InputError&) {
   }
   return 0;
 }

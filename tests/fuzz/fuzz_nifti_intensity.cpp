@@ -5,11 +5,11 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace prostasim;
-  NiftiReadLimits limits;
+  segmentation::NiftiReadLimits limits;
   limits.max_voxels = std::int64_t{1} << 24;
   auto read = [&](const std::filesystem::path& path) {
-    fuzz::refusal_allowed([&] { (void)read_nifti_header(path, limits); });
-    fuzz::refusal_allowed([&] { (void)read_intensity_image(path, limits); });
+    fuzz::refusal_allowed([&] { (void)segmentation::read_nifti_header(path, limits); });
+    fuzz::refusal_allowed([&] { (void)segmentation::read_intensity_image(path, limits); });
   };
   fuzz::read_as_nifti_forms("image", data, size, read);
   return 0;

@@ -7,12 +7,12 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace prostasim;
   // A small cap keeps each execution fast; the size checks run before it matters.
-  NiftiReadLimits limits;
+  segmentation::NiftiReadLimits limits;
   limits.max_voxels = std::int64_t{1} << 24;
   auto read = [&](const std::filesystem::path& path) {
     try {
-      (void)read_label_image(path, limits);
-    } catch (const InputError&) {
+      (void)segmentation::read_label_image(path, limits);
+    } catch (const pipeline::InputError&) {
     }
   };
   fuzz::read_as_nifti_forms("labels", data, size, read);

@@ -8,7 +8,7 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace prostasim;
   // A small cap keeps each execution fast; the size checks run before it matters.
-  NrrdReadLimits limits;
+  segmentation::NrrdReadLimits limits;
   limits.max_voxels = std::int64_t{1} << 24;
   // The data file a detached seed header names (make_corpus.py: detached.nhdr).
   static const bool data_file = [] {
@@ -18,8 +18,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }();
   (void)data_file;
   const auto path = fuzz::write_input("input.seg.nrrd", data, size);
-  fuzz::refusal_allowed([&] { (void)read_nrrd_header(path, limits); });
-  fuzz::refusal_allowed([&] { (void)read_nrrd_label_image(path, limits); });
-  fuzz::refusal_allowed([&] { (void)read_slicer_segmentation(path, limits); });
+  fuzz::refusal_allowed([&] { (void)segmentation::read_nrrd_header(path, limits); });
+  fuzz::refusal_allowed([&] { (void)segmentation::read_nrrd_label_image(path, limits); });
+  fuzz::refusal_allowed([&] { (void)segmentation::read_slicer_segmentation(path, limits); });
   return 0;
 }

@@ -17,7 +17,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     (void)plan_order(spec, {});
     for (const auto& stage : spec.stages) (void)expand_command(stage);
   } catch (const PipelineError&) {
-  } catch (const InputError&) {
+  } catch (const pipeline::InputError&) {
   }
   return 0;
 }

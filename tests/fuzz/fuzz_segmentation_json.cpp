@@ -10,18 +10,18 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   using namespace prostasim;
   nlohmann::json json;
   try {
-    json = read_json_file(fuzz::write_input("phantom.json", data, size));
-  } catch (const InputError&) {
+    json = pipeline::read_json_file(fuzz::write_input("phantom.json", data, size));
+  } catch (const pipeline::InputError&) {
     return 0;
   }
   // The phantom's parameters file stands for its command-line options: refusals are UsageError.
   try {
-    (void)PhantomParameters::from_json(json, "phantom.json");
-  } catch (const UsageError&) {
+    (void)segmentation::PhantomParameters::from_json(json, "phantom.json");
+  } catch (const pipeline::UsageError&) {
   }
   try {
-    (void)IntensityAtlas::from_phantom_json(json, "phantom.json");
-  } catch (const InputError&) {
+    (void)segmentation::IntensityAtlas::from_phantom_json(json, "phantom.json");
+  } catch (const pipeline::InputError&) {
   }
   return 0;
 }

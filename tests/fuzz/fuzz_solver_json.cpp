@@ -33,21 +33,21 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   using namespace prostasim::diagnosis;
   nlohmann::json json;
   try {
-    json = read_json_file(fuzz::write_input("input.json", data, size));
-  } catch (const InputError&) {
+    json = pipeline::read_json_file(fuzz::write_input("input.json", data, size));
+  } catch (const pipeline::InputError&) {
     return 0;
   }
   try {
     (void)model_from_json(json, "model.json");
-  } catch (const InputError&) {
+  } catch (const pipeline::InputError&) {
   }
   try {
     (void)scenario_settings_from_json(json, "scenario.json");
-  } catch (const InputError&) {
+  } catch (const pipeline::InputError&) {
   }
   try {
     (void)effect_values_from_json(json, effect_specs(), "effects.json");
-  } catch (const InputError&) {
+  } catch (const pipeline::InputError&) {
   }
   return 0;
 }

@@ -23,7 +23,7 @@ template <typename Read>
 void refusal_allowed(Read&& read) {
   try {
     read();
-  } catch (const InputError&) {
+  } catch (const pipeline::InputError&) {
   }
 }
 

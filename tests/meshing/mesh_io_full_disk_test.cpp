@@ -9,12 +9,12 @@
 #include "error_message.hpp"
 #include "tiny_tmpfs.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 namespace {
 
 // A structured block of n^3 cubes, six tetrahedra each (Kuhn split), two organs by half.
-TetMesh block_mesh(int n) {
-  TetMesh mesh;
+meshing::TetMesh block_mesh(int n) {
+  meshing::TetMesh mesh;
   auto node = [n](int i, int j, int k) { return (k * (n + 1) + j) * (n + 1) + i; };
   for (int k = 0; k <= n; ++k)
     for (int j = 0; j <= n; ++j)
@@ -43,12 +43,12 @@ TEST(MeshFullDisk, MshWriteFailsNamingTheFileAndKeepsThePreviousMesh) {
   testing::TinyTmpfs disk("msh");
   if (!disk.available()) GTEST_SKIP() << disk.why();
   const auto target = disk.path() / "mesh.msh";
-  write_mesh_msh(target, block_mesh(2));  // 48 tetrahedra: fits
+  meshing::write_mesh_msh(target, block_mesh(2));  // 48 tetrahedra: fits
   const std::string message =
-      internal_error_message([&] { write_mesh_msh(target, block_mesh(10)); });  // 6,000: not
+      internal_error_message([&] { meshing::write_mesh_msh(target, block_mesh(10)); });  // 6,000: not
   EXPECT_NE(message.find("mesh.msh"), std::string::npos) << message;
   EXPECT_NE(message.find("incomplete"), std::string::npos) << message;
-  EXPECT_EQ(read_mesh_msh(target).tets.size(), 48u);
+  EXPECT_EQ(meshing::read_mesh_msh(target).tets.size(), 48u);
   EXPECT_EQ(disk.listing(), "mesh.msh ");
 }
 
@@ -56,10 +56,10 @@ TEST(MeshFullDisk, VtuWriteFailsWithoutLeavingTemporaries) {
   testing::TinyTmpfs disk("vtu");
   if (!disk.available()) GTEST_SKIP() << disk.why();
   const std::string message =
-      internal_error_message([&] { write_mesh_vtu(disk.path() / "mesh.vtu", block_mesh(10)); });
+      internal_error_message([&] { meshing::write_mesh_vtu(disk.path() / "mesh.vtu", block_mesh(10)); });
   EXPECT_NE(message.find("No space left on device"), std::string::npos) << message;
   EXPECT_EQ(disk.listing(), "");
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -22,13 +22,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const TetMesh& small_mesh() {
-  static const TetMesh mesh = [] {
-    MeshSettings s;
+const meshing::TetMesh& small_mesh() {
+  static const meshing::TetMesh mesh = [] {
+    meshing::MeshSettings s;
     s.criteria.cell_size_mm = 9.0;
     // A mirrored affine: the written files must still hold positively oriented tetrahedra.
     const Eigen::Matrix4d affine = prostasim::testing::oblique_affine(2.0, 15.0, true);
-    return mesh_label_image(prostasim::testing::synthetic_pelvis(2.0, &affine),
+    return meshing::mesh_label_image(prostasim::testing::synthetic_pelvis(2.0, &affine),
                             prostasim::testing::canonical_organs(), s, "synthetic", false)
         .mesh;
   }();
@@ -55,9 +55,9 @@ std::string run(const std::string& command) {
 
 TEST(MeshIo, MshRoundTripsThroughTheGmshApi) {
   const fs::path path = scratch("roundtrip.msh");
-  write_mesh_msh(path, small_mesh());
-  const TetMesh back = read_mesh_msh(path);
-  const TetMesh& m = small_mesh();
+  meshing::write_mesh_msh(path, small_mesh());
+  const meshing::TetMesh back = meshing::read_mesh_msh(path);
+  const meshing::TetMesh& m = small_mesh();
   ASSERT_EQ(back.nodes.size(), m.nodes.size());
   EXPECT_EQ(back.tets, m.tets);
   EXPECT_EQ(back.tet_organ, m.tet_organ);
@@ -74,7 +74,7 @@ TEST(MeshIo, MshRoundTripsThroughTheGmshApi) {
 
 TEST(MeshIo, GmshCheckReportsNoErrorAndNoNegativeVolume) {
   const fs::path path = scratch("check.msh");
-  write_mesh_msh(path, small_mesh());
+  meshing::write_mesh_msh(path, small_mesh());
   const std::string out = run("gmsh " + path.string() + " -check");
   EXPECT_NE(out.find("Info"), std::string::npos) << out;  // gmsh actually ran
   EXPECT_EQ(out.find("rror"), std::string::npos) << out;
@@ -84,18 +84,18 @@ TEST(MeshIo, GmshCheckReportsNoErrorAndNoNegativeVolume) {
 
 TEST(MeshIo, GmshCheckCatchesAnInvertedTetrahedron) {
   // The negative control: the grep above must be able to fail.
-  TetMesh bad = small_mesh();
+  meshing::TetMesh bad = small_mesh();
   std::swap(bad.tets[0][1], bad.tets[0][2]);
   const fs::path path = scratch("inverted.msh");
-  write_mesh_msh(path, bad);
+  meshing::write_mesh_msh(path, bad);
   const std::string out = run("gmsh " + path.string() + " -check");
   EXPECT_NE(out.find("negative volume"), std::string::npos) << out;
 }
 
 TEST(MeshIo, MeshioReadsMshAndVtuWithOrganDataIntact) {
   const fs::path msh = scratch("meshio.msh"), vtu = scratch("meshio.vtu");
-  write_mesh_msh(msh, small_mesh());
-  write_mesh_vtu(vtu, small_mesh());
+  meshing::write_mesh_msh(msh, small_mesh());
+  meshing::write_mesh_vtu(vtu, small_mesh());
   const fs::path script = scratch("read.py");
   // meshio 5 refuses VTK string arrays (the VTU's SPACE field data): taught to read them as their
   // bytes, the one line a meshio user of our VTUs needs (docs/meshing.md).
@@ -129,7 +129,7 @@ TEST(MeshIo, VtuSaysSpaceRasInItsFieldDataAsSlicerReadsIt) {
   // Python's XML parser, not our bytes: the dataset's FieldData holds a String array SPACE whose
   // characters (VTK's ascii string encoding: codes, NUL-terminated) spell RAS.
   const fs::path vtu = scratch("space.vtu");
-  write_mesh_vtu(vtu, small_mesh());
+  meshing::write_mesh_vtu(vtu, small_mesh());
   const fs::path script = scratch("space.py");
   std::ofstream(script) << R"(import sys, xml.etree.ElementTree as ET
 grid = ET.parse(sys.argv[1]).getroot().find('UnstructuredGrid')
@@ -144,13 +144,13 @@ print('SPACE=' + bytes(int(c) for c in arrays[0].text.split()).split(b'\0')[0].d
 TEST(MeshIo, MshSurfaceGroupsHoldTheirTrianglesForGmsh) {
   // Two named triangle groups on the small mesh, read back by gmsh's own Python API: dimension-2
   // physical groups with those names whose nodes are the triangles' nodes.
-  const TetMesh& m = small_mesh();
+  const meshing::TetMesh& m = small_mesh();
   std::map<std::string, std::vector<std::array<int, 3>>> groups;
   groups["first"] = {{0, 1, 2}, {1, 2, 3}};
   groups["second"] = {{m.tets[5][0], m.tets[5][1], m.tets[5][2]}};
   const fs::path msh = scratch("groups.msh");
-  write_mesh_msh(msh, m, groups);
-  EXPECT_EQ(read_mesh_msh(msh).tets, m.tets);  // the volume reader ignores the surfaces
+  meshing::write_mesh_msh(msh, m, groups);
+  EXPECT_EQ(meshing::read_mesh_msh(msh).tets, m.tets);  // the volume reader ignores the surfaces
   const fs::path script = scratch("groups.py");
   std::ofstream(script) << R"(import sys, gmsh
 gmsh.initialize(); gmsh.option.setNumber('General.Terminal', 0); gmsh.open(sys.argv[1])
@@ -170,20 +170,20 @@ gmsh.finalize()
 }
 
 TEST(MeshIo, ReadingAMissingOrBrokenMshIsAnInputError) {
-  EXPECT_THROW(read_mesh_msh(scratch("missing.msh")), InputError);
+  EXPECT_THROW(meshing::read_mesh_msh(scratch("missing.msh")), pipeline::InputError);
   const fs::path broken = scratch("broken.msh");
   std::ofstream(broken) << "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n1 2\n";
-  EXPECT_THROW(read_mesh_msh(broken), InputError);
+  EXPECT_THROW(meshing::read_mesh_msh(broken), pipeline::InputError);
 }
 
 TEST(MeshIo, NodeSetsRoundTrip) {
-  NodeSets sets;
+  meshing::NodeSets sets;
   sets.sets["rigid:spine"] = {1, 5, 9};
   sets.sets["rectal_lumen"] = {};
   sets.sets["outer_boundary"] = {0, 2};
   const fs::path path = scratch("node_sets.json");
-  write_node_sets(path, sets);
-  EXPECT_EQ(read_node_sets(path).sets, sets.sets);
+  meshing::write_node_sets(path, sets);
+  EXPECT_EQ(meshing::read_node_sets(path).sets, sets.sets);
   std::ofstream(path) << R"({"sets": {"a": [1, -2]}})";
-  EXPECT_THROW(read_node_sets(path), InputError);
+  EXPECT_THROW(meshing::read_node_sets(path), pipeline::InputError);
 }

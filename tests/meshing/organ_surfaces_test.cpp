@@ -18,7 +18,7 @@ namespace fs = std::filesystem;
 
 namespace {
 // Per organ, the mean length of its surface's distinct edges, from the triangles themselves.
-std::map<int, double> organ_mean_edge_mm(const std::vector<OrganSurface>& surfaces) {
+std::map<int, double> organ_mean_edge_mm(const std::vector<meshing::OrganSurface>& surfaces) {
   std::map<int, double> out;
   for (const auto& s : surfaces) {
     std::set<std::pair<int, int>> edges;
@@ -31,13 +31,13 @@ std::map<int, double> organ_mean_edge_mm(const std::vector<OrganSurface>& surfac
   return out;
 }
 
-const SurfaceMeshResult& surfaces() {
-  static const SurfaceMeshResult r = [] {
-    SurfaceSettings s;
+const meshing::SurfaceMeshResult& surfaces() {
+  static const meshing::SurfaceMeshResult r = [] {
+    meshing::SurfaceSettings s;
     const Eigen::Matrix4d affine = prostasim::testing::oblique_affine(1.0, 20.0, true);
     // 1 mm voxels: at 2 mm, the unprotected curves where three regions meet (the rectal tube
     // at the box faces) came out pinched, and the stage then refuses, naming the organ.
-    return mesh_organ_surfaces(prostasim::testing::synthetic_pelvis(1.0, &affine),
+    return meshing::mesh_organ_surfaces(prostasim::testing::synthetic_pelvis(1.0, &affine),
                                prostasim::testing::canonical_organs(), s, "synthetic");
   }();
   return r;
@@ -47,7 +47,7 @@ const SurfaceMeshResult& surfaces() {
 TEST(OrganSurfaces, ClosedManifoldNotSelfIntersectingOutwardWithVoxelVolume) {
   ASSERT_EQ(surfaces().surfaces.size(), 6u);
   for (const auto& s : surfaces().surfaces) {
-    const SurfaceCheck c = check_surface(s);
+    const meshing::SurfaceCheck c = meshing::check_surface(s);
     EXPECT_TRUE(c.closed) << s.organ;
     EXPECT_TRUE(c.manifold) << s.organ << " " << c.non_manifold_vertices;
     EXPECT_FALSE(c.self_intersecting) << s.organ;
@@ -80,7 +80,7 @@ TEST(OrganSurfaces, LargeOrgansMeanEdgeNearTheTargetThinOnesNeverCoarser) {
     EXPECT_LE(edge, 4.5 + 0.8) << s.organ;
   }
   // The kept try is the one returned: its recorded means are those of the surfaces.
-  const SurfaceIteration& kept = r.iterations.at(r.kept_iteration);
+  const meshing::SurfaceIteration& kept = r.iterations.at(r.kept_iteration);
   for (const auto& [id, edge] : edges) EXPECT_NEAR(kept.mean_edge_mm.at(id), edge, 1e-9) << id;
   EXPECT_EQ(kept.facet_size_mm, r.organ_facet_size_mm);
 }
@@ -88,7 +88,7 @@ TEST(OrganSurfaces, LargeOrgansMeanEdgeNearTheTargetThinOnesNeverCoarser) {
 TEST(OrganSurfaces, NeighboursShareTheirInterfaceTrianglesWithOppositeOrientation) {
   // Interface triangles in world coordinates, as oriented triples, per (organ, neighbour).
   std::map<std::pair<int, int>, std::set<std::array<double, 9>>> faces;
-  auto key = [](const OrganSurface& s, const std::array<int, 3>& t, bool reverse) {
+  auto key = [](const meshing::OrganSurface& s, const std::array<int, 3>& t, bool reverse) {
     std::array<int, 3> order = reverse ? std::array<int, 3>{t[0], t[2], t[1]} : t;
     // Rotate so the lexicographically smallest vertex comes first (same triangle, same key).
     std::array<std::array<double, 3>, 3> v;
@@ -115,18 +115,18 @@ TEST(OrganSurfaces, NeighboursShareTheirInterfaceTrianglesWithOppositeOrientatio
 
 TEST(OrganSurfaces, StlPlyAndVtpSayRasAndHoldTheTriangles) {
   const fs::path dir = fs::temp_directory_path() / ("prostasim_surfaces_" + std::to_string(::getpid()));
-  const OrganSurface& prostate = surfaces().surfaces[1];
+  const meshing::OrganSurface& prostate = surfaces().surfaces[1];
   ASSERT_EQ(prostate.organ, "prostate");
-  write_surface_stl(dir / "prostate.stl", prostate);
-  write_surface_ply(dir / "prostate.ply", prostate);
-  write_surfaces_vtp(dir / "surfaces.vtp", surfaces().surfaces);
+  meshing::write_surface_stl(dir / "prostate.stl", prostate);
+  meshing::write_surface_ply(dir / "prostate.ply", prostate);
+  meshing::write_surfaces_vtp(dir / "surfaces.vtp", surfaces().surfaces);
   std::string header;
-  const auto triangles = read_stl_triangles(dir / "prostate.stl", &header);
+  const auto triangles = meshing::read_stl_triangles(dir / "prostate.stl", &header);
   EXPECT_NE(header.find("SPACE=RAS"), std::string::npos);
   ASSERT_EQ(triangles.size(), prostate.triangles.size());
   for (int k = 0; k < 3; ++k)
     EXPECT_NEAR((triangles[7][k] - prostate.vertices[prostate.triangles[7][k]]).norm(), 0, 1e-4);
-  const std::string ply = read_text_file(dir / "prostate.ply");
+  const std::string ply = pipeline::read_text_file(dir / "prostate.ply");
   EXPECT_NE(ply.find("comment SPACE=RAS"), std::string::npos);
   EXPECT_NE(ply.find("element face " + std::to_string(prostate.triangles.size())), std::string::npos);
   // An independent reader: meshio reads the PLY with the same triangle count.
@@ -134,8 +134,8 @@ TEST(OrganSurfaces, StlPlyAndVtpSayRasAndHoldTheTriangles) {
   const std::string command = "/usr/bin/python3 -c \"import meshio; m = meshio.read('" +
                               (dir / "prostate.ply").string() + "'); print(len(m.cells_dict['triangle']))\" > " + out_file;
   ASSERT_EQ(std::system(command.c_str()), 0);
-  EXPECT_EQ(std::stoul(read_text_file(out_file)), prostate.triangles.size());
-  const std::string vtp = read_text_file(dir / "surfaces.vtp");
+  EXPECT_EQ(std::stoul(pipeline::read_text_file(out_file)), prostate.triangles.size());
+  const std::string vtp = pipeline::read_text_file(dir / "surfaces.vtp");
   EXPECT_NE(vtp.find("Name=\"SPACE\""), std::string::npos);
   fs::remove_all(dir);
 }

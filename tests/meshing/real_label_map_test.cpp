@@ -16,7 +16,7 @@ namespace fs = std::filesystem;
 TEST(RealLabelMap, MsdProstateMeshesInsideItsWorldBoundingBox) {
   const fs::path path = fs::path(PROSTASIM_SHARED_DIR) / "data/real/msd_task05_prostate_mask_00.nii";
   if (!fs::exists(path)) GTEST_SKIP() << "shared data absent: " << path;
-  LabelImage labels = read_label_image(path);
+  segmentation::LabelImage labels = segmentation::read_label_image(path);
   const auto& g = labels.geometry;
   ASSERT_GT(std::abs(g.voxel_to_world(1, 2)), 0.5);  // oblique
   // Map zones 1, 2 -> prostate (2); adipose (1) within ~9 mm (15 in-plane voxels, 2 slices).
@@ -39,13 +39,13 @@ TEST(RealLabelMap, MsdProstateMeshesInsideItsWorldBoundingBox) {
                  j <= hi[1] + margin[1] && k >= lo[2] - margin[2] && k <= hi[2] + margin[2])
           v = 1;
       }
-  OrganTable organs;
-  organs.add({1, "adipose", OrganKind::soft});
-  organs.add({2, "prostate", OrganKind::soft});
-  MeshSettings s;
+  segmentation::OrganTable organs;
+  organs.add({1, "adipose", segmentation::OrganKind::soft});
+  organs.add({2, "prostate", segmentation::OrganKind::soft});
+  meshing::MeshSettings s;
   s.criteria.target_tet_count = 14000;
-  const VolumeMeshResult r = mesh_label_image(labels, organs, s, path.string(), false);
-  const MeshQuality q = compute_mesh_quality(r.mesh, r.facets, r.organ_voxel_volume_mm3);
+  const meshing::VolumeMeshResult r = meshing::mesh_label_image(labels, organs, s, path.string(), false);
+  const meshing::MeshQuality q = meshing::compute_mesh_quality(r.mesh, r.facets, r.organ_voxel_volume_mm3);
   EXPECT_EQ(q.inverted, 0);
   EXPECT_NEAR(double(q.tets), 14000, 1400);
   for (const auto& organ : q.organs) {

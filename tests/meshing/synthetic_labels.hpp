@@ -9,14 +9,14 @@
 
 namespace prostasim::testing {
 
-inline OrganTable canonical_organs() {
-  OrganTable t;
-  t.add({1, "adipose", OrganKind::soft});
-  t.add({2, "prostate", OrganKind::soft});
-  t.add({3, "bladder", OrganKind::soft});
-  t.add({4, "rectal_wall", OrganKind::soft});
-  t.add({5, "pubic_bone", OrganKind::rigid});
-  t.add({6, "spine", OrganKind::rigid});
+inline segmentation::OrganTable canonical_organs() {
+  segmentation::OrganTable t;
+  t.add({1, "adipose", segmentation::OrganKind::soft});
+  t.add({2, "prostate", segmentation::OrganKind::soft});
+  t.add({3, "bladder", segmentation::OrganKind::soft});
+  t.add({4, "rectal_wall", segmentation::OrganKind::soft});
+  t.add({5, "pubic_bone", segmentation::OrganKind::rigid});
+  t.add({6, "spine", segmentation::OrganKind::rigid});
   return t;
 }
 
@@ -27,10 +27,10 @@ inline OrganTable canonical_organs() {
 // voxel size changes only the sampling. `voxel_to_world` maps voxel indices to world; by default
 // a plain diagonal scaling.
 // With tube_through_box false the rectal tube stops 6 mm short of the top and bottom faces.
-inline LabelImage synthetic_pelvis(double voxel_mm = 2.0,
+inline segmentation::LabelImage synthetic_pelvis(double voxel_mm = 2.0,
                                    const Eigen::Matrix4d* voxel_to_world = nullptr,
                                    bool tube_through_box = true) {
-  LabelImage image;
+  segmentation::LabelImage image;
   const double size[3] = {100, 96, 80};
   auto& g = image.geometry;
   for (int a = 0; a < 3; ++a) g.dims[a] = static_cast<std::int64_t>(std::lround(size[a] / voxel_mm));

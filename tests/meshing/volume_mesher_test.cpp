@@ -20,19 +20,19 @@ using prostasim::testing::synthetic_pelvis;
 namespace {
 
 // Unoptimised, fixed cell size: fast (~0.3 s) and enough for the geometric invariants.
-MeshSettings quick_settings() {
-  MeshSettings s;
+meshing::MeshSettings quick_settings() {
+  meshing::MeshSettings s;
   s.criteria.cell_size_mm = 7.0;
   s.criteria.facet_distance_mm = 0.7;
   return s;
 }
 
-VolumeMeshResult quick_mesh(const LabelImage& labels) {
-  return mesh_label_image(labels, canonical_organs(), quick_settings(), "synthetic", false);
+meshing::VolumeMeshResult quick_mesh(const segmentation::LabelImage& labels) {
+  return meshing::mesh_label_image(labels, canonical_organs(), quick_settings(), "synthetic", false);
 }
 
-const VolumeMeshResult& plain_mesh() {
-  static const VolumeMeshResult result = quick_mesh(synthetic_pelvis(2.0));
+const meshing::VolumeMeshResult& plain_mesh() {
+  static const meshing::VolumeMeshResult result = quick_mesh(synthetic_pelvis(2.0));
   return result;
 }
 
@@ -44,8 +44,8 @@ std::array<int, 3> sorted(std::array<int, 3> f) {
 }  // namespace
 
 TEST(VolumeMesher, EveryBoundaryFacetCarriesThePairOfSubdomainsEitherSide) {
-  const VolumeMeshResult& r = plain_mesh();
-  const TetMesh& m = r.mesh;
+  const meshing::VolumeMeshResult& r = plain_mesh();
+  const meshing::TetMesh& m = r.mesh;
   // Independent face -> organs map from the tetrahedra.
   std::map<std::array<int, 3>, std::vector<int>> organs_of_face;
   for (std::size_t t = 0; t < m.tets.size(); ++t)
@@ -89,8 +89,8 @@ TEST(VolumeMesher, EveryBoundaryFacetCarriesThePairOfSubdomainsEitherSide) {
 }
 
 TEST(VolumeMesher, EveryOrganMeshedNoInvertedElementAndVolumesMatchVoxels) {
-  const VolumeMeshResult& r = plain_mesh();
-  const MeshQuality q = compute_mesh_quality(r.mesh, r.facets, r.organ_voxel_volume_mm3);
+  const meshing::VolumeMeshResult& r = plain_mesh();
+  const meshing::MeshQuality q = meshing::compute_mesh_quality(r.mesh, r.facets, r.organ_voxel_volume_mm3);
   EXPECT_EQ(q.inverted, 0);
   ASSERT_EQ(q.organs.size(), 6u);
   for (const auto& organ : q.organs) {
@@ -107,34 +107,34 @@ TEST(VolumeMesher, EveryOrganMeshedNoInvertedElementAndVolumesMatchVoxels) {
 }
 
 TEST(VolumeMesher, SameSeedSameMeshOtherSeedOtherMesh) {
-  const VolumeMeshResult again = quick_mesh(synthetic_pelvis(2.0));
-  const VolumeMeshResult& first = plain_mesh();
+  const meshing::VolumeMeshResult again = quick_mesh(synthetic_pelvis(2.0));
+  const meshing::VolumeMeshResult& first = plain_mesh();
   ASSERT_EQ(again.mesh.nodes.size(), first.mesh.nodes.size());
   EXPECT_EQ(again.mesh.tets, first.mesh.tets);
   EXPECT_EQ(again.mesh.tet_organ, first.mesh.tet_organ);
   for (std::size_t n = 0; n < first.mesh.nodes.size(); ++n)
     ASSERT_EQ(again.mesh.nodes[n], first.mesh.nodes[n]);
-  MeshSettings other = quick_settings();
+  meshing::MeshSettings other = quick_settings();
   other.seed = 99;
-  const VolumeMeshResult different =
-      mesh_label_image(synthetic_pelvis(2.0), canonical_organs(), other, "synthetic", false);
+  const meshing::VolumeMeshResult different =
+      meshing::mesh_label_image(synthetic_pelvis(2.0), canonical_organs(), other, "synthetic", false);
   EXPECT_NE(different.mesh.tets, first.mesh.tets);
 }
 
 TEST(VolumeMesher, OptimisedMeshIsTheSameTwice) {
   // The optimisers are bounded by counts (rounds, perturbation attempts), never by time: the
   // same input and seed give the same optimised mesh however busy the machine is.
-  MeshSettings s;
+  meshing::MeshSettings s;
   s.criteria.target_tet_count = 6000;
-  const VolumeMeshResult a = mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic");
-  const VolumeMeshResult b = mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic");
+  const meshing::VolumeMeshResult a = meshing::mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic");
+  const meshing::VolumeMeshResult b = meshing::mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic");
   ASSERT_FALSE(a.optimisation_rounds.empty());
   EXPECT_GT(a.optimisation_rounds.front().perturb_attempts, 0);
   EXPECT_EQ(a.mesh.tets, b.mesh.tets);
   ASSERT_EQ(a.mesh.nodes.size(), b.mesh.nodes.size());
   for (std::size_t n = 0; n < a.mesh.nodes.size(); ++n) ASSERT_EQ(a.mesh.nodes[n], b.mesh.nodes[n]);
   // The sliver list agrees with the mesh: present exactly when an angle is below the minimum.
-  const MeshQuality q = compute_mesh_quality(a.mesh, a.facets, a.organ_voxel_volume_mm3);
+  const meshing::MeshQuality q = meshing::compute_mesh_quality(a.mesh, a.facets, a.organ_voxel_volume_mm3);
   EXPECT_EQ(q.min_dihedral_deg < s.optimisation.min_dihedral_deg, !a.slivers.empty());
 }
 
@@ -146,9 +146,9 @@ class AffineCase : public ::testing::TestWithParam<std::pair<double, bool>> {};
 TEST_P(AffineCase, NodesFollowTheAffineAndTetsStayPositive) {
   const auto [degrees, mirror] = GetParam();
   const Eigen::Matrix4d affine = oblique_affine(2.0, degrees, mirror);
-  const LabelImage labels = synthetic_pelvis(2.0, &affine);
-  const VolumeMeshResult r = quick_mesh(labels);
-  const VolumeMeshResult& plain = plain_mesh();
+  const segmentation::LabelImage labels = synthetic_pelvis(2.0, &affine);
+  const meshing::VolumeMeshResult r = quick_mesh(labels);
+  const meshing::VolumeMeshResult& plain = plain_mesh();
   ASSERT_EQ(r.mesh.nodes.size(), plain.mesh.nodes.size());
   const Eigen::Matrix4d plain_to_new = affine * synthetic_pelvis(2.0).geometry.voxel_to_world.inverse();
   double worst = 0;
@@ -156,12 +156,12 @@ TEST_P(AffineCase, NodesFollowTheAffineAndTetsStayPositive) {
     worst = std::max(worst, ((plain_to_new * plain.mesh.nodes[n].homogeneous()).head<3>() -
                              r.mesh.nodes[n]).norm());
   EXPECT_LT(worst, 1e-9);
-  const MeshQuality q = compute_mesh_quality(r.mesh, r.facets, r.organ_voxel_volume_mm3);
-  const MeshQuality qp = compute_mesh_quality(plain.mesh, plain.facets, plain.organ_voxel_volume_mm3);
+  const meshing::MeshQuality q = meshing::compute_mesh_quality(r.mesh, r.facets, r.organ_voxel_volume_mm3);
+  const meshing::MeshQuality qp = meshing::compute_mesh_quality(plain.mesh, plain.facets, plain.organ_voxel_volume_mm3);
   EXPECT_EQ(q.inverted, 0);
   for (std::size_t t = 0; t < r.mesh.tets.size(); ++t) {
     const auto& tet = r.mesh.tets[t];
-    ASSERT_GT(signed_tet_volume(r.mesh.nodes[tet[0]], r.mesh.nodes[tet[1]], r.mesh.nodes[tet[2]],
+    ASSERT_GT(meshing::signed_tet_volume(r.mesh.nodes[tet[0]], r.mesh.nodes[tet[1]], r.mesh.nodes[tet[2]],
                                 r.mesh.nodes[tet[3]]), 0.0);
   }
   for (std::size_t o = 0; o < q.organs.size(); ++o)
@@ -186,8 +186,8 @@ INSTANTIATE_TEST_SUITE_P(Handedness, AffineCase,
                                            std::make_pair(27.0, true)));
 
 TEST(VolumeMesher, NodeSetsFindBonesLumenAndOuterBoundary) {
-  const VolumeMeshResult& r = plain_mesh();
-  const NodeSets sets = build_node_sets(r.mesh, r.facets, canonical_organs());
+  const meshing::VolumeMeshResult& r = plain_mesh();
+  const meshing::NodeSets sets = meshing::build_node_sets(r.mesh, r.facets, canonical_organs());
   ASSERT_TRUE(sets.sets.count("rigid:pubic_bone"));
   ASSERT_TRUE(sets.sets.count("rigid:spine"));
   const auto& lumen = sets.sets.at("rectal_lumen");
@@ -223,99 +223,99 @@ TEST(VolumeMesher, NodeSetsFindBonesLumenAndOuterBoundary) {
 }
 
 TEST(VolumeMesher, ReachesTheTargetCountWithOptimisationAndNoSliversBelowTenDegrees) {
-  MeshSettings s;
+  meshing::MeshSettings s;
   s.criteria.thin_organ_distance_factor = 0;  // fewer surface facets: a small, fast target
   s.criteria.target_tet_count = 24000;
-  const VolumeMeshResult r = mesh_label_image(synthetic_pelvis(2.0), canonical_organs(), s, "synthetic");
+  const meshing::VolumeMeshResult r = meshing::mesh_label_image(synthetic_pelvis(2.0), canonical_organs(), s, "synthetic");
   EXPECT_NEAR(double(r.mesh.tet_count()), 24000.0, 2400.0);
-  const MeshQuality q = compute_mesh_quality(r.mesh, r.facets, r.organ_voxel_volume_mm3);
+  const meshing::MeshQuality q = meshing::compute_mesh_quality(r.mesh, r.facets, r.organ_voxel_volume_mm3);
   EXPECT_EQ(q.inverted, 0);
   EXPECT_GT(q.min_dihedral_deg, 8.0);
   EXPECT_LT(q.tets_below_10_deg, q.tets / 200);
 }
 
 TEST(VolumeMesherBadInput, EmptyLabelMapIsAnInputError) {
-  LabelImage labels = synthetic_pelvis(4.0);
+  segmentation::LabelImage labels = synthetic_pelvis(4.0);
   std::fill(labels.voxels.begin(), labels.voxels.end(), 0);
   try {
     quick_mesh(labels);
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("empty"), std::string::npos) << e.what();
   }
 }
 
 TEST(VolumeMesherBadInput, OrganOfTheTableWithoutVoxelsIsNamed) {
-  LabelImage labels = synthetic_pelvis(2.0);
+  segmentation::LabelImage labels = synthetic_pelvis(2.0);
   for (auto& v : labels.voxels)
     if (v == 3) v = 1;
   try {
     quick_mesh(labels);
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("bladder"), std::string::npos) << e.what();
   }
 }
 
 TEST(VolumeMesherBadInput, OrganTooSmallForTheSizesIsNamed) {
-  LabelImage labels = synthetic_pelvis(2.0);
+  segmentation::LabelImage labels = synthetic_pelvis(2.0);
   for (auto& v : labels.voxels)
     if (v == 5) v = 1;
   labels.at(10, 40, 30) = 5;  // one 2 mm voxel of pubic bone against facet size 4.5 mm
-  MeshSettings s = quick_settings();
+  meshing::MeshSettings s = quick_settings();
   s.criteria.facet_distance_mm = 1.0;
   try {
-    mesh_label_image(labels, canonical_organs(), s, "synthetic", false);
+    meshing::mesh_label_image(labels, canonical_organs(), s, "synthetic", false);
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("pubic_bone"), std::string::npos) << e.what();
   }
 }
 
 TEST(VolumeMesherBadInput, LabelNotInTheTableIsNamed) {
-  LabelImage labels = synthetic_pelvis(4.0);
+  segmentation::LabelImage labels = synthetic_pelvis(4.0);
   labels.at(3, 3, 3) = 17;
   try {
     quick_mesh(labels);
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("label 17"), std::string::npos) << e.what();
   }
 }
 
 TEST(VolumeMesherBadInput, SizesLargerThanTheDomainNameTheSetting) {
-  MeshSettings s = quick_settings();
+  meshing::MeshSettings s = quick_settings();
   s.criteria.facet_size_mm = 500;
   try {
-    mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic", false);
+    meshing::mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic", false);
     FAIL();
-  } catch (const UsageError& e) {
+  } catch (const pipeline::UsageError& e) {
     EXPECT_NE(std::string(e.what()).find("facet_size_mm"), std::string::npos) << e.what();
   }
   s = quick_settings();
   s.criteria.cell_size_mm = 400;
-  EXPECT_THROW(mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic", false),
-               UsageError);
+  EXPECT_THROW(meshing::mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic", false),
+               pipeline::UsageError);
   s = quick_settings();
   s.criteria.facet_angle_deg = 40;
-  EXPECT_THROW(mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic", false),
-               UsageError);
+  EXPECT_THROW(meshing::mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic", false),
+               pipeline::UsageError);
 }
 
 TEST(VolumeMesherBadInput, FinalPassSettingsOutOfRangeNameTheSetting) {
   for (const auto& [passes, tries, name] : {std::tuple{11, 200, "final_passes"}, std::tuple{-1, 200, "final_passes"},
                                             std::tuple{3, 1001, "final_pass_random_tries"}}) {
-    MeshSettings s = quick_settings();
+    meshing::MeshSettings s = quick_settings();
     s.optimisation.final_passes = passes;
     s.optimisation.final_pass_random_tries = tries;
     try {
       validate(s);
       FAIL() << name;
-    } catch (const UsageError& e) {
+    } catch (const pipeline::UsageError& e) {
       EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
     }
   }
-  MeshSettings ok = quick_settings();
+  meshing::MeshSettings ok = quick_settings();
   ok.optimisation.final_passes = 0;  // off is allowed
   EXPECT_NO_THROW(validate(ok));
 }
@@ -324,12 +324,12 @@ TEST(VolumeMesherBadInput, UnreachableTargetCountWithChosenFacetsIsTheInputsFaul
   // Facet criteria chosen from the input: even coarsened 3x this map needs far more than 500
   // tetrahedra, so the map is too detailed for the count (exit 3), and the message says why in
   // the input's terms and names the settings with their pipeline.toml keys.
-  MeshSettings s;
+  meshing::MeshSettings s;
   s.criteria.target_tet_count = 500;
   try {
-    mesh_label_image(synthetic_pelvis(2.0), canonical_organs(), s, "synthetic", false);
+    meshing::mesh_label_image(synthetic_pelvis(2.0), canonical_organs(), s, "synthetic", false);
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     const std::string m = e.what();
     for (const char* word : {"target_tet_count 500", "thinnest organ", "voxels 2.00 x 2.00 x 2.00 mm",
                              "--target-tets (pipeline.toml [stages.mesh.parameters] target_tets)",
@@ -340,14 +340,14 @@ TEST(VolumeMesherBadInput, UnreachableTargetCountWithChosenFacetsIsTheInputsFaul
 
 TEST(VolumeMesherBadInput, UnreachableTargetCountWithGivenFacetsNamesTheSetting) {
   // The user's own facet criteria: a setting to change (usage, exit 2).
-  MeshSettings s;
+  meshing::MeshSettings s;
   s.criteria.target_tet_count = 500;
   s.criteria.facet_size_mm = 4.5;
   s.criteria.facet_distance_mm = 1.0;
   try {
-    mesh_label_image(synthetic_pelvis(2.0), canonical_organs(), s, "synthetic", false);
+    meshing::mesh_label_image(synthetic_pelvis(2.0), canonical_organs(), s, "synthetic", false);
     FAIL();
-  } catch (const UsageError& e) {
+  } catch (const pipeline::UsageError& e) {
     const std::string m = e.what();
     EXPECT_NE(m.find("target_tet_count"), std::string::npos) << m;
     EXPECT_NE(m.find("pipeline.toml [stages.mesh.parameters] facet_size_mm"), std::string::npos) << m;
@@ -357,10 +357,10 @@ TEST(VolumeMesherBadInput, UnreachableTargetCountWithGivenFacetsNamesTheSetting)
 TEST(VolumeMesher, FacetCriteriaFollowTheVoxelSize) {
   // 4 mm voxels: the facet distance starts at half a voxel (2 mm), not 1 mm, so the surface does
   // not follow the voxel staircase; the facet size stays the study's 4.5 mm when the count allows.
-  MeshSettings s;
+  meshing::MeshSettings s;
   s.criteria.target_tet_count = 6000;
-  const VolumeMeshResult r =
-      mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic", false);
+  const meshing::VolumeMeshResult r =
+      meshing::mesh_label_image(synthetic_pelvis(4.0), canonical_organs(), s, "synthetic", false);
   EXPECT_GE(r.facet_distance_mm_used, 2.0 - 1e-12);
   EXPECT_GE(r.facet_size_mm_used, 4.5 - 1e-12);
   EXPECT_NEAR(double(r.mesh.tet_count()), 6000, 600);

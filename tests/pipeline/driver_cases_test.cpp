@@ -80,7 +80,7 @@ TEST(DriverInit, UserSegmentationCaseCopiesInputsAndSkipsPhantomStages) {
                                             quote(labels.string()) + " --label-table " + quote(table.string())));
   ASSERT_EQ(made.code, 0) << made.output;
   EXPECT_EQ(made.output.find("deprecated"), std::string::npos) << made.output;
-  EXPECT_EQ(prostasim::sha256_file_hex(case_dir / "input/labels.nii"), prostasim::sha256_file_hex(labels));
+  EXPECT_EQ(prostasim::pipeline::sha256_file_hex(case_dir / "input/labels.nii"), prostasim::pipeline::sha256_file_hex(labels));
   EXPECT_EQ(read_file(case_dir / "input/label_table.csv"), read_file(table));
 
   const std::string bin = quote(placeholder_bin(scratch).string());

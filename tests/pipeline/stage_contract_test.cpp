@@ -28,7 +28,7 @@ int files_in(const fs::path& dir) {
 TEST(AtomicFile, UncommittedWriteLeavesNothing) {
   const fs::path dir = scratch_dir("uncommitted");
   {
-    AtomicFile file(dir / "out.txt");
+    pipeline::AtomicFile file(dir / "out.txt");
     std::ofstream(file.temp_path()) << "half";
   }
   EXPECT_FALSE(fs::exists(dir / "out.txt"));
@@ -37,51 +37,51 @@ TEST(AtomicFile, UncommittedWriteLeavesNothing) {
 
 TEST(AtomicFile, FailureKeepsThePreviousOutput) {
   const fs::path dir = scratch_dir("previous");
-  write_text_atomic(dir / "out.txt", "first\n");
+  pipeline::write_text_atomic(dir / "out.txt", "first\n");
   try {
-    AtomicFile file(dir / "out.txt");
+    pipeline::AtomicFile file(dir / "out.txt");
     std::ofstream(file.temp_path()) << "second, interrupted";
-    throw InternalError("stage failed mid-write");
-  } catch (const InternalError&) {
+    throw pipeline::InternalError("stage failed mid-write");
+  } catch (const pipeline::InternalError&) {
   }
-  EXPECT_EQ(read_text_file(dir / "out.txt"), "first\n");
+  EXPECT_EQ(pipeline::read_text_file(dir / "out.txt"), "first\n");
   EXPECT_EQ(files_in(dir), 1);
 }
 
 TEST(AtomicFile, CommitReplacesAndCreatesFolders) {
   const fs::path dir = scratch_dir("commit");
-  write_json_atomic(dir / "a" / "b.json", {{"volume_mm3", 1.5}});
-  EXPECT_DOUBLE_EQ(read_json_file(dir / "a" / "b.json").at("volume_mm3").get<double>(), 1.5);
+  pipeline::write_json_atomic(dir / "a" / "b.json", {{"volume_mm3", 1.5}});
+  EXPECT_DOUBLE_EQ(pipeline::read_json_file(dir / "a" / "b.json").at("volume_mm3").get<double>(), 1.5);
 }
 
 TEST(ReadFiles, MissingAndMalformedAreInputErrorsNamingTheFile) {
   const fs::path dir = scratch_dir("read");
   try {
-    read_text_file(dir / "missing.txt");
+    pipeline::read_text_file(dir / "missing.txt");
     FAIL() << "no error";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("missing.txt"), std::string::npos);
   }
-  write_text_atomic(dir / "bad.json", "{ not json");
-  EXPECT_THROW(read_json_file(dir / "bad.json"), InputError);
+  pipeline::write_text_atomic(dir / "bad.json", "{ not json");
+  EXPECT_THROW(pipeline::read_json_file(dir / "bad.json"), pipeline::InputError);
   // nlohmann reports a number beyond double as out_of_range, not as a parse error.
-  write_text_atomic(dir / "overflow.json", "{\"young_modulus_kpa\": 1e999}");
-  EXPECT_THROW(read_json_file(dir / "overflow.json"), InputError);
+  pipeline::write_text_atomic(dir / "overflow.json", "{\"young_modulus_kpa\": 1e999}");
+  EXPECT_THROW(pipeline::read_json_file(dir / "overflow.json"), pipeline::InputError);
 }
 
 TEST(Hashing, MatchesKnownSha256Vectors) {
   // FIPS 180-2 test vectors.
-  EXPECT_EQ(sha256_hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
-  EXPECT_EQ(sha256_hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(pipeline::sha256_hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(pipeline::sha256_hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
   const fs::path dir = scratch_dir("hash");
-  write_text_atomic(dir / "abc.txt", "abc");
-  EXPECT_EQ(sha256_file_hex(dir / "abc.txt"), sha256_hex("abc"));
+  pipeline::write_text_atomic(dir / "abc.txt", "abc");
+  EXPECT_EQ(pipeline::sha256_file_hex(dir / "abc.txt"), pipeline::sha256_hex("abc"));
 }
 
 TEST(RunStage, MapsErrorKindsToDistinctExitCodes) {
-  EXPECT_EQ(run_stage("t", [] {}), 0);
-  EXPECT_EQ(run_stage("t", [] { throw UsageError("x"); }), 2);
-  EXPECT_EQ(run_stage("t", [] { throw InputError("x"); }), 3);
-  EXPECT_EQ(run_stage("t", [] { throw InternalError("x"); }), 1);
-  EXPECT_EQ(run_stage("t", [] { throw std::runtime_error("x"); }), 1);
+  EXPECT_EQ(pipeline::run_stage("t", [] {}), 0);
+  EXPECT_EQ(pipeline::run_stage("t", [] { throw pipeline::UsageError("x"); }), 2);
+  EXPECT_EQ(pipeline::run_stage("t", [] { throw pipeline::InputError("x"); }), 3);
+  EXPECT_EQ(pipeline::run_stage("t", [] { throw pipeline::InternalError("x"); }), 1);
+  EXPECT_EQ(pipeline::run_stage("t", [] { throw std::runtime_error("x"); }), 1);
 }

@@ -10,44 +10,44 @@
 #include "prostasim/segmentation/label_cleaning.hpp"
 #include "prostasim/segmentation/label_ops.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 
-OrganTable canonical_table() {
-  OrganTable table;
-  table.add({1, "adipose", OrganKind::soft});
-  table.add({2, "prostate", OrganKind::soft});
-  table.add({3, "bladder", OrganKind::soft});
-  table.add({4, "rectal_wall", OrganKind::soft});
-  table.add({5, "pubic_bone", OrganKind::rigid});
-  table.add({6, "spine", OrganKind::rigid});
+segmentation::OrganTable canonical_table() {
+  segmentation::OrganTable table;
+  table.add({1, "adipose", segmentation::OrganKind::soft});
+  table.add({2, "prostate", segmentation::OrganKind::soft});
+  table.add({3, "bladder", segmentation::OrganKind::soft});
+  table.add({4, "rectal_wall", segmentation::OrganKind::soft});
+  table.add({5, "pubic_bone", segmentation::OrganKind::rigid});
+  table.add({6, "spine", segmentation::OrganKind::rigid});
   return table;
 }
 
-LabelImage blank(std::int64_t nx, std::int64_t ny, std::int64_t nz, std::int32_t fill) {
-  LabelImage image;
+segmentation::LabelImage blank(std::int64_t nx, std::int64_t ny, std::int64_t nz, std::int32_t fill) {
+  segmentation::LabelImage image;
   image.geometry.dims = {nx, ny, nz};
   image.voxels.assign(static_cast<std::size_t>(nx * ny * nz), fill);
   return image;
 }
 
-void fill_box(LabelImage& image, std::array<std::int64_t, 3> lo, std::array<std::int64_t, 3> hi,
+void fill_box(segmentation::LabelImage& image, std::array<std::int64_t, 3> lo, std::array<std::int64_t, 3> hi,
               std::int32_t label) {
   for (std::int64_t k = lo[2]; k <= hi[2]; ++k)
     for (std::int64_t j = lo[1]; j <= hi[1]; ++j)
       for (std::int64_t i = lo[0]; i <= hi[0]; ++i) image.at(i, j, k) = label;
 }
 
-std::int64_t count(const LabelImage& image, std::int32_t label) {
+std::int64_t count(const segmentation::LabelImage& image, std::int32_t label) {
   return std::count(image.voxels.begin(), image.voxels.end(), label);
 }
 
 TEST(LabelOps, SixConnectivityAndLargestComponent) {
-  LabelImage image = blank(10, 10, 10, 1);
+  segmentation::LabelImage image = blank(10, 10, 10, 1);
   fill_box(image, {1, 1, 1}, {3, 3, 3}, 2);  // 27 voxels
   fill_box(image, {4, 4, 4}, {4, 4, 4}, 2);  // touches the block only at a corner: separate
   fill_box(image, {7, 7, 7}, {8, 8, 8}, 2);  // 8 voxels
-  const KeepLargestReport report = keep_largest_component(image, 2, 1);
+  const segmentation::KeepLargestReport report = segmentation::keep_largest_component(image, 2, 1);
   EXPECT_EQ(report.components_found, 3);
   EXPECT_EQ(report.components_dropped, 2);
   EXPECT_EQ(report.dropped_voxels, 9);
@@ -55,12 +55,12 @@ TEST(LabelOps, SixConnectivityAndLargestComponent) {
 }
 
 TEST(LabelOps, HolesAreFilledButEnclosedOrgansAndOpenCavitiesAreNot) {
-  LabelImage image = blank(12, 12, 12, 1);
+  segmentation::LabelImage image = blank(12, 12, 12, 1);
   fill_box(image, {2, 2, 2}, {9, 9, 9}, 3);  // a bladder block
   fill_box(image, {4, 4, 4}, {5, 5, 5}, 0);  // an enclosed void: a hole
   fill_box(image, {7, 7, 7}, {7, 7, 7}, 2);  // an enclosed other organ: not a hole
   fill_box(image, {4, 7, 4}, {4, 11, 4}, 1);  // a channel of adipose to the border: not a hole
-  const std::int64_t filled = fill_holes(image, 3, {0, 1});
+  const std::int64_t filled = segmentation::fill_holes(image, 3, {0, 1});
   EXPECT_EQ(filled, 8);
   EXPECT_EQ(image.at(4, 4, 4), 3);
   EXPECT_EQ(image.at(7, 7, 7), 2);
@@ -68,18 +68,18 @@ TEST(LabelOps, HolesAreFilledButEnclosedOrgansAndOpenCavitiesAreNot) {
 }
 
 TEST(LabelOps, EnclosedVoidsTakeTheirNeighbourButALumenInsideTheWallStays) {
-  LabelImage image = blank(12, 12, 12, 1);
+  segmentation::LabelImage image = blank(12, 12, 12, 1);
   fill_box(image, {5, 5, 5}, {6, 6, 6}, 0);  // a void inside adipose
   fill_box(image, {1, 1, 1}, {4, 4, 10}, 4);  // a rectal wall block with a closed lumen
   fill_box(image, {2, 2, 2}, {3, 3, 9}, 0);
-  const std::int64_t filled = fill_enclosed_voids(image, 0, 4);
+  const std::int64_t filled = segmentation::fill_enclosed_voids(image, 0, 4);
   EXPECT_EQ(filled, 8);
   EXPECT_EQ(image.at(5, 5, 5), 1);
   EXPECT_EQ(image.at(2, 2, 5), 0);
 }
 
 TEST(LabelOps, ThinGapsBetweenOrgansCloseThickLayersStay) {
-  LabelImage image = blank(20, 3, 3, 1);
+  segmentation::LabelImage image = blank(20, 3, 3, 1);
   for (std::int64_t j = 0; j < 3; ++j)
     for (std::int64_t k = 0; k < 3; ++k) {
       image.at(2, j, k) = 2;   // organ, 1-voxel adipose gap, organ
@@ -87,17 +87,17 @@ TEST(LabelOps, ThinGapsBetweenOrgansCloseThickLayersStay) {
       image.at(10, j, k) = 3;  // organ, 4-voxel adipose layer, organ
       image.at(15, j, k) = 4;
     }
-  const std::int64_t closed = close_thin_gaps(image, 1, 2);
+  const std::int64_t closed = segmentation::close_thin_gaps(image, 1, 2);
   EXPECT_EQ(image.at(3, 1, 1), 2);
   EXPECT_EQ(image.at(12, 1, 1), 1);
   EXPECT_EQ(closed, 9);
 }
 
 TEST(LabelOps, ClosingFillsANotchOnlyFromSurroundingTissue) {
-  LabelImage image = blank(15, 15, 15, 1);
+  segmentation::LabelImage image = blank(15, 15, 15, 1);
   fill_box(image, {3, 3, 3}, {11, 11, 11}, 2);
   fill_box(image, {7, 3, 3}, {7, 11, 6}, 1);  // a one-voxel slot cut into the block
-  const std::int64_t claimed = close_label(image, 2, 2, 1);
+  const std::int64_t claimed = segmentation::close_label(image, 2, 2, 1);
   EXPECT_GT(claimed, 0);
   EXPECT_EQ(image.at(7, 8, 5), 2);
   EXPECT_EQ(image.at(1, 1, 1), 1);  // far outside stays
@@ -114,11 +114,11 @@ Eigen::Matrix4d oblique_frame() {
 }
 
 TEST(LabelOps, IsotropicResamplingKeepsTheObliqueWorldFrame) {
-  LabelImage image = blank(40, 30, 6, 0);
+  segmentation::LabelImage image = blank(40, 30, 6, 0);
   image.geometry.voxel_to_world = oblique_frame();
   image.geometry.spacing_mm = {0.6, 0.6, 4.0};
   fill_box(image, {10, 8, 2}, {29, 21, 3}, 2);  // 12 x 8.4 x 8 mm
-  const LabelImage out = resample_isotropic(image, 1.0);
+  const segmentation::LabelImage out = segmentation::resample_isotropic(image, 1.0);
   EXPECT_EQ(out.geometry.dims, (std::array<std::int64_t, 3>{24, 18, 24}));
   // Same orientation: the axes are parallel to the input's.
   const Eigen::Matrix3d in_axes = image.geometry.voxel_to_world.topLeftCorner<3, 3>();
@@ -132,7 +132,7 @@ TEST(LabelOps, IsotropicResamplingKeepsTheObliqueWorldFrame) {
   const Eigen::Vector3d out_corner = out.geometry.world_point(-0.5, -0.5, -0.5);
   EXPECT_LT((in_corner - out_corner).norm(), 0.3);  // 30 x 0.6 = 18 mm exactly; 24 mm; 18 mm
   // The prostate keeps its volume and centroid (nearest label, so within a voxel).
-  auto centroid = [](const LabelImage& im) {
+  auto centroid = [](const segmentation::LabelImage& im) {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     std::int64_t n = 0;
     for (std::int64_t k = 0; k < im.geometry.dims[2]; ++k)
@@ -151,10 +151,10 @@ TEST(LabelOps, IsotropicResamplingKeepsTheObliqueWorldFrame) {
 }
 
 TEST(LabelOps, ReframeKeepsWorldPositions) {
-  LabelImage image = blank(5, 5, 5, 0);
+  segmentation::LabelImage image = blank(5, 5, 5, 0);
   image.geometry.voxel_to_world = oblique_frame();
   image.at(2, 3, 4) = 7;
-  const LabelImage out = reframe(image, {-3, 1, 2}, {6, 4, 8}, 9);
+  const segmentation::LabelImage out = segmentation::reframe(image, {-3, 1, 2}, {6, 4, 8}, 9);
   EXPECT_EQ(out.geometry.dims, (std::array<std::int64_t, 3>{10, 4, 7}));
   EXPECT_EQ(out.at(5, 2, 2), 7);
   EXPECT_LT((out.geometry.world_point(5, 2, 2) - image.geometry.world_point(2, 3, 4)).norm(), 1e-9);
@@ -162,49 +162,49 @@ TEST(LabelOps, ReframeKeepsWorldPositions) {
 }
 
 TEST(LabelCleaning, MappingRefusesForeignMapsAndUnknownOrgans) {
-  const OrganTable organs = canonical_table();
-  LabelImage raw = blank(4, 4, 4, 0);
+  const segmentation::OrganTable organs = canonical_table();
+  segmentation::LabelImage raw = blank(4, 4, 4, 0);
   raw.at(1, 1, 1) = 1;
   raw.at(2, 2, 2) = 40;
-  LabelMapping mapping;
+  segmentation::LabelMapping mapping;
   mapping.organ_of_label = {{1, "prostate"}, {2, "prostate"}};
-  MappingReport report;
+  segmentation::MappingReport report;
   try {
-    map_to_canonical(raw, mapping, organs, false, "map.nii", "t.csv", report);
+    segmentation::map_to_canonical(raw, mapping, organs, false, "map.nii", "t.csv", report);
     ADD_FAILURE() << "a label value missing from the table was accepted";
-  } catch (const InputError& e) {  // the advice says how a driver user sets it, too
+  } catch (const pipeline::InputError& e) {  // the advice says how a driver user sets it, too
     EXPECT_NE(std::string(e.what()).find("[stages.segment.parameters] ignore_unmapped = true"),
               std::string::npos) << e.what();
   }
-  MappingReport relaxed;
-  const LabelImage mapped = map_to_canonical(raw, mapping, organs, true, "map.nii", "t.csv", relaxed);
+  segmentation::MappingReport relaxed;
+  const segmentation::LabelImage mapped = segmentation::map_to_canonical(raw, mapping, organs, true, "map.nii", "t.csv", relaxed);
   EXPECT_EQ(mapped.at(1, 1, 1), 2);
   EXPECT_EQ(mapped.at(2, 2, 2), 0);
   EXPECT_EQ(relaxed.unmapped_label_voxels.at(40), 1);
   mapping.organ_of_label = {{7, "prostate"}};  // none of the table's labels occurs
-  MappingReport none;
+  segmentation::MappingReport none;
   try {
-    map_to_canonical(raw, mapping, organs, true, "map.nii", "t.csv", none);
+    segmentation::map_to_canonical(raw, mapping, organs, true, "map.nii", "t.csv", none);
     ADD_FAILURE() << "no error";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("none of the labels"), std::string::npos);
   }
   mapping.organ_of_label = {{1, "liver"}};
-  MappingReport unknown;
-  EXPECT_THROW(map_to_canonical(raw, mapping, organs, false, "map.nii", "t.csv", unknown), InputError);
+  segmentation::MappingReport unknown;
+  EXPECT_THROW(segmentation::map_to_canonical(raw, mapping, organs, false, "map.nii", "t.csv", unknown), pipeline::InputError);
 }
 
 TEST(LabelCleaning, PartialSegmentationGetsAMarginBoxOfSurroundingTissue) {
-  const OrganTable organs = canonical_table();
-  LabelImage image = blank(60, 60, 60, 0);
+  const segmentation::OrganTable organs = canonical_table();
+  segmentation::LabelImage image = blank(60, 60, 60, 0);
   image.geometry.voxel_to_world.topLeftCorner<3, 3>() *= 0.5;
   image.geometry.spacing_mm = {0.5, 0.5, 0.5};
   fill_box(image, {20, 20, 20}, {39, 39, 39}, 2);  // a 10 mm prostate cube
   fill_box(image, {50, 50, 50}, {51, 51, 51}, 2);  // a stray fragment
-  CleaningOptions options;
+  segmentation::CleaningOptions options;
   options.margin_mm = 5.0;
-  CleaningReport report;
-  const LabelImage clean = clean_label_map(image, organs, options, report);
+  segmentation::CleaningReport report;
+  const segmentation::LabelImage clean = segmentation::clean_label_map(image, organs, options, report);
   EXPECT_TRUE(report.completed_partial);
   // The box: bounding box of everything labelled (20..51) grown by 10 voxels (5 mm).
   EXPECT_EQ(clean.geometry.dims, (std::array<std::int64_t, 3>{52, 52, 52}));
@@ -214,7 +214,7 @@ TEST(LabelCleaning, PartialSegmentationGetsAMarginBoxOfSurroundingTissue) {
   EXPECT_EQ(count(clean, 1), 52 * 52 * 52 - 8000);
   ASSERT_FALSE(report.organs.empty());
   const auto prostate = std::find_if(report.organs.begin(), report.organs.end(),
-                                     [](const OrganCleaning& c) { return c.name == "prostate"; });
+                                     [](const segmentation::OrganCleaning& c) { return c.name == "prostate"; });
   EXPECT_EQ(prostate->components.components_dropped, 1);
   EXPECT_EQ(prostate->components.dropped_voxels, 8);
   const std::set<std::string> absent(report.absent_organs.begin(), report.absent_organs.end());
@@ -222,14 +222,14 @@ TEST(LabelCleaning, PartialSegmentationGetsAMarginBoxOfSurroundingTissue) {
 }
 
 TEST(LabelCleaning, SummaryGivesVolumesWorldBoxesAndDice) {
-  const OrganTable organs = canonical_table();
-  LabelImage image = blank(10, 10, 10, 1);
+  const segmentation::OrganTable organs = canonical_table();
+  segmentation::LabelImage image = blank(10, 10, 10, 1);
   image.geometry.voxel_to_world(0, 0) = 2.0;
   image.geometry.voxel_to_world(0, 3) = 100.0;
   fill_box(image, {2, 2, 2}, {5, 5, 5}, 2);  // 64 voxels of 2 mm^3
-  LabelImage truth = image;
+  segmentation::LabelImage truth = image;
   fill_box(truth, {2, 2, 2}, {5, 5, 2}, 1);  // truth has 48 of them
-  const nlohmann::json summary = summarize_organs(image, organs, &truth);
+  const nlohmann::json summary = segmentation::summarize_organs(image, organs, &truth);
   EXPECT_EQ(summary["prostate"]["voxel_count"].get<int>(), 64);
   EXPECT_DOUBLE_EQ(summary["prostate"]["volume_mm3"].get<double>(), 128.0);
   EXPECT_DOUBLE_EQ(summary["prostate"]["dice"].get<double>(), 2.0 * 48 / (64 + 48));
@@ -239,4 +239,4 @@ TEST(LabelCleaning, SummaryGivesVolumesWorldBoxesAndDice) {
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -19,7 +19,7 @@
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "error_message.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 namespace fs = std::filesystem;
 
@@ -91,7 +91,7 @@ TEST_F(CraftedNifti, ConsistentBigEndianNifti2IsRead) {
   std::string voxels(24 * 2, '\0');
   voxels[1] = 5;  // big-endian int16 5 at voxel 0
   write_crafted(file("big_endian.nii"), h, voxels);
-  const LabelImage image = read_label_image(file("big_endian.nii"));
+  const segmentation::LabelImage image = segmentation::read_label_image(file("big_endian.nii"));
   EXPECT_EQ(image.geometry.dims, (std::array<std::int64_t, 3>{4, 3, 2}));
   EXPECT_EQ(image.voxels[0], 5);
 }
@@ -108,10 +108,10 @@ TEST_F(CraftedNifti, Nifti2WhoseSizeFieldAloneHasTheOtherByteOrderIsRefused) {
   write_crafted(file("only_size_swapped.nii"), only_size, zero_voxels(48));
   for (const char* name : {"big_endian_but_size.nii", "only_size_swapped.nii"}) {
     SCOPED_TRACE(name);
-    const std::string message = input_error_message([&] { read_label_image(file(name)); });
+    const std::string message = input_error_message([&] { segmentation::read_label_image(file(name)); });
     EXPECT_NE(message.find(file(name).string()), std::string::npos) << message;
     EXPECT_NE(message.find("byte order is inconsistent"), std::string::npos) << message;
-    EXPECT_NE(input_error_message([&] { read_nifti_header(file(name)); }), "NO EXCEPTION");
+    EXPECT_NE(input_error_message([&] { segmentation::read_nifti_header(file(name)); }), "NO EXCEPTION");
   }
 }
 
@@ -135,7 +135,7 @@ TEST_F(CraftedNifti, HugeFiniteAffineIsRefused) {
   write_crafted(file("origin_1e30.nii"), far, zero_voxels(24));
   for (const char* name : {"srow_1e200.nii", "sform_3e38.nii", "origin_1e30.nii"}) {
     SCOPED_TRACE(name);
-    const std::string message = input_error_message([&] { read_label_image(file(name)); });
+    const std::string message = input_error_message([&] { segmentation::read_label_image(file(name)); });
     EXPECT_NE(message.find(file(name).string()), std::string::npos) << message;
     EXPECT_NE(message.find("damaged header"), std::string::npos) << message;
   }
@@ -145,10 +145,10 @@ TEST_F(CraftedNifti, TwoDimensionalFileIsRefusedAsTwoDimensional) {
   nifti_1_header h = nifti1_header(30, 30, 0, DT_UINT8, 8);
   h.dim[0] = 2;
   write_crafted(file("slice_2d.nii"), h, zero_voxels(900));
-  const std::string message = input_error_message([&] { read_label_image(file("slice_2d.nii")); });
+  const std::string message = input_error_message([&] { segmentation::read_label_image(file("slice_2d.nii")); });
   EXPECT_NE(message.find("2-D image"), std::string::npos) << message;
   // The header reader reports the unused third dimension as 1 (the standard), never 0.
-  EXPECT_EQ(read_nifti_header(file("slice_2d.nii")).geometry.dims[2], 1);
+  EXPECT_EQ(segmentation::read_nifti_header(file("slice_2d.nii")).geometry.dims[2], 1);
 }
 
 TEST_F(CraftedNifti, Float64BeyondFloat32RangeIsRefusedNotInfinite) {
@@ -157,12 +157,12 @@ TEST_F(CraftedNifti, Float64BeyondFloat32RangeIsRefusedNotInfinite) {
   write_crafted(file("beyond_float.nii"), h,
                 std::string(reinterpret_cast<const char*>(values), sizeof values));
   const std::string message =
-      input_error_message([&] { read_intensity_image(file("beyond_float.nii")); });
+      input_error_message([&] { segmentation::read_intensity_image(file("beyond_float.nii")); });
   EXPECT_NE(message.find("float32 range"), std::string::npos) << message;
   const double fine[2] = {1.0, static_cast<double>(FLT_MAX)};
   write_crafted(file("float_max.nii"), h,
                 std::string(reinterpret_cast<const char*>(fine), sizeof fine));
-  EXPECT_EQ(read_intensity_image(file("float_max.nii")).voxels[1], FLT_MAX);
+  EXPECT_EQ(segmentation::read_intensity_image(file("float_max.nii")).voxels[1], FLT_MAX);
 }
 
 TEST_F(CraftedNifti, TinyGzipDeclaringAHugeVolumeIsRefusedBeforeLoading) {
@@ -171,13 +171,13 @@ TEST_F(CraftedNifti, TinyGzipDeclaringAHugeVolumeIsRefusedBeforeLoading) {
   nifti_1_header h = nifti1_header(512, 512, 512, DT_INT16, 16);
   write_crafted(file("bomb.nii.gz"), h, "");
   ASSERT_LT(fs::file_size(file("bomb.nii.gz")), 200u);
-  const std::string message = input_error_message([&] { read_label_image(file("bomb.nii.gz")); });
+  const std::string message = input_error_message([&] { segmentation::read_label_image(file("bomb.nii.gz")); });
   EXPECT_NE(message.find("holds at most"), std::string::npos) << message;
   // The datatype is checked before any voxel is read, too.
   nifti_1_header rgb = nifti1_header(512, 512, 512, DT_RGB24, 24);
   write_crafted(file("bomb_rgb.nii.gz"), rgb, "");
   const std::string rgb_message =
-      input_error_message([&] { read_label_image(file("bomb_rgb.nii.gz")); });
+      input_error_message([&] { segmentation::read_label_image(file("bomb_rgb.nii.gz")); });
   EXPECT_NE(rgb_message.find("unsupported voxel datatype"), std::string::npos) << rgb_message;
 }
 
@@ -186,7 +186,7 @@ TEST_F(CraftedNifti, ShortNifti2IsCalledTruncatedNotBadMagic) {
   const std::string bytes(reinterpret_cast<const char*>(&h), 400);
   std::ofstream(file("short_nifti2.nii"), std::ios::binary) << bytes;
   const std::string message =
-      input_error_message([&] { read_label_image(file("short_nifti2.nii")); });
+      input_error_message([&] { segmentation::read_label_image(file("short_nifti2.nii")); });
   EXPECT_NE(message.find("truncated"), std::string::npos) << message;
   EXPECT_NE(message.find("NIfTI-2 header is 540 bytes"), std::string::npos) << message;
   EXPECT_EQ(message.find("magic"), std::string::npos) << message;
@@ -206,7 +206,7 @@ TEST_F(CraftedNifti, NifticlibsOwnErrorLinesDoNotReachStderr) {
   }();
   std::ofstream(file("cut.nii.gz"), std::ios::binary) << whole.substr(0, whole.size() / 2);
   ::testing::internal::CaptureStderr();
-  const std::string message = input_error_message([&] { read_label_image(file("cut.nii.gz")); });
+  const std::string message = input_error_message([&] { segmentation::read_label_image(file("cut.nii.gz")); });
   const std::string printed = ::testing::internal::GetCapturedStderr();
   EXPECT_NE(message.find(file("cut.nii.gz").string()), std::string::npos) << message;
   EXPECT_NE(message.find("truncated"), std::string::npos) << message;
@@ -217,7 +217,7 @@ TEST_F(CraftedNifti, NifticlibsOwnErrorLinesDoNotReachStderr) {
   write_crafted(file("unknown_datatype.nii"), unknown, zero_voxels(24));
   ::testing::internal::CaptureStderr();
   const std::string unknown_message =
-      input_error_message([&] { read_label_image(file("unknown_datatype.nii")); });
+      input_error_message([&] { segmentation::read_label_image(file("unknown_datatype.nii")); });
   EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
   EXPECT_NE(unknown_message.find("nifticlib: nifti_convert_n1hdr2nim: bad datatype"),
             std::string::npos)
@@ -235,7 +235,7 @@ TEST_F(CraftedNifti, DamagedGzipStreamIsAnInputError) {
   }();
   for (std::size_t i = 10; i < 40 && i < bytes.size(); ++i) bytes[i] = static_cast<char>(0xff);
   std::ofstream(file("damaged.nii.gz"), std::ios::binary) << bytes;
-  const std::string message = input_error_message([&] { read_label_image(file("damaged.nii.gz")); });
+  const std::string message = input_error_message([&] { segmentation::read_label_image(file("damaged.nii.gz")); });
   EXPECT_NE(message.find("damaged.nii.gz"), std::string::npos) << message;
   EXPECT_EQ(message.find("WRONG EXCEPTION"), std::string::npos) << message;
 }
@@ -245,9 +245,9 @@ TEST_F(CraftedNifti, NonsenseVoxOffsetIsRefused) {
   h.vox_offset = std::numeric_limits<float>::quiet_NaN();
   write_crafted(file("nan_offset.nii"), h, zero_voxels(24));
   const std::string message =
-      input_error_message([&] { read_label_image(file("nan_offset.nii")); });
+      input_error_message([&] { segmentation::read_label_image(file("nan_offset.nii")); });
   EXPECT_NE(message.find("vox_offset"), std::string::npos) << message;
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

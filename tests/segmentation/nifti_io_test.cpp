@@ -13,7 +13,7 @@
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "error_message.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 namespace fs = std::filesystem;
 using testing::nibabel_data_dir;
@@ -58,7 +58,7 @@ TEST_F(NiftiPeerFiles, EveryIntegerDatatypeBothByteOrdersMatchesNibabel) {
   for (const auto& [name, entry] : manifest_.items()) {
     if (entry["kind"] != "label") continue;
     SCOPED_TRACE(name);
-    const LabelImage image = read_label_image(entry["file"].get<std::string>());
+    const segmentation::LabelImage image = segmentation::read_label_image(entry["file"].get<std::string>());
     const Json& shape = entry["shape"];
     for (int a = 0; a < 3; ++a) EXPECT_EQ(image.geometry.dims[a], shape[a].get<std::int64_t>());
     if (entry.contains("pixdim_affine")) {
@@ -90,7 +90,7 @@ TEST_F(NiftiPeerFiles, BrokenAndUnsuitableFilesAreRefusedNamingTheFile) {
     if (entry["kind"] != "refuse") continue;
     SCOPED_TRACE(name);
     const std::string file = entry["file"].get<std::string>();
-    const std::string message = input_error_message([&] { read_label_image(file); });
+    const std::string message = input_error_message([&] { segmentation::read_label_image(file); });
     EXPECT_NE(message.find(file), std::string::npos) << message;
     EXPECT_NE(message.find(entry["reason"].get<std::string>()), std::string::npos) << message;
     ++checked;
@@ -100,17 +100,17 @@ TEST_F(NiftiPeerFiles, BrokenAndUnsuitableFilesAreRefusedNamingTheFile) {
 
 TEST_F(NiftiPeerFiles, MemoryCapIsConfigurable) {
   const fs::path file = manifest_["labels_int16_le.nii"]["file"].get<std::string>();
-  NiftiReadLimits tight;
+  segmentation::NiftiReadLimits tight;
   tight.max_voxels = 100;  // the file holds 7 x 5 x 4 = 140
-  EXPECT_NE(input_error_message([&] { read_label_image(file, tight); }).find("memory cap"),
+  EXPECT_NE(input_error_message([&] { segmentation::read_label_image(file, tight); }).find("memory cap"),
             std::string::npos);
   tight.max_voxels = 140;
-  EXPECT_NO_THROW(read_label_image(file, tight));
+  EXPECT_NO_THROW(segmentation::read_label_image(file, tight));
 }
 
 TEST(NiftiRead, MissingFileIsAnInputErrorNamingIt) {
   const std::string message =
-      input_error_message([] { read_label_image("/nonexistent/folder/labels.nii.gz"); });
+      input_error_message([] { segmentation::read_label_image("/nonexistent/folder/labels.nii.gz"); });
   EXPECT_NE(message.find("/nonexistent/folder/labels.nii.gz"), std::string::npos) << message;
   EXPECT_NE(message.find("not found"), std::string::npos) << message;
 }
@@ -124,9 +124,9 @@ TEST(NiftiRead, NibabelDistributionFilesMatchNibabelAffines) {
   const Json peers = describe(files);
   for (std::size_t f = 0; f < files.size(); ++f) {
     SCOPED_TRACE(files[f].string());
-    const NiftiHeaderInfo info = read_nifti_header(files[f]);
+    const segmentation::NiftiHeaderInfo info = segmentation::read_nifti_header(files[f]);
     expect_affine_near(info.geometry.voxel_to_world, peers[f]["affine"], files[f].string());
-    EXPECT_EQ(info.version == NiftiVersion::nifti2 ? 2 : 1, peers[f]["version"].get<int>());
+    EXPECT_EQ(info.version == segmentation::NiftiVersion::nifti2 ? 2 : 1, peers[f]["version"].get<int>());
     for (int a = 0; a < 3; ++a) EXPECT_EQ(info.dims[a], peers[f]["shape"][a].get<std::int64_t>());
   }
 }
@@ -137,8 +137,8 @@ TEST(NiftiRead, BigEndianAnatomicalVoxelsMatchNibabel) {
   testing::ScratchDir scratch("anatomical");
   run_peer("dump " + quoted(file) + " " + quoted(scratch.path() / "anatomical.f64"));
   const std::vector<double> truth = testing::read_raw_doubles(scratch.path() / "anatomical.f64");
-  const LabelImage labels = read_label_image(file);  // int16 big-endian, integral
-  const IntensityImage intensities = read_intensity_image(file);
+  const segmentation::LabelImage labels = segmentation::read_label_image(file);  // int16 big-endian, integral
+  const segmentation::IntensityImage intensities = segmentation::read_intensity_image(file);
   ASSERT_EQ(truth.size(), labels.voxels.size());
   double max_value = 0;
   for (std::size_t v = 0; v < truth.size(); ++v) {
@@ -152,29 +152,29 @@ TEST(NiftiRead, BigEndianAnatomicalVoxelsMatchNibabel) {
 TEST(NiftiRead, MultiVolumeNifti2AndCiftiAreRefused) {
   const fs::path data = nibabel_data_dir();
   if (!fs::exists(data / "row_major.dconn.nii")) GTEST_SKIP() << "python3-nibabel test data absent";
-  EXPECT_NE(input_error_message([&] { read_label_image(data / "example_nifti2.nii.gz"); })
+  EXPECT_NE(input_error_message([&] { segmentation::read_label_image(data / "example_nifti2.nii.gz"); })
                 .find("2 volumes"),
             std::string::npos);
-  EXPECT_NE(input_error_message([&] { read_label_image(data / "example4d.nii.gz"); })
+  EXPECT_NE(input_error_message([&] { segmentation::read_label_image(data / "example4d.nii.gz"); })
                 .find("2 volumes"),
             std::string::npos);
   const std::string cifti =
-      input_error_message([&] { read_label_image(data / "row_major.dconn.nii"); });
+      input_error_message([&] { segmentation::read_label_image(data / "row_major.dconn.nii"); });
   EXPECT_NE(cifti.find("CIFTI"), std::string::npos) << cifti;
   EXPECT_NE(cifti.find("row_major.dconn.nii"), std::string::npos) << cifti;
-  EXPECT_NE(input_error_message([&] { read_nifti_header(data / "row_major.dconn.nii"); })
+  EXPECT_NE(input_error_message([&] { segmentation::read_nifti_header(data / "row_major.dconn.nii"); })
                 .find("CIFTI"),
             std::string::npos);
   // A header whose .img is missing, and ANALYZE 7.5 (no world frame).
-  EXPECT_NE(input_error_message([&] { read_label_image(data / "nifti1.hdr"); }), "NO EXCEPTION");
-  EXPECT_NE(input_error_message([&] { read_label_image(data / "analyze.hdr"); }).find("ANALYZE"),
+  EXPECT_NE(input_error_message([&] { segmentation::read_label_image(data / "nifti1.hdr"); }), "NO EXCEPTION");
+  EXPECT_NE(input_error_message([&] { segmentation::read_label_image(data / "analyze.hdr"); }).find("ANALYZE"),
             std::string::npos);
 }
 
 TEST(NiftiRead, RealProstateMaskObliqueAffineAndLabels) {
   const fs::path file = shared_real_dir() / "msd_task05_prostate_mask_00.nii";
   if (!fs::exists(file)) GTEST_SKIP() << "shared real data absent: " << file;
-  const LabelImage image = read_label_image(file);
+  const segmentation::LabelImage image = segmentation::read_label_image(file);
   EXPECT_EQ(image.geometry.dims, (std::array<std::int64_t, 3>{320, 320, 15}));
   const Json peer = describe({file});
   expect_affine_near(image.geometry.voxel_to_world, peer[0]["affine"], "msd");
@@ -191,8 +191,8 @@ TEST(NiftiRead, RealProstateMaskObliqueAffineAndLabels) {
 TEST(NiftiRead, RealTotalSegmentatorLpsAffine) {
   const fs::path file = shared_real_dir() / "totalseg_example_seg_mr.nii.gz";
   if (!fs::exists(file)) GTEST_SKIP() << "shared real data absent: " << file;
-  const LabelImage image = read_label_image(file);
-  const NiftiHeaderInfo info = read_nifti_header(file);
+  const segmentation::LabelImage image = segmentation::read_label_image(file);
+  const segmentation::NiftiHeaderInfo info = segmentation::read_nifti_header(file);
   EXPECT_EQ(info.frame_source, "sform");
   EXPECT_EQ(info.qform_code, 0);
   expect_affine_near(image.geometry.voxel_to_world, describe({file})[0]["affine"], "totalseg");
@@ -212,8 +212,8 @@ Eigen::Matrix4d oblique_affine() {
   return affine;
 }
 
-LabelImage sample_labels(std::int32_t largest) {
-  LabelImage image;
+segmentation::LabelImage sample_labels(std::int32_t largest) {
+  segmentation::LabelImage image;
   image.geometry.dims = {9, 6, 5};
   image.geometry.voxel_to_world = oblique_affine();
   image.geometry.spacing_mm = {0.6, 0.6, 4.0};
@@ -228,26 +228,26 @@ TEST(NiftiWrite, RoundTripThroughOurReaderAndNibabel) {
   testing::ScratchDir scratch("nifti_write");
   struct Case {
     std::string name;
-    NiftiVersion version;
+    segmentation::NiftiVersion version;
     std::int32_t largest;
     std::string dtype;
   };
-  const std::vector<Case> cases = {{"a.nii", NiftiVersion::nifti1, 6, "int16"},
-                                   {"b.nii.gz", NiftiVersion::nifti1, 6, "int16"},
-                                   {"c.nii", NiftiVersion::nifti2, 6, "int16"},
-                                   {"d.nii.gz", NiftiVersion::nifti2, 70000, "int32"}};
+  const std::vector<Case> cases = {{"a.nii", segmentation::NiftiVersion::nifti1, 6, "int16"},
+                                   {"b.nii.gz", segmentation::NiftiVersion::nifti1, 6, "int16"},
+                                   {"c.nii", segmentation::NiftiVersion::nifti2, 6, "int16"},
+                                   {"d.nii.gz", segmentation::NiftiVersion::nifti2, 70000, "int32"}};
   std::vector<fs::path> files;
   for (const Case& c : cases) {
-    const LabelImage image = sample_labels(c.largest);
+    const segmentation::LabelImage image = sample_labels(c.largest);
     const fs::path file = scratch.path() / c.name;
-    write_label_image(file, image, c.version);
+    segmentation::write_label_image(file, image, c.version);
     files.push_back(file);
-    const LabelImage back = read_label_image(file);
+    const segmentation::LabelImage back = segmentation::read_label_image(file);
     EXPECT_EQ(back.voxels, image.voxels) << c.name;
     EXPECT_EQ(back.geometry.dims, image.geometry.dims);
     EXPECT_TRUE(back.geometry.voxel_to_world.isApprox(image.geometry.voxel_to_world, 1e-6))
         << c.name;
-    const NiftiHeaderInfo info = read_nifti_header(file);
+    const segmentation::NiftiHeaderInfo info = segmentation::read_nifti_header(file);
     EXPECT_EQ(info.version, c.version) << c.name;
     EXPECT_EQ(info.datatype_name, c.dtype == "int16" ? "INT16" : "INT32");
     run_peer("dump " + quoted(file) + " " + testing::quoted(fs::path(file.string() + ".f64")));
@@ -258,7 +258,7 @@ TEST(NiftiWrite, RoundTripThroughOurReaderAndNibabel) {
   const Json peers = describe(files);
   for (std::size_t f = 0; f < files.size(); ++f) {
     expect_affine_near(oblique_affine(), peers[f]["affine"], files[f].string());
-    EXPECT_EQ(peers[f]["version"].get<int>(), cases[f].version == NiftiVersion::nifti2 ? 2 : 1);
+    EXPECT_EQ(peers[f]["version"].get<int>(), cases[f].version == segmentation::NiftiVersion::nifti2 ? 2 : 1);
     EXPECT_EQ(peers[f]["dtype"].get<std::string>(), cases[f].dtype);
   }
   // .nii.gz really is gzip; no temporary file is left behind.
@@ -271,14 +271,14 @@ TEST(NiftiWrite, RoundTripThroughOurReaderAndNibabel) {
 
 TEST(NiftiWrite, IntensityRoundTrip) {
   testing::ScratchDir scratch("nifti_write_intensity");
-  IntensityImage image;
+  segmentation::IntensityImage image;
   image.geometry.dims = {4, 3, 2};
   image.geometry.voxel_to_world = oblique_affine();
   image.voxels = {0.5f, -1.25f, 3e5f, 7.0f, 0, 1, 2, 3, 4, 5, 6, 7,
                   8,    9,      10,   11,   12, 13, 14, 15, 16, 17, 18, 19};
   const fs::path file = scratch.path() / "mr.nii.gz";
-  write_intensity_image(file, image);
-  EXPECT_EQ(read_intensity_image(file).voxels, image.voxels);
+  segmentation::write_intensity_image(file, image);
+  EXPECT_EQ(segmentation::read_intensity_image(file).voxels, image.voxels);
   run_peer("dump " + quoted(file) + " " + quoted(scratch.path() / "mr.f64"));
   const std::vector<double> theirs = testing::read_raw_doubles(scratch.path() / "mr.f64");
   ASSERT_EQ(theirs.size(), image.voxels.size());
@@ -289,12 +289,12 @@ TEST(NiftiWrite, FailedWriteLeavesNothing) {
   testing::ScratchDir scratch("nifti_write_fail");
   const fs::path blocker = scratch.path() / "file_not_folder";
   std::ofstream(blocker) << "x";
-  EXPECT_ANY_THROW(write_label_image(blocker / "labels.nii.gz", sample_labels(1)));
-  EXPECT_THROW(write_label_image(scratch.path() / "labels.img", sample_labels(1)), UsageError);
+  EXPECT_ANY_THROW(segmentation::write_label_image(blocker / "labels.nii.gz", sample_labels(1)));
+  EXPECT_THROW(segmentation::write_label_image(scratch.path() / "labels.img", sample_labels(1)), pipeline::UsageError);
   std::size_t entries = 0;
   for ([[maybe_unused]] const auto& entry : fs::directory_iterator(scratch.path())) ++entries;
   EXPECT_EQ(entries, 1u);  // only the blocker
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -15,7 +15,7 @@
 #include "prostasim/segmentation/nrrd_io.hpp"
 #include "error_message.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 namespace fs = std::filesystem;
 using testing::quoted;
@@ -54,7 +54,7 @@ std::vector<std::int32_t> read_int32(const fs::path& path) {
 }
 
 // The world box (min and max over the voxel centres) of a geometry, RAS mm.
-std::pair<Eigen::Vector3d, Eigen::Vector3d> world_box(const ImageGeometry& g) {
+std::pair<Eigen::Vector3d, Eigen::Vector3d> world_box(const segmentation::ImageGeometry& g) {
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
   for (int c = 0; c < 8; ++c) {
     const Eigen::Vector3d p = g.world_point(c & 1 ? g.dims[0] - 1 : 0, c & 2 ? g.dims[1] - 1 : 0,
@@ -83,7 +83,7 @@ TEST_F(NrrdPeerFiles, EveryEncodingSpaceAndTypeGivesThePeersFrameAndVoxels) {
   ASSERT_GE(manifest_["good"].size(), 10u);
   for (const auto& [name, expected] : manifest_["good"].items()) {
     SCOPED_TRACE(name);
-    const LabelImage image = read_nrrd_label_image(file(name));
+    const segmentation::LabelImage image = segmentation::read_nrrd_label_image(file(name));
     EXPECT_EQ(image.geometry.dims[0], expected["dims"][0].get<std::int64_t>());
     EXPECT_EQ(image.geometry.dims[1], expected["dims"][1].get<std::int64_t>());
     EXPECT_EQ(image.geometry.dims[2], expected["dims"][2].get<std::int64_t>());
@@ -99,9 +99,9 @@ TEST_F(NrrdPeerFiles, EveryEncodingSpaceAndTypeGivesThePeersFrameAndVoxels) {
 
 TEST_F(NrrdPeerFiles, AnLpsPointIsTheRasPointWithXAndYNegated) {
   // lps_raw.nrrd and ras_gzip.nrrd describe one volume in the two conventions.
-  const LabelImage lps = read_nrrd_label_image(file("lps_raw.nrrd"));
-  const LabelImage ras = read_nrrd_label_image(file("ras_gzip.nrrd"));
-  const NrrdHeaderInfo header = read_nrrd_header(file("lps_raw.nrrd"));
+  const segmentation::LabelImage lps = segmentation::read_nrrd_label_image(file("lps_raw.nrrd"));
+  const segmentation::LabelImage ras = segmentation::read_nrrd_label_image(file("ras_gzip.nrrd"));
+  const segmentation::NrrdHeaderInfo header = segmentation::read_nrrd_header(file("lps_raw.nrrd"));
   EXPECT_EQ(header.space, "left-posterior-superior");
   // The header says origin (40, -12.5, 7) in LPS: RAS (-40, 12.5, 7).
   EXPECT_NEAR(lps.geometry.world_point(0, 0, 0).x(), -40.0, 1e-12);
@@ -115,13 +115,13 @@ TEST_F(NrrdPeerFiles, BrokenFilesAreRefusedNamingTheFileAndTheProblem) {
   for (const auto& [name, expected_word] : manifest_["bad"].items()) {
     if (name.find(".seg.nrrd") != std::string::npos) continue;  // segmentation faults: below
     SCOPED_TRACE(name);
-    const std::string message = input_error_message([&] { read_nrrd_label_image(file(name)); });
+    const std::string message = input_error_message([&] { segmentation::read_nrrd_label_image(file(name)); });
     EXPECT_NE(message.find(file(name).string()), std::string::npos) << message;
     EXPECT_NE(message.find(expected_word.get<std::string>()), std::string::npos) << message;
   }
-  EXPECT_NE(input_error_message([&] { read_nrrd_label_image(file("no_such.nrrd")); }).find("not found"),
+  EXPECT_NE(input_error_message([&] { segmentation::read_nrrd_label_image(file("no_such.nrrd")); }).find("not found"),
             std::string::npos);
-  EXPECT_NE(input_error_message([&] { read_nrrd_label_image(scratch_->path()); }).find("regular file"),
+  EXPECT_NE(input_error_message([&] { segmentation::read_nrrd_label_image(scratch_->path()); }).find("regular file"),
             std::string::npos);
 }
 
@@ -153,12 +153,12 @@ TEST_F(NrrdPeerFiles, MutatedFilesAreReadOrRefusedNeverCrash) {
       }
       try {
         if (name.find(".seg.") != std::string::npos) {
-          read_slicer_segmentation(path);
+          segmentation::read_slicer_segmentation(path);
         } else {
-          read_nrrd_label_image(path);
+          segmentation::read_nrrd_label_image(path);
         }
         ++read;
-      } catch (const InputError& e) {
+      } catch (const pipeline::InputError& e) {
         ++refused;
         EXPECT_NE(std::string(e.what()).find(path.string()), std::string::npos) << e.what();
       }
@@ -191,7 +191,7 @@ TEST_F(NrrdPeerFiles, DetachedDataMustBeRegularFilesListedOneByOne) {
   };
   for (const auto& [path, expected] : cases) {
     SCOPED_TRACE(path.filename().string());
-    const std::string message = input_error_message([&] { read_nrrd_label_image(path); });
+    const std::string message = input_error_message([&] { segmentation::read_nrrd_label_image(path); });
     EXPECT_NE(message.find(path.string()), std::string::npos) << message;
     EXPECT_NE(message.find(expected), std::string::npos) << message;
   }
@@ -200,18 +200,18 @@ TEST_F(NrrdPeerFiles, DetachedDataMustBeRegularFilesListedOneByOne) {
     std::ofstream raw(dir / "voxels.raw", std::ios::binary);
     raw << std::string("\x01\x02\x03\x04\x05\x06\x07\x08", 8);
   }
-  const LabelImage labels = read_nrrd_label_image(header("good.nhdr", "voxels.raw"));
+  const segmentation::LabelImage labels = segmentation::read_nrrd_label_image(header("good.nhdr", "voxels.raw"));
   ASSERT_EQ(labels.voxels.size(), 8u);
   EXPECT_EQ(labels.voxels[7], 8);
 }
 
 TEST_F(NrrdPeerFiles, TheMemoryCapIsCheckedBeforeAnyVoxelIsRead) {
-  NrrdReadLimits tiny;
+  segmentation::NrrdReadLimits tiny;
   tiny.max_voxels = 100;  // lps_raw.nrrd has 120
-  const std::string message = input_error_message([&] { read_nrrd_label_image(file("lps_raw.nrrd"), tiny); });
+  const std::string message = input_error_message([&] { segmentation::read_nrrd_label_image(file("lps_raw.nrrd"), tiny); });
   EXPECT_NE(message.find("memory cap"), std::string::npos) << message;
   // The 64e9-voxel header is refused from its header alone (no allocation attempted).
-  EXPECT_NE(input_error_message([&] { read_nrrd_header(file("huge_sizes.nrrd")); }).find("memory cap"),
+  EXPECT_NE(input_error_message([&] { segmentation::read_nrrd_header(file("huge_sizes.nrrd")); }).find("memory cap"),
             std::string::npos);
 }
 
@@ -219,7 +219,7 @@ TEST_F(NrrdPeerFiles, LayeredSegmentationsFlattenWithTheLaterSegmentWinning) {
   for (const std::string name : {"layered.seg.nrrd", "single_layer.seg.nrrd", "segmentation_named_plain.nrrd"}) {
     SCOPED_TRACE(name);
     const Json& peer = manifest_["segmentations"][name];
-    const SlicerSegmentation seg = read_slicer_segmentation(file(name));
+    const segmentation::SlicerSegmentation seg = segmentation::read_slicer_segmentation(file(name));
     expect_affine_near(seg.labels.geometry.voxel_to_world, peer["voxel_to_world"], 1e-9, name);
     ASSERT_EQ(seg.segments.size(), peer["segments"].size());
     for (std::size_t s = 0; s < seg.segments.size(); ++s) {
@@ -237,13 +237,13 @@ TEST_F(NrrdPeerFiles, LayeredSegmentationsFlattenWithTheLaterSegmentWinning) {
     EXPECT_EQ(seg.overlap_voxel_count, peer["overlap_voxel_count"].get<std::int64_t>());
   }
   // The layered file overlaps by construction (the sphere crosses both layer-0 segments).
-  const SlicerSegmentation layered = read_slicer_segmentation(file("layered.seg.nrrd"));
+  const segmentation::SlicerSegmentation layered = segmentation::read_slicer_segmentation(file("layered.seg.nrrd"));
   EXPECT_GT(layered.overlap_voxel_count, 0);
   EXPECT_EQ(layered.header.layer_count, 3);
   EXPECT_TRUE(layered.header.is_slicer_segmentation);
-  EXPECT_FALSE(read_nrrd_header(file("lps_raw.nrrd")).is_slicer_segmentation);
+  EXPECT_FALSE(segmentation::read_nrrd_header(file("lps_raw.nrrd")).is_slicer_segmentation);
   // The header-only list agrees with the full read (counts aside).
-  const std::vector<SlicerSegment> listed = read_slicer_segment_list(file("layered.seg.nrrd"));
+  const std::vector<segmentation::SlicerSegment> listed = segmentation::read_slicer_segment_list(file("layered.seg.nrrd"));
   ASSERT_EQ(listed.size(), layered.segments.size());
   for (std::size_t s = 0; s < listed.size(); ++s) {
     EXPECT_EQ(listed[s].name, layered.segments[s].name);
@@ -252,7 +252,7 @@ TEST_F(NrrdPeerFiles, LayeredSegmentationsFlattenWithTheLaterSegmentWinning) {
 }
 
 TEST_F(NrrdPeerFiles, FilesFromBeforeSharedLayersKeepOneSegmentPerLayer) {
-  const SlicerSegmentation seg = read_slicer_segmentation(file("old_format.seg.nrrd"));
+  const segmentation::SlicerSegmentation seg = segmentation::read_slicer_segmentation(file("old_format.seg.nrrd"));
   ASSERT_EQ(seg.segments.size(), 3u);
   for (std::size_t s = 0; s < 3; ++s) {
     EXPECT_EQ(seg.segments[s].layer, static_cast<int>(s));
@@ -266,14 +266,14 @@ TEST_F(NrrdPeerFiles, InconsistentSegmentationsAreRefused) {
   for (const auto& [name, expected_word] : manifest_["bad"].items()) {
     if (name.find(".seg.nrrd") == std::string::npos) continue;
     SCOPED_TRACE(name);
-    const std::string message = input_error_message([&] { read_slicer_segmentation(file(name)); });
+    const std::string message = input_error_message([&] { segmentation::read_slicer_segmentation(file(name)); });
     EXPECT_NE(message.find(file(name).string()), std::string::npos) << message;
     EXPECT_NE(message.find(expected_word.get<std::string>()), std::string::npos) << message;
     ++checked;
   }
   EXPECT_GE(checked, 6);
   // A plain 4-D file is not a label map.
-  EXPECT_NE(input_error_message([&] { read_nrrd_label_image(file("layered.seg.nrrd")); }).find("layers"),
+  EXPECT_NE(input_error_message([&] { segmentation::read_nrrd_label_image(file("layered.seg.nrrd")); }).find("layers"),
             std::string::npos);
 }
 
@@ -291,7 +291,7 @@ TEST_F(SlicerRealFiles, SegmentVoxelCountsAndWorldBoxMatchThePeerAndSlicersOwnGe
     SCOPED_TRACE(name);
     const fs::path path = shared_real_dir() / "slicer" / name;
     const Json peer = describe(path);
-    const SlicerSegmentation seg = read_slicer_segmentation(path);
+    const segmentation::SlicerSegmentation seg = segmentation::read_slicer_segmentation(path);
     EXPECT_EQ(seg.header.space, "left-posterior-superior");
     ASSERT_EQ(seg.segments.size(), peer["segments"].size());
     std::int64_t labelled = 0;
@@ -346,8 +346,8 @@ TEST_F(SlicerRealFiles, SegmentVoxelCountsAndWorldBoxMatchThePeerAndSlicersOwnGe
 }
 
 TEST_F(SlicerRealFiles, TheOverlappingFileHasTwoLayersAndTheSphereWins) {
-  const SlicerSegmentation seg =
-      read_slicer_segmentation(shared_real_dir() / "slicer/SegmentationOverlapping.seg.nrrd");
+  const segmentation::SlicerSegmentation seg =
+      segmentation::read_slicer_segmentation(shared_real_dir() / "slicer/SegmentationOverlapping.seg.nrrd");
   EXPECT_EQ(seg.header.layer_count, 2);
   ASSERT_EQ(seg.segments.size(), 8u);
   EXPECT_EQ(seg.segments[7].name, "overlapping sphere");
@@ -355,9 +355,9 @@ TEST_F(SlicerRealFiles, TheOverlappingFileHasTwoLayersAndTheSphereWins) {
   EXPECT_EQ(seg.segments[7].voxels_overridden, 0);  // listed last: it wins every overlap
   EXPECT_GT(seg.overlap_voxel_count, 0);
   std::int64_t overridden = 0;
-  for (const SlicerSegment& s : seg.segments) overridden += s.voxels_overridden;
+  for (const segmentation::SlicerSegment& s : seg.segments) overridden += s.voxels_overridden;
   EXPECT_EQ(overridden, seg.overlap_voxel_count);  // two layers: each overlap costs one segment
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

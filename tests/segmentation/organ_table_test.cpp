@@ -7,21 +7,21 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 namespace fs = std::filesystem;
 
 const fs::path data_dir = fs::path(PROSTASIM_SOURCE_DIR) / "data";
 
 TEST(OrganTable, CanonicalTableHasTheSixOrgansOfTheStudy) {
-  const OrganTable table = OrganTable::read_csv(data_dir / "organs.csv");
+  const segmentation::OrganTable table = segmentation::OrganTable::read_csv(data_dir / "organs.csv");
   ASSERT_EQ(table.organs().size(), 6u);
-  const std::vector<std::pair<std::string, OrganKind>> expected = {
-      {"adipose", OrganKind::soft},     {"prostate", OrganKind::soft},
-      {"bladder", OrganKind::soft},     {"rectal_wall", OrganKind::soft},
-      {"pubic_bone", OrganKind::rigid}, {"spine", OrganKind::rigid}};
+  const std::vector<std::pair<std::string, segmentation::OrganKind>> expected = {
+      {"adipose", segmentation::OrganKind::soft},     {"prostate", segmentation::OrganKind::soft},
+      {"bladder", segmentation::OrganKind::soft},     {"rectal_wall", segmentation::OrganKind::soft},
+      {"pubic_bone", segmentation::OrganKind::rigid}, {"spine", segmentation::OrganKind::rigid}};
   for (std::size_t i = 0; i < expected.size(); ++i) {
-    const Organ* organ = table.find_by_id(static_cast<int>(i) + 1);
+    const segmentation::Organ* organ = table.find_by_id(static_cast<int>(i) + 1);
     ASSERT_NE(organ, nullptr);
     EXPECT_EQ(organ->name, expected[i].first);
     EXPECT_EQ(organ->kind, expected[i].second);
@@ -33,9 +33,9 @@ TEST(OrganTable, CanonicalTableHasTheSixOrgansOfTheStudy) {
 
 TEST(OrganTable, WriteThenReadGivesTheSameTable) {
   testing::ScratchDir scratch("organ_table");
-  const OrganTable table = OrganTable::read_csv(data_dir / "organs.csv");
+  const segmentation::OrganTable table = segmentation::OrganTable::read_csv(data_dir / "organs.csv");
   table.write_csv(scratch.path() / "organs.csv");
-  const OrganTable back = OrganTable::read_csv(scratch.path() / "organs.csv");
+  const segmentation::OrganTable back = segmentation::OrganTable::read_csv(scratch.path() / "organs.csv");
   ASSERT_EQ(back.organs().size(), table.organs().size());
   for (std::size_t i = 0; i < table.organs().size(); ++i) {
     EXPECT_EQ(back.organs()[i].id, table.organs()[i].id);
@@ -45,15 +45,15 @@ TEST(OrganTable, WriteThenReadGivesTheSameTable) {
 }
 
 TEST(LabelMapping, BundledLabelTablesMapToCanonicalOrgans) {
-  const OrganTable organs = OrganTable::read_csv(data_dir / "organs.csv");
+  const segmentation::OrganTable organs = segmentation::OrganTable::read_csv(data_dir / "organs.csv");
   for (const char* name : {"phantom.csv", "msd_task05_prostate.csv"}) {
-    const LabelMapping mapping = LabelMapping::read_csv(data_dir / "label_tables" / name);
+    const segmentation::LabelMapping mapping = segmentation::LabelMapping::read_csv(data_dir / "label_tables" / name);
     EXPECT_FALSE(mapping.organ_of_label.empty()) << name;
     for (const auto& [label, organ] : mapping.organ_of_label)
       EXPECT_NE(organs.find_by_name(organ), nullptr) << name << ": " << organ;
   }
-  const LabelMapping msd =
-      LabelMapping::read_csv(data_dir / "label_tables" / "msd_task05_prostate.csv");
+  const segmentation::LabelMapping msd =
+      segmentation::LabelMapping::read_csv(data_dir / "label_tables" / "msd_task05_prostate.csv");
   EXPECT_EQ(msd.organ_of_label.at(1), "prostate");
   EXPECT_EQ(msd.organ_of_label.at(2), "prostate");  // two zones, one organ
 }
@@ -64,11 +64,11 @@ std::string input_error_of(const std::string& header, const std::string& body, b
   std::ofstream(file) << header << "\n" << body;
   try {
     if (organ_table) {
-      OrganTable::read_csv(file);
+      segmentation::OrganTable::read_csv(file);
     } else {
-      LabelMapping::read_csv(file);
+      segmentation::LabelMapping::read_csv(file);
     }
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     const std::string message = e.what();
     EXPECT_NE(message.find(file.string()), std::string::npos) << message;
     return message;
@@ -100,9 +100,9 @@ TEST(OrganTable, MalformedTablesAreRefusedNamingFileAndLine) {
 }
 
 TEST(OrganTable, MissingFileIsAnInputError) {
-  EXPECT_THROW(OrganTable::read_csv("/nonexistent/organs.csv"), InputError);
-  EXPECT_THROW(LabelMapping::read_csv("/nonexistent/labels.csv"), InputError);
+  EXPECT_THROW(segmentation::OrganTable::read_csv("/nonexistent/organs.csv"), pipeline::InputError);
+  EXPECT_THROW(segmentation::LabelMapping::read_csv("/nonexistent/labels.csv"), pipeline::InputError);
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -8,29 +8,29 @@
 #include "prostasim/segmentation/label_ops.hpp"
 #include "prostasim/segmentation/phantom.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 
-const OrganIds canonical_ids = {{"adipose", 1},    {"prostate", 2},   {"bladder", 3},
+const segmentation::OrganIds canonical_ids = {{"adipose", 1},    {"prostate", 2},   {"bladder", 3},
                                 {"rectal_wall", 4}, {"pubic_bone", 5}, {"spine", 6}};
 
-const Phantom& default_phantom() {
-  static const Phantom phantom = generate_phantom(PhantomParameters{}, canonical_ids);
+const segmentation::Phantom& default_phantom() {
+  static const segmentation::Phantom phantom = segmentation::generate_phantom(segmentation::PhantomParameters{}, canonical_ids);
   return phantom;
 }
 
-std::int64_t count(const LabelImage& image, std::int32_t label) {
+std::int64_t count(const segmentation::LabelImage& image, std::int32_t label) {
   return std::count(image.voxels.begin(), image.voxels.end(), label);
 }
 
-std::vector<bool> mask(const LabelImage& image, std::int32_t label) {
+std::vector<bool> mask(const segmentation::LabelImage& image, std::int32_t label) {
   std::vector<bool> m(image.voxels.size());
   for (std::size_t v = 0; v < m.size(); ++v) m[v] = image.voxels[v] == label;
   return m;
 }
 
 TEST(Phantom, OrganVolumesAreAnatomicallyPlausible) {
-  const Phantom& p = default_phantom();
+  const segmentation::Phantom& p = default_phantom();
   const double voxel_mm3 = p.labels.geometry.voxel_volume_mm3();
   EXPECT_DOUBLE_EQ(voxel_mm3, 1.0);
   // Prostate: an ellipsoid of 40 x 30 x 35 mm is 22.0 cm^3; the rectal wall cuts a little off.
@@ -45,10 +45,10 @@ TEST(Phantom, OrganVolumesAreAnatomicallyPlausible) {
 }
 
 TEST(Phantom, EachOrganIsOneConnectedPieceAndTheLumenOpensInferiorly) {
-  const Phantom& p = default_phantom();
+  const segmentation::Phantom& p = default_phantom();
   const auto& g = p.labels.geometry;
   for (std::int32_t label = 0; label <= 6; ++label) {
-    const Components c = connected_components(g, mask(p.labels, label));
+    const segmentation::Components c = segmentation::connected_components(g, mask(p.labels, label));
     EXPECT_EQ(c.sizes.size(), 1u) << "label " << label;
   }
   // The lumen (label 0) reaches the inferior face (k = 0) and no other face.
@@ -68,7 +68,7 @@ TEST(Phantom, EachOrganIsOneConnectedPieceAndTheLumenOpensInferiorly) {
 }
 
 TEST(Phantom, ProstateAbutsRectalWallAndBladderWithoutGaps) {
-  const Phantom& p = default_phantom();
+  const segmentation::Phantom& p = default_phantom();
   const auto& g = p.labels.geometry;
   std::map<std::pair<int, int>, std::int64_t> faces;
   std::int64_t one_voxel_gaps = 0;
@@ -93,7 +93,7 @@ TEST(Phantom, ProstateAbutsRectalWallAndBladderWithoutGaps) {
 
 TEST(Phantom, OrgansAreAtLeastFourVoxelsThickWhereTheyAreMeantToBe) {
   // The rectal wall: along the posterior ray from the lumen axis, about 4.5 mm of wall.
-  const Phantom& p = default_phantom();
+  const segmentation::Phantom& p = default_phantom();
   const auto& g = p.labels.geometry;
   const Eigen::Vector3d axis = p.geometry.rectal_axis_point_mm;
   const Eigen::Matrix4d to_voxel = g.voxel_to_world.inverse();
@@ -120,11 +120,11 @@ TEST(Phantom, OrgansAreAtLeastFourVoxelsThickWhereTheyAreMeantToBe) {
 }
 
 TEST(Phantom, MarkersSitOnTheProstateSurfaceAndSixAndEightFaceTheRectum) {
-  const Phantom& p = default_phantom();
+  const segmentation::Phantom& p = default_phantom();
   ASSERT_EQ(p.markers.size(), 8u);
   const auto& g = p.labels.geometry;
   const Eigen::Matrix4d to_voxel = g.voxel_to_world.inverse();
-  for (const PhantomMarker& m : p.markers) {
+  for (const segmentation::PhantomMarker& m : p.markers) {
     EXPECT_EQ(m.id, static_cast<int>(&m - &p.markers[0]) + 1);
     // Within 1.5 mm there is prostate, and within 1.5 mm there is something else.
     bool near_prostate = false, near_other = false;
@@ -144,7 +144,7 @@ TEST(Phantom, MarkersSitOnTheProstateSurfaceAndSixAndEightFaceTheRectum) {
     return (d - d.dot(p.geometry.rectal_axis_direction) * p.geometry.rectal_axis_direction).norm();
   };
   std::vector<std::pair<double, int>> by_distance;
-  for (const PhantomMarker& m : p.markers) by_distance.push_back({axis_distance(m.position_mm), m.id});
+  for (const segmentation::PhantomMarker& m : p.markers) by_distance.push_back({axis_distance(m.position_mm), m.id});
   std::sort(by_distance.begin(), by_distance.end());
   EXPECT_EQ(std::min(by_distance[0].second, by_distance[1].second), 6);
   EXPECT_EQ(std::max(by_distance[0].second, by_distance[1].second), 8);
@@ -153,23 +153,23 @@ TEST(Phantom, MarkersSitOnTheProstateSurfaceAndSixAndEightFaceTheRectum) {
 }
 
 TEST(Phantom, DeterministicForASeedAndDifferentAcrossSeeds) {
-  PhantomParameters small;
+  segmentation::PhantomParameters small;
   small.spacing_mm = 2.0;
-  const Phantom a = generate_phantom(small, canonical_ids);
-  const Phantom b = generate_phantom(small, canonical_ids);
+  const segmentation::Phantom a = segmentation::generate_phantom(small, canonical_ids);
+  const segmentation::Phantom b = segmentation::generate_phantom(small, canonical_ids);
   EXPECT_EQ(a.labels.voxels, b.labels.voxels);
   EXPECT_EQ(a.mr.voxels, b.mr.voxels);
   small.seed = 2;
-  const Phantom c = generate_phantom(small, canonical_ids);
+  const segmentation::Phantom c = segmentation::generate_phantom(small, canonical_ids);
   EXPECT_NE(a.labels.voxels, c.labels.voxels);  // the shape ripple changes with the seed
   EXPECT_NE(a.mr.voxels, c.mr.voxels);
 }
 
 TEST(Phantom, TiltRotatesTheRectalAxisAndMrContrastsFollowTheLabels) {
-  PhantomParameters tilted;
+  segmentation::PhantomParameters tilted;
   tilted.spacing_mm = 2.0;
   tilted.pelvic_tilt_deg = 15.0;
-  const Phantom p = generate_phantom(tilted, canonical_ids);
+  const segmentation::Phantom p = segmentation::generate_phantom(tilted, canonical_ids);
   EXPECT_NEAR(p.geometry.rectal_axis_direction.z(), std::cos(15.0 * 3.14159265358979 / 180.0), 1e-12);
   std::map<int, double> mean;
   std::map<int, std::int64_t> n;
@@ -185,12 +185,12 @@ TEST(Phantom, TiltRotatesTheRectalAxisAndMrContrastsFollowTheLabels) {
 }
 
 TEST(Phantom, OutOfRangeParametersAreUsageErrors) {
-  PhantomParameters bad;
+  segmentation::PhantomParameters bad;
   bad.scale = 3.0;
-  EXPECT_THROW(generate_phantom(bad, canonical_ids), UsageError);
-  EXPECT_THROW(PhantomParameters::from_json({{"sclae", 1.0}}, "test.json"), UsageError);
-  EXPECT_EQ(PhantomParameters::from_json({{"scale", 1.1}}, "test.json").scale, 1.1);
+  EXPECT_THROW(segmentation::generate_phantom(bad, canonical_ids), pipeline::UsageError);
+  EXPECT_THROW(segmentation::PhantomParameters::from_json({{"sclae", 1.0}}, "test.json"), pipeline::UsageError);
+  EXPECT_EQ(segmentation::PhantomParameters::from_json({{"scale", 1.1}}, "test.json").scale, 1.1);
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -11,7 +11,7 @@
 #include "prostasim/segmentation/slicer_markups.hpp"
 #include "error_message.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 namespace fs = std::filesystem;
 using testing::quoted;
@@ -28,7 +28,7 @@ std::string schema_violations(const fs::path& file) {
       "errors = [e.message for e in jsonschema.Draft7Validator(schema).iter_errors(json.load(open(sys.argv[2])))]\n"
       "print('; '.join(errors))\n";
   const fs::path script_path = file.parent_path() / "validate_markups.py";
-  write_text_atomic(script_path, script);
+  pipeline::write_text_atomic(script_path, script);
   std::string out = testing::run_command(std::string(testing::system_python()) + " " + quoted(script_path) +
                                          " " + quoted(schema) + " " + quoted(file));
   while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
@@ -44,8 +44,8 @@ class SlicerMarkups : public ::testing::Test {
 
 TEST_F(SlicerMarkups, AKnownRasPointIsWrittenAsLpsWithXAndYNegated) {
   const Eigen::Vector3d ras(12.5, -31.25, 47.0);  // 12.5 mm right, 31.25 mm posterior
-  write_slicer_markups(path("one.mrk.json"), {point_list("markers", {"M1"}, {ras})});
-  const Json file = read_json_file(path("one.mrk.json"));
+  segmentation::write_slicer_markups(path("one.mrk.json"), {segmentation::point_list("markers", {"M1"}, {ras})});
+  const Json file = pipeline::read_json_file(path("one.mrk.json"));
   const Json& markup = file["markups"][0];
   EXPECT_EQ(markup["coordinateSystem"], "LPS");
   EXPECT_EQ(markup["type"], "Fiducial");
@@ -53,16 +53,16 @@ TEST_F(SlicerMarkups, AKnownRasPointIsWrittenAsLpsWithXAndYNegated) {
   EXPECT_EQ(position[0].get<double>(), -12.5);   // L = -R
   EXPECT_EQ(position[1].get<double>(), 31.25);   // P = -A
   EXPECT_EQ(position[2].get<double>(), 47.0);    // S unchanged
-  EXPECT_EQ(lps_from_ras(ras), Eigen::Vector3d(-12.5, 31.25, 47.0));
-  EXPECT_EQ(lps_from_ras(lps_from_ras(ras)), ras);
+  EXPECT_EQ(segmentation::lps_from_ras(ras), Eigen::Vector3d(-12.5, 31.25, 47.0));
+  EXPECT_EQ(segmentation::lps_from_ras(segmentation::lps_from_ras(ras)), ras);
   // The same point written in RAS carries its coordinates as they are.
-  write_slicer_markups(path("ras.mrk.json"), {point_list("markers", {"M1"}, {ras})}, MarkupsFrame::ras);
-  const Json ras_file = read_json_file(path("ras.mrk.json"));
+  segmentation::write_slicer_markups(path("ras.mrk.json"), {segmentation::point_list("markers", {"M1"}, {ras})}, segmentation::MarkupsFrame::ras);
+  const Json ras_file = pipeline::read_json_file(path("ras.mrk.json"));
   EXPECT_EQ(ras_file["markups"][0]["coordinateSystem"], "RAS");
   EXPECT_EQ(ras_file["markups"][0]["controlPoints"][0]["position"][0].get<double>(), 12.5);
   // Both read back to the RAS point.
-  EXPECT_EQ(read_slicer_markups(path("one.mrk.json"))[0].points[0].position_ras_mm, ras);
-  EXPECT_EQ(read_slicer_markups(path("ras.mrk.json"))[0].points[0].position_ras_mm, ras);
+  EXPECT_EQ(segmentation::read_slicer_markups(path("one.mrk.json"))[0].points[0].position_ras_mm, ras);
+  EXPECT_EQ(segmentation::read_slicer_markups(path("ras.mrk.json"))[0].points[0].position_ras_mm, ras);
 }
 
 TEST_F(SlicerMarkups, MarkersTrajectoryAndGuideRoundTripExactly) {
@@ -71,15 +71,15 @@ TEST_F(SlicerMarkups, MarkersTrajectoryAndGuideRoundTripExactly) {
                                           {-1e-7, 1.0 / 3.0, 123456.789}};
   std::vector<Eigen::Vector3d> tip;
   for (int i = 0; i <= 60; ++i) tip.emplace_back(0.1 * i * i / 60.0, -23.0 + 0.01 * i, -12.0 + i);
-  std::vector<Markup> written = {point_list("markers", {"1", "2", "3"}, markers),
-                                 open_curve("needle_tip", tip),
-                                 line_segment("guide", {0, -23, -12}, {0, -23, 28})};
+  std::vector<segmentation::Markup> written = {segmentation::point_list("markers", {"1", "2", "3"}, markers),
+                                 segmentation::open_curve("needle_tip", tip),
+                                 segmentation::line_segment("guide", {0, -23, -12}, {0, -23, 28})};
   written[0].points.push_back({"unplaced", "no position yet", Eigen::Vector3d::Zero(), false});
-  for (const MarkupsFrame frame : {MarkupsFrame::lps, MarkupsFrame::ras}) {
-    const fs::path file = path(frame == MarkupsFrame::lps ? "all_lps.mrk.json" : "all_ras.mrk.json");
-    write_slicer_markups(file, written, frame);
+  for (const segmentation::MarkupsFrame frame : {segmentation::MarkupsFrame::lps, segmentation::MarkupsFrame::ras}) {
+    const fs::path file = path(frame == segmentation::MarkupsFrame::lps ? "all_lps.mrk.json" : "all_ras.mrk.json");
+    segmentation::write_slicer_markups(file, written, frame);
     EXPECT_EQ(schema_violations(file), "");
-    const std::vector<Markup> read = read_slicer_markups(file);
+    const std::vector<segmentation::Markup> read = segmentation::read_slicer_markups(file);
     ASSERT_EQ(read.size(), written.size());
     for (std::size_t m = 0; m < read.size(); ++m) {
       EXPECT_EQ(read[m].type, written[m].type);
@@ -97,14 +97,14 @@ TEST_F(SlicerMarkups, MarkersTrajectoryAndGuideRoundTripExactly) {
     }
   }
   // Same input, same bytes.
-  write_slicer_markups(path("again.mrk.json"), written);
-  EXPECT_EQ(read_text_file(path("again.mrk.json")), read_text_file(path("all_lps.mrk.json")));
+  segmentation::write_slicer_markups(path("again.mrk.json"), written);
+  EXPECT_EQ(pipeline::read_text_file(path("again.mrk.json")), pipeline::read_text_file(path("all_lps.mrk.json")));
 }
 
 TEST_F(SlicerMarkups, TheRequiredFieldsCheckCanFail) {
   // The validator is not a rubber stamp: a file missing coordinateSystem and a short position fails.
-  write_text_atomic(path("broken.mrk.json"),
-                    std::string("{\"@schema\": \"") + kMarkupsSchemaUrl +
+  pipeline::write_text_atomic(path("broken.mrk.json"),
+                    std::string("{\"@schema\": \"") + segmentation::kMarkupsSchemaUrl +
                         "\", \"markups\": [{\"type\": \"Fiducial\", \"controlPoints\": "
                         "[{\"position\": [1, 2]}]}]}");
   const std::string violations = schema_violations(path("broken.mrk.json"));
@@ -114,7 +114,7 @@ TEST_F(SlicerMarkups, TheRequiredFieldsCheckCanFail) {
 
 TEST_F(SlicerMarkups, FilesInSlicersStyleRead) {
   // As Slicer 5 writes a point list (LPS, orientation, display block), plus a RAS line in um.
-  write_text_atomic(path("slicer.mrk.json"), R"({
+  pipeline::write_text_atomic(path("slicer.mrk.json"), R"({
     "@schema": "https://raw.githubusercontent.com/slicer/slicer/master/Modules/Loadable/Markups/Resources/Schema/markups-schema-v1.0.3.json#",
     "markups": [
         {"type": "Fiducial", "coordinateSystem": "LPS", "coordinateUnits": "mm", "locked": false,
@@ -128,34 +128,34 @@ TEST_F(SlicerMarkups, FilesInSlicersStyleRead) {
         {"type": "Line", "name": "entry", "coordinateSystem": "RAS", "coordinateUnits": ["um", "UCUM", "micrometer"],
          "controlPoints": [{"position": [1000.0, -23000.0, -12000.0]}, {"position": [1000.0, -23000.0, 28000.0]}]}
     ]})");
-  const std::vector<Markup> markups = read_slicer_markups(path("slicer.mrk.json"));
+  const std::vector<segmentation::Markup> markups = segmentation::read_slicer_markups(path("slicer.mrk.json"));
   ASSERT_EQ(markups.size(), 2u);
   EXPECT_EQ(markups[0].points[0].position_ras_mm, Eigen::Vector3d(4.0, -21.5, -8.25));
   EXPECT_FALSE(markups[0].points[1].defined);
   EXPECT_FALSE(markups[0].locked);
-  EXPECT_EQ(markups[1].type, MarkupType::line);
+  EXPECT_EQ(markups[1].type, segmentation::MarkupType::line);
   EXPECT_TRUE(markups[1].points[0].position_ras_mm.isApprox(Eigen::Vector3d(1.0, -23.0, -12.0), 1e-12));
-  const EntryAndDirection pose = read_entry_and_direction(path("slicer.mrk.json"));
+  const segmentation::EntryAndDirection pose = segmentation::read_entry_and_direction(path("slicer.mrk.json"));
   EXPECT_TRUE(pose.entry_ras_mm.isApprox(Eigen::Vector3d(1.0, -23.0, -12.0), 1e-12));
   EXPECT_TRUE(pose.direction.isApprox(Eigen::Vector3d::UnitZ(), 1e-12));
   EXPECT_NE(pose.source.find("entry"), std::string::npos);
 }
 
 TEST_F(SlicerMarkups, TwoPointListsGiveAnEntryAndDirectionOthersAreRefused) {
-  write_slicer_markups(path("two.mrk.json"), {point_list("pose", {"entry", "toward"}, {{0, 0, 0}, {0, 3, 4}})});
-  const EntryAndDirection pose = read_entry_and_direction(path("two.mrk.json"));
+  segmentation::write_slicer_markups(path("two.mrk.json"), {segmentation::point_list("pose", {"entry", "toward"}, {{0, 0, 0}, {0, 3, 4}})});
+  const segmentation::EntryAndDirection pose = segmentation::read_entry_and_direction(path("two.mrk.json"));
   EXPECT_TRUE(pose.direction.isApprox(Eigen::Vector3d(0, 0.6, 0.8), 1e-15));
-  write_slicer_markups(path("three.mrk.json"), {point_list("pose", {"a", "b", "c"}, {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}})});
-  std::string message = input_error_message([&] { read_entry_and_direction(path("three.mrk.json")); });
+  segmentation::write_slicer_markups(path("three.mrk.json"), {segmentation::point_list("pose", {"a", "b", "c"}, {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}})});
+  std::string message = input_error_message([&] { segmentation::read_entry_and_direction(path("three.mrk.json")); });
   EXPECT_NE(message.find("three.mrk.json"), std::string::npos) << message;
   EXPECT_NE(message.find("Line"), std::string::npos) << message;
-  write_slicer_markups(path("same.mrk.json"), {line_segment("guide", {1, 2, 3}, {1, 2, 3})});
-  message = input_error_message([&] { read_entry_and_direction(path("same.mrk.json")); });
+  segmentation::write_slicer_markups(path("same.mrk.json"), {segmentation::line_segment("guide", {1, 2, 3}, {1, 2, 3})});
+  message = input_error_message([&] { segmentation::read_entry_and_direction(path("same.mrk.json")); });
   EXPECT_NE(message.find("coincide"), std::string::npos) << message;
 }
 
 TEST_F(SlicerMarkups, MalformedFilesAreRefusedNamingFileMarkupAndField) {
-  const std::string schema = std::string("\"@schema\": \"") + kMarkupsSchemaUrl + "\"";
+  const std::string schema = std::string("\"@schema\": \"") + segmentation::kMarkupsSchemaUrl + "\"";
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"{not json", "not valid JSON"},
       {"[1, 2]", "not a JSON object"},
@@ -176,15 +176,15 @@ TEST_F(SlicerMarkups, MalformedFilesAreRefusedNamingFileMarkupAndField) {
   for (std::size_t c = 0; c < cases.size(); ++c) {
     SCOPED_TRACE(cases[c].first);
     const fs::path file = path("bad" + std::to_string(c) + ".mrk.json");
-    write_text_atomic(file, cases[c].first);
-    const std::string message = input_error_message([&] { read_slicer_markups(file); });
+    pipeline::write_text_atomic(file, cases[c].first);
+    const std::string message = input_error_message([&] { segmentation::read_slicer_markups(file); });
     EXPECT_NE(message.find(file.string()), std::string::npos) << message;
     EXPECT_NE(message.find(cases[c].second), std::string::npos) << message;
   }
-  EXPECT_NE(input_error_message([&] { read_slicer_markups(path("missing.mrk.json")); }).find("missing.mrk.json"),
+  EXPECT_NE(input_error_message([&] { segmentation::read_slicer_markups(path("missing.mrk.json")); }).find("missing.mrk.json"),
             std::string::npos);
-  EXPECT_THROW(write_slicer_markups(path("empty.mrk.json"), {}), UsageError);
+  EXPECT_THROW(segmentation::write_slicer_markups(path("empty.mrk.json"), {}), pipeline::UsageError);
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

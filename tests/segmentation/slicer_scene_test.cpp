@@ -14,7 +14,7 @@
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/slicer_scene.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 namespace {
 namespace fs = std::filesystem;
 using testing::quoted;
@@ -39,30 +39,30 @@ class SlicerSceneTest : public ::testing::Test {
     scratch_ = std::make_unique<testing::ScratchDir>("slicer_scene");
     case_ = scratch_->path() / "case";
     // A small case laid out as the stages write it.
-    LabelImage labels;
+    segmentation::LabelImage labels;
     labels.geometry.dims = {4, 3, 2};
     labels.voxels = {1, 1, 2, 2, 1, 1, 2, 2, 1, 4, 4, 1, 1, 1, 2, 2, 1, 1, 2, 2, 1, 4, 4, 1};
-    write_label_image(case_ / "segment/labels_clean.nii.gz", labels);
-    write_text_atomic(case_ / "segment/organs.csv", "id,organ,kind\n1,adipose,soft\n2,prostate,soft\n4,rectal_wall,soft\n");
-    write_text_atomic(case_ / "surfaces/prostate.stl", "solid prostate\nendsolid prostate\n");
-    write_text_atomic(case_ / "surfaces/adipose.stl", "solid adipose\nendsolid adipose\n");
-    write_text_atomic(case_ / "surfaces/rectal_wall.ply", "ply\nformat ascii 1.0\nend_header\n");
-    write_text_atomic(case_ / "mesh/mesh.vtu", "<VTKFile/>\n");
+    segmentation::write_label_image(case_ / "segment/labels_clean.nii.gz", labels);
+    pipeline::write_text_atomic(case_ / "segment/organs.csv", "id,organ,kind\n1,adipose,soft\n2,prostate,soft\n4,rectal_wall,soft\n");
+    pipeline::write_text_atomic(case_ / "surfaces/prostate.stl", "solid prostate\nendsolid prostate\n");
+    pipeline::write_text_atomic(case_ / "surfaces/adipose.stl", "solid adipose\nendsolid adipose\n");
+    pipeline::write_text_atomic(case_ / "surfaces/rectal_wall.ply", "ply\nformat ascii 1.0\nend_header\n");
+    pipeline::write_text_atomic(case_ / "mesh/mesh.vtu", "<VTKFile/>\n");
     for (int f = 0; f <= 40; ++f)
-      write_text_atomic(case_ / fmt::format("results/indentation/fields/fields_{:04d}.vtu", f), "<VTKFile/>\n");
-    write_slicer_markups(case_ / "results/indentation/markers.mrk.json",
-                         {point_list("markers", {"1", "2"}, {{0, 20, -7}, {18, 8, -12}})});
-    write_slicer_markups(case_ / "results/insertion/needle tip.mrk.json",
-                         {open_curve("needle_tip", {{0, -23, -12}, {0, -23, 0}, {1, -22, 20}})});
+      pipeline::write_text_atomic(case_ / fmt::format("results/indentation/fields/fields_{:04d}.vtu", f), "<VTKFile/>\n");
+    segmentation::write_slicer_markups(case_ / "results/indentation/markers.mrk.json",
+                         {segmentation::point_list("markers", {"1", "2"}, {{0, 20, -7}, {18, 8, -12}})});
+    segmentation::write_slicer_markups(case_ / "results/insertion/needle tip.mrk.json",
+                         {segmentation::open_curve("needle_tip", {{0, -23, -12}, {0, -23, 0}, {1, -22, 20}})});
   }
   std::unique_ptr<testing::ScratchDir> scratch_;
   fs::path case_;
 };
 
 TEST_F(SlicerSceneTest, ACaseSceneIsWellFormedAndReferencesItsExistingFiles) {
-  const OrganTable organs = OrganTable::read_csv(fs::path(PROSTASIM_SOURCE_DIR) / "data/organs.csv");
-  const SlicerScene scene = case_scene(case_, organs, 5);
-  write_slicer_scene(case_ / "scene.mrml", scene);
+  const segmentation::OrganTable organs = segmentation::OrganTable::read_csv(fs::path(PROSTASIM_SOURCE_DIR) / "data/organs.csv");
+  const segmentation::SlicerScene scene = segmentation::case_scene(case_, organs, 5);
+  segmentation::write_slicer_scene(case_ / "scene.mrml", scene);
   const Json summary = check_scene(case_ / "scene.mrml");  // exits non-zero on any broken reference
 
   // The label map with its organ colour table.
@@ -70,7 +70,7 @@ TEST_F(SlicerSceneTest, ACaseSceneIsWellFormedAndReferencesItsExistingFiles) {
   const std::vector<Json> volume_storage = nodes_with_tag(summary, "VolumeArchetypeStorage");
   ASSERT_EQ(volume_storage.size(), 1u);
   EXPECT_EQ(volume_storage[0]["file"], "segment/labels_clean.nii.gz");
-  const std::string table = read_text_file(case_ / "scene_labels.ctbl");
+  const std::string table = pipeline::read_text_file(case_ / "scene_labels.ctbl");
   EXPECT_NE(table.find("\n2 prostate 222 130 102 255\n"), std::string::npos) << table;
   EXPECT_NE(table.find("\n4 rectal_wall "), std::string::npos) << table;
   EXPECT_EQ(table.find("bladder"), std::string::npos) << "only the organs present";
@@ -101,19 +101,19 @@ TEST_F(SlicerSceneTest, ACaseSceneIsWellFormedAndReferencesItsExistingFiles) {
   EXPECT_EQ(markups_storage[1]["file"], "results/insertion/needle tip.mrk.json");
   EXPECT_EQ(nodes_with_tag(summary, "MarkupsFiducial").size(), 1u);
   EXPECT_EQ(nodes_with_tag(summary, "MarkupsCurve").size(), 1u);
-  EXPECT_NE(read_text_file(case_ / "scene.mrml").find("needle%20tip.mrk.json"), std::string::npos);
+  EXPECT_NE(pipeline::read_text_file(case_ / "scene.mrml").find("needle%20tip.mrk.json"), std::string::npos);
 
   // Same case, same bytes.
-  const std::string first = read_text_file(case_ / "scene.mrml");
-  write_slicer_scene(case_ / "scene.mrml", case_scene(case_, organs, 5));
-  EXPECT_EQ(read_text_file(case_ / "scene.mrml"), first);
+  const std::string first = pipeline::read_text_file(case_ / "scene.mrml");
+  segmentation::write_slicer_scene(case_ / "scene.mrml", segmentation::case_scene(case_, organs, 5));
+  EXPECT_EQ(pipeline::read_text_file(case_ / "scene.mrml"), first);
 }
 
 TEST_F(SlicerSceneTest, NamesWithXmlCharactersAndScenesInSubfoldersStayValid) {
-  SlicerScene scene;
+  segmentation::SlicerScene scene;
   scene.models.push_back({"a & b <\"c\"> 'd'", case_ / "surfaces/prostate.stl", {1, 0, 0}, 0.5, true});
-  scene.markups.push_back({"guide & pose", case_ / "results/indentation/markers.mrk.json", MarkupType::line});
-  write_slicer_scene(case_ / "slicer/deep/scene.mrml", scene);
+  scene.markups.push_back({"guide & pose", case_ / "results/indentation/markers.mrk.json", segmentation::MarkupType::line});
+  segmentation::write_slicer_scene(case_ / "slicer/deep/scene.mrml", scene);
   const Json summary = check_scene(case_ / "slicer/deep/scene.mrml");
   EXPECT_EQ(nodes_with_tag(summary, "Model")[0]["name"], "a & b <\"c\"> 'd'");
   EXPECT_EQ(nodes_with_tag(summary, "ModelStorage")[0]["file"], "../../surfaces/prostate.stl");
@@ -123,25 +123,25 @@ TEST_F(SlicerSceneTest, NamesWithXmlCharactersAndScenesInSubfoldersStayValid) {
 
 TEST_F(SlicerSceneTest, TheCheckerRejectsBrokenScenes) {
   // The peer is not a rubber stamp: a dangling reference and a missing file both fail it.
-  write_text_atomic(case_ / "broken.mrml",
+  pipeline::write_text_atomic(case_ / "broken.mrml",
                     "<MRML><Model id=\"m1\" displayNodeRef=\"nothing\"></Model>"
                     "<ModelStorage id=\"s1\" fileName=\"surfaces/missing.stl\"></ModelStorage></MRML>");
   EXPECT_THROW(check_scene(case_ / "broken.mrml"), std::runtime_error);
-  write_text_atomic(case_ / "malformed.mrml", "<MRML><Model id=\"m1\"></MRML>");
+  pipeline::write_text_atomic(case_ / "malformed.mrml", "<MRML><Model id=\"m1\"></MRML>");
   EXPECT_THROW(check_scene(case_ / "malformed.mrml"), std::runtime_error);
 }
 
 TEST_F(SlicerSceneTest, AMissingFileIsRefusedNamingIt) {
-  SlicerScene scene;
-  scene.models.push_back({"bladder", case_ / "surfaces/bladder.stl", organ_color("bladder"), 1.0, true});
+  segmentation::SlicerScene scene;
+  scene.models.push_back({"bladder", case_ / "surfaces/bladder.stl", segmentation::organ_color("bladder"), 1.0, true});
   try {
-    write_slicer_scene(case_ / "scene.mrml", scene);
+    segmentation::write_slicer_scene(case_ / "scene.mrml", scene);
     FAIL() << "no exception";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("surfaces/bladder.stl"), std::string::npos) << e.what();
   }
   EXPECT_FALSE(fs::exists(case_ / "scene.mrml"));
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -23,13 +23,13 @@ std::string error_message(Callable&& call) {
 // A reader's refusal of a file (InputError, exit code 3).
 template <typename Callable>
 std::string input_error_message(Callable&& call) {
-  return error_message<InputError>(call);
+  return error_message<pipeline::InputError>(call);
 }
 
 // A failed write or another broken step (InternalError, exit code 1).
 template <typename Callable>
 std::string internal_error_message(Callable&& call) {
-  return error_message<InternalError>(call);
+  return error_message<pipeline::InternalError>(call);
 }
 
 }  // namespace prostasim::testing

@@ -12,7 +12,7 @@
 
 namespace prostasim::testing {
 
-inline std::vector<int> nodes_where(const TetMesh& mesh, const std::function<bool(const Eigen::Vector3d&)>& keep) {
+inline std::vector<int> nodes_where(const meshing::TetMesh& mesh, const std::function<bool(const Eigen::Vector3d&)>& keep) {
   std::vector<int> nodes;
   for (std::size_t n = 0; n < mesh.nodes.size(); ++n)
     if (keep(mesh.nodes[n])) nodes.push_back(static_cast<int>(n));
@@ -20,7 +20,7 @@ inline std::vector<int> nodes_where(const TetMesh& mesh, const std::function<boo
 }
 
 // Nodes on the faces of the axis-aligned box [lo, hi].
-inline std::vector<int> box_boundary_nodes(const TetMesh& mesh, const Eigen::Vector3d& lo,
+inline std::vector<int> box_boundary_nodes(const meshing::TetMesh& mesh, const Eigen::Vector3d& lo,
                                            const Eigen::Vector3d& hi, double eps = 1e-9) {
   return nodes_where(mesh, [&](const Eigen::Vector3d& x) {
     for (int a = 0; a < 3; ++a)
@@ -43,18 +43,18 @@ inline std::map<int, fem::Material> single_material(int organ, double young_kpa,
 }
 
 // A cube of cells x cells x cells jittered hexahedra split into tetrahedra (seeded).
-inline TetMesh jittered_cube_mesh(std::uint64_t seed, int cells = 4, double size_mm = 20.0) {
-  BoxMeshOptions o;
+inline meshing::TetMesh jittered_cube_mesh(std::uint64_t seed, int cells = 4, double size_mm = 20.0) {
+  meshing::BoxMeshOptions o;
   o.nx = o.ny = o.nz = cells;
   o.size_mm = Eigen::Vector3d::Constant(size_mm);
   o.jitter = 0.2;
   o.seed = seed;
-  return make_box_tet_mesh(o);
+  return meshing::make_box_tet_mesh(o);
 }
 
 // The cube's bottom face fixed and a central patch of its top face (|x - c|, |y - c| below
 // half_width_mm) moved by push_mm: a local indentation with large compression under the patch.
-inline fem::DirichletBoundary bottom_fixed_top_patch_pushed(const TetMesh& mesh, double size_mm,
+inline fem::DirichletBoundary bottom_fixed_top_patch_pushed(const meshing::TetMesh& mesh, double size_mm,
                                                             double half_width_mm,
                                                             const Eigen::Vector3d& push_mm) {
   fem::DirichletBoundary bc;

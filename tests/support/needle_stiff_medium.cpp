@@ -41,17 +41,17 @@ NeedleInStiffMedium::NeedleInStiffMedium(const prostasim::needle::NeedleParamete
       schedule_(std::move(schedule)),
       speed_(insertion_speed_mm_per_s),
       settings_(settings) {
-  PROSTASIM_CHECK(std::isfinite(speed_) && speed_ > 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(speed_) && speed_ > 0.0, pipeline::InputError,
                   "needle insertion: insertion_speed_mm_per_s must be positive");
   const Eigen::Vector3d axis = needle_.guide_axis();
   const Eigen::Vector3d from_tip = entry_point_mm - needle_.tip_position();
   const double along = from_tip.dot(axis);
   const double off_axis = (from_tip - along * axis).norm();
   const double tolerance = 1e-6 * parameters.length_mm;
-  PROSTASIM_CHECK(off_axis <= tolerance, InputError,
+  PROSTASIM_CHECK(off_axis <= tolerance, pipeline::InputError,
                   "needle insertion: the entry point is " + std::to_string(off_axis) +
                       " mm off the needle axis; the needle must point at it");
-  PROSTASIM_CHECK(along >= -tolerance, InputError,
+  PROSTASIM_CHECK(along >= -tolerance, pipeline::InputError,
                   "needle insertion: the needle tip starts " + std::to_string(-along) +
                       " mm inside the medium; it must start at the surface or in the guide");
   gap_mm_ = std::max(0.0, along);
@@ -70,9 +70,9 @@ double NeedleInStiffMedium::schedule_key(double advance_mm) const {
 }
 
 InsertionStepReport NeedleInStiffMedium::step(double ds_mm) {
-  PROSTASIM_CHECK(std::isfinite(ds_mm) && ds_mm >= 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(ds_mm) && ds_mm >= 0.0, pipeline::InputError,
                   "needle insertion: step must be >= 0 mm");
-  PROSTASIM_CHECK(depth_at(advance_mm_ + ds_mm) <= needle_.parameters().length_mm, InputError,
+  PROSTASIM_CHECK(depth_at(advance_mm_ + ds_mm) <= needle_.parameters().length_mm, pipeline::InputError,
                   "needle insertion: depth " + std::to_string(depth_at(advance_mm_ + ds_mm)) +
                       " mm would push the base into the medium (needle length " +
                       std::to_string(needle_.parameters().length_mm) + " mm)");

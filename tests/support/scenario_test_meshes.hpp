@@ -16,13 +16,13 @@ namespace prostasim::testing {
 inline scenario::ScenarioModel clamped_needle_block(double half_width_mm, double depth_mm, int n_xy, int n_z,
                                           const std::string& source) {
   scenario::ScenarioModel m;
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.origin_mm = {-half_width_mm, -half_width_mm, 0.0};
   o.size_mm = {2.0 * half_width_mm, 2.0 * half_width_mm, depth_mm};
   o.nx = n_xy;
   o.ny = n_xy;
   o.nz = n_z;
-  m.mesh = make_box_tet_mesh(o);
+  m.mesh = meshing::make_box_tet_mesh(o);
   m.materials[1] = make_material(30.0, 0.45);
   for (int n = 0; n < static_cast<int>(m.mesh.nodes.size()); ++n) {
     const Eigen::Vector3d& x = m.mesh.nodes[n];

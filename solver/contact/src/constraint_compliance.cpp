@@ -7,7 +7,7 @@ namespace prostasim::contact {
 
 int ConstraintRows::add_point(const std::vector<int>& nodes, const std::vector<double>& weights,
                               const Eigen::Vector3d& direction) {
-  PROSTASIM_CHECK(nodes.size() == weights.size(), InternalError, "nodes and weights differ in size");
+  PROSTASIM_CHECK(nodes.size() == weights.size(), pipeline::InternalError, "nodes and weights differ in size");
   std::vector<std::pair<int, double>> entries;
   for (std::size_t a = 0; a < nodes.size(); ++a)
     for (int i = 0; i < 3; ++i) {
@@ -38,7 +38,7 @@ Eigen::SparseMatrix<double, Eigen::RowMajor, int> ConstraintRows::matrix() const
 
 ComplianceResult compute_compliance(fem::SparseCholesky& factor,
                                     const Eigen::SparseMatrix<double, Eigen::RowMajor, int>& H) {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   ComplianceResult result;
   const Eigen::MatrixXd Ht = Eigen::MatrixXd(H.transpose());
   result.summary = factor.solve(Ht, result.response);

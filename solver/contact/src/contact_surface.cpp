@@ -18,11 +18,11 @@ struct FaceKey {
 
 }  // namespace
 
-std::vector<BoundaryTriangle> boundary_triangles(const TetMesh& mesh, const std::vector<int>& node_set,
+std::vector<BoundaryTriangle> boundary_triangles(const meshing::TetMesh& mesh, const std::vector<int>& node_set,
                                                  const std::vector<int>& tets) {
   std::vector<char> in_set(mesh.nodes.size(), node_set.empty() ? 1 : 0);
   for (int n : node_set) {
-    PROSTASIM_CHECK(n >= 0 && n < static_cast<int>(mesh.nodes.size()), InputError,
+    PROSTASIM_CHECK(n >= 0 && n < static_cast<int>(mesh.nodes.size()), pipeline::InputError,
                     "contact node set names node " + std::to_string(n) + " outside the mesh");
     in_set[n] = 1;
   }
@@ -60,10 +60,10 @@ std::vector<BoundaryTriangle> boundary_triangles(const TetMesh& mesh, const std:
   return out;
 }
 
-std::vector<SurfacePoint> sample_surface_points(const TetMesh& mesh,
+std::vector<SurfacePoint> sample_surface_points(const meshing::TetMesh& mesh,
                                                 const std::vector<BoundaryTriangle>& triangles,
                                                 int subdivision) {
-  PROSTASIM_CHECK(subdivision >= 1 && subdivision <= 16, InputError,
+  PROSTASIM_CHECK(subdivision >= 1 && subdivision <= 16, pipeline::InputError,
                   "contact surface subdivision must be between 1 and 16");
   // A point is identified by its nodes and integer barycentric numerators (shared edges and
   // vertices then coincide exactly).

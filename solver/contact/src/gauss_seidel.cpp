@@ -28,12 +28,12 @@ void check_problem(const ConstraintProblem& problem, int compliance_rows, int co
                       static_cast<int>(problem.kinds.size()) == n &&
                       static_cast<int>(problem.normal_row.size()) == n &&
                       static_cast<int>(problem.friction_coefficient.size()) == n,
-                  InternalError, fmt::format("constraint problem of {} rows has inconsistent sizes", n));
+                  pipeline::InternalError, fmt::format("constraint problem of {} rows has inconsistent sizes", n));
   for (int i = 0; i < n; ++i) {
     if (problem.kinds[i] != ConstraintKind::friction) continue;
     const int normal = problem.normal_row[i];
     PROSTASIM_CHECK(normal >= 0 && normal < n && problem.kinds[normal] == ConstraintKind::unilateral,
-                    InternalError, fmt::format("friction row {} has no unilateral normal row", i));
+                    pipeline::InternalError, fmt::format("friction row {} has no unilateral normal row", i));
   }
 }
 
@@ -161,7 +161,7 @@ GaussSeidelSummary solve(const ConstraintProblem& problem, ColumnReader& w, cons
   }
   const auto groups = friction_groups(problem);
   for (int i = 0; i < n; ++i)
-    PROSTASIM_CHECK(diagonal[i] > 0, InternalError,
+    PROSTASIM_CHECK(diagonal[i] > 0, pipeline::InternalError,
                     fmt::format("constraint row {} has zero compliance: it acts on nothing free", i));
 
   const BilateralBlock block = make_bilateral_block(problem, w, options);

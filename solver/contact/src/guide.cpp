@@ -11,14 +11,14 @@
 namespace prostasim::contact {
 
 void GuideGeometry::validate(const std::string& what) {
-  PROSTASIM_CHECK(std::isfinite(radius_mm) && radius_mm > 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(radius_mm) && radius_mm > 0.0, pipeline::InputError,
                   fmt::format("{}: guide radius_mm must be positive (got {})", what, radius_mm));
-  PROSTASIM_CHECK(std::isfinite(length_mm) && length_mm >= radius_mm, InputError,
+  PROSTASIM_CHECK(std::isfinite(length_mm) && length_mm >= radius_mm, pipeline::InputError,
                   fmt::format("{}: guide length_mm ({}) must be at least its radius ({})", what,
                               length_mm, radius_mm));
-  PROSTASIM_CHECK(axis.allFinite() && axis.norm() > 1e-12, InputError,
+  PROSTASIM_CHECK(axis.allFinite() && axis.norm() > 1e-12, pipeline::InputError,
                   fmt::format("{}: guide axis must be a non-zero vector", what));
-  PROSTASIM_CHECK(tip_mm.allFinite(), InputError, fmt::format("{}: guide tip_mm is not finite", what));
+  PROSTASIM_CHECK(tip_mm.allFinite(), pipeline::InputError, fmt::format("{}: guide tip_mm is not finite", what));
   axis.normalize();
 }
 
@@ -44,10 +44,10 @@ GuideDistance guide_signed_distance(const GuideGeometry& guide, const Eigen::Vec
 }
 
 GuideTrajectory GuideTrajectory::ramp(double distance_mm, double speed_mm_s, double start_time_s) {
-  PROSTASIM_CHECK(std::isfinite(distance_mm), InputError, "guide travel must be finite");
-  PROSTASIM_CHECK(std::isfinite(speed_mm_s) && speed_mm_s > 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(distance_mm), pipeline::InputError, "guide travel must be finite");
+  PROSTASIM_CHECK(std::isfinite(speed_mm_s) && speed_mm_s > 0.0, pipeline::InputError,
                   fmt::format("guide speed_mm_s must be positive (got {})", speed_mm_s));
-  PROSTASIM_CHECK(std::isfinite(start_time_s) && start_time_s >= 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(start_time_s) && start_time_s >= 0.0, pipeline::InputError,
                   "guide start_time_s must be non-negative");
   GuideTrajectory t;
   const double duration = std::abs(distance_mm) / speed_mm_s;
@@ -59,13 +59,13 @@ GuideTrajectory GuideTrajectory::ramp(double distance_mm, double speed_mm_s, dou
 GuideTrajectory GuideTrajectory::from_samples(std::vector<double> time_s,
                                               std::vector<double> displacement_mm,
                                               const std::string& source) {
-  PROSTASIM_CHECK(time_s.size() == displacement_mm.size(), InternalError,
+  PROSTASIM_CHECK(time_s.size() == displacement_mm.size(), pipeline::InternalError,
                   "trajectory times and displacements differ in count");
-  PROSTASIM_CHECK(!time_s.empty(), InputError, fmt::format("{}: trajectory has no samples", source));
+  PROSTASIM_CHECK(!time_s.empty(), pipeline::InputError, fmt::format("{}: trajectory has no samples", source));
   for (std::size_t i = 0; i < time_s.size(); ++i) {
-    PROSTASIM_CHECK(std::isfinite(time_s[i]) && std::isfinite(displacement_mm[i]), InputError,
+    PROSTASIM_CHECK(std::isfinite(time_s[i]) && std::isfinite(displacement_mm[i]), pipeline::InputError,
                     fmt::format("{}: trajectory sample {} is not finite", source, i + 1));
-    PROSTASIM_CHECK(i == 0 || time_s[i] > time_s[i - 1], InputError,
+    PROSTASIM_CHECK(i == 0 || time_s[i] > time_s[i - 1], pipeline::InputError,
                     fmt::format("{}: trajectory time is not increasing at sample {} ({} s after {} s)",
                                 source, i + 1, time_s[i], time_s[i - 1]));
   }
@@ -76,7 +76,7 @@ GuideTrajectory GuideTrajectory::from_samples(std::vector<double> time_s,
 }
 
 GuideTrajectory GuideTrajectory::read_csv(const std::filesystem::path& path) {
-  const CsvTable table = CsvTable::read(path);
+  const pipeline::CsvTable table = pipeline::CsvTable::read(path);
   table.require_columns({"time_s", "displacement_mm"});
   std::vector<double> time, displacement;
   for (std::size_t r = 0; r < table.row_count(); ++r) {

@@ -37,7 +37,7 @@ Eigen::Vector3d closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen:
   return a + ab * (vb * denom) + ac * (vc * denom);
 }
 
-std::array<Eigen::Vector3d, 4> corners_of(const TetMesh& mesh, int t) {
+std::array<Eigen::Vector3d, 4> corners_of(const meshing::TetMesh& mesh, int t) {
   const auto& tet = mesh.tets[t];
   return {mesh.nodes[tet[0]], mesh.nodes[tet[1]], mesh.nodes[tet[2]], mesh.nodes[tet[3]]};
 }
@@ -58,10 +58,10 @@ std::array<double, 4> barycentric_coordinates(const std::array<Eigen::Vector3d, 
   return {1.0 - w.sum(), w[0], w[1], w[2]};
 }
 
-TetLocator::TetLocator(const TetMesh& mesh, std::vector<int> tets) : mesh_(&mesh), tets_(std::move(tets)) {
+TetLocator::TetLocator(const meshing::TetMesh& mesh, std::vector<int> tets) : mesh_(&mesh), tets_(std::move(tets)) {
   if (tets_.empty())
     for (std::size_t t = 0; t < mesh.tets.size(); ++t) tets_.push_back(static_cast<int>(t));
-  PROSTASIM_CHECK(!tets_.empty(), InputError, "the mesh has no tetrahedra to embed points in");
+  PROSTASIM_CHECK(!tets_.empty(), pipeline::InputError, "the mesh has no tetrahedra to embed points in");
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::max());
   Eigen::Vector3d hi = -lo;
   double edge_sum = 0.0;
@@ -166,7 +166,7 @@ std::optional<EmbeddedPoint> TetLocator::locate(const Eigen::Vector3d& x, double
 }
 
 std::vector<MarkerDefinition> read_marker_definitions(const std::filesystem::path& path) {
-  const CsvTable table = CsvTable::read(path);
+  const pipeline::CsvTable table = pipeline::CsvTable::read(path);
   table.require_columns({"marker", "x_mm", "y_mm", "z_mm"});
   std::vector<MarkerDefinition> out;
   std::set<int> ids;
@@ -174,15 +174,15 @@ std::vector<MarkerDefinition> read_marker_definitions(const std::filesystem::pat
     MarkerDefinition m;
     m.id = static_cast<int>(table.integer(r, "marker"));
     m.position_mm = {table.number(r, "x_mm"), table.number(r, "y_mm"), table.number(r, "z_mm")};
-    PROSTASIM_CHECK(ids.insert(m.id).second, InputError,
+    PROSTASIM_CHECK(ids.insert(m.id).second, pipeline::InputError,
                     fmt::format("{}: marker {} appears twice", path.string(), m.id));
     out.push_back(m);
   }
-  PROSTASIM_CHECK(!out.empty(), InputError, fmt::format("{}: no markers", path.string()));
+  PROSTASIM_CHECK(!out.empty(), pipeline::InputError, fmt::format("{}: no markers", path.string()));
   return out;
 }
 
-std::vector<EmbeddedMarker> embed_markers(const TetMesh& mesh, const std::vector<MarkerDefinition>& markers,
+std::vector<EmbeddedMarker> embed_markers(const meshing::TetMesh& mesh, const std::vector<MarkerDefinition>& markers,
                                           double tolerance_mm, const std::string& source) {
   const TetLocator locator(mesh);
   std::vector<EmbeddedMarker> out;
@@ -191,7 +191,7 @@ std::vector<EmbeddedMarker> embed_markers(const TetMesh& mesh, const std::vector
     if (!p) {
       // Say how far it is, to tell a wrong frame from a marker just off the surface.
       const auto far = locator.locate(m.position_mm, 1e6);
-      throw InputError(fmt::format(
+      throw pipeline::InputError(fmt::format(
           "{}: marker {} at ({:.3f}, {:.3f}, {:.3f}) mm lies outside the mesh ({} beyond the "
           "{} mm projection tolerance)",
           source, m.id, m.position_mm.x(), m.position_mm.y(), m.position_mm.z(),

@@ -58,7 +58,7 @@ MarkerErrors errors_at(const MarkerTracks& simulated, const MarkerTracks& measur
   return out;
 }
 
-Eigen::Vector3d read_vector(const CsvTable& table, std::size_t row, const char* x, const char* y,
+Eigen::Vector3d read_vector(const pipeline::CsvTable& table, std::size_t row, const char* x, const char* y,
                             const char* z) {
   return {table.number(row, x), table.number(row, y), table.number(row, z)};
 }
@@ -67,14 +67,14 @@ Eigen::Vector3d read_vector(const CsvTable& table, std::size_t row, const char* 
 namespace {
 // time_s is optional in compare's files, so a time column in another unit (time_ms) would be
 // ignored and every sample taken at t = 0: refuse it, naming the column and time_s.
-void refuse_time_in_other_units(const CsvTable& table) {
+void refuse_time_in_other_units(const pipeline::CsvTable& table) {
   for (const std::string& column : table.columns())
     if (column != "time_s" && (column == "time" || column.rfind("time_", 0) == 0)) require_unit_columns(table, {"time_s"});
 }
 }  // namespace
 
 std::vector<MarkerRow> read_marker_rows(const std::filesystem::path& path, bool time_required) {
-  const CsvTable table = CsvTable::read(path);
+  const pipeline::CsvTable table = pipeline::CsvTable::read(path);
   refuse_time_in_other_units(table);
   require_unit_columns(table, {"marker", "dx_mm", "dy_mm", "dz_mm"});
   if (time_required) require_unit_columns(table, {"time_s"});
@@ -91,7 +91,7 @@ std::vector<MarkerRow> read_marker_rows(const std::filesystem::path& path, bool 
     if (has_time) {
       const double t = table.number(r, "time_s");
       const auto previous = last_time.find(row.marker);
-      PROSTASIM_CHECK(previous == last_time.end() || t > previous->second, InputError,
+      PROSTASIM_CHECK(previous == last_time.end() || t > previous->second, pipeline::InputError,
                       fmt::format("{}: marker {}: time_s {} does not increase (row {})", path.string(), row.marker, t,
                                   r + 1));
       last_time[row.marker] = t;
@@ -104,7 +104,7 @@ std::vector<MarkerRow> read_marker_rows(const std::filesystem::path& path, bool 
       if (known == reference.end()) {
         reference[row.marker] = x0;
       } else {
-        PROSTASIM_CHECK((known->second - x0).norm() < 1e-3, InputError,
+        PROSTASIM_CHECK((known->second - x0).norm() < 1e-3, pipeline::InputError,
                         fmt::format("{}: marker {}: x - dx changes between rows ({:.4f} mm at row {}); positions "
                                     "and displacements disagree",
                                     path.string(), row.marker, (known->second - x0).norm(), r + 1));
@@ -112,12 +112,12 @@ std::vector<MarkerRow> read_marker_rows(const std::filesystem::path& path, bool 
     }
     rows.push_back(row);
   }
-  PROSTASIM_CHECK(!rows.empty(), InputError, fmt::format("{}: no marker samples", path.string()));
+  PROSTASIM_CHECK(!rows.empty(), pipeline::InputError, fmt::format("{}: no marker samples", path.string()));
   return rows;
 }
 
 std::vector<TipRow> read_tip_rows(const std::filesystem::path& path, bool time_required) {
-  const CsvTable table = CsvTable::read(path);
+  const pipeline::CsvTable table = pipeline::CsvTable::read(path);
   refuse_time_in_other_units(table);
   require_unit_columns(table, {"depth_mm", "x_mm", "y_mm", "z_mm"});
   if (time_required) require_unit_columns(table, {"time_s"});
@@ -129,17 +129,17 @@ std::vector<TipRow> read_tip_rows(const std::filesystem::path& path, bool time_r
     row.position_mm = read_vector(table, r, "x_mm", "y_mm", "z_mm");
     if (has_time) row.time_s = table.number(r, "time_s");
     if (!rows.empty()) {
-      PROSTASIM_CHECK(!has_time || *row.time_s > *rows.back().time_s, InputError,
+      PROSTASIM_CHECK(!has_time || *row.time_s > *rows.back().time_s, pipeline::InputError,
                       fmt::format("{}: time_s {} does not increase (row {})", path.string(), *row.time_s, r + 1));
-      PROSTASIM_CHECK(row.depth_mm >= rows.back().depth_mm, InputError,
+      PROSTASIM_CHECK(row.depth_mm >= rows.back().depth_mm, pipeline::InputError,
                       fmt::format("{}: depth_mm {} decreases (row {}): a retraction is not an insertion",
                                   path.string(), row.depth_mm, r + 1));
     }
-    PROSTASIM_CHECK(row.time_s.value_or(0.0) >= 0.0 && row.depth_mm >= 0.0, InputError,
+    PROSTASIM_CHECK(row.time_s.value_or(0.0) >= 0.0 && row.depth_mm >= 0.0, pipeline::InputError,
                     fmt::format("{}: negative time_s or depth_mm (row {})", path.string(), r + 1));
     rows.push_back(row);
   }
-  PROSTASIM_CHECK(!rows.empty(), InputError, fmt::format("{}: no tip samples", path.string()));
+  PROSTASIM_CHECK(!rows.empty(), pipeline::InputError, fmt::format("{}: no tip samples", path.string()));
   return rows;
 }
 
@@ -163,11 +163,11 @@ MarkerComparison compare_markers(const MarkerTracks& simulated, const MarkerTrac
     if (!measured.samples_by_marker.count(entry.first)) only_simulated.insert(entry.first);
   for (const auto& entry : measured.samples_by_marker)
     if (!simulated.samples_by_marker.count(entry.first)) only_measured.insert(entry.first);
-  PROSTASIM_CHECK(only_simulated.empty() && only_measured.empty(), InputError,
+  PROSTASIM_CHECK(only_simulated.empty() && only_measured.empty(), pipeline::InputError,
                   fmt::format("marker ids differ: only in {}: [{}]; only in {}: [{}]",
                               simulated_name, fmt::join(only_simulated, ", "), measured_name,
                               fmt::join(only_measured, ", ")));
-  PROSTASIM_CHECK(!measured.samples_by_marker.empty(), InputError,
+  PROSTASIM_CHECK(!measured.samples_by_marker.empty(), pipeline::InputError,
                   fmt::format("{}: no markers", measured_name));
 
   const bool use_time = simulated.has_time && measured.has_time;
@@ -199,7 +199,7 @@ TipTrajectory TipTrajectory::read_csv(const std::filesystem::path& path) {
   TipTrajectory trajectory;
   const std::vector<TipRow> rows = read_tip_rows(path, false);
   for (std::size_t row = 0; row < rows.size(); ++row) {
-    PROSTASIM_CHECK(trajectory.depth_mm.empty() || rows[row].depth_mm >= trajectory.depth_mm.back(), InputError,
+    PROSTASIM_CHECK(trajectory.depth_mm.empty() || rows[row].depth_mm >= trajectory.depth_mm.back(), pipeline::InputError,
                     fmt::format("{}: depth_mm must not decrease (row {})", path.string(), row + 1));
     // A tip that moves without going deeper (crossing the gap to the tissue at depth 0, or held)
     // has one place on the path in tissue: where it goes on from, the last row at that depth.
@@ -229,7 +229,7 @@ double TipErrorTally::rmse_mm() const {
 }
 
 TipComparison compare_tips(const TipTrajectory& simulated, const TipTrajectory& measured) {
-  PROSTASIM_CHECK(simulated.depth_mm.size() >= 2, InputError,
+  PROSTASIM_CHECK(simulated.depth_mm.size() >= 2, pipeline::InputError,
                   "simulated tip trajectory needs at least two depths");
   const double tolerance = 1e-9;
   TipComparison comparison;
@@ -238,7 +238,7 @@ TipComparison compare_tips(const TipTrajectory& simulated, const TipTrajectory& 
     const double depth = measured.depth_mm[i];
     PROSTASIM_CHECK(depth >= simulated.depth_mm.front() - tolerance &&
                         depth <= simulated.depth_mm.back() + tolerance,
-                    InputError,
+                    pipeline::InputError,
                     fmt::format("measured tip depth {} mm is outside the simulated range {}..{} mm",
                                 depth, simulated.depth_mm.front(), simulated.depth_mm.back()));
     const auto upper_it = std::lower_bound(simulated.depth_mm.begin(), simulated.depth_mm.end(),

@@ -69,10 +69,10 @@ class Problem {
       const RunSlot slot(slots_);
       predicted = model_(values);
     }
-    PROSTASIM_CHECK(predicted.size() == observations_.values.size(), InternalError,
+    PROSTASIM_CHECK(predicted.size() == observations_.values.size(), pipeline::InternalError,
                     fmt::format("forward model returned {} values for {} observations",
                                 predicted.size(), observations_.values.size()));
-    PROSTASIM_CHECK(predicted.allFinite(), InternalError, "forward model returned NaN or Inf");
+    PROSTASIM_CHECK(predicted.allFinite(), pipeline::InternalError, "forward model returned NaN or Inf");
     return (observations_.values - predicted).cwiseQuotient(observations_.sigma);
   }
 
@@ -375,16 +375,16 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
                          const std::vector<EffectSpec>& candidates,
                          const DiagnosisOptions& options) {
   const auto n = static_cast<std::size_t>(observations.values.size());
-  PROSTASIM_CHECK(n > 0, InputError, "no observations to diagnose");
+  PROSTASIM_CHECK(n > 0, pipeline::InputError, "no observations to diagnose");
   PROSTASIM_CHECK(static_cast<std::size_t>(observations.sigma.size()) == n &&
                       observations.group.size() == n &&
                       (observations.channel.empty() || observations.channel.size() == n),
-                  InputError, "observations, noise levels, groups and channels differ in length");
-  PROSTASIM_CHECK((observations.sigma.array() > 0).all(), InputError,
+                  pipeline::InputError, "observations, noise levels, groups and channels differ in length");
+  PROSTASIM_CHECK((observations.sigma.array() > 0).all(), pipeline::InputError,
                   "measurement noise levels must be positive");
   std::size_t largest = 0;
   for (const auto& candidate : candidates) largest = std::max(largest, candidate.parameters.size());
-  PROSTASIM_CHECK(n > largest + 1, InputError,
+  PROSTASIM_CHECK(n > largest + 1, pipeline::InputError,
                   fmt::format("{} observations are too few to fit an effect with {} parameters",
                               n, largest));
   auto say = [&](const std::string& line) {

@@ -28,7 +28,7 @@ std::vector<std::string> split(const std::string& s, char separator) {
   return parts;
 }
 
-int organ_id(const TetMesh& mesh, const std::string& name) {
+int organ_id(const meshing::TetMesh& mesh, const std::string& name) {
   for (const auto& [id, organ] : mesh.organ_names)
     if (organ == name) return id;
   return -1;
@@ -36,7 +36,7 @@ int organ_id(const TetMesh& mesh, const std::string& name) {
 
 void check_in_range(const EffectSpec& spec, std::size_t i, double value, const std::string& source) {
   const EffectParameter& p = spec.parameters[i];
-  PROSTASIM_CHECK(std::isfinite(value) && value >= p.lower && value <= p.upper, InputError,
+  PROSTASIM_CHECK(std::isfinite(value) && value >= p.lower && value <= p.upper, pipeline::InputError,
                   fmt::format("{}: {} {} = {} is outside its documented range [{}, {}]", source, spec.name,
                               p.name, value, p.lower, p.upper));
 }
@@ -92,7 +92,7 @@ const EffectSpec& find_effect(const std::vector<EffectSpec>& specs, const std::s
     if (spec.name == name) return spec;
   std::string known;
   for (const auto& spec : specs) known += (known.empty() ? "" : ", ") + spec.name;
-  throw InputError(fmt::format("unknown effect \"{}\" for this model (known: {})", name, known));
+  throw pipeline::InputError(fmt::format("unknown effect \"{}\" for this model (known: {})", name, known));
 }
 
 EffectValues parse_effect_values(const std::string& text, const std::vector<EffectSpec>& specs) {
@@ -103,7 +103,7 @@ EffectValues parse_effect_values(const std::string& text, const std::vector<Effe
     try {
       j = nlohmann::json::parse(trimmed);
     } catch (const nlohmann::json::exception& e) {
-      throw InputError(fmt::format("--effects: not valid JSON: {}", e.what()));
+      throw pipeline::InputError(fmt::format("--effects: not valid JSON: {}", e.what()));
     }
     return effect_values_from_json(j, specs, "--effects");
   }
@@ -111,7 +111,7 @@ EffectValues parse_effect_values(const std::string& text, const std::vector<Effe
   for (const std::string& item : split(trimmed, ';')) {
     if (item.empty()) continue;
     const auto equals = item.find('=');
-    PROSTASIM_CHECK(equals != std::string::npos, InputError,
+    PROSTASIM_CHECK(equals != std::string::npos, pipeline::InputError,
                     fmt::format("--effects: \"{}\" has no values (expected name=v1[,v2])", item));
     const std::string name = trim(item.substr(0, equals));
     const EffectSpec& spec = find_effect(specs, name);
@@ -120,15 +120,15 @@ EffectValues parse_effect_values(const std::string& text, const std::vector<Effe
       try {
         std::size_t used = 0;
         v.push_back(std::stod(number, &used));
-        PROSTASIM_CHECK(used == number.size(), InputError, "");
+        PROSTASIM_CHECK(used == number.size(), pipeline::InputError, "");
       } catch (const std::exception&) {
-        throw InputError(fmt::format("--effects: \"{}\" is not a number (effect {})", number, name));
+        throw pipeline::InputError(fmt::format("--effects: \"{}\" is not a number (effect {})", number, name));
       }
     }
-    PROSTASIM_CHECK(v.size() == spec.parameters.size(), InputError,
+    PROSTASIM_CHECK(v.size() == spec.parameters.size(), pipeline::InputError,
                     fmt::format("--effects: {} takes {} value(s), got {}", name, spec.parameters.size(), v.size()));
     for (std::size_t i = 0; i < v.size(); ++i) check_in_range(spec, i, v[i], "--effects");
-    PROSTASIM_CHECK(!values.count(name), InputError, fmt::format("--effects: {} given twice", name));
+    PROSTASIM_CHECK(!values.count(name), pipeline::InputError, fmt::format("--effects: {} given twice", name));
     values[name] = v;
   }
   return values;
@@ -136,21 +136,21 @@ EffectValues parse_effect_values(const std::string& text, const std::vector<Effe
 
 EffectValues effect_values_from_json(const nlohmann::json& j, const std::vector<EffectSpec>& specs,
                                      const std::string& source) {
-  PROSTASIM_CHECK(j.is_object(), InputError, fmt::format("{}: effects must be a JSON object", source));
+  PROSTASIM_CHECK(j.is_object(), pipeline::InputError, fmt::format("{}: effects must be a JSON object", source));
   EffectValues values;
   for (const auto& [name, entry] : j.items()) {
     const EffectSpec& spec = find_effect(specs, name);
     std::vector<double> v(spec.parameters.size());
     for (std::size_t i = 0; i < v.size(); ++i) v[i] = spec.parameters[i].null_value;
     if (entry.is_number()) {
-      PROSTASIM_CHECK(v.size() == 1, InputError,
+      PROSTASIM_CHECK(v.size() == 1, pipeline::InputError,
                       fmt::format("{}: {} takes {} values", source, name, spec.parameters.size()));
       v[0] = entry.get<double>();
     } else if (entry.is_array()) {
-      PROSTASIM_CHECK(entry.size() == v.size(), InputError,
+      PROSTASIM_CHECK(entry.size() == v.size(), pipeline::InputError,
                       fmt::format("{}: {} takes {} value(s), got {}", source, name, v.size(), entry.size()));
       for (std::size_t i = 0; i < v.size(); ++i) {
-        PROSTASIM_CHECK(entry[i].is_number(), InputError, fmt::format("{}: {} values must be numbers", source, name));
+        PROSTASIM_CHECK(entry[i].is_number(), pipeline::InputError, fmt::format("{}: {} values must be numbers", source, name));
         v[i] = entry[i].get<double>();
       }
     } else if (entry.is_object()) {
@@ -158,13 +158,13 @@ EffectValues effect_values_from_json(const nlohmann::json& j, const std::vector<
         std::size_t index = v.size();
         for (std::size_t i = 0; i < v.size(); ++i)
           if (spec.parameters[i].name == key) index = i;
-        PROSTASIM_CHECK(index < v.size(), InputError,
+        PROSTASIM_CHECK(index < v.size(), pipeline::InputError,
                         fmt::format("{}: {} has no parameter \"{}\"", source, name, key));
-        PROSTASIM_CHECK(value.is_number(), InputError, fmt::format("{}: {}.{} must be a number", source, name, key));
+        PROSTASIM_CHECK(value.is_number(), pipeline::InputError, fmt::format("{}: {}.{} must be a number", source, name, key));
         v[index] = value.get<double>();
       }
     } else {
-      throw InputError(fmt::format("{}: {} must be a number, an array or an object", source, name));
+      throw pipeline::InputError(fmt::format("{}: {} must be a number, an array or an object", source, name));
     }
     for (std::size_t i = 0; i < v.size(); ++i) check_in_range(spec, i, v[i], source);
     values[name] = v;
@@ -203,7 +203,7 @@ double effect_parameter(const EffectValues& values, const std::vector<EffectSpec
   for (const auto& spec : specs)
     if (spec.name == effect) return spec.parameters.at(index).null_value;
   // An effect this model does not offer is at "no effect"; only its null value is meaningful.
-  throw InternalError(fmt::format("effect_parameter: unknown effect {}", effect));
+  throw pipeline::InternalError(fmt::format("effect_parameter: unknown effect {}", effect));
 }
 
 bool is_null(const EffectValues& values, const std::vector<EffectSpec>& specs) {
@@ -243,7 +243,7 @@ std::vector<fem::NodeSpring> tangential_boundary_springs(const scenario::Scenari
                                   fem::PenaltyDirection::tangential);
 }
 
-std::vector<int> interface_tetrahedra(const TetMesh& mesh, int organ_a, int organ_b) {
+std::vector<int> interface_tetrahedra(const meshing::TetMesh& mesh, int organ_a, int organ_b) {
   std::vector<char> touches_a(mesh.nodes.size(), 0), touches_b(mesh.nodes.size(), 0);
   for (std::size_t t = 0; t < mesh.tets.size(); ++t)
     for (int n : mesh.tets[t]) {
@@ -270,7 +270,7 @@ scenario::ScenarioModel apply_structural_effects(const scenario::ScenarioModel& 
     const std::string prefix = effect_names::organ_stiffness_bias_prefix;
     if (name.rfind(prefix, 0) == 0) {
       const int id = organ_id(model.mesh, name.substr(prefix.size()));
-      PROSTASIM_CHECK(id >= 0 && model.materials.count(id), InputError,
+      PROSTASIM_CHECK(id >= 0 && model.materials.count(id), pipeline::InputError,
                       fmt::format("{}: the model has no soft organ \"{}\"", model.source, name.substr(prefix.size())));
       model.materials[id].young_modulus_kpa *= v.at(0);
     }

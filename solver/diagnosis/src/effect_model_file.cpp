@@ -44,7 +44,7 @@ CorrectedModelFiles write_corrected_model(const fs::path& base_model_path, const
         files.notes.push_back(fmt::format("penalty: tangential springs on outer_boundary, {:.4g} kPa/mm",
                                           m.penalty.stiffness_per_area_kpa_per_mm));
       } else {
-        throw InputError(fmt::format("{}: the model's penalty ({} on {}) cannot also hold a tangential "
+        throw pipeline::InputError(fmt::format("{}: the model's penalty ({} on {}) cannot also hold a tangential "
                                      "outer-boundary penalty",
                                      base_model_path.string(), to_string(m.penalty.direction), m.penalty.node_set));
       }
@@ -59,7 +59,7 @@ CorrectedModelFiles write_corrected_model(const fs::path& base_model_path, const
     structural.erase(effect_names::viscoelastic_relaxation);
     const scenario::ScenarioModel applied = apply_structural_effects(base, structural, specs, pair);
     files.mesh = out_dir / "mesh_corrected.msh";
-    write_mesh_msh(files.mesh, applied.mesh);
+    meshing::write_mesh_msh(files.mesh, applied.mesh);
     m.mesh = fs::absolute(files.mesh);
     for (const auto& [id, name] : applied.mesh.organ_names) {
       if (m.find_organ(id)) continue;
@@ -86,7 +86,7 @@ CorrectedModelFiles write_corrected_model(const fs::path& base_model_path, const
 }
 
 EffectValues prediction_effects_of(const fs::path& model_path, const std::vector<EffectSpec>& specs) {
-  const nlohmann::json j = read_json_file(model_path);
+  const nlohmann::json j = pipeline::read_json_file(model_path);
   if (!j.contains("prediction_effects")) return {};
   return effect_values_from_json(j.at("prediction_effects"), specs, model_path.string() + " prediction_effects");
 }

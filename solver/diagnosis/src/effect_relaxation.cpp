@@ -8,8 +8,8 @@ namespace prostasim::diagnosis {
 
 std::vector<double> relax_force(const std::vector<double>& time_s, const std::vector<double>& elastic_force,
                                 double tau, double g) {
-  PROSTASIM_CHECK(time_s.size() == elastic_force.size(), InternalError, "relax_force: sizes differ");
-  PROSTASIM_CHECK(tau > 0.0, InputError, "relaxation time must be positive");
+  PROSTASIM_CHECK(time_s.size() == elastic_force.size(), pipeline::InternalError, "relax_force: sizes differ");
+  PROSTASIM_CHECK(tau > 0.0, pipeline::InputError, "relaxation time must be positive");
   std::vector<double> force(time_s.size(), 0.0);
   if (time_s.empty()) return force;
   // A jump at the first sample (force present at t0) counts as a step at t0.
@@ -22,7 +22,7 @@ std::vector<double> relax_force(const std::vector<double>& time_s, const std::ve
   force[0] = initial;
   for (std::size_t k = 1; k < time_s.size(); ++k) {
     const double dt = time_s[k] - time_s[k - 1];
-    PROSTASIM_CHECK(dt > 0.0, InputError, "relax_force: times must increase");
+    PROSTASIM_CHECK(dt > 0.0, pipeline::InputError, "relax_force: times must increase");
     const double slope = (elastic_force[k] - elastic_force[k - 1]) / dt;
     const double decay = std::exp(-dt / tau);
     elastic_part += (1.0 - g) * slope * dt;

@@ -17,7 +17,7 @@ std::unique_ptr<IndentationCase> load_indentation_case(const ExperimentCaseOptio
   const fs::path scenario_path = o.scenario_file.empty()
                                      ? o.bundled_data_dir / "scenarios" / (o.scenario + ".json")
                                      : fs::path(o.scenario_file);
-  PROSTASIM_CHECK(!o.scenario_file.empty() || fs::exists(scenario_path), UsageError,
+  PROSTASIM_CHECK(!o.scenario_file.empty() || fs::exists(scenario_path), pipeline::UsageError,
                   fmt::format("unknown scenario \"{}\" (no {})", o.scenario, scenario_path.string()));
   c->settings = scenario::read_scenario_settings(scenario_path);
   if (!o.phantom.empty()) scenario::apply_phantom_geometry(c->settings, o.phantom);
@@ -30,7 +30,7 @@ std::unique_ptr<IndentationCase> load_indentation_case(const ExperimentCaseOptio
   scenario::resolve_scenario_pose(c->model, c->settings);  // once, printed; the forward runs reuse it
   if (markers_override) c->markers = *markers_override;
   else {
-    PROSTASIM_CHECK(!o.markers.empty(), UsageError, "no markers: give --markers");
+    PROSTASIM_CHECK(!o.markers.empty(), pipeline::UsageError, "no markers: give --markers");
     c->markers = contact::read_marker_definitions(o.markers);
   }
   IndentationForwardOptions f;
@@ -60,11 +60,11 @@ std::unique_ptr<InsertionCase> load_insertion_case(const ExperimentCaseOptions& 
   c->scenario_file = o.insertion_scenario_file.empty()
                          ? o.bundled_data_dir / "scenarios" / (o.insertion_scenario + ".json")
                          : fs::path(o.insertion_scenario_file);
-  PROSTASIM_CHECK(!o.insertion_scenario_file.empty() || fs::exists(c->scenario_file), UsageError,
+  PROSTASIM_CHECK(!o.insertion_scenario_file.empty() || fs::exists(c->scenario_file), pipeline::UsageError,
                   fmt::format("unknown insertion scenario \"{}\" (no {})", o.insertion_scenario,
                               c->scenario_file.string()));
   c->settings = scenario::read_scenario_settings(c->scenario_file);
-  PROSTASIM_CHECK(c->settings.needle.enabled, InputError,
+  PROSTASIM_CHECK(c->settings.needle.enabled, pipeline::InputError,
                   fmt::format("{}: the insertion scenario has no needle section", c->scenario_file.string()));
   if (!o.phantom.empty()) scenario::apply_phantom_geometry(c->settings, o.phantom);
   const fs::path noise_path = o.noise.empty() ? o.bundled_data_dir / "instruments.json" : fs::path(o.noise);

@@ -37,7 +37,7 @@ std::vector<contact::MarkerDefinition> measured_marker_definitions(const Indenta
     if (it == defined.end()) missing += (missing.empty() ? "" : ", ") + std::to_string(id);
     else used.push_back(*it);
   }
-  PROSTASIM_CHECK(missing.empty(), InputError,
+  PROSTASIM_CHECK(missing.empty(), pipeline::InputError,
                   fmt::format("{}: measured markers {} are not among the model's markers ({})", measured_file, missing,
                               markers_file));
   return used;
@@ -46,12 +46,12 @@ std::vector<contact::MarkerDefinition> measured_marker_definitions(const Indenta
 }  // namespace
 
 void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
-  Stopwatch wall;
+  pipeline::Stopwatch wall;
   const ExperimentCaseOptions& c = in.case_options;
   const fs::path out(in.out_dir);
 
   // 2. Measured data, model, scenario (everything is checked before anything is written).
-  print_step("diagnose", 2, "Read the measured tip (and markers), the model and the insertion scenario");
+  pipeline::print_step("diagnose", 2, "Read the measured tip (and markers), the model and the insertion scenario");
   const InsertionMeasurements measured = InsertionMeasurements::read(
       in.measured_tip, in.measured_markers.empty() ? std::nullopt : std::optional<fs::path>(in.measured_markers),
       in.measured_force.empty() ? std::nullopt : std::optional<fs::path>(in.measured_force));
@@ -63,7 +63,7 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   const InsertionPrediction before = ins.forward->predict({});
   check_insertion_measurements(measured, before);
   const Observations observations = make_insertion_observations(measured, ins.noise);
-  print_effective_options("diagnose", {{"experiment", "insertion"},
+  pipeline::print_effective_options("diagnose", {{"experiment", "insertion"},
                                        {"case", ins.provenance},
                                        {"measured_tip", in.measured_tip},
                                        {"measured_insertion_markers", in.measured_markers},
@@ -80,14 +80,14 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
                            ins.forward->candidates().size());
 
   // 3. Residual analysis of the model as it is.
-  print_step("diagnose", 3, "Residual analysis: where and how the simulated and the measured tip disagree");
+  pipeline::print_step("diagnose", 3, "Residual analysis: where and how the simulated and the measured tip disagree");
   const Eigen::Vector3d axis = ins.settings.needle.axis.value_or(ins.settings.guide.travel_direction).normalized();
   const InsertionResidualAnalysis residual_before =
       analyse_insertion_residuals(measured, before, ins.noise, axis, ins.settings.needle.bevel_side);
   for (const auto& line : residual_before.findings) std::cout << "  " << line << "\n";
 
   // 4. Screen, fit, choose; fit the first part of the insertion and predict the rest.
-  print_step("diagnose", 4, "Name the effect: screen, fit, held-out prediction, information criteria");
+  pipeline::print_step("diagnose", 4, "Name the effect: screen, fit, held-out prediction, information criteria");
   DiagnosisOptions options = in.options;
   options.held_out = HeldOutScheme::fit_prefix_predict_rest;
   options.threads = 1;  // the insertion forward model reuses one factorisation: one caller at a time
@@ -99,7 +99,7 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   std::cout << result.conclusion << "\n";
 
   // 5. The corrected model and scenario, rerun from their files.
-  print_step("diagnose", 5, "Write the corrected model and scenario and rerun them");
+  pipeline::print_step("diagnose", 5, "Write the corrected model and scenario and rerun them");
   fs::create_directories(out);
   const CorrectedModelFiles files = write_corrected_model(c.model, ins.model, result.final_values,
                                                           ins.forward->candidates(), ins.forward->options().interface_pair, out);
@@ -120,7 +120,7 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   for (const auto& line : residual_after.findings) std::cout << "  after: " << line << "\n";
 
   // 6. Report.
-  print_step("diagnose", 6, "Write diagnosis.json, diagnosis.txt and figures");
+  pipeline::print_step("diagnose", 6, "Write diagnosis.json, diagnosis.txt and figures");
   std::vector<std::string> written = {files.model.string(), scenario.string()};
   for (const auto& note : files.notes) written.push_back("  " + note);
   InsertionReportInputs report_inputs{measured, result, ins.forward->candidates(), residual_before, residual_after,
@@ -138,21 +138,21 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   report["wall_s"] = wall.seconds();
   if (in.figures) {
     const fs::path staged = out / ".diagnosis_for_plot.json";
-    write_json_atomic(staged, report);
-    run_python_script("plots/plot_insertion_diagnosis.py", {staged.string(), out.string()});
+    pipeline::write_json_atomic(staged, report);
+    pipeline::run_python_script("plots/plot_insertion_diagnosis.py", {staged.string(), out.string()});
     fs::remove(staged);
     report["figures"] = {"diagnosis_tip.png"};
   }
   const std::string story = insertion_story(report_inputs);
-  write_text_atomic(out / "diagnosis.txt", story);
-  write_json_atomic(out / "diagnosis.json", report);
+  pipeline::write_text_atomic(out / "diagnosis.txt", story);
+  pipeline::write_json_atomic(out / "diagnosis.json", report);
   std::cout << story;
   std::cout << fmt::format("wrote {} in {:.1f} s ({} runs, {} condensations), peak {:.0f} MiB\n", out.string(),
-                           wall.seconds(), ins.forward->runs(), ins.forward->condensations(), peak_memory_mib());
+                           wall.seconds(), ins.forward->runs(), ins.forward->condensations(), pipeline::peak_memory_mib());
 }
 
 void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
-  Stopwatch wall;
+  pipeline::Stopwatch wall;
   const ExperimentCaseOptions& c = in.case_options;
   const std::string& measured_markers = in.measured_markers;
   const std::string& measured_force = in.measured_force;
@@ -163,7 +163,7 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   const fs::path out(out_dir);
 
   // 2. Measured data, model, markers (everything is checked before anything is written).
-  print_step("diagnose", 2, "Read the measured data, the model and the scenario");
+  pipeline::print_step("diagnose", 2, "Read the measured data, the model and the scenario");
   const IndentationMeasurements measured = IndentationMeasurements::read(
       measured_markers, measured_force.empty() ? std::nullopt : std::optional<fs::path>(measured_force));
   std::optional<std::vector<contact::MarkerDefinition>> markers =
@@ -184,11 +184,11 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   PROSTASIM_CHECK(observations.values.size() >= 10 &&
                       static_cast<std::size_t>(observations.values.size()) > 3 * (most_parameters + 1) &&
                       measured.marker_ids().size() >= 2,
-                  InputError,
+                  pipeline::InputError,
                   fmt::format("{}: {} observations of {} markers are too few to fit an effect (need at least 10 "
                               "values and 2 markers)",
                               measured_markers, observations.values.size(), measured.marker_ids().size()));
-  print_effective_options("diagnose", {{"case", indentation.provenance},
+  pipeline::print_effective_options("diagnose", {{"case", indentation.provenance},
                                        {"measured_markers", measured_markers},
                                        {"measured_force", measured_force},
                                        {"out_dir", out_dir},
@@ -202,14 +202,14 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
                            indentation.forward->candidates().size());
 
   // 3. Residual analysis of the model as it is.
-  print_step("diagnose", 3, "Residual analysis: where and how the model and the measurement disagree");
+  pipeline::print_step("diagnose", 3, "Residual analysis: where and how the model and the measurement disagree");
   const ResidualContext context = make_residual_context(*indentation.forward);
   const IndentationPrediction before = indentation.forward->predict({});
   const IndentationResidualAnalysis residual_before = analyse_indentation_residuals(measured, before, indentation.noise, context);
   for (const auto& line : residual_before.findings) std::cout << "  " << line << "\n";
 
   // 4. Screen, fit, choose; round after round until the residual is at the noise level.
-  print_step("diagnose", 4, "Name the effect: screen, fit, held-out prediction, information criteria");
+  pipeline::print_step("diagnose", 4, "Name the effect: screen, fit, held-out prediction, information criteria");
   options.progress = [](const std::string& line) { std::cout << line << std::endl; };
   const ForwardModel forward = [&](const EffectValues& v) {
     return predicted_indentation_observations(indentation.forward->predict(v), measured);
@@ -218,7 +218,7 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   std::cout << result.conclusion << "\n";
 
   // 5. The corrected model, rerun from its file.
-  print_step("diagnose", 5, "Write the corrected model and rerun it");
+  pipeline::print_step("diagnose", 5, "Write the corrected model and rerun it");
   fs::create_directories(out);
   const CorrectedModelFiles files =
       write_corrected_model(c.model, indentation.model, result.final_values, indentation.forward->candidates(),
@@ -236,7 +236,7 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   for (const auto& line : residual_after.findings) std::cout << "  after: " << line << "\n";
 
   // 6. Report: diagnosis.json, diagnosis.txt, figures.
-  print_step("diagnose", 6, "Write diagnosis.json, diagnosis.txt and figures");
+  pipeline::print_step("diagnose", 6, "Write diagnosis.json, diagnosis.txt and figures");
   DiagnosisReportInputs report_inputs{measured, indentation, result, residual_before, residual_after, before, after, files};
   nlohmann::json report = diagnosis_report_json(report_inputs);
   report["rerun_mismatch"] = to_json(mismatch);
@@ -248,17 +248,17 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   report["wall_s"] = wall.seconds();
   if (figures) {
     const fs::path staged = out / ".diagnosis_for_plot.json";
-    write_json_atomic(staged, report);
-    run_python_script("plots/plot_diagnosis.py", {staged.string(), out.string()});
+    pipeline::write_json_atomic(staged, report);
+    pipeline::run_python_script("plots/plot_diagnosis.py", {staged.string(), out.string()});
     fs::remove(staged);
     report["figures"] = {"diagnosis_markers.png", "diagnosis_over_time.png", "diagnosis_screening.png"};
   }
   const std::string story = diagnosis_story(report_inputs);
-  write_text_atomic(out / "diagnosis.txt", story);
-  write_json_atomic(out / "diagnosis.json", report);
+  pipeline::write_text_atomic(out / "diagnosis.txt", story);
+  pipeline::write_json_atomic(out / "diagnosis.json", report);
   std::cout << story;
   std::cout << fmt::format("wrote {} in {:.1f} s ({} elastic runs), peak {:.0f} MiB\n", out.string(), wall.seconds(),
-                           indentation.forward->elastic_runs(), peak_memory_mib());
+                           indentation.forward->elastic_runs(), pipeline::peak_memory_mib());
 }
 
 }  // namespace prostasim::diagnosis

@@ -38,7 +38,7 @@ class Message {
 
   template <typename T>
   T get() {
-    PROSTASIM_CHECK(read_ + sizeof(T) <= data_.size(), InternalError, "forward worker: truncated message");
+    PROSTASIM_CHECK(read_ + sizeof(T) <= data_.size(), pipeline::InternalError, "forward worker: truncated message");
     T value;
     std::memcpy(&value, data_.data() + read_, sizeof(T));
     read_ += sizeof(T);
@@ -46,7 +46,7 @@ class Message {
   }
   std::string get_string() {
     const auto n = get<std::uint64_t>();
-    PROSTASIM_CHECK(read_ + n <= data_.size(), InternalError, "forward worker: truncated message");
+    PROSTASIM_CHECK(read_ + n <= data_.size(), pipeline::InternalError, "forward worker: truncated message");
     std::string s(data_.data() + read_, n);
     read_ += n;
     return s;
@@ -130,7 +130,7 @@ void serve(int socket, const ElasticRunFunction& run) {
       }
       reply.put_vector(p.guide_depth_mm);
       reply.put_vector(p.force_mN);
-    } catch (const InputError& e) {
+    } catch (const pipeline::InputError& e) {
       reply = Message();
       reply.put(Status::input_error);
       reply.put_string(e.what());
@@ -158,7 +158,7 @@ ForwardWorkerPool::ForwardWorkerPool(int workers, ElasticRunFunction run) {
   // A fork copies only the calling thread: a lock or thread pool (CHOLMOD's OpenMP team) of
   // another thread would be dead in the worker and hang it.
   const int threads = process_threads();
-  PROSTASIM_CHECK(threads == 1, InternalError,
+  PROSTASIM_CHECK(threads == 1, pipeline::InternalError,
                   fmt::format("forward workers must be started while the process runs one thread ({} run)", threads));
   // Nothing buffered may be written twice (once by a worker).
   std::cout.flush();
@@ -166,7 +166,7 @@ ForwardWorkerPool::ForwardWorkerPool(int workers, ElasticRunFunction run) {
   std::fflush(nullptr);
   for (int w = 0; w < workers; ++w) {
     int sockets[2];
-    PROSTASIM_CHECK(::socketpair(AF_UNIX, SOCK_STREAM, 0, sockets) == 0, InternalError,
+    PROSTASIM_CHECK(::socketpair(AF_UNIX, SOCK_STREAM, 0, sockets) == 0, pipeline::InternalError,
                     fmt::format("forward workers: socketpair failed: {}", std::strerror(errno)));
     const pid_t pid = ::fork();
     if (pid == 0) {
@@ -178,7 +178,7 @@ ForwardWorkerPool::ForwardWorkerPool(int workers, ElasticRunFunction run) {
     ::close(sockets[1]);
     if (pid < 0) {
       ::close(sockets[0]);
-      throw InternalError(fmt::format("forward workers: fork failed: {}", std::strerror(errno)));
+      throw pipeline::InternalError(fmt::format("forward workers: fork failed: {}", std::strerror(errno)));
     }
     workers_.push_back({pid, sockets[0], false});
   }
@@ -229,11 +229,11 @@ ElasticRunOutcome ForwardWorkerPool::run(const ElasticRunRequest& request) {
     message.put_vector(values);
   }
   Message reply;
-  PROSTASIM_CHECK(send_message(socket, message) && receive_message(socket, reply), InternalError,
+  PROSTASIM_CHECK(send_message(socket, message) && receive_message(socket, reply), pipeline::InternalError,
                   fmt::format("forward worker {} ended without an answer (crashed?)", workers_[index].pid));
   const auto status = reply.get<Status>();
-  if (status == Status::input_error) throw InputError(reply.get_string());
-  if (status != Status::ok) throw InternalError(reply.get_string());
+  if (status == Status::input_error) throw pipeline::InputError(reply.get_string());
+  if (status != Status::ok) throw pipeline::InternalError(reply.get_string());
   ElasticRunOutcome outcome;
   outcome.unconverged_steps = static_cast<int>(reply.get<std::int64_t>());
   IndentationPrediction& p = outcome.prediction;

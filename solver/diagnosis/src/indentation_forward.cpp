@@ -32,16 +32,16 @@ double IndentationPrediction::depth_at(double t) const {
 
 std::size_t IndentationPrediction::marker_index(int marker_id) const {
   const auto it = std::find(marker_ids.begin(), marker_ids.end(), marker_id);
-  PROSTASIM_CHECK(it != marker_ids.end(), InputError, fmt::format("the model has no marker {}", marker_id));
+  PROSTASIM_CHECK(it != marker_ids.end(), pipeline::InputError, fmt::format("the model has no marker {}", marker_id));
   return static_cast<std::size_t>(it - marker_ids.begin());
 }
 
 IndentationForward::IndentationForward(const scenario::ScenarioModel& model, const scenario::ScenarioSettings& settings,
                                        std::vector<contact::MarkerDefinition> markers, IndentationForwardOptions options)
     : model_(&model), settings_(settings), markers_(std::move(markers)), options_(options) {
-  PROSTASIM_CHECK(options_.time_step_s > 0.0, UsageError, "forward time step must be positive");
-  PROSTASIM_CHECK(!markers_.empty(), InputError, "no markers to predict");
-  PROSTASIM_CHECK(settings_.guide.enabled, InputError, "the indentation forward model needs the guide");
+  PROSTASIM_CHECK(options_.time_step_s > 0.0, pipeline::UsageError, "forward time step must be positive");
+  PROSTASIM_CHECK(!markers_.empty(), pipeline::InputError, "no markers to predict");
+  PROSTASIM_CHECK(settings_.guide.enabled, pipeline::InputError, "the indentation forward model needs the guide");
   const double end = options_.end_time_s > 0.0
                          ? options_.end_time_s
                          : settings_.step_count(scenario::make_guide_trajectory(settings_).end_time_s()) * settings_.time_step_s;
@@ -85,7 +85,7 @@ ElasticRunOutcome IndentationForward::simulate(const ElasticRunRequest& request)
     p.force_mN.push_back(along);
   }
   for (double t : p.time_s) p.guide_depth_mm.push_back(trajectory.displacement_mm(t));
-  PROSTASIM_CHECK(p.force_mN.size() == p.time_s.size(), InternalError, "force and time samples differ");
+  PROSTASIM_CHECK(p.force_mN.size() == p.time_s.size(), pipeline::InternalError, "force and time samples differ");
   outcome.unconverged_steps = r.run.unconverged_steps;
   return outcome;
 }
@@ -105,7 +105,7 @@ const IndentationPrediction& IndentationForward::elastic_run(const EffectValues&
   if (pending.valid()) return pending.get();
 
   try {
-    Stopwatch watch;
+    pipeline::Stopwatch watch;
     const ElasticRunRequest request{values, neo_hookean};
     ElasticRunOutcome outcome = workers_ ? workers_->run(request) : simulate(request);
     std::lock_guard<std::mutex> lock(cache_mutex_);
@@ -127,7 +127,7 @@ const IndentationPrediction& IndentationForward::elastic_run(const EffectValues&
 IndentationPrediction IndentationForward::predict(const EffectValues& values) {
   for (const auto& [name, v] : values) {
     const EffectSpec& spec = find_effect(specs_, name);
-    PROSTASIM_CHECK(v.size() == spec.parameters.size(), InternalError,
+    PROSTASIM_CHECK(v.size() == spec.parameters.size(), pipeline::InternalError,
                     fmt::format("{} needs {} values", name, spec.parameters.size()));
   }
   IndentationPrediction p = elastic_run(values, false);
@@ -136,7 +136,7 @@ IndentationPrediction IndentationForward::predict(const EffectValues& values) {
     const double s = blend->second.at(0);
     // The neo-Hookean run's own (coarser) samples, interpolated at the linear run's.
     const IndentationPrediction& c = elastic_run(values, true);
-    PROSTASIM_CHECK(c.marker_ids == p.marker_ids, InternalError, "neo-Hookean run has other markers");
+    PROSTASIM_CHECK(c.marker_ids == p.marker_ids, pipeline::InternalError, "neo-Hookean run has other markers");
     for (std::size_t k = 0; k < p.time_s.size(); ++k) {
       const double t = p.time_s[k];
       for (std::size_t m = 0; m < p.marker_ids.size(); ++m)

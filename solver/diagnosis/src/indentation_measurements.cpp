@@ -23,13 +23,13 @@ IndentationMeasurements IndentationMeasurements::read(const std::filesystem::pat
       m.reference_position_mm[row.marker] = *row.position_mm - row.displacement_mm;
     m.markers.push_back({row.marker, *row.time_s, row.displacement_mm});
   }
-  PROSTASIM_CHECK(!m.markers.empty(), InputError, fmt::format("{}: no marker samples", markers_csv.string()));
+  PROSTASIM_CHECK(!m.markers.empty(), pipeline::InputError, fmt::format("{}: no marker samples", markers_csv.string()));
   if (force_csv) {
-    const CsvTable force = CsvTable::read(*force_csv);
+    const pipeline::CsvTable force = pipeline::CsvTable::read(*force_csv);
     require_unit_columns(force, {"time_s", "contact_force_mN"});
     for (std::size_t r = 0; r < force.row_count(); ++r) {
       ForceMeasurement f{force.number(r, "time_s"), force.number(r, "contact_force_mN")};
-      PROSTASIM_CHECK(m.force.empty() || f.time_s > m.force.back().time_s, InputError,
+      PROSTASIM_CHECK(m.force.empty() || f.time_s > m.force.back().time_s, pipeline::InputError,
                       fmt::format("{}: time_s {} does not increase (row {})", force_csv->string(), f.time_s, r + 1));
       m.force.push_back(f);
     }
@@ -39,21 +39,21 @@ IndentationMeasurements IndentationMeasurements::read(const std::filesystem::pat
 
 void IndentationMeasurements::write(const std::filesystem::path& markers_csv,
                                     const std::filesystem::path& force_csv) const {
-  CsvTable table({"time_s", "marker", "x_mm", "y_mm", "z_mm", "dx_mm", "dy_mm", "dz_mm"});
+  pipeline::CsvTable table({"time_s", "marker", "x_mm", "y_mm", "z_mm", "dx_mm", "dy_mm", "dz_mm"});
   std::vector<MarkerMeasurement> sorted = markers;
   std::stable_sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) {
     return a.time_s < b.time_s || (a.time_s == b.time_s && a.marker < b.marker);
   });
   for (const auto& s : sorted) {
     const Eigen::Vector3d x = reference_position_mm.at(s.marker) + s.displacement_mm;
-    table.add_row({format_number(s.time_s), std::to_string(s.marker), fmt::format("{:.5f}", x.x()),
+    table.add_row({pipeline::format_number(s.time_s), std::to_string(s.marker), fmt::format("{:.5f}", x.x()),
                    fmt::format("{:.5f}", x.y()), fmt::format("{:.5f}", x.z()),
                    fmt::format("{:.5f}", s.displacement_mm.x()), fmt::format("{:.5f}", s.displacement_mm.y()),
                    fmt::format("{:.5f}", s.displacement_mm.z())});
   }
   table.write(markers_csv);
-  CsvTable f({"time_s", "contact_force_mN"});
-  for (const auto& s : force) f.add_row({format_number(s.time_s), fmt::format("{:.3f}", s.force_mN)});
+  pipeline::CsvTable f({"time_s", "contact_force_mN"});
+  for (const auto& s : force) f.add_row({pipeline::format_number(s.time_s), fmt::format("{:.3f}", s.force_mN)});
   f.write(force_csv);
 }
 
@@ -67,7 +67,7 @@ std::vector<contact::MarkerDefinition> IndentationMeasurements::marker_definitio
   std::vector<contact::MarkerDefinition> d;
   for (int id : marker_ids()) {
     const auto found = reference_position_mm.find(id);
-    PROSTASIM_CHECK(found != reference_position_mm.end(), InputError,
+    PROSTASIM_CHECK(found != reference_position_mm.end(), pipeline::InputError,
                     fmt::format("marker {} has no position (x_mm, y_mm, z_mm) in the measured data; give --markers",
                                 id));
     d.push_back({id, found->second});

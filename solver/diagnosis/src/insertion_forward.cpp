@@ -39,7 +39,7 @@ double InsertionPrediction::axial_force_at(double t) const {
 
 std::size_t InsertionPrediction::marker_index(int marker_id) const {
   const auto it = std::find(marker_ids.begin(), marker_ids.end(), marker_id);
-  PROSTASIM_CHECK(it != marker_ids.end(), InputError, fmt::format("the model has no marker {}", marker_id));
+  PROSTASIM_CHECK(it != marker_ids.end(), pipeline::InputError, fmt::format("the model has no marker {}", marker_id));
   return static_cast<std::size_t>(it - marker_ids.begin());
 }
 
@@ -80,13 +80,13 @@ struct InsertionForward::Tissue {
 InsertionForward::InsertionForward(const scenario::ScenarioModel& model, const scenario::ScenarioSettings& settings,
                                    std::vector<contact::MarkerDefinition> markers, InsertionForwardOptions options)
     : model_(&model), settings_(settings), markers_(std::move(markers)), options_(options) {
-  PROSTASIM_CHECK(settings_.needle.enabled, InputError,
+  PROSTASIM_CHECK(settings_.needle.enabled, pipeline::InputError,
                   fmt::format("scenario \"{}\" has no needle: the insertion forward model needs one", settings_.name));
-  PROSTASIM_CHECK(model.formulation == fem::ElementFormulation::linear, InputError,
+  PROSTASIM_CHECK(model.formulation == fem::ElementFormulation::linear, pipeline::InputError,
                   "the insertion forward model runs the linear quasi-static tissue (the model is corotational)");
   if (options_.time_step_s > 0.0) settings_.time_step_s = options_.time_step_s;
-  PROSTASIM_CHECK(settings_.time_step_s > 0.0, UsageError, "forward time step must be positive");
-  PROSTASIM_CHECK(options_.cached_tissues >= 1, UsageError, "at least one cached tissue");
+  PROSTASIM_CHECK(settings_.time_step_s > 0.0, pipeline::UsageError, "forward time step must be positive");
+  PROSTASIM_CHECK(options_.cached_tissues >= 1, pipeline::UsageError, "at least one cached tissue");
   settings_.mode = scenario::SimulationMode::quasi_static;
   settings_.vtu_every = 0;
   settings_.formulation.reset();
@@ -121,7 +121,7 @@ InsertionPrediction InsertionForward::predict(const EffectValues& values) {
   std::string key;
   for (const auto& [name, v] : values) {
     const EffectSpec& spec = find_effect(specs_, name);
-    PROSTASIM_CHECK(v.size() == spec.parameters.size(), InternalError,
+    PROSTASIM_CHECK(v.size() == spec.parameters.size(), pipeline::InternalError,
                     fmt::format("{} needs {} values", name, spec.parameters.size()));
     bool at_null = true;
     for (std::size_t i = 0; i < v.size(); ++i) at_null = at_null && v[i] == spec.parameters[i].null_value;
@@ -133,7 +133,7 @@ InsertionPrediction InsertionForward::predict(const EffectValues& values) {
   const auto found = cache_.find(key);
   if (found != cache_.end()) return found->second;
 
-  Stopwatch watch;
+  pipeline::Stopwatch watch;
   scenario::ScenarioSettings s = settings_;
   s.needle.kappa_bevel_per_mm += effect_parameter(values, specs_, effect_names::bevel_curvature, 0);
   s.needle.kappa_bevel_per_mm = std::max(0.0, s.needle.kappa_bevel_per_mm);
@@ -148,7 +148,7 @@ InsertionPrediction InsertionForward::predict(const EffectValues& values) {
   std::vector<std::unique_ptr<scenario::ScenarioActor>> owned;
   scenario::GuidePlacement placement;
   const contact::GuideTrajectory trajectory = scenario::make_guide_trajectory(s);
-  PROSTASIM_CHECK(!s.guide.enabled || trajectory.max_abs_displacement_mm() == 0.0, InputError,
+  PROSTASIM_CHECK(!s.guide.enabled || trajectory.max_abs_displacement_mm() == 0.0, pipeline::InputError,
                   "the insertion forward model needs a fixed guide (guide travel 0): the merged scenario is not a "
                   "diagnosis scenario yet");
   if (s.guide.enabled) {

@@ -30,15 +30,15 @@ InsertionMeasurements InsertionMeasurements::read(const std::filesystem::path& t
   for (const TipRow& row : read_tip_rows(tip_csv, true)) m.tip.push_back({*row.time_s, row.depth_mm, row.position_mm});
   if (markers_csv) m.markers = IndentationMeasurements::read(*markers_csv, std::nullopt);
   if (force_csv) {
-    const CsvTable force = CsvTable::read(*force_csv);
+    const pipeline::CsvTable force = pipeline::CsvTable::read(*force_csv);
     require_unit_columns(force, {"time_s", "axial_force_mN"});
     for (std::size_t r = 0; r < force.row_count(); ++r) {
       ForceMeasurement f{force.number(r, "time_s"), force.number(r, "axial_force_mN")};
-      PROSTASIM_CHECK(m.force.empty() || f.time_s > m.force.back().time_s, InputError,
+      PROSTASIM_CHECK(m.force.empty() || f.time_s > m.force.back().time_s, pipeline::InputError,
                       fmt::format("{}: time_s {} does not increase (row {})", force_csv->string(), f.time_s, r + 1));
       m.force.push_back(f);
     }
-    PROSTASIM_CHECK(!m.force.empty(), InputError, fmt::format("{}: no force samples", force_csv->string()));
+    PROSTASIM_CHECK(!m.force.empty(), pipeline::InputError, fmt::format("{}: no force samples", force_csv->string()));
   }
   return m;
 }
@@ -46,9 +46,9 @@ InsertionMeasurements InsertionMeasurements::read(const std::filesystem::path& t
 void InsertionMeasurements::write(const std::filesystem::path& tip_csv,
                                   const std::optional<std::filesystem::path>& markers_csv,
                                   const std::optional<std::filesystem::path>& force_csv) const {
-  CsvTable table({"time_s", "depth_mm", "x_mm", "y_mm", "z_mm"});
+  pipeline::CsvTable table({"time_s", "depth_mm", "x_mm", "y_mm", "z_mm"});
   for (const auto& s : tip)
-    table.add_row({format_number(s.time_s), fmt::format("{:.4f}", s.depth_mm), fmt::format("{:.5f}", s.tip_mm.x()),
+    table.add_row({pipeline::format_number(s.time_s), fmt::format("{:.4f}", s.depth_mm), fmt::format("{:.5f}", s.tip_mm.x()),
                    fmt::format("{:.5f}", s.tip_mm.y()), fmt::format("{:.5f}", s.tip_mm.z())});
   table.write(tip_csv);
   if (markers_csv) {
@@ -59,8 +59,8 @@ void InsertionMeasurements::write(const std::filesystem::path& tip_csv,
     std::filesystem::remove(scratch);
   }
   if (force_csv) {
-    CsvTable f({"time_s", "axial_force_mN"});
-    for (const auto& s : force) f.add_row({format_number(s.time_s), fmt::format("{:.3f}", s.force_mN)});
+    pipeline::CsvTable f({"time_s", "axial_force_mN"});
+    for (const auto& s : force) f.add_row({pipeline::format_number(s.time_s), fmt::format("{:.3f}", s.force_mN)});
     f.write(*force_csv);
   }
 }
@@ -106,7 +106,7 @@ InsertionMeasurements synthesize_insertion_measurements(const InsertionPredictio
 void check_insertion_measurements(const InsertionMeasurements& measured, const InsertionPrediction& baseline,
                                   int min_tip_samples) {
   const std::string& file = measured.tip_source;
-  PROSTASIM_CHECK(static_cast<int>(measured.tip.size()) >= min_tip_samples, InputError,
+  PROSTASIM_CHECK(static_cast<int>(measured.tip.size()) >= min_tip_samples, pipeline::InputError,
                   fmt::format("{}: {} tip samples are too few to fit an effect (need at least {})", file,
                               measured.tip.size(), min_tip_samples));
   const double end = baseline.end_time_s();
@@ -116,24 +116,24 @@ void check_insertion_measurements(const InsertionMeasurements& measured, const I
   const double tolerance_mm = 0.5;
   for (std::size_t i = 0; i < measured.tip.size(); ++i) {
     const TipMeasurement& s = measured.tip[i];
-    PROSTASIM_CHECK(s.depth_mm <= baseline.scenario_depth_mm + 1e-6, InputError,
+    PROSTASIM_CHECK(s.depth_mm <= baseline.scenario_depth_mm + 1e-6, pipeline::InputError,
                     fmt::format("{}: depth_mm {} (row {}) is beyond the scenario's insertion depth {} mm", file,
                                 s.depth_mm, i + 1, baseline.scenario_depth_mm));
-    PROSTASIM_CHECK(s.time_s <= end + 1e-6, InputError,
+    PROSTASIM_CHECK(s.time_s <= end + 1e-6, pipeline::InputError,
                     fmt::format("{}: time_s {} (row {}) is beyond the scenario's end {} s", file, s.time_s, i + 1, end));
     const double expected = baseline.depth_at(s.time_s);
-    PROSTASIM_CHECK(std::abs(s.depth_mm - expected) <= tolerance_mm + 1e-9 * step, InputError,
+    PROSTASIM_CHECK(std::abs(s.depth_mm - expected) <= tolerance_mm + 1e-9 * step, pipeline::InputError,
                     fmt::format("{}: depth_mm {} at time_s {} (row {}) disagrees with the scenario's insertion "
                                 "({:.3f} mm at that time): another unit, speed or start time?",
                                 file, s.depth_mm, s.time_s, i + 1, expected));
   }
   if (measured.has_markers()) {
     for (int id : measured.markers.marker_ids()) baseline.marker_index(id);
-    PROSTASIM_CHECK(measured.markers.last_time_s() <= end + 1e-6, InputError,
+    PROSTASIM_CHECK(measured.markers.last_time_s() <= end + 1e-6, pipeline::InputError,
                     fmt::format("insertion markers: time_s {} is beyond the scenario's end {} s",
                                 measured.markers.last_time_s(), end));
   }
-  PROSTASIM_CHECK(measured.force.empty() || measured.force.back().time_s <= end + 1e-6, InputError,
+  PROSTASIM_CHECK(measured.force.empty() || measured.force.back().time_s <= end + 1e-6, pipeline::InputError,
                   fmt::format("insertion force: time_s {} is beyond the scenario's end {} s",
                               measured.force.empty() ? 0.0 : measured.force.back().time_s, end));
 }
@@ -278,8 +278,8 @@ nlohmann::json to_json(const InsertionSignal& s) {
 std::filesystem::path write_corrected_scenario(const std::filesystem::path& scenario_file, const EffectValues& values,
                                                const std::vector<EffectSpec>& specs,
                                                const std::filesystem::path& out_file) {
-  nlohmann::json j = read_json_file(scenario_file);
-  PROSTASIM_CHECK(j.is_object() && j.contains("needle") && j["needle"].is_object(), InputError,
+  nlohmann::json j = pipeline::read_json_file(scenario_file);
+  PROSTASIM_CHECK(j.is_object() && j.contains("needle") && j["needle"].is_object(), pipeline::InputError,
                   fmt::format("{}: no needle section to correct", scenario_file.string()));
   nlohmann::json& n = j["needle"];
   const double kappa = n.value("kappa_bevel_per_mm", 0.0);
@@ -290,7 +290,7 @@ std::filesystem::path write_corrected_scenario(const std::filesystem::path& scen
   j["_comment_diagnosis"] = {{"source_scenario", std::filesystem::absolute(scenario_file).string()},
                      {"effects", effect_values_to_json(values, specs)},
                      {"note", "needle effects written in by prostasim-diagnose"}};
-  write_json_atomic(out_file, j);
+  pipeline::write_json_atomic(out_file, j);
   return out_file;
 }
 

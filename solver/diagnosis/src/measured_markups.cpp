@@ -14,7 +14,7 @@ namespace prostasim::diagnosis {
 void write_measured_marker_markups(const std::filesystem::path& markers_csv, const std::filesystem::path& out) {
   std::map<int, MarkerRow> first, last;  // rows are time-ordered per marker
   for (const MarkerRow& row : read_marker_rows(markers_csv, true)) {
-    PROSTASIM_CHECK(row.position_mm.has_value(), InputError,
+    PROSTASIM_CHECK(row.position_mm.has_value(), pipeline::InputError,
                     fmt::format("{}: no x_mm, y_mm, z_mm: the markers' positions are needed for Slicer",
                                 markers_csv.string()));
     first.emplace(row.marker, row);

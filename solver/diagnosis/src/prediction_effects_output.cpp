@@ -18,13 +18,13 @@ namespace {
 
 double parameter(const nlohmann::json& effect, const std::string& effect_name, const std::string& name,
                  const std::string& source) {
-  PROSTASIM_CHECK(effect.is_object() && effect.contains(name) && effect.at(name).is_number(), InputError,
+  PROSTASIM_CHECK(effect.is_object() && effect.contains(name) && effect.at(name).is_number(), pipeline::InputError,
                   fmt::format("{}: prediction_effects.{} needs a number \"{}\"", source, effect_name, name));
   return effect.at(name).get<double>();
 }
 
 void relax_force_columns(const fs::path& force_csv, double tau_s, double fraction) {
-  const CsvTable table = CsvTable::read(force_csv);
+  const pipeline::CsvTable table = pipeline::CsvTable::read(force_csv);
   table.require_columns({"time_s", "contact_force_mN", "contact_force_along_travel_mN"});
   std::vector<double> time{0.0}, force{0.0}, along{0.0};
   for (std::size_t r = 0; r < table.row_count(); ++r) {
@@ -44,12 +44,12 @@ void relax_force_columns(const fs::path& force_csv, double tau_s, double fractio
   std::vector<std::string> out_columns = columns;
   out_columns.push_back("contact_force_relaxed_mN");
   out_columns.push_back("contact_force_along_travel_relaxed_mN");
-  CsvTable out(out_columns);
+  pipeline::CsvTable out(out_columns);
   for (std::size_t r = 0; r < table.row_count(); ++r) {
     std::vector<std::string> cells;
     for (const auto& c : columns) cells.push_back(table.text(r, c));
-    cells.push_back(format_number(relaxed[r + offset]));
-    cells.push_back(format_number(relaxed_along[r + offset]));
+    cells.push_back(pipeline::format_number(relaxed[r + offset]));
+    cells.push_back(pipeline::format_number(relaxed_along[r + offset]));
     out.add_row(std::move(cells));
   }
   out.write(force_csv);
@@ -61,13 +61,13 @@ PredictionEffectsReport apply_prediction_effects(const nlohmann::json& predictio
                                                  const std::string& model_source, const fs::path& force_csv) {
   PredictionEffectsReport report;
   if (prediction_effects.is_null()) return report;
-  PROSTASIM_CHECK(prediction_effects.is_object(), InputError,
+  PROSTASIM_CHECK(prediction_effects.is_object(), pipeline::InputError,
                   model_source + ": prediction_effects must be an object of effects");
   for (const auto& [name, effect] : prediction_effects.items()) {
     if (name == effect_names::viscoelastic_relaxation) {
       const double tau = parameter(effect, name, "relaxation_time_s", model_source);
       const double g = parameter(effect, name, "relaxed_fraction", model_source);
-      PROSTASIM_CHECK(tau > 0.0 && g >= 0.0 && g < 1.0, InputError,
+      PROSTASIM_CHECK(tau > 0.0 && g >= 0.0 && g < 1.0, pipeline::InputError,
                       fmt::format("{}: prediction_effects.{}: relaxation_time_s must be > 0 and relaxed_fraction "
                                   "in [0, 1) (got {} s, {})",
                                   model_source, name, tau, g));
@@ -94,9 +94,9 @@ PredictionEffectsReport apply_prediction_effects(const nlohmann::json& predictio
 
 void apply_model_prediction_effects(const std::filesystem::path& model_path, const std::filesystem::path& force_csv,
                                     nlohmann::json& summary) {
-  const nlohmann::json model_json = read_json_file(model_path);
+  const nlohmann::json model_json = pipeline::read_json_file(model_path);
   if (!model_json.contains("prediction_effects") || model_json.at("prediction_effects").empty()) return;
-  print_step("simulate", 4, "Apply the model's prediction effects");
+  pipeline::print_step("simulate", 4, "Apply the model's prediction effects");
   const PredictionEffectsReport effects =
       apply_prediction_effects(model_json.at("prediction_effects"), model_path.string(), force_csv);
   summary["prediction_effects"] = {{"applied", effects.applied}, {"warnings", effects.warnings}};

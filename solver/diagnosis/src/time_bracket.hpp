@@ -11,7 +11,7 @@ namespace prostasim::diagnosis {
 // Index k and weight w with t in [t_k, t_{k+1}]: value = (1 - w) v_k + w v_{k+1}; held beyond
 // the ends (w = 0 at the first sample, w = 1 at the last). InternalError without samples.
 inline std::pair<std::size_t, double> time_bracket(const std::vector<double>& times, double t) {
-  PROSTASIM_CHECK(!times.empty(), InternalError, "prediction without samples");
+  PROSTASIM_CHECK(!times.empty(), pipeline::InternalError, "prediction without samples");
   if (times.size() == 1 || t <= times.front()) return {0, 0.0};
   if (t >= times.back()) return {times.size() - 2, 1.0};
   const auto upper = std::upper_bound(times.begin(), times.end(), t);

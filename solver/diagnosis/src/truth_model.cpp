@@ -25,7 +25,7 @@ namespace prostasim::diagnosis {
 TruthKind truth_kind_from_string(const std::string& text) {
   if (text == "same") return TruthKind::same;
   if (text == "fine-mesh") return TruthKind::fine_mesh;
-  throw UsageError(fmt::format("--truth \"{}\": give same or fine-mesh", text));
+  throw pipeline::UsageError(fmt::format("--truth \"{}\": give same or fine-mesh", text));
 }
 
 std::string to_string(TruthKind kind) { return kind == TruthKind::same ? "same" : "fine-mesh"; }
@@ -41,17 +41,17 @@ struct ModelMeshRecord {
 
 fs::path find_labels(const TruthOptions& o, const ModelMeshRecord& r) {
   if (!o.labels.empty()) {
-    PROSTASIM_CHECK(fs::exists(o.labels), InputError, fmt::format("--truth-labels {}: no such file", o.labels));
+    PROSTASIM_CHECK(fs::exists(o.labels), pipeline::InputError, fmt::format("--truth-labels {}: no such file", o.labels));
     return o.labels;
   }
-  PROSTASIM_CHECK(!r.quality.is_null() && r.quality.contains("input"), InputError,
+  PROSTASIM_CHECK(!r.quality.is_null() && r.quality.contains("input"), pipeline::InputError,
                   fmt::format("--truth fine-mesh: {} is missing or records no input label map; give --truth-labels "
                               "(the segmentation the model was meshed from)",
                               r.quality_path.string()));
   const fs::path recorded = r.quality.at("input").get<std::string>();
   for (const fs::path& candidate : {recorded, r.mesh_path.parent_path().parent_path() / recorded})
     if (fs::exists(candidate)) return candidate;
-  throw InputError(fmt::format("--truth fine-mesh: the label map {} recorded in {} is not found (from here or from {}); "
+  throw pipeline::InputError(fmt::format("--truth fine-mesh: the label map {} recorded in {} is not found (from here or from {}); "
                                "give --truth-labels",
                                recorded.string(), r.quality_path.string(),
                                r.mesh_path.parent_path().parent_path().string()));
@@ -59,20 +59,20 @@ fs::path find_labels(const TruthOptions& o, const ModelMeshRecord& r) {
 
 // The organ table of the segmentation as the model knows it (ids, names, rigid or soft): the
 // same organs the model mesh was made of.
-OrganTable organ_table_of(const fem::Model& model) {
-  OrganTable table;
+segmentation::OrganTable organ_table_of(const fem::Model& model) {
+  segmentation::OrganTable table;
   for (const auto& organ : model.organs)
-    table.add({organ.id, organ.name, organ.rigid ? OrganKind::rigid : OrganKind::soft});
+    table.add({organ.id, organ.name, organ.rigid ? segmentation::OrganKind::rigid : segmentation::OrganKind::soft});
   return table;
 }
 
 // The truth mesh's settings: the model mesh's criteria with every size shrunk by the cube root of
 // the ratio (the whole discretisation refined, surface included), the target count the ratio
 // times the model's, another seed.
-MeshSettings fine_mesh_settings(const TruthOptions& o, const ModelMeshRecord& r, long long model_tets) {
-  MeshSettings s;
+meshing::MeshSettings fine_mesh_settings(const TruthOptions& o, const ModelMeshRecord& r, long long model_tets) {
+  meshing::MeshSettings s;
   const nlohmann::json criteria = r.quality.is_null() ? nlohmann::json::object() : r.quality.value("criteria", nlohmann::json::object());
-  MeshCriteria& c = s.criteria;
+  meshing::MeshCriteria& c = s.criteria;
   const double shrink = std::cbrt(o.tet_ratio);
   const double facet_size = criteria.value("facet_size_mm_used", criteria.value("facet_size_mm", 0.0));
   const double facet_distance = criteria.value("facet_distance_mm_used", criteria.value("facet_distance_mm", 0.0));
@@ -93,13 +93,13 @@ MeshSettings fine_mesh_settings(const TruthOptions& o, const ModelMeshRecord& r,
 // The model file on the truth mesh: the diagnosis' model's organs and materials, boundary
 // conditions and element, with the node sets of the new mesh (the materials stage's steps 3-4
 // without its tables: the materials are the model's, the same segmentation's).
-fem::Model fine_model(const fem::Model& model, const TetMesh& mesh, const NodeSets& sets, const std::string& where) {
+fem::Model fine_model(const fem::Model& model, const meshing::TetMesh& mesh, const meshing::NodeSets& sets, const std::string& where) {
   fem::Model fine = model;
   fine.mesh = "mesh.msh";
   fine.node_sets = "node_sets.json";
   fine.fixed.nodes.clear();
   if (!model.fixed.nodes.empty()) {
-    PROSTASIM_CHECK(model.fixed.rigid_organs.empty(), InputError,
+    PROSTASIM_CHECK(model.fixed.rigid_organs.empty(), pipeline::InputError,
                     fmt::format("--truth fine-mesh: {} fixes nodes by index, which do not exist on another mesh; fix "
                                 "organs or node sets instead",
                                 where));
@@ -118,26 +118,26 @@ TruthModel make_truth_model(const TruthOptions& o, const std::string& model_path
     truth.record["model"] = model_path;
     return truth;
   }
-  PROSTASIM_CHECK(o.tet_ratio >= 3.0, UsageError,
+  PROSTASIM_CHECK(o.tet_ratio >= 3.0, pipeline::UsageError,
                   fmt::format("--truth-tet-ratio {} must be >= 3 (the truth mesh needs >= 3x the tetrahedra)", o.tet_ratio));
   const fem::Model model = fem::read_model(model_path);
   ModelMeshRecord r;
   r.mesh_path = fs::path(model_path).parent_path() / model.mesh;
   r.quality_path = r.mesh_path.parent_path() / "mesh_quality.json";
-  if (fs::exists(r.quality_path)) r.quality = read_json_file(r.quality_path);
+  if (fs::exists(r.quality_path)) r.quality = pipeline::read_json_file(r.quality_path);
   const fs::path labels_path = find_labels(o, r);
-  const long long model_tets = static_cast<long long>(read_mesh_msh(r.mesh_path).tet_count());
-  const MeshSettings settings = fine_mesh_settings(o, r, model_tets);
-  const nlohmann::json key = {{"model_mesh_sha256", sha256_file_hex(r.mesh_path)},
-                              {"labels_sha256", sha256_file_hex(labels_path)},
-                              {"model_sha256", sha256_file_hex(model_path)},
+  const long long model_tets = static_cast<long long>(meshing::read_mesh_msh(r.mesh_path).tet_count());
+  const meshing::MeshSettings settings = fine_mesh_settings(o, r, model_tets);
+  const nlohmann::json key = {{"model_mesh_sha256", pipeline::sha256_file_hex(r.mesh_path)},
+                              {"labels_sha256", pipeline::sha256_file_hex(labels_path)},
+                              {"model_sha256", pipeline::sha256_file_hex(model_path)},
                               {"tet_ratio", o.tet_ratio},
                               {"seed", settings.seed},
                               {"criteria", to_json(settings.criteria)}};
   const fs::path dir = o.mesh_dir.empty() ? out_dir / "truth_mesh" : fs::path(o.mesh_dir);
   const fs::path record_path = dir / "truth_mesh.json";
   nlohmann::json record;
-  if (fs::exists(record_path) && fs::exists(dir / "model.json")) record = read_json_file(record_path);
+  if (fs::exists(record_path) && fs::exists(dir / "model.json")) record = pipeline::read_json_file(record_path);
   if (record.is_object() && record.value("key", nlohmann::json()) == key) {
     std::cout << fmt::format("truth: the fine mesh in {} (made earlier from the same model mesh and segmentation)\n",
                              dir.string());
@@ -145,32 +145,32 @@ TruthModel make_truth_model(const TruthOptions& o, const std::string& model_path
     std::cout << fmt::format("truth: meshing {} to {} tetrahedra (model mesh {}, seed {}) into {}\n",
                              labels_path.string(), settings.criteria.target_tet_count, model_tets, settings.seed,
                              dir.string());
-    Stopwatch watch;
-    const LabelImage labels = read_label_image(labels_path);
-    const OrganTable organs = organ_table_of(model);
+    pipeline::Stopwatch watch;
+    const segmentation::LabelImage labels = segmentation::read_label_image(labels_path);
+    const segmentation::OrganTable organs = organ_table_of(model);
     validate(settings);
-    const VolumeMeshResult result = mesh_label_image(labels, organs, settings, labels_path.string());
-    const MeshQuality quality = compute_mesh_quality(result.mesh, result.facets, result.organ_voxel_volume_mm3);
-    PROSTASIM_CHECK(quality.inverted == 0, InternalError,
+    const meshing::VolumeMeshResult result = meshing::mesh_label_image(labels, organs, settings, labels_path.string());
+    const meshing::MeshQuality quality = meshing::compute_mesh_quality(result.mesh, result.facets, result.organ_voxel_volume_mm3);
+    PROSTASIM_CHECK(quality.inverted == 0, pipeline::InternalError,
                     fmt::format("{} inverted tetrahedra in the truth mesh", quality.inverted));
     const long long tets = static_cast<long long>(result.mesh.tet_count());
-    PROSTASIM_CHECK(tets >= 3 * model_tets, InputError,
+    PROSTASIM_CHECK(tets >= 3 * model_tets, pipeline::InputError,
                     fmt::format("--truth fine-mesh: the truth mesh of {} has {} tetrahedra, fewer than 3x the model's "
                                 "{}; raise --truth-tet-ratio",
                                 labels_path.string(), tets, model_tets));
-    const NodeSets sets = build_node_sets(result.mesh, result.facets, organs);
+    const meshing::NodeSets sets = meshing::build_node_sets(result.mesh, result.facets, organs);
     fs::create_directories(dir);
-    write_mesh_msh(dir / "mesh.msh", result.mesh, boundary_triangle_groups(result.facets, organs));
-    write_node_sets(dir / "node_sets.json", sets);
-    write_json_atomic(dir / "mesh_quality.json", mesh_quality_report(labels_path.string(), settings, result, quality, sets,
+    meshing::write_mesh_msh(dir / "mesh.msh", result.mesh, meshing::boundary_triangle_groups(result.facets, organs));
+    meshing::write_node_sets(dir / "node_sets.json", sets);
+    pipeline::write_json_atomic(dir / "mesh_quality.json", meshing::mesh_quality_report(labels_path.string(), settings, result, quality, sets,
                                                                      {true, watch.seconds(), 0.0, 0.0}));
     fem::write_model(dir / "model.json", fine_model(model, result.mesh, sets, model_path));
     record = {{"key", key},
               {"nodes", result.mesh.node_count()},
               {"tets", tets},
-              {"mesh_sha256", sha256_file_hex(dir / "mesh.msh")},
+              {"mesh_sha256", pipeline::sha256_file_hex(dir / "mesh.msh")},
               {"meshing_s", watch.seconds()}};
-    write_json_atomic(record_path, record);  // last: the folder is complete
+    pipeline::write_json_atomic(record_path, record);  // last: the folder is complete
     std::cout << fmt::format("truth: {} nodes, {} tetrahedra in {:.1f} s\n", result.mesh.node_count(), tets,
                              watch.seconds());
   }

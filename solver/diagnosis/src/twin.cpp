@@ -27,16 +27,16 @@ void write_indentation_twin(IndentationCase& model_case, const TruthModel& truth
   std::cout << "hidden effects: " << describe_effect_values(hidden, indentation.forward->candidates()) << "\n";
 
   // 3. Simulate with the hidden effects, and without them (for the signal-to-noise).
-  print_step("twin", 3, "Simulate with and without the hidden effects");
-  Stopwatch watch;
+  pipeline::print_step("twin", 3, "Simulate with and without the hidden effects");
+  pipeline::Stopwatch watch;
   // A hidden effect the forward model cannot run for this case (a neo-Hookean run whose Newton
   // stalls) is an unavailable effect for this input, said with the element and the time, not an
   // internal failure.
   const IndentationPrediction truth = [&] {
     try {
       return indentation.forward->predict(hidden);
-    } catch (const InternalError& e) {
-      throw InputError(fmt::format(
+    } catch (const pipeline::InternalError& e) {
+      throw pipeline::InputError(fmt::format(
           "the hidden effects ({}) cannot be simulated for this case: {}. Leave the effect out, or lower "
           "--travel-mm",
           describe_effect_values(hidden, indentation.forward->candidates()), e.what()));
@@ -47,7 +47,7 @@ void write_indentation_twin(IndentationCase& model_case, const TruthModel& truth
                            watch.seconds(), truth.force_mN.back());
 
   // 4. Sample like the instruments, add noise.
-  print_step("twin", 4, "Sample like the instruments and add noise");
+  pipeline::print_step("twin", 4, "Sample like the instruments and add noise");
   const IndentationMeasurements measured =
       synthesize_indentation_measurements(truth, indentation.markers, indentation.noise, seed, !noise_free);
   nlohmann::json signals = nlohmann::json::object();
@@ -78,7 +78,7 @@ void write_indentation_twin(IndentationCase& model_case, const TruthModel& truth
   }
 
   // 5. Write.
-  print_step("twin", 5, "Write markers.csv, force.csv");
+  pipeline::print_step("twin", 5, "Write markers.csv, force.csv");
   fs::create_directories(out);
   measured.write(out / "markers.csv", out / "force.csv");
   truth_json["noise"] = to_json(indentation.noise);
@@ -97,9 +97,9 @@ void write_insertion_twin(InsertionCase& model_case, const TruthModel& truth_mod
                           nlohmann::json& truth_json) {
   const auto truth_case = truth_model.model ? insertion_case_on(model_case, *truth_model.model) : nullptr;
   InsertionCase& ins = truth_case ? *truth_case : model_case;
-  print_step("twin", 6, "Simulate the needle insertion and sample the ultrasound tip and the markers");
+  pipeline::print_step("twin", 6, "Simulate the needle insertion and sample the ultrasound tip and the markers");
   std::cout << "hidden effects (insertion): " << describe_effect_values(hidden, ins.forward->candidates()) << "\n";
-  Stopwatch watch;
+  pipeline::Stopwatch watch;
   const InsertionPrediction truth = ins.forward->predict(hidden);
   const InsertionPrediction null = ins.forward->predict({});
   const bool with_markers = insertion_markers && !ins.markers.empty();

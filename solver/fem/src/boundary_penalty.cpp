@@ -21,10 +21,10 @@ const char* to_string(PenaltyDirection direction) {
 PenaltyDirection penalty_direction_from_string(const std::string& text) {
   for (auto d : {PenaltyDirection::tangential, PenaltyDirection::normal, PenaltyDirection::all})
     if (text == to_string(d)) return d;
-  throw InputError("penalty direction must be tangential, normal or all, got '" + text + "'");
+  throw pipeline::InputError("penalty direction must be tangential, normal or all, got '" + text + "'");
 }
 
-std::vector<BoundaryFacet> boundary_facets(const TetMesh& mesh) {
+std::vector<BoundaryFacet> boundary_facets(const meshing::TetMesh& mesh) {
   static const int faces[4][4] = {{1, 2, 3, 0}, {0, 2, 3, 1}, {0, 1, 3, 2}, {0, 1, 2, 3}};
   std::map<std::array<int, 3>, std::pair<int, BoundaryFacet>> seen;
   for (const auto& tet : mesh.tets)
@@ -46,14 +46,14 @@ std::vector<BoundaryFacet> boundary_facets(const TetMesh& mesh) {
   return out;
 }
 
-std::vector<NodeSpring> boundary_penalty_springs(const TetMesh& mesh, const std::vector<int>& nodes,
+std::vector<NodeSpring> boundary_penalty_springs(const meshing::TetMesh& mesh, const std::vector<int>& nodes,
                                                  double stiffness_per_area_kpa_per_mm,
                                                  PenaltyDirection direction) {
-  PROSTASIM_CHECK(stiffness_per_area_kpa_per_mm >= 0.0, InputError,
+  PROSTASIM_CHECK(stiffness_per_area_kpa_per_mm >= 0.0, pipeline::InputError,
                   "penalty stiffness_per_area_kpa_per_mm must be non-negative");
   std::vector<char> in_set(mesh.nodes.size(), 0);
   for (int n : nodes) {
-    PROSTASIM_CHECK(n >= 0 && n < static_cast<int>(mesh.nodes.size()), InputError,
+    PROSTASIM_CHECK(n >= 0 && n < static_cast<int>(mesh.nodes.size()), pipeline::InputError,
                     "penalty node " + std::to_string(n) + " outside the mesh");
     in_set[n] = 1;
   }

@@ -17,14 +17,14 @@
 
 namespace prostasim::fem {
 
-void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh& mesh,
+void write_calculix_static_inp(const std::filesystem::path& path, const meshing::TetMesh& mesh,
                                const std::map<int, Material>& materials,
                                const DirichletBoundary& boundary, const CalculixDeckOptions& options) {
   bool nlgeom = options.nlgeom;
   for (const auto& [organ, material] : materials) {
     const ElementFormulation law = material.law.value_or(options.default_law);
     if (law == ElementFormulation::corotational)
-      throw InputError(fmt::format("{}: organ {} is corotational, which CalculiX has no material for "
+      throw pipeline::InputError(fmt::format("{}: organ {} is corotational, which CalculiX has no material for "
                                    "(write it as linear or neo_hookean)", path.string(), organ));
     nlgeom = nlgeom || law == ElementFormulation::neo_hookean;
   }
@@ -64,7 +64,7 @@ void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh&
     if (used_nodes.count(n))
       for (int i = 0; i < 3; ++i) out += fmt::format("{}, {}, {}, {:.17g}\n", n + 1, i + 1, i + 1, value[i]);
   if (nlgeom) {
-    PROSTASIM_CHECK(options.increments >= 1, UsageError, "CalculiX deck: at least one increment");
+    PROSTASIM_CHECK(options.increments >= 1, pipeline::UsageError, "CalculiX deck: at least one increment");
     const double increment = 1.0 / options.increments;
     // Fixed increments (DIRECT): the same load path every run, no automatic cut-backs to differ.
     out += fmt::format("*STEP, NLGEOM, INC={}\n*STATIC, DIRECT\n{:.17g}, 1.0\n", options.increments + 1, increment);
@@ -74,12 +74,12 @@ void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh&
     out += "*STEP\n*STATIC\n";
   }
   out += "*NODE PRINT, NSET=NALL\nU\n*NODE FILE\nU\n*END STEP\n";
-  write_text_atomic(path, out);
+  pipeline::write_text_atomic(path, out);
 }
 
 Eigen::VectorXd read_calculix_dat_displacements(const std::filesystem::path& path, int node_count) {
   std::ifstream in(path);
-  if (!in) throw InputError("cannot read CalculiX output " + path.string());
+  if (!in) throw pipeline::InputError("cannot read CalculiX output " + path.string());
   Eigen::VectorXd u = Eigen::VectorXd::Zero(3 * node_count);
   std::string line;
   bool in_block = false, found = false;
@@ -99,10 +99,10 @@ Eigen::VectorXd read_calculix_dat_displacements(const std::filesystem::path& pat
       continue;
     }
     if (node < 1 || node > node_count)
-      throw InputError(path.string() + ": node " + std::to_string(node) + " outside the mesh");
+      throw pipeline::InputError(path.string() + ": node " + std::to_string(node) + " outside the mesh");
     u.segment<3>(3 * (node - 1)) << x, y, z;
   }
-  if (!found) throw InputError(path.string() + ": no displacement block (did ccx fail?)");
+  if (!found) throw pipeline::InputError(path.string() + ": no displacement block (did ccx fail?)");
   return u;
 }
 
@@ -112,7 +112,7 @@ CalculixRun run_calculix(const std::filesystem::path& inp_path) {
   run.log = folder / (inp_path.stem().string() + ".ccx.log");
   const std::string command = "cd '" + folder.string() + "' && ccx -i '" +
                               inp_path.stem().string() + "' > '" + run.log.string() + "' 2>&1";
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   const int status = std::system(command.c_str());
   run.seconds = clock.seconds();
   run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;

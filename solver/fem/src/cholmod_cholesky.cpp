@@ -56,7 +56,7 @@ class CholmodCholesky final : public SparseCholesky {
   }
 
   SolveSummary analyse(const SparseMatrix& A) override {
-    Stopwatch clock;
+    pipeline::Stopwatch clock;
     SolveSummary summary;
     if (!check_square(A, summary)) return summary;
     cholmod_sparse view = wrap(A);
@@ -79,7 +79,7 @@ class CholmodCholesky final : public SparseCholesky {
   }
 
   SolveSummary factorise(const SparseMatrix& A) override {
-    Stopwatch clock;
+    pipeline::Stopwatch clock;
     SolveSummary summary;
     if (!check_square(A, summary)) return summary;
     if (!factor_ || analysed_rows_ != A.rows() || analysed_nnz_ != A.nonZeros()) {
@@ -129,7 +129,7 @@ class CholmodCholesky final : public SparseCholesky {
   template <typename Store, typename Residual>
   SolveSummary solve_columns(const double* data, Eigen::Index rows, Eigen::Index cols, Store store,
                              Residual residual) {
-    Stopwatch clock;
+    pipeline::Stopwatch clock;
     SolveSummary summary;
     if (!factorised_ || rows != analysed_rows_) {
       summary.status = SolveStatus::invalid_input;

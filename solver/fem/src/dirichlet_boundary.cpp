@@ -13,7 +13,7 @@ DofMap DirichletBoundary::make_dof_map(int node_count) const {
 Eigen::VectorXd DirichletBoundary::prescribed_vector(int node_count, double scale) const {
   Eigen::VectorXd u = Eigen::VectorXd::Zero(3 * node_count);
   for (const auto& [node, value] : prescribed) {
-    PROSTASIM_CHECK(node >= 0 && node < node_count, InputError,
+    PROSTASIM_CHECK(node >= 0 && node < node_count, pipeline::InputError,
                     "prescribed node " + std::to_string(node) + " outside the mesh");
     u.segment<3>(3 * node) = scale * value;
   }

@@ -7,7 +7,7 @@ namespace prostasim::fem {
 DofMap::DofMap(int node_count, const std::vector<int>& constrained_dofs)
     : node_count_(node_count), dof_to_free_(3 * static_cast<std::size_t>(node_count), 0) {
   for (int d : constrained_dofs) {
-    PROSTASIM_CHECK(d >= 0 && d < 3 * node_count, InputError,
+    PROSTASIM_CHECK(d >= 0 && d < 3 * node_count, pipeline::InputError,
                     "constrained DOF " + std::to_string(d) + " outside 0.." +
                         std::to_string(3 * node_count - 1));
     dof_to_free_[d] = -1;
@@ -23,7 +23,7 @@ DofMap DofMap::from_constrained_nodes(int node_count, const std::vector<int>& no
   std::vector<int> dofs;
   dofs.reserve(3 * nodes.size());
   for (int n : nodes) {
-    PROSTASIM_CHECK(n >= 0 && n < node_count, InputError,
+    PROSTASIM_CHECK(n >= 0 && n < node_count, pipeline::InputError,
                     "constrained node " + std::to_string(n) + " outside 0.." +
                         std::to_string(node_count - 1));
     for (int i = 0; i < 3; ++i) dofs.push_back(3 * n + i);

@@ -19,7 +19,7 @@ class EigenCholesky final : public SparseCholesky {
   }
 
   SolveSummary analyse(const SparseMatrix& A) override {
-    Stopwatch clock;
+    pipeline::Stopwatch clock;
     SolveSummary summary;
     if (A.rows() != A.cols() || A.rows() == 0) {
       summary.status = SolveStatus::invalid_input;
@@ -38,7 +38,7 @@ class EigenCholesky final : public SparseCholesky {
   }
 
   SolveSummary factorise(const SparseMatrix& A) override {
-    Stopwatch clock;
+    pipeline::Stopwatch clock;
     SolveSummary summary;
     if (analysed_rows_ != A.rows() || analysed_nnz_ != A.nonZeros()) {
       summary = analyse(A);
@@ -73,7 +73,7 @@ class EigenCholesky final : public SparseCholesky {
  private:
   template <typename Dense>
   SolveSummary solve_any(const Dense& B, Dense& X) {
-    Stopwatch clock;
+    pipeline::Stopwatch clock;
     SolveSummary summary;
     if (!factorised_ || B.rows() != analysed_rows_) {
       summary.status = SolveStatus::invalid_input;

@@ -26,16 +26,16 @@ ElementFormulation element_formulation_from_string(const std::string& text) {
   if (text == "linear") return ElementFormulation::linear;
   if (text == "corotational") return ElementFormulation::corotational;
   if (text == "neo_hookean") return ElementFormulation::neo_hookean;
-  throw InputError("element formulation (law) must be linear, corotational or neo_hookean, got '" + text + "'");
+  throw pipeline::InputError("element formulation (law) must be linear, corotational or neo_hookean, got '" + text + "'");
 }
 
 MassKind mass_kind_from_string(const std::string& text) {
   if (text == "lumped") return MassKind::lumped;
   if (text == "consistent") return MassKind::consistent;
-  throw InputError("mass must be lumped or consistent, got '" + text + "'");
+  throw pipeline::InputError("mass must be lumped or consistent, got '" + text + "'");
 }
 
-ElasticBody::ElasticBody(const TetMesh& mesh, const std::map<int, Material>& materials,
+ElasticBody::ElasticBody(const meshing::TetMesh& mesh, const std::map<int, Material>& materials,
                          const std::vector<int>& rigid_organs, ElasticBodyOptions options)
     : mesh_(&mesh), options_(options) {
   std::map<int, int> material_index;
@@ -45,7 +45,7 @@ ElasticBody::ElasticBody(const TetMesh& mesh, const std::map<int, Material>& mat
     neo_hookean_.push_back(
         NeoHookeanParameters::from_young_poisson(material.young_modulus_kpa, material.poisson_ratio));
   }
-  PROSTASIM_CHECK(mesh.tet_organ.size() == mesh.tets.size(), InputError,
+  PROSTASIM_CHECK(mesh.tet_organ.size() == mesh.tets.size(), pipeline::InputError,
                   "mesh has " + std::to_string(mesh.tets.size()) + " tetrahedra but " +
                       std::to_string(mesh.tet_organ.size()) + " organ tags");
   auto organ_name = [&](int id) {
@@ -57,19 +57,19 @@ ElasticBody::ElasticBody(const TetMesh& mesh, const std::map<int, Material>& mat
     if (std::find(rigid_organs.begin(), rigid_organs.end(), organ) != rigid_organs.end()) continue;
     const auto material = material_index.find(organ);
     if (material == material_index.end())
-      throw InputError("no material for organ '" + organ_name(organ) + "' (tetrahedron " +
+      throw pipeline::InputError("no material for organ '" + organ_name(organ) + "' (tetrahedron " +
                        std::to_string(t) + ")");
     std::array<Eigen::Vector3d, 4> x;
     for (int a = 0; a < 4; ++a) {
       const int n = mesh.tets[t][a];
-      PROSTASIM_CHECK(n >= 0 && n < static_cast<int>(mesh.nodes.size()), InputError,
+      PROSTASIM_CHECK(n >= 0 && n < static_cast<int>(mesh.nodes.size()), pipeline::InputError,
                       "tetrahedron " + std::to_string(t) + " references missing node " +
                           std::to_string(n));
       x[a] = mesh.nodes[n];
     }
     const TetGeometry g = tet_geometry(x);
     if (!(g.volume_mm3 > 0.0))
-      throw InputError("tetrahedron " + std::to_string(t) + " (" + organ_name(organ) +
+      throw pipeline::InputError("tetrahedron " + std::to_string(t) + " (" + organ_name(organ) +
                        ") is degenerate or inverted: signed volume " +
                        std::to_string(g.volume_mm3) + " mm^3");
     active_tets_.push_back(static_cast<int>(t));
@@ -103,7 +103,7 @@ Vector12d ElasticBody::element_positions(int k, const Eigen::VectorXd* u) const 
 }
 
 bool ElasticBody::internal_force(const Eigen::VectorXd& u, Eigen::VectorXd& f) const {
-  PROSTASIM_CHECK(u.size() == dof_count(), InternalError, "internal_force: wrong vector size");
+  PROSTASIM_CHECK(u.size() == dof_count(), pipeline::InternalError, "internal_force: wrong vector size");
   f.setZero(dof_count());
   bool ok = true;
   for (int k = 0; k < static_cast<int>(active_tets_.size()); ++k) {
@@ -242,7 +242,7 @@ ElementDeformation ElasticBody::most_compressed_element(const Eigen::VectorXd& u
   return worst;
 }
 
-std::string describe(const ElementDeformation& d, const TetMesh& mesh) {
+std::string describe(const ElementDeformation& d, const meshing::TetMesh& mesh) {
   if (d.tet < 0) return "no active element";
   const auto name = mesh.organ_names.find(d.organ);
   return fmt::format("tetrahedron {} ({}) at ({:.1f}, {:.1f}, {:.1f}) mm: det F {:.3g}, smallest stretch {:.3g}; "

@@ -11,8 +11,8 @@ namespace prostasim::fem {
 
 ImplicitEuler::ImplicitEuler(const ElasticBody& body, const DofMap& dofs, ImplicitEulerOptions options)
     : body_(&body), dofs_(&dofs), options_(options) {
-  PROSTASIM_CHECK(options.time_step_s > 0.0, UsageError, "time step must be positive");
-  PROSTASIM_CHECK(options.rayleigh_alpha_per_s >= 0.0 && options.rayleigh_beta_s >= 0.0, UsageError,
+  PROSTASIM_CHECK(options.time_step_s > 0.0, pipeline::UsageError, "time step must be positive");
+  PROSTASIM_CHECK(options.rayleigh_alpha_per_s >= 0.0 && options.rayleigh_beta_s >= 0.0, pipeline::UsageError,
                   "Rayleigh coefficients must be non-negative");
   const int n = body.dof_count();
   displacement_ = velocity_ = predicted_ = Eigen::VectorXd::Zero(n);
@@ -30,7 +30,7 @@ double ImplicitEuler::stiffness_coefficient() const {
 }
 
 SolveSummary ImplicitEuler::initialize() {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   assembler_ = std::make_unique<SystemAssembler>(*body_, *dofs_);
   SparseMatrix M = assembler_->make_matrix();
   SparseMatrix K = assembler_->make_matrix();
@@ -60,7 +60,7 @@ SolveSummary ImplicitEuler::initialize() {
 void ImplicitEuler::set_state(const Eigen::VectorXd& displacement_mm, const Eigen::VectorXd& velocity_mm_s) {
   PROSTASIM_CHECK(displacement_mm.size() == body_->dof_count() &&
                       velocity_mm_s.size() == body_->dof_count(),
-                  InternalError, "set_state: wrong vector size");
+                  pipeline::InternalError, "set_state: wrong vector size");
   displacement_ = predicted_ = displacement_mm;
   velocity_ = velocity_mm_s;
 }
@@ -74,17 +74,17 @@ SolveSummary ImplicitEuler::predict(const Eigen::VectorXd& prescribed_next_mm,
     return s;
   }
   const int n = body_->dof_count();
-  PROSTASIM_CHECK(prescribed_next_mm.size() == n, InternalError, "prescribed vector has the wrong size");
+  PROSTASIM_CHECK(prescribed_next_mm.size() == n, pipeline::InternalError, "prescribed vector has the wrong size");
   const Eigen::VectorXd force = external_force_next_mN.size() ? external_force_next_mN
                                                               : Eigen::VectorXd::Zero(n);
-  PROSTASIM_CHECK(force.size() == n, InternalError, "force vector has the wrong size");
+  PROSTASIM_CHECK(force.size() == n, pipeline::InternalError, "force vector has the wrong size");
   return body_->is_linear() ? predict_linear(prescribed_next_mm, force)
                             : predict_nonlinear(prescribed_next_mm, force);
 }
 
 SolveSummary ImplicitEuler::predict_linear(const Eigen::VectorXd& prescribed,
                                            const Eigen::VectorXd& force) {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   const double dt = options_.time_step_s;
   const int n = body_->dof_count();
   Eigen::VectorXd constrained = Eigen::VectorXd::Zero(n);
@@ -114,7 +114,7 @@ SolveSummary ImplicitEuler::predict_linear(const Eigen::VectorXd& prescribed,
 
 SolveSummary ImplicitEuler::predict_nonlinear(const Eigen::VectorXd& prescribed,
                                               const Eigen::VectorXd& force) {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   SolveSummary s;
   const int n = body_->dof_count();
   // f_int(u_n) only enters through stiffness damping; without it, Newton's first evaluation
@@ -147,11 +147,11 @@ SolveSummary ImplicitEuler::equilibrate(const Eigen::VectorXd& external_force_ne
     s.residual = 0.0;
     return s;
   }
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   const int n = body_->dof_count();
   const Eigen::VectorXd force = external_force_next_mN.size() ? external_force_next_mN
                                                               : Eigen::VectorXd::Zero(n);
-  PROSTASIM_CHECK(force.size() == n, InternalError, "force vector has the wrong size");
+  PROSTASIM_CHECK(force.size() == n, pipeline::InternalError, "force vector has the wrong size");
   s = newton(predicted_, force, "equilibrium");
   s.seconds = clock.seconds();
   return s;
@@ -266,7 +266,7 @@ SolveSummary ImplicitEuler::refresh_tangent(const Eigen::VectorXd& u) {
 }
 
 void ImplicitEuler::correct(const Eigen::VectorXd& delta_free_mm) {
-  PROSTASIM_CHECK(delta_free_mm.size() == dofs_->free_count(), InternalError,
+  PROSTASIM_CHECK(delta_free_mm.size() == dofs_->free_count(), pipeline::InternalError,
                   "correction has the wrong size");
   for (int f = 0; f < dofs_->free_count(); ++f) predicted_[dofs_->free_dofs()[f]] += delta_free_mm[f];
 }

@@ -14,7 +14,7 @@ using nlohmann::json;
 
 const json& require(const json& object, const std::string& key, const std::string& where) {
   if (!object.is_object() || !object.contains(key))
-    throw InputError(where + ": missing key '" + key + "'");
+    throw pipeline::InputError(where + ": missing key '" + key + "'");
   return object.at(key);
 }
 
@@ -24,7 +24,7 @@ T get(const json& object, const std::string& key, const std::string& where) {
   try {
     return value.get<T>();
   } catch (const json::exception&) {
-    throw InputError(where + ": key '" + key + "' has the wrong type (" + value.dump() + ")");
+    throw pipeline::InputError(where + ": key '" + key + "' has the wrong type (" + value.dump() + ")");
   }
 }
 
@@ -102,23 +102,23 @@ json model_to_json(const Model& model) {
 }
 
 Model model_from_json(const json& j, const std::string& where) {
-  if (!j.is_object()) throw InputError(where + ": model file must hold a JSON object");
+  if (!j.is_object()) throw pipeline::InputError(where + ": model file must hold a JSON object");
   if (get_or<std::string>(j, "format", "prostasim-model", where) != "prostasim-model")
-    throw InputError(where + ": 'format' is not prostasim-model");
+    throw pipeline::InputError(where + ": 'format' is not prostasim-model");
   const int version = get_or<int>(j, "version", 1, where);
-  if (version != 1) throw InputError(where + ": unsupported model version " + std::to_string(version));
+  if (version != 1) throw pipeline::InputError(where + ": unsupported model version " + std::to_string(version));
   Model m;
   m.mesh = get<std::string>(j, "mesh", where);
   m.node_sets = get_or<std::string>(j, "node_sets", "", where);
   const json& organs = require(j, "organs", where);
-  if (!organs.is_array() || organs.empty()) throw InputError(where + ": 'organs' must be a non-empty array");
+  if (!organs.is_array() || organs.empty()) throw pipeline::InputError(where + ": 'organs' must be a non-empty array");
   for (std::size_t i = 0; i < organs.size(); ++i) {
     const std::string at = where + ": organs[" + std::to_string(i) + "]";
     OrganModel o;
     o.id = get<int>(organs[i], "id", at);
     o.name = get<std::string>(organs[i], "organ", at);
     const std::string kind = get_or<std::string>(organs[i], "kind", "soft", at);
-    if (kind != "soft" && kind != "rigid") throw InputError(at + ": kind must be soft or rigid");
+    if (kind != "soft" && kind != "rigid") throw pipeline::InputError(at + ": kind must be soft or rigid");
     o.rigid = kind == "rigid";
     if (!o.rigid) {
       o.material.young_modulus_kpa = get<double>(organs[i], "young_modulus_kpa", at + " (" + o.name + ")");
@@ -128,14 +128,14 @@ Model model_from_json(const json& j, const std::string& where) {
       if (organs[i].contains("law")) {
         try {
           o.material.law = element_formulation_from_string(get<std::string>(organs[i], "law", at));
-        } catch (const InputError& e) {
-          throw InputError(at + " (" + o.name + "): " + e.what());
+        } catch (const pipeline::InputError& e) {
+          throw pipeline::InputError(at + " (" + o.name + "): " + e.what());
         }
       }
       o.material.validate(at + " (" + o.name + ")");
     }
     if (m.find_organ(o.id) || m.find_organ(o.name))
-      throw InputError(at + ": organ " + o.name + " (id " + std::to_string(o.id) + ") listed twice");
+      throw pipeline::InputError(at + ": organ " + o.name + " (id " + std::to_string(o.id) + ") listed twice");
     m.organs.push_back(o);
   }
   if (j.contains("fixed")) {
@@ -152,7 +152,7 @@ Model model_from_json(const json& j, const std::string& where) {
     m.penalty.direction = penalty_direction_from_string(get_or<std::string>(p, "direction", "tangential", at));
     m.penalty.stiffness_per_area_kpa_per_mm = get_or<double>(p, "stiffness_per_area_kpa_per_mm", 0.0, at);
     if (m.penalty.stiffness_per_area_kpa_per_mm < 0.0)
-      throw InputError(at + ": stiffness_per_area_kpa_per_mm must be non-negative");
+      throw pipeline::InputError(at + ": stiffness_per_area_kpa_per_mm must be non-negative");
   }
   m.element = element_formulation_from_string(get_or<std::string>(j, "element", "linear", where));
   m.mass = mass_kind_from_string(get_or<std::string>(j, "mass", "lumped", where));
@@ -160,7 +160,7 @@ Model model_from_json(const json& j, const std::string& where) {
     m.rayleigh_alpha_per_s = get_or<double>(j.at("rayleigh"), "alpha_per_s", 0.0, where + ": rayleigh");
     m.rayleigh_beta_s = get_or<double>(j.at("rayleigh"), "beta_s", 0.0, where + ": rayleigh");
     if (m.rayleigh_alpha_per_s < 0.0 || m.rayleigh_beta_s < 0.0)
-      throw InputError(where + ": rayleigh coefficients must be non-negative");
+      throw pipeline::InputError(where + ": rayleigh coefficients must be non-negative");
   }
   for (auto it = j.begin(); it != j.end(); ++it)
     if (!known_keys.count(it.key())) m.extra[it.key()] = it.value();
@@ -168,14 +168,14 @@ Model model_from_json(const json& j, const std::string& where) {
 }
 
 Model read_model(const std::filesystem::path& path) {
-  return model_from_json(read_json_file(path), path.string());
+  return model_from_json(pipeline::read_json_file(path), path.string());
 }
 
 void write_model(const std::filesystem::path& path, const Model& model) {
-  write_json_atomic(path, model_to_json(model));
+  pipeline::write_json_atomic(path, model_to_json(model));
 }
 
-LoadedModel resolve_model(Model model, TetMesh mesh, NodeSets node_sets, const std::string& where) {
+LoadedModel resolve_model(Model model, meshing::TetMesh mesh, meshing::NodeSets node_sets, const std::string& where) {
   LoadedModel out;
   out.model = std::move(model);
   out.mesh = std::move(mesh);
@@ -185,13 +185,13 @@ LoadedModel resolve_model(Model model, TetMesh mesh, NodeSets node_sets, const s
   for (int id : present)
     if (!m.find_organ(id)) {
       const auto name = out.mesh.organ_names.count(id) ? out.mesh.organ_names.at(id) : "id " + std::to_string(id);
-      throw InputError(where + ": the mesh has organ '" + name + "' but the model gives it no material");
+      throw pipeline::InputError(where + ": the mesh has organ '" + name + "' but the model gives it no material");
     }
   const int node_count = static_cast<int>(out.mesh.nodes.size());
   std::set<int> fixed;
   for (const auto& name : m.fixed.rigid_organs) {
     const OrganModel* organ = m.find_organ(name);
-    if (!organ) throw InputError(where + ": fixed.rigid_organs names unknown organ '" + name + "'");
+    if (!organ) throw pipeline::InputError(where + ": fixed.rigid_organs names unknown organ '" + name + "'");
     for (std::size_t t = 0; t < out.mesh.tets.size(); ++t)
       if (out.mesh.tet_organ[t] == organ->id) fixed.insert(out.mesh.tets[t].begin(), out.mesh.tets[t].end());
   }
@@ -203,18 +203,18 @@ LoadedModel resolve_model(Model model, TetMesh mesh, NodeSets node_sets, const s
   for (const auto& name : m.fixed.node_sets) {
     const auto it = out.node_sets.sets.find(name);
     if (it == out.node_sets.sets.end())
-      throw InputError(where + ": fixed node set '" + name + "' is not in the node sets file");
+      throw pipeline::InputError(where + ": fixed node set '" + name + "' is not in the node sets file");
     fixed.insert(it->second.begin(), it->second.end());
   }
   fixed.insert(m.fixed.nodes.begin(), m.fixed.nodes.end());
   for (int n : fixed)
     if (n < 0 || n >= node_count)
-      throw InputError(where + ": fixed node " + std::to_string(n) + " outside the mesh");
+      throw pipeline::InputError(where + ": fixed node " + std::to_string(n) + " outside the mesh");
   out.fixed_nodes.assign(fixed.begin(), fixed.end());
   if (m.penalty.enabled && m.penalty.stiffness_per_area_kpa_per_mm > 0.0) {
     const auto it = out.node_sets.sets.find(m.penalty.node_set);
     if (it == out.node_sets.sets.end())
-      throw InputError(where + ": penalty node set '" + m.penalty.node_set + "' is not in the node sets file");
+      throw pipeline::InputError(where + ": penalty node set '" + m.penalty.node_set + "' is not in the node sets file");
     out.springs = boundary_penalty_springs(out.mesh, it->second, m.penalty.stiffness_per_area_kpa_per_mm,
                                            m.penalty.direction);
   }
@@ -224,10 +224,10 @@ LoadedModel resolve_model(Model model, TetMesh mesh, NodeSets node_sets, const s
 LoadedModel load_model(const std::filesystem::path& model_path, Model model) {
   const auto folder = model_path.parent_path();
   const auto mesh_path = model.mesh.is_absolute() ? model.mesh : folder / model.mesh;
-  TetMesh mesh = read_mesh_msh(mesh_path);
-  NodeSets sets;
+  meshing::TetMesh mesh = meshing::read_mesh_msh(mesh_path);
+  meshing::NodeSets sets;
   if (!model.node_sets.empty())
-    sets = read_node_sets(model.node_sets.is_absolute() ? model.node_sets : folder / model.node_sets);
+    sets = meshing::read_node_sets(model.node_sets.is_absolute() ? model.node_sets : folder / model.node_sets);
   LoadedModel out = resolve_model(std::move(model), std::move(mesh), std::move(sets), model_path.string());
   out.model_path = model_path;
   return out;

@@ -11,18 +11,18 @@
 
 namespace prostasim::fem {
 
-void add_organ_models(Model& model, const TetMesh& mesh, const NodeSets& sets, const OrganTable& organs,
+void add_organ_models(Model& model, const meshing::TetMesh& mesh, const meshing::NodeSets& sets, const segmentation::OrganTable& organs,
                       const std::map<std::string, Material>& table, const std::map<std::string, double>& speeds,
                       const OrganTableSources& sources) {
   std::set<int> present(mesh.tet_organ.begin(), mesh.tet_organ.end());
   for (int id : present) {
-    const Organ* organ = organs.find_by_id(id);
-    PROSTASIM_CHECK(organ != nullptr, InputError,
+    const segmentation::Organ* organ = organs.find_by_id(id);
+    PROSTASIM_CHECK(organ != nullptr, pipeline::InputError,
                     fmt::format("{}: organ id {} of the mesh is not in {}", sources.mesh, id, sources.organs));
     OrganModel entry;
     entry.id = id;
     entry.name = organ->name;
-    entry.rigid = organ->kind == OrganKind::rigid;
+    entry.rigid = organ->kind == segmentation::OrganKind::rigid;
     if (entry.rigid) {
       model.fixed.rigid_organs.push_back(organ->name);
       if (sets.sets.count("rigid:" + organ->name)) model.fixed.node_sets.push_back("rigid:" + organ->name);
@@ -30,7 +30,7 @@ void add_organ_models(Model& model, const TetMesh& mesh, const NodeSets& sets, c
     } else {
       const auto row = table.find(organ->name);
       const auto speed = speeds.find(organ->name);
-      PROSTASIM_CHECK(row != table.end() || speed != speeds.end(), InputError,
+      PROSTASIM_CHECK(row != table.end() || speed != speeds.end(), pipeline::InputError,
                       fmt::format("no material for organ '{}': add it to {}{}", organ->name, sources.materials,
                                   sources.shear_wave_speeds.empty() ? "" : " or " + sources.shear_wave_speeds));
       if (row != table.end()) entry.material = row->second;
@@ -49,7 +49,7 @@ void add_organ_models(Model& model, const TetMesh& mesh, const NodeSets& sets, c
   }
 }
 
-void fix_anterior_quarter_without_bones(Model& model, const TetMesh& mesh, const NodeSets& sets) {
+void fix_anterior_quarter_without_bones(Model& model, const meshing::TetMesh& mesh, const meshing::NodeSets& sets) {
   // A segmentation without bones (a prostate-only mask in a margin box) would float freely:
   // hold its outer boundary's anterior quarter, where the pubic bone holds the pelvis, and
   // leave the posterior side free for the guide and the needle.

@@ -29,14 +29,14 @@ CholeskyBackend cholesky_backend_from_string(const std::string& text) {
   for (auto b : {CholeskyBackend::cholmod_supernodal, CholeskyBackend::eigen_simplicial_ldlt,
                  CholeskyBackend::eigen_simplicial_llt})
     if (text == to_string(b)) return b;
-  throw InputError("unknown Cholesky backend '" + text +
+  throw pipeline::InputError("unknown Cholesky backend '" + text +
                    "' (cholmod_supernodal, eigen_simplicial_ldlt, eigen_simplicial_llt)");
 }
 
 FillOrdering fill_ordering_from_string(const std::string& text) {
   for (auto o : {FillOrdering::metis, FillOrdering::nesdis, FillOrdering::amd})
     if (text == to_string(o)) return o;
-  throw InputError("unknown fill ordering '" + text + "' (metis, nesdis, amd)");
+  throw pipeline::InputError("unknown fill ordering '" + text + "' (metis, nesdis, amd)");
 }
 
 void SparseCholesky::keep_matrix(const SparseMatrix& A) {

@@ -9,7 +9,7 @@
 namespace prostasim::fem {
 namespace {
 
-SolveSummary fail(SolveStatus status, std::string message, const Stopwatch& clock) {
+SolveSummary fail(SolveStatus status, std::string message, const pipeline::Stopwatch& clock) {
   SolveSummary s;
   s.status = status;
   s.message = std::move(message);
@@ -21,12 +21,12 @@ SolveSummary fail(SolveStatus status, std::string message, const Stopwatch& cloc
 
 StaticResult solve_static(const ElasticBody& body, const DirichletBoundary& boundary,
                           const Eigen::VectorXd& external_force_mN, const StaticOptions& options) {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   StaticResult result;
   const int n = body.node_count();
   const Eigen::VectorXd f_ext =
       external_force_mN.size() ? external_force_mN : Eigen::VectorXd::Zero(3 * n);
-  PROSTASIM_CHECK(f_ext.size() == 3 * n, InternalError, "external force has the wrong size");
+  PROSTASIM_CHECK(f_ext.size() == 3 * n, pipeline::InternalError, "external force has the wrong size");
   const DofMap dofs = boundary.make_dof_map(n);
   result.displacement_mm = Eigen::VectorXd::Zero(3 * n);
   if (dofs.free_count() == 0) {

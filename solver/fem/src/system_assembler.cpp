@@ -20,7 +20,7 @@ int find_slot(const SparseMatrix& A, int row, int col) {
 
 SystemAssembler::SystemAssembler(const ElasticBody& body, const DofMap& dofs)
     : body_(&body), dofs_(&dofs) {
-  PROSTASIM_CHECK(dofs.node_count() == body.node_count(), InternalError,
+  PROSTASIM_CHECK(dofs.node_count() == body.node_count(), pipeline::InternalError,
                   "DOF map and body have different node counts");
   const int nodes = body.node_count();
   const int elements = static_cast<int>(body.active_tets().size());
@@ -80,7 +80,7 @@ SparseMatrix SystemAssembler::make_matrix() const { return pattern_; }
 void SystemAssembler::check_pattern(const SparseMatrix& A) const {
   PROSTASIM_CHECK(A.rows() == pattern_.rows() && A.nonZeros() == pattern_.nonZeros() &&
                       A.isCompressed(),
-                  InternalError, "matrix does not have the assembler's pattern (use make_matrix)");
+                  pipeline::InternalError, "matrix does not have the assembler's pattern (use make_matrix)");
 }
 
 void SystemAssembler::assemble_stiffness(const Eigen::VectorXd& u, SparseMatrix& K) const {
@@ -127,7 +127,7 @@ void SystemAssembler::assemble_mass(MassKind mass, SparseMatrix& M) const {
 
 void SystemAssembler::combine(double a, const SparseMatrix& X, double b, const SparseMatrix& Y,
                               SparseMatrix& out) {
-  PROSTASIM_CHECK(X.nonZeros() == Y.nonZeros() && X.nonZeros() == out.nonZeros(), InternalError,
+  PROSTASIM_CHECK(X.nonZeros() == Y.nonZeros() && X.nonZeros() == out.nonZeros(), pipeline::InternalError,
                   "combine: matrices must share one pattern");
   const Eigen::Index nnz = X.nonZeros();
   Eigen::Map<const Eigen::VectorXd> x(X.valuePtr(), nnz), y(Y.valuePtr(), nnz);

@@ -57,8 +57,8 @@ std::string data_array(const char* type, const char* name, int components, const
 
 }  // namespace
 
-void write_displacement_vtu(const fs::path& path, const TetMesh& mesh, const Eigen::VectorXd& u) {
-  PROSTASIM_CHECK(u.size() == 3 * static_cast<Eigen::Index>(mesh.nodes.size()), InternalError,
+void write_displacement_vtu(const fs::path& path, const meshing::TetMesh& mesh, const Eigen::VectorXd& u) {
+  PROSTASIM_CHECK(u.size() == 3 * static_cast<Eigen::Index>(mesh.nodes.size()), pipeline::InternalError,
                   "displacement field does not match the mesh");
   std::vector<double> points(3 * mesh.nodes.size());
   for (std::size_t n = 0; n < mesh.nodes.size(); ++n)
@@ -87,17 +87,17 @@ void write_displacement_vtu(const fs::path& path, const TetMesh& mesh, const Eig
        data_array("Float64", "displacement_mm", 3, displacement) + "      </PointData>\n";
   s += "      <CellData Scalars=\"organ\">\n" + data_array("Int32", "organ", 1, organ) + "      </CellData>\n";
   s += "    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n";
-  write_text_atomic(path, s);
+  pipeline::write_text_atomic(path, s);
 }
 
-VtuSeries::VtuSeries(fs::path folder, std::string stem, const TetMesh& mesh)
+VtuSeries::VtuSeries(fs::path folder, std::string stem, const meshing::TetMesh& mesh)
     : folder_(std::move(folder)), stem_(std::move(stem)), mesh_(&mesh) {
   pvd_ = folder_ / (stem_ + ".pvd");
   fs::create_directories(folder_ / stem_);
 }
 
 void VtuSeries::add(double time_s, const Eigen::VectorXd& displacement_mm) {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   const std::string relative = fmt::format("{}/{}_{:05d}.vtu", stem_, stem_, size());
   write_displacement_vtu(folder_ / relative, *mesh_, displacement_mm);
   entries_.emplace_back(time_s, relative);
@@ -107,7 +107,7 @@ void VtuSeries::add(double time_s, const Eigen::VectorXd& displacement_mm) {
   for (const auto& [t, file] : entries_)
     pvd += fmt::format("    <DataSet timestep=\"{}\" group=\"\" part=\"0\" file=\"{}\"/>\n", t, file);
   pvd += "  </Collection>\n</VTKFile>\n";
-  write_text_atomic(pvd_, pvd);
+  pipeline::write_text_atomic(pvd_, pvd);
   seconds_ += clock.seconds();
 }
 

@@ -10,7 +10,7 @@ void BeamChainFactorization::compute(const std::vector<Block>& diagonal,
                                      const std::vector<Block>& lower,
                                      const std::vector<Block>& upper) {
   const std::size_t n = diagonal.size();
-  PROSTASIM_CHECK(n >= 1 && lower.size() + 1 == n && upper.size() + 1 == n, InternalError,
+  PROSTASIM_CHECK(n >= 1 && lower.size() + 1 == n && upper.size() + 1 == n, pipeline::InternalError,
                   "beam chain solver: block counts do not form a tridiagonal matrix");
   pivot_inverses_.clear();
   pivot_inverses_.reserve(n);
@@ -21,7 +21,7 @@ void BeamChainFactorization::compute(const std::vector<Block>& diagonal,
     if (i > 0) schur = diagonal[i] - lower_[i - 1] * gains_[i - 1];
     const Eigen::PartialPivLU<Block> lu(schur);
     const auto d = lu.matrixLU().diagonal().cwiseAbs();
-    PROSTASIM_CHECK(d.minCoeff() > 1e-13 * d.maxCoeff() && d.allFinite(), InternalError,
+    PROSTASIM_CHECK(d.minCoeff() > 1e-13 * d.maxCoeff() && d.allFinite(), pipeline::InternalError,
                     "beam chain solver: singular pivot block at node " + std::to_string(i) +
                         " (is the chain clamped?)");
     pivot_inverses_.push_back(lu.inverse());
@@ -37,7 +37,7 @@ Eigen::MatrixXd BeamChainFactorization::solve(const Eigen::MatrixXd& rhs) const 
 
 void BeamChainFactorization::solve_in_place(Eigen::Ref<Eigen::MatrixXd> x) const {
   const int n = block_count();
-  PROSTASIM_CHECK(x.rows() == 6 * n, InternalError,
+  PROSTASIM_CHECK(x.rows() == 6 * n, pipeline::InternalError,
                   "beam chain solver: right-hand side has the wrong number of rows");
   Eigen::MatrixXd y(6, x.cols());
   // Forward: S_i z_i = b_i - L_{i-1} z_{i-1}.

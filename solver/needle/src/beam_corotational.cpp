@@ -26,7 +26,7 @@ FrameData element_frame(const BeamNodePair& n, const Eigen::Matrix3d& reference_
   FrameData d;
   const Eigen::Vector3d chord = n.x2 - n.x1;
   d.length = chord.norm();
-  PROSTASIM_CHECK(d.length > 0.0, InternalError, "corotational beam: element collapsed to a point");
+  PROSTASIM_CHECK(d.length > 0.0, pipeline::InternalError, "corotational beam: element collapsed to a point");
   const Eigen::Vector3d r1 = chord / d.length;
   d.triad1 = n.r1 * reference_frame;
   d.triad2 = n.r2 * reference_frame;
@@ -34,7 +34,7 @@ FrameData element_frame(const BeamNodePair& n, const Eigen::Matrix3d& reference_
   const Eigen::Vector3d q2 = d.triad2.col(1);
   const Eigen::Vector3d q = 0.5 * (q1 + q2);
   Eigen::Vector3d r3 = r1.cross(q);
-  PROSTASIM_CHECK(r3.norm() > 1e-8, InternalError,
+  PROSTASIM_CHECK(r3.norm() > 1e-8, pipeline::InternalError,
                   "corotational beam: nodal triads rotated ~90 degrees away from the chord");
   r3.normalize();
   const Eigen::Vector3d r2 = r3.cross(r1);
@@ -54,7 +54,7 @@ CorotationalBeam::CorotationalBeam(const BeamSection& section, const Eigen::Vect
                                    const Eigen::Vector3d& reference_side)
     : section_(section) {
   reference_length_mm_ = (reference_x2 - reference_x1).norm();
-  PROSTASIM_CHECK(reference_length_mm_ > 0.0, InputError,
+  PROSTASIM_CHECK(reference_length_mm_ > 0.0, pipeline::InputError,
                   "beam element: the two nodes coincide (zero length)");
   reference_frame_ = beam_frame(reference_x2 - reference_x1, reference_side);
   full_local_stiffness_ = timoshenko_local_stiffness(section_, reference_length_mm_);

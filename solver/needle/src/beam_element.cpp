@@ -9,13 +9,13 @@ namespace prostasim::needle {
 
 BeamSection BeamSection::solid_circle(double diameter_mm, double young_modulus_kpa,
                                       double poisson_ratio) {
-  PROSTASIM_CHECK(std::isfinite(diameter_mm) && diameter_mm > 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(diameter_mm) && diameter_mm > 0.0, pipeline::InputError,
                   "beam section: diameter_mm must be positive, got " + std::to_string(diameter_mm));
-  PROSTASIM_CHECK(std::isfinite(young_modulus_kpa) && young_modulus_kpa > 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(young_modulus_kpa) && young_modulus_kpa > 0.0, pipeline::InputError,
                   "beam section: young_modulus_kpa must be positive, got " +
                       std::to_string(young_modulus_kpa));
   PROSTASIM_CHECK(std::isfinite(poisson_ratio) && poisson_ratio > -1.0 && poisson_ratio < 0.5,
-                  InputError,
+                  pipeline::InputError,
                   "beam section: poisson_ratio must lie in (-1, 0.5), got " +
                       std::to_string(poisson_ratio));
   BeamSection s;

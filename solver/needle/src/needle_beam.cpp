@@ -22,22 +22,22 @@ bool positive(double v) { return std::isfinite(v) && v > 0.0; }
 }  // namespace
 
 void validate_needle_parameters(const NeedleParameters& p) {
-  PROSTASIM_CHECK(positive(p.diameter_mm), InputError,
+  PROSTASIM_CHECK(positive(p.diameter_mm), pipeline::InputError,
                   field("diameter_mm", p.diameter_mm) + " must be positive");
-  PROSTASIM_CHECK(positive(p.young_modulus_kpa), InputError,
+  PROSTASIM_CHECK(positive(p.young_modulus_kpa), pipeline::InputError,
                   field("young_modulus_kpa", p.young_modulus_kpa) + " must be positive");
   PROSTASIM_CHECK(std::isfinite(p.poisson_ratio) && p.poisson_ratio > -1.0 && p.poisson_ratio < 0.5,
-                  InputError, field("poisson_ratio", p.poisson_ratio) + " must lie in (-1, 0.5)");
-  PROSTASIM_CHECK(positive(p.length_mm), InputError,
+                  pipeline::InputError, field("poisson_ratio", p.poisson_ratio) + " must lie in (-1, 0.5)");
+  PROSTASIM_CHECK(positive(p.length_mm), pipeline::InputError,
                   field("length_mm", p.length_mm) + " must be positive");
-  PROSTASIM_CHECK(positive(p.element_length_mm) && p.element_length_mm <= p.length_mm, InputError,
+  PROSTASIM_CHECK(positive(p.element_length_mm) && p.element_length_mm <= p.length_mm, pipeline::InputError,
                   field("element_length_mm", p.element_length_mm) +
                       " must be positive and at most length_mm");
-  PROSTASIM_CHECK(p.length_mm / p.element_length_mm <= 100000.0, InputError,
+  PROSTASIM_CHECK(p.length_mm / p.element_length_mm <= 100000.0, pipeline::InputError,
                   field("element_length_mm", p.element_length_mm) + " gives too many elements");
   PROSTASIM_CHECK(std::isfinite(p.bevel_angle_deg) && p.bevel_angle_deg > 0.0 &&
                       p.bevel_angle_deg <= 90.0,
-                  InputError, field("bevel_angle_deg", p.bevel_angle_deg) +
+                  pipeline::InputError, field("bevel_angle_deg", p.bevel_angle_deg) +
                                   " must lie in (0, 90] (90 = symmetric tip)");
 }
 
@@ -49,7 +49,7 @@ std::vector<Eigen::Vector3d> straight_needle_nodes(const NeedleParameters& p,
                                                    const Eigen::Vector3d& base_mm,
                                                    const Eigen::Vector3d& guide_axis) {
   validate_needle_parameters(p);
-  PROSTASIM_CHECK(guide_axis.allFinite() && guide_axis.norm() > 0.0, InputError,
+  PROSTASIM_CHECK(guide_axis.allFinite() && guide_axis.norm() > 0.0, pipeline::InputError,
                   "needle: the guide axis is zero or not finite");
   const Eigen::Vector3d axis = guide_axis.normalized();
   const int n = needle_element_count(p);
@@ -71,24 +71,24 @@ NeedleBeam::NeedleBeam(const NeedleParameters& parameters,
   validate_needle_parameters(parameters_);
   section_ = BeamSection::solid_circle(parameters_.diameter_mm, parameters_.young_modulus_kpa,
                                        parameters_.poisson_ratio);
-  PROSTASIM_CHECK(reference_.size() >= 2, InputError, "needle: needs at least two nodes");
+  PROSTASIM_CHECK(reference_.size() >= 2, pipeline::InputError, "needle: needs at least two nodes");
   arc_lengths_.assign(reference_.size(), 0.0);
   for (std::size_t i = 1; i < reference_.size(); ++i) {
-    PROSTASIM_CHECK(reference_[i].allFinite(), InputError,
+    PROSTASIM_CHECK(reference_[i].allFinite(), pipeline::InputError,
                     "needle: node " + std::to_string(i) + " is not finite");
     const double l = (reference_[i] - reference_[i - 1]).norm();
-    PROSTASIM_CHECK(l > 1e-9 * parameters_.length_mm, InputError,
+    PROSTASIM_CHECK(l > 1e-9 * parameters_.length_mm, pipeline::InputError,
                     "needle: nodes " + std::to_string(i - 1) + " and " + std::to_string(i) +
                         " coincide");
     arc_lengths_[i] = arc_lengths_[i - 1] + l;
   }
   PROSTASIM_CHECK(std::abs(arc_lengths_.back() - parameters_.length_mm) <=
                       1e-6 * parameters_.length_mm,
-                  InputError,
+                  pipeline::InputError,
                   "needle: centre line is " + std::to_string(arc_lengths_.back()) +
                       " mm long but length_mm = " + std::to_string(parameters_.length_mm));
   guide_axis_ = (reference_[1] - reference_[0]).normalized();
-  PROSTASIM_CHECK(bevel_side.allFinite(), InputError, "needle: bevel side is not finite");
+  PROSTASIM_CHECK(bevel_side.allFinite(), pipeline::InputError, "needle: bevel side is not finite");
   // The bevel side rides along the centre line as each element's local y axis.
   Eigen::Vector3d side = bevel_side;
   for (std::size_t e = 0; e + 1 < reference_.size(); ++e) {
@@ -104,7 +104,7 @@ Eigen::Matrix3d NeedleBeam::tip_frame() const {
 }
 
 void NeedleBeam::set_base_target(const NeedleBasePose& target) {
-  PROSTASIM_CHECK(std::isfinite(target.advance_mm) && std::isfinite(target.twist_rad), InputError,
+  PROSTASIM_CHECK(std::isfinite(target.advance_mm) && std::isfinite(target.twist_rad), pipeline::InputError,
                   "needle: base target is not finite");
   base_target_ = target;
   // The factor depends on the state only, not on the target: keep it.
@@ -182,7 +182,7 @@ double NeedleBeam::force_roundoff_floor_mn() const {
 }
 
 Eigen::VectorXd NeedleBeam::residual_force(const Eigen::VectorXd& external_load) const {
-  PROSTASIM_CHECK(external_load.size() == dof_count(), InternalError,
+  PROSTASIM_CHECK(external_load.size() == dof_count(), pipeline::InternalError,
                   "needle: external load has the wrong size");
   Eigen::VectorXd r = external_load - internal_force();
   r.head<kDofsPerNode>().setZero();
@@ -220,7 +220,7 @@ Eigen::VectorXd NeedleBeam::solve_clamped(const Eigen::VectorXd& rhs) const {
 }
 
 Eigen::MatrixXd NeedleBeam::compliance(const Eigen::SparseMatrix<double>& h) const {
-  PROSTASIM_CHECK(h.cols() == dof_count(), InternalError,
+  PROSTASIM_CHECK(h.cols() == dof_count(), pipeline::InternalError,
                   "needle: constraint rows have the wrong number of columns");
   const int n_free = dof_count() - kDofsPerNode;
   Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dof_count(), h.rows());
@@ -235,7 +235,7 @@ Eigen::SparseMatrix<double> NeedleBeam::constraint_rows(
     const std::vector<NeedleNodeDirection>& rows) const {
   std::vector<Eigen::Triplet<double>> triplets;
   for (std::size_t r = 0; r < rows.size(); ++r) {
-    PROSTASIM_CHECK(rows[r].node >= 0 && rows[r].node < node_count(), InternalError,
+    PROSTASIM_CHECK(rows[r].node >= 0 && rows[r].node < node_count(), pipeline::InternalError,
                     "needle: constraint on node " + std::to_string(rows[r].node) +
                         " which does not exist");
     for (int c = 0; c < 3; ++c)
@@ -249,7 +249,7 @@ Eigen::SparseMatrix<double> NeedleBeam::constraint_rows(
 }
 
 void NeedleBeam::apply_increment(const Eigen::VectorXd& dq) {
-  PROSTASIM_CHECK(dq.size() == dof_count() && dq.allFinite(), InternalError,
+  PROSTASIM_CHECK(dq.size() == dof_count() && dq.allFinite(), pipeline::InternalError,
                   "needle: increment has the wrong size or is not finite");
   for (int i = 1; i < node_count(); ++i) {
     positions_[i] += dq.segment<3>(kDofsPerNode * i);
@@ -264,7 +264,7 @@ void NeedleBeam::apply_increment(const Eigen::VectorXd& dq) {
 NeedleSolveSummary NeedleBeam::solve_static(const Eigen::VectorXd& external_load,
                                             const NeedleSolveSettings& settings) {
   const auto start = std::chrono::steady_clock::now();
-  PROSTASIM_CHECK(settings.load_steps >= 1 && settings.max_iterations >= 1, InternalError,
+  PROSTASIM_CHECK(settings.load_steps >= 1 && settings.max_iterations >= 1, pipeline::InternalError,
                   "needle: solve settings need at least one load step and one iteration");
   NeedleSolveSummary summary;
   const double roundoff_floor = force_roundoff_floor_mn();

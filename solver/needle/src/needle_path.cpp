@@ -19,10 +19,10 @@ RotationSchedule::RotationSchedule(Key key, std::vector<RotationKeyframe> keyfra
   for (std::size_t i = 0; i < keyframes_.size(); ++i) {
     const RotationKeyframe& k = keyframes_[i];
     const std::string where = "rotation schedule entry " + std::to_string(i + 1) + ": ";
-    PROSTASIM_CHECK(std::isfinite(k.key) && k.key >= 0.0, InputError,
+    PROSTASIM_CHECK(std::isfinite(k.key) && k.key >= 0.0, pipeline::InputError,
                     where + unit + " = " + std::to_string(k.key) + " must be finite and >= 0");
-    PROSTASIM_CHECK(std::isfinite(k.angle_deg), InputError, where + "angle_deg is not finite");
-    PROSTASIM_CHECK(i == 0 || k.key >= keyframes_[i - 1].key, InputError,
+    PROSTASIM_CHECK(std::isfinite(k.angle_deg), pipeline::InputError, where + "angle_deg is not finite");
+    PROSTASIM_CHECK(i == 0 || k.key >= keyframes_[i - 1].key, pipeline::InputError,
                     where + unit + " = " + std::to_string(k.key) + " is before the previous " +
                         std::to_string(keyframes_[i - 1].key) + " (keys must not decrease)");
   }
@@ -53,18 +53,18 @@ CutPath::CutPath(const Eigen::Vector3d& entry_point_mm, const Eigen::Vector3d& c
                  const Eigen::Vector3d& bevel_side_at_zero, double kappa_bevel_per_mm,
                  double point_spacing_mm)
     : kappa_(kappa_bevel_per_mm), spacing_(point_spacing_mm) {
-  PROSTASIM_CHECK(entry_point_mm.allFinite(), InputError, "cut path: entry point is not finite");
-  PROSTASIM_CHECK(cutting_direction.allFinite() && cutting_direction.norm() > 0.0, InputError,
+  PROSTASIM_CHECK(entry_point_mm.allFinite(), pipeline::InputError, "cut path: entry point is not finite");
+  PROSTASIM_CHECK(cutting_direction.allFinite() && cutting_direction.norm() > 0.0, pipeline::InputError,
                   "cut path: the cutting direction is zero or not finite");
-  PROSTASIM_CHECK(std::isfinite(kappa_) && kappa_ >= 0.0 && kappa_ <= 1.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(kappa_) && kappa_ >= 0.0 && kappa_ <= 1.0, pipeline::InputError,
                   "cut path: kappa_bevel_per_mm = " + std::to_string(kappa_) +
                       " must lie in [0, 1] (typical 0.001-0.02; 0 = symmetric tip)");
-  PROSTASIM_CHECK(std::isfinite(spacing_) && spacing_ > 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(spacing_) && spacing_ > 0.0, pipeline::InputError,
                   "cut path: point_spacing_mm must be positive");
   direction_ = cutting_direction.normalized();
-  PROSTASIM_CHECK(bevel_side_at_zero.allFinite(), InputError, "cut path: bevel side is not finite");
+  PROSTASIM_CHECK(bevel_side_at_zero.allFinite(), pipeline::InputError, "cut path: bevel side is not finite");
   Eigen::Vector3d side = bevel_side_at_zero - bevel_side_at_zero.dot(direction_) * direction_;
-  PROSTASIM_CHECK(side.norm() > 1e-9 * std::max(1.0, bevel_side_at_zero.norm()), InputError,
+  PROSTASIM_CHECK(side.norm() > 1e-9 * std::max(1.0, bevel_side_at_zero.norm()), pipeline::InputError,
                   "cut path: the bevel side is zero or parallel to the cutting direction");
   side_at_zero_ = side.normalized();
   points_.push_back(entry_point_mm);
@@ -73,7 +73,7 @@ CutPath::CutPath(const Eigen::Vector3d& entry_point_mm, const Eigen::Vector3d& c
 }
 
 void CutPath::set_needle_angle(double angle_rad) {
-  PROSTASIM_CHECK(std::isfinite(angle_rad), InputError, "cut path: needle angle is not finite");
+  PROSTASIM_CHECK(std::isfinite(angle_rad), pipeline::InputError, "cut path: needle angle is not finite");
   needle_angle_rad_ = angle_rad;
 }
 
@@ -85,7 +85,7 @@ Eigen::Vector3d CutPath::bevel_side() const {
 Eigen::Vector3d CutPath::bevel_plane_normal() const { return direction_.cross(bevel_side()); }
 
 void CutPath::advance(double ds_mm) {
-  PROSTASIM_CHECK(std::isfinite(ds_mm) && ds_mm >= 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(ds_mm) && ds_mm >= 0.0, pipeline::InputError,
                   "cut path: advance ds_mm = " + std::to_string(ds_mm) + " must be >= 0");
   if (ds_mm == 0.0) return;
   const int pieces = std::max(1, static_cast<int>(std::ceil(ds_mm / spacing_ - 1e-9)));
@@ -124,11 +124,11 @@ void CutPath::advance(double ds_mm) {
 
 void CutPath::advance(double ds_mm, const RotationSchedule& schedule, double key_begin,
                       double key_end, double max_angle_step_rad) {
-  PROSTASIM_CHECK(std::isfinite(ds_mm) && ds_mm >= 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(ds_mm) && ds_mm >= 0.0, pipeline::InputError,
                   "cut path: advance ds_mm = " + std::to_string(ds_mm) + " must be >= 0");
   PROSTASIM_CHECK(std::isfinite(key_begin) && std::isfinite(key_end) && key_end >= key_begin,
-                  InputError, "cut path: schedule keys of an advance must not decrease");
-  PROSTASIM_CHECK(max_angle_step_rad > 0.0, InputError, "cut path: angle step must be positive");
+                  pipeline::InputError, "cut path: schedule keys of an advance must not decrease");
+  PROSTASIM_CHECK(max_angle_step_rad > 0.0, pipeline::InputError, "cut path: angle step must be positive");
   if (ds_mm == 0.0) {
     set_needle_angle(schedule.angle_rad_at(key_end));
     return;

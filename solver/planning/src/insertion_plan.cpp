@@ -35,15 +35,15 @@ Range variable_range(const PlanningSettings& s, int variable) {
     case tilt_lateral: return s.tilt_lateral_deg;
     case depth: return s.depth_mm;
     case bevel: return s.bevel_range_deg;
-    default: throw UsageError(fmt::format("no plan variable {}", variable));
+    default: throw pipeline::UsageError(fmt::format("no plan variable {}", variable));
   }
 }
 
 GuideFrame make_guide_frame(const scenario::ScenarioModel& model, const scenario::ScenarioSettings& settings) {
-  PROSTASIM_CHECK(settings.guide.enabled, InputError,
+  PROSTASIM_CHECK(settings.guide.enabled, pipeline::InputError,
                   fmt::format("scenario \"{}\": the planner needs the guide (its entry points are on it)", settings.name));
   const contact::GuideTrajectory trajectory = scenario::make_guide_trajectory(settings);
-  PROSTASIM_CHECK(trajectory.max_abs_displacement_mm() == 0.0, InputError,
+  PROSTASIM_CHECK(trajectory.max_abs_displacement_mm() == 0.0, pipeline::InputError,
                   fmt::format("scenario \"{}\": the planner needs a fixed guide (guide.trajectory.distance_mm = 0)",
                               settings.name));
   GuideFrame f;
@@ -53,7 +53,7 @@ GuideFrame make_guide_frame(const scenario::ScenarioModel& model, const scenario
   f.axis = n.axis.value_or(settings.guide.travel_direction).normalized();
   f.centre = g.tip_centre_mm() - n.along_guide_mm * g.axis;
   const Eigen::Vector3d along = g.axis - g.axis.dot(f.axis) * f.axis;
-  PROSTASIM_CHECK(along.norm() > 1e-3, InputError,
+  PROSTASIM_CHECK(along.norm() > 1e-3, pipeline::InputError,
                   fmt::format("scenario \"{}\": the needle axis runs along the guide axis: no guide plane to plan in",
                               settings.name));
   f.along = along.normalized();
@@ -74,7 +74,7 @@ Eigen::Vector3d tip_start_mm(const GuideFrame& f, const PlanVariables& p) {
   auto excess = [&](double s) {
     return contact::guide_signed_distance(g, Eigen::Vector3d::Zero(), c + s * d).signed_distance_mm + f.inside_guide_mm;
   };
-  PROSTASIM_CHECK(excess(0.0) < 0.0, InputError,
+  PROSTASIM_CHECK(excess(0.0) < 0.0, pipeline::InputError,
                   fmt::format("entry offset ({:.2f}, {:.2f}) mm (along, lateral) lies outside the guide (radius {} mm): "
                               "narrow planning.offset_along_mm / offset_lateral_mm",
                               p[offset_along], p[offset_lateral], g.radius_mm));
@@ -112,7 +112,7 @@ PlanVariables straight_line_plan(const GuideFrame& f, const PlanningSettings& s,
   p.turn_at_depth_mm = s.turn_at_depth_mm;
   const Eigen::Vector3d r = target - f.centre;
   const double h = r.dot(f.axis);
-  PROSTASIM_CHECK(h > 0.0, InputError,
+  PROSTASIM_CHECK(h > 0.0, pipeline::InputError,
                   fmt::format("target ({:.2f}, {:.2f}, {:.2f}) mm lies behind the guide (not in the insertion direction)",
                               target.x(), target.y(), target.z()));
   const double wanted[2] = {r.dot(f.along), r.dot(f.lateral)};

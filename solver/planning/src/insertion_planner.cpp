@@ -67,7 +67,7 @@ class PlanSearch {
     double gap = 0.0;
     try {
       gap = forward_.gap_mm(q);
-    } catch (const InputError&) {
+    } catch (const pipeline::InputError&) {
     }
     x[depth] = std::max(s_.depth_mm.lo, std::min(x[depth] - gap, depth_limit(x)));
     const Eigen::Vector3d r0 = result_.target.position_ras_mm - frame_.centre;
@@ -88,10 +88,10 @@ class PlanSearch {
       std::optional<Evaluation> e = evaluate(x);
       if (!e) {
         forward_.run(x, embedded_);  // throws the reason evaluate() swallowed
-        throw InternalError("the straight-line run failed once and then ran");
+        throw pipeline::InternalError("the straight-line run failed once and then ran");
       }
       return e;
-    } catch (const InputError& e) {
+    } catch (const pipeline::InputError& e) {
       // Not bad input: this target cannot be reached by the instrument from this guide.
       result_.binding.push_back(fmt::format("the straight-line insertion cannot be run: {}", e.what()));
       return std::nullopt;
@@ -196,7 +196,7 @@ class PlanSearch {
     q[depth] = s_.depth_mm.lo;
     try {
       return std::min(s_.depth_mm.hi, needle_length_mm_ - forward_.gap_mm(q) - 1e-6);
-    } catch (const InputError&) {
+    } catch (const pipeline::InputError&) {
       return s_.depth_mm.hi;  // the run will say why it cannot start
     }
   }
@@ -206,7 +206,7 @@ class PlanSearch {
     Evaluation e;
     try {
       e.outcome = forward_.run(p, embedded_);
-    } catch (const InputError&) {
+    } catch (const pipeline::InputError&) {
       return std::nullopt;  // a trial outside what the instrument can do (tip in tissue, path leaving the mesh)
     }
     const int m = 3 + static_cast<int>(e.outcome.clearances.size()) + (regularise_ ? n_ : 0);
@@ -268,7 +268,7 @@ class PlanSearch {
 }  // namespace
 
 PlanResult plan_insertion(PlanningForward& forward, const PlanningTarget& target) {
-  Stopwatch watch;
+  pipeline::Stopwatch watch;
   const int runs_before = forward.runs();
   PlanResult result;
   result.target = target;

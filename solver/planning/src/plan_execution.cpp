@@ -12,7 +12,7 @@ namespace prostasim::planning {
 namespace {
 
 double number_at(const nlohmann::json& j, const std::string& key, const std::string& where) {
-  PROSTASIM_CHECK(j.contains(key) && j[key].is_number() && std::isfinite(j[key].get<double>()), InputError,
+  PROSTASIM_CHECK(j.contains(key) && j[key].is_number() && std::isfinite(j[key].get<double>()), pipeline::InputError,
                   fmt::format("{}: \"{}\" is missing or not a finite number", where, key));
   return j[key].get<double>();
 }
@@ -22,20 +22,20 @@ nlohmann::json vec(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x
 }  // namespace
 
 std::vector<PlannedInsertion> read_plan_file(const std::filesystem::path& path) {
-  const nlohmann::json j = read_json_file(path);
+  const nlohmann::json j = pipeline::read_json_file(path);
   PROSTASIM_CHECK(j.is_object() && j.value("format", "") == "prostasim-plan" && j.contains("plans") && j["plans"].is_array(),
-                  InputError, fmt::format("{}: not a plan.json of prostasim-plan (format, plans)", path.string()));
+                  pipeline::InputError, fmt::format("{}: not a plan.json of prostasim-plan (format, plans)", path.string()));
   std::vector<PlannedInsertion> out;
   for (std::size_t i = 0; i < j["plans"].size(); ++i) {
     const nlohmann::json& p = j["plans"][i];
     const std::string where = fmt::format("{}: plans[{}]", path.string(), i);
     PROSTASIM_CHECK(p.contains("target") && p["target"].is_string() && p.contains("target_ras_mm") &&
                         p["target_ras_mm"].is_array() && p["target_ras_mm"].size() == 3 && p.contains("variables"),
-                    InputError, fmt::format("{}: needs target, target_ras_mm and variables", where));
+                    pipeline::InputError, fmt::format("{}: needs target, target_ras_mm and variables", where));
     PlannedInsertion planned;
     planned.target.name = p["target"].get<std::string>();
     for (int k = 0; k < 3; ++k) {
-      PROSTASIM_CHECK(p["target_ras_mm"][k].is_number(), InputError, fmt::format("{}: target_ras_mm", where));
+      PROSTASIM_CHECK(p["target_ras_mm"][k].is_number(), pipeline::InputError, fmt::format("{}: target_ras_mm", where));
       planned.target.position_ras_mm[k] = p["target_ras_mm"][k].get<double>();
     }
     const nlohmann::json& v = p["variables"];
@@ -44,7 +44,7 @@ std::vector<PlannedInsertion> read_plan_file(const std::filesystem::path& path) 
       planned.plan.turn_at_depth_mm = number_at(v, "turn_at_depth_mm", where + ".variables");
     out.push_back(planned);
   }
-  PROSTASIM_CHECK(!out.empty(), InputError, fmt::format("{}: no plans", path.string()));
+  PROSTASIM_CHECK(!out.empty(), pipeline::InputError, fmt::format("{}: no plans", path.string()));
   return out;
 }
 

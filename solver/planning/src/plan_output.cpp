@@ -25,7 +25,7 @@ std::string file_stem(const std::string& name) {
   return out.empty() ? "target" : out;
 }
 
-std::vector<Markup> plan_markups(const std::vector<PlanResult>& results) {
+std::vector<segmentation::Markup> plan_markups(const std::vector<PlanResult>& results) {
   std::vector<std::string> labels;
   std::vector<Eigen::Vector3d> targets, deformed, tips, entries;
   std::vector<std::string> run_labels;
@@ -38,13 +38,13 @@ std::vector<Markup> plan_markups(const std::vector<PlanResult>& results) {
     tips.push_back(r.outcome.tip_mm);
     entries.push_back(r.outcome.entry_mm);
   }
-  std::vector<Markup> m{point_list("targets", labels, targets), point_list("deformed_targets", run_labels, deformed),
-                        point_list("planned_tips", run_labels, tips), point_list("entries", run_labels, entries)};
+  std::vector<segmentation::Markup> m{segmentation::point_list("targets", labels, targets), segmentation::point_list("deformed_targets", run_labels, deformed),
+                        segmentation::point_list("planned_tips", run_labels, tips), segmentation::point_list("entries", run_labels, entries)};
   m[1].color = {0.2, 0.4, 1.0};
   m[2].color = {0.1, 0.8, 0.2};
   m[3].color = {0.9, 0.9, 0.2};
   for (const auto& r : results)
-    if (r.outcome.path_mm.size() >= 2) m.push_back(open_curve("path_" + r.target.name, r.outcome.path_mm));
+    if (r.outcome.path_mm.size() >= 2) m.push_back(segmentation::open_curve("path_" + r.target.name, r.outcome.path_mm));
   return m;
 }
 
@@ -65,7 +65,7 @@ void write_polyline_vtu(const fs::path& path, const std::vector<Eigen::Vector3d>
   text += "        </DataArray>\n        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n";
   text += n >= 2 ? "          4\n" : "\n";  // VTK_POLY_LINE
   text += "        </DataArray>\n      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n";
-  write_text_atomic(path, text);
+  pipeline::write_text_atomic(path, text);
 }
 
 void write_plan_outputs(const fs::path& out, PlanningForward& forward, const std::vector<PlanResult>& results,
@@ -103,16 +103,16 @@ void write_plan_outputs(const fs::path& out, PlanningForward& forward, const std
                                  {"planned_path", points_json(r.outcome.path_mm)},
                                  {"straight_path", points_json(r.straight_outcome.path_mm)}});
   }
-  write_slicer_markups(out / "plan.mrk.json", plan_markups(results));
+  segmentation::write_slicer_markups(out / "plan.mrk.json", plan_markups(results));
   summary["plans"] = plans;
   if (options.figures) {
     const fs::path staged = out / ".plan_for_plot.json";
-    write_json_atomic(staged, figure);
-    run_python_script("plots/plot_plan.py", {staged.string(), (out / "plan.png").string()});
+    pipeline::write_json_atomic(staged, figure);
+    pipeline::run_python_script("plots/plot_plan.py", {staged.string(), (out / "plan.png").string()});
     fs::remove(staged);
     summary["figures"] = {"plan.png"};
   }
-  write_json_atomic(out / "plan.json", summary);
+  pipeline::write_json_atomic(out / "plan.json", summary);
 }
 
 }  // namespace prostasim::planning

@@ -24,8 +24,8 @@ struct PlanningForward::Tissue {
 
 PlanningForward::PlanningForward(const scenario::ScenarioModel& model, const PlanningScenario& scenario)
     : model_(&model), scenario_(scenario) {
-  Stopwatch watch;
-  PROSTASIM_CHECK(model.formulation == fem::ElementFormulation::linear, InputError,
+  pipeline::Stopwatch watch;
+  PROSTASIM_CHECK(model.formulation == fem::ElementFormulation::linear, pipeline::InputError,
                   fmt::format("{}: the planner runs the linear quasi-static tissue (the model is corotational: "
                               "make it with prostasim-materials --element linear)",
                               model.source));
@@ -90,7 +90,7 @@ double PlanningForward::gap_mm(const PlanVariables& plan) const {
 
 InsertionOutcome PlanningForward::run(const PlanVariables& plan, const contact::EmbeddedPoint& target,
                                       const std::function<void(double, scenario::TissueBackend&)>& on_step) {
-  Stopwatch watch;
+  pipeline::Stopwatch watch;
   const scenario::ScenarioSettings& s = scenario_.scenario;
   const scenario::NeedleActorSettings needle_settings = needle_settings_for_plan(s, frame_, plan);
   scenario::GuideActor guide(frame_.placement.geometry, s.guide.travel_direction, scenario::make_guide_trajectory(s),

@@ -37,11 +37,11 @@ CondensedTissue::CondensedTissue(const fem::ElasticBody& body, const std::vector
       options_(options), declared_(static_cast<std::size_t>(body.node_count()), 0),
       load_slot_(static_cast<std::size_t>(body.node_count()), -1),
       track_slot_(static_cast<std::size_t>(body.node_count()), -1) {
-  PROSTASIM_CHECK(body.is_linear(), UsageError,
+  PROSTASIM_CHECK(body.is_linear(), pipeline::UsageError,
                   "the quasi-static and condensed modes need linear elements in every organ, and this "
                   "model has corotational or neo-Hookean ones (model.json \"element\" or an organ's "
                   "\"law\"): use --mode dynamic");
-  PROSTASIM_CHECK(options.time_step_s > 0.0, UsageError, "time step must be positive");
+  PROSTASIM_CHECK(options.time_step_s > 0.0, pipeline::UsageError, "time step must be positive");
 }
 
 CondensedTissue::~CondensedTissue() = default;
@@ -52,14 +52,14 @@ void CondensedTissue::declare_nodes(const std::vector<int>& constraint_nodes,
   prefetch_ = constraint_nodes;
   for (const auto* list : {&constraint_nodes, &observed_nodes})
     for (int n : *list) {
-      PROSTASIM_CHECK(n >= 0 && n < body_->node_count(), InternalError,
+      PROSTASIM_CHECK(n >= 0 && n < body_->node_count(), pipeline::InternalError,
                       fmt::format("declared node {} outside the mesh", n));
       declared_[n] = 1;
     }
 }
 
 fem::SolveSummary CondensedTissue::initialize() {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   fem::SolveSummary s;
   if (!factor_) {
     fem::SystemAssembler assembler(*body_, dofs_);
@@ -99,18 +99,18 @@ void CondensedTissue::check_allowed(const std::vector<TissueTerm>& terms) const 
   for (const TissueTerm& t : terms)
     for (int a = 0; a < t.count; ++a) {
       const int n = t.nodes[a];
-      PROSTASIM_CHECK(n >= 0 && n < body_->node_count() && allowed(n), UsageError,
+      PROSTASIM_CHECK(n >= 0 && n < body_->node_count() && allowed(n), pipeline::UsageError,
                       fmt::format("node {} was not declared to the {} tissue (only declared contact "
                                   "and marker nodes are condensed)", n, name()));
     }
 }
 
 int CondensedTissue::track(int node) const {
-  PROSTASIM_CHECK(node >= 0 && node < body_->node_count(), InternalError,
+  PROSTASIM_CHECK(node >= 0 && node < body_->node_count(), pipeline::InternalError,
                   fmt::format("node {} outside the mesh", node));
   int t = track_slot_[node];
   if (t >= 0) return t;
-  PROSTASIM_CHECK(allowed(node), UsageError,
+  PROSTASIM_CHECK(allowed(node), pipeline::UsageError,
                   fmt::format("node {} was not declared to the {} tissue (only declared contact "
                               "and marker nodes are condensed)", node, name()));
   t = static_cast<int>(tracked_.size());
@@ -144,13 +144,13 @@ int CondensedTissue::track(int node) const {
 int CondensedTissue::load(const std::vector<int>& requested) {
   std::vector<int> missing;
   for (int n : requested) {
-    PROSTASIM_CHECK(n >= 0 && n < body_->node_count(), InternalError,
+    PROSTASIM_CHECK(n >= 0 && n < body_->node_count(), pipeline::InternalError,
                     fmt::format("constraint node {} outside the mesh", n));
     if (load_slot_[n] < 0 && std::find(missing.begin(), missing.end(), n) == missing.end())
       missing.push_back(n);
   }
   if (missing.empty()) return 0;
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   const int m = static_cast<int>(missing.size());
   const int free = dofs_.free_count();
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(free, 3 * m);
@@ -161,7 +161,7 @@ int CondensedTissue::load(const std::vector<int>& requested) {
     }
   Eigen::MatrixXd X;
   const fem::SolveSummary s = factor_->solve(B, X);
-  PROSTASIM_CHECK(s.ok(), InternalError, "constraint response back-solve failed: " + s.message);
+  PROSTASIM_CHECK(s.ok(), pipeline::InternalError, "constraint response back-solve failed: " + s.message);
 
   const Eigen::Index old3 = 3 * static_cast<Eigen::Index>(loaded_.size());
   const Eigen::Index new3 = old3 + 3 * m;
@@ -199,7 +199,7 @@ int CondensedTissue::load(const std::vector<int>& requested) {
 fem::SolveSummary CondensedTissue::predict() {
   // Equilibrium without contact forces: no motion. The previous forces stay as warm start in
   // the actors; the state restarts from them in correct().
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   force_.setZero();
   current_.setZero();
   timings_.predict_s += clock.seconds();
@@ -232,7 +232,7 @@ std::vector<std::vector<detail::BlockEntry>> CondensedTissue::block_entries(cons
 
 Eigen::MatrixXd CondensedTissue::compliance(const std::vector<TissueTerm>& terms, int rows) {
   const auto entries = block_entries(terms);
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   const Eigen::MatrixXd W = detail::term_compliance(loaded_block_, entries, terms, rows,
                                                     {work_responses_, work_by_term_, work_transposed_});
   timings_.compliance_s += clock.seconds();
@@ -252,7 +252,7 @@ void CondensedTissue::correct(const std::vector<TissueTerm>& terms, const Eigen:
   if (terms.empty()) return;
   check_allowed(terms);
   load(term_nodes(terms));  // none new after compliance() of the same terms
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   Eigen::VectorXd f = Eigen::VectorXd::Zero(force_.size());
   for (const TissueTerm& t : terms)
     for (int a = 0; a < t.count; ++a) {

@@ -35,10 +35,10 @@ std::string describe_point(const contact::SurfacePoint& p) {
 double touch_shift_mm(const contact::GuideGeometry& guide, const Eigen::Vector3d& travel,
                       const std::vector<contact::SurfacePoint>& points, double gap_mm, double max_shift_mm,
                       double tolerance_mm) {
-  PROSTASIM_CHECK(!points.empty(), InputError, "no tissue surface points to place the guide against");
+  PROSTASIM_CHECK(!points.empty(), pipeline::InputError, "no tissue surface points to place the guide against");
   int which = 0;
   const double start = nearest_point_distance_mm(guide, Eigen::Vector3d::Zero(), points, &which);
-  PROSTASIM_CHECK(start >= -tolerance_mm, InputError,
+  PROSTASIM_CHECK(start >= -tolerance_mm, pipeline::InputError,
                   fmt::format("the guide starts inside the tissue: surface point {} is {:.3f} mm "
                               "inside it (tolerance {} mm)", describe_point(points[which]), -start,
                               tolerance_mm));
@@ -54,7 +54,7 @@ double touch_shift_mm(const contact::GuideGeometry& guide, const Eigen::Vector3d
     }
     lo = s;
   }
-  PROSTASIM_CHECK(hi > 0.0, InputError,
+  PROSTASIM_CHECK(hi > 0.0, pipeline::InputError,
                   fmt::format("the guide meets no tissue within {} mm along its travel direction: "
                               "check its pose", max_shift_mm));
   for (int it = 0; it < 60; ++it) {
@@ -69,11 +69,11 @@ GuideActor::GuideActor(contact::GuideGeometry geometry, const Eigen::Vector3d& t
                        GuideContactOptions options)
     : geometry_(geometry), trajectory_(std::move(trajectory)), options_(options) {
   geometry_.validate("guide");
-  PROSTASIM_CHECK(travel_direction.allFinite() && travel_direction.norm() > 1e-12, InputError,
+  PROSTASIM_CHECK(travel_direction.allFinite() && travel_direction.norm() > 1e-12, pipeline::InputError,
                   "guide travel direction must be a non-zero vector");
   travel_ = travel_direction.normalized();
   PROSTASIM_CHECK(options.friction_coefficient >= 0.0 && std::isfinite(options.friction_coefficient),
-                  InputError, "guide friction coefficient must be non-negative");
+                  pipeline::InputError, "guide friction coefficient must be non-negative");
   // Keep the points the guide can reach anywhere along its trajectory.
   double lo = 0.0, hi = 0.0;
   for (double d : trajectory_.displacements()) {
@@ -114,7 +114,7 @@ void GuideActor::initialize(const TissueBackend& tissue) {
   depth_mm_ = previous_depth_mm_ = trajectory_.displacement_mm(tissue.time_s());
   int which = -1;
   const double nearest = nearest_point_distance_mm(geometry_, offset_mm(), candidates_, &which);
-  PROSTASIM_CHECK(which < 0 || nearest >= -options_.start_penetration_tolerance_mm, InputError,
+  PROSTASIM_CHECK(which < 0 || nearest >= -options_.start_penetration_tolerance_mm, pipeline::InputError,
                   fmt::format("the guide starts inside the tissue: surface point {} is {:.3f} mm "
                               "inside it (tolerance {} mm)", describe_point(candidates_[which]),
                               -nearest, options_.start_penetration_tolerance_mm));
@@ -229,7 +229,7 @@ GuidePoseSource guide_pose_source_from_string(const std::string& text, const std
   if (text == "anatomy") return GuidePoseSource::anatomy;
   if (text == "scenario") return GuidePoseSource::scenario;
   if (text == "markups") return GuidePoseSource::markups;
-  throw InputError(fmt::format("{}: guide pose \"{}\" is not one of anatomy, scenario, markups", where, text));
+  throw pipeline::InputError(fmt::format("{}: guide pose \"{}\" is not one of anatomy, scenario, markups", where, text));
 }
 
 namespace {
@@ -274,14 +274,14 @@ GuidePlacement place_guide(const ScenarioModel& model, const GuideSettings& sett
   out.geometry.validate("guide");
   out.geometry.tip_mm = g.axis_point_mm + g.tip_along_axis_mm * out.geometry.axis;
   const auto& nodes = model.node_set(g.contact_node_set);
-  PROSTASIM_CHECK(!nodes.empty(), InputError,
+  PROSTASIM_CHECK(!nodes.empty(), pipeline::InputError,
                   fmt::format("{}: node set \"{}\" is empty: no surface for the guide to press ({})",
                               model.source, g.contact_node_set, pose_hint(g)));
   out.surface = contact::sample_surface_points(model.mesh, contact::boundary_triangles(model.mesh, nodes), g.surface_subdivision);
-  PROSTASIM_CHECK(!out.surface.empty(), InputError,
+  PROSTASIM_CHECK(!out.surface.empty(), pipeline::InputError,
                   fmt::format("{}: node set \"{}\" spans no boundary triangle", model.source,
                               g.contact_node_set));
-  PROSTASIM_CHECK(g.travel_direction.allFinite() && g.travel_direction.norm() > 1e-12, InputError,
+  PROSTASIM_CHECK(g.travel_direction.allFinite() && g.travel_direction.norm() > 1e-12, pipeline::InputError,
                   "guide travel_direction is zero");
   const Eigen::Vector3d travel = g.travel_direction.normalized();
   out.travel_direction = travel;
@@ -294,7 +294,7 @@ GuidePlacement place_guide(const ScenarioModel& model, const GuideSettings& sett
     if (!inside || inside->projection_distance_mm != 0.0) return;
     const int organ = model.mesh.tet_organ[static_cast<std::size_t>(inside->tet)];
     const auto name = model.mesh.organ_names.find(organ);
-    throw InputError(fmt::format(
+    throw pipeline::InputError(fmt::format(
         "{}: the guide lies inside the tissue: its tip centre {} mm is in tetrahedron {} ({}), so it "
         "touches no tissue surface ({})",
         model.source, vec3(geometry.tip_centre_mm()), inside->tet,
@@ -305,14 +305,14 @@ GuidePlacement place_guide(const ScenarioModel& model, const GuideSettings& sett
     try {
       out.shift_mm = touch_shift_mm(out.geometry, travel, out.surface, g.initial_gap_mm,
                                     g.max_placement_shift_mm, g.contact.start_penetration_tolerance_mm);
-    } catch (const InputError& e) {
-      throw InputError(fmt::format("{}: {} ({})", model.source, e.what(), pose_hint(g)));
+    } catch (const pipeline::InputError& e) {
+      throw pipeline::InputError(fmt::format("{}: {} ({})", model.source, e.what(), pose_hint(g)));
     }
     out.geometry.tip_mm += out.shift_mm * travel;
     refuse_if_buried(out.geometry);
   } else {
     const double start = nearest_point_distance_mm(out.geometry, Eigen::Vector3d::Zero(), out.surface);
-    PROSTASIM_CHECK(start >= -g.contact.start_penetration_tolerance_mm, InputError,
+    PROSTASIM_CHECK(start >= -g.contact.start_penetration_tolerance_mm, pipeline::InputError,
                     fmt::format("{}: the guide starts inside the tissue: a surface point is {:.3f} mm inside it ({})",
                                 model.source, -start, pose_hint(g)));
   }

@@ -59,7 +59,7 @@ double radius_near(const std::vector<Eigen::Vector3d>& points, const Eigen::Vect
 // guide presses the outer boundary from behind (posterior, -y in RAS) below the prostate's
 // centre, its axis along z as in the rectum, its tip 15 mm above the centre.
 GuidePose posterior_boundary_pose(const ScenarioModel& model, const GuideSettings& g, const std::string& why) {
-  const TetMesh& mesh = model.mesh;
+  const meshing::TetMesh& mesh = model.mesh;
   const auto prostate = organ_centroid_mm(mesh, "prostate");
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   double y_min = std::numeric_limits<double>::infinity();
@@ -67,7 +67,7 @@ GuidePose posterior_boundary_pose(const ScenarioModel& model, const GuideSetting
     centre += x;
     y_min = std::min(y_min, x.y());
   }
-  PROSTASIM_CHECK(!mesh.nodes.empty(), InputError, model.source + ": empty mesh, nowhere to place the guide");
+  PROSTASIM_CHECK(!mesh.nodes.empty(), pipeline::InputError, model.source + ": empty mesh, nowhere to place the guide");
   centre /= static_cast<double>(mesh.nodes.size());
   if (prostate) centre = *prostate;
   GuidePose p;
@@ -95,7 +95,7 @@ GuidePose anatomy_pose(const ScenarioModel& model, const GuideSettings& g) {
         fmt::format("the model has no rectal lumen (node set \"{}\" {}: the segmentation has no rectal_wall "
                     "around an unlabelled lumen)",
                     g.contact_node_set, has_set ? fmt::format("has {} nodes", lumen.size()) : "is missing");
-    PROSTASIM_CHECK(g.contact_node_set == "rectal_lumen", InputError,
+    PROSTASIM_CHECK(g.contact_node_set == "rectal_lumen", pipeline::InputError,
                     fmt::format("{}: {}; set guide.contact.node_set or {}", model.source, why, kSettings));
     return posterior_boundary_pose(model, g, why);
   }
@@ -121,7 +121,7 @@ GuidePose anatomy_pose(const ScenarioModel& model, const GuideSettings& g) {
         target += *c;
         volume += 1.0;
       }
-    PROSTASIM_CHECK(volume > 0, InputError, model.source + ": no organ in the mesh to aim the guide at");
+    PROSTASIM_CHECK(volume > 0, pipeline::InputError, model.source + ": no organ in the mesh to aim the guide at");
     target /= volume;
     notes += "; the model has no prostate: the guide aims at the mean organ centroid";
   }
@@ -136,7 +136,7 @@ GuidePose anatomy_pose(const ScenarioModel& model, const GuideSettings& g) {
   p.axis_point_mm = axis->centre_mm + along * a;
   p.axis_direction = a;
   p.travel_direction = orthogonal_unit(target - p.axis_point_mm, a);
-  PROSTASIM_CHECK(p.travel_direction.norm() > 0.5 && (target - p.axis_point_mm).norm() > 1.0, InputError,
+  PROSTASIM_CHECK(p.travel_direction.norm() > 0.5 && (target - p.axis_point_mm).norm() > 1.0, pipeline::InputError,
                   fmt::format("{}: the {} centroid {} mm lies on the rectal lumen's axis: no direction toward "
                               "it; set {}",
                               model.source, prostate ? "prostate" : "organ", text(target), kSettings));
@@ -156,9 +156,9 @@ GuidePose anatomy_pose(const ScenarioModel& model, const GuideSettings& g) {
 }
 
 GuidePose markups_pose(const ScenarioModel& model, const GuideSettings& g) {
-  PROSTASIM_CHECK(!g.markups_file.empty(), InputError,
+  PROSTASIM_CHECK(!g.markups_file.empty(), pipeline::InputError,
                   "guide.pose is \"markups\" but guide.markups_file is not set (prostasim-simulate --guide-markups)");
-  const EntryAndDirection line = read_entry_and_direction(g.markups_file);
+  const segmentation::EntryAndDirection line = segmentation::read_entry_and_direction(g.markups_file);
   GuidePose p;
   p.source = GuidePoseSource::markups;
   const auto lumen = lumen_axis(model, g.contact_node_set);
@@ -166,7 +166,7 @@ GuidePose markups_pose(const ScenarioModel& model, const GuideSettings& g) {
   p.travel_direction = line.direction.normalized();
   const Eigen::Vector3d axis_hint = lumen && lumen->elongation >= 1.2 ? lumen->direction : g.axis_direction.normalized();
   p.axis_direction = orthogonal_unit(axis_hint, p.travel_direction);
-  PROSTASIM_CHECK(p.axis_direction.norm() > 0.5, InputError,
+  PROSTASIM_CHECK(p.axis_direction.norm() > 0.5, pipeline::InputError,
                   fmt::format("{}: the direction {} runs along the guide's axis {}: the needle leaves the guide "
                               "sideways, so draw the line across the rectal wall",
                               line.source, text(p.travel_direction), text(axis_hint)));
@@ -216,7 +216,7 @@ std::optional<LumenAxis> lumen_axis(const ScenarioModel& model, const std::strin
   return axis;
 }
 
-std::optional<Eigen::Vector3d> organ_centroid_mm(const TetMesh& mesh, const std::string& organ) {
+std::optional<Eigen::Vector3d> organ_centroid_mm(const meshing::TetMesh& mesh, const std::string& organ) {
   int id = -1;
   for (const auto& [key, name] : mesh.organ_names)
     if (name == organ) id = key;
@@ -261,7 +261,7 @@ GuidePose resolve_guide_pose(const ScenarioModel& model, const GuideSettings& g)
   p.source = GuidePoseSource::scenario;
   PROSTASIM_CHECK(g.axis_direction.allFinite() && g.axis_direction.norm() > 1e-12 && g.travel_direction.allFinite() &&
                       g.travel_direction.norm() > 1e-12,
-                  InputError, "guide.axis_direction and guide.travel_direction must be non-zero vectors");
+                  pipeline::InputError, "guide.axis_direction and guide.travel_direction must be non-zero vectors");
   p.axis_point_mm = g.axis_point_mm;
   p.axis_direction = g.axis_direction.normalized();
   p.travel_direction = g.travel_direction.normalized();
@@ -310,7 +310,7 @@ void resolve_scenario_pose(const ScenarioModel& model, ScenarioSettings& setting
       const GuidePlacement placed = place_guide(model, g);
       const Eigen::Vector3d from = placed.geometry.tip_centre_mm() - n.along_guide_mm * placed.geometry.axis;
       const Eigen::Vector3d aim = *pose.target_mm - from;
-      PROSTASIM_CHECK(aim.norm() > 1.0, InputError,
+      PROSTASIM_CHECK(aim.norm() > 1.0, pipeline::InputError,
                       fmt::format("{}: the needle's target {} mm is inside the guide's tip", model.source,
                                   text(*pose.target_mm)));
       n.axis = aim.normalized();

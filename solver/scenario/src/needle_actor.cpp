@@ -17,7 +17,7 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kMaxTwistStepRad = 15.0 * kPi / 180.0;
 
 Eigen::Vector3d unit(const Eigen::Vector3d& v, const std::string& what) {
-  PROSTASIM_CHECK(v.allFinite() && v.norm() > 1e-12, InputError, what + " must be a non-zero vector");
+  PROSTASIM_CHECK(v.allFinite() && v.norm() > 1e-12, pipeline::InputError, what + " must be a non-zero vector");
   return v.normalized();
 }
 
@@ -37,7 +37,7 @@ prostasim::needle::NeedleBeam make_needle_beam(const NeedleActorSettings& s) {
   return prostasim::needle::NeedleBeam(s.needle, prostasim::needle::straight_needle_nodes(s.needle, s.base_mm, axis), s.bevel_side);
 }
 
-NeedleActor::NeedleActor(NeedleActorSettings settings, const TetMesh& mesh)
+NeedleActor::NeedleActor(NeedleActorSettings settings, const meshing::TetMesh& mesh)
     : settings_(std::move(settings)),
       needle_(make_needle_beam(settings_)),
       path_(needle_.tip_position(), needle_.guide_axis(), Eigen::Vector3d::UnitX().cross(needle_.guide_axis()).norm() > 0.1
@@ -47,27 +47,27 @@ NeedleActor::NeedleActor(NeedleActorSettings settings, const TetMesh& mesh)
       mesh_(&mesh),
       locator_(mesh) {
   const NeedleActorSettings& s = settings_;
-  PROSTASIM_CHECK(std::isfinite(s.speed_mm_s) && s.speed_mm_s > 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(s.speed_mm_s) && s.speed_mm_s > 0.0, pipeline::InputError,
                   "needle: insertion speed_mm_s must be positive");
-  PROSTASIM_CHECK(std::isfinite(s.depth_mm) && s.depth_mm > 0.0, InputError, "needle: depth_mm must be positive");
-  PROSTASIM_CHECK(std::isfinite(s.start_time_s) && s.start_time_s >= 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(s.depth_mm) && s.depth_mm > 0.0, pipeline::InputError, "needle: depth_mm must be positive");
+  PROSTASIM_CHECK(std::isfinite(s.start_time_s) && s.start_time_s >= 0.0, pipeline::InputError,
                   "needle: start_time_s must be >= 0");
-  PROSTASIM_CHECK(s.depth_mm <= s.needle.length_mm, InputError,
+  PROSTASIM_CHECK(s.depth_mm <= s.needle.length_mm, pipeline::InputError,
                   fmt::format("needle: depth {} mm would push the base into the tissue (needle length {} mm)",
                               s.depth_mm, s.needle.length_mm));
-  PROSTASIM_CHECK(std::isfinite(s.shaft_friction_mN_per_mm) && s.shaft_friction_mN_per_mm >= 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(s.shaft_friction_mN_per_mm) && s.shaft_friction_mN_per_mm >= 0.0, pipeline::InputError,
                   fmt::format("needle: shaft_friction_mN_per_mm = {} must be >= 0 (force per inserted length, mN/mm)",
                               s.shaft_friction_mN_per_mm));
   needle_friction_load_ = Eigen::VectorXd::Zero(needle_.dof_count());
   const Eigen::Vector3d axis = needle_.guide_axis();
   const Eigen::Vector3d side = prostasim::needle::beam_frame(axis, s.bevel_side).col(1);
-  PROSTASIM_CHECK(s.bevel_side.cross(axis).norm() > 1e-6 * s.bevel_side.norm(), InputError,
+  PROSTASIM_CHECK(s.bevel_side.cross(axis).norm() > 1e-6 * s.bevel_side.norm(), pipeline::InputError,
                   "needle: bevel_side must not be parallel to the needle axis");
 
   // 1. The entry point: where the axis beyond the tip first enters a tetrahedron.
   const Eigen::Vector3d tip = needle_.tip_position();
   auto inside = [&](const Eigen::Vector3d& x) { return locator_.locate(x, 0.0).has_value(); };
-  PROSTASIM_CHECK(!inside(tip - s.surface_tolerance_mm * axis), InputError,
+  PROSTASIM_CHECK(!inside(tip - s.surface_tolerance_mm * axis), pipeline::InputError,
                   fmt::format("needle: the tip ({:.3f}, {:.3f}, {:.3f}) mm starts inside the tissue; it must start "
                               "at the surface or in the guide",
                               tip.x(), tip.y(), tip.z()));
@@ -80,7 +80,7 @@ NeedleActor::NeedleActor(NeedleActorSettings settings, const TetMesh& mesh)
     }
     outside_s = d;
   }
-  PROSTASIM_CHECK(inside_s >= -s.surface_tolerance_mm, InputError,
+  PROSTASIM_CHECK(inside_s >= -s.surface_tolerance_mm, pipeline::InputError,
                   fmt::format("needle: the axis from the tip ({:.3f}, {:.3f}, {:.3f}) mm along ({:.3f}, {:.3f}, {:.3f}) "
                               "meets no tissue within the needle length {} mm",
                               tip.x(), tip.y(), tip.z(), axis.x(), axis.y(), axis.z(), s.needle.length_mm));
@@ -91,7 +91,7 @@ NeedleActor::NeedleActor(NeedleActorSettings settings, const TetMesh& mesh)
   gap_mm_ = std::max(0.0, inside_s);
   entry_mm_ = tip + inside_s * axis;
   travel_mm_ = gap_mm_ + s.depth_mm;
-  PROSTASIM_CHECK(travel_mm_ <= s.needle.length_mm, InputError,
+  PROSTASIM_CHECK(travel_mm_ <= s.needle.length_mm, pipeline::InputError,
                   fmt::format("needle: the tissue is {:.3f} mm beyond the tip; with {} mm of insertion the base "
                               "(needle length {} mm) would enter the tissue",
                               gap_mm_, s.depth_mm, s.needle.length_mm));
@@ -118,14 +118,14 @@ NeedleActor::NeedleActor(NeedleActorSettings settings, const TetMesh& mesh)
     depth = next;
     const Eigen::Vector3d p = predicted.tip_point();
     const auto e = locator_.locate(p, s.locate_tolerance_mm);
-    PROSTASIM_CHECK(e.has_value(), InputError,
+    PROSTASIM_CHECK(e.has_value(), pipeline::InputError,
                     fmt::format("needle: the insertion leaves the mesh at depth {:.2f} mm (point ({:.3f}, {:.3f}, "
                                 "{:.3f}) mm); reduce depth_mm (asked {} mm) or move the entry",
                                 depth, p.x(), p.y(), p.z(), s.depth_mm));
     for (int n : e->nodes) nodes.insert(n);
     polyline.push_back(p);
   }
-  PROSTASIM_CHECK(std::isfinite(s.tube_radius_mm) && s.tube_radius_mm >= 0.0, InputError,
+  PROSTASIM_CHECK(std::isfinite(s.tube_radius_mm) && s.tube_radius_mm >= 0.0, pipeline::InputError,
                   "needle: tube_radius_mm must be >= 0");
   // Whole tetrahedra whose centroid is within the tube around the rigid-medium path and the
   // straight line (the path in tissue lies between: the softer the tissue, the straighter), so
@@ -147,7 +147,7 @@ NeedleActor::NeedleActor(NeedleActorSettings settings, const TetMesh& mesh)
     }
   }
   const auto e0 = locator_.locate(entry_mm_ + 1e-6 * axis, s.locate_tolerance_mm);
-  PROSTASIM_CHECK(e0.has_value(), InternalError, "needle: the entry point is not in the mesh");
+  PROSTASIM_CHECK(e0.has_value(), pipeline::InternalError, "needle: the entry point is not in the mesh");
   for (int n : e0->nodes) nodes.insert(n);
   predicted_nodes_.assign(nodes.begin(), nodes.end());
   declared_.assign(mesh.nodes.size(), 0);
@@ -181,12 +181,12 @@ contact::EmbeddedPoint NeedleActor::embed(const TissueBackend& tissue, const Eig
   std::optional<contact::EmbeddedPoint> e;
   for (int k = 0; k < 4; ++k) {
     e = locator_.locate(reference, settings_.locate_tolerance_mm);
-    PROSTASIM_CHECK(e.has_value(), InputError,
+    PROSTASIM_CHECK(e.has_value(), pipeline::InputError,
                     fmt::format("needle: {} ({:.3f}, {:.3f}, {:.3f}) mm lies outside the mesh: the insertion goes "
                                 "beyond the tissue",
                                 what, x.x(), x.y(), x.z()));
     for (int n : e->nodes)
-      PROSTASIM_CHECK(declared_[n], InputError,
+      PROSTASIM_CHECK(declared_[n], pipeline::InputError,
                       fmt::format("needle: {} left the tube of {} mm around the rigid-medium path whose "
                                   "tissue nodes were declared; raise tube_radius_mm",
                                   what, settings_.tube_radius_mm));

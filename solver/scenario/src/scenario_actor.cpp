@@ -10,7 +10,7 @@ namespace prostasim::scenario {
 
 int ConstraintAssembly::add_row(contact::ConstraintKind kind, double free_value_mm, double warm_start_lambda,
                                 int normal_row, double friction_coefficient) {
-  PROSTASIM_CHECK(std::isfinite(free_value_mm), InternalError, "constraint row with a non-finite value");
+  PROSTASIM_CHECK(std::isfinite(free_value_mm), pipeline::InternalError, "constraint row with a non-finite value");
   const int row = problem_.add_row(kind, free_value_mm, normal_row, friction_coefficient);
   warm_start_.conservativeResize(row + 1);
   warm_start_[row] = warm_start_lambda;
@@ -20,8 +20,8 @@ int ConstraintAssembly::add_row(contact::ConstraintKind kind, double free_value_
 void ConstraintAssembly::set_tissue_term(int row, const std::vector<int>& nodes,
                                          const std::vector<double>& weights,
                                          const Eigen::Vector3d& direction) {
-  PROSTASIM_CHECK(row >= 0 && row < rows(), InternalError, "tissue term for a row that does not exist");
-  PROSTASIM_CHECK(!nodes.empty() && nodes.size() <= 4 && nodes.size() == weights.size(), InternalError,
+  PROSTASIM_CHECK(row >= 0 && row < rows(), pipeline::InternalError, "tissue term for a row that does not exist");
+  PROSTASIM_CHECK(!nodes.empty() && nodes.size() <= 4 && nodes.size() == weights.size(), pipeline::InternalError,
                   "a tissue term has 1 to 4 nodes with one weight each");
   TissueTerm t;
   t.row = row;
@@ -36,14 +36,14 @@ void ConstraintAssembly::set_tissue_term(int row, const std::vector<int>& nodes,
 
 void ConstraintAssembly::add_actor_block(int first_row, Eigen::MatrixXd block) {
   PROSTASIM_CHECK(block.rows() == block.cols() && first_row >= 0 && first_row + block.rows() <= rows(),
-                  InternalError, "actor compliance block outside the actor's rows");
+                  pipeline::InternalError, "actor compliance block outside the actor's rows");
   blocks_.emplace_back(first_row, std::move(block));
 }
 
 int ConstraintAssembly::add_load(const std::vector<int>& nodes, const std::vector<double>& weights,
                                  const Eigen::Vector3d& direction, double force_mN) {
-  PROSTASIM_CHECK(std::isfinite(force_mN) && direction.allFinite(), InternalError, "applied load that is not finite");
-  PROSTASIM_CHECK(!nodes.empty() && nodes.size() <= 4 && nodes.size() == weights.size(), InternalError,
+  PROSTASIM_CHECK(std::isfinite(force_mN) && direction.allFinite(), pipeline::InternalError, "applied load that is not finite");
+  PROSTASIM_CHECK(!nodes.empty() && nodes.size() <= 4 && nodes.size() == weights.size(), pipeline::InternalError,
                   "an applied load has 1 to 4 nodes with one weight each");
   TissueTerm t;
   t.row = loads();
@@ -68,7 +68,7 @@ std::vector<TissueTerm> ConstraintAssembly::load_terms() const {
 contact::ConstraintProblem ConstraintAssembly::finish(Eigen::MatrixXd tissue_compliance) const {
   contact::ConstraintProblem p = problem_;
   PROSTASIM_CHECK(tissue_compliance.rows() == rows() && tissue_compliance.cols() == rows(),
-                  InternalError, "tissue compliance has the wrong size");
+                  pipeline::InternalError, "tissue compliance has the wrong size");
   for (const auto& [first, block] : blocks_)
     tissue_compliance.block(first, first, block.rows(), block.cols()) += block;
   p.compliance = std::move(tissue_compliance);

@@ -25,7 +25,7 @@ SimulationMode simulation_mode_from_string(const std::string& text) {
   if (text == "dynamic") return SimulationMode::dynamic;
   if (text == "quasi-static" || text == "quasi_static") return SimulationMode::quasi_static;
   if (text == "condensed") return SimulationMode::condensed;
-  throw UsageError(fmt::format("unknown mode \"{}\" (dynamic, quasi-static, condensed)", text));
+  throw pipeline::UsageError(fmt::format("unknown mode \"{}\" (dynamic, quasi-static, condensed)", text));
 }
 
 int ScenarioSettings::step_count(double trajectory_end_s) const {
@@ -40,13 +40,13 @@ namespace {
 class Reader {
  public:
   Reader(const nlohmann::json& j, std::string where) : j_(j), where_(std::move(where)) {
-    PROSTASIM_CHECK(j.is_object(), InputError, fmt::format("{}: expected an object", where_));
+    PROSTASIM_CHECK(j.is_object(), pipeline::InputError, fmt::format("{}: expected an object", where_));
   }
   ~Reader() noexcept(false) {
     if (std::uncaught_exceptions()) return;
     for (const auto& [key, value] : j_.items())
       if (!used_.count(key) && key.rfind("_comment", 0) != 0)
-        throw InputError(fmt::format("{}: unknown key \"{}\"", where_, key));
+        throw pipeline::InputError(fmt::format("{}: unknown key \"{}\"", where_, key));
   }
   bool has(const std::string& key) {
     used_.insert(key);
@@ -58,19 +58,19 @@ class Reader {
     try {
       out = j_.at(key).get<T>();
     } catch (const nlohmann::json::exception&) {
-      throw InputError(fmt::format("{}: key \"{}\" has the wrong type", where_, key));
+      throw pipeline::InputError(fmt::format("{}: key \"{}\" has the wrong type", where_, key));
     }
   }
   void number(const std::string& key, double& out, double lo, double hi) {
     get(key, out);
-    PROSTASIM_CHECK(std::isfinite(out) && out >= lo && out <= hi, InputError,
+    PROSTASIM_CHECK(std::isfinite(out) && out >= lo && out <= hi, pipeline::InputError,
                     fmt::format("{}: {} = {} is outside [{}, {}]", where_, key, out, lo, hi));
   }
   void vector(const std::string& key, Eigen::Vector3d& out) {
     if (!has(key)) return;
     const auto& v = j_.at(key);
     PROSTASIM_CHECK(v.is_array() && v.size() == 3 && v[0].is_number() && v[1].is_number() && v[2].is_number(),
-                    InputError, fmt::format("{}: {} must be three numbers", where_, key));
+                    pipeline::InputError, fmt::format("{}: {} must be three numbers", where_, key));
     out = {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
   }
   const nlohmann::json& at(const std::string& key) { return j_.at(key); }
@@ -93,8 +93,8 @@ void read_run_settings(Reader& r, const std::string& source, ScenarioSettings& s
     r.get("mode", text);
     try {
       s.mode = simulation_mode_from_string(text);
-    } catch (const UsageError& e) {
-      throw InputError(source + ": " + e.what());
+    } catch (const pipeline::UsageError& e) {
+      throw pipeline::InputError(source + ": " + e.what());
     }
   }
   if (r.has("formulation")) {
@@ -118,7 +118,7 @@ void read_run_settings(Reader& r, const std::string& source, ScenarioSettings& s
   if (r.has("gauss_seidel")) {
     Reader g(r.at("gauss_seidel"), r.where("gauss_seidel"));
     g.get("max_iterations", s.gauss_seidel.max_iterations);
-    PROSTASIM_CHECK(s.gauss_seidel.max_iterations > 0, InputError,
+    PROSTASIM_CHECK(s.gauss_seidel.max_iterations > 0, pipeline::InputError,
                     source + ": gauss_seidel.max_iterations must be positive");
     g.number("tolerance_mm", s.gauss_seidel.tolerance, 1e-15, 1.0);
     g.number("relaxation", s.gauss_seidel.relaxation, 0.01, 1.99);
@@ -126,7 +126,7 @@ void read_run_settings(Reader& r, const std::string& source, ScenarioSettings& s
   if (r.has("output")) {
     Reader o(r.at("output"), r.where("output"));
     o.get("vtu_every", s.vtu_every);
-    PROSTASIM_CHECK(s.vtu_every >= 0, InputError, source + ": output.vtu_every must be >= 0");
+    PROSTASIM_CHECK(s.vtu_every >= 0, pipeline::InputError, source + ": output.vtu_every must be >= 0");
   }
   if (r.has("markers")) {
     Reader m(r.at("markers"), r.where("markers"));
@@ -153,14 +153,14 @@ void read_guide_settings(Reader& r, const std::string& source, GuideSettings& g)
              : gives_axis            ? GuidePoseSource::scenario
                                      : GuidePoseSource::anatomy;
   }
-  PROSTASIM_CHECK(g.markups_file.empty() || g.pose == GuidePoseSource::markups, InputError,
+  PROSTASIM_CHECK(g.markups_file.empty() || g.pose == GuidePoseSource::markups, pipeline::InputError,
                   fmt::format("{}: guide.markups_file is given but guide.pose is \"{}\" (use \"markups\" or "
                               "drop the file)", source, to_string(g.pose)));
   q.vector("axis_point_mm", g.axis_point_mm);
   q.vector("axis_direction", g.axis_direction);
   q.number("tip_along_axis_mm", g.tip_along_axis_mm, -1e4, 1e4);
   q.get("placement", g.placement);
-  PROSTASIM_CHECK(g.placement == "touch" || g.placement == "as_given", InputError,
+  PROSTASIM_CHECK(g.placement == "touch" || g.placement == "as_given", pipeline::InputError,
                   fmt::format("{}: guide.placement must be \"touch\" or \"as_given\"", source));
   q.number("initial_gap_mm", g.initial_gap_mm, 0.0, 100.0);
   q.vector("travel_direction", g.travel_direction);
@@ -176,7 +176,7 @@ void read_guide_settings(Reader& r, const std::string& source, GuideSettings& g)
     Reader c(q.at("contact"), q.where("contact"));
     c.get("node_set", g.contact_node_set);
     c.get("surface_subdivision", g.surface_subdivision);
-    PROSTASIM_CHECK(g.surface_subdivision >= 1 && g.surface_subdivision <= 16, InputError,
+    PROSTASIM_CHECK(g.surface_subdivision >= 1 && g.surface_subdivision <= 16, pipeline::InputError,
                     source + ": guide.contact.surface_subdivision must be in [1, 16]");
     c.number("friction_coefficient", g.contact.friction_coefficient, 0.0, 10.0);
     c.number("activation_margin_mm", g.contact.activation_margin_mm, 0.0, 100.0);
@@ -221,13 +221,13 @@ void read_needle_settings(Reader& r, const std::string& source, NeedleScenarioSe
   if (q.has("rotation")) {
     Reader t(q.at("rotation"), q.where("rotation"));
     t.get("key", n.rotation_key);
-    PROSTASIM_CHECK(n.rotation_key == "depth_mm" || n.rotation_key == "time_s", InputError,
+    PROSTASIM_CHECK(n.rotation_key == "depth_mm" || n.rotation_key == "time_s", pipeline::InputError,
                     fmt::format("{}: needle.rotation.key must be \"depth_mm\" or \"time_s\"", source));
     if (t.has("keyframes")) {
       const auto& k = t.at("keyframes");
-      PROSTASIM_CHECK(k.is_array(), InputError, source + ": needle.rotation.keyframes must be [[key, angle_deg], ...]");
+      PROSTASIM_CHECK(k.is_array(), pipeline::InputError, source + ": needle.rotation.keyframes must be [[key, angle_deg], ...]");
       for (const auto& e : k) {
-        PROSTASIM_CHECK(e.is_array() && e.size() == 2 && e[0].is_number() && e[1].is_number(), InputError,
+        PROSTASIM_CHECK(e.is_array() && e.size() == 2 && e[0].is_number() && e[1].is_number(), pipeline::InputError,
                         source + ": needle.rotation.keyframes must be [[key, angle_deg], ...]");
         n.rotation.emplace_back(e[0].get<double>(), e[1].get<double>());
       }
@@ -254,7 +254,7 @@ ScenarioSettings scenario_settings_from_json(const nlohmann::json& j, const std:
 }
 
 ScenarioSettings read_scenario_settings(const fs::path& path) {
-  ScenarioSettings s = scenario_settings_from_json(read_json_file(path), path.string());
+  ScenarioSettings s = scenario_settings_from_json(pipeline::read_json_file(path), path.string());
   s.source_dir = path.parent_path();
   // A markups file relative to the scenario file's folder (as a trajectory file).
   fs::path markups(s.guide.markups_file);
@@ -335,23 +335,23 @@ nlohmann::json to_json(const ScenarioSettings& s) {
 }
 
 void apply_phantom_geometry(ScenarioSettings& settings, const fs::path& phantom_json) {
-  const nlohmann::json j = read_json_file(phantom_json);
+  const nlohmann::json j = pipeline::read_json_file(phantom_json);
   const std::string source = phantom_json.string();
   PROSTASIM_CHECK(j.contains("geometry") && j["geometry"].contains("rectal_axis_point_mm") &&
                       j["geometry"].contains("rectal_axis_direction"),
-                  InputError,
+                  pipeline::InputError,
                   source + ": no geometry.rectal_axis_point_mm / rectal_axis_direction");
   try {
     const auto p = j["geometry"]["rectal_axis_point_mm"].get<std::vector<double>>();
     const auto d = j["geometry"]["rectal_axis_direction"].get<std::vector<double>>();
-    PROSTASIM_CHECK(p.size() == 3 && d.size() == 3, InputError, source + ": rectal axis needs 3 components");
+    PROSTASIM_CHECK(p.size() == 3 && d.size() == 3, pipeline::InputError, source + ": rectal axis needs 3 components");
     // The phantom's axis is only compared with the pose used: the pose comes from the anatomy,
     // the scenario or a markups file, never silently from here.
     settings.guide.reference_axis_point_mm = Eigen::Vector3d(p[0], p[1], p[2]);
     settings.guide.reference_axis_direction = Eigen::Vector3d(d[0], d[1], d[2]);
     settings.guide.reference_source = source;
   } catch (const nlohmann::json::exception& e) {
-    throw InputError(source + ": " + e.what());
+    throw pipeline::InputError(source + ": " + e.what());
   }
 }
 
@@ -360,16 +360,16 @@ void apply_guide_pose_options(GuideSettings& g, const std::string& pose, const s
                               const std::string& markups_file) {
   auto take = [](const std::vector<double>& v, Eigen::Vector3d& out, const char* option, bool direction) {
     if (v.empty()) return false;
-    PROSTASIM_CHECK(v.size() == 3 && std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]), UsageError,
+    PROSTASIM_CHECK(v.size() == 3 && std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]), pipeline::UsageError,
                     fmt::format("{} needs three finite numbers", option));
     out = {v[0], v[1], v[2]};
-    PROSTASIM_CHECK(!direction || out.norm() > 1e-12, UsageError, fmt::format("{} must not be zero", option));
+    PROSTASIM_CHECK(!direction || out.norm() > 1e-12, pipeline::UsageError, fmt::format("{} must not be zero", option));
     return true;
   };
   bool scenario = take(point, g.axis_point_mm, "--guide-axis-point-mm", false);
   scenario = take(axis, g.axis_direction, "--guide-axis-direction", true) || scenario;
   scenario = take(travel, g.travel_direction, "--guide-travel-direction", true) || scenario;
-  PROSTASIM_CHECK(!(scenario && !markups_file.empty()), UsageError,
+  PROSTASIM_CHECK(!(scenario && !markups_file.empty()), pipeline::UsageError,
                   "give the guide pose either as --guide-axis-point-mm/--guide-axis-direction/--guide-travel-direction "
                   "or as --guide-markups, not both");
   if (scenario) g.pose = GuidePoseSource::scenario;
@@ -379,7 +379,7 @@ void apply_guide_pose_options(GuideSettings& g, const std::string& pose, const s
   }
   if (!pose.empty()) {
     const GuidePoseSource asked = guide_pose_source_from_string(pose, "--guide-pose");
-    PROSTASIM_CHECK(!(scenario || !markups_file.empty()) || asked == g.pose, UsageError,
+    PROSTASIM_CHECK(!(scenario || !markups_file.empty()) || asked == g.pose, pipeline::UsageError,
                     fmt::format("--guide-pose {} conflicts with the pose options given (they make it \"{}\")", pose,
                                 to_string(g.pose)));
     g.pose = asked;

@@ -19,7 +19,7 @@ namespace prostasim::scenario {
 
 const std::vector<int>& ScenarioModel::node_set(const std::string& name) const {
   const auto it = node_sets.sets.find(name);
-  PROSTASIM_CHECK(it != node_sets.sets.end(), InputError,
+  PROSTASIM_CHECK(it != node_sets.sets.end(), pipeline::InputError,
                   fmt::format("{}: the model has no node set \"{}\"", source, name));
   return it->second;
 }
@@ -50,16 +50,16 @@ ScenarioModel read_scenario_model(const fs::path& model_json) {
 }
 
 ScenarioModel make_lumen_box_model(const LumenBoxOptions& o) {
-  BoxMeshOptions box;
+  meshing::BoxMeshOptions box;
   box.size_mm = o.size_mm;
   box.nx = o.nx;
   box.ny = o.ny;
   box.nz = o.nz;
-  const TetMesh full = make_box_tet_mesh(box);
+  const meshing::TetMesh full = meshing::make_box_tet_mesh(box);
   auto radial = [&](const Eigen::Vector3d& x) {
     return std::hypot(x.x() - o.lumen_centre_xy_mm.x(), x.y() - o.lumen_centre_xy_mm.y());
   };
-  TetMesh mesh;
+  meshing::TetMesh mesh;
   std::vector<int> new_index(full.nodes.size(), -1);
   for (std::size_t t = 0; t < full.tets.size(); ++t) {
     Eigen::Vector3d c = Eigen::Vector3d::Zero();

@@ -23,7 +23,7 @@ fem::SolveSummary ScenarioRunner::initialize(const std::vector<int>& observed_no
   }
   tissue_->declare_nodes(constraint, observed);
   fem::SolveSummary s = tissue_->initialize();
-  PROSTASIM_CHECK(s.ok(), InternalError,
+  PROSTASIM_CHECK(s.ok(), pipeline::InternalError,
                   fmt::format("{} tissue: initialisation failed ({}): {}", tissue_->name(),
                               to_string(s.status), s.message));
   for (ScenarioActor* a : actors_) a->initialize(*tissue_);
@@ -34,14 +34,14 @@ StepRecord ScenarioRunner::step() {
   StepRecord record;
   record.step = summary_.steps + 1;
   const double t_next = tissue_->time_s() + tissue_->time_step_s();
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   double constraint = 0.0;
 
   for (ScenarioActor* a : actors_) a->begin_step(t_next);
   constraint += clock.seconds();
   const double predict_before = tissue_->timings().predict_s;
   record.tissue = tissue_->predict();
-  PROSTASIM_CHECK(record.tissue.ok(), InternalError,
+  PROSTASIM_CHECK(record.tissue.ok(), pipeline::InternalError,
                   fmt::format("step {} (t = {} s): {} tissue solve failed ({}): {}", record.step,
                               t_next, tissue_->name(), to_string(record.tissue.status),
                               record.tissue.message));

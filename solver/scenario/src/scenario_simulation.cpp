@@ -73,12 +73,12 @@ NeedleActorSettings needle_actor_settings(const ScenarioSettings& settings, cons
     // The needle rides in the guide: the guide's push moves its base (along the needle axis only).
     const double along = travel.dot(a.axis);
     PROSTASIM_CHECK(trajectory.max_abs_displacement_mm() == 0.0 || std::abs(std::abs(along) - 1.0) < 1e-9,
-                    InputError,
+                    pipeline::InputError,
                     "needle: with a moving guide the needle axis must be the guide's travel direction "
                     "(the insertion device moves the base along the needle axis only)");
     a.carrier_advance_mm = [trajectory, along](double t) { return along * trajectory.displacement_mm(t); };
   } else {
-    PROSTASIM_CHECK(n.axis && n.tip_start_mm, InputError,
+    PROSTASIM_CHECK(n.axis && n.tip_start_mm, pipeline::InputError,
                     "needle: without the guide, needle.axis and needle.tip_start_mm are required");
     a.axis = n.axis->normalized();
     a.base_mm = *n.tip_start_mm - n.length_mm * a.axis;
@@ -89,7 +89,7 @@ NeedleActorSettings needle_actor_settings(const ScenarioSettings& settings, cons
 SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettings& given_settings,
                                 const std::vector<contact::MarkerDefinition>& marker_definitions,
                                 const SimulationOptions& options) {
-  Stopwatch total;
+  pipeline::Stopwatch total;
   // The pose on this model (a no-op when the caller resolved it already).
   ScenarioSettings settings = given_settings;
   resolve_scenario_pose(model, settings, false);
@@ -97,7 +97,7 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   nlohmann::json warnings = nlohmann::json::array();
 
   // Body and tissue backend.
-  Stopwatch setup;
+  pipeline::Stopwatch setup;
   ScenarioModel const* m = &model;
   fem::ElasticBodyOptions body_options;
   body_options.formulation = settings.formulation.value_or(model.formulation);
@@ -188,7 +188,7 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
     needle_times.push_back(tissue->time_s());
   };
   record_needle();
-  Stopwatch stepping;
+  pipeline::Stopwatch stepping;
   for (int k = 1; k <= steps; ++k) {
     StepRecord r = runner.step();
     record_markers();
@@ -317,8 +317,8 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   s["warnings"] = warnings;
   result.total_s = total.seconds();
   s["timings"]["total_s"] = result.total_s;
-  s["timings"]["peak_memory_mib"] = peak_memory_mib();
-  if (write) write_json_atomic(options.out_dir / "summary.json", s);
+  s["timings"]["peak_memory_mib"] = pipeline::peak_memory_mib();
+  if (write) pipeline::write_json_atomic(options.out_dir / "summary.json", s);
   return result;
 }
 

@@ -26,7 +26,7 @@ NodeResponseCache::NodeResponseCache(fem::SparseCholesky& factor, const fem::Dof
 int NodeResponseCache::ensure(const std::vector<int>& requested) {
   std::vector<int> missing;
   for (int n : requested) {
-    PROSTASIM_CHECK(n >= 0 && n < dofs_->node_count(), InternalError,
+    PROSTASIM_CHECK(n >= 0 && n < dofs_->node_count(), pipeline::InternalError,
                     fmt::format("constraint node {} outside the mesh", n));
     if (slot_of_node_[n] < 0) {
       slot_of_node_[n] = -2;  // mark to skip duplicates
@@ -44,7 +44,7 @@ int NodeResponseCache::ensure(const std::vector<int>& requested) {
     }
   Eigen::MatrixXd X;
   const fem::SolveSummary s = factor_->solve(B, X);
-  PROSTASIM_CHECK(s.ok(), InternalError, "constraint response back-solve failed: " + s.message);
+  PROSTASIM_CHECK(s.ok(), pipeline::InternalError, "constraint response back-solve failed: " + s.message);
 
   const int old = size();
   const int total = old + m;
@@ -91,7 +91,7 @@ std::vector<std::vector<SlotEntry>> slot_entries(const NodeResponseCache& cache,
   for (std::size_t t = 0; t < terms.size(); ++t)
     for (int a = 0; a < terms[t].count; ++a) {
       const int slot = cache.slot(terms[t].nodes[a]);
-      PROSTASIM_CHECK(slot >= 0, InternalError,
+      PROSTASIM_CHECK(slot >= 0, pipeline::InternalError,
                       fmt::format("constraint node {} has no cached response", terms[t].nodes[a]));
       for (int c = 0; c < 3; ++c) {
         const double v = terms[t].weights[a] * terms[t].direction[c];
@@ -150,13 +150,13 @@ void DynamicTissue::declare_nodes(const std::vector<int>& constraint_nodes, cons
 }
 
 fem::SolveSummary DynamicTissue::initialize() {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   fem::SolveSummary s = euler_->initialize();
   if (s.ok()) {
     cache_ = std::make_unique<NodeResponseCache>(euler_->factor(), dofs_, true);
     // One multi-right-hand-side solve for all declared contact nodes: solving them in the small
     // batches in which contacts appear costs several times more (BLAS-2 instead of BLAS-3).
-    Stopwatch response;
+    pipeline::Stopwatch response;
     timings_.response_columns += cache_->ensure(prefetch_);
     timings_.response_s += response.seconds();
   }
@@ -196,7 +196,7 @@ void DynamicTissue::record_newton(const fem::SolveSummary& s, int step_iteration
 }
 
 fem::SolveSummary DynamicTissue::predict() {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   if (body_->is_linear()) {
     fem::SolveSummary s = euler_->predict(zero_prescribed_, Eigen::VectorXd());
     timings_.predict_s += clock.seconds();
@@ -215,7 +215,7 @@ fem::SolveSummary DynamicTissue::predict() {
 }
 
 Eigen::MatrixXd DynamicTissue::compliance(const std::vector<TissueTerm>& terms, int rows) {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   timings_.response_columns += cache_->ensure(term_nodes(terms));
   timings_.response_s += clock.seconds();
   clock.reset();
@@ -226,7 +226,7 @@ Eigen::MatrixXd DynamicTissue::compliance(const std::vector<TissueTerm>& terms, 
 
 void DynamicTissue::correct(const std::vector<TissueTerm>& terms, const Eigen::VectorXd& lambda) {
   if (terms.empty()) return;
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   const Eigen::VectorXd f = cache_->slot_forces(terms, lambda);
   euler_->correct(slot_force_response(f));
   if (!body_->is_linear()) {
@@ -237,12 +237,12 @@ void DynamicTissue::correct(const std::vector<TissueTerm>& terms, const Eigen::V
 }
 
 void DynamicTissue::commit() {
-  Stopwatch clock;
+  pipeline::Stopwatch clock;
   if (!body_->is_linear()) {
     last_equilibrium_ = euler_->equilibrate(slot_force_to_full(step_slot_force_));
     step_newton_iterations_ += last_equilibrium_.iterations;
     record_newton(last_equilibrium_, step_newton_iterations_);
-    PROSTASIM_CHECK(last_equilibrium_.ok(), InternalError,
+    PROSTASIM_CHECK(last_equilibrium_.ok(), pipeline::InternalError,
                     fmt::format("t = {} s: {} tissue equilibrium with the constraint forces failed ({}): {}",
                                 euler_->time_s() + euler_->time_step_s(), name(),
                                 to_string(last_equilibrium_.status), last_equilibrium_.message));

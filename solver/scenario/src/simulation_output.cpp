@@ -12,7 +12,7 @@ namespace prostasim::scenario {
 void write_markers_csv(const std::filesystem::path& path, const std::vector<double>& time_s,
                        const std::vector<contact::EmbeddedMarker>& markers,
                        const std::vector<std::vector<Eigen::Vector3d>>& d) {
-  PROSTASIM_CHECK(time_s.size() == d.size(), InternalError, "marker samples and times differ");
+  PROSTASIM_CHECK(time_s.size() == d.size(), pipeline::InternalError, "marker samples and times differ");
   std::string s = "time_s,marker,x_mm,y_mm,z_mm,dx_mm,dy_mm,dz_mm\n";
   s.reserve(time_s.size() * markers.size() * 80);
   for (std::size_t k = 0; k < time_s.size(); ++k)
@@ -21,7 +21,7 @@ void write_markers_csv(const std::filesystem::path& path, const std::vector<doub
       s += fmt::format("{:.6g},{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g}\n", time_s[k],
                        markers[m].marker.id, x.x(), x.y(), x.z(), d[k][m].x(), d[k][m].y(), d[k][m].z());
     }
-  write_text_atomic(path, s);
+  pipeline::write_text_atomic(path, s);
 }
 
 void write_force_csv(const std::filesystem::path& path, const std::vector<StepRecord>& steps, int actor) {
@@ -40,7 +40,7 @@ void write_force_csv(const std::filesystem::path& path, const std::vector<StepRe
                      static_cast<int>(value("active_contacts")), value("max_penetration_mm"),
                      r.gauss_seidel.iterations, r.gauss_seidel.residual, r.gauss_seidel.converged ? 1 : 0);
   }
-  write_text_atomic(path, s);
+  pipeline::write_text_atomic(path, s);
 }
 
 void write_tip_csv(const std::filesystem::path& path, const std::vector<NeedleStepValues>& trajectory) {
@@ -49,7 +49,7 @@ void write_tip_csv(const std::filesystem::path& path, const std::vector<NeedleSt
     tip += fmt::format("{:.6f},{:.9g},{:.9g},{:.9g},{:.9g},{},{:.3e},{:.6g},{:.6g}\n", v.time_s, v.depth_mm,
                        v.tip_mm.x(), v.tip_mm.y(), v.tip_mm.z(), v.rows, v.max_residual_mm, v.sum_abs_lambda_mN,
                        v.friction_mN);
-  write_text_atomic(path, tip);
+  pipeline::write_text_atomic(path, tip);
 }
 
 void write_needle_csv(const std::filesystem::path& path, const std::vector<double>& time_s,
@@ -59,7 +59,7 @@ void write_needle_csv(const std::filesystem::path& path, const std::vector<doubl
     for (std::size_t i = 0; i < shapes[k].size(); ++i)
       shape += fmt::format("{:.6f},{},{:.9g},{:.9g},{:.9g}\n", time_s[k], i, shapes[k][i].x(), shapes[k][i].y(),
                            shapes[k][i].z());
-  write_text_atomic(path, shape);
+  pipeline::write_text_atomic(path, shape);
 }
 
 void print_run_summary(const nlohmann::json& summary, int steps) {

@@ -100,7 +100,7 @@ class TermColumns : public contact::ComplianceColumns {
  public:
   TermColumns(const Eigen::MatrixXd& G, std::vector<std::vector<BlockEntry>> entries, double& seconds)
       : G_(&G), entries_(std::move(entries)), seconds_(&seconds) {
-    Stopwatch clock;
+    pipeline::Stopwatch clock;
     for (const auto& e : entries_)
       for (const BlockEntry& q : e) used_ = std::max(used_, q.index + 1);
     diagonal_.resize(static_cast<Eigen::Index>(entries_.size()));
@@ -118,7 +118,7 @@ class TermColumns : public contact::ComplianceColumns {
   int rows() const override { return static_cast<int>(entries_.size()); }
   const Eigen::VectorXd& diagonal() const override { return diagonal_; }
   void column(int j, Eigen::Ref<Eigen::VectorXd> out) override {
-    Stopwatch clock;
+    pipeline::Stopwatch clock;
     const auto& e = entries_[static_cast<std::size_t>(j)];
     response_.resize(used_);
     response_.setZero();

@@ -8,12 +8,12 @@ using namespace prostasim;
 using namespace prostasim::contact;
 
 TEST(ContactSurface, BoxBoundaryHasOutwardNormalsAndItsArea) {
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.size_mm = {4, 3, 2};
   o.nx = 4;
   o.ny = 3;
   o.nz = 2;
-  const TetMesh mesh = make_box_tet_mesh(o);
+  const meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
   const auto tris = boundary_triangles(mesh, {});
   double area = 0.0;
   const Eigen::Vector3d centre(2, 1.5, 1);
@@ -29,10 +29,10 @@ TEST(ContactSurface, BoxBoundaryHasOutwardNormalsAndItsArea) {
 }
 
 TEST(ContactSurface, SamplesAreSharedAndWeighted) {
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.size_mm = {1, 1, 1};
   o.nx = o.ny = o.nz = 1;
-  const TetMesh mesh = make_box_tet_mesh(o);
+  const meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
   std::vector<int> top;
   for (std::size_t n = 0; n < mesh.nodes.size(); ++n)
     if (mesh.nodes[n].z() > 0.5) top.push_back(static_cast<int>(n));

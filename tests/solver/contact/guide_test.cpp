@@ -54,10 +54,10 @@ TEST(GuideShape, GradientMatchesFiniteDifferences) {
 TEST(GuideShape, BadGeometryIsAnInputError) {
   GuideGeometry g = unit_guide();
   g.radius_mm = 0.0;
-  EXPECT_THROW(g.validate("test"), InputError);
+  EXPECT_THROW(g.validate("test"), pipeline::InputError);
   g = unit_guide();
   g.axis = Eigen::Vector3d::Zero();
-  EXPECT_THROW(g.validate("test"), InputError);
+  EXPECT_THROW(g.validate("test"), pipeline::InputError);
 }
 
 TEST(GuideTrajectory, RampThenHold) {
@@ -82,11 +82,11 @@ TEST(GuideTrajectory, FileIsPiecewiseLinearAndValidated) {
   try {
     GuideTrajectory::read_csv(bad);
     FAIL() << "non-monotonic time accepted";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("not increasing"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("trajectory_bad.csv"), std::string::npos) << e.what();
   }
   const std::string missing = ::testing::TempDir() + "/trajectory_missing.csv";
   std::ofstream(missing) << "time_s,depth_mm\n0,0\n";
-  EXPECT_THROW(GuideTrajectory::read_csv(missing), InputError);
+  EXPECT_THROW(GuideTrajectory::read_csv(missing), pipeline::InputError);
 }

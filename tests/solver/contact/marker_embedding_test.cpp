@@ -13,20 +13,20 @@ using namespace prostasim;
 using namespace prostasim::contact;
 
 namespace {
-TetMesh jittered_box() {
-  BoxMeshOptions o;
+meshing::TetMesh jittered_box() {
+  meshing::BoxMeshOptions o;
   o.size_mm = {20, 15, 10};
   o.nx = 6;
   o.ny = 5;
   o.nz = 4;
   o.jitter = 0.2;
   o.seed = 3;
-  return make_box_tet_mesh(o);
+  return meshing::make_box_tet_mesh(o);
 }
 }  // namespace
 
 TEST(MarkerEmbedding, InterpolatesLinearFieldsExactly) {
-  const TetMesh mesh = jittered_box();
+  const meshing::TetMesh mesh = jittered_box();
   const TetLocator locator(mesh);
   // u(x) = A x + b is reproduced exactly by P1 interpolation.
   Eigen::Matrix3d A;
@@ -58,7 +58,7 @@ TEST(MarkerEmbedding, InterpolatesLinearFieldsExactly) {
 }
 
 TEST(MarkerEmbedding, ProjectsWithinToleranceAndNamesMarkersBeyond) {
-  const TetMesh mesh = jittered_box();
+  const meshing::TetMesh mesh = jittered_box();
   std::vector<MarkerDefinition> markers = {{1, {10, 7, 5}}, {6, {10, 7, 10.4}}};  // 0.4 mm above the top
   const auto embedded = embed_markers(mesh, markers, 1.0, "m.csv");
   EXPECT_EQ(embedded[0].point.projection_distance_mm, 0.0);
@@ -68,7 +68,7 @@ TEST(MarkerEmbedding, ProjectsWithinToleranceAndNamesMarkersBeyond) {
   try {
     embed_markers(mesh, markers, 1.0, "m.csv");
     FAIL() << "marker outside accepted";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("marker 8"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("4.000 mm"), std::string::npos) << e.what();
   }
@@ -86,10 +86,10 @@ TEST(MarkerEmbedding, MarkerFileNeedsItsColumns) {
   try {
     read_marker_definitions(missing);
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("z_mm"), std::string::npos) << e.what();
   }
   const std::string twice = ::testing::TempDir() + "/markers_twice.csv";
   std::ofstream(twice) << "marker,x_mm,y_mm,z_mm\n1,0,0,0\n1,1,1,1\n";
-  EXPECT_THROW(read_marker_definitions(twice), InputError);
+  EXPECT_THROW(read_marker_definitions(twice), pipeline::InputError);
 }

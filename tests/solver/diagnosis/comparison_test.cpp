@@ -15,7 +15,7 @@ using namespace prostasim::diagnosis;
 namespace {
 fs::path write_temp(const std::string& name, const std::string& text) {
   const fs::path path = fs::temp_directory_path() / ("prostasim_comparison_" + name);
-  write_text_atomic(path, text);
+  pipeline::write_text_atomic(path, text);
   return path;
 }
 }  // namespace
@@ -52,11 +52,11 @@ TEST(CompareMarkers, InterpolatesSimulationAtMeasuredTimes) {
 TEST(CompareMarkers, MismatchedIdsAndBadFilesAreInputErrors) {
   const auto simulated = MarkerTracks::read_csv(write_temp("a.csv", "marker,dx_mm,dy_mm,dz_mm\n1,0,0,0\n"));
   const auto measured = MarkerTracks::read_csv(write_temp("b.csv", "marker,dx_mm,dy_mm,dz_mm\n2,0,0,0\n"));
-  EXPECT_THROW(compare_markers(simulated, measured), InputError);
-  EXPECT_THROW(MarkerTracks::read_csv(write_temp("c.csv", "marker,dx_mm,dy_mm\n1,0,0\n")), InputError);
+  EXPECT_THROW(compare_markers(simulated, measured), pipeline::InputError);
+  EXPECT_THROW(MarkerTracks::read_csv(write_temp("c.csv", "marker,dx_mm,dy_mm\n1,0,0\n")), pipeline::InputError);
   EXPECT_THROW(MarkerTracks::read_csv(write_temp("d.csv",
                    "time_s,marker,dx_mm,dy_mm,dz_mm\n1,1,0,0,0\n0.5,1,0,0,0\n")),
-               InputError);
+               pipeline::InputError);
 }
 
 TEST(CompareTips, PeakErrorAndItsDepth) {
@@ -73,7 +73,7 @@ TEST(CompareTips, PeakErrorAndItsDepth) {
   EXPECT_EQ(comparison.peak_error_depth_mm, 15.0);  // the first depth that reaches the peak
   EXPECT_NEAR(comparison.rmse_mm, std::sqrt(2.0 / 3.0), 1e-12);
   const auto beyond = TipTrajectory::read_csv(write_temp("tip_far.csv", "depth_mm,x_mm,y_mm,z_mm\n25,0,0,25\n"));
-  EXPECT_THROW(compare_tips(simulated, beyond), InputError);
+  EXPECT_THROW(compare_tips(simulated, beyond), pipeline::InputError);
 }
 
 TEST(CompareTips, ApproachRowsAtOneDepthKeepTheEntryPoint) {
@@ -90,7 +90,7 @@ TEST(CompareTips, ApproachRowsAtOneDepthKeepTheEntryPoint) {
   try {
     TipTrajectory::read_csv(write_temp("tip_back.csv", "depth_mm,x_mm,y_mm,z_mm\n0,0,0,0\n2,0,2,0\n1,0,1,0\n"));
     FAIL() << "a decreasing depth was accepted";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("row 3"), std::string::npos) << e.what();
   }
 }

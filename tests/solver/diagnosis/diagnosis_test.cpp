@@ -114,10 +114,10 @@ TEST(Diagnosis, RefusesTooFewObservationsAndBadNoise) {
   few.values = Eigen::VectorXd::Zero(2);
   few.sigma = Eigen::VectorXd::Ones(2);
   few.group = {0, 1};
-  EXPECT_THROW(diagnose(forward, few, candidates()), InputError);
+  EXPECT_THROW(diagnose(forward, few, candidates()), pipeline::InputError);
   auto bad = observe({}, 0.05, 1);
   bad.sigma[3] = 0.0;
-  EXPECT_THROW(diagnose(forward, bad, candidates()), InputError);
+  EXPECT_THROW(diagnose(forward, bad, candidates()), pipeline::InputError);
 }
 
 namespace {

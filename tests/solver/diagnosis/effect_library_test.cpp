@@ -77,10 +77,10 @@ TEST(EffectLibrary, ParsesEffectTextAndJsonAndRefusesBadValues) {
   EXPECT_DOUBLE_EQ(v.at("viscoelastic_relaxation")[1], 0.3);
   const auto j = parse_effect_values(R"({"viscoelastic_relaxation": {"relaxed_fraction": 0.2}})", specs);
   EXPECT_DOUBLE_EQ(j.at("viscoelastic_relaxation")[0], 3.0);  // the null relaxation time
-  EXPECT_THROW(parse_effect_values("no_such_effect=1", specs), InputError);
-  EXPECT_THROW(parse_effect_values("boundary_penalty=-1", specs), InputError);       // outside range
-  EXPECT_THROW(parse_effect_values("viscoelastic_relaxation=4", specs), InputError);  // one of two values
-  EXPECT_THROW(parse_effect_values("boundary_penalty=abc", specs), InputError);
+  EXPECT_THROW(parse_effect_values("no_such_effect=1", specs), pipeline::InputError);
+  EXPECT_THROW(parse_effect_values("boundary_penalty=-1", specs), pipeline::InputError);       // outside range
+  EXPECT_THROW(parse_effect_values("viscoelastic_relaxation=4", specs), pipeline::InputError);  // one of two values
+  EXPECT_THROW(parse_effect_values("boundary_penalty=abc", specs), pipeline::InputError);
   EXPECT_TRUE(parse_effect_values("", specs).empty());
   // JSON round trip.
   EXPECT_EQ(effect_values_from_json(effect_values_to_json(v, specs), specs, "test"), v);

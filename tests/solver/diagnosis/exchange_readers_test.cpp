@@ -26,7 +26,7 @@ fs::path file_with(const std::string& name, const std::string& text) {
 std::string refusal(const std::function<void()>& read) {
   try {
     read();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     return e.what();
   }
   return "(accepted)";

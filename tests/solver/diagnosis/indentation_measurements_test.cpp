@@ -97,7 +97,7 @@ TEST(IndentationMeasurements, ExchangeFilesRoundTripAndBadFilesAreNamed) {
     try {
       IndentationMeasurements::read(dir / "bad_markers.csv", dir / "bad_force.csv");
       ADD_FAILURE() << "no error for: " << words;
-    } catch (const InputError& e) {
+    } catch (const pipeline::InputError& e) {
       EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
     }
   };
@@ -120,7 +120,7 @@ TEST(IndentationMeasurements, InstrumentNoiseFileIsReadAndCheckedAndTheBundledOn
   const fs::path dir = scratch("noise");
   write_file(dir / "n.json", R"({"camera_marker_tracking": {"sigma_mm_per_axis": -1, "sample_interval_s": 0.5},
       "ultrasound_tip_tracking": {"sigma_mm_per_axis": 0.1}, "load_cell": {"sigma_mN": 5, "sample_interval_s": 0.5}})");
-  EXPECT_THROW(read_instrument_noise(dir / "n.json"), InputError);
+  EXPECT_THROW(read_instrument_noise(dir / "n.json"), pipeline::InputError);
 }
 
 TEST(IndentationMeasurements, DiagnosisOnTheBoxNamesAHiddenStiffnessBiasAndLeavesNoiseAlone) {

@@ -164,7 +164,7 @@ TEST(InsertionDiagnosis, TipFilesRoundTripAndBadFilesAreRefused) {
       const InsertionMeasurements bad = InsertionMeasurements::read(file, std::nullopt);
       check_insertion_measurements(bad, p, 3);
       ADD_FAILURE() << file << " accepted";
-    } catch (const InputError& e) {
+    } catch (const pipeline::InputError& e) {
       EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
       EXPECT_NE(std::string(e.what()).find(file.filename().string()), std::string::npos) << e.what();
     }

@@ -47,7 +47,7 @@ TEST(PredictionEffectsOutput, RelaxationAddsColumnsEqualToTheClosedFormOfARampAn
   EXPECT_TRUE(report.warnings.empty());
   ASSERT_TRUE(report.applied.contains("viscoelastic_relaxation"));
 
-  const CsvTable out = CsvTable::read(csv);
+  const pipeline::CsvTable out = pipeline::CsvTable::read(csv);
   out.require_columns({"time_s", "active_contacts", "contact_force_mN", "contact_force_relaxed_mN",
                        "contact_force_along_travel_relaxed_mN"});
   ASSERT_EQ(out.row_count(), 40u);
@@ -64,7 +64,7 @@ TEST(PredictionEffectsOutput, RelaxationAddsColumnsEqualToTheClosedFormOfARampAn
 
   // Applying twice replaces the relaxed columns instead of adding more.
   apply_prediction_effects(effects, "model.json", csv);
-  EXPECT_EQ(CsvTable::read(csv).columns().size(), out.columns().size());
+  EXPECT_EQ(pipeline::CsvTable::read(csv).columns().size(), out.columns().size());
 }
 
 TEST(PredictionEffectsOutput, NothingToApplyLeavesTheFileAndBadEntriesAreNamed) {
@@ -82,7 +82,7 @@ TEST(PredictionEffectsOutput, NothingToApplyLeavesTheFileAndBadEntriesAreNamed) 
   try {
     apply_prediction_effects(missing, "case/model_corrected.json", csv);
     FAIL() << "a relaxation without its fraction was accepted";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("case/model_corrected.json"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("relaxed_fraction"), std::string::npos) << e.what();
   }

@@ -13,7 +13,7 @@
 #include "prostasim/fem/static_solver.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
@@ -31,13 +31,13 @@ class CalculixNeoHookeanBox : public ::testing::TestWithParam<BoxCase> {};
 TEST_P(CalculixNeoHookeanBox, DisplacementsAgreeWithCalculix) {
   if (!have_ccx()) GTEST_SKIP() << "ccx not installed";
   const BoxCase c = GetParam();
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.nx = o.ny = o.nz = 5;
   o.size_mm = Eigen::Vector3d(30, 30, 30);
   o.jitter = 0.2;
   o.seed = 5;
-  TetMesh mesh = make_box_tet_mesh(o);
-  tag_tets_by_centroid(mesh, [](const Eigen::Vector3d& x) { return x.z() < 15 ? 1 : 2; },
+  meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
+  meshing::tag_tets_by_centroid(mesh, [](const Eigen::Vector3d& x) { return x.z() < 15 ? 1 : 2; },
                        {{1, "adipose"}, {2, "prostate"}});
   std::map<int, Material> materials{{1, prostasim::testing::make_material(10, 0.45)},
                                     {2, prostasim::testing::make_material(75, 0.45)}};
@@ -84,15 +84,15 @@ INSTANTIATE_TEST_SUITE_P(CompressionAndShear, CalculixNeoHookeanBox,
                          [](const auto& info) { return std::string(info.param.name); });
 
 TEST(CalculixDeck, CorotationalOrganIsRefused) {
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.nx = o.ny = o.nz = 1;
-  const TetMesh mesh = make_box_tet_mesh(o);
+  const meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
   auto m = prostasim::testing::make_material(10, 0.45);
   m.law = ElementFormulation::corotational;
   const auto path = std::filesystem::temp_directory_path() / ("prostasim_corot_" + std::to_string(::getpid()) + ".inp");
-  EXPECT_THROW(write_calculix_static_inp(path, mesh, {{1, m}}, {}), InputError);
+  EXPECT_THROW(write_calculix_static_inp(path, mesh, {{1, m}}, {}), pipeline::InputError);
   EXPECT_FALSE(std::filesystem::exists(path));
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

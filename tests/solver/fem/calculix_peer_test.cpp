@@ -14,7 +14,7 @@
 #include "prostasim/fem/static_solver.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
@@ -31,13 +31,13 @@ std::filesystem::path scratch_dir(const std::string& name) {
 // of the top face pushed 5 mm down and 1 mm sideways.
 TEST(CalculixPeer, MultiMaterialBoxAgreesToPrintedPrecision) {
   if (!have_ccx()) GTEST_SKIP() << "ccx not installed";
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.nx = o.ny = o.nz = 6;
   o.size_mm = Eigen::Vector3d(30, 30, 30);
   o.jitter = 0.2;
   o.seed = 3;
-  TetMesh mesh = make_box_tet_mesh(o);
-  tag_tets_by_centroid(
+  meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
+  meshing::tag_tets_by_centroid(
       mesh,
       [](const Eigen::Vector3d& c) {
         if (c.x() < 5 && c.y() < 5 && c.z() < 10) return 5;  // rigid
@@ -107,9 +107,9 @@ TEST(CalculixPeer, PhantomBonesFixedRectalPatchPushed5mm) {
 TEST(CalculixPeer, DatReaderRejectsFileWithoutDisplacements) {
   const auto dir = scratch_dir("ccx_bad");
   std::ofstream(dir / "empty.dat") << "nothing here\n";
-  EXPECT_THROW(read_calculix_dat_displacements(dir / "empty.dat", 4), InputError);
+  EXPECT_THROW(read_calculix_dat_displacements(dir / "empty.dat", 4), pipeline::InputError);
   std::filesystem::remove_all(dir);
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

@@ -9,7 +9,7 @@
 #include "prostasim/fem/dirichlet_boundary.hpp"
 #include "prostasim/fem/static_solver.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
@@ -23,11 +23,11 @@ struct CantileverResult {
 // elasticity and Timoshenko theory (shear coefficient 5/6 for a rectangle at nu = 0) coincide up
 // to Saint-Venant end zones of size ~b.
 CantileverResult solve_cantilever(int cells_across, double L, double b, double E, double P) {
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.nx = static_cast<int>(std::lround(cells_across * L / b));
   o.ny = o.nz = cells_across;
   o.size_mm = Eigen::Vector3d(L, b, b);
-  const TetMesh mesh = make_box_tet_mesh(o);
+  const meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
   ElasticBody body(mesh, prostasim::testing::single_material(1, E, 0.0));
   DirichletBoundary bc;
   bc.fixed_nodes = prostasim::testing::nodes_where(mesh, [](const Eigen::Vector3d& x) { return x.x() < 1e-9; });
@@ -86,4 +86,4 @@ TEST(Cantilever, TipDeflectionMatchesTimoshenkoBeamTheory) {
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

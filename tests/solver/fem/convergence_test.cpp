@@ -12,7 +12,7 @@
 #include "prostasim/fem/static_solver.hpp"
 #include "prostasim/fem/system_assembler.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
@@ -37,7 +37,7 @@ struct Manufactured {
   }
 };
 
-double l2_error(const TetMesh& mesh, const Eigen::VectorXd& u, const Manufactured& exact) {
+double l2_error(const meshing::TetMesh& mesh, const Eigen::VectorXd& u, const Manufactured& exact) {
   // Keast 5-point rule per tetrahedron (the P1 interpolant is linear inside each tet).
   static const double a = 0.5, b = 1.0 / 6.0;
   static const double points[5][4] = {
@@ -65,9 +65,9 @@ TEST(Convergence, ManufacturedSolutionConvergesAtSecondOrderInL2) {
   const Manufactured exact{m.lame_lambda_kpa(), m.lame_mu_kpa()};
   std::vector<double> errors;
   for (int cells : {4, 8, 16}) {
-    BoxMeshOptions o;
+    meshing::BoxMeshOptions o;
     o.nx = o.ny = o.nz = cells;
-    const TetMesh mesh = make_box_tet_mesh(o);
+    const meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
     ElasticBody body(mesh, {{1, m}});
     DirichletBoundary bc;
     bc.fixed_nodes = prostasim::testing::box_boundary_nodes(mesh, Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones());
@@ -91,10 +91,10 @@ TEST(Convergence, ManufacturedSolutionConvergesAtSecondOrderInL2) {
 class BackwardEulerOrder : public ::testing::TestWithParam<MassKind> {};
 
 TEST_P(BackwardEulerOrder, ConvergesAtFirstOrderInTime) {
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.nx = 4, o.ny = 1, o.nz = 1;
   o.size_mm = Eigen::Vector3d(40, 10, 10);
-  const TetMesh mesh = make_box_tet_mesh(o);
+  const meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
   ElasticBody body(mesh, prostasim::testing::single_material(1, 10.0, 0.3));
   DirichletBoundary bc;
   bc.fixed_nodes = prostasim::testing::nodes_where(mesh, [](const Eigen::Vector3d& x) { return x.x() < 1e-9; });
@@ -154,10 +154,10 @@ INSTANTIATE_TEST_SUITE_P(Mass, BackwardEulerOrder,
 
 // Corotational implicit Euler reduces to the linear one for small motions.
 TEST(ImplicitEuler, CorotationalAgreesWithLinearForSmallMotion) {
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.nx = 4, o.ny = 2, o.nz = 2;
   o.size_mm = Eigen::Vector3d(20, 10, 10);
-  const TetMesh mesh = make_box_tet_mesh(o);
+  const meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
   ElasticBody linear(mesh, prostasim::testing::single_material(1, 10.0, 0.45));
   ElasticBody corot(mesh, prostasim::testing::single_material(1, 10.0, 0.45), {}, {ElementFormulation::corotational});
   DirichletBoundary bc;
@@ -181,4 +181,4 @@ TEST(ImplicitEuler, CorotationalAgreesWithLinearForSmallMotion) {
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

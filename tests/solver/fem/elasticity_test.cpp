@@ -15,20 +15,20 @@
 #include "prostasim/fem/static_solver.hpp"
 #include "prostasim/fem/system_assembler.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
-TetMesh unstructured_cube(int cells, std::uint64_t seed = 7) {
-  BoxMeshOptions o;
+meshing::TetMesh unstructured_cube(int cells, std::uint64_t seed = 7) {
+  meshing::BoxMeshOptions o;
   o.nx = o.ny = o.nz = cells;
   o.size_mm = Eigen::Vector3d(10, 10, 10);
   o.jitter = 0.22;
   o.seed = seed;
-  return make_box_tet_mesh(o);
+  return meshing::make_box_tet_mesh(o);
 }
 
-Eigen::VectorXd field(const TetMesh& mesh, const std::function<Eigen::Vector3d(const Eigen::Vector3d&)>& u) {
+Eigen::VectorXd field(const meshing::TetMesh& mesh, const std::function<Eigen::Vector3d(const Eigen::Vector3d&)>& u) {
   Eigen::VectorXd v(3 * mesh.nodes.size());
   for (std::size_t n = 0; n < mesh.nodes.size(); ++n) v.segment<3>(3 * n) = u(mesh.nodes[n]);
   return v;
@@ -59,7 +59,7 @@ TEST(TetElement, MassesConserveTotalMass) {
 // Patch test: a linear displacement field imposed on the boundary of an unstructured mesh is
 // reproduced exactly at every interior node.
 TEST(Elasticity, PatchTestOnUnstructuredMesh) {
-  const TetMesh mesh = unstructured_cube(5);
+  const meshing::TetMesh mesh = unstructured_cube(5);
   ElasticBody body(mesh, prostasim::testing::single_material(1, 75.0, 0.495));
   Eigen::Matrix3d G;
   G << 0.01, -0.02, 0.005, 0.003, 0.015, -0.01, -0.004, 0.002, 0.02;
@@ -78,7 +78,7 @@ TEST(Elasticity, PatchTestOnUnstructuredMesh) {
 }
 
 TEST(Elasticity, RigidTranslationGivesZeroForce) {
-  const TetMesh mesh = unstructured_cube(3);
+  const meshing::TetMesh mesh = unstructured_cube(3);
   for (auto formulation : {ElementFormulation::linear, ElementFormulation::corotational}) {
     ElasticBody body(mesh, prostasim::testing::single_material(1, 75.0, 0.495), {}, {formulation});
     Eigen::VectorXd f;
@@ -90,7 +90,7 @@ TEST(Elasticity, RigidTranslationGivesZeroForce) {
 }
 
 TEST(Elasticity, CorotationalRigidRotationGivesZeroForceLinearDoesNot) {
-  const TetMesh mesh = unstructured_cube(3);
+  const meshing::TetMesh mesh = unstructured_cube(3);
   const Eigen::Matrix3d R = Eigen::AngleAxisd(0.9, Eigen::Vector3d(1, 2, -1).normalized()).toRotationMatrix();
   const Eigen::Vector3d c(5, 5, 5), t(1, -2, 3);
   const Eigen::VectorXd u = field(mesh, [&](const Eigen::Vector3d& x) -> Eigen::Vector3d {
@@ -107,7 +107,7 @@ TEST(Elasticity, CorotationalRigidRotationGivesZeroForceLinearDoesNot) {
 // The corotational tangent (element and assembled) against central differences of the force at a
 // strongly rotated and strained state.
 TEST(Elasticity, CorotationalTangentMatchesFiniteDifferences) {
-  const TetMesh mesh = unstructured_cube(2, 11);
+  const meshing::TetMesh mesh = unstructured_cube(2, 11);
   ElasticBody body(mesh, prostasim::testing::single_material(1, 75.0, 0.45), {}, {ElementFormulation::corotational});
   const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.3, 1, 0.2).normalized()).toRotationMatrix();
   Eigen::VectorXd u = field(mesh, [&](const Eigen::Vector3d& x) -> Eigen::Vector3d {
@@ -141,7 +141,7 @@ TEST(Elasticity, CorotationalTangentMatchesFiniteDifferences) {
 }
 
 TEST(Elasticity, CorotationalMatchesLinearForSmallDisplacements) {
-  const TetMesh mesh = unstructured_cube(3);
+  const meshing::TetMesh mesh = unstructured_cube(3);
   Material m;
   m.young_modulus_kpa = 10;
   m.poisson_ratio = 0.3;
@@ -160,7 +160,7 @@ TEST(Elasticity, CorotationalMatchesLinearForSmallDisplacements) {
 
 TEST(Elasticity, CorotationalLargeRotationOfClampedBlockIsRigid) {
   // Prescribe a 90 degree rigid rotation on the whole boundary: the interior follows rigidly.
-  const TetMesh mesh = unstructured_cube(3);
+  const meshing::TetMesh mesh = unstructured_cube(3);
   ElasticBody corot(mesh, prostasim::testing::single_material(1, 10.0, 0.3), {}, {ElementFormulation::corotational});
   const Eigen::Matrix3d R = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   auto rigid = [&](const Eigen::Vector3d& x) -> Eigen::Vector3d { return R * x - x; };
@@ -193,7 +193,7 @@ struct RotatedStretchRun {
 
 enum class NewtonKind { full, cached_with_refresh, cached_only };
 
-RotatedStretchRun run_rotated_stretch(const TetMesh& mesh, const ElasticBody& body, NewtonKind kind,
+RotatedStretchRun run_rotated_stretch(const meshing::TetMesh& mesh, const ElasticBody& body, NewtonKind kind,
                                       const std::function<Eigen::Vector3d(const Eigen::Vector3d&, double)>& target) {
   const auto boundary = prostasim::testing::nodes_where(
       mesh, [](const Eigen::Vector3d& x) { return std::abs(x.z()) < 1e-9 || std::abs(x.z() - 10.0) < 1e-9; });
@@ -226,7 +226,7 @@ RotatedStretchRun run_rotated_stretch(const TetMesh& mesh, const ElasticBody& bo
 }  // namespace
 
 TEST(CorotationalImplicitEuler, RotatedStretchedBlockReachesTheHomogeneousAnswerWithQuadraticNewton) {
-  const TetMesh mesh = unstructured_cube(3);
+  const meshing::TetMesh mesh = unstructured_cube(3);
   const double nu = 0.45, e = 0.1;
   ElasticBody body(mesh, prostasim::testing::single_material(1, 10.0, nu), {}, {ElementFormulation::corotational});
   const Eigen::Vector3d axis = Eigen::Vector3d(1, 2, 3).normalized();
@@ -269,28 +269,28 @@ TEST(CorotationalImplicitEuler, RotatedStretchedBlockReachesTheHomogeneousAnswer
 }
 
 TEST(Elasticity, MissingMaterialNamesTheOrgan) {
-  TetMesh mesh = unstructured_cube(2);
+  meshing::TetMesh mesh = unstructured_cube(2);
   mesh.tet_organ[3] = 2;
   mesh.organ_names[2] = "prostate";
   try {
     ElasticBody body(mesh, prostasim::testing::single_material(1, 10.0, 0.3));
     FAIL() << "expected InputError";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("prostate"), std::string::npos) << e.what();
   }
 }
 
 TEST(Elasticity, InvertedTetrahedronIsRejected) {
-  TetMesh mesh = unstructured_cube(2);
+  meshing::TetMesh mesh = unstructured_cube(2);
   std::swap(mesh.tets[5][0], mesh.tets[5][1]);
-  EXPECT_THROW(ElasticBody(mesh, prostasim::testing::single_material(1, 10.0, 0.3)), InputError);
+  EXPECT_THROW(ElasticBody(mesh, prostasim::testing::single_material(1, 10.0, 0.3)), pipeline::InputError);
 }
 
 TEST(Elasticity, RigidOrganTetsCarryNothing) {
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.size_mm = Eigen::Vector3d(10, 10, 10);
-  TetMesh mesh = make_box_tet_mesh(o);
-  tag_tets_by_centroid(mesh, [](const Eigen::Vector3d& c) { return c.z() < 5 ? 5 : 1; },
+  meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
+  meshing::tag_tets_by_centroid(mesh, [](const Eigen::Vector3d& c) { return c.z() < 5 ? 5 : 1; },
                        {{1, "adipose"}, {5, "pubic_bone"}});
   ElasticBody body(mesh, prostasim::testing::single_material(1, 10.0, 0.3), {5});
   EXPECT_EQ(body.active_tets().size(), mesh.tets.size() / 2);
@@ -299,7 +299,7 @@ TEST(Elasticity, RigidOrganTetsCarryNothing) {
 }
 
 TEST(Elasticity, LumpedAndConsistentMassAgreeOnRigidMotion) {
-  const TetMesh mesh = unstructured_cube(3);
+  const meshing::TetMesh mesh = unstructured_cube(3);
   ElasticBody body(mesh, prostasim::testing::single_material(1, 10.0, 0.3, 1200.0));
   const Eigen::VectorXd v = field(mesh, [](const Eigen::Vector3d&) { return Eigen::Vector3d(1, 0, 0); });
   Eigen::VectorXd a, b;
@@ -310,4 +310,4 @@ TEST(Elasticity, LumpedAndConsistentMassAgreeOnRigidMotion) {
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

@@ -11,7 +11,7 @@
 #include "prostasim/fem/model.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
@@ -31,7 +31,7 @@ TEST(MaterialLaw, TableColumnIsOptionalAndChecked) {
   try {
     read_material_table(dir / "bad.csv");
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     const std::string message = e.what();
     EXPECT_NE(message.find("bad.csv:2"), std::string::npos) << message;
     EXPECT_NE(message.find("neo_hookean"), std::string::npos) << message;
@@ -76,7 +76,7 @@ TEST(MaterialLaw, PerOrganLawRoundTripsAndIsChecked) {
   try {
     model_from_json(j, "m.json");
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     const std::string message = e.what();
     EXPECT_NE(message.find("m.json"), std::string::npos) << message;
     EXPECT_NE(message.find("prostate"), std::string::npos) << message;
@@ -85,11 +85,11 @@ TEST(MaterialLaw, PerOrganLawRoundTripsAndIsChecked) {
 }
 
 TEST(MaterialLaw, BodyDispatchesPerElement) {
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.nx = o.ny = o.nz = 3;
   o.size_mm = Eigen::Vector3d(12, 12, 12);
-  TetMesh mesh = make_box_tet_mesh(o);
-  tag_tets_by_centroid(mesh, [](const Eigen::Vector3d& c) { return c.z() < 6 ? 1 : 2; },
+  meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
+  meshing::tag_tets_by_centroid(mesh, [](const Eigen::Vector3d& c) { return c.z() < 6 ? 1 : 2; },
                        {{1, "adipose"}, {2, "prostate"}});
   auto adipose = prostasim::testing::make_material(10, 0.45);
   auto prostate = prostasim::testing::make_material(75, 0.45);
@@ -127,4 +127,4 @@ TEST(MaterialLaw, BodyDispatchesPerElement) {
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

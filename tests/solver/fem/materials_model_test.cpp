@@ -11,7 +11,7 @@
 #include "prostasim/fem/static_solver.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
@@ -40,11 +40,11 @@ TEST(Material, BadRowsNameFileAndLine) {
   try {
     read_material_table(dir / "bad.csv");
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("bad.csv:2"), std::string::npos) << e.what();
   }
   std::ofstream(dir / "nu.csv") << "organ,young_modulus_kpa,poisson_ratio,density_kg_m3\nprostate,75,0.5,1000\n";
-  EXPECT_THROW(read_material_table(dir / "nu.csv"), InputError);
+  EXPECT_THROW(read_material_table(dir / "nu.csv"), pipeline::InputError);
   std::filesystem::remove_all(dir);
 }
 
@@ -78,13 +78,13 @@ TEST(Model, JsonRoundTripKeepsEverythingAndUnknownKeys) {
 }
 
 TEST(Model, ResolveFixesRigidOrganNodesAndRejectsMissingMaterial) {
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.size_mm = Eigen::Vector3d(10, 10, 10);
   o.nx = o.ny = o.nz = 2;
-  TetMesh mesh = make_box_tet_mesh(o);
-  tag_tets_by_centroid(mesh, [](const Eigen::Vector3d& c) { return c.z() < 5 ? 5 : 1; },
+  meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
+  meshing::tag_tets_by_centroid(mesh, [](const Eigen::Vector3d& c) { return c.z() < 5 ? 5 : 1; },
                        {{1, "adipose"}, {5, "pubic_bone"}});
-  NodeSets sets;
+  meshing::NodeSets sets;
   sets.sets["outer_boundary"] = prostasim::testing::box_boundary_nodes(mesh, Eigen::Vector3d::Zero(), Eigen::Vector3d::Constant(10));
   const LoadedModel loaded = resolve_model(two_organ_model(), mesh, sets, "test");
   EXPECT_EQ(loaded.fixed_nodes.size(), 18u);  // z = 0 and z = 5 layers of a 3x3x3 grid
@@ -95,17 +95,17 @@ TEST(Model, ResolveFixesRigidOrganNodesAndRejectsMissingMaterial) {
   try {
     resolve_model(missing, mesh, sets, "test");
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("pubic_bone"), std::string::npos) << e.what();
   }
 }
 
 TEST(BoundaryPenalty, TangentialSpringsResistSlidingNotNormalMotion) {
-  BoxMeshOptions o;
+  meshing::BoxMeshOptions o;
   o.size_mm = Eigen::Vector3d(10, 20, 30);
   o.nx = 2, o.ny = 3, o.nz = 4;
   o.jitter = 0.2;
-  const TetMesh mesh = make_box_tet_mesh(o);
+  const meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
   const auto all = prostasim::testing::box_boundary_nodes(mesh, Eigen::Vector3d::Zero(), Eigen::Vector3d(10, 20, 30));
   const double k = 0.5;
   const auto springs = boundary_penalty_springs(mesh, all, k, PenaltyDirection::tangential);
@@ -141,4 +141,4 @@ TEST(BoundaryPenalty, TangentialSpringsResistSlidingNotNormalMotion) {
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

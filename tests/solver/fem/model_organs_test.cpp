@@ -14,33 +14,33 @@ using namespace prostasim::fem;
 
 namespace {
 // A 10 x 20 x 10 mm box, organ 1 for y < 10 and organ 2 above.
-TetMesh two_organ_box() {
-  BoxMeshOptions o;
+meshing::TetMesh two_organ_box() {
+  meshing::BoxMeshOptions o;
   o.size_mm = {10.0, 20.0, 10.0};
   o.nx = 2;
   o.ny = 4;
   o.nz = 2;
-  TetMesh mesh = make_box_tet_mesh(o);
-  tag_tets_by_centroid(mesh, [](const Eigen::Vector3d& c) { return c.y() < 10.0 ? 1 : 2; },
+  meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
+  meshing::tag_tets_by_centroid(mesh, [](const Eigen::Vector3d& c) { return c.y() < 10.0 ? 1 : 2; },
                        {{1, "prostate"}, {2, "pubic_bone"}});
   return mesh;
 }
 
-OrganTable organs(OrganKind second) {
-  OrganTable table;
-  table.add({1, "prostate", OrganKind::soft});
+segmentation::OrganTable organs(segmentation::OrganKind second) {
+  segmentation::OrganTable table;
+  table.add({1, "prostate", segmentation::OrganKind::soft});
   table.add({2, "pubic_bone", second});
   return table;
 }
 }  // namespace
 
 TEST(ModelOrgans, SoftOrgansTakeTheirMaterialAndRigidOnesAreFixed) {
-  const TetMesh mesh = two_organ_box();
-  NodeSets sets;
+  const meshing::TetMesh mesh = two_organ_box();
+  meshing::NodeSets sets;
   sets.sets["rigid:pubic_bone"] = {0};
   Model model;
   const std::map<std::string, Material> table = {{"prostate", prostasim::testing::make_material(60.0, 0.49)}};
-  add_organ_models(model, mesh, sets, organs(OrganKind::rigid), table, {}, {"m.msh", "o.csv", "t.csv", ""});
+  add_organ_models(model, mesh, sets, organs(segmentation::OrganKind::rigid), table, {}, {"m.msh", "o.csv", "t.csv", ""});
   ASSERT_EQ(model.organs.size(), 2u);
   EXPECT_FALSE(model.organs[0].rigid);
   EXPECT_DOUBLE_EQ(model.organs[0].material.young_modulus_kpa, 60.0);
@@ -50,27 +50,27 @@ TEST(ModelOrgans, SoftOrgansTakeTheirMaterialAndRigidOnesAreFixed) {
 }
 
 TEST(ModelOrgans, ShearWaveSpeedGivesTheModulusAndMissingEntriesAreInputErrors) {
-  const TetMesh mesh = two_organ_box();
+  const meshing::TetMesh mesh = two_organ_box();
   Model model;
   const std::map<std::string, Material> table = {{"prostate", prostasim::testing::make_material(60.0, 0.49)},
                                                  {"pubic_bone", prostasim::testing::make_material(1e4, 0.3)}};
-  add_organ_models(model, mesh, {}, organs(OrganKind::soft), table, {{"prostate", 2.0}},
+  add_organ_models(model, mesh, {}, organs(segmentation::OrganKind::soft), table, {{"prostate", 2.0}},
                    {"m.msh", "o.csv", "t.csv", "s.csv"});
   // E = 2 rho c^2 (1 + nu): rho 1000 kg/m^3, c 2 m/s, nu 0.49 -> 11.92 kPa.
   EXPECT_NEAR(model.organs[0].material.young_modulus_kpa, 2.0 * 1000.0 * 4.0 * 1.49 / 1000.0, 1e-12);
   Model missing;
-  EXPECT_THROW(add_organ_models(missing, mesh, {}, organs(OrganKind::soft), {}, {}, {"m.msh", "o.csv", "t.csv", ""}),
-               InputError);
-  OrganTable only_prostate;
-  only_prostate.add({1, "prostate", OrganKind::soft});
+  EXPECT_THROW(add_organ_models(missing, mesh, {}, organs(segmentation::OrganKind::soft), {}, {}, {"m.msh", "o.csv", "t.csv", ""}),
+               pipeline::InputError);
+  segmentation::OrganTable only_prostate;
+  only_prostate.add({1, "prostate", segmentation::OrganKind::soft});
   Model unknown;
   EXPECT_THROW(add_organ_models(unknown, mesh, {}, only_prostate, table, {}, {"m.msh", "o.csv", "t.csv", ""}),
-               InputError);
+               pipeline::InputError);
 }
 
 TEST(ModelOrgans, WithoutBonesTheAnteriorQuarterOfTheOuterBoundaryIsFixed) {
-  const TetMesh mesh = two_organ_box();
-  NodeSets sets;
+  const meshing::TetMesh mesh = two_organ_box();
+  meshing::NodeSets sets;
   sets.sets["outer_boundary"] = prostasim::testing::box_boundary_nodes(mesh, Eigen::Vector3d::Zero(),
                                                                        Eigen::Vector3d(10.0, 20.0, 10.0));
   Model model;

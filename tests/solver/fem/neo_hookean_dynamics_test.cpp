@@ -7,12 +7,12 @@
 #include "prostasim/fem/implicit_euler.hpp"
 #include "prostasim/fem/static_solver.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
 TEST(NeoHookeanDynamics, DampedPushSettlesOnTheStaticEquilibrium) {
-  const TetMesh mesh = prostasim::testing::jittered_cube_mesh(8);
+  const meshing::TetMesh mesh = prostasim::testing::jittered_cube_mesh(8);
   auto material = prostasim::testing::make_material(10, 0.45);
   material.law = ElementFormulation::neo_hookean;
   ElasticBody body(mesh, {{1, material}});
@@ -48,4 +48,4 @@ TEST(NeoHookeanDynamics, DampedPushSettlesOnTheStaticEquilibrium) {
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

@@ -16,7 +16,7 @@
 #include "prostasim/fem/neo_hookean_element.hpp"
 #include "prostasim/fem/static_solver.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
@@ -104,20 +104,20 @@ TEST(NeoHookean, InvertedElementIsReported) {
   EXPECT_LT(state.det_F, 0.0);
 }
 
-TetMesh jittered_box(int cells, std::uint64_t seed) {
-  BoxMeshOptions o;
+meshing::TetMesh jittered_box(int cells, std::uint64_t seed) {
+  meshing::BoxMeshOptions o;
   o.nx = o.ny = o.nz = cells;
   o.size_mm = Eigen::Vector3d(20, 20, 20);
   o.jitter = 0.2;
   o.seed = seed;
-  return make_box_tet_mesh(o);
+  return meshing::make_box_tet_mesh(o);
 }
 
 // Large-strain patch test: x = F X on the boundary of an unstructured box. The homogeneous
 // state is an equilibrium for any hyperelastic law, so Newton must reproduce it inside, and the
 // boundary reactions R_a satisfy sum_a R_a X_a^T = P V (the virial of a homogeneous stress).
 TEST(NeoHookean, LargeStrainPatchTestReproducesHomogeneousDeformation) {
-  const TetMesh mesh = jittered_box(4, 3);
+  const meshing::TetMesh mesh = jittered_box(4, 3);
   const double E = 75.0, nu = 0.45;
   auto material = prostasim::testing::make_material(E, nu);
   material.law = ElementFormulation::neo_hookean;
@@ -166,7 +166,7 @@ TEST(NeoHookean, FirstPiolaMatchesEnergyDifferences) {
 }
 
 TEST(NeoHookean, RigidRotationGivesZeroForce) {
-  const TetMesh mesh = jittered_box(3, 9);
+  const meshing::TetMesh mesh = jittered_box(3, 9);
   auto material = prostasim::testing::make_material(75.0, 0.495);
   material.law = ElementFormulation::neo_hookean;
   ElasticBody body(mesh, {{1, material}});
@@ -183,7 +183,7 @@ TEST(NeoHookean, RigidRotationGivesZeroForce) {
 // At small strain the neo-Hookean force is the linear one plus O(strain^2): the relative
 // difference falls linearly with the strain, and the tangent at rest is the linear stiffness.
 TEST(NeoHookean, ReducesToLinearAtSmallStrain) {
-  const TetMesh mesh = jittered_box(3, 4);
+  const meshing::TetMesh mesh = jittered_box(3, 4);
   auto linear_material = prostasim::testing::make_material(75.0, 0.495);
   auto nh_material = linear_material;
   nh_material.law = ElementFormulation::neo_hookean;
@@ -221,4 +221,4 @@ TEST(NeoHookean, ReducesToLinearAtSmallStrain) {
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

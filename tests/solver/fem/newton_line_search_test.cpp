@@ -6,12 +6,12 @@
 #include "fem_test_meshes.hpp"
 #include "prostasim/fem/static_solver.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
 TEST(NewtonLineSearch, OneLoadStepReachesTheEquilibriumOfManySmallOnes) {
-  const TetMesh mesh = prostasim::testing::jittered_cube_mesh(2);
+  const meshing::TetMesh mesh = prostasim::testing::jittered_cube_mesh(2);
   auto material = prostasim::testing::make_material(10, 0.45);
   material.law = ElementFormulation::neo_hookean;
   ElasticBody body(mesh, {{1, material}});
@@ -38,4 +38,4 @@ TEST(NewtonLineSearch, OneLoadStepReachesTheEquilibriumOfManySmallOnes) {
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

@@ -9,7 +9,7 @@
 #include "prostasim/fem/sparse_cholesky.hpp"
 #include "prostasim/fem/system_assembler.hpp"
 
-namespace prostasim {
+namespace prostasim::fem {
 using namespace prostasim::fem;
 namespace {
 
@@ -21,11 +21,11 @@ struct BackendCase {
 class SparseCholeskyTest : public ::testing::TestWithParam<BackendCase> {
  protected:
   void SetUp() override {
-    BoxMeshOptions o;
+    meshing::BoxMeshOptions o;
     o.nx = 4, o.ny = 3, o.nz = 3;
     o.size_mm = Eigen::Vector3d(4, 3, 3);
     o.jitter = 0.15;
-    mesh_ = make_box_tet_mesh(o);
+    mesh_ = meshing::make_box_tet_mesh(o);
     body_ = std::make_unique<ElasticBody>(mesh_, prostasim::testing::single_material(1, 10.0, 0.45));
     DirichletBoundary bc;
     bc.fixed_nodes = prostasim::testing::nodes_where(mesh_, [](const Eigen::Vector3d& x) { return x.x() < 1e-9; });
@@ -41,7 +41,7 @@ class SparseCholeskyTest : public ::testing::TestWithParam<BackendCase> {
     return o;
   }
 
-  TetMesh mesh_;
+  meshing::TetMesh mesh_;
   std::unique_ptr<ElasticBody> body_;
   DofMap dofs_;
   std::unique_ptr<SystemAssembler> assembler_;
@@ -130,4 +130,4 @@ INSTANTIATE_TEST_SUITE_P(
     });
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::fem

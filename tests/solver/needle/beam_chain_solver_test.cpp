@@ -39,5 +39,5 @@ TEST(BeamChainSolver, RefusesASingularChain) {
   // A free-floating chain (nothing clamped) has rigid modes: a singular pivot.
   std::vector<Block> d(2, Block::Identity()), l(1, -Block::Identity()), u(1, -Block::Identity());
   needle::BeamChainFactorization chain;
-  EXPECT_THROW(chain.compute(d, l, u), prostasim::InternalError);
+  EXPECT_THROW(chain.compute(d, l, u), prostasim::pipeline::InternalError);
 }

@@ -35,11 +35,11 @@ TEST(BeamSection, SolidCircleConstants) {
 }
 
 TEST(BeamSection, RejectsBadInput) {
-  EXPECT_THROW(needle::BeamSection::solid_circle(0.0, 7.5e7, 0.33), prostasim::InputError);
-  EXPECT_THROW(needle::BeamSection::solid_circle(-1.0, 7.5e7, 0.33), prostasim::InputError);
-  EXPECT_THROW(needle::BeamSection::solid_circle(1.0, 0.0, 0.33), prostasim::InputError);
-  EXPECT_THROW(needle::BeamSection::solid_circle(1.0, 7.5e7, 0.5), prostasim::InputError);
-  EXPECT_THROW(needle::BeamSection::solid_circle(std::nan(""), 7.5e7, 0.3), prostasim::InputError);
+  EXPECT_THROW(needle::BeamSection::solid_circle(0.0, 7.5e7, 0.33), prostasim::pipeline::InputError);
+  EXPECT_THROW(needle::BeamSection::solid_circle(-1.0, 7.5e7, 0.33), prostasim::pipeline::InputError);
+  EXPECT_THROW(needle::BeamSection::solid_circle(1.0, 0.0, 0.33), prostasim::pipeline::InputError);
+  EXPECT_THROW(needle::BeamSection::solid_circle(1.0, 7.5e7, 0.5), prostasim::pipeline::InputError);
+  EXPECT_THROW(needle::BeamSection::solid_circle(std::nan(""), 7.5e7, 0.3), prostasim::pipeline::InputError);
 }
 
 TEST(BeamElement, LocalStiffnessIsSymmetricWithSixRigidModes) {

@@ -206,30 +206,30 @@ TEST(NeedleBeam, RejectsBadInput) {
     return p;
   };
   EXPECT_THROW(needle::straight_needle_nodes(bad([](auto& p) { p.diameter_mm = 0.0; }), o, x),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   EXPECT_THROW(needle::straight_needle_nodes(bad([](auto& p) { p.diameter_mm = -1.0; }), o, x),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   EXPECT_THROW(needle::straight_needle_nodes(bad([](auto& p) { p.young_modulus_kpa = -5.0; }), o, x),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   EXPECT_THROW(needle::straight_needle_nodes(bad([](auto& p) { p.poisson_ratio = 0.6; }), o, x),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   EXPECT_THROW(needle::straight_needle_nodes(bad([](auto& p) { p.length_mm = 0.0; }), o, x),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   EXPECT_THROW(needle::straight_needle_nodes(bad([](auto& p) { p.element_length_mm = 80.0; }), o, x),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   EXPECT_THROW(needle::straight_needle_nodes(bad([](auto& p) { p.bevel_angle_deg = 0.0; }), o, x),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   EXPECT_THROW(needle::straight_needle_nodes(needle::NeedleParameters{}, o, Eigen::Vector3d::Zero()),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   try {
     needle::straight_needle_nodes(bad([](auto& p) { p.diameter_mm = -1.0; }), o, x);
     FAIL();
-  } catch (const prostasim::InputError& e) {
+  } catch (const prostasim::pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("diameter_mm"), std::string::npos) << e.what();
   }
   // A centre line that disagrees with length_mm.
   needle::NeedleParameters p;
   std::vector<Eigen::Vector3d> nodes = needle::straight_needle_nodes(p, o, x);
   nodes.back() += Eigen::Vector3d(1.0, 0.0, 0.0);
-  EXPECT_THROW(needle::NeedleBeam(p, nodes, Eigen::Vector3d::UnitY()), prostasim::InputError);
+  EXPECT_THROW(needle::NeedleBeam(p, nodes, Eigen::Vector3d::UnitY()), prostasim::pipeline::InputError);
 }

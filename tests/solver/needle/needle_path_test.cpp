@@ -195,14 +195,14 @@ TEST(RotationSchedule, InterpolatesAndJumps) {
 
 TEST(RotationSchedule, RejectsBadInput) {
   using K = needle::RotationSchedule::Key;
-  EXPECT_THROW(needle::RotationSchedule(K::depth_mm, {{10, 0}, {5, 90}}), prostasim::InputError);
-  EXPECT_THROW(needle::RotationSchedule(K::time_s, {{-1, 0}}), prostasim::InputError);
-  EXPECT_THROW(needle::RotationSchedule(K::depth_mm, {{0, std::nan("")}}), prostasim::InputError);
-  EXPECT_THROW(needle::RotationSchedule(K::depth_mm, {{INFINITY, 0}}), prostasim::InputError);
+  EXPECT_THROW(needle::RotationSchedule(K::depth_mm, {{10, 0}, {5, 90}}), prostasim::pipeline::InputError);
+  EXPECT_THROW(needle::RotationSchedule(K::time_s, {{-1, 0}}), prostasim::pipeline::InputError);
+  EXPECT_THROW(needle::RotationSchedule(K::depth_mm, {{0, std::nan("")}}), prostasim::pipeline::InputError);
+  EXPECT_THROW(needle::RotationSchedule(K::depth_mm, {{INFINITY, 0}}), prostasim::pipeline::InputError);
   try {
     needle::RotationSchedule(K::time_s, {{0, 0}, {3, 10}, {2, 20}});
     FAIL();
-  } catch (const prostasim::InputError& e) {
+  } catch (const prostasim::pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("entry 3"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("time_s"), std::string::npos) << e.what();
   }
@@ -210,12 +210,12 @@ TEST(RotationSchedule, RejectsBadInput) {
 
 TEST(CutPath, RejectsBadInput) {
   const Eigen::Vector3d x = Eigen::Vector3d::UnitX(), y = Eigen::Vector3d::UnitY();
-  EXPECT_THROW(needle::CutPath(kEntry, x, y, -0.01), prostasim::InputError);
-  EXPECT_THROW(needle::CutPath(kEntry, x, y, std::nan("")), prostasim::InputError);
-  EXPECT_THROW(needle::CutPath(kEntry, Eigen::Vector3d::Zero(), y, 0.01), prostasim::InputError);
-  EXPECT_THROW(needle::CutPath(kEntry, x, 2.0 * x, 0.01), prostasim::InputError);
+  EXPECT_THROW(needle::CutPath(kEntry, x, y, -0.01), prostasim::pipeline::InputError);
+  EXPECT_THROW(needle::CutPath(kEntry, x, y, std::nan("")), prostasim::pipeline::InputError);
+  EXPECT_THROW(needle::CutPath(kEntry, Eigen::Vector3d::Zero(), y, 0.01), prostasim::pipeline::InputError);
+  EXPECT_THROW(needle::CutPath(kEntry, x, 2.0 * x, 0.01), prostasim::pipeline::InputError);
   needle::CutPath path(kEntry, x, y, 0.01);
-  EXPECT_THROW(path.advance(-1.0), prostasim::InputError);
+  EXPECT_THROW(path.advance(-1.0), prostasim::pipeline::InputError);
 }
 
 TEST(CutPath, TinyStepsKeepTheSpacingAndStayOnTheArc) {

@@ -112,20 +112,20 @@ TEST(NeedleInStiffMedium, RejectsBadInput) {
   // The tip already 5 mm inside the medium.
   EXPECT_THROW(prostasim::testing::NeedleInStiffMedium(kNeedle, kGuide, kAxis, kSide,
                                        kGuide + (kNeedle.length_mm - 5.0) * kAxis, 0.01),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   // The needle does not point at the entry point.
   EXPECT_THROW(prostasim::testing::NeedleInStiffMedium(kNeedle, kGuide, kAxis, kSide,
                                        kGuide + kNeedle.length_mm * kAxis + kSide, 0.01),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   needle::NeedleParameters thin = kNeedle;
   thin.diameter_mm = 0.0;
   EXPECT_THROW(prostasim::testing::NeedleInStiffMedium(thin, kGuide, kAxis, kSide,
                                        kGuide + kNeedle.length_mm * kAxis, 0.01),
-               prostasim::InputError);
+               prostasim::pipeline::InputError);
   // Inserting further than the needle is long.
   prostasim::testing::NeedleInStiffMedium sim = make(0.0);
-  EXPECT_THROW(sim.step(kNeedle.length_mm + 1.0), prostasim::InputError);
-  EXPECT_THROW(sim.step(-1.0), prostasim::InputError);
+  EXPECT_THROW(sim.step(kNeedle.length_mm + 1.0), prostasim::pipeline::InputError);
+  EXPECT_THROW(sim.step(-1.0), prostasim::pipeline::InputError);
 }
 
 TEST(NeedleGaussSeidel, MatchesTheDirectSolveWhenTissueComplianceIsAdded) {

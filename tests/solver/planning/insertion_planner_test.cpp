@@ -181,7 +181,7 @@ TEST(InsertionPlanner, WrittenPlanExecutedOnTheSameModelReproducesItsPrediction)
 TEST(InsertionPlanner, BadTargetsAndSettingsAreInputErrors) {
   BoxCase c(0.0, 1.0, 0.02);
   // Outside the mesh.
-  EXPECT_THROW(embed_target(c.model, c.forward->locator(), {"far", {20.0, 80.0, 15.0}}, "t.csv"), InputError);
+  EXPECT_THROW(embed_target(c.model, c.forward->locator(), {"far", {20.0, 80.0, 15.0}}, "t.csv"), pipeline::InputError);
   // In a rigid organ: a copy of the box with the tetrahedra beyond y = 36 made bone.
   scenario::ScenarioModel rigid = c.model;
   rigid.mesh.organ_names[3] = "pubic_bone";
@@ -195,20 +195,20 @@ TEST(InsertionPlanner, BadTargetsAndSettingsAreInputErrors) {
   try {
     embed_target(rigid, locator, {"bone", {20.0, 39.0, 15.0}}, "t.csv");
     ADD_FAILURE() << "no error for a target in bone";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("rigid organ \"pubic_bone\""), std::string::npos) << e.what();
   }
   EXPECT_NO_THROW(embed_target(rigid, locator, {"soft", {20.0, 30.0, 15.0}}, "t.csv"));
   // Unknown planning key, empty range, a scenario without a needle.
   nlohmann::json j = box_scenario(0.0, 1.0, 0.02);
   j["planning"]["offset_sideways_mm"] = {0, 1};
-  EXPECT_THROW(planning_scenario_from_json(j, "s"), InputError);
+  EXPECT_THROW(planning_scenario_from_json(j, "s"), pipeline::InputError);
   j = box_scenario(0.0, 1.0, 0.02);
   j["planning"]["depth_mm"] = {10.0, 5.0};
-  EXPECT_THROW(planning_scenario_from_json(j, "s"), InputError);
+  EXPECT_THROW(planning_scenario_from_json(j, "s"), pipeline::InputError);
   j = box_scenario(0.0, 1.0, 0.02);
   j.erase("needle");
-  EXPECT_THROW(planning_scenario_from_json(j, "s"), InputError);
+  EXPECT_THROW(planning_scenario_from_json(j, "s"), pipeline::InputError);
 }
 
 }  // namespace

@@ -27,7 +27,7 @@ void write(const fs::path& path, const std::string& text) { std::ofstream(path) 
 std::string error_of(const fs::path& path) {
   try {
     read_planning_targets(path);
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     return e.what();
   }
   return "";
@@ -51,7 +51,7 @@ TEST(PlanningTargets, PlanMarkupsRoundTripThroughOurWriterAndReader) {
     r->outcome.path_mm = {Eigen::Vector3d(0, -10, 0), r->outcome.tip_mm};
   }
   const fs::path path = scratch("plan.mrk.json");
-  write_slicer_markups(path, plan_markups({a, b}));
+  segmentation::write_slicer_markups(path, plan_markups({a, b}));
   // Our writer writes LPS: x and y negated in the file.
   const nlohmann::json raw = nlohmann::json::parse(std::ifstream(path));
   ASSERT_EQ(raw["markups"][0]["coordinateSystem"], "LPS");

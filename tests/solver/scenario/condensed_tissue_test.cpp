@@ -103,7 +103,7 @@ TEST(CondensedTissue, ForcesGiveTheStaticSolution) {
   const std::vector<int> declared = term_nodes(terms);
   int undeclared = 0;
   while (tissue.is_fixed(undeclared) || std::count(declared.begin(), declared.end(), undeclared)) ++undeclared;
-  EXPECT_THROW(tissue.displacement(undeclared), UsageError);
+  EXPECT_THROW(tissue.displacement(undeclared), pipeline::UsageError);
 }
 
 namespace {

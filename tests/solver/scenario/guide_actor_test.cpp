@@ -23,5 +23,5 @@ TEST(GuidePlacement, TouchAdvancesToTheFirstPointAndRefusesAStartInside) {
   const double shift = touch_shift_mm(g, {0, 1, 0}, points, 0.0, 20.0, 0.05);
   EXPECT_NEAR(shift, 3.0, 1e-9);
   points[1].position_mm = {0, -1, 5};  // inside the guide
-  EXPECT_THROW(touch_shift_mm(g, {0, 1, 0}, points, 0.0, 20.0, 0.05), InputError);
+  EXPECT_THROW(touch_shift_mm(g, {0, 1, 0}, points, 0.0, 20.0, 0.05), pipeline::InputError);
 }

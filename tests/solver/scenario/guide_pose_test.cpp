@@ -75,7 +75,7 @@ double value_of(const StepRecord& step, const std::string& key) {
 std::string message_of(const std::function<void()>& f) {
   try {
     f();
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     return e.what();
   }
   return "(no InputError)";
@@ -164,7 +164,7 @@ TEST(GuidePose, AGuideInsideTheTissueIsRefusedNamingThePose) {
 TEST(GuidePose, MarkupsLineGivesEntryAndDirection) {
   const std::filesystem::path file = std::filesystem::path(::testing::TempDir()) / "guide_entry.mrk.json";
   // Entry inside the lumen, 2 mm in front of its axis (the faceted wall is ~3.7 mm further), toward +y.
-  write_slicer_markups(file, {line_segment("entry", {20.0, 15.0, 15.0}, {20.0, 30.0, 15.0})});
+  segmentation::write_slicer_markups(file, {segmentation::line_segment("entry", {20.0, 15.0, 15.0}, {20.0, 30.0, 15.0})});
   ScenarioSettings s = anatomy_settings(1.0);
   s.guide.pose = GuidePoseSource::markups;
   s.guide.markups_file = file.string();
@@ -191,9 +191,9 @@ TEST(GuidePose, ScenarioFileSaysWhereThePoseComesFrom) {
   EXPECT_EQ(pose_of({{"guide", {{"axis_point_mm", {0, -23, -12}}}}}), GuidePoseSource::scenario);
   EXPECT_EQ(pose_of({{"guide", {{"pose", "anatomy"}, {"axis_point_mm", {0, -23, -12}}}}}), GuidePoseSource::anatomy);
   EXPECT_EQ(pose_of({{"guide", {{"markups_file", "entry.mrk.json"}}}}), GuidePoseSource::markups);
-  EXPECT_THROW(pose_of({{"guide", {{"pose", "markups"}, {"markups_file", 3}}}}), InputError);
-  EXPECT_THROW(pose_of({{"guide", {{"pose", "scenario"}, {"markups_file", "entry.mrk.json"}}}}), InputError);
-  EXPECT_THROW(pose_of({{"guide", {{"pose", "phantom"}}}}), InputError);
+  EXPECT_THROW(pose_of({{"guide", {{"pose", "markups"}, {"markups_file", 3}}}}), pipeline::InputError);
+  EXPECT_THROW(pose_of({{"guide", {{"pose", "scenario"}, {"markups_file", "entry.mrk.json"}}}}), pipeline::InputError);
+  EXPECT_THROW(pose_of({{"guide", {{"pose", "phantom"}}}}), pipeline::InputError);
   // The written settings read back to the same pose.
   const ScenarioSettings s = scenario_settings_from_json({{"guide", {{"axis_point_mm", {1, 2, 3}}}}}, "s.json");
   EXPECT_EQ(scenario_settings_from_json(to_json(s), "again.json").guide.pose, GuidePoseSource::scenario);
@@ -201,7 +201,7 @@ TEST(GuidePose, ScenarioFileSaysWhereThePoseComesFrom) {
 
 TEST(GuidePose, PhantomAxisNeverOverridesAGivenPose) {
   const std::filesystem::path phantom = std::filesystem::path(::testing::TempDir()) / "pose_phantom.json";
-  write_json_atomic(phantom, {{"geometry", {{"rectal_axis_point_mm", {0, -23, -12}}, {"rectal_axis_direction", {0, 0, 1}}}}});
+  pipeline::write_json_atomic(phantom, {{"geometry", {{"rectal_axis_point_mm", {0, -23, -12}}, {"rectal_axis_direction", {0, 0, 1}}}}});
   ScenarioSettings s = scenario_settings_from_json(
       {{"guide", {{"placement", "as_given"}, {"axis_point_mm", {5, 6, 7}}, {"axis_direction", {0, 0, 1}}}}}, "s.json");
   apply_phantom_geometry(s, phantom);

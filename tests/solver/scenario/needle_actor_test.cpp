@@ -20,7 +20,7 @@
 
 #include "scenario_test_meshes.hpp"
 
-namespace prostasim {
+namespace prostasim::scenario {
 using namespace prostasim::scenario;
 namespace {
 
@@ -107,7 +107,7 @@ InsertionRun insert(const NeedleActorSettings& settings, double time_step_s = 1.
 // Mean axial displacement (mm) of the free tissue nodes within radius_mm of the insertion axis
 // (x = y = 0) between z_from and z_to.
 double mean_axial_displacement(const Eigen::VectorXd& u, double radius_mm, double z_from, double z_to) {
-  const TetMesh& mesh = block_model().mesh;
+  const meshing::TetMesh& mesh = block_model().mesh;
   double sum = 0.0;
   int count = 0;
   for (int n = 0; n < static_cast<int>(mesh.nodes.size()); ++n) {
@@ -329,11 +329,11 @@ TEST(NeedleActor, ShaftFrictionResponseIsLinearInTheFriction) {
 }
 
 TEST(NeedleActor, BadInput) {
-  const TetMesh& mesh = block_model().mesh;
+  const meshing::TetMesh& mesh = block_model().mesh;
   for (double d : {0.0, -1.0}) {
     NeedleActorSettings s = block_needle(0.0);
     s.needle.diameter_mm = d;
-    EXPECT_THROW(NeedleActor(s, mesh), InputError) << d;
+    EXPECT_THROW(NeedleActor(s, mesh), pipeline::InputError) << d;
   }
   {
     NeedleActorSettings s = block_needle(0.0);
@@ -341,14 +341,14 @@ TEST(NeedleActor, BadInput) {
     try {
       NeedleActor a(s, mesh);
       ADD_FAILURE() << "a tip inside the tissue was accepted";
-    } catch (const InputError& e) {
+    } catch (const pipeline::InputError& e) {
       EXPECT_NE(std::string(e.what()).find("inside the tissue"), std::string::npos) << e.what();
     }
   }
   {
     NeedleActorSettings s = block_needle(0.0);
     s.base_mm = {40.0, 0.0, -62.0};  // beside the block: the axis misses it
-    EXPECT_THROW(NeedleActor(s, mesh), InputError);
+    EXPECT_THROW(NeedleActor(s, mesh), pipeline::InputError);
   }
   {
     NeedleActorSettings s = block_needle(0.0, 55.0);  // the block is 50 mm deep
@@ -357,14 +357,14 @@ TEST(NeedleActor, BadInput) {
     try {
       NeedleActor a(s, mesh);
       ADD_FAILURE() << "an insertion beyond the mesh was accepted";
-    } catch (const InputError& e) {
+    } catch (const pipeline::InputError& e) {
       EXPECT_NE(std::string(e.what()).find("leaves the mesh"), std::string::npos) << e.what();
     }
   }
   {
     NeedleActorSettings s = block_needle(0.0);
     s.speed_mm_s = 0.0;
-    EXPECT_THROW(NeedleActor(s, mesh), InputError);
+    EXPECT_THROW(NeedleActor(s, mesh), pipeline::InputError);
   }
   {
     NeedleActorSettings s = block_needle(0.0);
@@ -372,7 +372,7 @@ TEST(NeedleActor, BadInput) {
     try {
       NeedleActor a(s, mesh);
       ADD_FAILURE() << "a negative shaft friction was accepted";
-    } catch (const InputError& e) {
+    } catch (const pipeline::InputError& e) {
       EXPECT_NE(std::string(e.what()).find("shaft_friction_mN_per_mm"), std::string::npos) << e.what();
     }
   }
@@ -385,11 +385,11 @@ TEST(NeedleActor, BadInput) {
     try {
       scenario_settings_from_json(j, "test.json");
       ADD_FAILURE() << "a negative needle.shaft_friction_mN_per_mm was accepted";
-    } catch (const InputError& e) {
+    } catch (const pipeline::InputError& e) {
       EXPECT_NE(std::string(e.what()).find("shaft_friction_mN_per_mm"), std::string::npos) << e.what();
     }
   }
 }
 
 }  // namespace
-}  // namespace prostasim
+}  // namespace prostasim::scenario

@@ -233,7 +233,7 @@ TEST(IndentationScenario, BadInputIsNamed) {
   try {
     run_simulation(box_model(), s, box_markers());
     FAIL() << "guide inside tissue accepted";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("inside the tissue"), std::string::npos) << e.what();
   }
   // Marker outside the mesh.
@@ -242,7 +242,7 @@ TEST(IndentationScenario, BadInputIsNamed) {
   try {
     run_simulation(box_model(), box_settings(1.0, SimulationMode::condensed), markers);
     FAIL() << "marker outside accepted";
-  } catch (const InputError& e) {
+  } catch (const pipeline::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("marker 9"), std::string::npos) << e.what();
   }
   // Non-monotonic trajectory file.
@@ -250,13 +250,13 @@ TEST(IndentationScenario, BadInputIsNamed) {
   std::ofstream(path) << "time_s,displacement_mm\n0,0\n1,0.5\n1,0.7\n";
   auto f = box_settings(1.0, SimulationMode::condensed);
   f.guide.trajectory_file = path;
-  EXPECT_THROW(run_simulation(box_model(), f, box_markers()), InputError);
+  EXPECT_THROW(run_simulation(box_model(), f, box_markers()), pipeline::InputError);
 }
 
 TEST(ScenarioSettings, UnknownKeysAndBadValuesAreInputErrors) {
-  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"time_step", 0.01}}, "s.json"), InputError);
-  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"guide", {{"radius", 3}}}}, "s.json"), InputError);
-  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"time_step_s", -1}}, "s.json"), InputError);
+  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"time_step", 0.01}}, "s.json"), pipeline::InputError);
+  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"guide", {{"radius", 3}}}}, "s.json"), pipeline::InputError);
+  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"time_step_s", -1}}, "s.json"), pipeline::InputError);
   const auto s = scenario_settings_from_json(
       nlohmann::json{{"mode", "condensed"}, {"guide", {{"trajectory", {{"distance_mm", 3}}}}}}, "s.json");
   EXPECT_EQ(s.mode, SimulationMode::condensed);

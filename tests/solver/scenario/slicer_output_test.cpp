@@ -42,7 +42,7 @@ TEST(SlicerOutput, MarkupsRoundTripThroughOurReaderAndAreLps) {
   const auto written = write_run_slicer_files(out, r, s, std::nullopt);
   EXPECT_EQ(written, (std::vector<std::string>{"markers.mrk.json", "guide.mrk.json", "scene.mrml"}));
 
-  const std::vector<Markup> markers = read_slicer_markups(out / "markers.mrk.json");
+  const std::vector<segmentation::Markup> markers = segmentation::read_slicer_markups(out / "markers.mrk.json");
   ASSERT_EQ(markers.size(), 2u);
   ASSERT_EQ(markers[1].points.size(), 2u);
   for (std::size_t i = 0; i < 2; ++i) {
@@ -53,16 +53,16 @@ TEST(SlicerOutput, MarkupsRoundTripThroughOurReaderAndAreLps) {
   }
   EXPECT_GT((markers[1].points[0].position_ras_mm - markers[0].points[0].position_ras_mm).norm(), 1e-3);
   // In the file: LPS, stated, x and y negated.
-  const nlohmann::json raw = read_json_file(out / "markers.mrk.json");
+  const nlohmann::json raw = pipeline::read_json_file(out / "markers.mrk.json");
   EXPECT_EQ(raw["markups"][0]["coordinateSystem"], "LPS");
   const auto p = raw["markups"][0]["controlPoints"][0]["position"];
   EXPECT_DOUBLE_EQ(p[0].get<double>(), -20.0);
   EXPECT_DOUBLE_EQ(p[1].get<double>(), -22.0);
   EXPECT_DOUBLE_EQ(p[2].get<double>(), 15.0);
 
-  const std::vector<Markup> guide = read_slicer_markups(out / "guide.mrk.json");
+  const std::vector<segmentation::Markup> guide = segmentation::read_slicer_markups(out / "guide.mrk.json");
   ASSERT_EQ(guide.size(), 2u);
-  EXPECT_EQ(guide[0].type, MarkupType::line);
+  EXPECT_EQ(guide[0].type, segmentation::MarkupType::line);
   EXPECT_LT((guide[0].points[1].position_ras_mm - r.guide.geometry.tip_mm).norm(), 1e-9);
   EXPECT_LT((guide[0].points[0].position_ras_mm - r.guide.geometry.base_mm()).norm(), 1e-9);
 

@@ -8,7 +8,7 @@
 
 #include "prostasim/meshing/tet_mesh.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 enum class HexSplit { six, five };
 
@@ -32,4 +32,4 @@ TetMesh make_box_tet_mesh(const BoxMeshOptions& options);
 void tag_tets_by_centroid(TetMesh& mesh, const std::function<int(const Eigen::Vector3d&)>& organ_of,
                           const std::map<int, std::string>& organ_names);
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

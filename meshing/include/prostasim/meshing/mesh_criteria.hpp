@@ -6,7 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 // Sizes are in world millimetres (the mesher works in the scaled voxel frame, where a millimetre
 // is a millimetre). CGAL's meanings: facet_size_mm bounds the radius of the surface Delaunay balls,
@@ -88,4 +88,4 @@ nlohmann::json to_json(const MeshOptimisation& optimisation);
 // UsageError naming the setting when a value is out of range (sizes <= 0, angle > 30, ...).
 void validate(const MeshSettings& settings);
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -11,7 +11,7 @@
 
 #include "prostasim/meshing/tet_mesh.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 void write_mesh_msh(const std::filesystem::path& path, const TetMesh& mesh);   // atomic
 // With named boundary triangle groups: each becomes a discrete surface entity holding its
@@ -27,4 +27,4 @@ void write_mesh_vtu(const std::filesystem::path& path, const TetMesh& mesh,
 void write_node_sets(const std::filesystem::path& path, const NodeSets& sets); // atomic
 NodeSets read_node_sets(const std::filesystem::path& path);
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -11,7 +11,7 @@
 #include "prostasim/meshing/tet_mesh.hpp"
 #include "prostasim/meshing/volume_mesher.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 // det[b-a, c-a, d-a] / 6: positive for a positively oriented tetrahedron.
 double signed_tet_volume(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
@@ -59,4 +59,4 @@ MeshQuality compute_mesh_quality(const TetMesh& mesh, const std::vector<Labelled
 nlohmann::json to_json(const MeshQuality& quality);
 std::string quality_summary_text(const MeshQuality& quality);
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -10,7 +10,7 @@
 #include "prostasim/meshing/tet_mesh.hpp"
 #include "prostasim/meshing/volume_mesher.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 struct MeshRunFigures {
   bool optimise = true;
@@ -25,4 +25,4 @@ nlohmann::json mesh_quality_report(const std::string& input, const MeshSettings&
 std::string mesh_quality_summary(const VolumeMeshResult& result, const MeshQuality& quality,
                                  const NodeSets& node_sets, const MeshRunFigures& run);
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

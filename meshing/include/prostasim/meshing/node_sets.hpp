@@ -9,7 +9,7 @@
 #include "prostasim/meshing/volume_mesher.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 // "rigid:<organ>": every node of a tetrahedron of that rigid organ (bone and its interface).
 // "rectal_lumen": nodes of boundary triangles between rectal_wall and label 0 that do not lie on
@@ -18,7 +18,7 @@ namespace prostasim {
 // "outer_boundary": nodes of every other domain-boundary triangle (organ against label 0).
 // Sets are sorted node indices; "outer_boundary" and "rectal_lumen" are always present.
 NodeSets build_node_sets(const TetMesh& mesh, const std::vector<LabelledFacet>& facets,
-                         const OrganTable& organs);
+                         const segmentation::OrganTable& organs);
 
 // The boundary triangles behind the node sets, for mesh.msh's surface groups (gmsh/FEniCS users
 // get boundaries, not only tetrahedra): "rectal_lumen" and "outer_boundary" are exactly the
@@ -26,6 +26,6 @@ NodeSets build_node_sets(const TetMesh& mesh, const std::vector<LabelledFacet>& 
 // boundary triangle with it on one side), whose nodes are the set's nodes on that surface.
 // Triangles are oriented out of their inside organ.
 std::map<std::string, std::vector<std::array<int, 3>>> boundary_triangle_groups(
-    const std::vector<LabelledFacet>& facets, const OrganTable& organs);
+    const std::vector<LabelledFacet>& facets, const segmentation::OrganTable& organs);
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

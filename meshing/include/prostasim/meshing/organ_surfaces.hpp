@@ -19,7 +19,7 @@
 #include "prostasim/meshing/mesh_quality.hpp"
 #include "prostasim/meshing/volume_mesher.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 struct OrganSurface {
   int organ_id = 0;
@@ -33,7 +33,7 @@ struct OrganSurface {
 // side, oriented outward from it).
 std::vector<OrganSurface> organ_surfaces(const TetMesh& complex_nodes,
                                          const std::vector<LabelledFacet>& facets,
-                                         const OrganTable& organs);
+                                         const segmentation::OrganTable& organs);
 
 // Polygon_mesh_processing checks (CGAL). The surfaces are faces of one tetrahedral complex, so
 // they are closed 2-cycles whose faces never cross; where an organ touches itself along an edge
@@ -96,7 +96,7 @@ struct SurfaceMeshResult {
 // every organ's mean edge is within edge_tolerance of target_mean_edge_mm (or max_iterations,
 // then a few slightly different sizes if a surface came out pinched). Keeps the try with the
 // most sound organs, then the most manifold ones, then the smallest worst edge error.
-SurfaceMeshResult mesh_organ_surfaces(const LabelImage& labels, const OrganTable& organs,
+SurfaceMeshResult mesh_organ_surfaces(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                       const SurfaceSettings& settings, const std::string& source);
 
 // Writers (atomic). STL: binary, header names the organ and SPACE=RAS. PLY: ASCII.
@@ -108,4 +108,4 @@ void write_surfaces_vtp(const std::filesystem::path& path, const std::vector<Org
 std::vector<std::array<Eigen::Vector3d, 3>> read_stl_triangles(const std::filesystem::path& path,
                                                                std::string* header = nullptr);
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -6,7 +6,7 @@
 #include "prostasim/meshing/tet_mesh.hpp"
 #include "prostasim/meshing/volume_mesher.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 struct PeerMeshResult {
   TetMesh mesh;            // tetrahedra reoriented positively; organ ids from the volumes
@@ -20,4 +20,4 @@ PeerMeshResult mesh_surfaces_with_gmsh(const TetMesh& complex_nodes,
                                        const std::vector<LabelledFacet>& facets,
                                        double mesh_size_max_mm, bool optimise = true);
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -4,7 +4,7 @@
 // 590,000-tetrahedron mesh made the dynamic indentation peak at 16 GiB).
 #include <string>
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 // Peak resident memory of prostasim-simulate's dynamic indentation (the larger of its two
 // tissue modes) in MiB, fitted to measurements on the phantom at several mesh sizes
@@ -23,4 +23,4 @@ struct SimulateMemoryBudget {
 std::string check_simulate_memory(long long nodes, long long tets, const SimulateMemoryBudget& budget,
                                   const std::string& source);
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

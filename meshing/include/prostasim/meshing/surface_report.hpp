@@ -9,7 +9,7 @@
 #include "prostasim/meshing/mesh_quality.hpp"
 #include "prostasim/meshing/organ_surfaces.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 struct OrganSurfaceVerdict {
   const OrganSurface* surface = nullptr;
@@ -37,4 +37,4 @@ nlohmann::json to_json(const OrganSurfaceVerdict& verdict);
 // Every meshing try: each organ's facet size and mean edge, the organs sound, the time.
 nlohmann::json surface_tries_json(const SurfaceMeshResult& result);
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -10,7 +10,7 @@
 
 #include <Eigen/Core>
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 struct TetMesh {
   std::vector<Eigen::Vector3d> nodes;
@@ -28,4 +28,4 @@ struct NodeSets {
   std::map<std::string, std::vector<int>> sets;
 };
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

@@ -12,7 +12,7 @@
 #include "prostasim/segmentation/organ_table.hpp"
 #include "prostasim/segmentation/volume.hpp"
 
-namespace prostasim {
+namespace prostasim::meshing {
 
 // A triangle of the multi-material boundary complex, in world mm, oriented so its normal points
 // out of `inside_organ` into `outside_organ` (0 = outside the domain). Interfaces between two
@@ -72,7 +72,7 @@ struct VolumeMeshResult {
 // (InputError naming the label), every organ of the table has voxels (InputError naming the
 // organ), labels fit in 0..255, and the sizes fit the labelled domain (UsageError naming the
 // setting). `source` names the input in messages.
-void check_label_image_for_meshing(const LabelImage& labels, const OrganTable& organs,
+void check_label_image_for_meshing(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                    const MeshCriteria& criteria, const std::string& source);
 
 // Meshes the label map. Facet size and distance <= 0 are chosen from the input (4.5 mm; the larger
@@ -85,7 +85,7 @@ void check_label_image_for_meshing(const LabelImage& labels, const OrganTable& o
 // naming the organ when an organ gets no tetrahedra or loses half its volume (too small or thin
 // for the sizes). Nodes are in world mm (full affine, oblique included); every tetrahedron positively
 // oriented (a mirroring affine flips the vertex order).
-VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& organs,
+VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                   const MeshSettings& settings, const std::string& source,
                                   bool optimise = true);
 
@@ -94,10 +94,10 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
 // -> size) gives organs their own facet size (a patch between two takes the geometric mean);
 // organs not in it use criteria.facet_size_mm. `organ_facet_distance_mm` likewise replaces an
 // organ's facet distance (a patch takes the tighter of its two organs').
-VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable& organs,
+VolumeMeshResult mesh_label_surfaces(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                      const MeshCriteria& criteria, unsigned seed,
                                      const std::string& source,
                                      const std::map<int, double>& organ_facet_size_mm = {},
                                      const std::map<int, double>& organ_facet_distance_mm = {});
 
-}  // namespace prostasim
+}  // namespace prostasim::meshing

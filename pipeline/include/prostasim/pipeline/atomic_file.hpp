@@ -9,7 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace prostasim {
+namespace prostasim::pipeline {
 
 class AtomicFile {
  public:
@@ -45,4 +45,4 @@ void write_json_atomic(const std::filesystem::path& target, const nlohmann::json
 std::string read_text_file(const std::filesystem::path& path);
 nlohmann::json read_json_file(const std::filesystem::path& path);
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-namespace prostasim {
+namespace prostasim::pipeline {
 
 class CsvTable {
  public:
@@ -47,4 +47,4 @@ class CsvTable {
 // short values ("0.5", not "0.50000000000000000").
 std::string format_number(double value);
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline

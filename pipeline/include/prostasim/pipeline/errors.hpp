@@ -6,7 +6,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace prostasim {
+namespace prostasim::pipeline {
 
 // Distinct exit codes: scripts and the driver tell bad usage from bad input from a crash.
 enum class ExitCode : int {
@@ -35,7 +35,7 @@ class InternalError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline
 
 #define PROSTASIM_CHECK(condition, ErrorType, message) \
   do {                                                 \

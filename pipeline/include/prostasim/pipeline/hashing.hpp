@@ -3,10 +3,10 @@
 #include <filesystem>
 #include <string>
 
-namespace prostasim {
+namespace prostasim::pipeline {
 
 std::string sha256_hex(const std::string& bytes);
 // Throws InputError naming the file when it cannot be read.
 std::string sha256_file_hex(const std::filesystem::path& path);
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline

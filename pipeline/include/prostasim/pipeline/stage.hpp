@@ -14,7 +14,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/timing.hpp"
 
-namespace prostasim {
+namespace prostasim::pipeline {
 
 // Runs a stage body; returns the process exit code. CLI11 parse errors count as usage errors.
 int run_stage(const std::string& stage_name, const std::function<void()>& body);
@@ -53,4 +53,4 @@ std::string scripts_dir();
 // script when it fails.
 void run_python_script(const std::string& script_name, const std::vector<std::string>& arguments);
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline

@@ -3,7 +3,7 @@
 // so that libraries can time their own work without depending on how stages run.
 #include <chrono>
 
-namespace prostasim {
+namespace prostasim::pipeline {
 
 // Wall-clock stopwatch in seconds.
 class Stopwatch {
@@ -25,4 +25,4 @@ double process_cpu_seconds();
 // Peak resident memory of this process in MiB (from getrusage).
 double peak_memory_mib();
 
-}  // namespace prostasim
+}  // namespace prostasim::pipeline

@@ -19,7 +19,7 @@
 #include "prostasim/segmentation/organ_table.hpp"
 #include "prostasim/segmentation/volume.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 // Seeds and intensity priors, as prostasim-phantom writes them into phantom.json
 // (geometry.seed_points_mm, parameters.intensity).
@@ -54,4 +54,4 @@ LabelImage segment_intensity_image(const IntensityImage& image, const OrganTable
 LabelImage segment_mr_image(const std::filesystem::path& mr_path, const std::filesystem::path& phantom_json_path,
                             const OrganTable& organs, nlohmann::json& report);
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

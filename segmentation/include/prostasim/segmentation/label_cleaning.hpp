@@ -16,7 +16,7 @@
 #include "prostasim/segmentation/organ_table.hpp"
 #include "prostasim/segmentation/volume.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 struct MappingReport {
   std::vector<int> labels_present;                   // non-zero label values found
@@ -79,4 +79,4 @@ LabelImage sample_labels_onto(const LabelImage& source, const ImageGeometry& tar
 nlohmann::json to_json(const CleaningReport& report);
 nlohmann::json to_json(const MappingReport& report);
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

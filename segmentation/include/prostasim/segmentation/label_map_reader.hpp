@@ -18,7 +18,7 @@
 #include "prostasim/segmentation/organ_table.hpp"
 #include "prostasim/segmentation/volume.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 enum class LabelFileFormat { nifti, nrrd, slicer_segmentation };
 
@@ -64,4 +64,4 @@ LabelImage read_canonical_labels(const std::filesystem::path& labels_path,
 // "Right  Lung" -> "right lung": how segment names are compared.
 std::string normalized_segment_name(const std::string& name);
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

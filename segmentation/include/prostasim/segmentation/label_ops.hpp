@@ -8,7 +8,7 @@
 
 #include "prostasim/segmentation/volume.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 // Connected components (6-connected) of the voxels where `member` is true.
 struct Components {
@@ -75,4 +75,4 @@ LabelImage reframe(const LabelImage& image, const std::array<std::int64_t, 3>& f
 bool bounding_box(const ImageGeometry& geometry, const std::vector<bool>& member,
                   std::array<std::int64_t, 3>& first, std::array<std::int64_t, 3>& last);
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -10,7 +10,7 @@
 
 #include "prostasim/segmentation/volume.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 struct NiftiReadLimits {
   // Refuse volumes larger than this many voxels (a memory cap; 512^3 by default).
@@ -54,4 +54,4 @@ void write_label_image(const std::filesystem::path& path, const LabelImage& imag
 void write_intensity_image(const std::filesystem::path& path, const IntensityImage& image,
                            NiftiVersion version = NiftiVersion::nifti1);
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -22,7 +22,7 @@
 
 #include "prostasim/segmentation/volume.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 struct NrrdReadLimits {
   // Refuse volumes larger than this many voxels, layers included (a memory cap; 512^3).
@@ -84,4 +84,4 @@ SlicerSegmentation read_slicer_segmentation(const std::filesystem::path& path,
 std::vector<SlicerSegment> read_slicer_segment_list(const std::filesystem::path& path,
                                                     const NrrdReadLimits& limits = {});
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 enum class OrganKind { soft, rigid };
 
@@ -42,4 +42,4 @@ struct LabelMapping {
   static LabelMapping read_csv(const std::filesystem::path& path);
 };
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -16,7 +16,7 @@
 
 #include "prostasim/segmentation/volume.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 struct PhantomParameters {
   std::uint64_t seed = 1;
@@ -90,4 +90,4 @@ Phantom generate_phantom(const PhantomParameters& parameters, const OrganIds& or
 nlohmann::json to_json(const Eigen::Vector3d& v);
 Eigen::Vector3d vector3_from_json(const nlohmann::json& j, const std::string& what);
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -8,7 +8,7 @@
 #include "prostasim/segmentation/organ_table.hpp"
 #include "prostasim/segmentation/volume.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 // The clean map's part of segmentation.json: `organs` (per organ the summary of
 // summarize_organs, Dice with `truth` when given, and that organ's cleaning figures),
@@ -23,4 +23,4 @@ OrganTable organs_present(const LabelImage& image, const OrganTable& organs);
 // line naming the absent organs.
 std::string organ_summary_text(const nlohmann::json& clean_report);
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -13,7 +13,7 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 // The markups types of schema 1.0.3 ("Fiducial" is a point list).
 enum class MarkupType { fiducial, line, angle, curve, closed_curve, plane, roi };
@@ -68,4 +68,4 @@ struct EntryAndDirection {
 };
 EntryAndDirection read_entry_and_direction(const std::filesystem::path& path);
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -16,7 +16,7 @@
 #include "prostasim/segmentation/organ_table.hpp"
 #include "prostasim/segmentation/slicer_markups.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 using Rgb = std::array<double, 3>;  // each in [0, 1]
 
@@ -84,4 +84,4 @@ void write_slicer_scene(const std::filesystem::path& scene_path, const SlicerSce
 SlicerScene case_scene(const std::filesystem::path& case_dir, const OrganTable& organs,
                        std::size_t max_frames = 25);
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

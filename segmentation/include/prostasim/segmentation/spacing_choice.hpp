@@ -4,7 +4,7 @@
 
 #include "prostasim/segmentation/volume.hpp"
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 struct SpacingChoice {
   double spacing_mm = 0;  // 0: keep the input grid
@@ -17,4 +17,4 @@ struct SpacingChoice {
 // labels are not moved. A malformed option is a UsageError naming --spacing.
 SpacingChoice choose_isotropic_spacing(const std::string& option, const ImageGeometry& geometry);
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

@@ -10,7 +10,7 @@
 #include <Eigen/Core>
 #include <Eigen/LU>  // determinant() in voxel_volume_mm3
 
-namespace prostasim {
+namespace prostasim::segmentation {
 
 struct ImageGeometry {
   std::array<std::int64_t, 3> dims{0, 0, 0};
@@ -43,4 +43,4 @@ struct Volume {
 using LabelImage = Volume<std::int32_t>;
 using IntensityImage = Volume<float>;
 
-}  // namespace prostasim
+}  // namespace prostasim::segmentation

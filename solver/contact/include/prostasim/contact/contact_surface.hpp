@@ -20,7 +20,7 @@ struct BoundaryTriangle {
 
 // Faces of exactly one tetrahedron (ids in `tets`, empty = all) whose three nodes are all in
 // `node_set` (sorted or not; empty = every boundary face).
-std::vector<BoundaryTriangle> boundary_triangles(const TetMesh& mesh, const std::vector<int>& node_set,
+std::vector<BoundaryTriangle> boundary_triangles(const meshing::TetMesh& mesh, const std::vector<int>& node_set,
                                                  const std::vector<int>& tets = {});
 
 struct SurfacePoint {
@@ -32,7 +32,7 @@ struct SurfacePoint {
 
 // Contact points on the triangles: a barycentric grid with `subdivision` intervals per edge
 // (1 = the nodes only, 2 = nodes and edge midpoints, ...). Shared points appear once.
-std::vector<SurfacePoint> sample_surface_points(const TetMesh& mesh,
+std::vector<SurfacePoint> sample_surface_points(const meshing::TetMesh& mesh,
                                                 const std::vector<BoundaryTriangle>& triangles,
                                                 int subdivision);
 

@@ -33,7 +33,7 @@ std::array<double, 4> barycentric_coordinates(const std::array<Eigen::Vector3d, 
 class TetLocator {
  public:
   // tets: the elements to search (empty = all).
-  explicit TetLocator(const TetMesh& mesh, std::vector<int> tets = {});
+  explicit TetLocator(const meshing::TetMesh& mesh, std::vector<int> tets = {});
   // The containing tetrahedron (barycentric >= -1e-10), else the nearest one within
   // tolerance_mm (projected onto it); nullopt beyond.
   std::optional<EmbeddedPoint> locate(const Eigen::Vector3d& x, double tolerance_mm) const;
@@ -42,7 +42,7 @@ class TetLocator {
   void cells_overlapping(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
                          std::vector<int>& cells) const;
 
-  const TetMesh* mesh_;
+  const meshing::TetMesh* mesh_;
   std::vector<int> tets_;
   Eigen::Vector3d origin_;
   Eigen::Vector3d cell_size_;
@@ -68,7 +68,7 @@ struct EmbeddedMarker {
 
 // InputError naming the marker (and its distance to the mesh) when one lies farther than
 // tolerance_mm outside every tetrahedron.
-std::vector<EmbeddedMarker> embed_markers(const TetMesh& mesh, const std::vector<MarkerDefinition>& markers,
+std::vector<EmbeddedMarker> embed_markers(const meshing::TetMesh& mesh, const std::vector<MarkerDefinition>& markers,
                                           double tolerance_mm, const std::string& source);
 
 }  // namespace prostasim::contact

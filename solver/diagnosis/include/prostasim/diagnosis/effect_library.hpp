@@ -76,7 +76,7 @@ std::string structural_key(const EffectValues& values, const std::vector<EffectS
 std::vector<fem::NodeSpring> tangential_boundary_springs(const scenario::ScenarioModel& model, double stiffness_kpa_per_mm);
 
 // Tetrahedra of organ a or b with a node on their shared interface (a node of both organs).
-std::vector<int> interface_tetrahedra(const TetMesh& mesh, int organ_a, int organ_b);
+std::vector<int> interface_tetrahedra(const meshing::TetMesh& mesh, int organ_a, int organ_b);
 
 // A copy of the model with the structural effects switched on: organ moduli scaled, tangential
 // boundary springs added (to any springs the model has), interface tetrahedra moved to two new

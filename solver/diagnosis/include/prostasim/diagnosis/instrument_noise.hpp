@@ -8,15 +8,15 @@
 
 #include <nlohmann/json.hpp>
 
-namespace prostasim {
+namespace prostasim::pipeline {
 class CsvTable;
-}  // namespace prostasim
+}  // namespace prostasim::pipeline
 
 namespace prostasim::diagnosis {
 
 // InputError naming the file: a column missing, or present in another unit ("dx_cm", "dx" for
 // "dx_mm": "unit mismatch").
-void require_unit_columns(const CsvTable& table, const std::vector<std::string>& columns);
+void require_unit_columns(const pipeline::CsvTable& table, const std::vector<std::string>& columns);
 
 struct InstrumentNoise {
   double marker_sigma_mm = 0.08;    // camera marker tracking, per axis

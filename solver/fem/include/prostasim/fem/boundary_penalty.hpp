@@ -22,9 +22,9 @@ struct BoundaryFacet {
   Eigen::Vector3d normal_times_area;  // outward, |.| = area in mm^2
 };
 // Triangles that belong to exactly one tetrahedron, oriented outwards.
-std::vector<BoundaryFacet> boundary_facets(const TetMesh& mesh);
+std::vector<BoundaryFacet> boundary_facets(const meshing::TetMesh& mesh);
 
-std::vector<NodeSpring> boundary_penalty_springs(const TetMesh& mesh, const std::vector<int>& nodes,
+std::vector<NodeSpring> boundary_penalty_springs(const meshing::TetMesh& mesh, const std::vector<int>& nodes,
                                                  double stiffness_per_area_kpa_per_mm,
                                                  PenaltyDirection direction);
 

@@ -29,7 +29,7 @@ struct CalculixDeckOptions {
   // tightened so that its answer is converged well below the comparison tolerance.
   double residual_tolerance = 1e-9;
 };
-void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh& mesh,
+void write_calculix_static_inp(const std::filesystem::path& path, const meshing::TetMesh& mesh,
                                const std::map<int, Material>& materials,
                                const DirichletBoundary& boundary, const CalculixDeckOptions& options = {});
 

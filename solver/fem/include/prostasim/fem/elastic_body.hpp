@@ -54,10 +54,10 @@ class ElasticBody {
   // organ is in `rigid_organs` carry no elasticity and no mass (their nodes must be fixed).
   // Throws InputError when a tet's organ has no material (naming the organ) or a tet is
   // degenerate/inverted (naming its index).
-  ElasticBody(const TetMesh& mesh, const std::map<int, Material>& materials,
+  ElasticBody(const meshing::TetMesh& mesh, const std::map<int, Material>& materials,
               const std::vector<int>& rigid_organs = {}, ElasticBodyOptions options = {});
 
-  const TetMesh& mesh() const { return *mesh_; }
+  const meshing::TetMesh& mesh() const { return *mesh_; }
   int node_count() const { return static_cast<int>(mesh_->nodes.size()); }
   int dof_count() const { return 3 * node_count(); }
   const ElasticBodyOptions& options() const { return options_; }
@@ -105,7 +105,7 @@ class ElasticBody {
  private:
   Vector12d element_positions(int k, const Eigen::VectorXd* u) const;
 
-  const TetMesh* mesh_;
+  const meshing::TetMesh* mesh_;
   ElasticBodyOptions options_;
   std::vector<Material> organ_materials_;  // indexed by element_material_
   std::vector<int> active_tets_;
@@ -119,6 +119,6 @@ class ElasticBody {
 };
 
 // "tetrahedron 123 (prostate) at (x, y, z) mm: det F ..., smallest stretch ...; n inverted".
-std::string describe(const ElementDeformation& deformation, const TetMesh& mesh);
+std::string describe(const ElementDeformation& deformation, const meshing::TetMesh& mesh);
 
 }  // namespace prostasim::fem

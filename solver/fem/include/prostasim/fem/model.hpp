@@ -80,8 +80,8 @@ void write_model(const std::filesystem::path& path, const Model& model);  // ato
 struct LoadedModel {
   Model model;
   std::filesystem::path model_path;
-  TetMesh mesh;
-  NodeSets node_sets;
+  meshing::TetMesh mesh;
+  meshing::NodeSets node_sets;
   std::vector<int> fixed_nodes;       // sorted, unique
   std::vector<NodeSpring> springs;    // empty unless penalty.enabled
 };
@@ -91,7 +91,7 @@ struct LoadedModel {
 LoadedModel load_model(const std::filesystem::path& model_path);
 LoadedModel load_model(const std::filesystem::path& model_path, Model model);
 // Same checks for an in-memory mesh (tests, benchmarks).
-LoadedModel resolve_model(Model model, TetMesh mesh, NodeSets node_sets, const std::string& where);
+LoadedModel resolve_model(Model model, meshing::TetMesh mesh, meshing::NodeSets node_sets, const std::string& where);
 
 ElasticBodyOptions elastic_body_options(const Model& model);
 

@@ -23,7 +23,7 @@ struct OrganTableSources {
 // model.fixed.rigid_organs, with their "rigid:NAME" node set when the mesh has one), printing
 // one line per organ. InputError naming the file: an organ id not in the organ table, a soft
 // organ with neither a material nor a shear-wave speed, an invalid material.
-void add_organ_models(Model& model, const TetMesh& mesh, const NodeSets& sets, const OrganTable& organs,
+void add_organ_models(Model& model, const meshing::TetMesh& mesh, const meshing::NodeSets& sets, const segmentation::OrganTable& organs,
                       const std::map<std::string, Material>& table, const std::map<std::string, double>& speeds,
                       const OrganTableSources& sources);
 
@@ -31,6 +31,6 @@ void add_organ_models(Model& model, const TetMesh& mesh, const NodeSets& sets, c
 // the model has no rigid organ and the mesh an "outer_boundary" node set, the set's nodes in the
 // anterior quarter (y >= y_max - (y_max - y_min) / 4, where the pubic bone holds the pelvis)
 // become fixed nodes, leaving the posterior side free for the guide and the needle.
-void fix_anterior_quarter_without_bones(Model& model, const TetMesh& mesh, const NodeSets& sets);
+void fix_anterior_quarter_without_bones(Model& model, const meshing::TetMesh& mesh, const meshing::NodeSets& sets);
 
 }  // namespace prostasim::fem

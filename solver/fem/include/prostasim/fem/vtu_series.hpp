@@ -15,13 +15,13 @@
 namespace prostasim::fem {
 
 // One VTU file (atomic). displacement: 3 per node (mm).
-void write_displacement_vtu(const std::filesystem::path& path, const TetMesh& mesh,
+void write_displacement_vtu(const std::filesystem::path& path, const meshing::TetMesh& mesh,
                             const Eigen::VectorXd& displacement_mm);
 
 class VtuSeries {
  public:
   // Files go to <folder>/<stem>_NNNNN.vtu (a subfolder "<stem>/" of folder), index <folder>/<stem>.pvd.
-  VtuSeries(std::filesystem::path folder, std::string stem, const TetMesh& mesh);
+  VtuSeries(std::filesystem::path folder, std::string stem, const meshing::TetMesh& mesh);
   void add(double time_s, const Eigen::VectorXd& displacement_mm);
   int size() const { return static_cast<int>(entries_.size()); }
   const std::filesystem::path& pvd_path() const { return pvd_; }
@@ -30,7 +30,7 @@ class VtuSeries {
  private:
   std::filesystem::path folder_;
   std::string stem_;
-  const TetMesh* mesh_;
+  const meshing::TetMesh* mesh_;
   std::filesystem::path pvd_;
   std::vector<std::pair<double, std::string>> entries_;  // time, path relative to folder
   double seconds_ = 0.0;

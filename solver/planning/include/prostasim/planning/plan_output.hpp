@@ -20,7 +20,7 @@
 namespace prostasim::planning {
 
 // The markups of plan.mrk.json.
-std::vector<Markup> plan_markups(const std::vector<PlanResult>& results);
+std::vector<segmentation::Markup> plan_markups(const std::vector<PlanResult>& results);
 
 // A VTK XML unstructured grid with one poly line through the points (atomic).
 void write_polyline_vtu(const std::filesystem::path& path, const std::vector<Eigen::Vector3d>& points_mm);

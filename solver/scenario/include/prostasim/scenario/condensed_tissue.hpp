@@ -48,7 +48,7 @@ class CondensedTissue : public TissueBackend {
   CondensedTissue(const fem::ElasticBody& body, const std::vector<int>& fixed_nodes, CondensedTissueOptions options);
   ~CondensedTissue() override;
   std::string name() const override { return options_.lazy_responses ? "quasi-static" : "condensed"; }
-  const TetMesh& mesh() const override { return body_->mesh(); }
+  const meshing::TetMesh& mesh() const override { return body_->mesh(); }
   double time_s() const override { return time_s_; }
   double time_step_s() const override { return options_.time_step_s; }
   void declare_nodes(const std::vector<int>& constraint_nodes, const std::vector<int>& observed_nodes) override;

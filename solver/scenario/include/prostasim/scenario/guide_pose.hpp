@@ -35,7 +35,7 @@ struct LumenAxis {
 std::optional<LumenAxis> lumen_axis(const ScenarioModel& model, const std::string& node_set);
 
 // Volume-weighted centroid of the organ's tetrahedra; nullopt when the mesh has no such organ.
-std::optional<Eigen::Vector3d> organ_centroid_mm(const TetMesh& mesh, const std::string& organ);
+std::optional<Eigen::Vector3d> organ_centroid_mm(const meshing::TetMesh& mesh, const std::string& organ);
 
 // The pose a run uses, with where it came from.
 struct GuidePose {

@@ -103,7 +103,7 @@ class NeedleActor : public ScenarioActor {
   // InputError on bad parameters (diameter, modulus, ...), speed or depth <= 0, a tip that
   // starts inside the tissue, an axis that misses it, or a rigid-medium path that leaves the
   // mesh before the depth (the mesh in its reference configuration; the actor keeps a pointer).
-  NeedleActor(NeedleActorSettings settings, const TetMesh& mesh);
+  NeedleActor(NeedleActorSettings settings, const meshing::TetMesh& mesh);
 
   std::string name() const override { return "needle"; }
   // Nodes of the tetrahedra the rigid-medium path crosses (prefetched by the tissue).
@@ -176,7 +176,7 @@ class NeedleActor : public ScenarioActor {
   NeedleActorSettings settings_;
   prostasim::needle::NeedleBeam needle_;
   prostasim::needle::CutPath path_;
-  const TetMesh* mesh_;
+  const meshing::TetMesh* mesh_;
   contact::TetLocator locator_;
   std::vector<int> predicted_nodes_;
   std::vector<char> declared_;  // per mesh node

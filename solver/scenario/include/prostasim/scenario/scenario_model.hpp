@@ -15,8 +15,8 @@
 namespace prostasim::scenario {
 
 struct ScenarioModel {
-  TetMesh mesh;
-  NodeSets node_sets;
+  meshing::TetMesh mesh;
+  meshing::NodeSets node_sets;
   std::map<int, fem::Material> materials;  // soft organ id -> material
   std::vector<int> rigid_organs;      // organ ids without elasticity (their nodes are fixed)
   std::vector<int> fixed_nodes;       // zero displacement

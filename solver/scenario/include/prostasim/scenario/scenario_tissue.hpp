@@ -53,7 +53,7 @@ class TissueBackend {
  public:
   virtual ~TissueBackend() = default;
   virtual std::string name() const = 0;
-  virtual const TetMesh& mesh() const = 0;
+  virtual const meshing::TetMesh& mesh() const = 0;
   int node_count() const { return static_cast<int>(mesh().nodes.size()); }
   virtual double time_s() const = 0;
   virtual double time_step_s() const = 0;
@@ -136,7 +136,7 @@ class DynamicTissue : public TissueBackend {
   DynamicTissue(const fem::ElasticBody& body, const std::vector<int>& fixed_nodes, DynamicTissueOptions options);
   ~DynamicTissue() override;
   std::string name() const override { return "dynamic"; }
-  const TetMesh& mesh() const override { return body_->mesh(); }
+  const meshing::TetMesh& mesh() const override { return body_->mesh(); }
   double time_s() const override { return euler_->time_s(); }
   double time_step_s() const override { return euler_->time_step_s(); }
   void declare_nodes(const std::vector<int>& constraint_nodes, const std::vector<int>& observed_nodes) override;

@@ -34,7 +34,7 @@ void write_guide_markups(const std::filesystem::path& path, const GuidePlacement
 // The label map of the case for the scene: its file and the organ table that colours it.
 struct SceneLabels {
   std::filesystem::path labels;
-  OrganTable organs;
+  segmentation::OrganTable organs;
 };
 
 // Writes markers.mrk.json, guide.mrk.json, tip.mrk.json (each when the run has them) and
