@@ -13,6 +13,7 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Image_3.h>
 #include <CGAL/Labeled_mesh_domain_3.h>
+#include <CGAL/Mesh_domain_with_polyline_features_3.h>
 #include <CGAL/Mesh_3/Sliver_perturber.h>
 #include <CGAL/Mesh_3/dihedral_angle_3.h>
 #include <CGAL/Mesh_3/initialize_triangulation_from_labeled_image.h>
@@ -25,6 +26,7 @@
 #include <CGAL/make_mesh_3.h>
 #include <CGAL/refine_mesh_3.h>
 
+#include "junction_curves.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
@@ -32,9 +34,13 @@ namespace prostasim::detail {
 namespace {
 
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using MeshDomain = CGAL::Labeled_mesh_domain_3<Kernel>;
+using ImageDomain = CGAL::Labeled_mesh_domain_3<Kernel>;
+// Why the feature domain always: with no features added it meshes exactly as the plain labelled
+// domain; with the junction curves added they are protected.
+using MeshDomain = CGAL::Mesh_domain_with_polyline_features_3<ImageDomain>;
 using Triangulation = CGAL::Mesh_triangulation_3<MeshDomain, CGAL::Default, CGAL::Sequential_tag>::type;
-using Complex = CGAL::Mesh_complex_3_in_triangulation_3<Triangulation>;
+using Complex = CGAL::Mesh_complex_3_in_triangulation_3<Triangulation, MeshDomain::Corner_index,
+                                                        MeshDomain::Curve_index>;
 using Criteria = CGAL::Mesh_criteria_3<Triangulation>;
 namespace params = CGAL::parameters;
 
@@ -118,6 +124,42 @@ struct PatchFacetSize {
       if (count > 0) return std::exp(log_sum / count);
     }
     return global;
+  }
+};
+
+// Spacing of the protecting balls along a junction curve: the smallest facet size of the surface
+// patches that meet there (a patch's is the geometric mean of its organs', PatchFacetSize), from
+// the labels of the eight voxels around the point; the global size where no organ has its own.
+struct JunctionEdgeSize {
+  using FT = Kernel::FT;
+  using Point_3 = Kernel::Point_3;
+  using Index = MeshDomain::Index;
+  const LabelledVoxels* image = nullptr;
+  double global = 4.5;
+  std::array<double, 256> per_organ{};
+  FT operator()(const Point_3& p, const int, const Index&) const {
+    const auto& d = image->dims;
+    const auto& s = image->spacing_mm;
+    const std::array<double, 3> x{p.x() / s[0], p.y() / s[1], p.z() / s[2]};
+    std::array<double, 8> sizes{};
+    int count = 0;
+    bool outside = false;
+    for (int b = 0; b < 8; ++b) {
+      std::array<std::int64_t, 3> v{};
+      for (int a = 0; a < 3; ++a) v[a] = static_cast<std::int64_t>(std::floor(x[a])) + ((b >> a) & 1);
+      const bool in = v[0] >= 0 && v[1] >= 0 && v[2] >= 0 && v[0] < d[0] && v[1] < d[1] && v[2] < d[2];
+      const int label = in ? image->labels[static_cast<std::size_t>(v[0] + d[0] * (v[1] + d[1] * v[2]))] : 0;
+      if (label == 0) {
+        outside = true;
+        continue;
+      }
+      const double size = per_organ[label] > 0 ? per_organ[label] : global;
+      if (std::find(sizes.begin(), sizes.begin() + count, size) == sizes.begin() + count) sizes[count++] = size;
+    }
+    if (count == 0) return global;
+    std::sort(sizes.begin(), sizes.begin() + count);
+    // An organ's patch with the outside has its own size; between organs, the geometric mean.
+    return outside || count == 1 ? sizes[0] : std::sqrt(sizes[0] * sizes[1]);
   }
 };
 
@@ -245,13 +287,25 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
     std::memcpy(raw->data, w.data(), w.size());
     weights = CGAL::Image_3(raw);
   }
-  const MeshDomain domain =
+  MeshDomain domain =
       p.label_smoothing_sigma_mm > 0
-          ? MeshDomain::create_labeled_image_mesh_domain(cgal_image, params::weights = weights,
-                                                         params::relative_error_bound = 1e-6,
-                                                         params::p_rng = &domain_random)
-          : MeshDomain::create_labeled_image_mesh_domain(cgal_image,
-                                                         params::p_rng = &domain_random);
+          ? ImageDomain::create_labeled_image_mesh_domain(cgal_image, params::weights = weights,
+                                                          params::relative_error_bound = 1e-6,
+                                                          params::p_rng = &domain_random)
+          : ImageDomain::create_labeled_image_mesh_domain(cgal_image,
+                                                          params::p_rng = &domain_random);
+  RawComplex out;
+  if (p.protect_junctions) {
+    std::vector<std::vector<Kernel::Point_3>> curves;
+    for (const auto& polyline : junction_polylines(image, p.junction_min_length_mm)) {
+      curves.emplace_back();
+      for (const auto& x : polyline) curves.back().emplace_back(x[0], x[1], x[2]);
+      for (std::size_t i = 1; i < polyline.size(); ++i)
+        out.protected_length_mm += std::sqrt(CGAL::squared_distance(curves.back()[i - 1], curves.back()[i]));
+    }
+    out.protected_curves = static_cast<long long>(curves.size());
+    domain.add_features(curves.begin(), curves.end());
+  }
 
   double cell_size = p.cell_size_mm > 0 ? p.cell_size_mm : 0.0;
   PatchFacetDistance distance;
@@ -260,30 +314,41 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
   PatchFacetSize size;
   size.global = p.facet_size_mm;
   size.per_organ = p.organ_facet_size_mm;
+  JunctionEdgeSize edge_size;
+  edge_size.image = &image;
+  edge_size.global = p.facet_size_mm;
+  edge_size.per_organ = p.organ_facet_size_mm;
   const bool sized_per_organ = std::any_of(p.organ_facet_size_mm.begin(), p.organ_facet_size_mm.end(),
                                            [](double v) { return v > 0; });
   // A constant size when no organ has its own: CGAL's scalar criterion is what the volume mesher
   // has always used (same meshes, same bytes).
   const Criteria criteria = sized_per_organ
-      ? Criteria(params::facet_angle = p.facet_angle_deg, params::facet_size = size,
+      ? Criteria(params::edge_size = edge_size, params::facet_angle = p.facet_angle_deg,
+                 params::facet_size = size,
                  params::facet_distance = distance,
                  params::cell_radius_edge_ratio = p.cell_radius_edge_ratio,
                  params::cell_size = cell_size)
-      : Criteria(params::facet_angle = p.facet_angle_deg,
+      : Criteria(params::edge_size = edge_size, params::facet_angle = p.facet_angle_deg,
                           params::facet_size = p.facet_size_mm,
                           params::facet_distance = distance,
                           params::cell_radius_edge_ratio = p.cell_radius_edge_ratio,
                           params::cell_size = cell_size);
 
-  RawComplex out;
   Complex c3t3;
   {
     SilenceStdout quiet;
     Stopwatch watch;
     initialize_triangulation_from_labeled_image(c3t3, domain, cgal_image, criteria,
-                                                static_cast<unsigned char>(0));
-    CGAL::refine_mesh_3(c3t3, domain, criteria, params::no_perturb(), params::no_exude(),
-                        params::no_lloyd(), params::no_odt());
+                                                static_cast<unsigned char>(0),
+                                                p.protect_junctions);
+    // Why no reset with protection: a reset drops the weights of the protecting balls and the
+    // curve edges (CGAL: "corners and edges are not restored").
+    if (p.protect_junctions)
+      CGAL::refine_mesh_3(c3t3, domain, criteria, params::no_perturb(), params::no_exude(),
+                          params::no_lloyd(), params::no_odt(), params::no_reset_c3t3());
+    else
+      CGAL::refine_mesh_3(c3t3, domain, criteria, params::no_perturb(), params::no_exude(),
+                          params::no_lloyd(), params::no_odt());
     out.refine_steps.push_back(
         {cell_size, static_cast<long long>(c3t3.number_of_cells_in_complex()), watch.seconds()});
     out.refine_seconds = watch.seconds();
@@ -297,7 +362,7 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
                       "the cell size of an incremental refinement must decrease");
       watch.reset();
       cell_size = next;
-      const Criteria finer(params::facet_angle = p.facet_angle_deg,
+      const Criteria finer(params::edge_size = edge_size, params::facet_angle = p.facet_angle_deg,
                            params::facet_size = p.facet_size_mm, params::facet_distance = distance,
                            params::cell_radius_edge_ratio = p.cell_radius_edge_ratio,
                            params::cell_size = cell_size);

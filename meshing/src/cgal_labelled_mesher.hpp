@@ -28,6 +28,10 @@ struct CgalRunParameters {
   // Per subdomain: its own facet size (0 = global); a patch between two organs takes the
   // geometric mean of theirs (the surface stage sizes each organ's triangles to one mean edge).
   std::array<double, 256> organ_facet_size_mm{};
+  // Protect the curves where three or more labels meet (junction_curves.hpp) with CGAL's
+  // protecting balls, spaced at most the facet size apart.
+  bool protect_junctions = false;
+  double junction_min_length_mm = 2.0;  // shorter curve pieces are merged or dropped
   bool optimise = true;
   MeshOptimisation optimisation;
   unsigned seed = 1;
@@ -71,6 +75,8 @@ struct RawComplex {
   std::vector<RefineStep> refine_steps;
   std::vector<OptimisationRound> rounds;
   bool stopped_before_optimisation = false;  // next_cell_size asked to stop (returned < 0)
+  long long protected_curves = 0;            // polylines given to CGAL as 1-D features
+  double protected_length_mm = 0;            // their total length
 };
 
 // After each refinement: the cell count so far -> the next, smaller cell size to refine the same

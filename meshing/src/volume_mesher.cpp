@@ -602,6 +602,12 @@ VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable&
                     fmt::format("organ facet distance {} for label {} out of range", distance, organ));
     p.organ_facet_distance_mm[organ] = distance;
   }
+  // Why protect the junction curves here: unprotected, CGAL put the vertices where three
+  // materials meet on one of the patches and the third organ's facets reached over to them, up to
+  // 3 voxels from that organ (2-3% of the prostate's and bladder's vertices on the phantom).
+  // Without optimisation their frozen vertices cost nothing (see mesh_label_image for why the
+  // volume mesh does not protect them).
+  p.protect_junctions = true;
   p.optimise = false;
   p.seed = seed;
   const detail::RawComplex raw = detail::mesh_labelled_voxels(to_cgal_voxels(labels), p);

@@ -62,10 +62,10 @@ for o in r["organs"]:
             for dk in (-1, 0, 1):
                 w = np.clip(v + [di, dj, dk], 0, np.array(lab.shape) - 1)
                 near |= lab[w[:, 0], w[:, 1], w[:, 2]] == o["id"]
-    # 99% held with one facet size for all organs; with per-organ facet criteria 2-3% of the
-    # prostate's and bladder's vertices lie more than a voxel away (measured 0.970 for the
-    # prostate): an open defect (docs/benchmarks/meshing.md). This guards that it gets no worse.
-    assert near.mean() > 0.965, (o["organ"], near.mean())
+    # With the junction curves protected every vertex where three materials meet lies on them
+    # (measured: 100% for five organs, 99.95% for the adipose); unprotected, 2-3% of the
+    # prostate's and bladder's vertices were more than a voxel away (docs/benchmarks/meshing.md).
+    assert near.mean() > 0.995, (o["organ"], near.mean())
 print("surfaces ok: mean edge", round(r["mean_edge_mm"], 2))
 PYEOF
 echo "surface_phantom: all checks passed"

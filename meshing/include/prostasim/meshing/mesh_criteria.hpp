@@ -48,7 +48,11 @@ struct MeshOptimisation {
   int smoothing_iterations = 20;  // for lloyd / odt
   bool perturb = true;
   bool exude = true;
-  double sliver_bound_deg = 13.0;  // perturb/exude aim to lift every dihedral angle above this
+  // Perturb/exude aim to lift every dihedral angle above this. Why the documented minimum and not
+  // 1 degree above it: CGAL's perturber raises its bound 1 degree at a time and the last step
+  // costs the most; 13 took 8.6 s of CPU on the phantom, 12 took 5.5 s and still met 12.00
+  // (docs/benchmarks/meshing.md).
+  double sliver_bound_deg = 12.0;
   // Perturb + exude passes at most; they stop earlier once a pass gains nothing or the bound is
   // met (see docs/benchmarks/meshing.md for the trials behind these three numbers).
   int rounds = 4;
