@@ -24,15 +24,20 @@ LabelledVoxels three_blocks(std::array<double, 3> spacing) {
   return v;
 }
 
-// Labels of the 2x2x2 voxels around a point (outside the array: 0, as the mesher pads it).
+// Labels of the voxels within one voxel of a point (the 4x4x4 around it; outside the array: 0,
+// as the mesher pads it). Why one voxel, not the 2x2x2 around it: smoothing rounds a curve's
+// right-angle turns (where it follows an organ's edge on the box) by up to about half a voxel.
 std::set<int> labels_around(const LabelledVoxels& v, const std::array<double, 3>& x) {
   std::set<int> out;
-  for (int b = 0; b < 8; ++b) {
-    std::array<long, 3> ijk{};
-    for (int a = 0; a < 3; ++a) ijk[a] = long(std::floor(x[a] / v.spacing_mm[a] + 1e-9)) + ((b >> a) & 1);
-    const bool in = std::all_of(ijk.begin(), ijk.end(), [](long c) { return c >= 0 && c < 20; });
-    out.insert(in ? v.labels[ijk[0] + 20 * (ijk[1] + 20 * ijk[2])] : 0);
-  }
+  std::array<long, 3> base{};
+  for (int a = 0; a < 3; ++a) base[a] = long(std::floor(x[a] / v.spacing_mm[a] + 1e-9));
+  for (long dk = -1; dk <= 2; ++dk)
+    for (long dj = -1; dj <= 2; ++dj)
+      for (long di = -1; di <= 2; ++di) {
+        const std::array<long, 3> ijk{base[0] + di, base[1] + dj, base[2] + dk};
+        const bool in = std::all_of(ijk.begin(), ijk.end(), [](long c) { return c >= 0 && c < 20; });
+        out.insert(in ? v.labels[ijk[0] + 20 * (ijk[1] + 20 * ijk[2])] : 0);
+      }
   return out;
 }
 
