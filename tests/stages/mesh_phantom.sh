@@ -33,7 +33,8 @@ d = sys.argv[1]
 q = json.load(open(f"{d}/mesh_quality.json"))
 assert abs(q["tets"] - 35000) <= 3500, q["tets"]
 assert q["inverted_tets"] == 0
-assert q["dihedral_angle_deg"]["min"] >= 11.0, q["dihedral_angle_deg"]
+# The documented minimum (the perturber's sliver bound is 12 deg since 2026-12-23; measured 12.0005).
+assert q["dihedral_angle_deg"]["min"] >= 12.0, q["dihedral_angle_deg"]
 names = {o["organ"]: o for o in q["organs"]}
 assert set(names) == {"adipose", "prostate", "bladder", "rectal_wall", "pubic_bone", "spine"}, names
 for o in q["organs"]:
