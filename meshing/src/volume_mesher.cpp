@@ -427,9 +427,11 @@ void check_label_image_for_meshing(const LabelImage& labels, const OrganTable& o
                               setting_name("cell_size_mm")));
 }
 
-VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& organs,
-                                  const MeshSettings& settings, const std::string& source,
-                                  bool optimise) {
+namespace {
+
+VolumeMeshResult mesh_label_image_once(const LabelImage& labels, const OrganTable& organs,
+                                       const MeshSettings& settings, const std::string& source,
+                                       bool optimise) {
   validate(settings);
   const MeshCriteria& given = settings.criteria;
   const InputAnalysis input = analyse_input(labels, organs);
@@ -574,6 +576,36 @@ VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& or
     if (optimise) result.slivers = slivers_below(result, organs, settings.optimisation.min_dihedral_deg);
     return result;
   }
+}
+
+}  // namespace
+
+VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& organs,
+                                  const MeshSettings& settings, const std::string& source,
+                                  bool optimise) {
+  VolumeMeshResult result = mesh_label_image_once(labels, organs, settings, source, optimise);
+  const MeshOptimisation& o = settings.optimisation;
+  const double fallback_bound = o.min_dihedral_deg + 1.0;
+  if (!optimise || !o.perturb || result.optimisation_rounds.empty() ||
+      result.optimisation_rounds.back().min_dihedral_deg >= o.min_dihedral_deg ||
+      o.sliver_bound_deg >= fallback_bound)
+    return result;
+  // Why once more at 1 degree above the minimum: a bound at the minimum itself is a third faster
+  // (the perturber's last 1-degree step costs the most) and meets it on the phantom and the MSD
+  // mask, but on the TotalSegmentator map it left two tetrahedra at 10.46 deg that no final pass
+  // freed, where the 13 deg rounds and final passes reached 12.00. The same seed, so the same
+  // mesh as a 13 deg run from the start; its time is added to the first run's.
+  if (settings.progress)
+    settings.progress(fmt::format("  minimum dihedral {:.2f} deg below {:.1f} deg with sliver bound "
+                                  "{:.1f} deg: meshing again with sliver bound {:.1f} deg",
+                                  result.optimisation_rounds.back().min_dihedral_deg,
+                                  o.min_dihedral_deg, o.sliver_bound_deg, fallback_bound));
+  MeshSettings again = settings;
+  again.optimisation.sliver_bound_deg = fallback_bound;
+  VolumeMeshResult second = mesh_label_image_once(labels, organs, again, source, optimise);
+  second.trial_seconds += result.trial_seconds + result.refine_seconds + result.lloyd_seconds +
+                          result.odt_seconds + result.perturb_seconds + result.exude_seconds;
+  return second;
 }
 
 VolumeMeshResult mesh_label_surfaces(const LabelImage& labels, const OrganTable& organs,

@@ -84,7 +84,9 @@ void check_label_image_for_meshing(const LabelImage& labels, const OrganTable& o
 // names the input's voxel size and thinnest organ and the settings to change), InputError
 // naming the organ when an organ gets no tetrahedra or loses half its volume (too small or thin
 // for the sizes). Nodes are in world mm (full affine, oblique included); every tetrahedron positively
-// oriented (a mirroring affine flips the vertex order).
+// oriented (a mirroring affine flips the vertex order). When the optimised minimum dihedral
+// stays below optimisation.min_dihedral_deg with a sliver bound under min_dihedral_deg + 1, the
+// image is meshed once more with that bound (same seed), and the second mesh is returned.
 VolumeMeshResult mesh_label_image(const LabelImage& labels, const OrganTable& organs,
                                   const MeshSettings& settings, const std::string& source,
                                   bool optimise = true);
