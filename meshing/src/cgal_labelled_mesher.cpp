@@ -300,10 +300,7 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
     for (const auto& polyline : junction_polylines(image, p.junction_min_length_mm)) {
       curves.emplace_back();
       for (const auto& x : polyline) curves.back().emplace_back(x[0], x[1], x[2]);
-      for (std::size_t i = 1; i < polyline.size(); ++i)
-        out.protected_length_mm += std::sqrt(CGAL::squared_distance(curves.back()[i - 1], curves.back()[i]));
     }
-    out.protected_curves = static_cast<long long>(curves.size());
     domain.add_features(curves.begin(), curves.end());
   }
 

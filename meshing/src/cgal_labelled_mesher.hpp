@@ -75,8 +75,6 @@ struct RawComplex {
   std::vector<RefineStep> refine_steps;
   std::vector<OptimisationRound> rounds;
   bool stopped_before_optimisation = false;  // next_cell_size asked to stop (returned < 0)
-  long long protected_curves = 0;            // polylines given to CGAL as 1-D features
-  double protected_length_mm = 0;            // their total length
 };
 
 // After each refinement: the cell count so far -> the next, smaller cell size to refine the same
