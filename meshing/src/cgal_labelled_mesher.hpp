@@ -28,6 +28,10 @@ struct CgalRunParameters {
   // Per subdomain: its own facet size (0 = global); a patch between two organs takes the
   // geometric mean of theirs (the surface stage sizes each organ's triangles to one mean edge).
   std::array<double, 256> organ_facet_size_mm{};
+  // Protect the curves where three or more labels meet (junction_curves.hpp) with CGAL's
+  // protecting balls, spaced at most the facet size apart.
+  bool protect_junctions = false;
+  double junction_min_length_mm = 2.0;  // shorter curve pieces are merged or dropped
   bool optimise = true;
   MeshOptimisation optimisation;
   unsigned seed = 1;

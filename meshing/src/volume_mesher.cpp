@@ -427,9 +427,11 @@ void check_label_image_for_meshing(const segmentation::LabelImage& labels, const
                               setting_name("cell_size_mm")));
 }
 
-VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
-                                  const MeshSettings& settings, const std::string& source,
-                                  bool optimise) {
+namespace {
+
+VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
+                                       const MeshSettings& settings, const std::string& source,
+                                       bool optimise) {
   validate(settings);
   const MeshCriteria& given = settings.criteria;
   const InputAnalysis input = analyse_input(labels, organs);
@@ -576,6 +578,36 @@ VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const 
   }
 }
 
+}  // namespace
+
+VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
+                                  const MeshSettings& settings, const std::string& source,
+                                  bool optimise) {
+  VolumeMeshResult result = mesh_label_image_once(labels, organs, settings, source, optimise);
+  const MeshOptimisation& o = settings.optimisation;
+  const double fallback_bound = o.min_dihedral_deg + 1.0;
+  if (!optimise || !o.perturb || result.optimisation_rounds.empty() ||
+      result.optimisation_rounds.back().min_dihedral_deg >= o.min_dihedral_deg ||
+      o.sliver_bound_deg >= fallback_bound)
+    return result;
+  // Why once more at 1 degree above the minimum: a bound at the minimum itself is a third faster
+  // (the perturber's last 1-degree step costs the most) and meets it on the phantom and the MSD
+  // mask, but on the TotalSegmentator map it left two tetrahedra at 10.46 deg that no final pass
+  // freed, where the 13 deg rounds and final passes reached 12.00. The same seed, so the same
+  // mesh as a 13 deg run from the start; its time is added to the first run's.
+  if (settings.progress)
+    settings.progress(fmt::format("  minimum dihedral {:.2f} deg below {:.1f} deg with sliver bound "
+                                  "{:.1f} deg: meshing again with sliver bound {:.1f} deg",
+                                  result.optimisation_rounds.back().min_dihedral_deg,
+                                  o.min_dihedral_deg, o.sliver_bound_deg, fallback_bound));
+  MeshSettings again = settings;
+  again.optimisation.sliver_bound_deg = fallback_bound;
+  VolumeMeshResult second = mesh_label_image_once(labels, organs, again, source, optimise);
+  second.trial_seconds += result.trial_seconds + result.refine_seconds + result.lloyd_seconds +
+                          result.odt_seconds + result.perturb_seconds + result.exude_seconds;
+  return second;
+}
+
 VolumeMeshResult mesh_label_surfaces(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                      const MeshCriteria& criteria, unsigned seed,
                                      const std::string& source,
@@ -602,6 +634,12 @@ VolumeMeshResult mesh_label_surfaces(const segmentation::LabelImage& labels, con
                     fmt::format("organ facet distance {} for label {} out of range", distance, organ));
     p.organ_facet_distance_mm[organ] = distance;
   }
+  // Why protect the junction curves here: unprotected, CGAL put the vertices where three
+  // materials meet on one of the patches and the third organ's facets reached over to them, up to
+  // 3 voxels from that organ (2-3% of the prostate's and bladder's vertices on the phantom).
+  // Without optimisation their frozen vertices cost nothing (see mesh_label_image for why the
+  // volume mesh does not protect them).
+  p.protect_junctions = true;
   p.optimise = false;
   p.seed = seed;
   const detail::RawComplex raw = detail::mesh_labelled_voxels(to_cgal_voxels(labels), p);
