@@ -49,6 +49,21 @@ SolveSummary ImplicitEuler::initialize() {
     full_assembler_->assemble_stiffness(displacement_, full_stiffness_);
     SystemAssembler::combine(mass_coefficient(), full_mass_, stiffness_coefficient(),
                              full_stiffness_, full_system_);
+    // A lumped mass is diagonal: its product is a coefficient-wise one (the sparse product over
+    // the full pattern read ~2 M stored zeros a step). The sparse product adds the same diagonal
+    // products and exact zeros, so the right-hand side is bit-identical.
+    full_mass_diagonal_.resize(0);
+    if (options_.mass == MassKind::lumped) {
+      Eigen::VectorXd diagonal = full_mass_.diagonal();
+      bool diagonal_only = true;
+      for (Eigen::Index j = 0; j < full_mass_.outerSize() && diagonal_only; ++j)
+        for (SparseMatrix::InnerIterator it(full_mass_, j); it; ++it)
+          if (it.row() != it.col() && it.value() != 0.0) {
+            diagonal_only = false;
+            break;
+          }
+      if (diagonal_only) full_mass_diagonal_ = std::move(diagonal);
+    }
   }
   factor_ = make_sparse_cholesky(options_.cholesky);
   SolveSummary s = factor_->factorise(system_);
@@ -97,7 +112,8 @@ SolveSummary ImplicitEuler::predict_linear(const Eigen::VectorXd& prescribed,
   const Eigen::VectorXd inertia =
       (displacement_ + dt * velocity_) / (dt * dt) +
       (options_.rayleigh_alpha_per_s / dt) * displacement_;
-  Eigen::VectorXd rhs = force + full_mass_ * inertia;
+  Eigen::VectorXd rhs = full_mass_diagonal_.size() ? Eigen::VectorXd(force + full_mass_diagonal_.cwiseProduct(inertia))
+                                                   : Eigen::VectorXd(force + full_mass_ * inertia);
   // Fixed supports (all zero, the usual case) move nothing: one full-system product fewer a step.
   if (any_prescribed) rhs -= full_system_ * constrained;
   if (options_.rayleigh_beta_s > 0.0)

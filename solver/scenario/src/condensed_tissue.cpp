@@ -241,9 +241,7 @@ Eigen::MatrixXd CondensedTissue::compliance(const std::vector<TissueTerm>& terms
 
 std::unique_ptr<contact::ComplianceColumns> CondensedTissue::compliance_columns(const std::vector<TissueTerm>& terms,
                                                                                 int rows) {
-  bool one_term_per_row = static_cast<int>(terms.size()) == rows;
-  for (std::size_t t = 0; t < terms.size() && one_term_per_row; ++t) one_term_per_row = terms[t].row == static_cast<int>(t);
-  if (!one_term_per_row) return nullptr;
+  if (!one_term_per_row(terms, rows)) return nullptr;
   auto entries = block_entries(terms);
   return std::make_unique<detail::TermColumns>(loaded_block_, std::move(entries), timings_.compliance_s);
 }

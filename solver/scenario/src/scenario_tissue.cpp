@@ -19,6 +19,13 @@ std::vector<int> term_nodes(const std::vector<TissueTerm>& terms) {
   return nodes;
 }
 
+bool one_term_per_row(const std::vector<TissueTerm>& terms, int rows) {
+  if (static_cast<int>(terms.size()) != rows) return false;
+  for (std::size_t t = 0; t < terms.size(); ++t)
+    if (terms[t].row != static_cast<int>(t)) return false;
+  return true;
+}
+
 NodeResponseCache::NodeResponseCache(fem::SparseCholesky& factor, const fem::DofMap& dofs, bool keep_columns)
     : factor_(&factor), dofs_(&dofs), keep_columns_(keep_columns),
       slot_of_node_(static_cast<std::size_t>(dofs.node_count()), -1) {}
@@ -123,6 +130,15 @@ Eigen::MatrixXd NodeResponseCache::compliance(const std::vector<TissueTerm>& ter
   return detail::term_compliance(block, local_entries, terms, rows, {responses, by_term, transposed});
 }
 
+std::unique_ptr<contact::ComplianceColumns> NodeResponseCache::compliance_columns(
+    const std::vector<TissueTerm>& terms, double& seconds) const {
+  const auto entries = slot_entries(*this, terms);
+  std::vector<std::vector<detail::BlockEntry>> block_entries(entries.size());
+  for (std::size_t t = 0; t < entries.size(); ++t)
+    for (const auto& s : entries[t]) block_entries[t].push_back({s.index, s.value});
+  return std::make_unique<detail::TermColumns>(gathered_, std::move(block_entries), seconds);
+}
+
 Eigen::VectorXd NodeResponseCache::slot_forces(const std::vector<TissueTerm>& terms,
                                                const Eigen::VectorXd& lambda) const {
   Eigen::VectorXd f = Eigen::VectorXd::Zero(3 * size());
@@ -222,6 +238,15 @@ Eigen::MatrixXd DynamicTissue::compliance(const std::vector<TissueTerm>& terms, 
   Eigen::MatrixXd W = cache_->compliance(terms, rows);
   timings_.compliance_s += clock.seconds();
   return W;
+}
+
+std::unique_ptr<contact::ComplianceColumns> DynamicTissue::compliance_columns(const std::vector<TissueTerm>& terms,
+                                                                              int rows) {
+  if (!one_term_per_row(terms, rows)) return nullptr;
+  Stopwatch clock;
+  timings_.response_columns += cache_->ensure(term_nodes(terms));
+  timings_.response_s += clock.seconds();
+  return cache_->compliance_columns(terms, timings_.compliance_s);
 }
 
 void DynamicTissue::correct(const std::vector<TissueTerm>& terms, const Eigen::VectorXd& lambda) {

@@ -80,9 +80,7 @@ inline Eigen::MatrixXd term_compliance(const Eigen::MatrixXd& G, const std::vect
   Eigen::MatrixXd pairs;
   transpose_into(work.transposed, pairs);  // upper triangle valid
   pairs.triangularView<Eigen::StrictlyLower>() = work.transposed.triangularView<Eigen::StrictlyLower>();
-  bool one_term_per_row = term_count == rows;
-  for (Eigen::Index t = 0; t < term_count && one_term_per_row; ++t) one_term_per_row = terms[t].row == t;
-  if (one_term_per_row) return pairs;
+  if (one_term_per_row(terms, rows)) return pairs;
   Eigen::MatrixXd W = Eigen::MatrixXd::Zero(rows, rows);
   for (Eigen::Index j = 0; j < term_count; ++j)
     for (Eigen::Index i = 0; i < term_count; ++i) W(terms[i].row, terms[j].row) += pairs(i, j);

@@ -105,6 +105,7 @@ class ImplicitEuler {
   DofMap all_free_;
   SparseMatrix system_;
   SparseMatrix full_mass_, full_stiffness_, full_system_;
+  Eigen::VectorXd full_mass_diagonal_;  // lumped (diagonal) full_mass_, else empty
   std::unique_ptr<SparseCholesky> factor_;
   // Nonlinear models: factor of A at a recent tangent (null: Newton uses factor_).
   std::unique_ptr<SparseCholesky> tangent_factor_;

@@ -103,6 +103,10 @@ class NodeResponseCache {
 
   // W for terms (all nodes cached).
   Eigen::MatrixXd compliance(const std::vector<TissueTerm>& terms, int rows) const;
+  // The same W by columns on demand from the gathered block (all nodes cached, term t is row t);
+  // `seconds` accumulates the time spent forming W. Valid while the cache does not grow.
+  std::unique_ptr<contact::ComplianceColumns> compliance_columns(const std::vector<TissueTerm>& terms,
+                                                                 double& seconds) const;
   // Force on cached node slots (3s) of multipliers lambda through the terms.
   Eigen::VectorXd slot_forces(const std::vector<TissueTerm>& terms, const Eigen::VectorXd& lambda) const;
 
@@ -150,6 +154,10 @@ class DynamicTissue : public TissueBackend {
   }
   bool is_fixed(int node) const override { return !dofs_.is_free(3 * node); }
   Eigen::MatrixXd compliance(const std::vector<TissueTerm>& terms, int rows) override;
+  // By columns from the cached nodes' gathered block, as the condensed tissue does: most guide
+  // rows stay open and their columns are never read.
+  std::unique_ptr<contact::ComplianceColumns> compliance_columns(const std::vector<TissueTerm>& terms,
+                                                                 int rows) override;
   void correct(const std::vector<TissueTerm>& terms, const Eigen::VectorXd& lambda) override;
   void commit() override;
   Eigen::VectorXd full_displacement() override { return euler_->displacement(); }
@@ -180,5 +188,7 @@ class DynamicTissue : public TissueBackend {
 
 // Every node of a term must be cached; collects the distinct nodes of the terms.
 std::vector<int> term_nodes(const std::vector<TissueTerm>& terms);
+// Whether there are `rows` terms and term t is row t (what W by columns needs).
+bool one_term_per_row(const std::vector<TissueTerm>& terms, int rows);
 
 }  // namespace prostasim::scenario
