@@ -59,15 +59,6 @@ int NodeResponseCache::ensure(const std::vector<int>& requested) {
     slot_of_node_[missing[k]] = old + k;
     nodes_.push_back(missing[k]);
   }
-  if (keep_columns_) {
-    if (columns_.cols() < 3 * total) {
-      // Capacity doubling: growing one node at a time must not copy the whole block each time.
-      Eigen::MatrixXd grown(free, std::max(3 * total, 2 * static_cast<int>(columns_.cols())));
-      if (old > 0) grown.leftCols(3 * old) = columns_.leftCols(3 * old);
-      columns_.swap(grown);
-    }
-    columns_.middleCols(3 * old, 3 * m) = X;
-  }
   // Gathered blocks: rows of the new columns at every cached node's DOFs (A is symmetric, so
   // the transposed block fills the new rows).
   Eigen::MatrixXd grown = Eigen::MatrixXd::Zero(3 * total, 3 * total);
@@ -83,6 +74,18 @@ int NodeResponseCache::ensure(const std::vector<int>& requested) {
       }
     }
   gathered_.swap(grown);
+  if (keep_columns_ && old == 0) {
+    // The first (usually the only) batch: the solution becomes the block, no 80 MB copy.
+    columns_ = std::move(X);
+  } else if (keep_columns_) {
+    if (columns_.cols() < 3 * total) {
+      // Capacity doubling: growing one node at a time must not copy the whole block each time.
+      Eigen::MatrixXd wider(free, std::max(3 * total, 2 * static_cast<int>(columns_.cols())));
+      wider.leftCols(3 * old) = columns_.leftCols(3 * old);
+      columns_.swap(wider);
+    }
+    columns_.middleCols(3 * old, 3 * m) = X;
+  }
   return 3 * m;
 }
 
