@@ -55,15 +55,13 @@ std::string data_array(const char* type, const char* name, int components, const
   return s;
 }
 
-}  // namespace
-
-void write_displacement_vtu(const fs::path& path, const TetMesh& mesh, const Eigen::VectorXd& u) {
-  PROSTASIM_CHECK(u.size() == 3 * static_cast<Eigen::Index>(mesh.nodes.size()), InternalError,
-                  "displacement field does not match the mesh");
+// The parts of a VTU that only depend on the mesh: everything before the point data (points,
+// cells) and after it (cell data). Why apart: a series writes them once per frame, and encoding
+// them was most of a frame's cost; the displacement alone changes.
+std::pair<std::string, std::string> vtu_mesh_parts(const TetMesh& mesh) {
   std::vector<double> points(3 * mesh.nodes.size());
   for (std::size_t n = 0; n < mesh.nodes.size(); ++n)
     for (int a = 0; a < 3; ++a) points[3 * n + a] = mesh.nodes[n][a];
-  std::vector<double> displacement(u.data(), u.data() + u.size());
   std::vector<std::int64_t> connectivity, offsets;
   std::vector<std::uint8_t> types(mesh.tets.size(), 10);  // VTK_TETRA
   std::vector<std::int32_t> organ(mesh.tet_organ.begin(), mesh.tet_organ.end());
@@ -83,23 +81,40 @@ void write_displacement_vtu(const fs::path& path, const TetMesh& mesh, const Eig
   s += "      <Points>\n" + data_array("Float64", "Points", 3, points) + "      </Points>\n";
   s += "      <Cells>\n" + data_array("Int64", "connectivity", 1, connectivity) +
        data_array("Int64", "offsets", 1, offsets) + data_array("UInt8", "types", 1, types) + "      </Cells>\n";
-  s += "      <PointData Vectors=\"displacement_mm\">\n" +
-       data_array("Float64", "displacement_mm", 3, displacement) + "      </PointData>\n";
-  s += "      <CellData Scalars=\"organ\">\n" + data_array("Int32", "organ", 1, organ) + "      </CellData>\n";
-  s += "    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n";
-  write_text_atomic(path, s);
+  std::string tail = "      <CellData Scalars=\"organ\">\n" + data_array("Int32", "organ", 1, organ) +
+                     "      </CellData>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n";
+  return {std::move(s), std::move(tail)};
+}
+
+void write_vtu(const fs::path& path, const TetMesh& mesh, const std::pair<std::string, std::string>& parts,
+               const Eigen::VectorXd& u) {
+  PROSTASIM_CHECK(u.size() == 3 * static_cast<Eigen::Index>(mesh.nodes.size()), InternalError,
+                  "displacement field does not match the mesh");
+  const std::vector<double> displacement(u.data(), u.data() + u.size());
+  write_text_atomic(path, parts.first + "      <PointData Vectors=\"displacement_mm\">\n" +
+                              data_array("Float64", "displacement_mm", 3, displacement) + "      </PointData>\n" +
+                              parts.second);
+}
+
+}  // namespace
+
+void write_displacement_vtu(const fs::path& path, const TetMesh& mesh, const Eigen::VectorXd& u) {
+  write_vtu(path, mesh, vtu_mesh_parts(mesh), u);
 }
 
 VtuSeries::VtuSeries(fs::path folder, std::string stem, const TetMesh& mesh)
     : folder_(std::move(folder)), stem_(std::move(stem)), mesh_(&mesh) {
   pvd_ = folder_ / (stem_ + ".pvd");
+  Stopwatch clock;
+  mesh_parts_ = vtu_mesh_parts(mesh);
+  seconds_ += clock.seconds();
   fs::create_directories(folder_ / stem_);
 }
 
 void VtuSeries::add(double time_s, const Eigen::VectorXd& displacement_mm) {
   Stopwatch clock;
   const std::string relative = fmt::format("{}/{}_{:05d}.vtu", stem_, stem_, size());
-  write_displacement_vtu(folder_ / relative, *mesh_, displacement_mm);
+  write_vtu(folder_ / relative, *mesh_, mesh_parts_, displacement_mm);
   entries_.emplace_back(time_s, relative);
   std::string pvd =
       "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"

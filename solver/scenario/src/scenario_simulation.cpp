@@ -31,8 +31,9 @@ std::unique_ptr<TissueBackend> make_backend(const fem::ElasticBody& body, const 
     // The dynamic stage is a thousand back-solves on one factor: CHOLMOD's NESDIS leaves 5 % less
     // fill than METIS on the phantom (3.28 M against 3.45 M entries) and the back-solve, bound by
     // reading the factor, took 3.0-3.3 ms of CPU against 4.5-4.9 ms in runs alternated under load
-    // (docs/benchmarks/indentation.md). The one factorisation costs about the same.
-    o.integrator.cholesky.ordering = fem::FillOrdering::nesdis;
+    // (docs/benchmarks/indentation.md). The one factorisation costs about the same. Nonlinear
+    // bodies (refactorised in Newton, the diagnosis's neo-Hookean runs) keep METIS.
+    if (body.is_linear()) o.integrator.cholesky.ordering = fem::FillOrdering::nesdis;
     return std::make_unique<DynamicTissue>(body, model.fixed_nodes, o);
   }
   CondensedTissueOptions o;

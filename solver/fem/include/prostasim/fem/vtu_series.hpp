@@ -6,6 +6,7 @@
 // complete files.
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -33,6 +34,7 @@ class VtuSeries {
   const TetMesh* mesh_;
   std::filesystem::path pvd_;
   std::vector<std::pair<double, std::string>> entries_;  // time, path relative to folder
+  std::pair<std::string, std::string> mesh_parts_;       // a VTU before and after its point data
   double seconds_ = 0.0;
 };
 
