@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# The condensed indentation stage as shipped (the speed table's command line), before and after a
-# change, run alternately on the same case so that both see the same machine load; then the
+# The indentation stage as shipped (the speed table's command line; condensed, or --mode dynamic:
+# the demo's mode), before and after a change, run alternately on the same case so that both see the same machine load; then the
 # outputs compared (markers.csv, force.csv: the largest difference per mm / mN column) and the
 # reruns of each side checked byte for byte (determinism).
 #   benchmarks/condensed_before_after.sh --before /work/main/build/bin --case /tmp/cond_demo
 #   benchmarks/condensed_before_after.sh --before B --after A --case C --runs 5 --work /tmp/cba
+#   benchmarks/condensed_before_after.sh --mode dynamic --before /work/main/build/bin --case C
 # CASE is a demo case built up to its materials (prostasim init C --phantom && prostasim run -C C
-# materials). Prints per run: steps/s, the per-step split from summary.json, CPU and the load.
+# materials). Prints per run: steps/s, the per-step split and the set-up from summary.json, CPU
+# and the load.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 AFTER=$ROOT/build/bin
@@ -14,6 +16,7 @@ BEFORE=""
 CASE=""
 RUNS=3
 WORK=/tmp/condensed_before_after
+MODE=condensed
 while [ $# -gt 0 ]; do
   case "$1" in
     --before) BEFORE=$(cd "$2" && pwd); shift 2 ;;
@@ -21,7 +24,8 @@ while [ $# -gt 0 ]; do
     --case) CASE=$(cd "$2" && pwd); shift 2 ;;
     --runs) RUNS=$2; shift 2 ;;
     --work) WORK=$2; shift 2 ;;
-    -h|--help) sed -n 2,9p "$0"; exit 0 ;;
+    --mode) MODE=$2; shift 2 ;;
+    -h|--help) sed -n 2,11p "$0"; exit 0 ;;
     *) echo "condensed_before_after.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -40,7 +44,7 @@ run() {  # run SIDE BIN K
   /usr/bin/time -f "%U %S" -o "$out.cpu" "$2/prostasim-simulate" --model "$CASE/model/model.json" \
     --scenario-file "$ROOT/data/scenarios/indentation.json" --markers "$CASE/phantom/markers.csv" \
     --phantom "$CASE/phantom/phantom.json" --scene-labels "$CASE/segment/labels_clean.nii.gz" \
-    --scene-organs "$CASE/segment/organs.csv" --mode condensed --out-dir "$out" >"$out.log" 2>&1
+    --scene-organs "$CASE/segment/organs.csv" --mode "$MODE" --out-dir "$out" >"$out.log" 2>&1
   python3 - "$out" "$1" "$load" <<'PY'
 import json, sys
 out, side, load = sys.argv[1:]
@@ -50,6 +54,7 @@ n = d["steps"]
 print(f"{side:6s} load {load:>5s}: {t['steps_per_s']:7.0f} steps/s, stepping {t['stepping_s']:.3f} s; per step "
       f"solve {1e3 * t['solve_s'] / n:.3f} ms, constraints {1e3 * t['constraint_resolution_s'] / n:.3f} ms "
       f"(W {1e3 * t['compliance_s'] / n:.3f}, Gauss-Seidel {1e3 * t['gauss_seidel_s'] / n:.3f}); "
+      f"set-up {t['setup_s']:.2f} s (responses {t['response_back_solves_s']:.2f} s), fields {t['field_output_s']:.2f} s; "
       f"whole stage {t['total_s']:.2f} s, CPU {user + sys_:.2f} s; max rows {g['max_rows']}, max sweeps {g['max_iterations_used']}")
 PY
 }

@@ -1,9 +1,13 @@
 // The only translation unit that sees CHOLMOD's headers.
 #include <cholmod.h>
 #include <dlfcn.h>
+#include <sys/mman.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <mutex>
 
 #include "prostasim/fem/sparse_cholesky.hpp"
@@ -28,10 +32,91 @@ void use_one_blas_thread_unless_chosen() {
   });
 }
 
+// CHOLMOD's large blocks (the factor, tens of MB, and the dense solutions of many right-hand
+// sides) on transparent huge pages. Why: the back-solves read the whole factor twice a step and
+// with 4 KiB pages most of its reads also miss the TLB; the machine's THP mode is "madvise", so
+// only memory that asks gets huge pages. Small blocks stay with malloc. Every block carries a
+// header saying which, so free and realloc can tell.
+namespace huge_pages {
+constexpr std::size_t header = 64;  // keeps CHOLMOD's blocks 64-byte aligned
+constexpr std::size_t threshold = std::size_t{4} << 20;
+constexpr std::size_t mapped_tag = 0x6d617070ed;  // "mapped"
+constexpr std::size_t heap_tag = 0x68656170ed;    // "heap"
+
+struct Header {
+  std::size_t tag;
+  std::size_t bytes;  // caller's size; mapped blocks: the mapping is header + bytes
+};
+
+void* allocate(std::size_t bytes) {
+  if (bytes >= threshold) {
+    void* m = mmap(nullptr, header + bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (m == MAP_FAILED) return nullptr;
+    madvise(m, header + bytes, MADV_HUGEPAGE);  // advice only: without THP the block still works
+    *static_cast<Header*>(m) = {mapped_tag, bytes};
+    return static_cast<char*>(m) + header;
+  }
+  void* m = std::malloc(header + bytes);
+  if (!m) return nullptr;
+  *static_cast<Header*>(m) = {heap_tag, bytes};
+  return static_cast<char*>(m) + header;
+}
+
+void release(void* p) {
+  if (!p) return;
+  char* base = static_cast<char*>(p) - header;
+  const Header h = *reinterpret_cast<Header*>(base);
+  if (h.tag == mapped_tag)
+    munmap(base, header + h.bytes);
+  else
+    std::free(base);
+}
+
+void* allocate_zeroed(std::size_t count, std::size_t size) {
+  if (size != 0 && count > static_cast<std::size_t>(-1) / size) return nullptr;
+  const std::size_t bytes = count * size;
+  void* p = allocate(bytes);
+  if (p && bytes < threshold) std::memset(p, 0, bytes);  // fresh mappings are zero already
+  return p;
+}
+
+void* reallocate(void* p, std::size_t bytes) {
+  if (!p) return allocate(bytes);
+  const Header h = *reinterpret_cast<Header*>(static_cast<char*>(p) - header);
+  void* q = allocate(bytes);
+  if (!q) return nullptr;  // p stays valid, as realloc's contract says
+  std::memcpy(q, p, std::min(h.bytes, bytes));
+  release(p);
+  return q;
+}
+
+// The same advice for a large block from another allocator (Eigen's result of a many-column
+// solve: the response columns a dynamic tissue reads every step), before its pages are touched.
+void advise(void* p, std::size_t bytes) {
+  if (bytes < threshold) return;
+  const std::uintptr_t page = 4096, begin = (reinterpret_cast<std::uintptr_t>(p) + page - 1) / page * page;
+  const std::uintptr_t end = (reinterpret_cast<std::uintptr_t>(p) + bytes) / page * page;
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+}
+
+// Before any CHOLMOD allocation (the first CholmodCholesky): blocks from another allocator would
+// reach release().
+void install() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    SuiteSparse_config.malloc_func = allocate;
+    SuiteSparse_config.calloc_func = allocate_zeroed;
+    SuiteSparse_config.realloc_func = reallocate;
+    SuiteSparse_config.free_func = release;
+  });
+}
+}  // namespace huge_pages
+
 class CholmodCholesky final : public SparseCholesky {
  public:
   explicit CholmodCholesky(const CholeskyOptions& options) : SparseCholesky(options) {
     use_one_blas_thread_unless_chosen();
+    huge_pages::install();
     cholmod_start(&common_);
     common_.supernodal = CHOLMOD_SUPERNODAL;
     common_.nmethods = 1;
@@ -121,6 +206,10 @@ class CholmodCholesky final : public SparseCholesky {
 
   SolveSummary solve(const Eigen::MatrixXd& B, Eigen::MatrixXd& X) override {
     return solve_columns(B.data(), B.rows(), B.cols(), [&](const double* data) {
+      if (X.rows() != B.rows() || X.cols() != B.cols()) {
+        X.resize(B.rows(), B.cols());
+        huge_pages::advise(X.data(), sizeof(double) * static_cast<std::size_t>(X.size()));
+      }
       X = Eigen::Map<const Eigen::MatrixXd>(data, B.rows(), B.cols());
     }, [&](SolveSummary& s) { record_residual(B, X, s); });
   }
