@@ -6,6 +6,7 @@
 #   benchmarks/speed_table.sh --bin /other/build/bin --bench /other/build/bench --work /tmp/before
 #   benchmarks/speed_table.sh --demo               # also the demo once built (fresh case, -j 2)
 #   benchmarks/speed_table.sh --no-diagnose        # skip the diagnosis row (minutes)
+#   benchmarks/speed_table.sh --two-effects        # also the two-effect diagnosis (minutes more)
 # Prints a Markdown table (also written to WORK/speed_table.md) and the load before and after.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
@@ -14,6 +15,10 @@ BENCH=$ROOT/build/bench
 WORK=/tmp/speed_table
 DEMO=0
 DIAGNOSE=1
+TWO_EFFECTS=0
+# The two-effect case of docs/benchmarks/diagnosis.md: a boundary penalty and a stiffer prostate.
+TWO_EFFECTS_SPEC="boundary_penalty=4.0;organ_stiffness_bias:prostate=1.6"
+TWO_EFFECTS_SEED=31
 while [ $# -gt 0 ]; do
   case "$1" in
     --bin) BIN=$(cd "$2" && pwd); shift 2 ;;
@@ -21,11 +26,12 @@ while [ $# -gt 0 ]; do
     --work) WORK=$2; shift 2 ;;
     --demo) DEMO=1; shift ;;
     --no-diagnose) DIAGNOSE=0; shift ;;
-    -h|--help) sed -n 2,9p "$0"; exit 0 ;;
+    --two-effects) TWO_EFFECTS=1; shift ;;
+    -h|--help) sed -n 2,10p "$0"; exit 0 ;;
     *) echo "speed_table.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
-for exe in prostasim prostasim-mesh prostasim-simulate prostasim-diagnose; do
+for exe in prostasim prostasim-mesh prostasim-simulate prostasim-diagnose prostasim-twin; do
   [ -x "$BIN/$exe" ] || { echo "speed_table.sh: $BIN/$exe missing: build it (cmake --build build --target $exe)" >&2; exit 3; }
 done
 for exe in solver_benchmark mesh_benchmark; do
@@ -39,11 +45,13 @@ rm -rf "$CASE"
 LOAD_BEFORE=$(cut -d' ' -f1-3 /proc/loadavg)
 # timed NAME CMD...: runs CMD (output to WORK/NAME.log); WALL and CPU (user + sys, children
 # included: the driver waits for its stages) in seconds.
+# Returns CMD's status (time(1) writes a line of its own before the figures when CMD fails).
 timed() {
-  local name=$1; shift
-  /usr/bin/time -f "%e %U %S" -o "$WORK/$name.time" "$@" >"$WORK/$name.log" 2>&1
-  read -r WALL u s <"$WORK/$name.time"
+  local name=$1 rc=0; shift
+  /usr/bin/time -f "%e %U %S" -o "$WORK/$name.time" "$@" >"$WORK/$name.log" 2>&1 || rc=$?
+  read -r WALL u s < <(tail -n 1 "$WORK/$name.time")
   CPU=$(python3 -c "print(f'{$u + $s:.2f}')")
+  return $rc
 }
 json() { python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(eval(sys.argv[2]))" "$1" "$2"; }
 ratio() { python3 -c "a,b=float('$1'),float('$2'); print(f'{a/b:.1f}x' if b>0 else 'n/a')"; }
@@ -109,6 +117,26 @@ if [ "$DIAGNOSE" = 1 ]; then
   DIAG_RUNS=$(json "$CASE/diagnosis/diagnosis.json" "', '.join(d['added_effects']) + f'; {d[\"elastic_runs\"]} elastic runs'" 2>/dev/null || true)
 fi
 
+# 6b. The two-effect diagnosis: the twin's indentation with both effects hidden, diagnosed as the
+# driver's diagnose stage runs it (same inputs and parameters, the other measurements).
+TWO_S="not run (--two-effects)"; TWO_RUNS=""
+if [ "$TWO_EFFECTS" = 1 ]; then
+  TWO=$WORK/two_effects
+  rm -rf "$TWO"
+  "$BIN/prostasim-twin" --model "$CASE/model/model.json" --scenario-file "$ROOT/data/scenarios/indentation.json" \
+    --markers "$CASE/phantom/markers.csv" --phantom "$CASE/phantom/phantom.json" --out-dir "$TWO/measured" \
+    --effects "$TWO_EFFECTS_SPEC" --seed "$TWO_EFFECTS_SEED" >"$WORK/two_effects_twin.log" 2>&1
+  if timed two_effects "$BIN/prostasim-diagnose" --model "$CASE/model/model.json" \
+      --scenario-file "$ROOT/data/scenarios/indentation.json" --markers "$CASE/phantom/markers.csv" \
+      --phantom "$CASE/phantom/phantom.json" --measured-markers "$TWO/measured/markers.csv" \
+      --measured-force "$TWO/measured/force.csv" --out-dir "$TWO/diagnosis" --significance 0.01; then
+    TWO_S="$WALL s (CPU $CPU s)"
+    TWO_RUNS=$(json "$TWO/diagnosis/diagnosis.json" "', '.join(d['added_effects']) + f'; {d[\"elastic_runs\"]} elastic runs'" 2>/dev/null || true)
+  else
+    TWO_S="failed (see $WORK/two_effects.log)"
+  fi
+fi
+
 # 7. ./run-demo.sh once built: what it runs after setup.sh (whose build step would be timed too
 # when anything is out of date): the driver on a fresh phantom case, two stages at once.
 DEMO_S="not run (--demo)"
@@ -135,5 +163,6 @@ LOAD_AFTER=$(cut -d' ' -f1-3 /proc/loadavg)
   echo "| insertion 60 mm, whole stage | $INS_S | ≤ 3 s | study 60 s |"
   echo "| static solve vs CalculiX (same problem, whole process) | ours $OURS_STATIC s, ccx $CCX_STATIC s: $(ratio "$CCX_STATIC" "$OURS_STATIC") (relative L2 $CCX_L2) | ≥ 2x | CalculiX 2.20 |"
   echo "| prostasim-diagnose (indentation), demo case | $DIAG_S${DIAG_RUNS:+ (named: $DIAG_RUNS)} | ≤ 60 s quiet | — |"
+  echo "| prostasim-diagnose (indentation), two effects ($TWO_EFFECTS_SPEC, seed $TWO_EFFECTS_SEED), demo case | $TWO_S${TWO_RUNS:+ (named: $TWO_RUNS)} | ≤ 3 min quiet | — |"
   echo "| ./run-demo.sh once built (prostasim run -j 2, fresh case) | $DEMO_S | ≤ 90 s quiet | — |"
 } | tee "$WORK/speed_table.md"
