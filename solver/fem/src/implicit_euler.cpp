@@ -38,32 +38,17 @@ SolveSummary ImplicitEuler::initialize() {
   assembler_->assemble_mass(options_.mass, M);
   assembler_->assemble_stiffness(displacement_, K);
   SystemAssembler::combine(mass_coefficient(), M, stiffness_coefficient(), K, system_);
-  if (body_->is_linear()) {
-    // Right-hand sides need M and K on all DOFs (coupling to prescribed nodes included).
-    all_free_ = DofMap(body_->node_count(), {});
-    full_assembler_ = std::make_unique<SystemAssembler>(*body_, all_free_);
-    full_mass_ = full_assembler_->make_matrix();
-    full_stiffness_ = full_assembler_->make_matrix();
-    full_system_ = full_assembler_->make_matrix();
-    full_assembler_->assemble_mass(options_.mass, full_mass_);
-    full_assembler_->assemble_stiffness(displacement_, full_stiffness_);
-    SystemAssembler::combine(mass_coefficient(), full_mass_, stiffness_coefficient(),
-                             full_stiffness_, full_system_);
-    // A lumped mass is diagonal: its product is a coefficient-wise one (the sparse product over
-    // the full pattern read ~2 M stored zeros a step). The sparse product adds the same diagonal
-    // products and exact zeros, so the right-hand side is bit-identical.
-    full_mass_diagonal_.resize(0);
-    if (options_.mass == MassKind::lumped) {
-      Eigen::VectorXd diagonal = full_mass_.diagonal();
-      bool diagonal_only = true;
-      for (Eigen::Index j = 0; j < full_mass_.outerSize() && diagonal_only; ++j)
-        for (SparseMatrix::InnerIterator it(full_mass_, j); it; ++it)
-          if (it.row() != it.col() && it.value() != 0.0) {
-            diagonal_only = false;
-            break;
-          }
-      if (diagonal_only) full_mass_diagonal_ = std::move(diagonal);
-    }
+  // Linear right-hand sides: a lumped mass is diagonal, so its product is coefficient-wise (the
+  // sparse product over the full pattern read ~2 M stored zeros a step; it added the same
+  // diagonal products and exact zeros, so the right-hand side is the same to the bit: the
+  // diagonal sums the elements' rho V / 4 in the assembler's order). The full-pattern matrices
+  // are assembled when a step first needs them (a consistent mass, moving supports, stiffness
+  // damping): the dynamic indentation needs none of them.
+  full_mass_diagonal_.resize(0);
+  if (body_->is_linear() && options_.mass == MassKind::lumped) {
+    const Eigen::VectorXd node_mass = body_->lumped_node_masses();
+    full_mass_diagonal_.resize(body_->dof_count());
+    for (int n = 0; n < body_->node_count(); ++n) full_mass_diagonal_.segment<3>(3 * n).setConstant(node_mass[n]);
   }
   factor_ = make_sparse_cholesky(options_.cholesky);
   SolveSummary s = factor_->factorise(system_);
@@ -112,12 +97,24 @@ SolveSummary ImplicitEuler::predict_linear(const Eigen::VectorXd& prescribed,
   const Eigen::VectorXd inertia =
       (displacement_ + dt * velocity_) / (dt * dt) +
       (options_.rayleigh_alpha_per_s / dt) * displacement_;
+  const bool damped = options_.rayleigh_beta_s > 0.0;
+  if (!full_assembler_ && (full_mass_diagonal_.size() == 0 || any_prescribed || damped)) {
+    // Right-hand sides with M and K on all DOFs (coupling to prescribed nodes included).
+    all_free_ = DofMap(body_->node_count(), {});
+    full_assembler_ = std::make_unique<SystemAssembler>(*body_, all_free_);
+    full_mass_ = full_assembler_->make_matrix();
+    full_stiffness_ = full_assembler_->make_matrix();
+    full_system_ = full_assembler_->make_matrix();
+    full_assembler_->assemble_mass(options_.mass, full_mass_);
+    full_assembler_->assemble_stiffness(Eigen::VectorXd::Zero(n), full_stiffness_);
+    SystemAssembler::combine(mass_coefficient(), full_mass_, stiffness_coefficient(), full_stiffness_,
+                             full_system_);
+  }
   Eigen::VectorXd rhs = full_mass_diagonal_.size() ? Eigen::VectorXd(force + full_mass_diagonal_.cwiseProduct(inertia))
                                                    : Eigen::VectorXd(force + full_mass_ * inertia);
   // Fixed supports (all zero, the usual case) move nothing: one full-system product fewer a step.
   if (any_prescribed) rhs -= full_system_ * constrained;
-  if (options_.rayleigh_beta_s > 0.0)
-    rhs += (options_.rayleigh_beta_s / dt) * (full_stiffness_ * displacement_);
+  if (damped) rhs += (options_.rayleigh_beta_s / dt) * (full_stiffness_ * displacement_);
   Eigen::VectorXd x;
   SolveSummary s = factor_->solve(dofs_->restrict_to_free(rhs), x);
   if (!s.ok()) return s;
