@@ -9,7 +9,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <mutex>
-#include <thread>
 
 #include "prostasim/fem/sparse_cholesky.hpp"
 #include "prostasim/pipeline/errors.hpp"
@@ -32,29 +31,6 @@ void use_one_blas_thread_unless_chosen() {
     if (auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(1);
   });
 }
-
-// Solves of many right-hand sides at once (the response columns of a tissue's contact nodes,
-// hundreds in the set-up) are BLAS-3 on the supernodes and, unlike the one-column sweeps, scale
-// with threads: they get one per core for the call, unless the user chose a count.
-class BlasThreadsForColumns {
- public:
-  explicit BlasThreadsForColumns(long long columns) {
-    if (columns < 64 || std::getenv("OPENBLAS_NUM_THREADS") || std::getenv("OMP_NUM_THREADS")) return;
-    set_ = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
-    const int cores = static_cast<int>(std::thread::hardware_concurrency());
-    if (set_ && cores > 1) set_(cores);
-    else set_ = nullptr;
-  }
-  ~BlasThreadsForColumns() {
-    if (set_) set_(1);
-  }
-  BlasThreadsForColumns(const BlasThreadsForColumns&) = delete;
-  BlasThreadsForColumns& operator=(const BlasThreadsForColumns&) = delete;
-
- private:
-  using SetThreads = void (*)(int);
-  SetThreads set_ = nullptr;
-};
 
 // CHOLMOD's large blocks (the factor, tens of MB, and the dense solutions of many right-hand
 // sides) on transparent huge pages. Why: the back-solves read the whole factor twice a step and
@@ -258,7 +234,6 @@ class CholmodCholesky final : public SparseCholesky {
     rhs.xtype = CHOLMOD_REAL;
     rhs.dtype = CHOLMOD_DOUBLE;
     // solve2 reuses its workspaces between calls: no allocation per back-solve.
-    const BlasThreadsForColumns threads(static_cast<long long>(cols));
     const int ok = cholmod_solve2(CHOLMOD_A, factor_, &rhs, nullptr, &solution_, nullptr, &y_work_,
                                   &e_work_, &common_);
     if (!ok || !solution_) {
