@@ -100,10 +100,8 @@ int NodeResponseCache::ensure(const std::vector<int>& requested) {
 }
 
 namespace {
-struct SlotEntry {
-  int index;     // 3 * slot + component
-  double value;  // weight * direction component
-};
+// index: 3 * slot + component; value: weight * direction component (the W kernels' entry).
+using SlotEntry = detail::BlockEntry;
 
 std::vector<std::vector<SlotEntry>> slot_entries(const NodeResponseCache& cache,
                                                  const std::vector<TissueTerm>& terms) {
@@ -115,7 +113,7 @@ std::vector<std::vector<SlotEntry>> slot_entries(const NodeResponseCache& cache,
                       fmt::format("constraint node {} has no cached response", terms[t].nodes[a]));
       for (int c = 0; c < 3; ++c) {
         const double v = terms[t].weights[a] * terms[t].direction[c];
-        if (v != 0.0) out[t].push_back({3 * slot + c, v});
+        if (v != 0.0) out[t].push_back({3 * static_cast<Eigen::Index>(slot) + c, v});
       }
     }
   return out;
@@ -127,7 +125,7 @@ Eigen::MatrixXd NodeResponseCache::compliance(const std::vector<TissueTerm>& ter
   // G restricted to the slot indices the terms use, then W from it (see term_compliance.hpp).
   std::vector<int> used;
   for (const auto& e : entries)
-    for (const auto& s : e) used.push_back(s.index);
+    for (const auto& s : e) used.push_back(static_cast<int>(s.index));
   std::sort(used.begin(), used.end());
   used.erase(std::unique(used.begin(), used.end()), used.end());
   std::vector<int> local(gathered_.rows() > 0 ? gathered_.rows() : 1, -1);
@@ -145,11 +143,7 @@ Eigen::MatrixXd NodeResponseCache::compliance(const std::vector<TissueTerm>& ter
 
 std::unique_ptr<contact::ComplianceColumns> NodeResponseCache::compliance_columns(
     const std::vector<TissueTerm>& terms, double& seconds) const {
-  const auto entries = slot_entries(*this, terms);
-  std::vector<std::vector<detail::BlockEntry>> block_entries(entries.size());
-  for (std::size_t t = 0; t < entries.size(); ++t)
-    for (const auto& s : entries[t]) block_entries[t].push_back({s.index, s.value});
-  return std::make_unique<detail::TermColumns>(gathered_, std::move(block_entries), seconds);
+  return std::make_unique<detail::TermColumns>(gathered_, slot_entries(*this, terms), seconds);
 }
 
 Eigen::VectorXd NodeResponseCache::slot_forces(const std::vector<TissueTerm>& terms,
