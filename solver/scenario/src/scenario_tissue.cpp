@@ -19,6 +19,13 @@ std::vector<int> term_nodes(const std::vector<TissueTerm>& terms) {
   return nodes;
 }
 
+bool one_term_per_row(const std::vector<TissueTerm>& terms, int rows) {
+  if (static_cast<int>(terms.size()) != rows) return false;
+  for (std::size_t t = 0; t < terms.size(); ++t)
+    if (terms[t].row != static_cast<int>(t)) return false;
+  return true;
+}
+
 NodeResponseCache::NodeResponseCache(fem::SparseCholesky& factor, const fem::DofMap& dofs, bool keep_columns)
     : factor_(&factor), dofs_(&dofs), keep_columns_(keep_columns),
       slot_of_node_(static_cast<std::size_t>(dofs.node_count()), -1) {}
@@ -36,30 +43,31 @@ int NodeResponseCache::ensure(const std::vector<int>& requested) {
   if (missing.empty()) return 0;
   const int m = static_cast<int>(missing.size());
   const int free = dofs_->free_count();
-  Eigen::MatrixXd B = Eigen::MatrixXd::Zero(free, 3 * m);
-  for (int k = 0; k < m; ++k)
-    for (int c = 0; c < 3; ++c) {
-      const int f = dofs_->free_index(3 * missing[k] + c);
-      if (f >= 0) B(f, 3 * k + c) = 1.0;
-    }
-  Eigen::MatrixXd X;
-  const fem::SolveSummary s = factor_->solve(B, X);
-  PROSTASIM_CHECK(s.ok(), pipeline::InternalError, "constraint response back-solve failed: " + s.message);
+  // Solved in batches of nodes: each batch's unit right-hand sides, CHOLMOD's solution and its
+  // work space are reused, so the set-up touches ~140 MB of fresh memory instead of ~400 MB (the
+  // page faults and zeroing of those pages took a quarter of the dynamic stage's set-up), and a
+  // batch of 129 columns is still BLAS-3 on the supernodes.
+  constexpr int batch_nodes = 43;
+  Eigen::MatrixXd X(free, 3 * m);
+  Eigen::MatrixXd B, part;
+  for (int first = 0; first < m; first += batch_nodes) {
+    const int count = std::min(batch_nodes, m - first);
+    B.setZero(free, 3 * count);
+    for (int k = 0; k < count; ++k)
+      for (int c = 0; c < 3; ++c) {
+        const int f = dofs_->free_index(3 * missing[first + k] + c);
+        if (f >= 0) B(f, 3 * k + c) = 1.0;
+      }
+    const fem::SolveSummary s = factor_->solve(B, part);
+    PROSTASIM_CHECK(s.ok(), pipeline::InternalError, "constraint response back-solve failed: " + s.message);
+    X.middleCols(3 * first, 3 * count) = part;
+  }
 
   const int old = size();
   const int total = old + m;
   for (int k = 0; k < m; ++k) {
     slot_of_node_[missing[k]] = old + k;
     nodes_.push_back(missing[k]);
-  }
-  if (keep_columns_) {
-    if (columns_.cols() < 3 * total) {
-      // Capacity doubling: growing one node at a time must not copy the whole block each time.
-      Eigen::MatrixXd grown(free, std::max(3 * total, 2 * static_cast<int>(columns_.cols())));
-      if (old > 0) grown.leftCols(3 * old) = columns_.leftCols(3 * old);
-      columns_.swap(grown);
-    }
-    columns_.middleCols(3 * old, 3 * m) = X;
   }
   // Gathered blocks: rows of the new columns at every cached node's DOFs (A is symmetric, so
   // the transposed block fills the new rows).
@@ -76,14 +84,24 @@ int NodeResponseCache::ensure(const std::vector<int>& requested) {
       }
     }
   gathered_.swap(grown);
+  if (keep_columns_ && old == 0) {
+    // The first (usually the only) batch: the solution becomes the block, no 80 MB copy.
+    columns_ = std::move(X);
+  } else if (keep_columns_) {
+    if (columns_.cols() < 3 * total) {
+      // Capacity doubling: growing one node at a time must not copy the whole block each time.
+      Eigen::MatrixXd wider(free, std::max(3 * total, 2 * static_cast<int>(columns_.cols())));
+      wider.leftCols(3 * old) = columns_.leftCols(3 * old);
+      columns_.swap(wider);
+    }
+    columns_.middleCols(3 * old, 3 * m) = X;
+  }
   return 3 * m;
 }
 
 namespace {
-struct SlotEntry {
-  int index;     // 3 * slot + component
-  double value;  // weight * direction component
-};
+// index: 3 * slot + component; value: weight * direction component (the W kernels' entry).
+using SlotEntry = detail::BlockEntry;
 
 std::vector<std::vector<SlotEntry>> slot_entries(const NodeResponseCache& cache,
                                                  const std::vector<TissueTerm>& terms) {
@@ -95,7 +113,7 @@ std::vector<std::vector<SlotEntry>> slot_entries(const NodeResponseCache& cache,
                       fmt::format("constraint node {} has no cached response", terms[t].nodes[a]));
       for (int c = 0; c < 3; ++c) {
         const double v = terms[t].weights[a] * terms[t].direction[c];
-        if (v != 0.0) out[t].push_back({3 * slot + c, v});
+        if (v != 0.0) out[t].push_back({3 * static_cast<Eigen::Index>(slot) + c, v});
       }
     }
   return out;
@@ -107,7 +125,7 @@ Eigen::MatrixXd NodeResponseCache::compliance(const std::vector<TissueTerm>& ter
   // G restricted to the slot indices the terms use, then W from it (see term_compliance.hpp).
   std::vector<int> used;
   for (const auto& e : entries)
-    for (const auto& s : e) used.push_back(s.index);
+    for (const auto& s : e) used.push_back(static_cast<int>(s.index));
   std::sort(used.begin(), used.end());
   used.erase(std::unique(used.begin(), used.end()), used.end());
   std::vector<int> local(gathered_.rows() > 0 ? gathered_.rows() : 1, -1);
@@ -121,6 +139,11 @@ Eigen::MatrixXd NodeResponseCache::compliance(const std::vector<TissueTerm>& ter
     for (const auto& s : entries[t]) local_entries[t].push_back({local[s.index], s.value});
   Eigen::MatrixXd responses, by_term, transposed;
   return detail::term_compliance(block, local_entries, terms, rows, {responses, by_term, transposed});
+}
+
+std::unique_ptr<contact::ComplianceColumns> NodeResponseCache::compliance_columns(
+    const std::vector<TissueTerm>& terms, double& seconds) const {
+  return std::make_unique<detail::TermColumns>(gathered_, slot_entries(*this, terms), seconds);
 }
 
 Eigen::VectorXd NodeResponseCache::slot_forces(const std::vector<TissueTerm>& terms,
@@ -222,6 +245,15 @@ Eigen::MatrixXd DynamicTissue::compliance(const std::vector<TissueTerm>& terms, 
   Eigen::MatrixXd W = cache_->compliance(terms, rows);
   timings_.compliance_s += clock.seconds();
   return W;
+}
+
+std::unique_ptr<contact::ComplianceColumns> DynamicTissue::compliance_columns(const std::vector<TissueTerm>& terms,
+                                                                              int rows) {
+  if (!one_term_per_row(terms, rows)) return nullptr;
+  pipeline::Stopwatch clock;
+  timings_.response_columns += cache_->ensure(term_nodes(terms));
+  timings_.response_s += clock.seconds();
+  return cache_->compliance_columns(terms, timings_.compliance_s);
 }
 
 void DynamicTissue::correct(const std::vector<TissueTerm>& terms, const Eigen::VectorXd& lambda) {
