@@ -34,14 +34,18 @@ inline void add_experiment_case_options(CLI::App& app, diagnosis::ExperimentCase
 // prostasim-twin's choice of what makes the "measured" data (diagnosis/truth_model.hpp).
 inline void add_truth_options(CLI::App& app, diagnosis::TruthOptions& o) {
   app.add_option("--truth", o.kind,
-                 "what makes the data: same (the diagnosis' own model, the default) or fine-mesh (the segmentation "
-                 "meshed again at >= 3x the tetrahedra with another seed)");
+                 "what makes the data: same (the diagnosis' own model, the default), fine-mesh (the segmentation "
+                 "meshed again at >= 3x the tetrahedra with another seed) or calculix (CalculiX on the model's mesh, "
+                 "the guide's contact nodes driven along the model's linear run; the indentation only)");
   app.add_option("--truth-labels", o.labels,
                  "fine-mesh: the segmentation (default: the label map recorded in the model mesh's mesh_quality.json)");
   app.add_option("--truth-mesh-dir", o.mesh_dir,
                  "fine-mesh: folder keeping the truth's mesh and model for later trials (default: OUT/truth_mesh)");
   app.add_option("--truth-tet-ratio", o.tet_ratio, "fine-mesh: target tetrahedra over the model mesh's (>= 3)");
   app.add_option("--truth-mesh-seed", o.seed, "fine-mesh: mesher seed (default: the model mesh's + 1)");
+  app.add_option("--truth-law", o.law, "calculix: neo_hookean (NLGEOM, NEO HOOKE per organ; the default) or linear");
+  app.add_option("--truth-increments", o.calculix_increments,
+                 "calculix: first increment of each ccx step as 1 / N of it (NLGEOM; default 2)");
 }
 
 }  // namespace prostasim

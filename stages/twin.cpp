@@ -4,7 +4,8 @@
 // and, with --insertion, the needle insertion (ultrasound tip, markers during the insertion).
 // Hidden effects act on every experiment they belong to (a boundary penalty on both, the bevel
 // curvature on the insertion only). --truth fine-mesh makes the data on the segmentation meshed
-// again, finer and with another seed, instead of on the diagnosis' own model.
+// again, finer and with another seed, --truth calculix by CalculiX (neo-Hookean or linear)
+// on the model's mesh, instead of by the diagnosis' own model.
 //   prostasim-twin --model model/model.json --markers phantom/markers.csv --phantom phantom/phantom.json
 //                  --effects "boundary_penalty=0.5;bevel_curvature=0.002" --insertion --seed 7 --out-dir measured
 // Writes markers.csv (time_s, marker, x_mm, y_mm, z_mm, dx_mm, dy_mm, dz_mm), force.csv
@@ -56,6 +57,8 @@ int main(int argc, char** argv) {
                     "give --effects or --effects-file, not both");
     PROSTASIM_CHECK(!c.markers.empty(), UsageError, "--markers is required (the marker positions)");
     insertion = insertion || skip_indentation;
+    PROSTASIM_CHECK(!insertion || truth_options.kind != "calculix", UsageError,
+                    "--truth calculix makes the indentation only; leave out --insertion");
 
     // 2. Case: model, scenario(s), markers, noise; the hidden effects split by experiment.
     print_step("twin", 2, "Read the model, scenario, markers and instrument noise");

@@ -77,7 +77,7 @@ expect_code() {  # expected code, words the message must contain, then the twin'
   grep -q -- "$words" "$out.log" || { cat "$out.log"; fail "message lacks \"$words\": $*"; }
   [ ! -e "$out" ] || fail "the twin wrote $out on bad input"
 }
-expect_code 2 "give same or fine-mesh" bad1 --truth calculus
+expect_code 2 "give same, fine-mesh or calculix" bad1 --truth calculus
 expect_code 2 "truth-tet-ratio" bad2 --truth fine-mesh --truth-tet-ratio 2
 expect_code 3 "truth-labels" bad3 --truth fine-mesh --truth-labels nowhere.nii.gz
 echo "PASS"

@@ -25,10 +25,18 @@ namespace prostasim::diagnosis {
 TruthKind truth_kind_from_string(const std::string& text) {
   if (text == "same") return TruthKind::same;
   if (text == "fine-mesh") return TruthKind::fine_mesh;
-  throw UsageError(fmt::format("--truth \"{}\": give same or fine-mesh", text));
+  if (text == "calculix") return TruthKind::calculix;
+  throw UsageError(fmt::format("--truth \"{}\": give same, fine-mesh or calculix", text));
 }
 
-std::string to_string(TruthKind kind) { return kind == TruthKind::same ? "same" : "fine-mesh"; }
+std::string to_string(TruthKind kind) {
+  switch (kind) {
+    case TruthKind::same: return "same";
+    case TruthKind::fine_mesh: return "fine-mesh";
+    case TruthKind::calculix: return "calculix";
+  }
+  return "same";
+}
 
 namespace {
 
@@ -116,6 +124,17 @@ TruthModel make_truth_model(const TruthOptions& o, const std::string& model_path
   truth.record = {{"kind", to_string(truth.kind)}};
   if (truth.kind == TruthKind::same) {
     truth.record["model"] = model_path;
+    return truth;
+  }
+  if (truth.kind == TruthKind::calculix) {
+    PROSTASIM_CHECK(o.law == "neo_hookean" || o.law == "linear", UsageError,
+                    fmt::format("--truth-law \"{}\": give neo_hookean or linear", o.law));
+    CalculixTruthOptions c;
+    c.neo_hookean = o.law == "neo_hookean";
+    c.increments = o.calculix_increments;
+    PROSTASIM_CHECK(c.increments >= 1, UsageError, "--truth-increments must be >= 1");
+    truth.record.update({{"model", model_path}, {"law", o.law}, {"ccx_version", calculix_version()}});
+    truth.calculix = c;
     return truth;
   }
   PROSTASIM_CHECK(o.tet_ratio >= 3.0, UsageError,

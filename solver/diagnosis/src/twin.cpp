@@ -32,7 +32,13 @@ void write_indentation_twin(IndentationCase& model_case, const TruthModel& truth
   // A hidden effect the forward model cannot run for this case (a neo-Hookean run whose Newton
   // stalls) is an unavailable effect for this input, said with the element and the time, not an
   // internal failure.
+  std::optional<CalculixTruthRun> calculix;
+  if (truth_model.calculix) {
+    calculix = calculix_indentation_truth(indentation, hidden, *truth_model.calculix);
+    truth_json["truth"].update(calculix->record);
+  }
   const IndentationPrediction truth = [&] {
+    if (calculix) return calculix->prediction;
     try {
       return indentation.forward->predict(hidden);
     } catch (const InternalError& e) {
@@ -69,6 +75,14 @@ void write_indentation_twin(IndentationCase& model_case, const TruthModel& truth
   if (hidden.size() > 1) report("all hidden effects", indentation_signal(truth, null, measured, indentation.noise));
   // What the diagnosis' own model gets wrong before any effect: the truth's prediction without
   // effects minus the model's, sampled as measured (the model floor of these data).
+  // CalculiX: what the diagnosis' model with the true effects gets wrong (the law and the solver).
+  if (calculix) {
+    const IndentationSignal floor = indentation_signal(truth, indentation.forward->predict(hidden), measured, indentation.noise);
+    truth_json["truth"]["model_error_signal"] = to_json(floor);
+    std::cout << fmt::format("  CalculiX truth - diagnosis' model with the hidden effects: markers RMS {:.4f} mm = {:.2f} "
+                             "sigma; force RMS {:.1f} mN = {:.1f} sigma; noncentrality {:.1f}\n",
+                             floor.marker_rms_mm, floor.marker_snr, floor.force_rms_mN, floor.force_snr, floor.noncentrality);
+  }
   if (truth_case) {
     const IndentationSignal floor = indentation_signal(null, model_case.forward->predict({}), measured, indentation.noise);
     truth_json["truth"]["discretisation_signal"] = to_json(floor);

@@ -2,11 +2,13 @@
 
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -17,9 +19,13 @@
 
 namespace prostasim::fem {
 
-void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh& mesh,
-                               const std::map<int, Material>& materials,
-                               const DirichletBoundary& boundary, const CalculixDeckOptions& options) {
+namespace {
+
+// The model part of a deck: nodes, the soft organs' C3D4 elements, materials and sections.
+// Returns whether an organ is neo-Hookean (NLGEOM then) and fills used_nodes.
+bool write_calculix_model(std::string& out, const std::filesystem::path& path, const TetMesh& mesh,
+                          const std::map<int, Material>& materials, const CalculixDeckOptions& options,
+                          std::set<int>& used_nodes) {
   bool nlgeom = options.nlgeom;
   for (const auto& [organ, material] : materials) {
     const ElementFormulation law = material.law.value_or(options.default_law);
@@ -28,14 +34,12 @@ void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh&
                                    "(write it as linear or neo_hookean)", path.string(), organ));
     nlgeom = nlgeom || law == ElementFormulation::neo_hookean;
   }
-  std::string out;
   out += fmt::format("*HEADING\nProstaSim {} static peer problem (units mm, mN, kPa)\n",
                      nlgeom ? "geometrically nonlinear" : "linear");
   out += "*NODE, NSET=NALL\n";
   for (std::size_t n = 0; n < mesh.nodes.size(); ++n)
     out += fmt::format("{}, {:.17g}, {:.17g}, {:.17g}\n", n + 1, mesh.nodes[n].x(),
                        mesh.nodes[n].y(), mesh.nodes[n].z());
-  std::set<int> used_nodes;
   for (const auto& [organ, material] : materials) {
     const std::string name = "O" + std::to_string(organ);
     std::string elements;
@@ -57,6 +61,28 @@ void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh&
     }
     out += "*SOLID SECTION, ELSET=E" + name + ", MATERIAL=M" + name + "\n";
   }
+  return nlgeom;
+}
+
+std::string calculix_controls(const CalculixDeckOptions& options) {
+  return fmt::format("*CONTROLS, PARAMETERS=FIELD\n{:.3g}, {:.3g}, 0., 0., 0.02, 1.e-5, 1.e-3, 1.e-8\n",
+                     options.residual_tolerance, options.residual_tolerance);
+}
+
+void write_node_set(std::string& out, const std::string& name, const std::vector<int>& nodes) {
+  out += "*NSET, NSET=" + name + "\n";
+  for (std::size_t i = 0; i < nodes.size(); ++i)
+    out += fmt::format("{}{}", nodes[i] + 1, (i + 1) % 16 == 0 || i + 1 == nodes.size() ? "\n" : ", ");
+}
+
+}  // namespace
+
+void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh& mesh,
+                               const std::map<int, Material>& materials,
+                               const DirichletBoundary& boundary, const CalculixDeckOptions& options) {
+  std::string out;
+  std::set<int> used_nodes;
+  const bool nlgeom = write_calculix_model(out, path, mesh, materials, options, used_nodes);
   out += "*BOUNDARY\n";
   for (int n : boundary.fixed_nodes)
     if (used_nodes.count(n)) out += fmt::format("{}, 1, 3, 0.0\n", n + 1);
@@ -68,13 +94,109 @@ void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh&
     const double increment = 1.0 / options.increments;
     // Fixed increments (DIRECT): the same load path every run, no automatic cut-backs to differ.
     out += fmt::format("*STEP, NLGEOM, INC={}\n*STATIC, DIRECT\n{:.17g}, 1.0\n", options.increments + 1, increment);
-    out += fmt::format("*CONTROLS, PARAMETERS=FIELD\n{:.3g}, {:.3g}, 0., 0., 0.02, 1.e-5, 1.e-3, 1.e-8\n",
-                       options.residual_tolerance, options.residual_tolerance);
+    out += calculix_controls(options);
   } else {
     out += "*STEP\n*STATIC\n";
   }
   out += "*NODE PRINT, NSET=NALL\nU\n*NODE FILE\nU\n*END STEP\n";
   write_text_atomic(path, out);
+}
+
+void write_calculix_history_inp(const std::filesystem::path& path, const TetMesh& mesh,
+                                const std::map<int, Material>& materials, const CalculixHistory& history,
+                                const CalculixDeckOptions& options) {
+  PROSTASIM_CHECK(options.increments >= 1, UsageError, "CalculiX deck: at least one increment per step");
+  PROSTASIM_CHECK(!history.driven_nodes.empty() && !history.output_nodes.empty(), InputError,
+                  fmt::format("{}: a CalculiX history needs driven and output nodes", path.string()));
+  std::string out;
+  std::set<int> used_nodes;
+  const bool nlgeom = write_calculix_model(out, path, mesh, materials, options, used_nodes);
+  for (const std::vector<int>* set : {&history.driven_nodes, &history.output_nodes})
+    for (int n : *set)
+      PROSTASIM_CHECK(used_nodes.count(n), InputError,
+                      fmt::format("{}: node {} is not a node of a soft tetrahedron", path.string(), n));
+  write_node_set(out, "NDRIVEN", history.driven_nodes);
+  write_node_set(out, "NOUT", history.output_nodes);
+  out += "*BOUNDARY\n";
+  for (int n : history.fixed_nodes)
+    if (used_nodes.count(n)) out += fmt::format("{}, 1, 3, 0.0\n", n + 1);
+  const double increment = 1.0 / options.increments;
+  for (const auto& values : history.driven_displacement_mm) {
+    PROSTASIM_CHECK(values.size() == history.driven_nodes.size(), InternalError,
+                    "CalculiX history: one value per driven node and step");
+    // Each step ramps the driven nodes from the previous step's values to these. Automatic
+    // increments from 1 / increments down (cut-backs are ccx's, deterministic for one deck).
+    if (nlgeom)
+      out += fmt::format("*STEP, NLGEOM, INC={}\n*STATIC\n{:.17g}, 1.0, {:.17g}, {:.17g}\n", 100 * options.increments,
+                         increment, 1e-3 * increment, increment);
+    else
+      out += "*STEP\n*STATIC\n";
+    out += "*BOUNDARY\n";
+    for (std::size_t i = 0; i < values.size(); ++i)
+      for (int a = 0; a < 3; ++a)
+        out += fmt::format("{}, {}, {}, {:.17g}\n", history.driven_nodes[i] + 1, a + 1, a + 1, values[i][a]);
+    if (nlgeom) out += calculix_controls(options);
+    out += "*NODE PRINT, NSET=NOUT\nU\n*NODE PRINT, NSET=NDRIVEN, TOTALS=ONLY\nRF\n*END STEP\n";
+  }
+  write_text_atomic(path, out);
+}
+
+std::vector<CalculixStepOutput> read_calculix_history_dat(const std::filesystem::path& path,
+                                                          const std::vector<int>& output_nodes, int steps) {
+  std::ifstream in(path);
+  if (!in) throw InputError("cannot read CalculiX output " + path.string());
+  std::map<long, std::size_t> slot;
+  for (std::size_t i = 0; i < output_nodes.size(); ++i) slot[output_nodes[i] + 1] = i;
+  // Every increment prints a block; a step's answer is its last one (total time = step number).
+  std::map<int, CalculixStepOutput> by_step;
+  CalculixStepOutput current;
+  enum class Block { none, displacement, force } block = Block::none;
+  std::string line;
+  auto block_time = [&](const std::string& l) {
+    const auto at = l.rfind("time");
+    return std::stod(l.substr(at + 4));
+  };
+  while (std::getline(in, line)) {
+    if (line.find("displacements (vx,vy,vz) for set NOUT") != std::string::npos) {
+      current = {};
+      current.time = block_time(line);
+      current.displacement_mm.assign(output_nodes.size(), Eigen::Vector3d::Constant(std::nan("")));
+      block = Block::displacement;
+      continue;
+    }
+    if (line.find("total force (fx,fy,fz) for set NDRIVEN") != std::string::npos) {
+      PROSTASIM_CHECK(std::abs(block_time(line) - current.time) < 1e-9, InputError,
+                      fmt::format("{}: a force block without its displacements", path.string()));
+      block = Block::force;
+      continue;
+    }
+    std::istringstream fields(line);
+    if (block == Block::displacement) {
+      long node = 0;
+      double x = 0, y = 0, z = 0;
+      if (!(fields >> node >> x >> y >> z)) continue;  // blank line
+      const auto it = slot.find(node);
+      PROSTASIM_CHECK(it != slot.end(), InputError, fmt::format("{}: node {} is not an output node", path.string(), node));
+      current.displacement_mm[it->second] << x, y, z;
+    } else if (block == Block::force) {
+      double x = 0, y = 0, z = 0;
+      if (!(fields >> x >> y >> z)) continue;
+      current.total_reaction_mN << x, y, z;
+      block = Block::none;
+      const int step = static_cast<int>(std::ceil(current.time - 1e-6));
+      by_step[step] = current;
+    }
+  }
+  std::vector<CalculixStepOutput> result;
+  for (int k = 1; k <= steps; ++k) {
+    const auto it = by_step.find(k);
+    PROSTASIM_CHECK(it != by_step.end() && std::abs(it->second.time - k) < 1e-6, InputError,
+                    fmt::format("{}: no converged answer for step {} of {} (did ccx stop?)", path.string(), k, steps));
+    for (const auto& u : it->second.displacement_mm)
+      PROSTASIM_CHECK(u.allFinite(), InputError, fmt::format("{}: step {} lacks an output node", path.string(), k));
+    result.push_back(it->second);
+  }
+  return result;
 }
 
 Eigen::VectorXd read_calculix_dat_displacements(const std::filesystem::path& path, int node_count) {
@@ -106,11 +228,13 @@ Eigen::VectorXd read_calculix_dat_displacements(const std::filesystem::path& pat
   return u;
 }
 
-CalculixRun run_calculix(const std::filesystem::path& inp_path) {
+CalculixRun run_calculix(const std::filesystem::path& inp_path, int threads) {
   CalculixRun run;
   const auto folder = std::filesystem::absolute(inp_path).parent_path();
   run.log = folder / (inp_path.stem().string() + ".ccx.log");
-  const std::string command = "cd '" + folder.string() + "' && ccx -i '" +
+  const std::string environment =
+      threads > 0 ? fmt::format("OMP_NUM_THREADS={0} CCX_NPROC_EQUATION_SOLVER={0} ", threads) : std::string();
+  const std::string command = "cd '" + folder.string() + "' && " + environment + "ccx -i '" +
                               inp_path.stem().string() + "' > '" + run.log.string() + "' 2>&1";
   Stopwatch clock;
   const int status = std::system(command.c_str());

@@ -5,7 +5,9 @@
 // tetrahedra with another seed and given the same materials, so the data differ from the
 // diagnosis' model by discretisation, as real measurements differ from any model. The markers
 // and the guide keep their world positions (they are embedded again in the truth's mesh; the
-// guide pose resolved on the diagnosis' model is reused as is).
+// guide pose resolved on the diagnosis' model is reused as is); `calculix` is CalculiX on the
+// model's own mesh with another law and another solver, loaded by the guide's contact nodes
+// driven along the model's linear run (calculix_truth.hpp).
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -14,13 +16,14 @@
 #include <nlohmann/json.hpp>
 
 #include "prostasim/contact/marker_embedding.hpp"
+#include "prostasim/diagnosis/calculix_truth.hpp"
 #include "prostasim/scenario/scenario_model.hpp"
 
 namespace prostasim::diagnosis {
 
-enum class TruthKind { same, fine_mesh };
+enum class TruthKind { same, fine_mesh, calculix };
 
-// "same" | "fine-mesh"; UsageError naming --truth otherwise.
+// "same" | "fine-mesh" | "calculix"; UsageError naming --truth otherwise.
 TruthKind truth_kind_from_string(const std::string& text);
 std::string to_string(TruthKind kind);
 
@@ -38,18 +41,24 @@ struct TruthOptions {
   double tet_ratio = 3.5;
   // fine-mesh: the mesher's seed; < 0: the model mesh's seed + 1.
   long long seed = -1;
+  // calculix: the law ccx makes the data with ("neo_hookean": NLGEOM NEO HOOKE; "linear") and
+  // the first increment of each of its steps as a fraction 1 / calculix_increments.
+  std::string law = "neo_hookean";
+  int calculix_increments = 2;
 };
 
 struct TruthModel {
   TruthKind kind = TruthKind::same;
   std::optional<scenario::ScenarioModel> model;  // fine-mesh: the truth's own model
+  std::optional<CalculixTruthOptions> calculix;   // calculix: how ccx makes the indentation
   nlohmann::json record = nlohmann::json::object();  // what made the data, for truth.json
 };
 
 // The truth the options ask for on the model file `model_path` (the diagnosis' model). For
 // fine-mesh, meshes the segmentation (or reuses the mesh_dir's when it was made from the same
 // model mesh, segmentation and settings) and writes mesh.msh, node_sets.json, mesh_quality.json,
-// model.json and truth_mesh.json there. InputError naming the file and the option to change when
+// model.json and truth_mesh.json there. For calculix, checks that ccx is there (InputError
+// naming --truth otherwise) and that the law is linear or neo_hookean (UsageError). InputError naming the file and the option to change when
 // the segmentation or the recorded mesh settings cannot be used.
 TruthModel make_truth_model(const TruthOptions& options, const std::string& model_path,
                             const std::filesystem::path& out_dir);

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <map>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -33,6 +34,33 @@ void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh&
                                const std::map<int, Material>& materials,
                                const DirichletBoundary& boundary, const CalculixDeckOptions& options = {});
 
+// A displacement history (the twin's CalculiX truth): one *STEP per entry of
+// driven_displacement_mm, each ramping the driven nodes from the previous step's values to its
+// own (the first from zero), the fixed nodes held at zero throughout. NLGEOM steps (whenever an
+// organ is neo-Hookean) start with increments 1 / options.increments and may cut back (ccx's
+// automatic incrementation, deterministic for one deck). Every increment prints U of the output
+// nodes (set NOUT) and the total reaction force RF of the driven nodes (set NDRIVEN).
+// InputError when a driven or output node belongs to no soft tetrahedron.
+struct CalculixHistory {
+  std::vector<int> fixed_nodes;
+  std::vector<int> driven_nodes;
+  std::vector<std::vector<Eigen::Vector3d>> driven_displacement_mm;  // [step][driven node]
+  std::vector<int> output_nodes;
+};
+void write_calculix_history_inp(const std::filesystem::path& path, const TetMesh& mesh,
+                                const std::map<int, Material>& materials, const CalculixHistory& history,
+                                const CalculixDeckOptions& options = {});
+
+// The answer at the end of each step of such a deck (step k ends at total time k).
+struct CalculixStepOutput {
+  double time = 0.0;
+  std::vector<Eigen::Vector3d> displacement_mm;  // per output node, in the history's order
+  Eigen::Vector3d total_reaction_mN = Eigen::Vector3d::Zero();  // on the driven nodes
+};
+// InputError naming the file when a step's end is missing (ccx stopped before it).
+std::vector<CalculixStepOutput> read_calculix_history_dat(const std::filesystem::path& path,
+                                                          const std::vector<int>& output_nodes, int steps);
+
 // Reads the displacement block of a .dat file (ccx prints about 7 significant digits) into a
 // full vector (3 per node, zero for nodes ccx did not print). Throws InputError when absent.
 Eigen::VectorXd read_calculix_dat_displacements(const std::filesystem::path& path, int node_count);
@@ -43,6 +71,7 @@ struct CalculixRun {
   double seconds = 0.0;
   std::filesystem::path log;
 };
-CalculixRun run_calculix(const std::filesystem::path& inp_path);
+// threads > 0 sets ccx's OpenMP and equation-solver thread counts (1: the same bytes every run).
+CalculixRun run_calculix(const std::filesystem::path& inp_path, int threads = 0);
 
 }  // namespace prostasim::fem

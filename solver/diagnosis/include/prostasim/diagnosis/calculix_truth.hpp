@@ -1,0 +1,51 @@
+#pragma once
+// The twin's CalculiX truth (prostasim-twin --truth calculix): the indentation's "measured"
+// markers and guide force made by CalculiX (ccx) on the project's own mesh, with a law the
+// diagnosis' linear model does not have (NLGEOM, *HYPERELASTIC NEO HOOKE with C10 = E/(4(1+nu)),
+// D1 = 6(1-2nu)/E per organ), or the linear law (a control: it must reproduce the model).
+//
+// CalculiX has no guide contact here; the load is the project's own linear run: every lumen node
+// that touches the guide at some instrument sample of that run (a contact point within the
+// tolerance of the guide's surface, its nodes) is driven along its displacement history in that
+// run, one ccx step per instrument sample (the hold, where nothing moves, costs no step). The
+// bones are fixed as in the model. The markers are interpolated in ccx's nodal displacements with
+// the model's own embedding (the same world points), the guide force is the sum of the reaction
+// forces on the driven nodes along the guide's travel.
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "prostasim/diagnosis/experiment_case.hpp"
+
+namespace prostasim::diagnosis {
+
+struct CalculixTruthOptions {
+  bool neo_hookean = true;   // false: *ELASTIC, no NLGEOM (the control)
+  int increments = 2;        // NLGEOM: first (and largest) increment 1 / increments of a step
+  double residual_tolerance = 1e-7;  // ccx's *CONTROLS field criteria (its default is 0.005)
+  // A contact point of the linear run this close to the guide's surface (or inside) touches it.
+  double contact_tolerance_mm = 0.01;
+  // Where the deck and ccx's files go: removed after a successful run, kept (and named) after a
+  // failed one. Empty: a folder in the system's temporary directory.
+  std::filesystem::path work_dir;
+};
+
+// "2.20" from `ccx -v`; InputError naming --truth calculix when ccx is not on the PATH.
+std::string calculix_version();
+
+struct CalculixTruthRun {
+  IndentationPrediction prediction;  // at the instrument samples (camera and load cell)
+  nlohmann::json record;             // what made the data, for truth.json
+};
+
+// The case's indentation with the hidden effects made by CalculiX. The structural effects
+// organ_stiffness_bias and interface_sliding change the model ccx runs on (and the linear run that
+// drives it), viscoelastic_relaxation the force afterwards as in the forward model. InputError
+// naming the setting for hidden effects ccx cannot make (hyperelastic_material: the law is
+// --truth-law; penalty springs), when ccx does not converge (the step, time and guide depth, the
+// log; raise --truth-increments or lower --travel-mm), or when the run touches nothing.
+CalculixTruthRun calculix_indentation_truth(const IndentationCase& model_case, const EffectValues& hidden,
+                                            const CalculixTruthOptions& options);
+
+}  // namespace prostasim::diagnosis
