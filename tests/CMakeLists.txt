@@ -51,7 +51,8 @@ foreach(script ${STAGE_TEST_SCRIPTS})
   get_filename_component(name ${script} NAME_WE)
   add_test(NAME stage.${name} COMMAND bash ${script}
     WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
-  set_tests_properties(stage.${name} PROPERTIES LABELS stages
+  # A script exits 77 to say it was skipped (e.g. a peer program that is not installed).
+  set_tests_properties(stage.${name} PROPERTIES LABELS stages SKIP_RETURN_CODE 77
     ENVIRONMENT "PROSTASIM_BIN_DIR=${CMAKE_BINARY_DIR}/bin;PROSTASIM_SOURCE_DIR=${CMAKE_SOURCE_DIR};PROSTASIM_SHARED_DIR=${PROSTASIM_SHARED_DIR};PROSTASIM_WORK_DIR=${CMAKE_BINARY_DIR}/test-work")
   # A script's header may declare a shared case it makes ("# ctest-fixture-setup: NAME") or
   # uses ("# ctest-fixture: NAME"), so the phantom is meshed once per test run, not per script.

@@ -1,0 +1,96 @@
+#!/bin/bash
+# ctest-fixture: diagnose_coarse_case
+# prostasim-twin --truth calculix on the coarse phantom (3 mm push, 1 s hold, noise-free, one
+# first increment per ccx step, so it stays small): truth.json says what made the data (kind, law,
+# ccx version as `ccx -v` prints it, increments, driven nodes); the linear law reproduces the
+# diagnosis' own model (the same mesh, loads and law: a control of the driving and of the
+# reaction-force sum); the NLGEOM neo-Hookean law gives the force gap over the linear model that
+# the law predicts: positive and of the size of the project's own neo-Hookean model
+# (hyperelastic_material = 1, contact-driven) at the end of the push, markers moved by less than
+# the noise. Refusals: ccx missing, ccx not converging (a stand-in ccx that fails), hidden
+# hyperelastic_material, --insertion, a bad --truth-law. Skipped (77) without ccx.
+source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
+command -v ccx > /dev/null || { echo "SKIP: ccx (CalculiX) is not installed"; exit 77; }
+diagnose_coarse_work twin_truth_calculix
+rm -rf own own_nh lin nh bad* fake_ccx no_ccx
+SHORT=(--travel-mm 3 --hold-s 1 --noise-free --seed 2)
+
+run() {  # out folder, then options
+  local out=$1; shift
+  "$BIN/prostasim-twin" "${CASE[@]}" "${SHORT[@]}" --out-dir "$out" "$@" > "$out.log" 2>&1 || { cat "$out.log"; fail "twin $out"; }
+}
+run own
+run own_nh --effects hyperelastic_material=1
+run lin --truth calculix --truth-law linear
+run nh --truth calculix --truth-increments 1
+
+CCX_VERSION=$( (ccx -v 2>&1 || true) | sed -n 's/.*Version \([^ ]*\).*/\1/p' | head -1)
+CCX_VERSION="$CCX_VERSION" $PY - <<'PY' || fail "calculix truth"
+import csv, json, os
+import numpy as np
+lumen = len(json.load(open("mesh/node_sets.json"))["sets"]["rectal_lumen"])
+for d, law in (("lin", "linear"), ("nh", "neo_hookean")):
+    t = json.load(open(f"{d}/truth.json"))["truth"]
+    assert t["kind"] == "calculix" and t["law"] == law, t
+    assert t["ccx_version"] == os.environ["CCX_VERSION"], (t["ccx_version"], os.environ["CCX_VERSION"])
+    assert t["nlgeom"] == (law == "neo_hookean"), t
+    assert t["driven_nodes"] > 0 and t["driven_nodes"] <= lumen, t
+    assert t["increments"] >= t["steps"] > 0 and t["increments_per_step"] >= 1, t
+    assert "model_error_signal" in t, t
+
+def force(d):
+    return {float(r["time_s"]): float(r["contact_force_mN"]) for r in csv.DictReader(open(f"{d}/force.csv"))}
+def markers(d):
+    return {(float(r["time_s"]), r["marker"]): np.array([float(r[k]) for k in ("dx_mm", "dy_mm", "dz_mm")])
+            for r in csv.DictReader(open(f"{d}/markers.csv"))}
+own, own_nh, lin, nh = force("own"), force("own_nh"), force("lin"), force("nh")
+assert own.keys() == lin.keys() == nh.keys(), "the samples differ"
+# The linear law is the model: the force to the file's 3 decimals and ccx's 7 digits (measured
+# 0.004 mN), the markers to the file's 5 decimals (measured: one unit of the last, 1e-5 mm).
+worst_force = max(abs(lin[t] - own[t]) for t in own)
+mo, ml, mn = markers("own"), markers("lin"), markers("nh")
+worst_marker = max(np.abs(ml[k] - mo[k]).max() for k in mo)
+print(f"linear ccx vs model: force {worst_force:.4f} mN, markers {worst_marker:.2e} mm at most")
+assert worst_force <= 0.05 and worst_marker <= 2.01e-5, (worst_force, worst_marker)
+# The law's force gap at the end of the push (3 mm at 0.5 mm/s: 6 s): CalculiX NLGEOM neo-Hookean
+# against the project's neo-Hookean model, both over the linear one (measured 629.8 and 624.3 mN,
+# +4.5 %): the same sign and within 20 %, far above the load cell's 20 mN.
+end = 6.0
+gap_ccx, gap_own = nh[end] - own[end], own_nh[end] - own[end]
+print(f"force gap at {end} s: CalculiX {gap_ccx:.1f} mN, own neo-Hookean {gap_own:.1f} mN, linear {own[end]:.1f} mN")
+assert gap_ccx > 10 * 20.0 and gap_own > 0, (gap_ccx, gap_own)
+assert 0.8 < gap_ccx / gap_own < 1.25, (gap_ccx, gap_own)
+# Monotone: the gap grows with the travel during the push.
+push = [t for t in sorted(own) if 0 < t <= end]
+gaps = [nh[t] - own[t] for t in push]
+assert all(b > a for a, b in zip(gaps, gaps[1:])), gaps
+# The markers move, by less than the camera noise (0.08 mm) at 3 mm: the law changes the force most.
+dm = max(np.linalg.norm(mn[k] - mo[k]) for k in mo)
+print(f"markers: neo-Hookean ccx vs linear model at most {dm:.4f} mm")
+assert 1e-4 < dm < 0.08, dm
+PY
+
+expect_code() {  # expected code, words the message must contain, out folder, then options
+  local want=$1 words=$2 out=$3; shift 3
+  set +e; env PATH="${TWIN_PATH:-$PATH}" "$BIN/prostasim-twin" "${CASE[@]}" "${SHORT[@]}" --out-dir "$out" "$@" > "$out.log" 2>&1; local rc=$?; set -e
+  [ $rc -eq "$want" ] || { cat "$out.log"; fail "exit $rc instead of $want: $*"; }
+  grep -q -- "$words" "$out.log" || { cat "$out.log"; fail "message lacks \"$words\": $*"; }
+  [ ! -e "$out" ] || fail "the twin wrote $out on bad input"
+}
+expect_code 2 "give neo_hookean or linear" bad_law --truth calculix --truth-law mooney
+expect_code 2 "indentation only" bad_insertion --truth calculix --insertion
+expect_code 3 "leave hyperelastic_material out" bad_hidden --truth calculix --effects hyperelastic_material=1
+# No ccx on the PATH (the twin's own libraries are linked by rpath, no PATH needed).
+mkdir -p no_ccx
+TWIN_PATH="$PWD/no_ccx" expect_code 3 "ccx on the PATH" bad_missing --truth calculix
+# A ccx that reports its version but does not converge: exit 3 naming the settings and the log.
+mkdir -p fake_ccx
+printf '#!/bin/sh\nif [ "$1" = -v ]; then echo "This is Version 2.20"; exit 0; fi\necho " *ERROR: too many cutbacks"; exit 201\n' > fake_ccx/ccx
+chmod +x fake_ccx/ccx
+TWIN_PATH="$PWD/fake_ccx:$PATH" expect_code 3 "truth-increments" bad_diverge --truth calculix
+grep -q "did not converge" bad_diverge.log || { cat bad_diverge.log; fail "no 'did not converge'"; }
+# The failed run's ccx folder is kept for inspection and named; this test removes it.
+kept=$(sed -n 's/.* see \(.*\)\/truth\.ccx\.log.*/\1/p' bad_diverge.log | head -1)
+[ -n "$kept" ] && [ -f "$kept/truth.inp" ] || { cat bad_diverge.log; fail "the failed ccx folder is not named"; }
+rm -rf "$kept"
+echo "PASS"
