@@ -1,13 +1,15 @@
 #!/bin/bash
 # The cost of realism: the same hidden effects diagnosed on data made by the diagnosis' own model
-# (`prostasim-twin --truth same`) and by the segmentation meshed again at 3.5x the tetrahedra
-# (`--truth fine-mesh`), on a case folder with model/, mesh/, phantom/ (e.g. the coarse
+# (`prostasim-twin --truth same`), by the segmentation meshed again at 3.5x the tetrahedra
+# (`--truth fine-mesh`) and by CalculiX (`calculix`: NLGEOM neo-Hookean; `calculix-linear`: its
+# linear law, a control that reproduces the model), on a case folder with model/, mesh/, phantom/ (e.g. the coarse
 # 14k-tetrahedron phantom of tests/stages/diagnose_coarse_case.sh). Prints one line per trial:
 # truth kind, hidden effect, what was named in order, fitted values, magnitude error, final RMSE
 # over the noise (markers and force, or tip and needle force, before -> after), forward runs and
 # the diagnosis' wall time.
 #   benchmarks/diagnosis_truth_trials.sh build/bin CASE_DIR [TRUTHS] [TRIALS]
-# TRUTHS: "same fine-mesh" (default); TRIALS: "name|effects|seed|insertion?" entries, one per line.
+# TRUTHS: "same fine-mesh" (default), also calculix, calculix-linear; TRIALS: "name|effects|seed|insertion?"
+# entries, one per line. TRAVEL_MM=10 sets the guide travel of the indentation (twin and diagnosis).
 set -euo pipefail
 B=$(cd "$1" && pwd); cd "$2"
 TRUTHS=${3:-"same fine-mesh"}
@@ -18,13 +20,19 @@ null_b||44|
 bevel|bevel_curvature=0.004|45|insertion
 friction|shaft_friction=4|46|insertion"}
 CASE=(--model model/model.json --phantom phantom/phantom.json --markers phantom/markers.csv)
+[ -z "${TRAVEL_MM:-}" ] || CASE+=(--travel-mm "$TRAVEL_MM")
 export OPENBLAS_NUM_THREADS=1 PROSTASIM_QUIET=1
 while IFS='|' read -r name effects seed insertion; do
   [ -n "$name" ] || continue
   for truth in $TRUTHS; do
-    d=truth_trials/${truth}_$name
+    d=truth_trials/${truth}_$name${TRAVEL_MM:+_${TRAVEL_MM}mm}
     rm -rf "$d" && mkdir -p "$d"
-    twin=(--truth "$truth" --truth-mesh-dir truth_trials/fine_mesh --effects "$effects" --seed "$seed" --out-dir "$d/measured")
+    case $truth in
+      calculix-linear) kind=(--truth calculix --truth-law linear) ;;
+      fine-mesh) kind=(--truth fine-mesh --truth-mesh-dir truth_trials/fine_mesh) ;;
+      *) kind=(--truth "$truth") ;;
+    esac
+    twin=("${kind[@]}" --effects "$effects" --seed "$seed" --out-dir "$d/measured")
     if [ "$insertion" = insertion ]; then
       "$B/prostasim-twin" "${CASE[@]}" "${twin[@]}" --skip-indentation --no-insertion-markers > "$d/twin.log" 2>&1 \
         || { echo "twin $d failed"; tail -3 "$d/twin.log"; continue; }

@@ -7,12 +7,12 @@
 # reaction-force sum); the NLGEOM neo-Hookean law gives the force gap over the linear model that
 # the law predicts: positive and of the size of the project's own neo-Hookean model
 # (hyperelastic_material = 1, contact-driven) at the end of the push, markers moved by less than
-# the noise. Refusals: ccx missing, ccx not converging (a stand-in ccx that fails), hidden
+# the noise; a hidden boundary penalty (springs) is reproduced by the linear law too. Refusals: ccx missing, ccx not converging (a stand-in ccx that fails), hidden
 # hyperelastic_material, --insertion, a bad --truth-law. Skipped (77) without ccx.
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
 command -v ccx > /dev/null || { echo "SKIP: ccx (CalculiX) is not installed"; exit 77; }
 diagnose_coarse_work twin_truth_calculix
-rm -rf own own_nh lin nh bad* fake_ccx no_ccx
+rm -rf own own_nh lin nh own_bp lin_bp bad* fake_ccx no_ccx
 SHORT=(--travel-mm 3 --hold-s 1 --noise-free --seed 2)
 
 run() {  # out folder, then options
@@ -23,6 +23,8 @@ run own
 run own_nh --effects hyperelastic_material=1
 run lin --truth calculix --truth-law linear
 run nh --truth calculix --truth-increments 1
+run own_bp --effects boundary_penalty=1
+run lin_bp --truth calculix --truth-law linear --effects boundary_penalty=1
 
 CCX_VERSION=$( (ccx -v 2>&1 || true) | sed -n 's/.*Version \([^ ]*\).*/\1/p' | head -1)
 CCX_VERSION="$CCX_VERSION" $PY - <<'PY' || fail "calculix truth"
@@ -47,11 +49,17 @@ own, own_nh, lin, nh = force("own"), force("own_nh"), force("lin"), force("nh")
 assert own.keys() == lin.keys() == nh.keys(), "the samples differ"
 # The linear law is the model: the force to the file's 3 decimals and ccx's 7 digits (measured
 # 0.004 mN), the markers to the file's 5 decimals (measured: one unit of the last, 1e-5 mm).
-worst_force = max(abs(lin[t] - own[t]) for t in own)
+# So does it with a hidden boundary penalty (the springs as ccx SPRINGA elements; measured 0.007 mN).
 mo, ml, mn = markers("own"), markers("lin"), markers("nh")
-worst_marker = max(np.abs(ml[k] - mo[k]).max() for k in mo)
-print(f"linear ccx vs model: force {worst_force:.4f} mN, markers {worst_marker:.2e} mm at most")
-assert worst_force <= 0.05 and worst_marker <= 2.01e-5, (worst_force, worst_marker)
+for a, b in (("own", "lin"), ("own_bp", "lin_bp")):
+    fa, fb, ma, mb = force(a), force(b), markers(a), markers(b)
+    worst_force = max(abs(fb[t] - fa[t]) for t in fa)
+    worst_marker = max(np.abs(mb[k] - ma[k]).max() for k in ma)
+    print(f"linear ccx vs model ({b}): force {worst_force:.4f} mN, markers {worst_marker:.2e} mm at most")
+    assert worst_force <= 0.05 and worst_marker <= 2.01e-5, (b, worst_force, worst_marker)
+bp = json.load(open("lin_bp/truth.json"))["truth"]
+assert bp["spring_nodes"] > 0 and json.load(open("lin/truth.json"))["truth"]["spring_nodes"] == 0, bp
+assert force("own_bp")[6.0] - own[6.0] > 100, "the penalty changed nothing"
 # The law's force gap at the end of the push (3 mm at 0.5 mm/s: 6 s): CalculiX NLGEOM neo-Hookean
 # against the project's neo-Hookean model, both over the linear one (measured 629.8 and 624.3 mN,
 # +4.5 %): the same sign and within 20 %, far above the load cell's 20 mN.

@@ -93,10 +93,6 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
   const auto& specs = c.forward->candidates();
   const scenario::ScenarioModel model =
       apply_structural_effects(c.model, structural, specs, c.forward->options().interface_pair);
-  PROSTASIM_CHECK(model.springs.empty(), InputError,
-                  fmt::format("--truth calculix: the model {} has penalty springs (its penalty section or a hidden "
-                              "boundary_penalty), which the CalculiX truth does not write; leave them out",
-                              c.model.source));
 
   // 1. The project's linear run with the lumen nodes as extra markers (a marker at a node
   //    interpolates that node's displacement): their histories and the guide's depth.
@@ -150,6 +146,7 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
   //    last state), the markers' tetrahedra's nodes printed.
   fem::CalculixHistory deck;
   deck.fixed_nodes.assign(fixed_set.begin(), fixed_set.end());
+  deck.springs = model.springs;
   deck.driven_nodes.assign(driven_set.begin(), driven_set.end());
   const auto embedded = contact::embed_markers(model.mesh, c.markers, c.settings.marker_projection_tolerance_mm,
                                                model.source);
@@ -237,6 +234,7 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
                    {"load", "the guide's contact nodes driven along the displacement history of the model's linear run"},
                    {"driven_nodes", deck.driven_nodes.size()},
                    {"fixed_nodes", deck.fixed_nodes.size()},
+                   {"spring_nodes", deck.springs.size()},
                    {"contact_tolerance_mm", o.contact_tolerance_mm},
                    {"steps", steps},
                    {"samples", samples.size()},

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <vector>
 
+#include <Eigen/Eigenvalues>
 #include <fmt/format.h>
 
 #include "prostasim/fem/neo_hookean_element.hpp"
@@ -115,11 +116,31 @@ void write_calculix_history_inp(const std::filesystem::path& path, const TetMesh
     for (int n : *set)
       PROSTASIM_CHECK(used_nodes.count(n), InputError,
                       fmt::format("{}: node {} is not a node of a soft tetrahedron", path.string(), n));
+  std::vector<int> anchors;  // the springs' fixed ends
+  for (const NodeSpring& spring : history.springs) {
+    PROSTASIM_CHECK(used_nodes.count(spring.node), InputError,
+                    fmt::format("{}: spring node {} is not a node of a soft tetrahedron", path.string(), spring.node));
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(0.5 * (spring.stiffness + spring.stiffness.transpose()));
+    const double largest = eigen.eigenvalues().cwiseAbs().maxCoeff();
+    for (int i = 0; i < 3; ++i) {
+      const double k = eigen.eigenvalues()[i];
+      if (k <= 1e-12 * largest) continue;
+      PROSTASIM_CHECK(k > 0.0, InputError, fmt::format("{}: spring on node {} is not positive", path.string(), spring.node));
+      const int anchor = static_cast<int>(mesh.nodes.size() + anchors.size());
+      const int element = static_cast<int>(mesh.tets.size() + anchors.size());
+      const Eigen::Vector3d at = mesh.nodes[spring.node] + history.spring_length_mm * eigen.eigenvectors().col(i);
+      out += fmt::format("*NODE\n{}, {:.17g}, {:.17g}, {:.17g}\n", anchor + 1, at.x(), at.y(), at.z());
+      out += fmt::format("*ELEMENT, TYPE=SPRINGA, ELSET=S{0}\n{0}, {1}, {2}\n*SPRING, ELSET=S{0}\n\n{3:.17g}\n",
+                         element + 1, spring.node + 1, anchor + 1, k);
+      anchors.push_back(anchor);
+    }
+  }
   write_node_set(out, "NDRIVEN", history.driven_nodes);
   write_node_set(out, "NOUT", history.output_nodes);
   out += "*BOUNDARY\n";
   for (int n : history.fixed_nodes)
     if (used_nodes.count(n)) out += fmt::format("{}, 1, 3, 0.0\n", n + 1);
+  for (int n : anchors) out += fmt::format("{}, 1, 3, 0.0\n", n + 1);
   const double increment = 1.0 / options.increments;
   for (const auto& values : history.driven_displacement_mm) {
     PROSTASIM_CHECK(values.size() == history.driven_nodes.size(), InternalError,

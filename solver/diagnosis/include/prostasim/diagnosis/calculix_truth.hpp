@@ -40,10 +40,10 @@ struct CalculixTruthRun {
 };
 
 // The case's indentation with the hidden effects made by CalculiX. The structural effects
-// organ_stiffness_bias and interface_sliding change the model ccx runs on (and the linear run that
-// drives it), viscoelastic_relaxation the force afterwards as in the forward model. InputError
-// naming the setting for hidden effects ccx cannot make (hyperelastic_material: the law is
-// --truth-law; penalty springs), when ccx does not converge (the step, time and guide depth, the
+// (organ_stiffness_bias, interface_sliding, boundary_penalty's springs: SPRINGA elements) change
+// the model ccx runs on (and the linear run that drives it), viscoelastic_relaxation the force
+// afterwards as in the forward model. InputError naming the setting for hidden
+// hyperelastic_material (the law is --truth-law), when ccx does not converge (the step, time and guide depth, the
 // log; raise --truth-increments or lower --travel-mm), or when the run touches nothing.
 CalculixTruthRun calculix_indentation_truth(const IndentationCase& model_case, const EffectValues& hidden,
                                             const CalculixTruthOptions& options);

@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 
 #include "prostasim/fem/dirichlet_boundary.hpp"
+#include "prostasim/fem/elastic_body.hpp"
 #include "prostasim/fem/material.hpp"
 #include "prostasim/meshing/tet_mesh.hpp"
 
@@ -40,9 +41,15 @@ void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh&
 // organ is neo-Hookean) start with increments 1 / options.increments and may cut back (ccx's
 // automatic incrementation, deterministic for one deck). Every increment prints U of the output
 // nodes (set NOUT) and the total reaction force RF of the driven nodes (set NDRIVEN).
-// InputError when a driven or output node belongs to no soft tetrahedron.
+// Penalty springs (NodeSpring, K symmetric positive semi-definite) become one SPRINGA element
+// per positive eigenvalue of K, from the node to a fixed node spring_length_mm away along that
+// eigenvector: K u exactly in the linear deck, and with NLGEOM up to the rotation of the spring
+// (|u| / length, 1e-3 at 10 mm). InputError when a driven or output node belongs to no soft
+// tetrahedron.
 struct CalculixHistory {
   std::vector<int> fixed_nodes;
+  std::vector<NodeSpring> springs;
+  double spring_length_mm = 1e4;
   std::vector<int> driven_nodes;
   std::vector<std::vector<Eigen::Vector3d>> driven_displacement_mm;  // [step][driven node]
   std::vector<int> output_nodes;
