@@ -1,5 +1,6 @@
 #include "prostasim/diagnosis/twin.hpp"
 
+#include <algorithm>
 #include <iostream>
 #include <optional>
 
@@ -82,6 +83,19 @@ void write_indentation_twin(IndentationCase& model_case, const TruthModel& truth
     std::cout << fmt::format("  CalculiX truth - diagnosis' model with the hidden effects: markers RMS {:.4f} mm = {:.2f} "
                              "sigma; force RMS {:.1f} mN = {:.1f} sigma; noncentrality {:.1f}\n",
                              floor.marker_rms_mm, floor.marker_snr, floor.force_rms_mN, floor.force_snr, floor.noncentrality);
+    // A neo-Hookean truth: what the diagnosis' model still misses once it names the law
+    // (hyperelastic_material = 1: its own neo-Hookean run, contact-driven, 0.5 s steps).
+    const auto& specs = indentation.forward->candidates();
+    if (truth_model.calculix->neo_hookean &&
+        std::any_of(specs.begin(), specs.end(), [](const auto& e) { return e.name == effect_names::hyperelastic_material; })) {
+      EffectValues with_law = hidden;
+      with_law[effect_names::hyperelastic_material] = {1.0};
+      const IndentationSignal law = indentation_signal(truth, indentation.forward->predict(with_law), measured, indentation.noise);
+      truth_json["truth"]["neo_hookean_model_error_signal"] = to_json(law);
+      std::cout << fmt::format("  CalculiX truth - diagnosis' model with the hidden effects and hyperelastic_material = 1: "
+                               "markers RMS {:.4f} mm = {:.2f} sigma; force RMS {:.1f} mN = {:.1f} sigma\n",
+                               law.marker_rms_mm, law.marker_snr, law.force_rms_mN, law.force_snr);
+    }
   }
   if (truth_case) {
     const IndentationSignal floor = indentation_signal(null, model_case.forward->predict({}), measured, indentation.noise);
