@@ -124,8 +124,9 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
         s.insert(model.mesh.tets[t].begin(), model.mesh.tets[t].end());
     return s;
   }();
-  std::set<int> driven_set;
-  for (double t : samples) {
+  std::map<int, std::size_t> entry;  // driven node -> the first sample at which it touches
+  for (std::size_t k = 0; k < samples.size(); ++k) {
+    const double t = samples[k];
     const Eigen::Vector3d offset = history.depth_at(t) * guide.travel_direction;
     for (const auto& p : guide.surface) {
       Eigen::Vector3d x = p.position_mm;
@@ -134,10 +135,10 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
       if (contact::guide_signed_distance(guide.geometry, offset, x).signed_distance_mm > o.contact_tolerance_mm)
         continue;
       for (std::size_t a = 0; a < p.nodes.size(); ++a)
-        if (p.weights[a] > 0.0 && !fixed_set.count(p.nodes[a])) driven_set.insert(p.nodes[a]);
+        if (p.weights[a] > 0.0 && !fixed_set.count(p.nodes[a])) entry.emplace(p.nodes[a], k);
     }
   }
-  PROSTASIM_CHECK(!driven_set.empty(), InputError,
+  PROSTASIM_CHECK(!entry.empty(), InputError,
                   fmt::format("--truth calculix: the guide touches no lumen node in the linear run of {} (raise "
                               "--travel-mm)",
                               c.model.source));
@@ -147,7 +148,7 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
   fem::CalculixHistory deck;
   deck.fixed_nodes.assign(fixed_set.begin(), fixed_set.end());
   deck.springs = model.springs;
-  deck.driven_nodes.assign(driven_set.begin(), driven_set.end());
+  for (const auto& [n, k] : entry) deck.driven_nodes.push_back(n);
   const auto embedded = contact::embed_markers(model.mesh, c.markers, c.settings.marker_projection_tolerance_mm,
                                                model.source);
   std::set<int> output_set;
@@ -167,6 +168,12 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
   }
   const int steps = static_cast<int>(deck.driven_displacement_mm.size());
   PROSTASIM_CHECK(steps > 0, InputError, "--truth calculix: the linear run's driven nodes never move");
+  // A node is driven from the step of the sample at which it first touches (the step that ends
+  // there), free before: before contact nothing holds it to the linear run's path.
+  for (const auto& [n, k] : entry) {
+    const bool has_step = k > 0 && step_of_sample[k] > step_of_sample[k - 1];
+    deck.driven_from_step.push_back(has_step ? step_of_sample[k] - 1 : step_of_sample[k]);
+  }
   std::map<int, fem::Material> materials = model.materials;
   for (auto& [organ, m] : materials) m.law = o.neo_hookean ? fem::ElementFormulation::neo_hookean : fem::ElementFormulation::linear;
   fem::CalculixDeckOptions options;
@@ -231,7 +238,8 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
                    {"nlgeom", o.neo_hookean},
                    {"material", o.neo_hookean ? "*HYPERELASTIC, NEO HOOKE: C10 = E/(4(1+nu)), D1 = 6(1-2nu)/E per organ"
                                               : "*ELASTIC: E, nu per organ"},
-                   {"load", "the guide's contact nodes driven along the displacement history of the model's linear run"},
+                   {"load", "the guide's contact nodes driven along their displacement history in the model's linear run, "
+                            "each from the first instrument sample at which it touches the guide (free before)"},
                    {"driven_nodes", deck.driven_nodes.size()},
                    {"fixed_nodes", deck.fixed_nodes.size()},
                    {"spring_nodes", deck.springs.size()},

@@ -142,7 +142,10 @@ void write_calculix_history_inp(const std::filesystem::path& path, const TetMesh
     if (used_nodes.count(n)) out += fmt::format("{}, 1, 3, 0.0\n", n + 1);
   for (int n : anchors) out += fmt::format("{}, 1, 3, 0.0\n", n + 1);
   const double increment = 1.0 / options.increments;
-  for (const auto& values : history.driven_displacement_mm) {
+  PROSTASIM_CHECK(history.driven_from_step.empty() || history.driven_from_step.size() == history.driven_nodes.size(),
+                  InternalError, "CalculiX history: one first step per driven node");
+  for (std::size_t step = 0; step < history.driven_displacement_mm.size(); ++step) {
+    const auto& values = history.driven_displacement_mm[step];
     PROSTASIM_CHECK(values.size() == history.driven_nodes.size(), InternalError,
                     "CalculiX history: one value per driven node and step");
     // Each step ramps the driven nodes from the previous step's values to these. Automatic
@@ -155,6 +158,7 @@ void write_calculix_history_inp(const std::filesystem::path& path, const TetMesh
     out += "*BOUNDARY\n";
     for (std::size_t i = 0; i < values.size(); ++i)
       for (int a = 0; a < 3; ++a)
+        if (history.driven_from_step.empty() || history.driven_from_step[i] <= static_cast<int>(step))
         out += fmt::format("{}, {}, {}, {:.17g}\n", history.driven_nodes[i] + 1, a + 1, a + 1, values[i][a]);
     if (nlgeom) out += calculix_controls(options);
     out += "*NODE PRINT, NSET=NOUT\nU\n*NODE PRINT, NSET=NDRIVEN, TOTALS=ONLY\nRF\n*END STEP\n";

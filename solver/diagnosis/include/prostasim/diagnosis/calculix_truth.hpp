@@ -7,7 +7,9 @@
 // CalculiX has no guide contact here; the load is the project's own linear run: every lumen node
 // that touches the guide at some instrument sample of that run (a contact point within the
 // tolerance of the guide's surface, its nodes) is driven along its displacement history in that
-// run, one ccx step per instrument sample (the hold, where nothing moves, costs no step). The
+// run from the first sample at which it touches (free before: driven earlier, a node would pull
+// the neo-Hookean tissue along the linear tissue's free path), one ccx step per instrument sample
+// (samples where nothing moves cost no step). The
 // bones are fixed as in the model. The markers are interpolated in ccx's nodal displacements with
 // the model's own embedding (the same world points), the guide force is the sum of the reaction
 // forces on the driven nodes along the guide's travel.

@@ -37,7 +37,9 @@ void write_calculix_static_inp(const std::filesystem::path& path, const TetMesh&
 
 // A displacement history (the twin's CalculiX truth): one *STEP per entry of
 // driven_displacement_mm, each ramping the driven nodes from the previous step's values to its
-// own (the first from zero), the fixed nodes held at zero throughout. NLGEOM steps (whenever an
+// own (the first from zero), the fixed nodes held at zero throughout. A driven node with
+// driven_from_step s (empty: 0 for all) is free before step s and prescribed from it on (ccx
+// ramps a new constraint from the node's current displacement). NLGEOM steps (whenever an
 // organ is neo-Hookean) start with increments 1 / options.increments and may cut back (ccx's
 // automatic incrementation, deterministic for one deck). Every increment prints U of the output
 // nodes (set NOUT) and the total reaction force RF of the driven nodes (set NDRIVEN).
@@ -51,6 +53,7 @@ struct CalculixHistory {
   std::vector<NodeSpring> springs;
   double spring_length_mm = 1e4;
   std::vector<int> driven_nodes;
+  std::vector<int> driven_from_step;  // per driven node; empty: every node from the first step
   std::vector<std::vector<Eigen::Vector3d>> driven_displacement_mm;  // [step][driven node]
   std::vector<int> output_nodes;
 };
