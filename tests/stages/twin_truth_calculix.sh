@@ -8,11 +8,12 @@
 # the law predicts: positive and of the size of the project's own neo-Hookean model
 # (hyperelastic_material = 1, contact-driven) at the end of the push, markers moved by less than
 # the noise; a hidden boundary penalty (springs) is reproduced by the linear law too. Refusals: ccx missing, ccx not converging (a stand-in ccx that fails), hidden
-# hyperelastic_material, --insertion, a bad --truth-law. Skipped (77) without ccx.
+# hyperelastic_material, --insertion, a bad --truth-law. A second run writes the same bytes (ccx on
+# one thread). Skipped (77) without ccx.
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
 command -v ccx > /dev/null || { echo "SKIP: ccx (CalculiX) is not installed"; exit 77; }
 diagnose_coarse_work twin_truth_calculix
-rm -rf own own_nh lin nh own_bp lin_bp bad* fake_ccx no_ccx
+rm -rf own own_nh lin lin_again nh own_bp lin_bp bad* fake_ccx no_ccx
 SHORT=(--travel-mm 3 --hold-s 1 --noise-free --seed 2)
 
 run() {  # out folder, then options
@@ -23,6 +24,8 @@ run own
 run own_nh --effects hyperelastic_material=1
 run lin --truth calculix --truth-law linear
 run nh --truth calculix --truth-increments 1
+run lin_again --truth calculix --truth-law linear
+for f in markers.csv force.csv truth.json; do cmp -s "lin/$f" "lin_again/$f" || fail "a second calculix run wrote another $f"; done
 run own_bp --effects boundary_penalty=1
 run lin_bp --truth calculix --truth-law linear --effects boundary_penalty=1
 
