@@ -1,8 +1,12 @@
 #include "prostasim/segmentation/nrrd_io.hpp"
 
 #include <algorithm>
+#include <array>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 #include <limits>
@@ -16,6 +20,7 @@
 #include <fmt/format.h>
 #include <teem/nrrd.h>
 
+#include "bzip2_payload.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
 namespace prostasim {
@@ -29,8 +34,12 @@ struct NrrdDeleter {
 struct NrrdIoStateDeleter {
   void operator()(NrrdIoState* state) const { nrrdIoStateNix(state); }
 };
+struct FileCloser {
+  void operator()(std::FILE* file) const { std::fclose(file); }
+};
 using NrrdPtr = std::unique_ptr<Nrrd, NrrdDeleter>;
 using NrrdIoStatePtr = std::unique_ptr<NrrdIoState, NrrdIoStateDeleter>;
+using FilePtr = std::unique_ptr<std::FILE, FileCloser>;
 
 [[noreturn]] void refuse(const fs::path& path, const std::string& problem) {
   throw InputError(fmt::format("{}: {}", path.string(), problem));
@@ -386,6 +395,55 @@ struct LoadedNrrd {
   Inspection inspection;
 };
 
+// A file named in a detached header, as teem resolves it: relative to the header's folder.
+fs::path teem_data_file(const NrrdIoState& io, const char* name) {
+  const fs::path data = name;
+  return data.is_absolute() || io.path == nullptr ? data : fs::path(io.path) / data;
+}
+
+// The voxels of a bzip2 payload, decoded here rather than by teem (whose bzip2 reader leaks on
+// damaged data, see bzip2_payload.hpp) exactly as teem would: one stream per data file, each
+// after "line skip" lines, "byte skip" counted in decoded bytes, then the byte order fixed.
+// `single_payload` is the data file teem kept open after the header (when there is one).
+void read_bzip2_voxels(const fs::path& path, Nrrd& nrrd, NrrdIoState& io, std::FILE* single_payload) {
+  if (io.byteSkip < 0) {
+    refuse(path, "\"byte skip: -1\" (the voxels end the file) applies to raw data only; a bzip2 "
+                 "payload must give the number of decoded bytes to skip");
+  }
+  std::array<size_t, NRRD_DIM_MAX> sizes{};
+  for (unsigned a = 0; a < nrrd.dim; ++a) sizes[a] = nrrd.axis[a].size;
+  if (nrrdMaybeAlloc_nva(&nrrd, nrrd.type, nrrd.dim, sizes.data()) != 0) {
+    refuse(path, fmt::format("cannot allocate memory for the voxels: {}", teem_error()));
+  }
+  const unsigned files = std::max(io.dataFNArr->len, 1u);
+  const std::size_t piece_bytes = nrrdElementNumber(&nrrd) / files * nrrdElementSize(&nrrd);
+  for (unsigned f = 0; f < files; ++f) {
+    FilePtr opened;
+    std::FILE* file = single_payload;
+    std::string where;
+    if (files > 1) {
+      const fs::path data = teem_data_file(io, io.dataFN[f]);
+      where = fmt::format(" (data file {}, {} of {})", data.string(), f + 1, files);
+      opened.reset(std::fopen(data.c_str(), "rb"));
+      if (!opened) refuse(path, fmt::format("cannot open the voxel data{}: {}", where, std::strerror(errno)));
+      if (nrrdLineSkip(opened.get(), &io) != 0) {
+        refuse(path, fmt::format("cannot read the voxel data{}: {}", where, teem_error()));
+      }
+      file = opened.get();
+    }
+    PROSTASIM_CHECK(file != nullptr, InternalError, "teem kept no data file open for " + path.string());
+    char* out = static_cast<char*>(nrrd.data) + f * piece_bytes;
+    if (const auto problem = segmentation::read_bzip2_stream(file, io.byteSkip, out, piece_bytes)) {
+      refuse(path, fmt::format("cannot read the voxel data{} (the file is truncated or its data are "
+                               "corrupt): {}",
+                               where, *problem));
+    }
+  }
+  if (io.endian != airEndianUnknown && nrrdElementSize(&nrrd) > 1 && io.endian != airMyEndian()) {
+    nrrdSwapEndian(&nrrd);
+  }
+}
+
 LoadedNrrd load(const fs::path& path, bool header_only, const NrrdReadLimits& limits) {
   std::error_code ec;
   if (!fs::exists(path, ec)) refuse(path, "file not found");
@@ -399,10 +457,18 @@ LoadedNrrd load(const fs::path& path, bool header_only, const NrrdReadLimits& li
   NrrdIoStatePtr io(nrrdIoStateNew());
   PROSTASIM_CHECK(io != nullptr, InternalError, "teem cannot allocate its I/O state");
   // Header first: the sizes are checked against the memory cap before teem allocates anything.
+  // teem keeps a single data file open, at the first byte of the payload (after any "line
+  // skip"), for the bzip2 payloads read below without teem; this function closes it.
   nrrdIoStateSet(io.get(), nrrdIoStateSkipData, AIR_TRUE);
+  nrrdIoStateSet(io.get(), nrrdIoStateKeepNrrdDataFileOpen, AIR_TRUE);
   NrrdPtr header(nrrdNew());
   PROSTASIM_CHECK(header != nullptr, InternalError, "teem cannot allocate a nrrd");
-  if (nrrdLoad(header.get(), path.c_str(), io.get()) != 0) {
+  const int header_failed = nrrdLoad(header.get(), path.c_str(), io.get());
+  // On failure nrrdLoad closes the header file, which is the kept data file of attached voxels.
+  const bool attached = io->dataFNArr == nullptr || io->dataFNArr->len == 0;
+  const FilePtr payload(header_failed != 0 && attached ? nullptr : io->dataFile);
+  io->dataFile = nullptr;
+  if (header_failed != 0) {
     const std::string problem = teem_error();
     if (problem.find("no \"data file\" given") != std::string::npos) {
       refuse(path, "the header ends without voxel data (a truncated file, or a detached header "
@@ -418,6 +484,11 @@ LoadedNrrd load(const fs::path& path, bool header_only, const NrrdReadLimits& li
   LoadedNrrd loaded;
   loaded.inspection = inspect(path, *header, *io, limits);
   if (header_only) {
+    loaded.nrrd = std::move(header);
+    return loaded;
+  }
+  if (io->encoding == nrrdEncodingBzip2) {
+    read_bzip2_voxels(path, *header, *io, payload.get());
     loaded.nrrd = std::move(header);
     return loaded;
   }

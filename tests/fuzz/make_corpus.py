@@ -8,6 +8,7 @@ SHARED_DIR/data/real (their headers and affines as those tools wrote them) and s
 volumes of every datatype and byte order; the bundled CSV tables, scenarios and pipeline file;
 a few-tetrahedron MSH 4.1 mesh written by gmsh's Python API in ProstaSim's layout. Deterministic.
 """
+import bz2
 import gzip
 import json
 import os
@@ -174,7 +175,7 @@ def msh_seeds():
 
 
 def nrrd_seeds():
-    """The real 3D Slicer .seg.nrrd files and small hand-written NRRDs: raw, gzip and ascii
+    """The real 3D Slicer .seg.nrrd files and small hand-written NRRDs: raw, gzip, bzip2 and ascii
     encodings, a 4-D layered segmentation, a detached header naming the data file the target writes."""
     out = folder("fuzz_nrrd")
     copy_seeds("fuzz_nrrd", [os.path.join(REAL, "slicer", n) for n in
@@ -188,6 +189,7 @@ def nrrd_seeds():
     base = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\n" + frame
     write("raw.nrrd", base + "encoding: raw\n", voxels)
     write("gzip.nrrd", base + "encoding: gzip\n", gzip.compress(voxels, mtime=0))
+    write("bzip2.nrrd", base + "encoding: bzip2\n", bz2.compress(voxels))
     write("ascii.nrrd", base + "encoding: ascii\n", b" ".join(b"%d" % v for v in voxels) + b"\n")
     layered = ("NRRD0004\ntype: uint8\ndimension: 4\nsizes: 2 2 2 2\nkinds: list domain domain domain\n"
                "space: left-posterior-superior\nspace directions: none (1.5,0,0) (0,1.5,0) (0,0,3)\n"

@@ -3,6 +3,7 @@
 // writes and on the real .seg.nrrd files 3D Slicer wrote.
 #include <gtest/gtest.h>
 
+#include <malloc.h>
 #include <sys/stat.h>
 
 #include <fstream>
@@ -213,6 +214,28 @@ TEST_F(NrrdPeerFiles, TheMemoryCapIsCheckedBeforeAnyVoxelIsRead) {
   // The 64e9-voxel header is refused from its header alone (no allocation attempted).
   EXPECT_NE(input_error_message([&] { read_nrrd_header(file("huge_sizes.nrrd")); }).find("memory cap"),
             std::string::npos);
+}
+
+TEST_F(NrrdPeerFiles, RefusedBzip2PayloadsLeaveNoMemoryBehind) {
+  // teem's own bzip2 reader returned from its error path without BZ2_bzReadClose: 3.7 MB lost
+  // per read of each of these files (a level-9 stream's decoder, whatever the file's size).
+  // Memory in use by this process (heap and mmapped blocks, glibc's count) must not grow over
+  // 20 reads of each. (Under AddressSanitizer glibc's count stays flat, and LeakSanitizer checks.)
+  const auto in_use = [] {
+    const struct mallinfo2 m = mallinfo2();
+    return static_cast<double>(m.uordblks + m.hblkhd);
+  };
+  const std::vector<std::string> names = {"truncated_bzip2.nrrd", "damaged_bzip2.nrrd",
+                                          "short_bzip2.nrrd", "skip_past_end_bzip2.nrrd"};
+  for (const std::string& name : names) input_error_message([&] { read_nrrd_label_image(file(name)); });
+  const double before = in_use();
+  for (int round = 0; round < 20; ++round) {
+    for (const std::string& name : names) {
+      EXPECT_NE(input_error_message([&] { read_nrrd_label_image(file(name)); }).find("voxel data"),
+                std::string::npos);
+    }
+  }
+  EXPECT_LT(in_use() - before, 1e6) << "bytes still in use after 80 refused bzip2 reads";
 }
 
 TEST_F(NrrdPeerFiles, LayeredSegmentationsFlattenWithTheLaterSegmentWinning) {

@@ -51,10 +51,14 @@ def parse_vector(text):
 def read_header(path):
     raw = open(path, "rb").read()
     end = raw.find(b"\n\n")
+    end = len(raw) if end < 0 else end  # a detached header may end the file without a blank line
     header = raw[:end].decode("latin-1").splitlines()
-    fields, keys = {}, {}
+    fields, keys, listed = {}, {}, None
     assert header[0].startswith("NRRD000"), "not NRRD"
     for line in header[1:]:
+        if listed is not None:  # after "data file: LIST" every line names a data file
+            listed.append(line.strip())
+            continue
         if line.startswith("#"):
             continue
         if ":=" in line:
@@ -63,19 +67,36 @@ def read_header(path):
         else:
             k, v = line.split(":", 1)
             fields[k.strip()] = v.strip()
+            if k.strip() == "data file" and v.strip() == "LIST":
+                listed = []
+    if listed is not None:
+        fields["data file"] = listed
     return fields, keys, raw[end + 2:]
+
+
+def decoded_payload(path, fields, payload):
+    """The voxel bytes: each data file (or the attached payload) decompressed, then its first
+    "byte skip" bytes dropped (NRRD counts them after decompression for gzip and bzip2)."""
+    names = fields.get("data file", [])
+    names = [names] if isinstance(names, str) else names
+    pieces = [open(os.path.join(os.path.dirname(path), n), "rb").read() for n in names] or [payload]
+    encoding = fields.get("encoding", "raw")
+    skip = int(fields.get("byte skip", 0))
+    decoded = []
+    for piece in pieces:
+        if encoding in ("gzip", "gz"):
+            piece = gzip.decompress(piece)
+        elif encoding in ("bzip2", "bz2"):
+            piece = bz2.decompress(piece)
+        decoded.append(piece[skip:])
+    return b"".join(decoded)
 
 
 def read_array(path):
     fields, keys, payload = read_header(path)
-    if "data file" in fields:
-        payload = open(os.path.join(os.path.dirname(path), fields["data file"]), "rb").read()
+    payload = decoded_payload(path, fields, payload)
     sizes = [int(s) for s in fields["sizes"].split()]
     encoding = fields.get("encoding", "raw")
-    if encoding in ("gzip", "gz"):
-        payload = gzip.decompress(payload)
-    elif encoding in ("bzip2", "bz2"):
-        payload = bz2.decompress(payload)
     dtype = np.dtype(TYPES[fields["type"]])
     if dtype.itemsize > 1:
         dtype = dtype.newbyteorder(">" if fields.get("endian", "little") == "big" else "<")
@@ -204,8 +225,10 @@ def make(folder):
     ras[:3, :3] = directions
     ras[:3, 3] = origin_ras
 
-    def good(name, fields, payload, expected_affine, values=labels, **extra):
-        write(os.path.join(folder, name), fields, payload)
+    def good(name, fields, payload, expected_affine, values=labels, blank_line=True, **extra):
+        with open(os.path.join(folder, name), "wb") as f:
+            # Without the blank line when the header ends the file (after a LIST of data files).
+            f.write((header_text(fields) if blank_line else header_text(fields)[:-1]) + payload)
         raw = os.path.join(folder, name + ".expected.raw")
         values.astype(np.int32).tofile(raw)
         manifest["good"][name] = {"voxel_to_world": expected_affine.tolist(), "dims": list(dims),
@@ -228,6 +251,22 @@ def make(folder):
          gzip.compress(labels.astype("<i2").tobytes()), ras)
     good("las_bzip2.nrrd", spatial_fields("left-anterior-superior", las, encoding="bzip2"),
          bz2.compress(labels.astype("<i2").tobytes()), ras)
+    # bzip2 as teem reads it: "byte skip" counted in decoded bytes, big-endian values, a LIST of
+    # data files each holding one stream.
+    good("las_bzip2_byte_skip.nrrd",
+         spatial_fields("left-anterior-superior", las, encoding="bzip2", extra=[("byte skip", "16")]),
+         bz2.compress(b"16 bytes before." + labels.astype("<i2").tobytes()), ras)
+    big_bzip2 = [(k, "big" if k == "endian" else "bzip2" if k == "encoding" else v)
+                 for k, v in spatial_fields("RAS", ras_sign, "int")]
+    good("ras_int32_big_endian_bzip2.nrrd", big_bzip2, bz2.compress(labels.astype(">i4").tobytes()), ras)
+    # One file per slice (LIST's default piece is 2-D); the names run to the end of the header
+    # file, which then has no blank line.
+    names = [f"listed_{k}.raw.bz2" for k in range(dims[2])]
+    for k, name in enumerate(names):
+        with open(os.path.join(folder, name), "wb") as f:
+            f.write(bz2.compress(labels[k].astype("<i2").tobytes()))
+    listed = spatial_fields("LPS", lps, encoding="bzip2") + [("data file", "LIST\n" + "\n".join(names))]
+    good("listed_bzip2.nhdr", listed, b"", ras, blank_line=False)
     good("lps_ascii.nrrd", spatial_fields("LPS", lps, encoding="ascii"),
          " ".join(str(int(v)) for v in labels.ravel()).encode() + b"\n", ras)
     big = [(k, "big" if k == "endian" else v) for k, v in spatial_fields("RAS", ras_sign, "int")]
@@ -271,6 +310,18 @@ def make(folder):
     bad("truncated_raw.nrrd", header_text(base) + payload[:-10], "voxel data")
     bad("truncated_gzip.nrrd", header_text(replace(base, "encoding", "gzip")) +
         gzip.compress(payload)[:-20], "voxel data")
+    # teem's bzip2 reader loses 3.7 MB on each of these (no BZ2_bzReadClose on its error path).
+    bzip2_base = replace(base, "encoding", "bzip2")
+    bad("truncated_bzip2.nrrd", header_text(bzip2_base) + bz2.compress(payload)[:-20], "voxel data")
+    damaged = bytearray(bz2.compress(payload))
+    for at in range(len(damaged) // 2, len(damaged) // 2 + 8):
+        damaged[at] ^= 0x5A
+    bad("damaged_bzip2.nrrd", header_text(bzip2_base) + bytes(damaged), "damaged")
+    bad("short_bzip2.nrrd", header_text(replace(bzip2_base, "sizes", "6 5 5")) + bz2.compress(payload),
+        "header declares")
+    bad("skip_past_end_bzip2.nrrd", header_text(bzip2_base + [("byte skip", "100000")]) +
+        bz2.compress(payload), "header declares")
+    bad("not_bzip2.nrrd", header_text(bzip2_base) + payload, "not bzip2")
     bad("bad_magic.nrrd", b"NRRX0004\n" + header_text(base)[9:] + payload, "NRRD")
     bad("nifti_named_nrrd.nrrd", b"\x5c\x01\x00\x00" + bytes(344) + payload, "NRRD")
     bad("unknown_space.nrrd", header_text(replace(base, "space", "upside-down")) + payload, "space")
