@@ -20,7 +20,7 @@
 #include <fmt/format.h>
 #include <teem/nrrd.h>
 
-#include "bzip2_payload.hpp"
+#include "compressed_payload.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
 namespace prostasim {
@@ -401,14 +401,17 @@ fs::path teem_data_file(const NrrdIoState& io, const char* name) {
   return data.is_absolute() || io.path == nullptr ? data : fs::path(io.path) / data;
 }
 
-// The voxels of a bzip2 payload, decoded here rather than by teem (whose bzip2 reader leaks on
-// damaged data, see bzip2_payload.hpp) exactly as teem would: one stream per data file, each
-// after "line skip" lines, "byte skip" counted in decoded bytes, then the byte order fixed.
-// `single_payload` is the data file teem kept open after the header (when there is one).
-void read_bzip2_voxels(const fs::path& path, Nrrd& nrrd, NrrdIoState& io, std::FILE* single_payload) {
+// The voxels of a gzip or bzip2 payload, decoded here rather than by teem (whose readers leak
+// on damaged data and skip the final checksum, see compressed_payload.hpp) as teem lays them
+// out: one stream per data file, each after "line skip" lines, "byte skip" counted in decoded
+// bytes, then the byte order fixed. `single_payload` is the data file teem kept open after the
+// header (when there is one).
+void read_compressed_voxels(const fs::path& path, Nrrd& nrrd, NrrdIoState& io, std::FILE* single_payload) {
+  const bool bzip2 = io.encoding == nrrdEncodingBzip2;
   if (io.byteSkip < 0) {
-    refuse(path, "\"byte skip: -1\" (the voxels end the file) applies to raw data only; a bzip2 "
-                 "payload must give the number of decoded bytes to skip");
+    refuse(path, fmt::format("\"byte skip: -1\" (the voxels end the file) applies to raw data only; "
+                             "a {} payload must give the number of decoded bytes to skip",
+                             bzip2 ? "bzip2" : "gzip"));
   }
   std::array<size_t, NRRD_DIM_MAX> sizes{};
   for (unsigned a = 0; a < nrrd.dim; ++a) sizes[a] = nrrd.axis[a].size;
@@ -433,7 +436,8 @@ void read_bzip2_voxels(const fs::path& path, Nrrd& nrrd, NrrdIoState& io, std::F
     }
     PROSTASIM_CHECK(file != nullptr, InternalError, "teem kept no data file open for " + path.string());
     char* out = static_cast<char*>(nrrd.data) + f * piece_bytes;
-    if (const auto problem = segmentation::read_bzip2_stream(file, io.byteSkip, out, piece_bytes)) {
+    const auto compression = bzip2 ? segmentation::Compression::Bzip2 : segmentation::Compression::Gzip;
+    if (const auto problem = segmentation::read_compressed_stream(compression, file, io.byteSkip, out, piece_bytes)) {
       refuse(path, fmt::format("cannot read the voxel data{} (the file is truncated or its data are "
                                "corrupt): {}",
                                where, *problem));
@@ -458,7 +462,7 @@ LoadedNrrd load(const fs::path& path, bool header_only, const NrrdReadLimits& li
   PROSTASIM_CHECK(io != nullptr, InternalError, "teem cannot allocate its I/O state");
   // Header first: the sizes are checked against the memory cap before teem allocates anything.
   // teem keeps a single data file open, at the first byte of the payload (after any "line
-  // skip"), for the bzip2 payloads read below without teem; this function closes it.
+  // skip"), for the compressed payloads read below without teem; this function closes it.
   nrrdIoStateSet(io.get(), nrrdIoStateSkipData, AIR_TRUE);
   nrrdIoStateSet(io.get(), nrrdIoStateKeepNrrdDataFileOpen, AIR_TRUE);
   NrrdPtr header(nrrdNew());
@@ -487,8 +491,8 @@ LoadedNrrd load(const fs::path& path, bool header_only, const NrrdReadLimits& li
     loaded.nrrd = std::move(header);
     return loaded;
   }
-  if (io->encoding == nrrdEncodingBzip2) {
-    read_bzip2_voxels(path, *header, *io, payload.get());
+  if (io->encoding == nrrdEncodingBzip2 || io->encoding == nrrdEncodingGzip) {
+    read_compressed_voxels(path, *header, *io, payload.get());
     loaded.nrrd = std::move(header);
     return loaded;
   }

@@ -216,17 +216,19 @@ TEST_F(NrrdPeerFiles, TheMemoryCapIsCheckedBeforeAnyVoxelIsRead) {
             std::string::npos);
 }
 
-TEST_F(NrrdPeerFiles, RefusedBzip2PayloadsLeaveNoMemoryBehind) {
-  // teem's own bzip2 reader returned from its error path without BZ2_bzReadClose: 3.7 MB lost
-  // per read of each of these files (a level-9 stream's decoder, whatever the file's size).
-  // Memory in use by this process (heap and mmapped blocks, glibc's count) must not grow over
-  // 20 reads of each. (Under AddressSanitizer glibc's count stays flat, and LeakSanitizer checks.)
+TEST_F(NrrdPeerFiles, RefusedCompressedPayloadsLeaveNoMemoryBehind) {
+  // teem 1.12's readers returned from their error paths without closing the stream: 3.7 MB lost
+  // per read of each bzip2 file here (a level-9 stream's decoder, whatever the file's size), 56 KB
+  // per gzip file. Memory in use by this process (heap and mmapped blocks, glibc's count) must
+  // not grow over 20 reads of each. (Under AddressSanitizer glibc's count stays flat; LeakSanitizer
+  // checks instead.)
   const auto in_use = [] {
     const struct mallinfo2 m = mallinfo2();
     return static_cast<double>(m.uordblks + m.hblkhd);
   };
   const std::vector<std::string> names = {"truncated_bzip2.nrrd", "damaged_bzip2.nrrd",
-                                          "short_bzip2.nrrd", "skip_past_end_bzip2.nrrd"};
+                                          "short_bzip2.nrrd",     "skip_past_end_bzip2.nrrd",
+                                          "truncated_gzip.nrrd",  "damaged_gzip.nrrd"};
   for (const std::string& name : names) input_error_message([&] { read_nrrd_label_image(file(name)); });
   const double before = in_use();
   for (int round = 0; round < 20; ++round) {
@@ -235,7 +237,7 @@ TEST_F(NrrdPeerFiles, RefusedBzip2PayloadsLeaveNoMemoryBehind) {
                 std::string::npos);
     }
   }
-  EXPECT_LT(in_use() - before, 1e6) << "bytes still in use after 80 refused bzip2 reads";
+  EXPECT_LT(in_use() - before, 1e6) << "bytes still in use after 120 refused reads";
 }
 
 TEST_F(NrrdPeerFiles, LayeredSegmentationsFlattenWithTheLaterSegmentWinning) {

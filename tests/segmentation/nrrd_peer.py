@@ -310,7 +310,7 @@ def make(folder):
     bad("truncated_raw.nrrd", header_text(base) + payload[:-10], "voxel data")
     bad("truncated_gzip.nrrd", header_text(replace(base, "encoding", "gzip")) +
         gzip.compress(payload)[:-20], "voxel data")
-    # teem's bzip2 reader loses 3.7 MB on each of these (no BZ2_bzReadClose on its error path).
+    # teem 1.12's bzip2 reader lost 3.7 MB on each of these (no BZ2_bzReadClose on its error path).
     bzip2_base = replace(base, "encoding", "bzip2")
     bad("truncated_bzip2.nrrd", header_text(bzip2_base) + bz2.compress(payload)[:-20], "voxel data")
     damaged = bytearray(bz2.compress(payload))
@@ -322,6 +322,12 @@ def make(folder):
     bad("skip_past_end_bzip2.nrrd", header_text(bzip2_base + [("byte skip", "100000")]) +
         bz2.compress(payload), "header declares")
     bad("not_bzip2.nrrd", header_text(bzip2_base) + payload, "not bzip2")
+    # One bit of the deflate data flipped: teem 1.12 read this as wrong voxels (its gzip reader
+    # stops once the voxels are filled, before gzip's CRC; 82 of the 640 one-bit flips past the gzip header of this
+    # payload read wrong), and lost 56 KB on each truncated gzip payload.
+    damaged = bytearray(gzip.compress(payload, mtime=0))
+    damaged[45] ^= 0x04
+    bad("damaged_gzip.nrrd", header_text(replace(base, "encoding", "gzip")) + bytes(damaged), "damaged")
     bad("bad_magic.nrrd", b"NRRX0004\n" + header_text(base)[9:] + payload, "NRRD")
     bad("nifti_named_nrrd.nrrd", b"\x5c\x01\x00\x00" + bytes(344) + payload, "NRRD")
     bad("unknown_space.nrrd", header_text(replace(base, "space", "upside-down")) + payload, "space")
