@@ -11,7 +11,7 @@ PACKAGES=(
   libeigen3-dev
   libsuitesparse-dev libopenblas-dev
   libnifti2-dev libniftiio-dev libznz-dev zlib1g-dev
-  libteem-dev
+  libteem-dev libbz2-dev
   libgtest-dev libcli11-dev nlohmann-json3-dev libfmt-dev libssl-dev libtomlplusplus-dev
   calculix-ccx
   python3 python3-numpy python3-nibabel python3-meshio python3-matplotlib python3-gmsh python3-jsonschema
