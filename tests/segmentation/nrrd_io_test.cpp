@@ -3,6 +3,7 @@
 // writes and on the real .seg.nrrd files 3D Slicer wrote.
 #include <gtest/gtest.h>
 
+#include <malloc.h>
 #include <sys/stat.h>
 
 #include <fstream>
@@ -213,6 +214,30 @@ TEST_F(NrrdPeerFiles, TheMemoryCapIsCheckedBeforeAnyVoxelIsRead) {
   // The 64e9-voxel header is refused from its header alone (no allocation attempted).
   EXPECT_NE(input_error_message([&] { segmentation::read_nrrd_header(file("huge_sizes.nrrd")); }).find("memory cap"),
             std::string::npos);
+}
+
+TEST_F(NrrdPeerFiles, RefusedCompressedPayloadsLeaveNoMemoryBehind) {
+  // teem 1.12's readers returned from their error paths without closing the stream: 3.7 MB lost
+  // per read of each bzip2 file here (a level-9 stream's decoder, whatever the file's size), 56 KB
+  // per gzip file. Memory in use by this process (heap and mmapped blocks, glibc's count) must
+  // not grow over 20 reads of each. (Under AddressSanitizer glibc's count stays flat; LeakSanitizer
+  // checks instead.)
+  const auto in_use = [] {
+    const struct mallinfo2 m = mallinfo2();
+    return static_cast<double>(m.uordblks + m.hblkhd);
+  };
+  const std::vector<std::string> names = {"truncated_bzip2.nrrd", "damaged_bzip2.nrrd",
+                                          "short_bzip2.nrrd",     "skip_past_end_bzip2.nrrd",
+                                          "truncated_gzip.nrrd",  "damaged_gzip.nrrd"};
+  for (const std::string& name : names) input_error_message([&] { segmentation::read_nrrd_label_image(file(name)); });
+  const double before = in_use();
+  for (int round = 0; round < 20; ++round) {
+    for (const std::string& name : names) {
+      EXPECT_NE(input_error_message([&] { segmentation::read_nrrd_label_image(file(name)); }).find("voxel data"),
+                std::string::npos);
+    }
+  }
+  EXPECT_LT(in_use() - before, 1e6) << "bytes still in use after 120 refused reads";
 }
 
 TEST_F(NrrdPeerFiles, LayeredSegmentationsFlattenWithTheLaterSegmentWinning) {
