@@ -4,21 +4,11 @@
 
 #include <Eigen/Geometry>
 
+#include "canonical_organs.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
 #include "prostasim/segmentation/volume.hpp"
 
 namespace prostasim::testing {
-
-inline segmentation::OrganTable canonical_organs() {
-  segmentation::OrganTable t;
-  t.add({1, "adipose", segmentation::OrganKind::soft});
-  t.add({2, "prostate", segmentation::OrganKind::soft});
-  t.add({3, "bladder", segmentation::OrganKind::soft});
-  t.add({4, "rectal_wall", segmentation::OrganKind::soft});
-  t.add({5, "pubic_bone", segmentation::OrganKind::rigid});
-  t.add({6, "spine", segmentation::OrganKind::rigid});
-  return t;
-}
 
 // A coarse pelvis in a box of 100 x 96 x 80 mm: adipose filling the box, a prostate sphere,
 // a bladder sphere above it, a rectal-wall tube behind the prostate running through the whole box

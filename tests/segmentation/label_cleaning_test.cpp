@@ -6,23 +6,13 @@
 
 #include <Eigen/Geometry>
 
+#include "canonical_organs.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/label_cleaning.hpp"
 #include "prostasim/segmentation/label_ops.hpp"
 
 namespace prostasim::segmentation {
 namespace {
-
-segmentation::OrganTable canonical_table() {
-  segmentation::OrganTable table;
-  table.add({1, "adipose", segmentation::OrganKind::soft});
-  table.add({2, "prostate", segmentation::OrganKind::soft});
-  table.add({3, "bladder", segmentation::OrganKind::soft});
-  table.add({4, "rectal_wall", segmentation::OrganKind::soft});
-  table.add({5, "pubic_bone", segmentation::OrganKind::rigid});
-  table.add({6, "spine", segmentation::OrganKind::rigid});
-  return table;
-}
 
 segmentation::LabelImage blank(std::int64_t nx, std::int64_t ny, std::int64_t nz, std::int32_t fill) {
   segmentation::LabelImage image;
@@ -162,7 +152,7 @@ TEST(LabelOps, ReframeKeepsWorldPositions) {
 }
 
 TEST(LabelCleaning, MappingRefusesForeignMapsAndUnknownOrgans) {
-  const segmentation::OrganTable organs = canonical_table();
+  const segmentation::OrganTable organs = testing::canonical_organs();
   segmentation::LabelImage raw = blank(4, 4, 4, 0);
   raw.at(1, 1, 1) = 1;
   raw.at(2, 2, 2) = 40;
@@ -195,7 +185,7 @@ TEST(LabelCleaning, MappingRefusesForeignMapsAndUnknownOrgans) {
 }
 
 TEST(LabelCleaning, PartialSegmentationGetsAMarginBoxOfSurroundingTissue) {
-  const segmentation::OrganTable organs = canonical_table();
+  const segmentation::OrganTable organs = testing::canonical_organs();
   segmentation::LabelImage image = blank(60, 60, 60, 0);
   image.geometry.voxel_to_world.topLeftCorner<3, 3>() *= 0.5;
   image.geometry.spacing_mm = {0.5, 0.5, 0.5};
@@ -222,7 +212,7 @@ TEST(LabelCleaning, PartialSegmentationGetsAMarginBoxOfSurroundingTissue) {
 }
 
 TEST(LabelCleaning, SummaryGivesVolumesWorldBoxesAndDice) {
-  const segmentation::OrganTable organs = canonical_table();
+  const segmentation::OrganTable organs = testing::canonical_organs();
   segmentation::LabelImage image = blank(10, 10, 10, 1);
   image.geometry.voxel_to_world(0, 0) = 2.0;
   image.geometry.voxel_to_world(0, 3) = 100.0;
