@@ -1,4 +1,12 @@
 include(GoogleTest)
+# The folders tests read from, compiled into one file (support/test_paths.cpp) so no other test
+# object depends on the clone's location.
+add_library(prostasim_test_paths STATIC support/test_paths.cpp)
+target_include_directories(prostasim_test_paths PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_compile_definitions(prostasim_test_paths PRIVATE
+  PROSTASIM_SHARED_DIR="${PROSTASIM_SHARED_DIR}"
+  PROSTASIM_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
+  PROSTASIM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 # One gtest executable per library: tests/<folder>/*_test.cpp, linking only that library (and
 # what it depends on). Test helpers live in tests/support/ (namespace prostasim::testing).
 function(prostasim_library_tests name folder library)
@@ -7,14 +15,9 @@ function(prostasim_library_tests name folder library)
     return()
   endif()
   add_executable(${name}_tests ${sources})
-  target_link_libraries(${name}_tests PRIVATE ${library} GTest::gtest GTest::gtest_main ${ARGN})
+  target_link_libraries(${name}_tests PRIVATE ${library} prostasim_test_paths GTest::gtest GTest::gtest_main ${ARGN})
   target_include_directories(${name}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
   set_target_properties(${name}_tests PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  target_compile_definitions(${name}_tests PRIVATE
-    PROSTASIM_SHARED_DIR="${PROSTASIM_SHARED_DIR}"
-    PROSTASIM_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-    PROSTASIM_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
-    PROSTASIM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   gtest_discover_tests(${name}_tests DISCOVERY_TIMEOUT 60
     PROPERTIES LABELS ${folder} ENVIRONMENT "PROSTASIM_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 endfunction()

@@ -9,12 +9,13 @@
 #include "prostasim/meshing/mesh_quality.hpp"
 #include "prostasim/meshing/volume_mesher.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
+#include "test_paths.hpp"
 
 using namespace prostasim;
 namespace fs = std::filesystem;
 
 TEST(RealLabelMap, MsdProstateMeshesInsideItsWorldBoundingBox) {
-  const fs::path path = fs::path(PROSTASIM_SHARED_DIR) / "data/real/msd_task05_prostate_mask_00.nii";
+  const fs::path path = prostasim::testing::shared_dir() / "data/real/msd_task05_prostate_mask_00.nii";
   if (!fs::exists(path)) GTEST_SKIP() << "shared data absent: " << path;
   segmentation::LabelImage labels = segmentation::read_label_image(path);
   const auto& g = labels.geometry;

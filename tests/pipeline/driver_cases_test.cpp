@@ -3,6 +3,7 @@
 
 #include "driver_support.hpp"
 #include "prostasim/pipeline/hashing.hpp"
+#include "test_paths.hpp"
 
 namespace {
 using namespace driver_test;
@@ -71,11 +72,11 @@ TEST(DriverInit, PhantomCaseRunsTheDefaultChainInDependencyOrder) {
 }
 
 TEST(DriverInit, UserSegmentationCaseCopiesInputsAndSkipsPhantomStages) {
-  const fs::path labels = fs::path(PROSTASIM_SHARED_DIR) / "data/real/msd_task05_prostate_mask_00.nii";
+  const fs::path labels = prostasim::testing::shared_dir() / "data/real/msd_task05_prostate_mask_00.nii";
   if (!fs::exists(labels)) GTEST_SKIP() << "shared real data absent: " << labels;
   ScratchCase scratch("init-labels");
   const fs::path case_dir = scratch / "case";
-  const fs::path table = fs::path(PROSTASIM_SOURCE_DIR) / "data/label_tables/msd_task05_prostate.csv";
+  const fs::path table = prostasim::testing::source_dir() / "data/label_tables/msd_task05_prostate.csv";
   const auto made = run_shell(prostasim_cmd("init " + quote(case_dir.string()) + " --labels " +
                                             quote(labels.string()) + " --label-table " + quote(table.string())));
   ASSERT_EQ(made.code, 0) << made.output;

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "driver_support.hpp"
+#include "test_paths.hpp"
 
 namespace {
 using namespace driver_test;
@@ -17,13 +18,13 @@ using nlohmann::json;
 const char* kStages = "segment mesh materials simulate_indentation";
 
 fs::path real_labels() {
-  return fs::path(PROSTASIM_SHARED_DIR) / "data" / "real" / "msd_task05_prostate_mask_00.nii";
+  return prostasim::testing::shared_dir() / "data" / "real" / "msd_task05_prostate_mask_00.nii";
 }
 
 bool real_stages_built() {
   for (const char* stage : {"prostasim-segment", "prostasim-mesh", "prostasim-materials",
                             "prostasim-simulate"})
-    if (!fs::exists(fs::path(PROSTASIM_BIN_DIR) / stage)) return false;
+    if (!fs::exists(prostasim::testing::bin_dir() / stage)) return false;
   return true;
 }
 
@@ -31,7 +32,7 @@ bool real_stages_built() {
 void make_case(const fs::path& case_dir) {
   const auto made = run_shell(quote(prostasim_exe().string()) + " init " + quote(case_dir.string()) +
                               " --labels " + quote(real_labels().string()) + " --organs " +
-                              quote((fs::path(PROSTASIM_SOURCE_DIR) / "data" / "label_tables" /
+                              quote((prostasim::testing::source_dir() / "data" / "label_tables" /
                                      "msd_task05_prostate.csv").string()));
   ASSERT_EQ(made.code, 0) << made.output;
   std::ofstream(case_dir / "pipeline.toml", std::ios::app)

@@ -15,13 +15,14 @@
 #include <string>
 #include <thread>
 #include <vector>
+#include "test_paths.hpp"
 
 namespace driver_test {
 namespace fs = std::filesystem;
 
-inline fs::path prostasim_exe() { return fs::path(PROSTASIM_BIN_DIR) / "prostasim"; }
+inline fs::path prostasim_exe() { return prostasim::testing::bin_dir() / "prostasim"; }
 inline fs::path fake_stage_script() {
-  return fs::path(PROSTASIM_SOURCE_DIR) / "tests" / "pipeline" / "fake_stages" / "fake_stage.sh";
+  return prostasim::testing::source_dir() / "tests" / "pipeline" / "fake_stages" / "fake_stage.sh";
 }
 
 inline std::string read_file(const fs::path& path) {

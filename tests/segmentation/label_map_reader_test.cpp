@@ -13,6 +13,7 @@
 #include "prostasim/segmentation/label_map_reader.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "error_message.hpp"
+#include "test_paths.hpp"
 
 namespace prostasim::segmentation {
 namespace {
@@ -23,7 +24,7 @@ using Json = nlohmann::json;
 using testing::input_error_message;
 
 segmentation::OrganTable canonical_organs() {
-  return segmentation::OrganTable::read_csv(fs::path(PROSTASIM_SOURCE_DIR) / "data/organs.csv");
+  return segmentation::OrganTable::read_csv(prostasim::testing::source_dir() / "data/organs.csv");
 }
 
 class LabelMapReader : public ::testing::Test {
@@ -31,7 +32,7 @@ class LabelMapReader : public ::testing::Test {
   static void SetUpTestSuite() {
     scratch_ = std::make_unique<testing::ScratchDir>("label_map_reader");
     testing::run_command(std::string(testing::system_python()) + " " +
-                         quoted(fs::path(PROSTASIM_SOURCE_DIR) / "tests/segmentation/nrrd_peer.py") +
+                         quoted(prostasim::testing::source_dir() / "tests/segmentation/nrrd_peer.py") +
                          " make " + quoted(scratch_->path() / "peer"));
   }
   static void TearDownTestSuite() { scratch_.reset(); }

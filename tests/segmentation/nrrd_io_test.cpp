@@ -15,6 +15,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/nrrd_io.hpp"
 #include "error_message.hpp"
+#include "test_paths.hpp"
 
 namespace prostasim::segmentation {
 namespace {
@@ -24,7 +25,7 @@ using testing::shared_real_dir;
 using Json = nlohmann::json;
 
 fs::path nrrd_peer_script() {
-  return fs::path(PROSTASIM_SOURCE_DIR) / "tests/segmentation/nrrd_peer.py";
+  return prostasim::testing::source_dir() / "tests/segmentation/nrrd_peer.py";
 }
 
 std::string run_nrrd_peer(const std::string& arguments) {

@@ -6,12 +6,13 @@
 #include "peer_support.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
+#include "test_paths.hpp"
 
 namespace prostasim::segmentation {
 namespace {
 namespace fs = std::filesystem;
 
-const fs::path data_dir = fs::path(PROSTASIM_SOURCE_DIR) / "data";
+const fs::path data_dir = prostasim::testing::source_dir() / "data";
 
 TEST(OrganTable, CanonicalTableHasTheSixOrgansOfTheStudy) {
   const segmentation::OrganTable table = segmentation::OrganTable::read_csv(data_dir / "organs.csv");

@@ -10,13 +10,14 @@
 #include <vector>
 
 #include "scratch_dir.hpp"
+#include "test_paths.hpp"
 
 namespace prostasim::testing {
 
 inline const char* system_python() { return "/usr/bin/python3"; }
 
 inline std::filesystem::path nibabel_peer_script() {
-  return std::filesystem::path(PROSTASIM_SOURCE_DIR) / "tests/segmentation/nibabel_peer.py";
+  return prostasim::testing::source_dir() / "tests/segmentation/nibabel_peer.py";
 }
 
 inline std::filesystem::path nibabel_data_dir() {
@@ -24,7 +25,7 @@ inline std::filesystem::path nibabel_data_dir() {
 }
 
 inline std::filesystem::path shared_real_dir() {
-  return std::filesystem::path(PROSTASIM_SHARED_DIR) / "data/real";
+  return prostasim::testing::shared_dir() / "data/real";
 }
 
 // Runs a shell command; returns its stdout; throws when it exits non-zero.

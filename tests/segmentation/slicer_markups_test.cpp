@@ -10,6 +10,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/slicer_markups.hpp"
 #include "error_message.hpp"
+#include "test_paths.hpp"
 
 namespace prostasim::segmentation {
 namespace {
@@ -21,7 +22,7 @@ using testing::input_error_message;
 
 // jsonschema (Debian python3-jsonschema) as the independent validator; returns "" when valid.
 std::string schema_violations(const fs::path& file) {
-  const fs::path schema = fs::path(PROSTASIM_SOURCE_DIR) / "tests/segmentation/slicer_markups_required.schema.json";
+  const fs::path schema = prostasim::testing::source_dir() / "tests/segmentation/slicer_markups_required.schema.json";
   const std::string script =
       "import json, sys, jsonschema\n"
       "schema = json.load(open(sys.argv[1]))\n"

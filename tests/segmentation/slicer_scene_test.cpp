@@ -13,6 +13,7 @@
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/slicer_scene.hpp"
+#include "test_paths.hpp"
 
 namespace prostasim::segmentation {
 namespace {
@@ -23,7 +24,7 @@ using Json = nlohmann::json;
 Json check_scene(const fs::path& scene) {
   return Json::parse(testing::run_command(
       std::string(testing::system_python()) + " " +
-      quoted(fs::path(PROSTASIM_SOURCE_DIR) / "tests/segmentation/mrml_peer.py") + " " + quoted(scene)));
+      quoted(prostasim::testing::source_dir() / "tests/segmentation/mrml_peer.py") + " " + quoted(scene)));
 }
 
 std::vector<Json> nodes_with_tag(const Json& summary, const std::string& tag) {
@@ -60,7 +61,7 @@ class SlicerSceneTest : public ::testing::Test {
 };
 
 TEST_F(SlicerSceneTest, ACaseSceneIsWellFormedAndReferencesItsExistingFiles) {
-  const segmentation::OrganTable organs = segmentation::OrganTable::read_csv(fs::path(PROSTASIM_SOURCE_DIR) / "data/organs.csv");
+  const segmentation::OrganTable organs = segmentation::OrganTable::read_csv(prostasim::testing::source_dir() / "data/organs.csv");
   const segmentation::SlicerScene scene = segmentation::case_scene(case_, organs, 5);
   segmentation::write_slicer_scene(case_ / "scene.mrml", scene);
   const Json summary = check_scene(case_ / "scene.mrml");  // exits non-zero on any broken reference

@@ -10,6 +10,7 @@
 #include "scenario_test_meshes.hpp"
 #include "prostasim/diagnosis/indentation_measurements.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "test_paths.hpp"
 
 using namespace prostasim;
 using namespace prostasim::contact;
@@ -113,7 +114,7 @@ TEST(IndentationMeasurements, ExchangeFilesRoundTripAndBadFilesAreNamed) {
 }
 
 TEST(IndentationMeasurements, InstrumentNoiseFileIsReadAndCheckedAndTheBundledOneHasTheStudyValues) {
-  const auto bundled = read_instrument_noise(fs::path(PROSTASIM_SOURCE_DIR) / "data" / "instruments.json");
+  const auto bundled = read_instrument_noise(prostasim::testing::source_dir() / "data" / "instruments.json");
   EXPECT_DOUBLE_EQ(bundled.marker_sigma_mm, 0.08);
   EXPECT_DOUBLE_EQ(bundled.tip_sigma_mm, 0.1);
   EXPECT_GT(bundled.force_sigma_mN, 0.0);

@@ -10,6 +10,7 @@
 #include "prostasim/fem/elastic_body.hpp"
 #include "prostasim/fem/model.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "test_paths.hpp"
 
 namespace prostasim::fem {
 using namespace prostasim::fem;
@@ -24,7 +25,7 @@ TEST(MaterialLaw, TableColumnIsOptionalAndChecked) {
   ASSERT_TRUE(with.at("prostate").law.has_value());
   EXPECT_EQ(*with.at("prostate").law, ElementFormulation::neo_hookean);
   EXPECT_FALSE(with.at("adipose").law.has_value());
-  const auto bundled = read_material_table(std::filesystem::path(PROSTASIM_SOURCE_DIR) / "data/materials.csv");
+  const auto bundled = read_material_table(prostasim::testing::source_dir() / "data/materials.csv");
   for (const auto& [name, m] : bundled) EXPECT_FALSE(m.law.has_value()) << name;
   std::ofstream(dir / "bad.csv") << "organ,young_modulus_kpa,poisson_ratio,density_kg_m3,law\n"
                                     "prostate,75,0.495,1000,mooney\n";

@@ -10,6 +10,7 @@
 #include "prostasim/fem/model.hpp"
 #include "prostasim/fem/static_solver.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "test_paths.hpp"
 
 namespace prostasim::fem {
 using namespace prostasim::fem;
@@ -25,7 +26,7 @@ TEST(Material, ShearWaveFormulaAndLame) {
 }
 
 TEST(Material, BundledTableHasTheStudyValues) {
-  const auto table = read_material_table(std::filesystem::path(PROSTASIM_SOURCE_DIR) / "data/materials.csv");
+  const auto table = read_material_table(prostasim::testing::source_dir() / "data/materials.csv");
   EXPECT_EQ(table.at("rectal_wall").young_modulus_kpa, 172);
   EXPECT_EQ(table.at("bladder").young_modulus_kpa, 98);
   EXPECT_EQ(table.at("prostate").young_modulus_kpa, 75);
