@@ -298,7 +298,14 @@ InputAnalysis analyse_input(const segmentation::LabelImage& labels, const segmen
 // distance below about half a step makes the surface follow every step (on 3 mm voxels a 1 mm
 // distance gave ~3x the tetrahedra of 2 mm).
 constexpr double kStudyFacetSizeMm = 4.5;
-constexpr double kMaxFacetCoarsening = 3.0;
+// Coarsening is always allowed up to 3x; beyond, only while the thinnest organ stays resolved.
+constexpr double kMinFacetCoarsening = 3.0;
+// Why 0.75 of the thickness: the thin-organ rule gives the thinnest organ half the global facet
+// distance, and a chord that far inside a sheet of that thickness still leaves it most of its
+// volume (the Slicer thorax's spine, 8.3 mm thick, lost 3.8% at 5 mm); beyond, its two faces
+// merge and it collapses (docs/meshing.md, "The 3D Slicer thorax maps").
+constexpr double kThinnestDistanceOverThickness = 0.75;
+constexpr double kMaxFacetCoarsening = 10.0;
 
 MeshCriteria coarsened(const MeshCriteria& given, const InputAnalysis& input, double factor) {
   MeshCriteria c = given;
@@ -306,6 +313,17 @@ MeshCriteria coarsened(const MeshCriteria& given, const InputAnalysis& input, do
   if (given.facet_distance_mm <= 0)
     c.facet_distance_mm = std::max(1.0, 0.5 * input.largest_spacing_mm) * factor;
   return c;
+}
+
+// The coarsest facets allowed for this input: 3x the defaults, further (up to 10x) while the
+// thinnest organ's own facet distance (half the global one) stays within 0.75 of its thickness
+// and the facet size within half the labelled domain's smallest side. Why further at all: a
+// whole thorax (22 L, 0.8 m^2 of organ boundary) needs about 6.5x for 35,000 tetrahedra.
+double max_facet_coarsening(const InputAnalysis& input) {
+  const double base_distance = std::max(1.0, 0.5 * input.largest_spacing_mm);
+  const double resolvable = std::min(2 * kThinnestDistanceOverThickness * input.thinnest_mm / base_distance,
+                                     0.5 * input.extent.smallest_side_mm / kStudyFacetSizeMm);
+  return std::clamp(resolvable, kMinFacetCoarsening, kMaxFacetCoarsening);
 }
 
 MeshCriteria with_input_defaults(const MeshCriteria& given, const InputAnalysis& input) {
@@ -322,8 +340,10 @@ std::string too_many_for_facets(const MeshCriteria& given, const MeshCriteria& c
       "{:.2f} mm, thinnest organ '{}' about {:.1f} mm thick. Raise {}, or set larger {} and {} "
       "(organs thinner than about twice the facet distance lose volume)",
       source, given.target_tet_count, c.facet_size_mm, c.facet_distance_mm, fewest,
-      auto_facets ? fmt::format(" (the input's defaults coarsened {:.1f}x, the most allowed)",
-                                kMaxFacetCoarsening)
+      auto_facets ? fmt::format(" (the input's defaults coarsened {:.1f}x, the most allowed: "
+                                "beyond, the thinnest organ's facet distance would exceed {:.0f}% "
+                                "of its thickness)",
+                                max_facet_coarsening(input), 100 * kThinnestDistanceOverThickness)
                   : "",
       input.spacing_mm[0], input.spacing_mm[1], input.spacing_mm[2], input.thinnest_name,
       input.thinnest_mm, setting_name("target_tet_count"), setting_name("facet_size_mm"),
@@ -543,10 +563,10 @@ VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, c
         }
         // Even the coarsest facets allowed give too many: the input's fault (organs too thin or
         // too detailed for that count), exit 3.
-        PROSTASIM_CHECK(facet_factor < kMaxFacetCoarsening, pipeline::InputError,
+        PROSTASIM_CHECK(facet_factor < max_facet_coarsening(input), pipeline::InputError,
                         too_many_for_facets(given, c, input, previous_fewest, source));
         facet_factor = std::min(
-            kMaxFacetCoarsening,
+            max_facet_coarsening(input),
             facet_factor *
                 std::clamp(std::exp(std::log(0.95 * aim / previous_fewest) / slope), 1.05, 2.5));
         c = coarsened(given, input, facet_factor);

@@ -1,10 +1,12 @@
 #!/bin/bash
 # ctest-label: real
 # 3D Slicer's own Segmentation.seg.nrrd (a thorax; segments mapped by name to stand-in organs by
-# data/label_tables/slicer_segmentation.csv) through the driver at the defaults. Known limit
-# (docs/meshing.md, "The 3D Slicer thorax maps"): the default 35,000 tetrahedra are refused (the
-# ribs, about 4 mm thick over a whole thorax, need ~99,700 even at the coarsest automatic facets),
-# so the test checks the refusal names the settings, leaves nothing, and status records the mesh
-# stage as failed with exit 3 (checks: support/mesh_real_case.sh).
+# data/label_tables/slicer_segmentation.csv, the ribs merged into the surrounding tissue) through
+# the driver at the defaults: segment and mesh (35,000 tetrahedra within 10%, every mapped organ,
+# inside the label map's world box by the independent NRRD reader). Known limits (docs/meshing.md,
+# "The 3D Slicer thorax maps"): the minimum dihedral is 10.2 deg (6 tetrahedra below 12, listed
+# by the stage), and the surface stage does not close these organs, so nothing after the mesh
+# runs (checks: support/mesh_real_case.sh).
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/mesh_real_case.sh"
-run_real_case slicer "$REAL/slicer/Segmentation.seg.nrrd" "$TABLES/slicer_segmentation.csv" refused
+MIN_DIHEDRAL_FLOOR=9.5 MAX_SLIVERS=12 \
+  run_real_case slicer "$REAL/slicer/Segmentation.seg.nrrd" "$TABLES/slicer_segmentation.csv" mesh_only
