@@ -622,6 +622,11 @@ VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const 
                                   o.min_dihedral_deg, o.sliver_bound_deg, fallback_bound));
   MeshSettings again = settings;
   again.optimisation.sliver_bound_deg = fallback_bound;
+  // The facet criteria the first run settled on: the search for them (a whole thorax tries 1x to
+  // 6.5x, most of its meshing time) would end at the same ones, since refinement does not depend
+  // on the sliver bound; from them the cell-size trials repeat as before (same mesh).
+  again.criteria.facet_size_mm = result.facet_size_mm_used;
+  again.criteria.facet_distance_mm = result.facet_distance_mm_used;
   VolumeMeshResult second = mesh_label_image_once(labels, organs, again, source, optimise);
   second.trial_seconds += result.trial_seconds + result.refine_seconds + result.lloyd_seconds +
                           result.odt_seconds + result.perturb_seconds + result.exude_seconds;
