@@ -318,7 +318,8 @@ MeshCriteria coarsened(const MeshCriteria& given, const InputAnalysis& input, do
 // The coarsest facets allowed for this input: 3x the defaults, further (up to 10x) while the
 // thinnest organ's own facet distance (half the global one) stays within 0.75 of its thickness
 // and the facet size within half the labelled domain's smallest side. Why further at all: a
-// whole thorax (22 L, 0.8 m^2 of organ boundary) needs about 6.5x for 35,000 tetrahedra.
+// whole thorax (22 L, 1.2 m^2 of voxel faces on organ boundaries) needs about 6.4x for 35,000
+// tetrahedra.
 double max_facet_coarsening(const InputAnalysis& input) {
   const double base_distance = std::max(1.0, 0.5 * input.largest_spacing_mm);
   const double resolvable = std::min(2 * kThinnestDistanceOverThickness * input.thinnest_mm / base_distance,
@@ -623,7 +624,7 @@ VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const 
   MeshSettings again = settings;
   again.optimisation.sliver_bound_deg = fallback_bound;
   // The facet criteria the first run settled on: the search for them (a whole thorax tries 1x to
-  // 6.5x, most of its meshing time) would end at the same ones, since refinement does not depend
+  // 6.4x, most of its meshing time) would end at the same ones, since refinement does not depend
   // on the sliver bound; from them the cell-size trials repeat as before (same mesh).
   again.criteria.facet_size_mm = result.facet_size_mm_used;
   again.criteria.facet_distance_mm = result.facet_distance_mm_used;
