@@ -81,33 +81,24 @@ run_real_case() {  # name, label map, table, mesh|refused, extra pipeline.toml s
   if [ "$expect" = mesh_only ]; then
     "$BIN/prostasim" status -C "$C" > "$W/status.log" 2>&1 || true
     grep -qE "^mesh +up to date" "$W/status.log" || { cat "$W/status.log"; fail "$name: status: mesh is not up to date"; }
-    "$PY" - "$C" "$map" "$SRC/tests/segmentation/nrrd_peer.py" "${MIN_DIHEDRAL_FLOOR:?}" "${MAX_SLIVERS:?}" "$mesh_log" <<'PYEOF' || fail "$name: mesh checks"
-import importlib.util, json, sys
-import meshio, meshio.vtu._vtu, nibabel as nib, numpy as np
-meshio.vtu._vtu.vtu_to_numpy_type.setdefault("String", np.uint8)
+    "$PY" - "$C" "$map" "$SRC/tests/segmentation/nrrd_peer.py" "${MIN_DIHEDRAL_FLOOR:?}" "${MAX_SLIVERS:?}" "$mesh_log" "$SRC/tests/stages/support" <<'PYEOF' || fail "$name: mesh checks"
+import sys
+sys.path.insert(0, sys.argv[7])
+import numpy as np
+from real_case_checks import MeshChecks
 case, source, peer_path, floor, most, log = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), int(sys.argv[5]), sys.argv[6]
-problems = []
-ids = {int(l.split(",")[0]): l.split(",")[1] for l in open(f"{case}/segment/organs.csv").read().split()[1:]}
-def box(affine, dims):
-    corners = np.array([[i, j, k] for i in (-0.5, dims[0] - 0.5) for j in (-0.5, dims[1] - 0.5)
-                        for k in (-0.5, dims[2] - 0.5)])
-    world = nib.affines.apply_affine(affine, corners)
-    return world.min(0) - 0.5, world.max(0) + 0.5
-spec = importlib.util.spec_from_file_location("nrrd_peer", peer_path)
-peer = importlib.util.module_from_spec(spec); spec.loader.exec_module(peer)
-truth = peer.describe(source)
-input_box = box(np.asarray(truth["voxel_to_world"]), truth["dims"][-3:])
-clean = nib.load(f"{case}/segment/labels_clean.nii.gz")
-clean_box = box(clean.affine, clean.shape[:3])
-def inside(what, p, b):
-    if len(p) and not ((p >= b[0]).all() and (p <= b[1]).all()):
-        problems.append(f"{what} outside {b[0].round(1)}..{b[1].round(1)}: {p.min(0).round(1)}..{p.max(0).round(1)}")
-q = json.load(open(f"{case}/mesh/mesh_quality.json"))
-if abs(q["tets"] / 35000 - 1) > 0.10: problems.append(f"{q['tets']} tetrahedra, not 35,000 +- 10%")
-if q["inverted_tets"] != 0: problems.append(f"{q['inverted_tets']} inverted tetrahedra")
+checks = MeshChecks(case, source, peer_path)
+problems, ids = checks.problems, checks.ids
+# Known limit (docs/meshing.md): the segment stage resamples 34 slices of 10 mm into 112 of
+# 3.047 mm, a grid 0.62 mm longer than the input at each end, and the lungs and the spine reach
+# the input's first and last slices, so their nodes lie up to that far beyond the input's box:
+# checked to 0.5 mm beyond the input's box plus that overhang (printed), never more than half a
+# resampled voxel.
+overhang = np.maximum(np.maximum(checks.input_box[0] - checks.clean_box[0], checks.clean_box[1] - checks.input_box[1]), 0)
+if (overhang > 0.5 * checks.clean.header.get_zooms()[0]).any(): problems.append(f"resampling overhang {overhang.round(2)} mm")
+print("resampled map beyond the input's world box (mm, x y z):", overhang.round(2))
+q = checks.mesh(overhang)
 meshed = {o["organ"]: o["tets"] for o in q["organs"]}
-missing = [o for o in ids.values() if meshed.get(o, 0) <= 0]
-if missing: problems.append(f"organs without tetrahedra: {missing}")
 slivers, minimum = q["slivers_below_min_dihedral"], q["dihedral_angle_deg"]["min"]
 if minimum < floor or len(slivers) > most:
     problems.append(f"min dihedral {minimum:.2f} deg (known limit: >= {floor}), {len(slivers)} below 12 (at most {most})")
@@ -116,20 +107,6 @@ for s in slivers:
     if not (s["organ"] in ids.values() and len(s["centroid_mm"]) == 3 and s["min_dihedral_deg"] < 12):
         problems.append(f"sliver not placed: {s}")
     if f"{s['organ']} at" not in text: problems.append(f"the mesh log does not name the sliver in {s['organ']}")
-m = meshio.read(f"{case}/mesh/mesh.vtu")
-inside("mesh", m.points, clean_box)
-organ_of_tet, tets = m.cell_data_dict["organ"]["tetra"], m.cells_dict["tetra"]
-adipose = [i for i, n in ids.items() if n == "adipose"]
-# Known limit (docs/meshing.md): the segment stage resamples 34 slices of 10 mm into 112 of
-# 3.047 mm, a grid 0.62 mm longer than the input at each end, and the lungs and the spine reach
-# the input's first and last slices, so their nodes lie up to that far beyond the input's box:
-# checked to 0.5 mm beyond the input's box plus that overhang (printed), never more than half a
-# resampled voxel.
-overhang = np.maximum(np.maximum(input_box[0] - clean_box[0], clean_box[1] - input_box[1]), 0)
-if (overhang > 0.5 * clean.header.get_zooms()[0]).any(): problems.append(f"resampling overhang {overhang.round(2)} mm")
-print("resampled map beyond the input's world box (mm, x y z):", overhang.round(2))
-inside("mapped organs' mesh nodes", m.points[np.unique(tets[~np.isin(organ_of_tet, adipose)])],
-       (input_box[0] - overhang, input_box[1] + overhang))
 print(f"{case}: {q['tets']} tets, min dihedral {minimum:.2f} deg, {len(slivers)} below 12 deg, organs {sorted(meshed)}")
 if problems:
     print("FAIL:\n  " + "\n  ".join(problems)); sys.exit(1)
@@ -173,51 +150,21 @@ PYEOF
   done
   "$BIN/prostasim" report -C "$C" > "$W/report.log" 2>&1 || { cat "$W/report.log"; fail "$name: report"; }
   [ -s "$C/report.html" ] || fail "$name: no report.html"
-  "$PY" - "$C" "$map" "$SRC/tests/segmentation/nrrd_peer.py" <<'PYEOF' || fail "$name: checks"
-import csv, importlib.util, json, sys
-import meshio, meshio.vtu._vtu, nibabel as nib, numpy as np
-# meshio 5 refuses VTK string arrays (the VTU's SPACE field data); read them as their bytes.
-meshio.vtu._vtu.vtu_to_numpy_type.setdefault("String", np.uint8)
+  "$PY" - "$C" "$map" "$SRC/tests/segmentation/nrrd_peer.py" "$SRC/tests/stages/support" <<'PYEOF' || fail "$name: checks"
+import csv, json, sys
+sys.path.insert(0, sys.argv[4])
+import meshio, numpy as np
+from real_case_checks import MeshChecks
 case, source, peer_path = sys.argv[1:4]
-problems = []
-organs = [l.split(",")[1] for l in open(f"{case}/segment/organs.csv").read().split()[1:]]
-ids = {int(l.split(",")[0]): l.split(",")[1] for l in open(f"{case}/segment/organs.csv").read().split()[1:]}
-def box(affine, dims):
-    corners = np.array([[i, j, k] for i in (-0.5, dims[0] - 0.5) for j in (-0.5, dims[1] - 0.5)
-                        for k in (-0.5, dims[2] - 0.5)])
-    world = nib.affines.apply_affine(affine, corners)
-    return world.min(0) - 0.5, world.max(0) + 0.5
-# The input's world box, from a reader other than ours; the cleaned map's from nibabel.
-if source.endswith(".nrrd"):
-    spec = importlib.util.spec_from_file_location("nrrd_peer", peer_path)
-    peer = importlib.util.module_from_spec(spec); spec.loader.exec_module(peer)
-    truth = peer.describe(source)
-    input_box = box(np.asarray(truth["voxel_to_world"]), truth["dims"][-3:])
-else:
-    img = nib.load(source); input_box = box(img.affine, img.shape[:3])
-clean = nib.load(f"{case}/segment/labels_clean.nii.gz")
-clean_box = box(clean.affine, clean.shape[:3])
-def inside(what, p, b):
-    if len(p) and not ((p >= b[0]).all() and (p <= b[1]).all()):
-        problems.append(f"{what} outside {b[0].round(1)}..{b[1].round(1)}: {p.min(0).round(1)}..{p.max(0).round(1)}")
-q = json.load(open(f"{case}/mesh/mesh_quality.json"))
-if abs(q["tets"] / 35000 - 1) > 0.10: problems.append(f"{q['tets']} tetrahedra, not 35,000 +- 10%")
-if q["inverted_tets"] != 0: problems.append(f"{q['inverted_tets']} inverted tetrahedra")
-meshed = {o["organ"]: o["tets"] for o in q["organs"]}
-missing = [o for o in organs if meshed.get(o, 0) <= 0]
-if missing: problems.append(f"organs without tetrahedra: {missing}")
+checks = MeshChecks(case, source, peer_path)
+problems, organs, ids, inside = checks.problems, checks.organs, checks.ids, checks.inside
+input_box, clean_box = checks.input_box, checks.clean_box
+q = checks.mesh()
 slivers, minimum = q["slivers_below_min_dihedral"], q["dihedral_angle_deg"]["min"]
 if minimum < 12.0 or slivers:
     problems.append(f"min dihedral {minimum:.2f} deg < 12, {len(slivers)} listed: " + "; ".join(
         f"{s['organ']} at {[round(x, 1) for x in s['centroid_mm']]} mm {s['min_dihedral_deg']:.2f} deg"
         for s in slivers[:3]))
-m = meshio.read(f"{case}/mesh/mesh.vtu")
-inside("mesh", m.points, clean_box)
-organ_of_tet = m.cell_data_dict["organ"]["tetra"]
-tets = m.cells_dict["tetra"]
-adipose = [i for i, n in ids.items() if n == "adipose"]
-mapped = np.unique(tets[~np.isin(organ_of_tet, adipose)])
-inside("mapped organs' mesh nodes", m.points[mapped], input_box)
 s = json.load(open(f"{case}/surfaces/surfaces.json"))
 unwritten = [o["organ"] for o in s["organs"] if not o["written"]]
 if unwritten or {o["organ"] for o in s["organs"]} != set(organs):
