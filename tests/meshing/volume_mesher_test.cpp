@@ -321,7 +321,8 @@ TEST(VolumeMesherBadInput, FinalPassSettingsOutOfRangeNameTheSetting) {
 }
 
 TEST(VolumeMesherBadInput, UnreachableTargetCountWithChosenFacetsIsTheInputsFault) {
-  // Facet criteria chosen from the input: even coarsened 3x this map needs far more than 500
+  // Facet criteria chosen from the input: even coarsened as far as its thinnest organ allows
+  // (3x at least) this map needs far more than 500
   // tetrahedra, so the map is too detailed for the count (exit 3), and the message says why in
   // the input's terms and names the settings with their pipeline.toml keys.
   meshing::MeshSettings s;
