@@ -92,8 +92,21 @@ int main(int argc, char** argv) {
                            first_assembly, 1e3 * median(refill), K.nonZeros(), (K.nonZeros() + K.rows()) / 2);
 
   const Eigen::VectorXd b = Eigen::VectorXd::Ones(K.rows());
-  for (FillOrdering ordering : {FillOrdering::metis, FillOrdering::nesdis, FillOrdering::amd}) {
+  // The plain supernodal solve per ordering, then the split solve (the forest's two groups on two
+  // threads, and in turn on one: the same arithmetic) with the dynamic stage's ordering, checked
+  // against the plain solve with that ordering.
+  struct Variant {
+    FillOrdering ordering;
+    int split_threads;  // 0: plain
+  };
+  const Variant variants[] = {{FillOrdering::metis, 0}, {FillOrdering::nesdis, 0}, {FillOrdering::amd, 0},
+                              {FillOrdering::nesdis, 2}, {FillOrdering::nesdis, 1}};
+  Eigen::VectorXd plain_nesdis;
+  for (const Variant& v : variants) {
+    const FillOrdering ordering = v.ordering;
     CholeskyOptions options{CholeskyBackend::cholmod_supernodal, ordering, false};
+    options.split_solve = v.split_threads > 0;
+    options.split_threads = v.split_threads;
     auto factor = make_sparse_cholesky(options);
     clock.reset();
     factor->analyse(K);
@@ -115,10 +128,21 @@ int main(int argc, char** argv) {
       solve.push_back(clock.seconds());
       solve_cpu.push_back(pipeline::process_cpu_seconds() - c0);
     }
-    std::cout << fmt::format("cholmod {:<6}: analyse {:.3f} s, factorise {:.3f} s wall / {:.3f} s cpu "
+    const FactorInfo& info = factor->info();
+    std::string name = fmt::format("cholmod {:<6}", to_string(ordering));
+    if (v.split_threads > 0)
+      name = fmt::format("split {} ({} thread{}; groups {:.1f} % and {:.1f} %, top {:.1f} % of the factor; "
+                         "largest difference to the plain solve {:.2e} of its largest entry)",
+                         to_string(ordering), v.split_threads, v.split_threads > 1 ? "s" : "",
+                         100 * info.split_group_share[0], 100 * info.split_group_share[1],
+                         100 * info.split_top_share, (x - plain_nesdis).lpNorm<Eigen::Infinity>() /
+                                                         plain_nesdis.lpNorm<Eigen::Infinity>());
+    else if (ordering == FillOrdering::nesdis)
+      plain_nesdis = x;
+    std::cout << fmt::format("{}: analyse {:.3f} s, factorise {:.3f} s wall / {:.3f} s cpu "
                              "(median of {}), back-solve {:.2f} ms wall / {:.2f} ms cpu (median of 20), fill {}\n",
-                             to_string(ordering), analyse, median(fact), median(fact_cpu), repeats,
-                             1e3 * median(solve), 1e3 * median(solve_cpu), factor->info().factor_nonzeros);
+                             name, analyse, median(fact), median(fact_cpu), repeats,
+                             1e3 * median(solve), 1e3 * median(solve_cpu), info.factor_nonzeros);
   }
   if (eigen) {
     CholeskyOptions options{CholeskyBackend::eigen_simplicial_ldlt, FillOrdering::amd, false};

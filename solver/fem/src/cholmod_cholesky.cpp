@@ -1,4 +1,4 @@
-// The only translation unit that sees CHOLMOD's headers.
+// With subtree_solve.cpp, the only translation units that see CHOLMOD's headers.
 #include <cholmod.h>
 #include <dlfcn.h>
 #include <sys/mman.h>
@@ -13,6 +13,7 @@
 #include "prostasim/fem/sparse_cholesky.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/timing.hpp"
+#include "subtree_solve.hpp"
 
 namespace prostasim::fem {
 namespace {
@@ -133,6 +134,7 @@ class CholmodCholesky final : public SparseCholesky {
   }
 
   ~CholmodCholesky() override {
+    subtrees_.reset();
     if (factor_) cholmod_free_factor(&factor_, &common_);
     if (solution_) cholmod_free_dense(&solution_, &common_);
     if (y_work_) cholmod_free_dense(&y_work_, &common_);
@@ -147,11 +149,23 @@ class CholmodCholesky final : public SparseCholesky {
     cholmod_sparse view = wrap(A);
     if (factor_) cholmod_free_factor(&factor_, &common_);
     factorised_ = false;
+    subtrees_.reset();
+    info_.split_group_share[0] = info_.split_group_share[1] = info_.split_top_share = 0.0;
     factor_ = cholmod_analyze(&view, &common_);
     if (!factor_ || common_.status < CHOLMOD_OK) {
       summary.status = SolveStatus::numerical_failure;
       summary.message = "CHOLMOD analysis failed (status " + std::to_string(common_.status) + ")";
       return summary;
+    }
+    if (options_.split_solve) {
+      subtrees_ = std::make_unique<SubtreeSolve>(*factor_, options_.split_threads);
+      if (subtrees_->usable()) {
+        info_.split_group_share[0] = subtrees_->group_share(0);
+        info_.split_group_share[1] = subtrees_->group_share(1);
+        info_.split_top_share = subtrees_->top_share();
+      } else {
+        subtrees_.reset();
+      }
     }
     analysed_rows_ = static_cast<int>(A.rows());
     analysed_nnz_ = A.nonZeros();
@@ -233,28 +247,46 @@ class CholmodCholesky final : public SparseCholesky {
     rhs.x = const_cast<double*>(data);
     rhs.xtype = CHOLMOD_REAL;
     rhs.dtype = CHOLMOD_DOUBLE;
-    // solve2 reuses its workspaces between calls: no allocation per back-solve.
-    const int ok = cholmod_solve2(CHOLMOD_A, factor_, &rhs, nullptr, &solution_, nullptr, &y_work_,
-                                  &e_work_, &common_);
-    if (!ok || !solution_) {
+    const double* solution = subtrees_ ? split_solve(data, rows, cols)
+                                       : plain_solve(rhs);
+    if (!solution) {
       summary.status = SolveStatus::numerical_failure;
       summary.message = "CHOLMOD solve failed (status " + std::to_string(common_.status) + ")";
       return summary;
     }
-    store(static_cast<const double*>(solution_->x));
+    store(solution);
     residual(summary);
     summary.iterations = 1;
     summary.seconds = clock.seconds();
     // Without a residual, one read of the solution still catches NaN and infinity.
     const bool broken = options_.compute_residual
                             ? std::isnan(summary.residual)
-                            : !Eigen::Map<const Eigen::ArrayXd>(static_cast<const double*>(solution_->x),
-                                                                rows * cols).allFinite();
+                            : !Eigen::Map<const Eigen::ArrayXd>(solution, rows * cols).allFinite();
     if (broken) {
       summary.status = SolveStatus::numerical_failure;
       summary.message = "solution contains NaN";
     }
     return summary;
+  }
+
+  // CHOLMOD's solve; solve2 reuses its workspaces between calls: no allocation per back-solve.
+  const double* plain_solve(cholmod_dense& rhs) {
+    const int ok = cholmod_solve2(CHOLMOD_A, factor_, &rhs, nullptr, &solution_, nullptr, &y_work_, &e_work_,
+                                  &common_);
+    return ok && solution_ ? static_cast<const double*>(solution_->x) : nullptr;
+  }
+
+  // The permutation here, the triangular solves on the forest's two groups at once.
+  const double* split_solve(const double* data, Eigen::Index rows, Eigen::Index cols) {
+    const int* perm = static_cast<const int*>(factor_->Perm);
+    permuted_.resize(rows, cols);
+    split_solution_.resize(rows, cols);
+    for (Eigen::Index j = 0; j < cols; ++j)
+      for (Eigen::Index k = 0; k < rows; ++k) permuted_(k, j) = data[j * rows + perm[k]];
+    if (!subtrees_->solve(*factor_, permuted_.data(), static_cast<int>(cols), &common_)) return nullptr;
+    for (Eigen::Index j = 0; j < cols; ++j)
+      for (Eigen::Index k = 0; k < rows; ++k) split_solution_(perm[k], j) = permuted_(k, j);
+    return split_solution_.data();
   }
 
   static bool check_square(const SparseMatrix& A, SolveSummary& summary) {
@@ -291,6 +323,8 @@ class CholmodCholesky final : public SparseCholesky {
   cholmod_dense* e_work_ = nullptr;
   int analysed_rows_ = 0;
   Eigen::Index analysed_nnz_ = 0;
+  std::unique_ptr<SubtreeSolve> subtrees_;       // split solves (null: CHOLMOD's own)
+  Eigen::MatrixXd permuted_, split_solution_;  // split solves: P b solved in place, and x
 };
 
 }  // namespace

@@ -33,7 +33,12 @@ std::unique_ptr<TissueBackend> make_backend(const fem::ElasticBody& body, const 
     // reading the factor, took 3.0-3.3 ms of CPU against 4.5-4.9 ms in runs alternated under load
     // (docs/benchmarks/indentation.md). The one factorisation costs about the same. Nonlinear
     // bodies (refactorised in Newton, the diagnosis's neo-Hookean runs) keep METIS.
-    if (body.is_linear()) o.integrator.cholesky.ordering = fem::FillOrdering::nesdis;
+    // The back-solves also run on both cores, the factor's elimination forest in two halves
+    // (fem::SubtreeSolve): same solution to rounding, same bytes whatever the threads' timing.
+    if (body.is_linear()) {
+      o.integrator.cholesky.ordering = fem::FillOrdering::nesdis;
+      o.integrator.cholesky.split_solve = true;
+    }
     return std::make_unique<DynamicTissue>(body, model.fixed_nodes, o);
   }
   CondensedTissueOptions o;

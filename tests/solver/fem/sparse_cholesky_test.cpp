@@ -4,6 +4,8 @@
 
 #include <Eigen/Dense>
 
+#include <cstring>
+
 #include "fem_test_meshes.hpp"
 #include "prostasim/fem/dirichlet_boundary.hpp"
 #include "prostasim/fem/sparse_cholesky.hpp"
@@ -116,6 +118,63 @@ TEST_P(SparseCholeskyTest, SolveBeforeFactorisationIsInvalid) {
   Eigen::VectorXd x;
   const SolveSummary s = factor->solve(Eigen::VectorXd::Ones(K_.rows()), x);
   EXPECT_EQ(s.status, SolveStatus::invalid_input);
+}
+
+// The split back-solve (the factor's elimination forest in two groups of subtrees on two
+// threads, and the top they share) against CHOLMOD's own solve of the same factor, on a box big
+// enough for the forest to have a cut.
+TEST(SplitSolveTest, EqualsThePlainSolveAndIsTheSameBytesOnOneThread) {
+  meshing::BoxMeshOptions o;
+  o.nx = o.ny = o.nz = 9;
+  o.size_mm = Eigen::Vector3d(9, 9, 9);
+  o.jitter = 0.15;
+  const meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
+  ElasticBody body(mesh, prostasim::testing::single_material(1, 10.0, 0.45));
+  DirichletBoundary bc;
+  bc.fixed_nodes = prostasim::testing::nodes_where(mesh, [](const Eigen::Vector3d& x) { return x.z() < 1e-9; });
+  const DofMap dofs = bc.make_dof_map(body.node_count());
+  SystemAssembler assembler(body, dofs);
+  SparseMatrix K = assembler.make_matrix();
+  assembler.assemble_stiffness(Eigen::VectorXd::Zero(body.dof_count()), K);
+
+  CholeskyOptions plain_options{CholeskyBackend::cholmod_supernodal, FillOrdering::nesdis, false};
+  auto plain = make_sparse_cholesky(plain_options);
+  ASSERT_TRUE(plain->factorise(K).ok());
+  EXPECT_EQ(plain->info().split_top_share, 0.0);
+  std::unique_ptr<SparseCholesky> split[2];
+  for (int t = 0; t < 2; ++t) {
+    CholeskyOptions options = plain_options;
+    options.split_solve = true;
+    options.split_threads = t + 1;
+    split[t] = make_sparse_cholesky(options);
+    ASSERT_TRUE(split[t]->factorise(K).ok());
+    // The cut is used: both groups and the top hold parts of the factor.
+    const FactorInfo& info = split[t]->info();
+    EXPECT_GT(info.split_group_share[0], 0.1);
+    EXPECT_GT(info.split_group_share[1], 0.1);
+    EXPECT_GT(info.split_top_share, 0.0);
+    EXPECT_NEAR(info.split_group_share[0] + info.split_group_share[1] + info.split_top_share, 1.0, 1e-12);
+  }
+
+  const Eigen::MatrixXd B = Eigen::MatrixXd::Random(K.rows(), 5);
+  const Eigen::VectorXd b = B.col(0);
+  Eigen::VectorXd x_plain, x[2];
+  Eigen::MatrixXd X_plain, X[2];
+  ASSERT_TRUE(plain->solve(b, x_plain).ok());
+  ASSERT_TRUE(plain->solve(B, X_plain).ok());
+  for (int t = 0; t < 2; ++t) {
+    ASSERT_TRUE(split[t]->solve(b, x[t]).ok());
+    ASSERT_TRUE(split[t]->solve(B, X[t]).ok());
+    EXPECT_LT((x[t] - x_plain).norm(), 1e-12 * x_plain.norm());
+    EXPECT_LT((X[t] - X_plain).norm(), 1e-12 * X_plain.norm());
+    EXPECT_LT((K * X[t] - B).norm(), 1e-10 * B.norm());
+  }
+  // Two threads or one: the same arithmetic, so the same bytes; and again on a second solve.
+  EXPECT_EQ(0, std::memcmp(x[0].data(), x[1].data(), sizeof(double) * x[0].size()));
+  EXPECT_EQ(0, std::memcmp(X[0].data(), X[1].data(), sizeof(double) * X[0].size()));
+  Eigen::VectorXd again;
+  ASSERT_TRUE(split[1]->solve(b, again).ok());
+  EXPECT_EQ(0, std::memcmp(again.data(), x[1].data(), sizeof(double) * again.size()));
 }
 
 INSTANTIATE_TEST_SUITE_P(

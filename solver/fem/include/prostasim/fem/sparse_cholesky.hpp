@@ -34,6 +34,12 @@ struct CholeskyOptions {
   FillOrdering ordering = FillOrdering::metis;
   // Each solve computes ||A x - b|| / ||b|| (one sparse mat-vec) for its summary.
   bool compute_residual = true;
+  // CHOLMOD supernodal: back-solves on the factor's elimination forest cut into two groups of
+  // subtrees and the top they share (subtree_solve.hpp), the groups at once on `split_threads`
+  // threads (1: in turn, with the same arithmetic and bytes). The solution differs from the
+  // plain solve's only by rounding. Off: CHOLMOD's own solve.
+  bool split_solve = false;
+  int split_threads = 2;
 };
 
 struct FactorInfo {
@@ -42,6 +48,10 @@ struct FactorInfo {
   long long factor_nonzeros = 0;        // fill of L
   std::string backend;
   std::string ordering;
+  // Split solves: the shares of the factor's entries in the two groups and in the top (0: the
+  // plain solve, the factor had no useful cut or the split is off).
+  double split_group_share[2] = {0.0, 0.0};
+  double split_top_share = 0.0;
   double analyse_seconds = 0.0;
   double factorise_seconds = 0.0;
 };

@@ -1,0 +1,66 @@
+#pragma once
+// A back-solve with a CHOLMOD supernodal factor on two cores. The supernodes form an elimination
+// forest; cut a top off it (ancestor-closed: the nested dissection's last separators) and the
+// rest falls into subtrees that share no rows but the top's. The subtrees go into two groups of
+// about equal size, and a solve of the permuted system L L^T y = c runs
+//   forward:  both groups at once (CHOLMOD's own cholmod_super_lsolve on each subtree), the
+//             second on its own copy of its rows and of the top's (zero), which is then added;
+//             then the top;
+//   backward: the top, then both groups at once (cholmod_super_ltsolve; each writes its own rows
+//             and reads the top's).
+// Why: a back-solve reads the whole factor twice and is bound by memory; the groups read their
+// own parts of it at once. Each group's arithmetic is fixed and they meet in a fixed order, so
+// the bytes do not depend on the threads' timing (nor on whether one thread runs both in turn);
+// they differ from cholmod_solve2's only in the rounding of the top rows' sums.
+#include <cholmod.h>
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "prostasim/fem/task_pair.hpp"
+
+namespace prostasim::fem {
+
+class SubtreeSolve {
+ public:
+  // Plans the cut on L's supernodal structure (kept by refactorisations of the same analysis);
+  // `threads` 1 runs the groups in turn.
+  SubtreeSolve(const cholmod_factor& L, int threads);
+  ~SubtreeSolve();
+  SubtreeSolve(const SubtreeSolve&) = delete;
+  SubtreeSolve& operator=(const SubtreeSolve&) = delete;
+
+  // False when the forest has no useful cut (a chain, a tiny factor, an unexpected order): use
+  // CHOLMOD's own solve then.
+  bool usable() const { return usable_; }
+  // Each part's share of the factor's entries: the two groups and the top.
+  double group_share(int g) const { return group_work_[g] / total_work_; }
+  double top_share() const { return top_work_ / total_work_; }
+
+  // Y (n x columns, column-major, leading dimension n) := (L L^T)^-1 Y with L's current values;
+  // `common` serves the caller's thread. False if CHOLMOD reports a failure.
+  bool solve(const cholmod_factor& L, double* Y, int columns, cholmod_common* common);
+
+ private:
+  struct Range {
+    int first, count;  // supernodes first .. first + count - 1
+  };
+
+  bool solve_ranges(const cholmod_factor& L, const std::vector<Range>& ranges, bool forward, double* Y,
+                    int columns, Eigen::VectorXd& workspace, cholmod_common* common) const;
+  // The rows (= columns of L) of `ranges`, for copies between Y and the second group's copy.
+  template <typename Visit>
+  void rows(const cholmod_factor& L, const std::vector<Range>& ranges, Visit visit) const;
+
+  bool usable_ = false;
+  std::vector<Range> groups_[2];  // subtrees
+  std::vector<Range> top_;        // runs of consecutive top supernodes, ascending
+  double group_work_[2] = {0.0, 0.0}, top_work_ = 0.0, total_work_ = 1.0;
+  Eigen::VectorXd copy_;  // the second group's rows and the top's
+  Eigen::VectorXd workspace_[2];
+  cholmod_common second_common_{};
+  TaskPair pair_;
+};
+
+}  // namespace prostasim::fem
