@@ -22,8 +22,10 @@ TaskPair::~TaskPair() {
 void TaskPair::work() {
   std::unique_lock<std::mutex> lock(mutex_);
   for (;;) {
-    wake_.wait(lock, [this] { return stop_ || task_ != nullptr; });
+    wake_.wait(lock, [this] { return stop_ || state_.load() == posted; });
     if (stop_) return;
+    int expected = posted;
+    if (!state_.compare_exchange_strong(expected, running)) continue;  // the caller took it back
     const std::function<void()>* task = task_;
     lock.unlock();
     std::exception_ptr error;
@@ -33,9 +35,9 @@ void TaskPair::work() {
       error = std::current_exception();
     }
     lock.lock();
-    task_ = nullptr;
     error_ = error;
-    busy_ = false;
+    ++handed_over_;
+    state_.store(idle);
     done_.notify_one();
   }
 }
@@ -49,20 +51,30 @@ void TaskPair::run(const std::function<void()>& first, const std::function<void(
   {
     std::lock_guard<std::mutex> lock(mutex_);
     task_ = &second;
-    busy_ = true;
     error_ = nullptr;
+    state_.store(posted);
   }
   wake_.notify_one();
-  std::exception_ptr mine;
+  std::exception_ptr mine, theirs;
   try {
     first();
   } catch (...) {
     mine = std::current_exception();
   }
-  std::exception_ptr theirs;
-  {
+  int expected = posted;
+  if (state_.compare_exchange_strong(expected, running)) {
+    // Not begun: run it here rather than wait for the other thread to get a core.
+    try {
+      second();
+    } catch (...) {
+      theirs = std::current_exception();
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++taken_back_;
+    state_.store(idle);
+  } else {
     std::unique_lock<std::mutex> lock(mutex_);
-    done_.wait(lock, [this] { return !busy_; });
+    done_.wait(lock, [this] { return state_.load() == idle; });
     theirs = error_;
   }
   if (mine) std::rethrow_exception(mine);

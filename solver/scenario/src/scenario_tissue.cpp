@@ -162,6 +162,8 @@ DynamicTissue::DynamicTissue(const fem::ElasticBody& body, const std::vector<int
   // nothing here reads it; the solver still refuses a non-finite solution.
   options.integrator.cholesky.compute_residual = false;
   euler_ = std::make_unique<fem::ImplicitEuler>(body, dofs_, options.integrator);
+  const fem::CholeskyOptions& c = options.integrator.cholesky;
+  pair_ = std::make_unique<fem::TaskPair>(c.split_solve ? c.split_threads : 1);
   committed_ = zero_prescribed_ = Eigen::VectorXd::Zero(body.dof_count());
 }
 
@@ -207,8 +209,15 @@ Eigen::VectorXd DynamicTissue::slot_force_to_full(const Eigen::VectorXd& slot_fo
 Eigen::VectorXd DynamicTissue::slot_force_response(const Eigen::VectorXd& slot_force) const {
   Eigen::VectorXd delta = Eigen::VectorXd::Zero(dofs_.free_count());
   const Eigen::MatrixXd& C = cache_->columns();
-  for (int j = 0; j < slot_force.size(); ++j)
-    if (slot_force[j] != 0.0) delta.noalias() += slot_force[j] * C.col(j);
+  // Each half of the rows on its own core: every entry adds the same products in the same order
+  // as on one, so the bytes are the same (reading the used columns, ~0.6 ms a step, is the cost).
+  auto rows = [&](Eigen::Index first, Eigen::Index count) {
+    auto part = delta.segment(first, count);
+    for (int j = 0; j < slot_force.size(); ++j)
+      if (slot_force[j] != 0.0) part.noalias() += slot_force[j] * C.col(j).segment(first, count);
+  };
+  const Eigen::Index half = delta.size() / 2;
+  pair_->run([&] { rows(0, half); }, [&] { rows(half, delta.size() - half); });
   return delta;
 }
 

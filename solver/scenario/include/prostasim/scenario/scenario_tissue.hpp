@@ -21,6 +21,7 @@
 #include "prostasim/fem/elastic_body.hpp"
 #include "prostasim/fem/implicit_euler.hpp"
 #include "prostasim/fem/solve_summary.hpp"
+#include "prostasim/fem/task_pair.hpp"
 #include "prostasim/meshing/tet_mesh.hpp"
 
 namespace prostasim::scenario {
@@ -175,6 +176,8 @@ class DynamicTissue : public TissueBackend {
   fem::DofMap dofs_;
   std::unique_ptr<fem::ImplicitEuler> euler_;
   std::unique_ptr<NodeResponseCache> cache_;
+  // The corrections' column sums on both cores when the back-solves split (half the rows each).
+  std::unique_ptr<fem::TaskPair> pair_;
   std::vector<int> prefetch_;
   Eigen::VectorXd committed_;
   Eigen::VectorXd zero_prescribed_;
