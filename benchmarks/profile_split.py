@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """CPU split of a perf profile of the indentation stage: the set-up (samples before the first
-step) and each component of a step, from sample counts. Why by symbol groups: the stage's own
-timers are wall clocks, meaningless on a shared machine; samples count CPU.
+step) and each component of a step, from sample counts (all threads: the split back-solve's
+second thread too). Why by symbol groups: the stage's own timers are wall clocks, meaningless on a
+shared machine; samples count CPU.
 
     perf record -F 999 -o prof.data build/bin/prostasim-simulate ... --mode dynamic --out-dir OUT
     benchmarks/profile_split.py prof.data 999 [STEPS]      # STEPS default 1000
@@ -17,7 +18,9 @@ GROUPS = [  # first match wins
     ("guide actor loops", ("GuideActor", "guide_signed_distance")),
     ("right-hand side, commit", ("predict_linear", "restrict_to_free", "scatter_free", "ImplicitEuler::commit",
                                  "DynamicTissue::commit")),
-    ("back-solve (CHOLMOD + BLAS)", ("cholmod", "openblas", "dtrsv", "dgemv", "CholmodCholesky::solve")),
+    ("back-solve (CHOLMOD + BLAS)", ("cholmod", "openblas", "dtrsv", "dgemv", "CholmodCholesky::solve",
+                                     "SubtreeSolve")),
+    ("thread hand-over (TaskPair, futex)", ("TaskPair", "futex", "pthread_cond", "__lll_lock")),
     ("output", ("base64", "vtu", "write")),
     ("kernel (page faults, I/O)", ("kernel.kallsyms",)),
     ("libc (malloc, memcpy, memset)", ("libc.so",)),

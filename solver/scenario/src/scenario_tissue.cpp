@@ -71,18 +71,21 @@ int NodeResponseCache::ensure(const std::vector<int>& requested) {
   }
   // Gathered blocks: rows of the new columns at every cached node's DOFs (A is symmetric, so
   // the transposed block fills the new rows).
+  // Read column by column (the cached rows of one column of X stay in cache; row by row, as
+  // before, every read missed: 2.6 M misses for the phantom's 537 nodes), then mirrored. The
+  // values are those of the row-by-row fill: entry (p, q) of the new block is X at the larger
+  // index's row and the smaller's column, A^-1 being symmetric only to rounding.
   Eigen::MatrixXd grown = Eigen::MatrixXd::Zero(3 * total, 3 * total);
   if (old > 0) grown.topLeftCorner(3 * old, 3 * old) = gathered_.topLeftCorner(3 * old, 3 * old);
-  for (int i = 0; i < total; ++i)
-    for (int a = 0; a < 3; ++a) {
-      const int f = dofs_->free_index(3 * nodes_[i] + a);
-      if (f < 0) continue;
-      for (int j = 0; j < 3 * m; ++j) {
-        const double v = X(f, j);
-        grown(3 * i + a, 3 * old + j) = v;
-        grown(3 * old + j, 3 * i + a) = v;
-      }
-    }
+  std::vector<int> cached_free(3 * static_cast<std::size_t>(total));
+  for (int r = 0; r < 3 * total; ++r) cached_free[r] = dofs_->free_index(3 * nodes_[r / 3] + r % 3);
+  for (int j = 0; j < 3 * m; ++j)
+    for (int r = 0; r < 3 * total; ++r)
+      if (cached_free[r] >= 0) grown(r, 3 * old + j) = X(cached_free[r], j);
+  for (int q = 0; q < 3 * old; ++q)  // new rows of the old columns: the old rows of the new ones
+    for (int p = 3 * old; p < 3 * total; ++p) grown(p, q) = grown(q, p);
+  for (int q = 3 * old; q < 3 * total; ++q)  // the new block's upper triangle: its lower one
+    for (int p = q + 1; p < 3 * total; ++p) grown(q, p) = grown(p, q);
   gathered_.swap(grown);
   if (keep_columns_ && old == 0) {
     // The first (usually the only) batch: the solution becomes the block, no 80 MB copy.
