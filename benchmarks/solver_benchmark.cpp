@@ -93,15 +93,15 @@ int main(int argc, char** argv) {
 
   const Eigen::VectorXd b = Eigen::VectorXd::Ones(K.rows());
   // The plain supernodal solve per ordering, then the split solve (the forest's two groups on two
-  // threads, and in turn on one: the same arithmetic) with the dynamic stage's ordering, checked
-  // against the plain solve with that ordering.
+  // threads, and in turn on one: the same arithmetic) with the dynamic stage's ordering (and
+  // METIS's), each checked against the plain solve with its ordering.
   struct Variant {
     FillOrdering ordering;
     int split_threads;  // 0: plain
   };
   const Variant variants[] = {{FillOrdering::metis, 0}, {FillOrdering::nesdis, 0}, {FillOrdering::amd, 0},
-                              {FillOrdering::nesdis, 2}, {FillOrdering::nesdis, 1}};
-  Eigen::VectorXd plain_nesdis;
+                              {FillOrdering::nesdis, 2}, {FillOrdering::nesdis, 1}, {FillOrdering::metis, 2}};
+  Eigen::VectorXd plain[3];  // by ordering
   for (const Variant& v : variants) {
     const FillOrdering ordering = v.ordering;
     CholeskyOptions options{CholeskyBackend::cholmod_supernodal, ordering, false};
@@ -135,10 +135,11 @@ int main(int argc, char** argv) {
                          "largest difference to the plain solve {:.2e} of its largest entry)",
                          to_string(ordering), v.split_threads, v.split_threads > 1 ? "s" : "",
                          100 * info.split_group_share[0], 100 * info.split_group_share[1],
-                         100 * info.split_top_share, (x - plain_nesdis).lpNorm<Eigen::Infinity>() /
-                                                         plain_nesdis.lpNorm<Eigen::Infinity>());
-    else if (ordering == FillOrdering::nesdis)
-      plain_nesdis = x;
+                         100 * info.split_top_share,
+                         (x - plain[static_cast<int>(ordering)]).lpNorm<Eigen::Infinity>() /
+                             plain[static_cast<int>(ordering)].lpNorm<Eigen::Infinity>());
+    else
+      plain[static_cast<int>(ordering)] = x;
     std::cout << fmt::format("{}: analyse {:.3f} s, factorise {:.3f} s wall / {:.3f} s cpu "
                              "(median of {}), back-solve {:.2f} ms wall / {:.2f} ms cpu (median of 20), fill {}\n",
                              name, analyse, median(fact), median(fact_cpu), repeats,
