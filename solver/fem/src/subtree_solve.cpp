@@ -149,8 +149,6 @@ bool SubtreeSolve::solve_ranges(const cholmod_factor& L, const std::vector<Range
                                 double* Y, int columns, Eigen::VectorXd& workspace,
                                 cholmod_common* common) const {
   const std::size_t e_rows = std::max<std::size_t>(L.maxesize, 1);
-  if (workspace.size() < static_cast<Eigen::Index>(e_rows * columns))
-    workspace.resize(static_cast<Eigen::Index>(e_rows * columns));
   cholmod_dense X = dense_view(Y, L.n, static_cast<std::size_t>(columns));
   cholmod_dense E = dense_view(workspace.data(), e_rows, static_cast<std::size_t>(columns));
   // A view of the factor with only the range's supernodes: CHOLMOD's supernodal solves read
@@ -175,7 +173,12 @@ bool SubtreeSolve::solve_ranges(const cholmod_factor& L, const std::vector<Range
 
 bool SubtreeSolve::solve(const cholmod_factor& L, double* Y, int columns, cholmod_common* common) {
   const Eigen::Index n = static_cast<Eigen::Index>(L.n);
+  // Every buffer from the caller's thread, before the tasks: which thread runs a task must not
+  // decide where (from which malloc arena) its memory lies.
   if (copy_.size() < n * columns) copy_.resize(n * columns);
+  const Eigen::Index e_size = static_cast<Eigen::Index>(std::max<std::size_t>(L.maxesize, 1)) * columns;
+  for (Eigen::VectorXd& w : workspace_)
+    if (w.size() < e_size) w.resize(e_size);
   double* C = copy_.data();
   bool ok[2] = {false, false};
   pair_.run([&] { ok[0] = solve_ranges(L, groups_[0], true, Y, columns, workspace_[0], common); },
