@@ -71,18 +71,21 @@ int NodeResponseCache::ensure(const std::vector<int>& requested) {
   }
   // Gathered blocks: rows of the new columns at every cached node's DOFs (A is symmetric, so
   // the transposed block fills the new rows).
+  // Read column by column (the cached rows of one column of X stay in cache; row by row, as
+  // before, every read missed: 2.6 M misses for the phantom's 537 nodes), then mirrored. The
+  // values are those of the row-by-row fill: entry (p, q) of the new block is X at the larger
+  // index's row and the smaller's column, A^-1 being symmetric only to rounding.
   Eigen::MatrixXd grown = Eigen::MatrixXd::Zero(3 * total, 3 * total);
   if (old > 0) grown.topLeftCorner(3 * old, 3 * old) = gathered_.topLeftCorner(3 * old, 3 * old);
-  for (int i = 0; i < total; ++i)
-    for (int a = 0; a < 3; ++a) {
-      const int f = dofs_->free_index(3 * nodes_[i] + a);
-      if (f < 0) continue;
-      for (int j = 0; j < 3 * m; ++j) {
-        const double v = X(f, j);
-        grown(3 * i + a, 3 * old + j) = v;
-        grown(3 * old + j, 3 * i + a) = v;
-      }
-    }
+  std::vector<int> cached_free(3 * static_cast<std::size_t>(total));
+  for (int r = 0; r < 3 * total; ++r) cached_free[r] = dofs_->free_index(3 * nodes_[r / 3] + r % 3);
+  for (int j = 0; j < 3 * m; ++j)
+    for (int r = 0; r < 3 * total; ++r)
+      if (cached_free[r] >= 0) grown(r, 3 * old + j) = X(cached_free[r], j);
+  for (int q = 0; q < 3 * old; ++q)  // new rows of the old columns: the old rows of the new ones
+    for (int p = 3 * old; p < 3 * total; ++p) grown(p, q) = grown(q, p);
+  for (int q = 3 * old; q < 3 * total; ++q)  // the new block's upper triangle: its lower one
+    for (int p = q + 1; p < 3 * total; ++p) grown(q, p) = grown(p, q);
   gathered_.swap(grown);
   if (keep_columns_ && old == 0) {
     // The first (usually the only) batch: the solution becomes the block, no 80 MB copy.
@@ -162,6 +165,8 @@ DynamicTissue::DynamicTissue(const fem::ElasticBody& body, const std::vector<int
   // nothing here reads it; the solver still refuses a non-finite solution.
   options.integrator.cholesky.compute_residual = false;
   euler_ = std::make_unique<fem::ImplicitEuler>(body, dofs_, options.integrator);
+  const fem::CholeskyOptions& c = options.integrator.cholesky;
+  pair_ = std::make_unique<fem::TaskPair>(c.split_solve ? c.split_threads : 1);
   committed_ = zero_prescribed_ = Eigen::VectorXd::Zero(body.dof_count());
 }
 
@@ -207,8 +212,15 @@ Eigen::VectorXd DynamicTissue::slot_force_to_full(const Eigen::VectorXd& slot_fo
 Eigen::VectorXd DynamicTissue::slot_force_response(const Eigen::VectorXd& slot_force) const {
   Eigen::VectorXd delta = Eigen::VectorXd::Zero(dofs_.free_count());
   const Eigen::MatrixXd& C = cache_->columns();
-  for (int j = 0; j < slot_force.size(); ++j)
-    if (slot_force[j] != 0.0) delta.noalias() += slot_force[j] * C.col(j);
+  // Each half of the rows on its own core: every entry adds the same products in the same order
+  // as on one, so the bytes are the same (reading the used columns, ~0.6 ms a step, is the cost).
+  auto rows = [&](Eigen::Index first, Eigen::Index count) {
+    auto part = delta.segment(first, count);
+    for (int j = 0; j < slot_force.size(); ++j)
+      if (slot_force[j] != 0.0) part.noalias() += slot_force[j] * C.col(j).segment(first, count);
+  };
+  const Eigen::Index half = delta.size() / 2;
+  pair_->run([&] { rows(0, half); }, [&] { rows(half, delta.size() - half); });
   return delta;
 }
 
