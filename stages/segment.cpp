@@ -97,9 +97,10 @@ int main(int argc, char** argv) {
     report["resampling"]["output_spacing_mm"] = canonical.geometry.spacing_mm;
 
     // 4. Clean: partial-segmentation completion, components, holes, voids, thin gaps.
-    pipeline::print_step("segment", 4, "Clean: largest component per organ, holes, voids, thin gaps");
+    pipeline::print_step("segment", 4, "Clean: largest component per organ, the body only, holes, voids, thin gaps");
     segmentation::CleaningReport cleaning_report;
     const segmentation::LabelImage clean = segmentation::clean_label_map(canonical, organs, cleaning, cleaning_report);
+    std::cerr << segmentation::detached_pieces_warning(cleaning_report);
     std::cout << fmt::format("  {} voxels, {:.2f} s\n", fmt::join(clean.geometry.dims, " x "), clock.seconds());
 
     // 5. Report per organ (Dice against the truth when given) and write the outputs.

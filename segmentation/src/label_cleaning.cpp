@@ -61,6 +61,32 @@ std::vector<bool> in_plane_lumen(const LabelImage& image, std::int32_t wall) {
   return lumen;
 }
 
+// Keeps the face-connected piece of the labelled foreground with the most voxels (the body);
+// the others become 0. Per-organ cleaning keeps every surrounding-tissue pocket, so pieces of it
+// outside the body (rib fragments merged into adipose behind a thorax) would otherwise reach the
+// mesh as parts touching nothing, and a simulation as unconstrained rigid motion.
+DetachedPieces keep_body(LabelImage& image, const OrganTable& organs) {
+  std::vector<bool> labelled(image.voxels.size());
+  for (std::size_t v = 0; v < labelled.size(); ++v) labelled[v] = image.voxels[v] != 0;
+  const Components pieces = connected_components(image.geometry, labelled);
+  DetachedPieces detached;
+  if (pieces.sizes.size() <= 1) return detached;
+  const std::int64_t body = pieces.largest();
+  std::set<std::int32_t> labels;
+  for (std::size_t v = 0; v < image.voxels.size(); ++v) {
+    const std::int32_t c = pieces.component_of_voxel[v];
+    if (c < 0 || c == body) continue;
+    labels.insert(image.voxels[v]);
+    image.voxels[v] = 0;
+    ++detached.voxels;
+  }
+  detached.count = static_cast<std::int64_t>(pieces.sizes.size()) - 1;
+  detached.volume_mm3 = detached.voxels * image.geometry.voxel_volume_mm3();
+  for (const Organ& organ : organs.organs())
+    if (labels.count(organ.id)) detached.organs.push_back(organ.name);
+  return detached;
+}
+
 }  // namespace
 
 LabelImage map_to_canonical(const LabelImage& raw, const LabelMapping& mapping,
@@ -185,6 +211,10 @@ LabelImage clean_label_map(const LabelImage& canonical, const OrganTable& organs
       cleaning.closing_voxels = close_label(image, organ.id, options.closing_radius_voxels, adipose);
     report.organs.push_back(cleaning);
   }
+  // Before the void filling: a piece that sat in an enclosed void of the body is then filled
+  // like that void. Smoothing, void filling and gap closing never join two pieces again (0 is
+  // frozen, voids take the one piece around them, gaps only relabel foreground).
+  report.detached = keep_body(image, organs);
   if (options.smoothing_iterations > 0) majority_smooth(image, options.smoothing_iterations, {0});
   report.enclosed_void_voxels_filled = fill_enclosed_voids(image, 0, rectal_wall);
   if (options.close_gap_voxels > 0 && adipose > 0)
@@ -269,7 +299,12 @@ nlohmann::json to_json(const CleaningReport& report) {
                       {"absent_in_input", report.absent_in_input},
                       {"completed_partial_segmentation", report.completed_partial},
                       {"enclosed_void_voxels_filled", report.enclosed_void_voxels_filled},
-                      {"thin_gap_voxels_closed", report.thin_gap_voxels_closed}};
+                      {"thin_gap_voxels_closed", report.thin_gap_voxels_closed},
+                      {"detached_pieces_removed",
+                       {{"count", report.detached.count},
+                        {"voxels", report.detached.voxels},
+                        {"volume_cm3", report.detached.volume_mm3 / 1000.0},
+                        {"organs", report.detached.organs}}}};
   if (report.completed_partial) {
     j["surrounding_tissue_box_voxel_first"] = report.box_first;
     j["surrounding_tissue_box_voxel_last"] = report.box_last;
@@ -277,6 +312,17 @@ nlohmann::json to_json(const CleaningReport& report) {
     j["lumen_voxels_kept"] = report.lumen_voxels_kept;
   }
   return j;
+}
+
+std::string detached_pieces_warning(const CleaningReport& report) {
+  const DetachedPieces& d = report.detached;
+  if (d.count == 0) return "";
+  std::string organs;
+  for (const std::string& name : d.organs) organs += (organs.empty() ? "" : ", ") + name;
+  return fmt::format("prostasim-segment: warning: removed {} piece{} of the label map detached from "
+                     "the body ({} voxels, {:.2f} cm^3; labels {}): nothing would hold them in a "
+                     "simulation\n",
+                     d.count, d.count == 1 ? "" : "s", d.voxels, d.volume_mm3 / 1000.0, organs);
 }
 
 nlohmann::json to_json(const MappingReport& report) {

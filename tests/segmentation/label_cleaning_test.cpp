@@ -211,6 +211,43 @@ TEST(LabelCleaning, PartialSegmentationGetsAMarginBoxOfSurroundingTissue) {
   EXPECT_EQ(absent, (std::set<std::string>{"bladder", "rectal_wall", "pubic_bone", "spine"}));
 }
 
+TEST(LabelCleaning, PiecesDetachedFromTheBodyAreRemovedAndReported) {
+  const segmentation::OrganTable organs = testing::canonical_organs();
+  segmentation::LabelImage image = blank(20, 20, 20, 0);
+  image.geometry.voxel_to_world.topLeftCorner<3, 3>() *= 2.0;  // 8 mm^3 voxels
+  image.geometry.spacing_mm = {2.0, 2.0, 2.0};
+  fill_box(image, {2, 2, 2}, {11, 11, 11}, 1);    // the body: adipose ...
+  fill_box(image, {5, 5, 5}, {7, 7, 7}, 2);       // ... around a prostate
+  fill_box(image, {15, 15, 15}, {16, 16, 16}, 1);  // a floating adipose piece (8 voxels)
+  fill_box(image, {12, 12, 12}, {12, 12, 13}, 6);  // a spine piece touching the body only at a corner
+  const LabelImage input = image;
+  segmentation::CleaningOptions options;
+  segmentation::CleaningReport report;
+  const segmentation::LabelImage clean = segmentation::clean_label_map(image, organs, options, report);
+  EXPECT_EQ(report.detached.count, 2);
+  EXPECT_EQ(report.detached.voxels, 10);
+  EXPECT_DOUBLE_EQ(report.detached.volume_mm3, 80.0);
+  EXPECT_EQ(report.detached.organs, (std::vector<std::string>{"adipose", "spine"}));
+  EXPECT_EQ(count(clean, 6), 0);
+  EXPECT_EQ(count(clean, 1), 1000 - 27);
+  EXPECT_EQ(count(clean, 2), 27);
+  const std::set<std::string> absent(report.absent_organs.begin(), report.absent_organs.end());
+  EXPECT_TRUE(absent.count("spine"));
+  const nlohmann::json j = segmentation::to_json(report)["detached_pieces_removed"];
+  EXPECT_EQ(j["count"], 2);
+  EXPECT_DOUBLE_EQ(j["volume_cm3"].get<double>(), 0.08);
+  EXPECT_NE(segmentation::detached_pieces_warning(report).find("2 pieces"), std::string::npos);
+
+  // One body: nothing removed, the same map as without the step.
+  image = input;
+  fill_box(image, {12, 12, 12}, {19, 19, 19}, 0);
+  segmentation::CleaningReport one_body;
+  const segmentation::LabelImage same = segmentation::clean_label_map(image, organs, options, one_body);
+  EXPECT_EQ(one_body.detached.count, 0);
+  EXPECT_EQ(same.voxels, image.voxels);
+  EXPECT_EQ(segmentation::detached_pieces_warning(one_body), "");
+}
+
 TEST(LabelCleaning, SummaryGivesVolumesWorldBoxesAndDice) {
   const segmentation::OrganTable organs = testing::canonical_organs();
   segmentation::LabelImage image = blank(10, 10, 10, 1);

@@ -3,7 +3,7 @@
 # ../shared/data/real/slicer (a thorax: data/label_tables/slicer_segmentation.csv maps its segments
 # by name to stand-in organs). Checked against the independent NRRD reader
 # (tests/segmentation/nrrd_peer.py) and nibabel: every mapped segment's voxels counted, organs
-# present, the cleaned map inside the input's world box, the left/right sides kept.
+# present, the cleaned map inside the input's world box, the left/right sides kept, one body.
 set -euo pipefail
 BIN=${PROSTASIM_BIN_DIR:?}
 SRC=${PROSTASIM_SOURCE_DIR:?}
@@ -21,7 +21,8 @@ rm -rf "$W" && mkdir -p "$W"
 
 for name in Segmentation SegmentationOverlapping; do
   "$BIN/prostasim-segment" --labels "$REAL/$name.seg.nrrd" --label-table "$TABLE" \
-    --out-dir "$W/$name" > "$W/$name.log"
+    --out-dir "$W/$name" > "$W/$name.log" 2> "$W/$name.err"
+  grep -q "detached from the body" "$W/$name.err" || fail "$name: the removed pieces must be named on stderr"
   "$PY" - "$SRC/tests/segmentation/nrrd_peer.py" "$REAL/$name.seg.nrrd" "$W/$name" "$TABLE" <<'PYEOF'
 import csv, importlib.util, json, sys
 import nibabel as nib, numpy as np
@@ -69,6 +70,14 @@ for organ, segment in (("prostate", "left lung"), ("bladder", "right lung")):
         distance = np.linalg.norm(centroid(ids[organ]) - peer_centroid[segment])
         assert distance < 3.1, (organ, distance)
 assert centroid(ids["prostate"])[0] < centroid(ids["bladder"])[0] - 100
+# One body: the labelled voxels form one face-connected piece (scipy's default structure); the
+# rib pieces outside the tissue segment (adipose here) were removed and reported.
+from scipy import ndimage
+pieces = ndimage.label(data > 0)[1]
+assert pieces == 1, pieces
+detached = report["cleaning"]["detached_pieces_removed"]
+assert detached["count"] > 0 and detached["organs"] == ["adipose"], detached
+assert abs(detached["volume_cm3"] - detached["voxels"] * abs(np.linalg.det(clean.affine[:3, :3])) / 1000) < 1e-6
 print(out, "OK: mapped voxels", expected_mapped, "organs", sorted(expected_organs))
 PYEOF
 done

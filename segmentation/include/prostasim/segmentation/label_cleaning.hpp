@@ -1,8 +1,8 @@
 #pragma once
 // From a user's label map to a clean canonical one (prostasim-segment, label path):
 // map label values to canonical organs, optionally resample, complete partial segmentations
-// with surrounding tissue, keep each organ's largest component, fill holes and voids, close thin
-// gaps. Every step reports what it changed, for segmentation.json.
+// with surrounding tissue, keep each organ's largest component, keep only the body (the largest
+// piece of the labelled foreground), fill holes and voids, close thin gaps. Every step reports what it changed, for segmentation.json.
 #include <array>
 #include <cstdint>
 #include <map>
@@ -49,6 +49,15 @@ struct OrganCleaning {
   std::int64_t closing_voxels = 0;
 };
 
+// Pieces of the labelled foreground (label != 0, face-connected) apart from the body (the piece
+// with the most voxels), set to 0: nothing would hold them in a simulation.
+struct DetachedPieces {
+  std::int64_t count = 0;
+  std::int64_t voxels = 0;
+  double volume_mm3 = 0.0;
+  std::vector<std::string> organs;  // organs with voxels in them, canonical table order
+};
+
 struct CleaningReport {
   std::vector<OrganCleaning> organs;       // one per organ present, canonical table order
   std::vector<std::string> absent_organs;    // absent from the cleaned map
@@ -56,6 +65,7 @@ struct CleaningReport {
   bool completed_partial = false;          // a surrounding-tissue box was added
   std::array<std::int64_t, 3> box_first{}, box_last{};  // that box, in input voxel indices
   std::int64_t surrounding_voxels_added = 0;
+  DetachedPieces detached;                 // foreground pieces apart from the body, removed
   std::int64_t lumen_voxels_kept = 0;      // 0-voxels enclosed in-plane by the rectal wall
   std::int64_t enclosed_void_voxels_filled = 0;
   std::int64_t thin_gap_voxels_closed = 0;
@@ -77,6 +87,9 @@ LabelImage sample_labels_onto(const LabelImage& source, const ImageGeometry& tar
                               std::int32_t outside);
 
 nlohmann::json to_json(const CleaningReport& report);
+
+// One line for stderr naming the detached pieces removed ("" when there were none).
+std::string detached_pieces_warning(const CleaningReport& report);
 nlohmann::json to_json(const MappingReport& report);
 
 }  // namespace prostasim::segmentation
