@@ -18,6 +18,7 @@
 #include "prostasim/fem/model.hpp"
 #include "prostasim/fem/model_organs.hpp"
 #include "prostasim/meshing/mesh_io.hpp"
+#include "prostasim/meshing/mesh_pieces.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
 
@@ -77,6 +78,7 @@ int main(int argc, char** argv) {
     // 2. Read the mesh, node sets, organ table and material sources.
     pipeline::print_step("materials", 2, "Read the mesh, node sets, organ table and materials");
     meshing::TetMesh mesh = meshing::read_mesh_msh(mesh_path);
+    meshing::require_one_piece(mesh, mesh_path);  // a mesh from elsewhere, before it is simulated
     meshing::NodeSets sets = meshing::read_node_sets(node_sets_path);
     const segmentation::OrganTable organs = segmentation::OrganTable::read_csv(organs_path);
     const auto table = read_material_table(materials_path);

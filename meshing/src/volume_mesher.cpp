@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "cgal_labelled_mesher.hpp"
+#include "prostasim/meshing/mesh_pieces.hpp"
 #include "prostasim/meshing/mesh_quality.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/stage.hpp"
@@ -599,11 +600,10 @@ VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, c
   }
 }
 
-}  // namespace
-
-VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
-                                  const MeshSettings& settings, const std::string& source,
-                                  bool optimise) {
+VolumeMeshResult mesh_label_image_with_fallback(const segmentation::LabelImage& labels,
+                                                const segmentation::OrganTable& organs,
+                                                const MeshSettings& settings, const std::string& source,
+                                                bool optimise) {
   VolumeMeshResult result = mesh_label_image_once(labels, organs, settings, source, optimise);
   const MeshOptimisation& o = settings.optimisation;
   const double fallback_bound = o.min_dihedral_deg + 1.0;
@@ -632,6 +632,17 @@ VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const 
   second.trial_seconds += result.trial_seconds + result.refine_seconds + result.lloyd_seconds +
                           result.odt_seconds + result.perturb_seconds + result.exude_seconds;
   return second;
+}
+
+}  // namespace
+
+VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
+                                  const MeshSettings& settings, const std::string& source,
+                                  bool optimise) {
+  VolumeMeshResult result = mesh_label_image_with_fallback(labels, organs, settings, source, optimise);
+  // Refused here, before anything is written: a mesh in several pieces cannot be simulated.
+  require_one_piece(result.mesh, source);
+  return result;
 }
 
 VolumeMeshResult mesh_label_surfaces(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,

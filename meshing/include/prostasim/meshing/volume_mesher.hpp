@@ -87,6 +87,8 @@ void check_label_image_for_meshing(const segmentation::LabelImage& labels, const
 // oriented (a mirroring affine flips the vertex order). When the optimised minimum dihedral
 // stays below optimisation.min_dihedral_deg with a sliver bound under min_dihedral_deg + 1, the
 // image is meshed once more with that bound (same seed), and the second mesh is returned.
+// Throws InputError when the mesh falls apart in several face-connected pieces (require_one_piece
+// of mesh_pieces.hpp: nothing could hold the smaller ones in a simulation).
 VolumeMeshResult mesh_label_image(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                   const MeshSettings& settings, const std::string& source,
                                   bool optimise = true);
