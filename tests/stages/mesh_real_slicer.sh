@@ -4,9 +4,10 @@
 # data/label_tables/slicer_segmentation.csv, the ribs merged into the surrounding tissue) through
 # the driver at the defaults: segment and mesh (35,000 tetrahedra within 10%, every mapped organ,
 # inside the label map's world box by the independent NRRD reader). Known limits (docs/meshing.md,
-# "The 3D Slicer thorax maps"): the minimum dihedral is 10.2 deg (6 tetrahedra below 12, listed
-# by the stage), and the surface stage does not close these organs, so nothing after the mesh
-# runs (checks: support/mesh_real_case.sh).
+# "The 3D Slicer thorax maps"): the minimum dihedral is 5.74 deg (12 tetrahedra below 12, the
+# worst 5 listed by the stage; 10.2 deg before the segment stage removed the 13 rib pieces
+# detached from the body, a mesh that could not be simulated), and the surface stage does not
+# close these organs, so nothing after the mesh runs (checks: support/mesh_real_case.sh).
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/mesh_real_case.sh"
-MIN_DIHEDRAL_FLOOR=9.5 MAX_SLIVERS=12 \
+MIN_DIHEDRAL_FLOOR=5.5 MAX_SLIVERS=12 \
   run_real_case slicer "$REAL/slicer/Segmentation.seg.nrrd" "$TABLES/slicer_segmentation.csv" mesh_only

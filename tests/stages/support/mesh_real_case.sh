@@ -103,10 +103,13 @@ slivers, minimum = q["slivers_below_min_dihedral"], q["dihedral_angle_deg"]["min
 if minimum < floor or len(slivers) > most:
     problems.append(f"min dihedral {minimum:.2f} deg (known limit: >= {floor}), {len(slivers)} below 12 (at most {most})")
 text = open(log).read()
-for s in slivers:
+# The stage's log names the 5 worst (worst first, as mesh_quality.json lists them all).
+for rank, s in enumerate(slivers):
     if not (s["organ"] in ids.values() and len(s["centroid_mm"]) == 3 and s["min_dihedral_deg"] < 12):
         problems.append(f"sliver not placed: {s}")
-    if f"{s['organ']} at" not in text: problems.append(f"the mesh log does not name the sliver in {s['organ']}")
+    if rank < 5 and f"{s['organ']} at" not in text: problems.append(f"the mesh log does not name the sliver in {s['organ']}")
+if [s["min_dihedral_deg"] for s in slivers] != sorted(s["min_dihedral_deg"] for s in slivers):
+    problems.append("mesh_quality.json does not list the slivers worst first")
 print(f"{case}: {q['tets']} tets, min dihedral {minimum:.2f} deg, {len(slivers)} below 12 deg, organs {sorted(meshed)}")
 if problems:
     print("FAIL:\n  " + "\n  ".join(problems)); sys.exit(1)
