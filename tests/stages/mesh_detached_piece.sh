@@ -3,7 +3,8 @@
 # prostasim-mesh on it refuses (exit 3, nothing written) naming both pieces with their
 # tetrahedra, organs and centroids (the voxel boxes' centres, from the affine) and the
 # segmentation; prostasim-segment removes the block (reported) and the mesh of its map is one
-# piece (checked with meshio, faces counted independently of the stage).
+# piece (checked with meshio, faces counted independently of the stage). A mesh made elsewhere
+# (gmsh: two disjoint boxes) is refused by prostasim-materials, before anything is simulated.
 set -euo pipefail
 BIN=${PROSTASIM_BIN_DIR:?}
 W=${PROSTASIM_WORK_DIR:?}/mesh_detached_piece
@@ -71,4 +72,31 @@ pieces = len({root(t) for t in range(len(tets))})
 assert pieces == 1, pieces
 print("mesh_detached_piece: one piece,", len(tets), "tetrahedra")
 PYEOF
+"$PY" - <<'PYEOF'
+import gmsh
+gmsh.initialize()
+gmsh.option.setNumber("General.Terminal", 0)
+gmsh.model.add("two_boxes")
+a = gmsh.model.occ.addBox(0, 0, 0, 10, 10, 10)
+b = gmsh.model.occ.addBox(30, 0, 0, 5, 5, 5)
+gmsh.model.occ.synchronize()
+gmsh.model.setPhysicalName(3, gmsh.model.addPhysicalGroup(3, [a, b], 1), "adipose")
+gmsh.option.setNumber("Mesh.MeshSizeMax", 4)
+gmsh.model.mesh.generate(3)
+gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
+gmsh.write("two_boxes.msh")
+gmsh.finalize()
+PYEOF
+printf '{"node_index_base": 0, "sets": {"outer_boundary": [0]}}\n' > two_boxes_sets.json
+set +e
+"$BIN/prostasim-materials" --mesh two_boxes.msh --node-sets two_boxes_sets.json --organs organs.csv \
+  --output two_boxes_model.json > materials.log 2> materials.err
+code=$?
+set -e
+cat materials.err
+[ $code = 3 ] || fail "materials on a mesh in two pieces must exit 3, got $code"
+[ ! -e two_boxes_model.json ] || fail "a refused mesh must leave no model"
+for words in "two_boxes.msh" "2 separate pieces" "(adipose) at (5.0, 5.0, 5.0) mm" "(adipose) at (32.5, 2.5, 2.5) mm"; do
+  grep -qF "$words" materials.err || fail "the materials refusal must say: $words"
+done
 echo "mesh_detached_piece: OK"
