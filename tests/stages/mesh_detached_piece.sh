@@ -85,6 +85,12 @@ gmsh.option.setNumber("Mesh.MeshSizeMax", 4)
 gmsh.model.mesh.generate(3)
 gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
 gmsh.write("two_boxes.msh")
+gmsh.model.add("one_box")
+gmsh.model.occ.addBox(0, 0, 0, 10, 10, 10)
+gmsh.model.occ.synchronize()
+gmsh.model.setPhysicalName(3, gmsh.model.addPhysicalGroup(3, [1], 1), "adipose")
+gmsh.model.mesh.generate(3)
+gmsh.write("one_box.msh")
 gmsh.finalize()
 PYEOF
 printf '{"node_index_base": 0, "sets": {"outer_boundary": [0]}}\n' > two_boxes_sets.json
@@ -98,5 +104,23 @@ cat materials.err
 [ ! -e two_boxes_model.json ] || fail "a refused mesh must leave no model"
 for words in "two_boxes.msh" "2 separate pieces" "(adipose) at (5.0, 5.0, 5.0) mm" "(adipose) at (32.5, 2.5, 2.5) mm"; do
   grep -qF "$words" materials.err || fail "the materials refusal must say: $words"
+done
+
+# A model made elsewhere (or edited by hand) that points at a mesh in two pieces: the simulate
+# stage refuses it when it loads the model (exit 3, naming the pieces), not as an unconstrained
+# rigid motion in the factorisation.
+"$BIN/prostasim-materials" --mesh one_box.msh --node-sets two_boxes_sets.json --organs organs.csv \
+  --output one_box_model.json > one_box_materials.log 2>&1 || fail "materials on one box must pass"
+sed 's/one_box\.msh/two_boxes.msh/' one_box_model.json > edited_model.json
+grep -q two_boxes.msh edited_model.json || fail "the edited model must point at two_boxes.msh"
+set +e
+"$BIN/prostasim-simulate" --model edited_model.json --scenario indentation --out-dir simulated \
+  > simulate.log 2> simulate.err
+code=$?
+set -e
+cat simulate.err
+[ $code = 3 ] || fail "simulate on a model whose mesh is in two pieces must exit 3, got $code"
+for words in "two_boxes.msh" "2 separate pieces" "(adipose) at (32.5, 2.5, 2.5) mm"; do
+  grep -qF "$words" simulate.err || fail "the simulate refusal must say: $words"
 done
 echo "mesh_detached_piece: OK"

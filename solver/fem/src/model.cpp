@@ -4,6 +4,7 @@
 #include <set>
 
 #include "prostasim/meshing/mesh_io.hpp"
+#include "prostasim/meshing/mesh_pieces.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
@@ -225,6 +226,9 @@ LoadedModel load_model(const std::filesystem::path& model_path, Model model) {
   const auto folder = model_path.parent_path();
   const auto mesh_path = model.mesh.is_absolute() ? model.mesh : folder / model.mesh;
   meshing::TetMesh mesh = meshing::read_mesh_msh(mesh_path);
+  // A hand-edited model may point at a mesh in several pieces: refuse it here (exit 3, naming the
+  // pieces) rather than as an unconstrained rigid motion in the factorisation.
+  meshing::require_one_piece(mesh, mesh_path.string());
   meshing::NodeSets sets;
   if (!model.node_sets.empty())
     sets = meshing::read_node_sets(model.node_sets.is_absolute() ? model.node_sets : folder / model.node_sets);
