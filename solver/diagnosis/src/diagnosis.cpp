@@ -251,8 +251,46 @@ struct FitState {
   Eigen::VectorXd residual;
   Eigen::MatrixXd jacobian;  // of the weighted prediction
   int iterations = 0;
+  int evaluations = 0;  // forward evaluations of this fit (cached elastic runs included)
   bool converged = false;
 };
+
+// The damped Gauss-Newton step (scaled parameters) with the parameters that sit on a bound and
+// whose gradient points out of the range held there (the active set; KKT: their multiplier has
+// the right sign). Clamping the coupled step after the fact instead moves the free parameters by
+// a step computed for a move the bound forbids, and a fit pinned at an edge creeps: the demo's
+// two-effect case spent 25 Levenberg-Marquardt iterations and a restart (about half of all its
+// elastic runs) on a pair whose second factor ended at its upper bound. Without a held
+// parameter the step is the plain damped solve, so interior fits take the same path as before.
+Eigen::VectorXd damped_step(const Eigen::MatrixXd& normal, const Eigen::VectorXd& gradient, double lambda,
+                            const Eigen::VectorXd& theta, const ParameterLayout& layout) {
+  std::vector<Eigen::Index> free;
+  for (std::size_t k = 0; k < layout.size(); ++k) {
+    const auto i = static_cast<Eigen::Index>(k);
+    const EffectParameter& p = layout.parameter(k);
+    const bool held = (theta[i] >= p.upper && gradient[i] > 0.0) || (theta[i] <= p.lower && gradient[i] < 0.0);
+    if (!held) free.push_back(i);
+  }
+  const auto size = static_cast<Eigen::Index>(free.size());
+  if (size == gradient.size()) {
+    Eigen::MatrixXd damped = normal;
+    damped.diagonal() += lambda * (normal.diagonal().array() + 1e-12).matrix();
+    return damped.ldlt().solve(gradient);
+  }
+  Eigen::VectorXd step = Eigen::VectorXd::Zero(gradient.size());
+  if (size == 0) return step;
+  Eigen::MatrixXd damped(size, size);
+  Eigen::VectorXd reduced(size);
+  for (Eigen::Index a = 0; a < size; ++a) {
+    reduced[a] = gradient[free[static_cast<std::size_t>(a)]];
+    for (Eigen::Index b = 0; b < size; ++b)
+      damped(a, b) = normal(free[static_cast<std::size_t>(a)], free[static_cast<std::size_t>(b)]);
+  }
+  damped.diagonal() += lambda * (damped.diagonal().array() + 1e-12).matrix();
+  const Eigen::VectorXd solved = damped.ldlt().solve(reduced);
+  for (Eigen::Index a = 0; a < size; ++a) step[free[static_cast<std::size_t>(a)]] = solved[a];
+  return step;
+}
 
 // Bounded Levenberg-Marquardt in parameters scaled by their natural steps. initial_jacobian (if
 // given) is the Jacobian at the start point, e.g. from the screening.
@@ -260,14 +298,22 @@ FitState fit_parameters(Problem& problem, const ParameterLayout& layout, Eigen::
                         const EffectValues& base, const DiagnosisOptions& options,
                         const Eigen::MatrixXd* initial_jacobian) {
   FitState state;
+  auto evaluate = [&](const Eigen::VectorXd& at) {
+    ++state.evaluations;
+    return problem.residual(layout.unflatten(at, base));
+  };
+  auto differentiate = [&]() {
+    state.evaluations += static_cast<int>(layout.size());
+    return problem.jacobian(layout, state.theta, base, state.residual);
+  };
   state.theta = layout.clamp(std::move(theta));
-  state.residual = problem.residual(layout.unflatten(state.theta, base));
+  state.residual = evaluate(state.theta);
   double cost = state.residual.squaredNorm();
   Eigen::VectorXd scale(static_cast<Eigen::Index>(layout.size()));
   for (std::size_t k = 0; k < layout.size(); ++k) scale[static_cast<Eigen::Index>(k)] = layout.parameter(k).step;
   const bool given = initial_jacobian && initial_jacobian->rows() == state.residual.size() &&
                      initial_jacobian->cols() == static_cast<Eigen::Index>(layout.size());
-  state.jacobian = given ? *initial_jacobian : problem.jacobian(layout, state.theta, base, state.residual);
+  state.jacobian = given ? *initial_jacobian : differentiate();
   bool fresh = true;        // a finite-difference Jacobian at the current point
   bool confirming = false;  // converged once on a secant Jacobian; now checked with a fresh one
   double lambda = 1e-3;
@@ -277,12 +323,16 @@ FitState fit_parameters(Problem& problem, const ParameterLayout& layout, Eigen::
     const Eigen::VectorXd gradient = j_scaled.transpose() * state.residual;
     bool improved = false;
     for (int attempt = 0; attempt < 8 && !improved; ++attempt) {
-      Eigen::MatrixXd damped = normal;
-      damped.diagonal() += lambda * (normal.diagonal().array() + 1e-12).matrix();
-      const Eigen::VectorXd step = damped.ldlt().solve(gradient);
+      const Eigen::VectorXd step = damped_step(normal, gradient, lambda, state.theta, layout);
       const Eigen::VectorXd candidate = layout.clamp(state.theta + scale.cwiseProduct(step));
-      if (((candidate - state.theta).cwiseQuotient(scale)).norm() < 1e-9) break;  // pinned at a bound
-      const Eigen::VectorXd r = problem.residual(layout.unflatten(candidate, base));
+      const Eigen::VectorXd scaled_move = (candidate - state.theta).cwiseQuotient(scale);
+      if (scaled_move.norm() < 1e-9) break;  // pinned at a bound
+      // What the linearised model promises for this move: below the convergence threshold a
+      // forward run can only confirm convergence, or fail by round-off and set off a cascade of
+      // ever more damped runs of the same point (seen: six such runs at the end of every fit).
+      const double promised = cost - (state.residual - j_scaled * scaled_move).squaredNorm();
+      if (promised < 1e-7 * cost) break;
+      const Eigen::VectorXd r = evaluate(candidate);
       const double candidate_cost = r.squaredNorm();
       if (candidate_cost < cost) {
         const double relative_drop = (cost - candidate_cost) / std::max(cost, 1e-300);
@@ -301,14 +351,18 @@ FitState fit_parameters(Problem& problem, const ParameterLayout& layout, Eigen::
         improved = true;
         fresh = false;
         if (relative_drop < 1e-7 || moved < 1e-4) state.converged = true;
+      } else if (!fresh) {
+        break;  // a secant Jacobian that mispredicts is refreshed (below), not damped run after run
       } else {
-        lambda *= 10.0;
+        // Damping that matters at once: after a run of successes lambda is ~1e-9, and ten times
+        // that moves the same point again (five wasted runs per failure before).
+        lambda = std::max(lambda * 10.0, 1e-3);
       }
     }
     if (!improved) {
       if (!fresh) {
         // A secant (or stale) Jacobian may point the wrong way: retry with finite differences.
-        state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+        state.jacobian = differentiate();
         fresh = true;
         lambda = 1e-3;
         continue;
@@ -318,7 +372,7 @@ FitState fit_parameters(Problem& problem, const ParameterLayout& layout, Eigen::
     if (state.converged && !fresh && !confirming) {
       // Converged on a secant Jacobian: confirm with finite differences (a direction the secant
       // updates never explored, e.g. a parameter without sensitivity at the start, may remain).
-      state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+      state.jacobian = differentiate();
       fresh = true;
       state.converged = false;
       confirming = true;
@@ -327,11 +381,11 @@ FitState fit_parameters(Problem& problem, const ParameterLayout& layout, Eigen::
     }
     if (state.converged) break;
     if (!options.broyden) {
-      state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+      state.jacobian = differentiate();
       fresh = true;
     }
   }
-  if (!fresh) state.jacobian = problem.jacobian(layout, state.theta, base, state.residual);
+  if (!fresh) state.jacobian = differentiate();
   return state;
 }
 
@@ -538,8 +592,10 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
           ++run.starts;
           const bool better = again.converged || again.residual.squaredNorm() < state.residual.squaredNorm();
           const int iterations = state.iterations + again.iterations;
+          const int evaluations = state.evaluations + again.evaluations;
           if (better) state = std::move(again);
           state.iterations = iterations;
+          state.evaluations = evaluations;
         }
       } catch (const std::exception& e) {
         run.failure = e.what();
@@ -578,6 +634,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       fit.held_out_channel_rms = held_out.channel_rms;
       fit.channel_change_noncentrality = channel_noncentrality(state.residual, residual, observations);
       fit.iterations = state.iterations;
+      fit.forward_evaluations = state.evaluations;
       fit.converged = state.converged;
       fit.starts = starts;
       double weakest_wald_p = 0.0;
@@ -651,8 +708,10 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       std::string channels;
       for (const auto& [channel, rms] : fit.held_out_channel_rms)
         channels += fmt::format("{}{} {:.3f}", channels.empty() ? "" : ", ", channel, rms);
-      say(fmt::format("  fit    {:<40} chi-square {:.1f} (drop {:.1f}), held-out {:.3f} sigma ({}), AIC {:.1f}{}",
+      say(fmt::format("  fit    {:<40} chi-square {:.1f} (drop {:.1f}), held-out {:.3f} sigma ({}), AIC {:.1f}, "
+                      "{} forward evaluations{}",
                       fit.effect, fit.chi_square, fit.chi_square_drop, fit.held_out_rms, channels, fit.aic,
+                      fit.forward_evaluations,
                       fit.rejected.empty() ? "" : "; " + fit.rejected));
       round.fits.push_back(std::move(fit));
       return true;
@@ -829,6 +888,7 @@ nlohmann::json to_json(const DiagnosisResult& result) {
                       {"channel_change_noncentrality", f.channel_change_noncentrality},
                       {"worse_channels", f.worse_channels},
                       {"iterations", f.iterations},
+                      {"forward_evaluations", f.forward_evaluations},
                       {"starts", f.starts},
                       {"converged", f.converged},
                       {"at_range_edge", f.at_range_edge},

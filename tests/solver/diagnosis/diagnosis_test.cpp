@@ -264,3 +264,29 @@ TEST(Diagnosis, AnUnconvergedFitIsRestartedOrReportedWithoutStandardErrors) {
   EXPECT_EQ(refit->standard_errors.size(), 2u);
   EXPECT_NEAR(restarted.final_values.at("saturation")[0], 0.8, 0.16);
 }
+
+TEST(Diagnosis, AFitPinnedAtABoundReachesTheConstrainedOptimumInFewRuns) {
+  // The hidden relaxation time (2.0) lies beyond the range offered (tau <= 1.5): the fit must end
+  // with tau on its bound and the amplitude at its least-squares value for that tau (linear in
+  // the amplitude, so known in closed form), without creeping along the bound.
+  const Observations observations = observe({{"saturation", {0.8, 2.0}}}, 0.02, 7);
+  std::vector<EffectSpec> pinned = {
+      {"saturation", "relaxing step", {{"amplitude", 0.0, -3.0, 3.0, 1e-3, ""}, {"tau", 1.0, 0.1, 1.5, 1e-3, ""}}}};
+  DiagnosisOptions options;
+  options.max_rounds = 1;
+  const auto result = diagnose(forward, observations, pinned, options);
+  ASSERT_EQ(result.rounds.size(), 1u);
+  ASSERT_FALSE(result.rounds[0].fits.empty());
+  const FitResult& fit = result.rounds[0].fits[0];
+  ASSERT_TRUE(fit.converged) << fit.rejected;
+  double shape_sum = 0.0, projection = 0.0;
+  for (int i = 0; i < kPoints; ++i) {
+    const double x = 4.0 * i / (kPoints - 1);
+    const double shape = 1.0 - std::exp(-x / 1.5);
+    shape_sum += shape * shape;
+    projection += shape * (observations.values[i] - x);
+  }
+  EXPECT_EQ(fit.effect_values[1], 1.5);
+  EXPECT_NEAR(fit.effect_values[0], projection / shape_sum, 1e-4);
+  EXPECT_LE(fit.forward_evaluations, 20) << "iterations " << fit.iterations << ", starts " << fit.starts;
+}

@@ -118,7 +118,7 @@ struct FitResult {
   double bic = 0.0;
   double held_out_rms = 0.0;            // held-out prediction error in units of sigma
   int iterations = 0;
-  int forward_evaluations = 0;
+  int forward_evaluations = 0;         // of this fit, its restarts included (cached elastic runs count too)
   bool converged = false;
   int starts = 1;                       // fits run (restarts after an unconverged one)
   // Wald statistic of the new effect's parameters against their null values (covariance as for
