@@ -7,6 +7,7 @@
 #   benchmarks/speed_table.sh --demo               # also the demo once built (fresh case, -j 2)
 #   benchmarks/speed_table.sh --no-diagnose        # skip the diagnosis row (minutes)
 #   benchmarks/speed_table.sh --two-effects        # also the two-effect diagnosis (minutes more)
+#   benchmarks/speed_table.sh --tests build        # also ./run-tests.sh's test phase (ctest -j 2 in build)
 # Prints a Markdown table (also written to WORK/speed_table.md) and the load before and after.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
@@ -16,6 +17,7 @@ WORK=/tmp/speed_table
 DEMO=0
 DIAGNOSE=1
 TWO_EFFECTS=0
+TESTS_DIR=""
 # The two-effect case of docs/benchmarks/diagnosis.md: a boundary penalty and a stiffer prostate.
 TWO_EFFECTS_SPEC="boundary_penalty=4.0;organ_stiffness_bias:prostate=1.6"
 TWO_EFFECTS_SEED=31
@@ -27,7 +29,8 @@ while [ $# -gt 0 ]; do
     --demo) DEMO=1; shift ;;
     --no-diagnose) DIAGNOSE=0; shift ;;
     --two-effects) TWO_EFFECTS=1; shift ;;
-    -h|--help) sed -n 2,10p "$0"; exit 0 ;;
+    --tests) TESTS_DIR=$(cd "$2" && pwd); shift 2 ;;
+    -h|--help) sed -n 2,11p "$0"; exit 0 ;;
     *) echo "speed_table.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -149,6 +152,18 @@ if [ "$DEMO" = 1 ]; then
     DEMO_S="failed (see $WORK/demo.log)"
   fi
 fi
+
+# 8. ./run-tests.sh's test phase: the command it runs after the build (ctest -j 2 in the build
+# folder), last, so its load does not touch the rows above.
+TESTS_S="not run (--tests BUILD_DIR)"
+if [ -n "$TESTS_DIR" ]; then
+  [ -f "$TESTS_DIR/CTestTestfile.cmake" ] || { echo "speed_table.sh: $TESTS_DIR is not a configured build folder" >&2; exit 3; }
+  if timed tests ctest --test-dir "$TESTS_DIR" -j 2 --timeout 1500; then
+    TESTS_S="$WALL s (CPU $CPU s), $(grep -o '[0-9]*% tests passed, [0-9]* tests failed out of [0-9]*' "$WORK/tests.log" | tail -n 1)"
+  else
+    TESTS_S="failed after $WALL s (see $WORK/tests.log)"
+  fi
+fi
 LOAD_AFTER=$(cut -d' ' -f1-3 /proc/loadavg)
 
 {
@@ -165,4 +180,5 @@ LOAD_AFTER=$(cut -d' ' -f1-3 /proc/loadavg)
   echo "| prostasim-diagnose (indentation), demo case | $DIAG_S${DIAG_RUNS:+ (named: $DIAG_RUNS)} | ≤ 60 s quiet | — |"
   echo "| prostasim-diagnose (indentation), two effects ($TWO_EFFECTS_SPEC, seed $TWO_EFFECTS_SEED), demo case | $TWO_S${TWO_RUNS:+ (named: $TWO_RUNS)} | ≤ 3 min quiet | — |"
   echo "| ./run-demo.sh once built (prostasim run -j 2, fresh case) | $DEMO_S | ≤ 90 s quiet | — |"
+  echo "| ./run-tests.sh test phase (ctest -j 2) | $TESTS_S | ≤ 8 min | — |"
 } | tee "$WORK/speed_table.md"
