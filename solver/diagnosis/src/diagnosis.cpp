@@ -260,8 +260,8 @@ struct FitState {
 // the right sign). Clamping the coupled step after the fact instead moves the free parameters by
 // a step computed for a move the bound forbids, and a fit pinned at an edge creeps: the demo's
 // two-effect case spent 25 Levenberg-Marquardt iterations and a restart (about half of all its
-// elastic runs) on a pair whose second factor ended at its upper bound. Without a held
-// parameter the step is the plain damped solve, so interior fits take the same path as before.
+// elastic runs) on a pair whose second factor ended at its upper bound. With no parameter held
+// the reduced system is the whole one (same values, same solve), so interior fits are unchanged.
 Eigen::VectorXd damped_step(const Eigen::MatrixXd& normal, const Eigen::VectorXd& gradient, double lambda,
                             const Eigen::VectorXd& theta, const ParameterLayout& layout) {
   std::vector<Eigen::Index> free;
@@ -272,11 +272,6 @@ Eigen::VectorXd damped_step(const Eigen::MatrixXd& normal, const Eigen::VectorXd
     if (!held) free.push_back(i);
   }
   const auto size = static_cast<Eigen::Index>(free.size());
-  if (size == gradient.size()) {
-    Eigen::MatrixXd damped = normal;
-    damped.diagonal() += lambda * (normal.diagonal().array() + 1e-12).matrix();
-    return damped.ldlt().solve(gradient);
-  }
   Eigen::VectorXd step = Eigen::VectorXd::Zero(gradient.size());
   if (size == 0) return step;
   Eigen::MatrixXd damped(size, size);
