@@ -346,9 +346,14 @@ LabelImage resample_isotropic(const LabelImage& image, double spacing_mm) {
   for (int a = 0; a < 3; ++a) {
     const double old_spacing = linear.col(a).norm();
     const double extent = g.dims[a] * old_spacing;
-    out.geometry.dims[a] = std::max<std::int64_t>(1, std::llround(extent / spacing_mm));
+    // Why the whole voxels that fit (not the nearest count): the new grid's outer voxel faces
+    // stay within the input's, so nothing meshed from it reaches beyond the input's world box
+    // (34 slices of 10 mm rounded to 112 voxels of 3.047 mm reached 0.62 mm beyond each end).
+    // The 1e-6 keeps an extent that is a whole number of new voxels (up to float noise) whole.
+    out.geometry.dims[a] = std::max<std::int64_t>(
+        1, static_cast<std::int64_t>(std::floor(extent / spacing_mm + 1e-6)));
     step[a] = spacing_mm / old_spacing;
-    // Centre the new grid on the old one's extent (edge to edge).
+    // Centre the new grid on the old one's extent (the margin left is under one new voxel).
     start[a] = -0.5 + (extent - out.geometry.dims[a] * spacing_mm) / (2 * old_spacing) + 0.5 * step[a];
     new_linear.col(a) = linear.col(a) / old_spacing * spacing_mm;
     out.geometry.spacing_mm[a] = spacing_mm;

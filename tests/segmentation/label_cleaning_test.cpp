@@ -140,6 +140,39 @@ TEST(LabelOps, IsotropicResamplingKeepsTheObliqueWorldFrame) {
   EXPECT_NEAR(out_volume / in_volume, 1.0, 0.1);
 }
 
+// An extent that is not a whole number of new voxels (5 slices of 10 mm to 3 mm: 16.7 voxels):
+// the grid keeps the whole voxels that fit, so its outer faces stay within the input's box (the
+// nearest count, 17, reached 0.5 mm beyond each end), centred, short by under one new voxel.
+TEST(LabelOps, IsotropicResamplingStaysWithinTheInputsBox) {
+  segmentation::LabelImage image = blank(8, 7, 5, 1);
+  Eigen::Matrix4d affine = oblique_frame();
+  const Eigen::Matrix3d rotation = affine.topLeftCorner<3, 3>() *
+                                   Eigen::Vector3d(1 / 0.6, 1 / 0.6, 1 / 4.0).asDiagonal();
+  affine.topLeftCorner<3, 3>() = rotation * Eigen::Vector3d(3.0, 3.5, 10.0).asDiagonal();
+  image.geometry.voxel_to_world = affine;
+  image.geometry.spacing_mm = {3.0, 3.5, 10.0};
+  const segmentation::LabelImage out = segmentation::resample_isotropic(image, 3.0);
+  // 24 / 3 = 8 exactly (kept whole despite float noise), 24.5 / 3 = 8.17, 50 / 3 = 16.67.
+  EXPECT_EQ(out.geometry.dims, (std::array<std::int64_t, 3>{8, 8, 16}));
+  const Eigen::Matrix4d to_input = image.geometry.voxel_to_world.inverse();
+  const std::array<double, 3> extent_mm{24.0, 24.5, 50.0};
+  for (int corner = 0; corner < 8; ++corner) {
+    Eigen::Vector3d ijk;
+    for (int a = 0; a < 3; ++a) ijk[a] = (corner >> a & 1) ? double(out.geometry.dims[a]) - 0.5 : -0.5;
+    const Eigen::Vector3d world = out.geometry.world_point(ijk[0], ijk[1], ijk[2]);
+    const Eigen::Vector3d in = (to_input * world.homogeneous()).head<3>();
+    for (int a = 0; a < 3; ++a) {
+      // Within the input's outer faces, and centred: the gap at either end is half the shortfall.
+      const double spacing = image.geometry.spacing_mm[a];
+      const double gap_mm = ((corner >> a & 1) ? double(image.geometry.dims[a]) - 0.5 - in[a] : in[a] + 0.5) * spacing;
+      const double shortfall_mm = extent_mm[a] - double(out.geometry.dims[a]) * 3.0;
+      EXPECT_GE(gap_mm, -1e-9) << "axis " << a << " corner " << corner;
+      EXPECT_NEAR(gap_mm, shortfall_mm / 2, 1e-9) << "axis " << a;
+      EXPECT_LT(shortfall_mm, 3.0);
+    }
+  }
+}
+
 TEST(LabelOps, ReframeKeepsWorldPositions) {
   segmentation::LabelImage image = blank(5, 5, 5, 0);
   image.geometry.voxel_to_world = oblique_frame();

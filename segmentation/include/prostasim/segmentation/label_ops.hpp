@@ -61,9 +61,11 @@ std::int64_t close_label(LabelImage& image, std::int32_t label, int radius_voxel
 // `frozen` are never changed and never spread. Smooths staircase boundaries.
 void majority_smooth(LabelImage& image, int iterations, const std::vector<std::int32_t>& frozen);
 
-// Nearest-label resampling onto an isotropic grid of `spacing_mm` covering the same physical
-// extent, with voxel axes along the input's (normalised) axes: the world frame (orientation,
-// obliquity, position of the covered region) is kept exactly.
+// Nearest-label resampling onto an isotropic grid of `spacing_mm`, with voxel axes along the
+// input's (normalised) axes: the world frame (orientation, obliquity) is kept exactly. Per axis
+// the grid has as many whole voxels as fit in the input's extent, centred on it, so its outer
+// voxel faces lie within the input's (less than one new voxel short in all; an extent that is a
+// whole number of new voxels is covered exactly).
 LabelImage resample_isotropic(const LabelImage& image, double spacing_mm);
 
 // The image re-framed to voxel index range [first, last] of the input grid (may reach outside it:
