@@ -20,6 +20,7 @@
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
 
+#include "mesh_options.hpp"
 #include "parse_stage_options.hpp"
 
 namespace fs = std::filesystem;
@@ -31,32 +32,13 @@ int main(int argc, char** argv) {
     CLI::App app{"Tetrahedral multi-material mesh of a cleaned label map"};
     std::string labels_path, organs_path, out_dir;
     meshing::MeshSettings settings;
-    meshing::MeshCriteria& c = settings.criteria;
-    meshing::MeshOptimisation& o = settings.optimisation;
+    const meshing::MeshCriteria& c = settings.criteria;
+    const meshing::MeshOptimisation& o = settings.optimisation;
     bool optimise = true;
     app.add_option("--labels", labels_path, "cleaned label map (canonical organ ids)")->required();
     app.add_option("--organs", organs_path, "organ table (id,organ,kind)")->required();
     app.add_option("--out-dir", out_dir, "folder for the mesh files")->required();
-    app.add_option("--facet-size-mm", c.facet_size_mm, "CGAL facet size (surface ball radius)");
-    app.add_option("--facet-distance-mm", c.facet_distance_mm, "max facet-to-boundary distance");
-    app.add_option("--facet-angle-deg", c.facet_angle_deg, "min facet angle (<= 30)");
-    app.add_option("--cell-radius-edge-ratio", c.cell_radius_edge_ratio, "max radius-edge ratio");
-    app.add_option("--label-smoothing-sigma-mm", c.label_smoothing_sigma_mm,
-                   "smooth organ boundaries (Gaussian-weighted labels); 0 = voxel labels");
-    app.add_option("--cell-size-mm", c.cell_size_mm,
-                   "max tetrahedron circumradius; 0 = choose it to reach --target-tets");
-    app.add_option("--target-tets", c.target_tet_count, "target tetrahedron count");
-    app.add_option("--target-tolerance", c.target_tolerance, "relative tolerance on the count");
-    app.add_flag("!--no-optimise", optimise, "skip all mesh optimisation");
-    app.add_flag("--lloyd", o.lloyd, "Lloyd smoothing before perturb/exude");
-    app.add_flag("--odt", o.odt, "ODT smoothing before perturb/exude");
-    app.add_flag("!--no-perturb", o.perturb, "skip sliver perturbation");
-    app.add_flag("!--no-exude", o.exude, "skip sliver exudation");
-    app.add_option("--sliver-bound-deg", o.sliver_bound_deg, "perturb/exude dihedral target");
-    app.add_option("--optimisation-rounds", o.rounds, "perturb + exude passes");
-    app.add_option("--final-passes", o.final_passes, "one-step passes at the minimum dihedral if below it");
-    app.add_option("--final-pass-random-tries", o.final_pass_random_tries, "random tries per vertex there");
-    app.add_option("--seed", settings.seed, "random seed (same input and seed, same mesh)");
+    stages::add_mesh_options(app, settings, optimise);
     meshing::SimulateMemoryBudget memory_budget;
     app.add_option("--memory-warn-mib", memory_budget.warn_mib, "warn when simulating would need more");
     app.add_option("--memory-limit-mib", memory_budget.limit_mib, "refuse a mesh needing more to simulate");
@@ -87,9 +69,10 @@ int main(int argc, char** argv) {
     const meshing::VolumeMeshResult result = meshing::mesh_label_image(labels, organs, settings, labels_path, optimise);
     const double mesh_seconds = watch.seconds();
     for (std::size_t i = 0; i < result.slivers.size() && i < 5; ++i)
-      std::cout << fmt::format("  warning: tet below min_dihedral_deg {} (worst first; all in mesh_quality.json): {} at ({:.1f}, {:.1f}, {:.1f}) mm, {:.2f} deg\n",
+      std::cout << fmt::format("  warning: tet below min_dihedral_deg {} (worst first; all in mesh_quality.json): {} at ({:.1f}, {:.1f}, {:.1f}) mm, {:.2f} deg, {}\n",
                                o.min_dihedral_deg, result.slivers[i].organ, result.slivers[i].centroid_mm.x(),
-                               result.slivers[i].centroid_mm.y(), result.slivers[i].centroid_mm.z(), result.slivers[i].min_dihedral_deg);
+                               result.slivers[i].centroid_mm.y(), result.slivers[i].centroid_mm.z(), result.slivers[i].min_dihedral_deg,
+                               result.slivers[i].place);
 
     // 4. Quality, node sets, the simulation's memory estimate; refuse a mesh with inverted
     //    elements, or one too large to simulate, before writing anything.

@@ -25,6 +25,7 @@
 #include <CGAL/Random.h>
 #include <CGAL/make_mesh_3.h>
 #include <CGAL/refine_mesh_3.h>
+#include <fmt/format.h>
 
 #include "junction_curves.hpp"
 #include "prostasim/pipeline/errors.hpp"
@@ -248,20 +249,75 @@ double perturb_within_budget(Complex& c3t3, const MeshDomain& domain, const Mesh
   return reached;
 }
 
-double min_dihedral_deg(const Complex& c3t3) {
-  const Triangulation& triangulation = c3t3.triangulation();
+double cell_min_dihedral_deg(const Triangulation& triangulation, Triangulation::Cell_handle cell) {
+  Kernel::Point_3 v[4];
+  for (int i = 0; i < 4; ++i) v[i] = triangulation.point(cell->vertex(i)).point();
+  // The dihedral angle at edge (a, b) between the faces through c and through d.
+  static constexpr int kEdges[6][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2},
+                                       {1, 2, 0, 3}, {1, 3, 0, 2}, {2, 3, 0, 1}};
   double lowest = 180;
-  for (auto cit = c3t3.cells_in_complex_begin(); cit != c3t3.cells_in_complex_end(); ++cit) {
-    Kernel::Point_3 v[4];
-    for (int i = 0; i < 4; ++i) v[i] = triangulation.point(cit->vertex(i)).point();
-    // The dihedral angle at edge (a, b) between the faces through c and through d.
-    static constexpr int kEdges[6][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2},
-                                         {1, 2, 0, 3}, {1, 3, 0, 2}, {2, 3, 0, 1}};
-    for (const auto& e : kEdges)
-      lowest = std::min(lowest, std::abs(CGAL::to_double(CGAL::Mesh_3::dihedral_angle(
-                                    v[e[0]], v[e[1]], v[e[2]], v[e[3]]))));
-  }
+  for (const auto& e : kEdges)
+    lowest = std::min(lowest, std::abs(CGAL::to_double(CGAL::Mesh_3::dihedral_angle(
+                                  v[e[0]], v[e[1]], v[e[2]], v[e[3]]))));
   return lowest;
+}
+
+double min_dihedral_deg(const Complex& c3t3) {
+  double lowest = 180;
+  for (auto cit = c3t3.cells_in_complex_begin(); cit != c3t3.cells_in_complex_end(); ++cit)
+    lowest = std::min(lowest, cell_min_dihedral_deg(c3t3.triangulation(), cit));
+  return lowest;
+}
+
+// Sizing fields that ask for refinement only around the given tetrahedra: within half a longest
+// edge of each one's centroid, cells and surface facets to 0.4 of that edge (a tetrahedron's
+// circumradius is at least half its longest edge, so each of them is refined itself), with the
+// facet distance in use; elsewhere no bound at all, so the rest of the mesh stays as it is.
+struct LocalRefinement {
+  using FT = Kernel::FT;
+  using Point_3 = Kernel::Point_3;
+  using Index = MeshDomain::Index;
+  static constexpr double kNone = 1e30;
+  std::vector<Point_3> centres;
+  std::vector<double> radius2, size;
+  const PatchFacetDistance* distance = nullptr;
+
+  double size_at(const Point_3& p) const {
+    double s = kNone;
+    for (std::size_t i = 0; i < centres.size(); ++i)
+      if (CGAL::squared_distance(p, centres[i]) < radius2[i]) s = std::min(s, size[i]);
+    return s;
+  }
+  struct Size {
+    const LocalRefinement* local;
+    FT operator()(const Point_3& p, const int, const Index&) const { return local->size_at(p); }
+  };
+  struct Distance {
+    const LocalRefinement* local;
+    FT operator()(const Point_3& p, const int dimension, const Index& index) const {
+      return local->size_at(p) < kNone ? (*local->distance)(p, dimension, index) : kNone;
+    }
+  };
+  Size size_field() const { return {this}; }
+  Distance distance_field() const { return {this}; }
+};
+
+LocalRefinement around_slivers(const Complex& c3t3, double bound_deg, const PatchFacetDistance& distance) {
+  LocalRefinement local;
+  local.distance = &distance;
+  const Triangulation& triangulation = c3t3.triangulation();
+  for (auto cit = c3t3.cells_in_complex_begin(); cit != c3t3.cells_in_complex_end(); ++cit) {
+    if (cell_min_dihedral_deg(triangulation, cit) >= bound_deg) continue;
+    std::array<Kernel::Point_3, 4> v;
+    for (int i = 0; i < 4; ++i) v[i] = triangulation.point(cit->vertex(i)).point();
+    double longest2 = 0;
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j) longest2 = std::max(longest2, CGAL::squared_distance(v[i], v[j]));
+    local.centres.push_back(CGAL::centroid(v[0], v[1], v[2], v[3]));
+    local.radius2.push_back(0.25 * longest2);
+    local.size.push_back(0.4 * std::sqrt(longest2));
+  }
+  return local;
 }
 
 }  // namespace
@@ -398,41 +454,78 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
         r.exude_seconds = watch.seconds();
         out.exude_seconds += r.exude_seconds;
       };
-      double previous_min = -1;
-      for (int round = 0; round < std::max(1, o.rounds); ++round) {
-        OptimisationRound r;
-        if (o.perturb) {
+      const auto say = [&](const std::string& line) {
+        if (p.progress) quiet.unsilenced([&] { p.progress(line); });
+      };
+      // The rounds, then the final passes; `first` is the round that a local refinement
+      // preceded (or the very first round).
+      const auto optimise_rounds = [&](OptimisationRound first) {
+        double previous_min = -1;
+        for (int round = 0; round < std::max(1, o.rounds); ++round) {
+          OptimisationRound r = round == 0 ? first : OptimisationRound{};
+          if (o.perturb) {
+            say(fmt::format("  perturbing slivers to {:.0f} deg ({} vertices, at most {:.0f} attempts "
+                            "each), then exuding", o.sliver_bound_deg,
+                            c3t3.triangulation().number_of_vertices(), o.perturb_attempts_per_vertex));
+            watch.reset();
+            r.perturb_bound_reached_deg = perturb_within_budget<SliverCriterion>(
+                c3t3, domain, o, o.sliver_bound_deg, o.perturb_random_tries, &r.perturb_attempts);
+            r.perturb_seconds = watch.seconds();
+            out.perturb_seconds += r.perturb_seconds;
+          }
+          exude(r);
+          r.min_dihedral_deg = min_dihedral_deg(c3t3);
+          out.rounds.push_back(r);
+          if (r.min_dihedral_deg >= o.sliver_bound_deg || r.min_dihedral_deg <= previous_min + 1e-9)
+            break;
+          previous_min = r.min_dihedral_deg;
+        }
+        // Why: the stepped perturber ends a pass at the first bound where one vertex cannot be
+        // moved (the TotalSegmentator map stopped at 11 deg with ~100 tetrahedra below 12 spread
+        // over every organ). One step at the documented minimum works on those tetrahedra alone
+        // and tries all their vertices, whatever one of them does.
+        double now = out.rounds.back().min_dihedral_deg;
+        for (int pass = 0; o.perturb && pass < o.final_passes && now < o.min_dihedral_deg; ++pass) {
+          OptimisationRound r;
+          r.final_pass = true;
+          say(fmt::format("  final pass: minimum dihedral {:.2f} deg, perturbing the tetrahedra below "
+                          "{:.0f} deg ({} random tries per vertex), then exuding", now,
+                          o.min_dihedral_deg, o.final_pass_random_tries));
           watch.reset();
-          r.perturb_bound_reached_deg = perturb_within_budget<SliverCriterion>(
-              c3t3, domain, o, o.sliver_bound_deg, o.perturb_random_tries, &r.perturb_attempts);
+          r.perturb_bound_reached_deg = perturb_within_budget<OneStepDihedralCriterion>(
+              c3t3, domain, o, o.min_dihedral_deg, o.final_pass_random_tries, &r.perturb_attempts);
           r.perturb_seconds = watch.seconds();
           out.perturb_seconds += r.perturb_seconds;
+          exude(r);
+          r.min_dihedral_deg = min_dihedral_deg(c3t3);
+          out.rounds.push_back(r);
+          if (r.min_dihedral_deg <= now + 1e-9) break;
+          now = r.min_dihedral_deg;
         }
-        exude(r);
-        r.min_dihedral_deg = min_dihedral_deg(c3t3);
-        out.rounds.push_back(r);
-        if (r.min_dihedral_deg >= o.sliver_bound_deg || r.min_dihedral_deg <= previous_min + 1e-9)
-          break;
-        previous_min = r.min_dihedral_deg;
-      }
-      // Why: the stepped perturber ends a pass at the first bound where one vertex cannot be
-      // moved (the TotalSegmentator map stopped at 11 deg with ~100 tetrahedra below 12 spread over
-      // every organ). One step at the documented minimum works on those tetrahedra alone and
-      // tries all their vertices, whatever one of them does.
-      double now = out.rounds.empty() ? min_dihedral_deg(c3t3) : out.rounds.back().min_dihedral_deg;
-      for (int pass = 0; o.perturb && pass < o.final_passes && now < o.min_dihedral_deg; ++pass) {
-        OptimisationRound r;
-        r.final_pass = true;
+        return now;
+      };
+      double now = optimise_rounds(OptimisationRound{});
+      // What the perturber and the exuder cannot change: they keep every surface facet, so a flat
+      // tetrahedron whose vertices all lie on an organ boundary, or a one-tetrahedron island of an
+      // organ (four boundary faces), stays. Refining cells and surface facets around each such
+      // tetrahedron (and nowhere else) replaces it; the rounds then shape the new cells.
+      for (int step = 0; o.perturb && step < o.sliver_refinements && now < o.min_dihedral_deg; ++step) {
+        const LocalRefinement local = around_slivers(c3t3, o.min_dihedral_deg, distance);
+        say(fmt::format("  minimum dihedral {:.2f} deg: refining around the {} tetrahedra below {:.0f} "
+                        "deg (cells and surface facets within half a longest edge of each, to 0.4 of it)",
+                        now, local.centres.size(), o.min_dihedral_deg));
+        const std::size_t before = c3t3.triangulation().number_of_vertices();
         watch.reset();
-        r.perturb_bound_reached_deg = perturb_within_budget<OneStepDihedralCriterion>(
-            c3t3, domain, o, o.min_dihedral_deg, o.final_pass_random_tries, &r.perturb_attempts);
-        r.perturb_seconds = watch.seconds();
-        out.perturb_seconds += r.perturb_seconds;
-        exude(r);
-        r.min_dihedral_deg = min_dihedral_deg(c3t3);
-        out.rounds.push_back(r);
-        if (r.min_dihedral_deg <= now + 1e-9) break;
-        now = r.min_dihedral_deg;
+        const Criteria around(params::facet_size = local.size_field(), params::facet_distance = local.distance_field(),
+                              params::cell_size = local.size_field());
+        CGAL::refine_mesh_3(c3t3, domain, around, params::no_perturb(), params::no_exude(),
+                            params::no_lloyd(), params::no_odt(), params::no_reset_c3t3());
+        out.refine_seconds += watch.seconds();
+        OptimisationRound first;
+        first.refined_slivers = static_cast<int>(local.centres.size());
+        first.refined_points = static_cast<long long>(c3t3.triangulation().number_of_vertices()) -
+                               static_cast<long long>(before);
+        now = optimise_rounds(first);
       }
     }
   }

@@ -4,6 +4,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "prostasim/meshing/mesh_criteria.hpp"
@@ -34,6 +35,8 @@ struct CgalRunParameters {
   double junction_min_length_mm = 2.0;  // shorter curve pieces are merged or dropped
   bool optimise = true;
   MeshOptimisation optimisation;
+  // Called with a line before each long CGAL step (may be empty).
+  std::function<void(const std::string&)> progress;
   unsigned seed = 1;
 };
 
@@ -62,6 +65,10 @@ struct OptimisationRound {
   double min_dihedral_deg = 0;           // of the complex after the round's exudation
   double perturb_seconds = 0, exude_seconds = 0;
   bool final_pass = false;  // a one-step pass at the documented minimum (after the rounds)
+  // > 0: the round follows a local refinement around this many tetrahedra below the minimum,
+  // which added `refined_points` vertices.
+  int refined_slivers = 0;
+  long long refined_points = 0;
 };
 
 struct RawComplex {

@@ -32,7 +32,8 @@ nlohmann::json to_json(const MeshOptimisation& o) {
           {"perturb_attempts_per_vertex", o.perturb_attempts_per_vertex},
           {"min_dihedral_deg", o.min_dihedral_deg},
           {"final_passes", o.final_passes},
-          {"final_pass_random_tries", o.final_pass_random_tries}};
+          {"final_pass_random_tries", o.final_pass_random_tries},
+          {"sliver_refinements", o.sliver_refinements}};
 }
 
 void validate(const MeshSettings& settings) {
@@ -82,6 +83,8 @@ void validate(const MeshSettings& settings) {
           fmt::format("final_passes must be in [0, 10] (got {})", o.final_passes));
   require(o.final_pass_random_tries >= 0 && o.final_pass_random_tries <= 1000,
           fmt::format("final_pass_random_tries must be in [0, 1000] (got {})", o.final_pass_random_tries));
+  require(o.sliver_refinements >= 0 && o.sliver_refinements <= 10,
+          fmt::format("sliver_refinements must be in [0, 10] (got {})", o.sliver_refinements));
   require(o.rounds >= 1 && o.rounds <= 10,
           fmt::format("optimisation rounds must be in [1, 10] (got {})", o.rounds));
   require(o.smoothing_iterations >= 1 && o.smoothing_iterations <= 1000,

@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "cgal_labelled_mesher.hpp"
+#include "sliver_places.hpp"
 #include "prostasim/meshing/mesh_pieces.hpp"
 #include "prostasim/meshing/mesh_quality.hpp"
 #include "prostasim/pipeline/errors.hpp"
@@ -101,6 +102,30 @@ std::map<int, double> organ_volume_to_area_mm(const segmentation::LabelImage& la
   std::map<int, double> ratio;
   for (const auto& [label, v] : volume) ratio[label] = area[label] > 0 ? v / area[label] : 0.0;
   return ratio;
+}
+
+// The voxel faces between different labels (the outside and the image border included), mm^2:
+// the organ boundaries the facet criteria have to cover.
+double boundary_area_mm2(const segmentation::LabelImage& labels) {
+  const auto& g = labels.geometry;
+  const auto s = column_norms(g);
+  const double face_area[3] = {s[1] * s[2], s[0] * s[2], s[0] * s[1]};
+  double area = 0;
+  for (std::int64_t k = 0; k < g.dims[2]; ++k)
+    for (std::int64_t j = 0; j < g.dims[1]; ++j)
+      for (std::int64_t i = 0; i < g.dims[0]; ++i) {
+        const int label = labels.at(i, j, k);
+        const std::int64_t ijk[3] = {i, j, k};
+        for (int axis = 0; axis < 3; ++axis) {
+          // Each face once: towards the next voxel; the first layer's lower face too.
+          std::int64_t n[3] = {i, j, k};
+          ++n[axis];
+          const int next = n[axis] < g.dims[axis] ? labels.at(n[0], n[1], n[2]) : 0;
+          if (next != label) area += face_area[axis];
+          if (ijk[axis] == 0 && label != 0) area += face_area[axis];
+        }
+      }
+  return area;
 }
 
 detail::CgalRunParameters run_parameters(const MeshCriteria& c, double cell_size_mm,
@@ -272,6 +297,7 @@ struct InputAnalysis {
   double smallest_spacing_mm = 0, largest_spacing_mm = 0;
   DomainExtent extent;
   std::map<int, double> volume_to_area;  // organ id -> volume / voxel-face area (mm)
+  double boundary_area_mm2 = 0;          // every voxel face between two labels, once
   int thinnest_organ = 0;
   std::string thinnest_name;
   double thinnest_mm = 0;  // 2 x volume / area: the thickness of a slab of that organ
@@ -284,6 +310,7 @@ InputAnalysis analyse_input(const segmentation::LabelImage& labels, const segmen
   a.largest_spacing_mm = *std::max_element(a.spacing_mm.begin(), a.spacing_mm.end());
   a.extent = labelled_extent(labels);
   a.volume_to_area = organ_volume_to_area_mm(labels);
+  a.boundary_area_mm2 = boundary_area_mm2(labels);
   a.thinnest_mm = std::numeric_limits<double>::max();
   for (const auto& [id, ratio] : a.volume_to_area)
     if (2 * ratio < a.thinnest_mm) {
@@ -378,6 +405,7 @@ std::vector<SliverReport> slivers_below(const VolumeMeshResult& result, const se
   });
   // The worst 100 are enough to say where; mesh_quality counts them all.
   if (out.size() > 100) out.resize(100);
+  detail::describe_sliver_places(out, result);
   return out;
 }
 
@@ -391,7 +419,9 @@ nlohmann::json to_json(const std::vector<OptimisationRoundReport>& rounds) {
                    {"min_dihedral_deg", r.min_dihedral_deg},
                    {"perturb_seconds", r.perturb_seconds},
                    {"exude_seconds", r.exude_seconds},
-                   {"final_pass", r.final_pass}});
+                   {"final_pass", r.final_pass},
+                   {"refined_slivers", r.refined_slivers},
+                   {"refined_points", r.refined_points}});
   return out;
 }
 
@@ -402,7 +432,12 @@ nlohmann::json to_json(const std::vector<SliverReport>& slivers) {
                    {"organ", s.organ},
                    {"organ_id", s.organ_id},
                    {"min_dihedral_deg", s.min_dihedral_deg},
-                   {"centroid_mm", {s.centroid_mm.x(), s.centroid_mm.y(), s.centroid_mm.z()}}});
+                   {"centroid_mm", {s.centroid_mm.x(), s.centroid_mm.y(), s.centroid_mm.z()}},
+                   {"boundary_faces", s.boundary_faces},
+                   {"boundary_vertices", s.boundary_vertices},
+                   {"materials_at_vertices", s.materials_at_vertices},
+                   {"on_image_box", s.on_image_box},
+                   {"place", s.place}});
   return out;
 }
 
@@ -451,9 +486,31 @@ void check_label_image_for_meshing(const segmentation::LabelImage& labels, const
 
 namespace {
 
+// Before each CGAL refinement (a whole thorax's first one runs for tens of seconds): what, with
+// which criteria, and how many tetrahedra to expect. `expected_tets` 0: no earlier mesh to go by,
+// so a rough figure: the facet criteria alone gave 0.95-1.56 x boundary area / (facet size x
+// facet distance) tetrahedra on the phantom, the MSD mask, the TotalSegmentator map and the
+// Slicer thorax at the input's defaults; a cell size adds about V / (0.234 h^3).
+std::string meshing_announcement(const MeshCriteria& c, double cell_size_mm, double expected_tets,
+                                 const InputAnalysis& input) {
+  const bool rough = expected_tets <= 0;
+  if (rough) {
+    expected_tets = 1.3 * input.boundary_area_mm2 / (c.facet_size_mm * c.facet_distance_mm);
+    if (cell_size_mm > 0) expected_tets += input.extent.volume_mm3 / (0.234 * std::pow(cell_size_mm, 3));
+  }
+  return fmt::format("  meshing: facet_size_mm {:.2f}, facet_distance_mm {:.2f}, {}: expect about "
+                     "{:.0f} tetrahedra{}", c.facet_size_mm, c.facet_distance_mm,
+                     cell_size_mm > 0 ? fmt::format("cell_size_mm {:.2f}", cell_size_mm)
+                                      : std::string("the facet criteria alone (no cell size)"),
+                     expected_tets,
+                     rough ? fmt::format(" (rough, from {:.0f} cm^2 of organ boundary)",
+                                         input.boundary_area_mm2 / 100)
+                           : std::string(" (from the previous mesh)"));
+}
+
 VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                        const MeshSettings& settings, const std::string& source,
-                                       bool optimise) {
+                                       bool optimise, double first_expected_tets = 0) {
   validate(settings);
   const MeshCriteria& given = settings.criteria;
   const InputAnalysis input = analyse_input(labels, organs);
@@ -473,6 +530,7 @@ VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, c
   double trial_seconds = 0;
   double restart_cell_size = given.cell_size_mm > 0 ? given.cell_size_mm : 0.0;
   double facet_factor = 1.0, previous_fewest = 0, fewest_here = 0;
+  double expected_tets = first_expected_tets;  // the next mesh's count as predicted (0: none yet)
   std::vector<std::pair<double, double>> cell_points;  // (cell size, count), these facet criteria
   std::vector<std::pair<double, double>> fewest_at;  // (facet coarsening factor, facet-only count)
   for (int attempt = 0;; ++attempt) {
@@ -502,6 +560,10 @@ VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, c
         slope = std::clamp(std::log(a.second / b.second) / std::log(a.first / b.first), -4.0, -0.3);
       return b.first * std::exp(std::log(count / b.second) / slope);
     };
+    auto announce_refinement = [&] {
+      if (settings.progress)
+        settings.progress(fmt::format("  refining further: cell_size_mm {:.2f}, aiming at {:.0f} tetrahedra", h, aim));
+    };
     auto next_cell_size = [&](long long cells) -> double {
       const double n = double(cells);
       trials.push_back({h, cells, 0.0});
@@ -525,6 +587,7 @@ VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, c
         fewest_here = n;
         cell_points.clear();
         h = std::min(cell_size_for(aim), 0.9 * input.extent.smallest_side_mm);
+        announce_refinement();
         return h;
       }
       // Refinement only adds points: a count above the window's lower edge is final (or, past
@@ -532,6 +595,7 @@ VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, c
       cell_points.emplace_back(h, n);
       if (off(n) > 0.8 * tolerance) {
         restart_cell_size = cell_size_for(aim);
+        expected_tets = aim;
         decision = Next::restart;
         return -1.0;
       }
@@ -542,12 +606,15 @@ VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, c
                                   "size below half a voxel ({:.2f} mm); lower {}", source,
                                   given.target_tet_count, next, setting_name("target_tet_count")));
       h = next;
+      announce_refinement();
       return h;
     };
     auto p = run_parameters(c, restart_cell_size, input.volume_to_area);
     p.optimise = optimise;
     p.optimisation = settings.optimisation;
     p.seed = settings.seed;
+    p.progress = settings.progress;
+    if (settings.progress) settings.progress(meshing_announcement(c, restart_cell_size, expected_tets, input));
     pipeline::Stopwatch watch;
     detail::RawComplex raw = detail::mesh_labelled_voxels(voxels, p, next_cell_size);
     for (std::size_t i = 0; i < raw.refine_steps.size() && i < trials.size(); ++i)
@@ -567,10 +634,12 @@ VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, c
         // too detailed for that count), exit 3.
         PROSTASIM_CHECK(facet_factor < max_facet_coarsening(input), pipeline::InputError,
                         too_many_for_facets(given, c, input, previous_fewest, source));
+        const double previous_factor = facet_factor;
         facet_factor = std::min(
             max_facet_coarsening(input),
             facet_factor *
                 std::clamp(std::exp(std::log(0.95 * aim / previous_fewest) / slope), 1.05, 2.5));
+        expected_tets = previous_fewest * std::pow(facet_factor / previous_factor, slope);
         c = coarsened(given, input, facet_factor);
         check_label_image_for_meshing(labels, organs, c, source);
       }
@@ -585,7 +654,7 @@ VolumeMeshResult mesh_label_image_once(const segmentation::LabelImage& labels, c
     for (const auto& r : raw.rounds)
       result.optimisation_rounds.push_back({r.perturb_bound_reached_deg, r.perturb_attempts,
                                             r.min_dihedral_deg, r.perturb_seconds, r.exude_seconds,
-                                            r.final_pass});
+                                            r.final_pass, r.refined_slivers, r.refined_points});
     require_every_organ_meshed(result, organs, c, input.volume_to_area, source, true);
     if (by_count) {
       const double miss = double(result.mesh.tet_count()) / target - 1;
@@ -604,12 +673,17 @@ VolumeMeshResult mesh_label_image_with_fallback(const segmentation::LabelImage& 
                                                 const segmentation::OrganTable& organs,
                                                 const MeshSettings& settings, const std::string& source,
                                                 bool optimise) {
-  VolumeMeshResult result = mesh_label_image_once(labels, organs, settings, source, optimise);
   const MeshOptimisation& o = settings.optimisation;
   const double fallback_bound = o.min_dihedral_deg + 1.0;
-  if (!optimise || !o.perturb || result.optimisation_rounds.empty() ||
-      result.optimisation_rounds.back().min_dihedral_deg >= o.min_dihedral_deg ||
-      o.sliver_bound_deg >= fallback_bound)
+  const bool may_fall_back = optimise && o.perturb && o.sliver_bound_deg < fallback_bound;
+  // Why no local refinement around the slivers in a run the fallback below may follow: it is
+  // the last resort (it adds points), and the fallback alone meets the minimum on the
+  // TotalSegmentator map (same mesh as before it existed).
+  MeshSettings first = settings;
+  if (may_fall_back) first.optimisation.sliver_refinements = 0;
+  VolumeMeshResult result = mesh_label_image_once(labels, organs, first, source, optimise);
+  if (!may_fall_back || result.optimisation_rounds.empty() ||
+      result.optimisation_rounds.back().min_dihedral_deg >= o.min_dihedral_deg)
     return result;
   // Why once more at 1 degree above the minimum: a bound at the minimum itself is a third faster
   // (the perturber's last 1-degree step costs the most) and meets it on the phantom and the MSD
@@ -628,7 +702,11 @@ VolumeMeshResult mesh_label_image_with_fallback(const segmentation::LabelImage& 
   // on the sliver bound; from them the cell-size trials repeat as before (same mesh).
   again.criteria.facet_size_mm = result.facet_size_mm_used;
   again.criteria.facet_distance_mm = result.facet_distance_mm_used;
-  VolumeMeshResult second = mesh_label_image_once(labels, organs, again, source, optimise);
+  // Its first refinement repeats the first run's last one with the facet criteria alone.
+  double facet_only_tets = 0;
+  for (const SizeTrial& t : result.trials)
+    if (t.cell_size_mm <= 0) facet_only_tets = double(t.tets);
+  VolumeMeshResult second = mesh_label_image_once(labels, organs, again, source, optimise, facet_only_tets);
   second.trial_seconds += result.trial_seconds + result.refine_seconds + result.lloyd_seconds +
                           result.odt_seconds + result.perturb_seconds + result.exude_seconds;
   return second;

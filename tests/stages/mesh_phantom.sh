@@ -100,6 +100,7 @@ expect_failure() {  # code, text, out-dir, args...
   [[ ! -e $out ]] || [[ -z $(ls -A "$out") ]] || fail "output left in $out"
 }
 expect_failure 2 facet_size_mm bad1 --labels phantom/labels.nii.gz --organs phantom/organs.csv --facet-size-mm 1000
+expect_failure 2 thin_organ_distance_factor bad1b --labels phantom/labels.nii.gz --organs phantom/organs.csv --thin-organ-distance-factor 11
 # Too few tetrahedra for this anatomy: with the facet criteria chosen from the input that is the
 # input's fault (3); with the user's own facet criteria, a setting to change (2).
 expect_failure 3 "thinnest organ" bad2 --labels phantom/labels.nii.gz --organs phantom/organs.csv --target-tets 2000

@@ -20,8 +20,8 @@
 # further words the refusal must hold (the organ, the voxel size).
 # "mesh_only": the mesh at the default settings with the checks of "mesh" on the mesh alone
 # (count, no inverted element, every mapped organ, both world boxes), its slivers below 12 deg
-# listed with organ and place (at most MAX_SLIVERS, none below MIN_DIHEDRAL_FLOOR deg: the
-# measured known limit, docs/meshing.md) and status showing mesh up to date; nothing after the
+# listed with organ and place (at most MAX_SLIVERS, none below MIN_DIHEDRAL_FLOOR deg) and
+# status showing mesh up to date; nothing after the
 # mesh is run (the surface stage does not close these organs yet, docs/meshing.md).
 # Boxes of NIfTI files from nibabel, of .seg.nrrd files from the independent NRRD reader
 # tests/segmentation/nrrd_peer.py.
@@ -89,23 +89,20 @@ from real_case_checks import MeshChecks
 case, source, peer_path, floor, most, log = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), int(sys.argv[5]), sys.argv[6]
 checks = MeshChecks(case, source, peer_path)
 problems, ids = checks.problems, checks.ids
-# Known limit (docs/meshing.md): the segment stage resamples 34 slices of 10 mm into 112 of
-# 3.047 mm, a grid 0.62 mm longer than the input at each end, and the lungs and the spine reach
-# the input's first and last slices, so their nodes lie up to that far beyond the input's box:
-# checked to 0.5 mm beyond the input's box plus that overhang (printed), never more than half a
-# resampled voxel.
+# The segment stage's resampled grid lies within the input's box (it keeps the whole new voxels
+# that fit, docs/segmentation.md), so every mapped organ's node is within 0.5 mm of the input's box.
 overhang = np.maximum(np.maximum(checks.input_box[0] - checks.clean_box[0], checks.clean_box[1] - checks.input_box[1]), 0)
-if (overhang > 0.5 * checks.clean.header.get_zooms()[0]).any(): problems.append(f"resampling overhang {overhang.round(2)} mm")
-print("resampled map beyond the input's world box (mm, x y z):", overhang.round(2))
-q = checks.mesh(overhang)
+if (overhang > 0).any(): problems.append(f"the cleaned map reaches {overhang.round(2)} mm beyond the input's world box")
+print("cleaned map beyond the input's world box (mm, x y z):", overhang.round(2))
+q = checks.mesh()
 meshed = {o["organ"]: o["tets"] for o in q["organs"]}
 slivers, minimum = q["slivers_below_min_dihedral"], q["dihedral_angle_deg"]["min"]
 if minimum < floor or len(slivers) > most:
-    problems.append(f"min dihedral {minimum:.2f} deg (known limit: >= {floor}), {len(slivers)} below 12 (at most {most})")
+    problems.append(f"min dihedral {minimum:.2f} deg (required: >= {floor}), {len(slivers)} below 12 (at most {most})")
 text = open(log).read()
 # The stage's log names the 5 worst (worst first, as mesh_quality.json lists them all).
 for rank, s in enumerate(slivers):
-    if not (s["organ"] in ids.values() and len(s["centroid_mm"]) == 3 and s["min_dihedral_deg"] < 12):
+    if not (s["organ"] in ids.values() and len(s["centroid_mm"]) == 3 and s["min_dihedral_deg"] < 12 and s["place"]):
         problems.append(f"sliver not placed: {s}")
     if rank < 5 and f"{s['organ']} at" not in text: problems.append(f"the mesh log does not name the sliver in {s['organ']}")
 if [s["min_dihedral_deg"] for s in slivers] != sorted(s["min_dihedral_deg"] for s in slivers):
@@ -114,8 +111,8 @@ print(f"{case}: {q['tets']} tets, min dihedral {minimum:.2f} deg, {len(slivers)}
 if problems:
     print("FAIL:\n  " + "\n  ".join(problems)); sys.exit(1)
 PYEOF
-    echo "NOTE: $name: min dihedral below 12 deg and nothing after the mesh run (known limits, docs/meshing.md)"
-    echo "mesh_real_$name: OK (mesh only, known limits)"
+    echo "NOTE: $name: nothing after the mesh run (known limit, docs/meshing.md)"
+    echo "mesh_real_$name: OK (mesh only, known limit)"
     return 0
   fi
   # Markers inside the mesh's prostate (this map has none): six tetrahedron centroids, the one

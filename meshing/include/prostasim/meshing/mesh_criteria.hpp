@@ -73,6 +73,14 @@ struct MeshOptimisation {
   // minimum after the rounds they cost nothing.
   int final_passes = 3;
   int final_pass_random_tries = 200;
+  // Local refinements while tetrahedra stay below min_dihedral_deg after the rounds and final
+  // passes: the triangulation is refined again only around them (cells and surface facets within
+  // half a longest edge of each to 0.4 of it), then the rounds and final passes run once more. Why:
+  // the perturber and the exuder may not change the surface facets, so a flat tetrahedron whose
+  // vertices all lie on an organ boundary (or one whose four faces all are boundary, a
+  // one-tetrahedron island) stays whatever they try; refining the surface there replaces it.
+  // On a mesh that meets the minimum before, they cost nothing.
+  int sliver_refinements = 3;
 };
 
 struct MeshSettings {

@@ -37,6 +37,10 @@ struct OptimisationRoundReport {
   double min_dihedral_deg = 0;  // after the round
   double perturb_seconds = 0, exude_seconds = 0;
   bool final_pass = false;  // a one-step pass at the documented minimum dihedral
+  // > 0: the first round after a local refinement around this many tetrahedra below the
+  // minimum, which added refined_points vertices (MeshOptimisation::sliver_refinements).
+  int refined_slivers = 0;
+  long long refined_points = 0;
 };
 
 // A tetrahedron below the documented minimum dihedral angle (MeshOptimisation::min_dihedral_deg).
@@ -46,6 +50,12 @@ struct SliverReport {
   std::string organ;
   double min_dihedral_deg = 0;
   Eigen::Vector3d centroid_mm = Eigen::Vector3d::Zero();  // world mm
+  // Near which feature: its faces and vertices on organ boundaries (the outside included), the
+  // most materials around one of its vertices (3 or more: a junction curve), and whether a vertex
+  // lies on the image's box; `place` says it in words.
+  int boundary_faces = 0, boundary_vertices = 0, materials_at_vertices = 0;
+  bool on_image_box = false;
+  std::string place;
 };
 
 nlohmann::json to_json(const std::vector<OptimisationRoundReport>& rounds);
