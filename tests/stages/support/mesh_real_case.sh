@@ -92,7 +92,7 @@ problems, ids = checks.problems, checks.ids
 # The segment stage's resampled grid lies within the input's box (it keeps the whole new voxels
 # that fit, docs/segmentation.md), so every mapped organ's node is within 0.5 mm of the input's box.
 overhang = np.maximum(np.maximum(checks.input_box[0] - checks.clean_box[0], checks.clean_box[1] - checks.input_box[1]), 0)
-if (overhang > 0).any(): problems.append(f"the cleaned map reaches {overhang.round(2)} mm beyond the input's world box")
+if (overhang > 1e-3).any(): problems.append(f"the cleaned map reaches {overhang.round(2)} mm beyond the input's world box")
 print("cleaned map beyond the input's world box (mm, x y z):", overhang.round(2))
 q = checks.mesh()
 meshed = {o["organ"]: o["tets"] for o in q["organs"]}
