@@ -525,6 +525,7 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
         first.refined_slivers = static_cast<int>(local.centres.size());
         first.refined_points = static_cast<long long>(c3t3.triangulation().number_of_vertices()) -
                                static_cast<long long>(before);
+        if (first.refined_points == 0) break;  // nothing changed: the rounds would end the same
         now = optimise_rounds(first);
       }
     }

@@ -315,8 +315,19 @@ TEST(VolumeMesherBadInput, FinalPassSettingsOutOfRangeNameTheSetting) {
       EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
     }
   }
+  for (const int refinements : {-1, 11}) {
+    meshing::MeshSettings s = quick_settings();
+    s.optimisation.sliver_refinements = refinements;
+    try {
+      validate(s);
+      FAIL() << "sliver_refinements " << refinements;
+    } catch (const pipeline::UsageError& e) {
+      EXPECT_NE(std::string(e.what()).find("sliver_refinements"), std::string::npos) << e.what();
+    }
+  }
   meshing::MeshSettings ok = quick_settings();
   ok.optimisation.final_passes = 0;  // off is allowed
+  ok.optimisation.sliver_refinements = 0;
   EXPECT_NO_THROW(validate(ok));
 }
 
