@@ -20,6 +20,25 @@ using Mesh = CGAL::Surface_mesh<Point>;
 namespace PMP = CGAL::Polygon_mesh_processing;
 }  // namespace
 
+long long split_non_manifold_edges(std::vector<Eigen::Vector3d>& vertices,
+                                   std::vector<std::array<int, 3>>& triangles) {
+  std::vector<std::vector<std::size_t>> polygons;
+  polygons.reserve(triangles.size());
+  for (const auto& t : triangles) polygons.push_back({std::size_t(t[0]), std::size_t(t[1]), std::size_t(t[2])});
+  if (polygons.empty() || PMP::is_polygon_soup_a_polygon_mesh(polygons)) return 0;
+  std::vector<Point> points;
+  points.reserve(vertices.size());
+  for (const auto& v : vertices) points.emplace_back(v.x(), v.y(), v.z());
+  const std::size_t before = points.size();
+  PMP::duplicate_non_manifold_edges_in_polygon_soup(points, polygons);
+  for (std::size_t i = before; i < points.size(); ++i)
+    vertices.emplace_back(CGAL::to_double(points[i].x()), CGAL::to_double(points[i].y()),
+                          CGAL::to_double(points[i].z()));
+  for (std::size_t f = 0; f < triangles.size(); ++f)
+    for (int k = 0; k < 3; ++k) triangles[f][k] = static_cast<int>(polygons[f][k]);
+  return static_cast<long long>(points.size() - before);
+}
+
 SurfaceCheck check_surface(const OrganSurface& surface) {
   SurfaceCheck check;
   std::vector<Point> points;
@@ -31,14 +50,18 @@ SurfaceCheck check_surface(const OrganSurface& surface) {
     polygons.push_back({std::size_t(t[0]), std::size_t(t[1]), std::size_t(t[2])});
   if (polygons.empty()) return check;
 
-  check.manifold = PMP::is_polygon_soup_a_polygon_mesh(polygons);
+  // The cut already gave each fan of faces where the organ touches itself its own point
+  // (split_organ_umbrellas): manifold as given means nothing had to be split there either.
+  const bool soup_manifold = PMP::is_polygon_soup_a_polygon_mesh(polygons);
+  check.manifold = soup_manifold && surface.points_added == 0;
+  check.non_manifold_vertices = surface.points_added;
   const std::size_t before = points.size();
-  if (!check.manifold) {
+  if (!soup_manifold) {
     // Split non-manifold edges and vertices into umbrellas, keeping our (outward) orientation.
     PMP::duplicate_non_manifold_edges_in_polygon_soup(points, polygons);
     // Whatever that left (it should leave nothing): CGAL's general orienter.
     if (!PMP::is_polygon_soup_a_polygon_mesh(polygons)) PMP::orient_polygon_soup(points, polygons);
-    check.non_manifold_vertices = static_cast<long long>(points.size() - before);
+    check.non_manifold_vertices += static_cast<long long>(points.size() - before);
   }
   Mesh mesh;
   PMP::polygon_soup_to_polygon_mesh(points, polygons, mesh);

@@ -28,21 +28,21 @@ std::vector<OrganSurface> organ_surfaces(const TetMesh& complex_nodes,
     OrganSurface s;
     s.organ_id = organ.id;
     s.organ = organ.name;
-    std::map<int, int> local;
-    auto vertex = [&](int node) {
-      auto [it, inserted] = local.emplace(node, static_cast<int>(s.vertices.size()));
-      if (inserted) s.vertices.push_back(complex_nodes.nodes[node]);
-      return it->second;
-    };
+    std::vector<std::array<int, 3>> triangles;
     for (const auto& f : facets) {
       if (f.inside_organ == organ.id) {
-        s.triangles.push_back({vertex(f.nodes[0]), vertex(f.nodes[1]), vertex(f.nodes[2])});
+        triangles.push_back({f.nodes[0], f.nodes[1], f.nodes[2]});
         s.neighbour.push_back(f.outside_organ);
       } else if (f.outside_organ == organ.id) {
-        s.triangles.push_back({vertex(f.nodes[0]), vertex(f.nodes[2]), vertex(f.nodes[1])});
+        triangles.push_back({f.nodes[0], f.nodes[2], f.nodes[1]});
         s.neighbour.push_back(f.inside_organ);
       }
     }
+    OrganUmbrellas split = split_organ_umbrellas(triangles, complex_nodes, organ.id);
+    s.triangles = std::move(split.triangles);
+    for (int node : split.point_node) s.vertices.push_back(complex_nodes.nodes[node]);
+    s.points_added = split.points_added + split_non_manifold_edges(s.vertices, s.triangles);
+    s.crowded_edges = split.crowded_edge_sides;
     out.push_back(std::move(s));
   }
   return out;
@@ -75,6 +75,9 @@ SurfaceMeshResult mesh_organ_surfaces(const segmentation::LabelImage& labels, co
     criteria.facet_angle_deg = settings.facet_angle_deg;
     VolumeMeshResult complex =
         mesh_label_surfaces(labels, organs, criteria, settings.seed, source, sizes, distances);
+    if (settings.progress)
+      settings.progress(fmt::format("  try {}: {} boundary triangles meshed in {:.1f} s; checking each organ",
+                                    iteration + 1, complex.facets.size(), one.seconds()));
     const std::vector<OrganSurface> cut = organ_surfaces(complex.mesh, complex.facets, organs);
     SurfaceIteration it;
     it.facet_size_mm = sizes;
@@ -118,9 +121,16 @@ SurfaceMeshResult mesh_organ_surfaces(const segmentation::LabelImage& labels, co
     }
     const SurfaceIteration& kept = best.iterations[best.kept_iteration];
     const bool all_manifold = kept.manifold_organs == static_cast<int>(cut.size());
+    const bool all_sound = kept.sound_organs == static_cast<int>(cut.size());
     if (all_manifold && kept.worst_edge_error <= settings.edge_tolerance) break;
+    // Stalled: every organ sound and the last two tries no better than the kept one (on the 3D
+    // Slicer thorax maps the lungs' and spine's edges stay near 3.1-3.8 mm however their sizes
+    // grow; each further try there cost about 8 s of CPU for nothing).
+    if (all_sound && iteration - best.kept_iteration >= 2) break;
     if (iteration >= settings.max_iterations - 1) {
-      if (all_manifold) break;  // the edge target is as close as it gets; nothing to unpinch
+      // The edge target is as close as it gets; nothing to unpinch (an organ that touches itself
+      // is split there and sound: more sizes would not make it stop touching itself).
+      if (all_manifold || all_sound) break;
       // Unpinching: the kept sizes, all scaled by a slightly different factor each try.
       const double factor = 1.0 + 0.02 * (iteration % 2 ? -1 : 1) * (iteration + 1);
       sizes = best_sizes;
@@ -148,10 +158,10 @@ SurfaceMeshResult mesh_organ_surfaces(const segmentation::LabelImage& labels, co
   }
   best.organ_facet_size_mm = best_sizes;
   best.organ_facet_distance_mm = best_distances;
-  best.complex.mesh.tets.clear();
-  best.complex.mesh.tet_organ.clear();
   for (const auto& organ : organs.organs()) best.complex.mesh.organ_names[organ.id] = organ.name;
   best.surfaces = organ_surfaces(best.complex.mesh, best.complex.facets, organs);
+  best.complex.mesh.tets.clear();
+  best.complex.mesh.tet_organ.clear();
   best.seconds = watch.seconds();
   return best;
 }

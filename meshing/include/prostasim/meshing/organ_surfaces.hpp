@@ -27,10 +27,34 @@ struct OrganSurface {
   std::vector<Eigen::Vector3d> vertices;
   std::vector<std::array<int, 3>> triangles;  // normals point out of the organ
   std::vector<int> neighbour;                 // per triangle: organ on the other side (0 = none)
+  // Where the organ touches itself (split_organ_umbrellas): points added, one per further fan of
+  // faces at a node of the complex, and the edges where 4, 6, ... of its faces met.
+  long long points_added = 0;
+  long long crowded_edges = 0;
 };
 
+// An organ's boundary faces (nodes of the complex, outward) with every fan of faces around a node
+// given its own point: at an edge where the organ touches itself, the two faces bounding one
+// wedge of its tetrahedra (found by walking through them, complex.tets and tet_organ) are paired.
+// Gives a closed oriented 2-manifold triangle set when the faces are a closed 2-cycle; with
+// nothing to split the points are the nodes in order of first use.
+struct OrganUmbrellas {
+  std::vector<std::array<int, 3>> triangles;  // point indices
+  std::vector<int> point_node;                // point -> node of the complex
+  long long points_added = 0;                 // points beyond one per node
+  long long crowded_edge_sides = 0;           // face pairs matched at edges with more than two faces
+};
+// Where two wedges touching along an edge still share both its end points after that (the fans
+// at both ends pass through both wedges), the index edge has four faces: CGAL's
+// PMP::duplicate_non_manifold_edges_in_polygon_soup splits it (the points it adds appended, the
+// triangles renumbered, their orientation kept); returns the points added, 0 for a manifold set.
+long long split_non_manifold_edges(std::vector<Eigen::Vector3d>& vertices, std::vector<std::array<int, 3>>& triangles);
+OrganUmbrellas split_organ_umbrellas(const std::vector<std::array<int, 3>>& triangles, const TetMesh& complex,
+                                     int organ_id);
+
 // Cuts the complex into one surface per organ of the table (triangles with the organ on either
-// side, oriented outward from it).
+// side, oriented outward from it), split where the organ touches itself (split_organ_umbrellas;
+// needs the complex's tetrahedra, without them nothing is split).
 std::vector<OrganSurface> organ_surfaces(const TetMesh& complex_nodes,
                                          const std::vector<LabelledFacet>& facets,
                                          const segmentation::OrganTable& organs);
