@@ -127,20 +127,26 @@ NeedleActor::NeedleActor(NeedleActorSettings settings, const meshing::TetMesh& m
   }
   PROSTASIM_CHECK(std::isfinite(s.tube_radius_mm) && s.tube_radius_mm >= 0.0, pipeline::InputError,
                   "needle: tube_radius_mm must be >= 0");
-  // Whole tetrahedra whose centroid is within the tube around the rigid-medium path and the
-  // straight line (the path in tissue lies between: the softer the tissue, the straighter), so
-  // any point within the tube (less a tetrahedron's size) lies in a declared element.
+  // Whole tetrahedra that reach into the tube around the rigid-medium path and the straight
+  // line (the path in tissue lies between: the softer the tissue, the straighter), so any point
+  // within the tube lies in a declared element. A tetrahedron reaches in when its centroid is
+  // within the radius plus the tetrahedron's own reach (its farthest vertex from the centroid).
+  // Why its reach: with the centroid alone, a tube narrower than the tetrahedra missed the
+  // neighbours of the path's own ones (the 3D Slicer thorax maps' 35,000 tetrahedra of 17 mm
+  // over 22 L: the tip left an 8 mm tube at 57 mm depth, a few millimetres off the path).
   const std::size_t arc_points = polyline.size();
   polyline.push_back(entry_mm_);
   polyline.push_back(entry_mm_ + s.depth_mm * axis);
   for (const auto& tet : mesh.tets) {
     const Eigen::Vector3d x =
         0.25 * (mesh.nodes[tet[0]] + mesh.nodes[tet[1]] + mesh.nodes[tet[2]] + mesh.nodes[tet[3]]);
+    double reach = 0.0;
+    for (int n : tet) reach = std::max(reach, (mesh.nodes[n] - x).norm());
     for (std::size_t k = 0; k + 1 < polyline.size(); ++k) {
       if (k + 1 == arc_points) continue;  // no segment between the two polylines
       const Eigen::Vector3d t = polyline[k + 1] - polyline[k];
       const double u = std::clamp((x - polyline[k]).dot(t) / t.squaredNorm(), 0.0, 1.0);
-      if ((x - polyline[k] - u * t).norm() <= s.tube_radius_mm) {
+      if ((x - polyline[k] - u * t).norm() <= s.tube_radius_mm + reach) {
         for (int n : tet) nodes.insert(n);
         break;
       }
