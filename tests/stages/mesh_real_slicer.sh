@@ -2,12 +2,14 @@
 # ctest-label: real
 # 3D Slicer's own Segmentation.seg.nrrd (a thorax; segments mapped by name to stand-in organs by
 # data/label_tables/slicer_segmentation.csv, the ribs merged into the surrounding tissue) through
-# the driver at the defaults: segment and mesh (35,000 tetrahedra within 10%, every mapped organ,
-# inside the label map's world box by the independent NRRD reader). Known limits (docs/meshing.md,
-# "The 3D Slicer thorax maps"): the minimum dihedral is 5.74 deg (12 tetrahedra below 12, the
-# worst 5 listed by the stage; 10.2 deg before the segment stage removed the 13 rib pieces
-# detached from the body, a mesh that could not be simulated), and the surface stage does not
-# close these organs, so nothing after the mesh runs (checks: support/mesh_real_case.sh).
+# the driver at the defaults, end to end: segment, mesh (35,000 tetrahedra within 10%, every mapped
+# organ, inside the label map's world box by the independent NRRD reader), surface (every organ
+# closed and written, inside the box), materials, both simulations with the guide placed from the
+# anatomy (its posterior-boundary fallback: no rectal lumen), status and report. Known limit
+# (docs/meshing.md, "The 3D Slicer thorax maps"): the minimum dihedral is 5.74 deg (12 tetrahedra
+# below 12, the worst 5 listed by the stage; 10.2 deg before the segment stage removed the 13 rib
+# pieces detached from the body, a mesh that could not be simulated) (checks:
+# support/mesh_real_case.sh).
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/mesh_real_case.sh"
 MIN_DIHEDRAL_FLOOR=5.5 MAX_SLIVERS=12 \
-  run_real_case slicer "$REAL/slicer/Segmentation.seg.nrrd" "$TABLES/slicer_segmentation.csv" mesh_only
+  run_real_case slicer "$REAL/slicer/Segmentation.seg.nrrd" "$TABLES/slicer_segmentation.csv" known_slivers

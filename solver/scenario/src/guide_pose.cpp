@@ -9,6 +9,7 @@
 #include <Eigen/Eigenvalues>
 #include <fmt/format.h>
 
+#include "prostasim/contact/marker_embedding.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/segmentation/slicer_markups.hpp"
 
@@ -135,6 +136,23 @@ GuidePose anatomy_pose(const ScenarioModel& model, const GuideSettings& g) {
                          wanted - top, wanted - along);
   p.axis_point_mm = axis->centre_mm + along * a;
   p.axis_direction = a;
+  // A lumen is a cavity its wall surrounds: the guide's tip centre on the axis lies in no
+  // tetrahedron. Where the rectal wall's faces to the unlabelled region are its outer surface
+  // instead (a solid stand-in reaching the body's surface: the sphere of 3D Slicer's
+  // SegmentationOverlapping, whose exposed cap gave a "lumen" of 117 nodes with the guide buried
+  // in the sphere), those faces are no lumen, and the guide presses from behind like on a map
+  // without one.
+  const Eigen::Vector3d tip_centre = p.axis_point_mm + (g.tip_along_axis_mm - g.radius_mm) * a;
+  const auto buried = contact::TetLocator(model.mesh).locate(tip_centre, 0.0);
+  if (buried && buried->projection_distance_mm == 0.0) {
+    const auto organ = model.mesh.organ_names.find(model.mesh.tet_organ[static_cast<std::size_t>(buried->tet)]);
+    return posterior_boundary_pose(
+        model, g,
+        fmt::format("the {} nodes of \"{}\" enclose no lumen (their axis runs through the tissue: the guide's "
+                    "tip centre there, {} mm, lies inside the {}; they are the outer surface of a solid organ)",
+                    axis->nodes, g.contact_node_set, text(tip_centre),
+                    organ != model.mesh.organ_names.end() ? organ->second : std::string("tissue")));
+  }
   p.travel_direction = orthogonal_unit(target - p.axis_point_mm, a);
   PROSTASIM_CHECK(p.travel_direction.norm() > 0.5 && (target - p.axis_point_mm).norm() > 1.0, pipeline::InputError,
                   fmt::format("{}: the {} centroid {} mm lies on the rectal lumen's axis: no direction toward "

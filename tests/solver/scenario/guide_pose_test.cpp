@@ -147,6 +147,28 @@ TEST(GuidePose, NoLumenFallsBackToThePosteriorBoundaryAndSaysSo) {
   EXPECT_EQ(pose.travel_direction, Eigen::Vector3d::UnitY());
 }
 
+TEST(GuidePose, ARectalWallWhoseUnlabelledFacesAreItsOuterSurfaceHasNoLumen) {
+  // A solid stand-in reaching the body's surface (3D Slicer's overlapping sphere): its faces to
+  // the unlabelled region are the outside of the body, here the prostate slab's outer faces as
+  // the "lumen". Their axis runs through the slab, so the guide would be buried there: the
+  // posterior fallback, saying why, instead of a refusal at placement.
+  ScenarioModel model = box_model();
+  std::vector<int> cap;
+  for (int n : model.node_sets.sets.at("outer_boundary"))
+    if (model.mesh.nodes[static_cast<std::size_t>(n)].y() > 27.0) cap.push_back(n);
+  ASSERT_GE(cap.size(), 4u);
+  model.node_sets.sets["rectal_lumen"] = cap;
+  const GuidePose pose = resolve_guide_pose(model, anatomy_settings(1.0).guide);
+  EXPECT_EQ(pose.contact_node_set, "outer_boundary");
+  EXPECT_EQ(pose.details["fallback"], "posterior outer boundary");
+  EXPECT_NE(pose.description.find("enclose no lumen"), std::string::npos) << pose.description;
+  EXPECT_NE(pose.description.find("inside the prostate"), std::string::npos) << pose.description;
+  // The box's own lumen (a cavity) is still found, and both simulations run from the fallback.
+  EXPECT_FALSE(resolve_guide_pose(box_model(), anatomy_settings(1.0).guide).details.contains("fallback"));
+  const auto run = run_simulation(model, anatomy_settings(1.0), box_markers());
+  EXPECT_GT(value_of(run.steps.back(), "contact_force_mN"), 0.0);
+}
+
 TEST(GuidePose, AGuideInsideTheTissueIsRefusedNamingThePose) {
   // Wholly inside the "prostate" slab: no surface point inside it, nothing to press.
   ScenarioSettings s = anatomy_settings(1.0);

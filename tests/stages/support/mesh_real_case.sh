@@ -1,7 +1,7 @@
 #!/bin/bash
 # One real label map written by other software, end to end through the driver at the default
 # settings (sourced by tests/stages/mesh_real_*.sh):
-#   run_real_case NAME MAP LABEL_TABLE mesh|refused [segment parameter lines for pipeline.toml...]
+#   run_real_case NAME MAP LABEL_TABLE mesh|known_slivers|refused [segment parameter lines for pipeline.toml...]
 # `prostasim init --labels`, then `prostasim run mesh` (segment, mesh), then markers placed in the
 # mesh's prostate (six tetrahedron centroids spread over it: the map has none) and
 # `prostasim init --force --markers`, then `prostasim run` (surface, materials, both simulations,
@@ -14,15 +14,15 @@
 # surface written, with the same two boxes; the guide's pose printed in the simulation log and
 # in summary.json (from the anatomy; for a map without a rectal lumen the named fallback), guide
 # force > 0 with contacts, the markers move, the needle advances; status has no failed stage.
+# "known_slivers": all of "mesh" but the minimum dihedral, where the measured known limit holds
+# instead: the slivers below 12 deg listed with organ and place (at most MAX_SLIVERS, none below
+# MIN_DIHEDRAL_FLOOR deg, the worst 5 named in the mesh log), and the mapped organs' nodes and
+# surfaces allowed the resampling overhang beyond the input's box (at most half a voxel; the 3D
+# Slicer thorax maps, docs/meshing.md).
 # "refused": the mesh stage refuses the default count (exit 3) naming the thinnest organ, the
 # voxel size and the settings to change, writes nothing, and status records mesh as failed (a
 # known limit, docs/meshing.md); nothing after the mesh is run. REFUSED_NAMES (optional) lists
 # further words the refusal must hold (the organ, the voxel size).
-# "mesh_only": the mesh at the default settings with the checks of "mesh" on the mesh alone
-# (count, no inverted element, every mapped organ, both world boxes), its slivers below 12 deg
-# listed with organ and place (at most MAX_SLIVERS, none below MIN_DIHEDRAL_FLOOR deg: the
-# measured known limit, docs/meshing.md) and status showing mesh up to date; nothing after the
-# mesh is run (the surface stage does not close these organs yet, docs/meshing.md).
 # Boxes of NIfTI files from nibabel, of .seg.nrrd files from the independent NRRD reader
 # tests/segmentation/nrrd_peer.py.
 set -euo pipefail
@@ -78,46 +78,6 @@ run_real_case() {  # name, label map, table, mesh|refused, extra pipeline.toml s
   fi
   [ $code = 0 ] || { cat "$W/run_mesh.log"; [ -f "$mesh_log" ] && tail -30 "$mesh_log"; fail "$name: mesh"; }
   grep -E "refined|warning|meshing|final pass" "$mesh_log" || true
-  if [ "$expect" = mesh_only ]; then
-    "$BIN/prostasim" status -C "$C" > "$W/status.log" 2>&1 || true
-    grep -qE "^mesh +up to date" "$W/status.log" || { cat "$W/status.log"; fail "$name: status: mesh is not up to date"; }
-    "$PY" - "$C" "$map" "$SRC/tests/segmentation/nrrd_peer.py" "${MIN_DIHEDRAL_FLOOR:?}" "${MAX_SLIVERS:?}" "$mesh_log" "$SRC/tests/stages/support" <<'PYEOF' || fail "$name: mesh checks"
-import sys
-sys.path.insert(0, sys.argv[7])
-import numpy as np
-from real_case_checks import MeshChecks
-case, source, peer_path, floor, most, log = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), int(sys.argv[5]), sys.argv[6]
-checks = MeshChecks(case, source, peer_path)
-problems, ids = checks.problems, checks.ids
-# Known limit (docs/meshing.md): the segment stage resamples 34 slices of 10 mm into 112 of
-# 3.047 mm, a grid 0.62 mm longer than the input at each end, and the lungs and the spine reach
-# the input's first and last slices, so their nodes lie up to that far beyond the input's box:
-# checked to 0.5 mm beyond the input's box plus that overhang (printed), never more than half a
-# resampled voxel.
-overhang = np.maximum(np.maximum(checks.input_box[0] - checks.clean_box[0], checks.clean_box[1] - checks.input_box[1]), 0)
-if (overhang > 0.5 * checks.clean.header.get_zooms()[0]).any(): problems.append(f"resampling overhang {overhang.round(2)} mm")
-print("resampled map beyond the input's world box (mm, x y z):", overhang.round(2))
-q = checks.mesh(overhang)
-meshed = {o["organ"]: o["tets"] for o in q["organs"]}
-slivers, minimum = q["slivers_below_min_dihedral"], q["dihedral_angle_deg"]["min"]
-if minimum < floor or len(slivers) > most:
-    problems.append(f"min dihedral {minimum:.2f} deg (known limit: >= {floor}), {len(slivers)} below 12 (at most {most})")
-text = open(log).read()
-# The stage's log names the 5 worst (worst first, as mesh_quality.json lists them all).
-for rank, s in enumerate(slivers):
-    if not (s["organ"] in ids.values() and len(s["centroid_mm"]) == 3 and s["min_dihedral_deg"] < 12):
-        problems.append(f"sliver not placed: {s}")
-    if rank < 5 and f"{s['organ']} at" not in text: problems.append(f"the mesh log does not name the sliver in {s['organ']}")
-if [s["min_dihedral_deg"] for s in slivers] != sorted(s["min_dihedral_deg"] for s in slivers):
-    problems.append("mesh_quality.json does not list the slivers worst first")
-print(f"{case}: {q['tets']} tets, min dihedral {minimum:.2f} deg, {len(slivers)} below 12 deg, organs {sorted(meshed)}")
-if problems:
-    print("FAIL:\n  " + "\n  ".join(problems)); sys.exit(1)
-PYEOF
-    echo "NOTE: $name: min dihedral below 12 deg and nothing after the mesh run (known limits, docs/meshing.md)"
-    echo "mesh_real_$name: OK (mesh only, known limits)"
-    return 0
-  fi
   # Markers inside the mesh's prostate (this map has none): six tetrahedron centroids, the one
   # nearest the organ's centroid and those nearest +-30% of its extent along x, y and z.
   "$PY" - "$C" <<'PYEOF' || fail "$name: placing markers"
@@ -153,21 +113,28 @@ PYEOF
   done
   "$BIN/prostasim" report -C "$C" > "$W/report.log" 2>&1 || { cat "$W/report.log"; fail "$name: report"; }
   [ -s "$C/report.html" ] || fail "$name: no report.html"
-  "$PY" - "$C" "$map" "$SRC/tests/segmentation/nrrd_peer.py" "$SRC/tests/stages/support" <<'PYEOF' || fail "$name: checks"
+  "$PY" - "$C" "$map" "$SRC/tests/segmentation/nrrd_peer.py" "$SRC/tests/stages/support" "$expect" \
+    "${MIN_DIHEDRAL_FLOOR:-12}" "${MAX_SLIVERS:-0}" "$mesh_log" <<'PYEOF' || fail "$name: checks"
 import csv, json, sys
 sys.path.insert(0, sys.argv[4])
 import meshio, numpy as np
 from real_case_checks import MeshChecks
-case, source, peer_path = sys.argv[1:4]
+case, source, peer_path, expect = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[5]
 checks = MeshChecks(case, source, peer_path)
 problems, organs, ids, inside = checks.problems, checks.organs, checks.ids, checks.inside
 input_box, clean_box = checks.input_box, checks.clean_box
-q = checks.mesh()
-slivers, minimum = q["slivers_below_min_dihedral"], q["dihedral_angle_deg"]["min"]
-if minimum < 12.0 or slivers:
-    problems.append(f"min dihedral {minimum:.2f} deg < 12, {len(slivers)} listed: " + "; ".join(
-        f"{s['organ']} at {[round(x, 1) for x in s['centroid_mm']]} mm {s['min_dihedral_deg']:.2f} deg"
-        for s in slivers[:3]))
+if expect == "known_slivers":
+    overhang = checks.resampling_overhang()
+    q = checks.mesh(overhang)
+    input_box = (input_box[0] - overhang, input_box[1] + overhang)
+    slivers, minimum = checks.known_slivers(q, float(sys.argv[6]), int(sys.argv[7]), open(sys.argv[8]).read())
+else:
+    q = checks.mesh()
+    slivers, minimum = q["slivers_below_min_dihedral"], q["dihedral_angle_deg"]["min"]
+    if minimum < 12.0 or slivers:
+        problems.append(f"min dihedral {minimum:.2f} deg < 12, {len(slivers)} listed: " + "; ".join(
+            f"{s['organ']} at {[round(x, 1) for x in s['centroid_mm']]} mm {s['min_dihedral_deg']:.2f} deg"
+            for s in slivers[:3]))
 s = json.load(open(f"{case}/surfaces/surfaces.json"))
 unwritten = [o["organ"] for o in s["organs"] if not o["written"]]
 if unwritten or {o["organ"] for o in s["organs"]} != set(organs):
@@ -177,7 +144,8 @@ for o in s["organs"]:
         p = meshio.read(f"{case}/surfaces/{o['organ']}.ply").points
         inside(o["organ"] + " surface", p, clean_box if o["organ"] == "adipose" else input_box)
 edges = {o["organ"]: round(o["edge_length_mm"]["mean"], 2) for o in s["organs"]}
-print(f"{case}: {q['tets']} tets, min dihedral {minimum:.2f} deg, organs {organs}, surface mean edges {edges} mm")
+print(f"{case}: {q['tets']} tets, min dihedral {minimum:.2f} deg ({len(slivers)} below 12), organs {organs}, "
+      f"surface mean edges {edges} mm")
 # Both simulations: the guide's pose from the anatomy (or the named fallback), in summary.json.
 for sim in ("indentation", "insertion"):
     summary = json.load(open(f"{case}/results/{sim}/summary.json"))

@@ -1,7 +1,8 @@
 """The mesh checks shared by the real-map case tests (support/mesh_real_case.sh): the count, no
 inverted element, every mapped organ meshed, every node inside the cleaned map's world box and
 every node of a mapped organ inside the input map's world box (from nibabel, or for .nrrd files
-the independent reader tests/segmentation/nrrd_peer.py), to 0.5 mm."""
+the independent reader tests/segmentation/nrrd_peer.py), to 0.5 mm; for the maps with known
+slivers (the 3D Slicer thorax) the resampling overhang and the sliver list."""
 import importlib.util
 import json
 
@@ -64,3 +65,31 @@ class MeshChecks:
         lo, hi = self.input_box
         self.inside("mapped organs' mesh nodes", m.points[mapped], (lo - input_overhang_mm, hi + input_overhang_mm))
         return q
+
+    def resampling_overhang(self):
+        """How far (mm, per axis) the cleaned map's box reaches beyond the input's. Known limit
+        (docs/meshing.md): the segment stage resamples the Slicer maps' 34 slices of 10 mm into 112
+        of 3.047 mm, a grid 0.62 mm longer at each end, and the lungs and the spine reach the
+        input's first and last slices; allowed to at most half a resampled voxel (printed)."""
+        overhang = np.maximum(np.maximum(self.input_box[0] - self.clean_box[0],
+                                         self.clean_box[1] - self.input_box[1]), 0)
+        if (overhang > 0.5 * self.clean.header.get_zooms()[0]).any():
+            self.problems.append(f"resampling overhang {overhang.round(2)} mm")
+        print("resampled map beyond the input's world box (mm, x y z):", overhang.round(2))
+        return overhang
+
+    def known_slivers(self, q, floor, most, log_text):
+        """The slivers below 12 deg (a known limit): at most `most`, none below `floor` deg, each
+        placed (organ, centroid) in mesh_quality.json worst first, the worst 5 named in the log."""
+        slivers, minimum = q["slivers_below_min_dihedral"], q["dihedral_angle_deg"]["min"]
+        if minimum < floor or len(slivers) > most:
+            self.problems.append(f"min dihedral {minimum:.2f} deg (known limit: >= {floor}), "
+                                 f"{len(slivers)} below 12 (at most {most})")
+        for rank, s in enumerate(slivers):
+            if not (s["organ"] in self.ids.values() and len(s["centroid_mm"]) == 3 and s["min_dihedral_deg"] < 12):
+                self.problems.append(f"sliver not placed: {s}")
+            if rank < 5 and f"{s['organ']} at" not in log_text:
+                self.problems.append(f"the mesh log does not name the sliver in {s['organ']}")
+        if [s["min_dihedral_deg"] for s in slivers] != sorted(s["min_dihedral_deg"] for s in slivers):
+            self.problems.append("mesh_quality.json does not list the slivers worst first")
+        return slivers, minimum
