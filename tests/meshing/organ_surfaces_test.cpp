@@ -1,4 +1,5 @@
 // Per-organ surfaces: PMP checks, conformity at interfaces, files that say SPACE=RAS.
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -138,4 +139,110 @@ TEST(OrganSurfaces, StlPlyAndVtpSayRasAndHoldTheTriangles) {
   const std::string vtp = pipeline::read_text_file(dir / "surfaces.vtp");
   EXPECT_NE(vtp.find("Name=\"SPACE\""), std::string::npos);
   fs::remove_all(dir);
+}
+
+namespace {
+// A 2 x 2 x 1 block of unit cubes, each split into 6 tetrahedra along its main diagonal (the same
+// for every cube, so the split conforms); cubes (0,0) and (1,1) are organ 1, the two others organ
+// 2: organ 1 touches itself along the central vertical edge (1,1,0)-(1,1,1).
+meshing::TetMesh diagonal_cubes() {
+  meshing::TetMesh m;
+  for (int z = 0; z < 2; ++z)
+    for (int y = 0; y < 3; ++y)
+      for (int x = 0; x < 3; ++x) m.nodes.emplace_back(x, y, z);
+  auto node = [](int x, int y, int z) { return x + 3 * y + 9 * z; };
+  const std::array<std::array<int, 3>, 6> orders{{{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}}};
+  for (int cy = 0; cy < 2; ++cy)
+    for (int cx = 0; cx < 2; ++cx)
+      for (const auto& order : orders) {
+        std::array<int, 3> p{cx, cy, 0};
+        std::array<int, 4> tet{node(p[0], p[1], p[2]), 0, 0, 0};
+        for (int k = 0; k < 3; ++k) {
+          ++p[order[k]];
+          tet[k + 1] = node(p[0], p[1], p[2]);
+        }
+        m.tets.push_back(tet);
+        m.tet_organ.push_back(cx == cy ? 1 : 2);
+      }
+  return m;
+}
+
+// The organ's boundary faces, oriented outward (exact: integer coordinates).
+std::vector<std::array<int, 3>> boundary_faces(const meshing::TetMesh& m, int organ) {
+  std::map<std::array<int, 3>, std::pair<int, std::array<int, 3>>> faces;  // sorted -> count, oriented
+  for (std::size_t c = 0; c < m.tets.size(); ++c) {
+    if (m.tet_organ[c] != organ) continue;
+    const auto& t = m.tets[c];
+    for (int i = 0; i < 4; ++i) {
+      std::array<int, 3> f{t[(i + 1) % 4], t[(i + 2) % 4], t[(i + 3) % 4]};
+      const Eigen::Vector3d n = (m.nodes[f[1]] - m.nodes[f[0]]).cross(m.nodes[f[2]] - m.nodes[f[0]]);
+      if (n.dot(m.nodes[t[i]] - m.nodes[f[0]]) > 0) std::swap(f[1], f[2]);
+      std::array<int, 3> key = f;
+      std::sort(key.begin(), key.end());
+      auto& entry = faces[key];
+      entry.first += 1;
+      entry.second = f;
+    }
+  }
+  std::vector<std::array<int, 3>> out;
+  for (const auto& [key, entry] : faces)
+    if (entry.first == 1) out.push_back(entry.second);
+  return out;
+}
+
+meshing::OrganSurface surface_of(const std::vector<Eigen::Vector3d>& points, const std::vector<std::array<int, 3>>& triangles,
+                                 long long points_added) {
+  meshing::OrganSurface s;
+  s.organ_id = 1;
+  s.organ = "touching";
+  s.vertices = points;
+  s.triangles = triangles;
+  s.neighbour.assign(triangles.size(), 0);
+  s.points_added = points_added;
+  return s;
+}
+}  // namespace
+
+TEST(OrganSurfaces, AnOrganTouchingItselfAlongAnEdgeIsSplitThereAndClosed) {
+  const meshing::TetMesh m = diagonal_cubes();
+  const auto faces = boundary_faces(m, 1);
+  ASSERT_EQ(faces.size(), 24u);  // two cubes, 6 sides of 2 triangles
+  const meshing::OrganUmbrellas split = meshing::split_organ_umbrellas(faces, m, 1);
+  // The central edge's 4 faces paired by wedge (2 pairs), each of its end points given a second
+  // point (the fans of the two cubes there).
+  EXPECT_EQ(split.crowded_edge_sides, 2);
+  EXPECT_EQ(split.points_added, 2);
+  std::vector<Eigen::Vector3d> points;
+  for (int n : split.point_node) points.push_back(m.nodes[n]);
+  // Every directed edge once, and its reverse once: a closed oriented 2-manifold.
+  std::map<std::pair<int, int>, int> half_edges;
+  for (const auto& t : split.triangles)
+    for (int k = 0; k < 3; ++k) ++half_edges[{t[k], t[(k + 1) % 3]}];
+  for (const auto& [e, count] : half_edges) {
+    EXPECT_EQ(count, 1);
+    EXPECT_EQ(half_edges.count({e.second, e.first}), 1u);
+  }
+  const meshing::SurfaceCheck split_check = meshing::check_surface(surface_of(points, split.triangles, split.points_added));
+  EXPECT_TRUE(split_check.closed);
+  EXPECT_FALSE(split_check.manifold);  // not as given: it had to be split
+  EXPECT_FALSE(split_check.self_intersecting);
+  EXPECT_TRUE(split_check.outward_oriented);
+  EXPECT_NEAR(split_check.enclosed_volume_mm3, 2.0, 1e-12);
+  EXPECT_EQ(split_check.components, 2);
+  // (Without the split CGAL's soup repair closes this small case too; on the 3D Slicer thorax
+  // maps it left 4 border half-edges per touching edge: docs/meshing.md.)
+  // Nothing to split (one cube alone): the same triangles, the nodes numbered by first use.
+  meshing::TetMesh one = m;
+  for (std::size_t c = 0; c < 6; ++c) one.tet_organ[c] = 3;  // cube (0,0)
+  const auto cube = boundary_faces(one, 3);
+  const meshing::OrganUmbrellas same = meshing::split_organ_umbrellas(cube, one, 3);
+  EXPECT_EQ(same.points_added, 0);
+  EXPECT_EQ(same.crowded_edge_sides, 0);
+  std::vector<int> first_use;
+  for (const auto& t : cube)
+    for (int n : t)
+      if (std::find(first_use.begin(), first_use.end(), n) == first_use.end()) first_use.push_back(n);
+  EXPECT_EQ(same.point_node, first_use);
+  for (std::size_t f = 0; f < cube.size(); ++f)
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(same.point_node[same.triangles[f][k]], cube[f][k]);
 }
