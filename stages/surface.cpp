@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
     //    on its own; a line per try.
     pipeline::print_step("surface", 3, fmt::format("Triangulate organ boundaries (mean edge {} mm per organ)",
                                          settings.target_mean_edge_mm));
-    settings.progress = [](const std::string& line) { std::cout << line << std::endl; };
+    settings.progress = [](const std::string& line) { fmt::print(stdout, "{}\n", line), std::fflush(stdout); };
     settings.volume_tolerance = volume_tolerance;
     const meshing::SurfaceMeshResult result = meshing::mesh_organ_surfaces(labels, organs, settings, labels_path);
 

@@ -1,7 +1,11 @@
 #include "prostasim/meshing/organ_surfaces.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
 #include <limits>
 #include <cstring>
 #include <fstream>
@@ -48,6 +52,43 @@ std::vector<OrganSurface> organ_surfaces(const TetMesh& complex_nodes,
   return out;
 }
 
+namespace {
+// While one meshing of the complex runs (CGAL gives no progress of its own; the first try on the
+// 3D Slicer thorax maps took 17-22 s wall under load), a line every `every` seconds from a
+// watcher thread, so the stage is never silent longer than that.
+class MeshingHeartbeat {
+ public:
+  MeshingHeartbeat(const std::function<void(const std::string&)>& progress, int attempt, double every_s)
+      : progress_(progress) {
+    if (!progress_) return;
+    watcher_ = std::thread([this, attempt, every_s] {
+      pipeline::Stopwatch watch;
+      std::unique_lock<std::mutex> lock(mutex_);
+      while (!cv_.wait_for(lock, std::chrono::duration<double>(every_s), [this] { return done_; }))
+        progress_(fmt::format("  try {}: meshing the complex, {:.0f} s so far", attempt, watch.seconds()));
+    });
+  }
+  ~MeshingHeartbeat() {
+    if (!watcher_.joinable()) return;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      done_ = true;
+    }
+    cv_.notify_all();
+    watcher_.join();
+  }
+  MeshingHeartbeat(const MeshingHeartbeat&) = delete;
+  MeshingHeartbeat& operator=(const MeshingHeartbeat&) = delete;
+
+ private:
+  const std::function<void(const std::string&)>& progress_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  bool done_ = false;
+  std::thread watcher_;
+};
+}  // namespace
+
 SurfaceMeshResult mesh_organ_surfaces(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                       const SurfaceSettings& settings, const std::string& source) {
   PROSTASIM_CHECK(settings.target_mean_edge_mm > 0, pipeline::UsageError,
@@ -73,8 +114,10 @@ SurfaceMeshResult mesh_organ_surfaces(const segmentation::LabelImage& labels, co
     criteria.facet_size_mm = target / 1.1;
     criteria.facet_distance_mm = settings.facet_distance_mm;
     criteria.facet_angle_deg = settings.facet_angle_deg;
-    VolumeMeshResult complex =
-        mesh_label_surfaces(labels, organs, criteria, settings.seed, source, sizes, distances);
+    VolumeMeshResult complex = [&] {
+      const MeshingHeartbeat heartbeat(settings.progress, iteration + 1, 5.0);
+      return mesh_label_surfaces(labels, organs, criteria, settings.seed, source, sizes, distances);
+    }();
     if (settings.progress)
       settings.progress(fmt::format("  try {}: {} boundary triangles meshed in {:.1f} s; checking each organ",
                                     iteration + 1, complex.facets.size(), one.seconds()));

@@ -87,7 +87,9 @@ struct SurfaceSettings {
   // Organs of 10 cm^3 and more must enclose their voxel volume within this (relative): a try that
   // loses more counts the organ unsound, and its facet distance is tightened, not relaxed.
   double volume_tolerance = 0.05;
-  // Called with one line after every meshing try (what was tried, what it gave, how long).
+  // Called with one line after every meshing try (what was tried, what it gave, how long), and
+  // every 5 s while a meshing runs, then from a watcher thread (std::cout is redirected while
+  // CGAL runs: write with C stdio, as the stage does).
   std::function<void(const std::string&)> progress;
 };
 
