@@ -1,8 +1,8 @@
 """The mesh checks shared by the real-map case tests (support/mesh_real_case.sh): the count, no
 inverted element, every mapped organ meshed, every node inside the cleaned map's world box and
 every node of a mapped organ inside the input map's world box (from nibabel, or for .nrrd files
-the independent reader tests/segmentation/nrrd_peer.py), to 0.5 mm; for the maps with known
-slivers (the 3D Slicer thorax) the resampling overhang and the sliver list."""
+the independent reader tests/segmentation/nrrd_peer.py), to 0.5 mm; for the mode known_slivers
+the resampling overhang and the sliver list against a floor."""
 import importlib.util
 import json
 
@@ -67,10 +67,10 @@ class MeshChecks:
         return q
 
     def resampling_overhang(self):
-        """How far (mm, per axis) the cleaned map's box reaches beyond the input's. Known limit
-        (docs/meshing.md): the segment stage resamples the Slicer maps' 34 slices of 10 mm into 112
-        of 3.047 mm, a grid 0.62 mm longer at each end, and the lungs and the spine reach the
-        input's first and last slices; allowed to at most half a resampled voxel (printed)."""
+        """How far (mm, per axis) the cleaned map's box reaches beyond the input's (printed): where
+        the segment stage's resampled grid is longer than the input's (the Slicer maps' 34 slices
+        of 10 mm resampled to 3.047 mm were 0.62 mm longer at each end, docs/meshing.md), organs
+        reaching the input's first and last slices may too; at most half a resampled voxel."""
         overhang = np.maximum(np.maximum(self.input_box[0] - self.clean_box[0],
                                          self.clean_box[1] - self.input_box[1]), 0)
         if (overhang > 0.5 * self.clean.header.get_zooms()[0]).any():
