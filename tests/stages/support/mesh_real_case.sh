@@ -18,11 +18,6 @@
 # voxel size and the settings to change, writes nothing, and status records mesh as failed (a
 # known limit, docs/meshing.md); nothing after the mesh is run. REFUSED_NAMES (optional) lists
 # further words the refusal must hold (the organ, the voxel size).
-# "mesh_only": the mesh at the default settings with the checks of "mesh" on the mesh alone
-# (count, no inverted element, every mapped organ, both world boxes), its slivers below 12 deg
-# listed with organ and place (at most MAX_SLIVERS, none below MIN_DIHEDRAL_FLOOR deg) and
-# status showing mesh up to date; nothing after the
-# mesh is run (the surface stage does not close these organs yet, docs/meshing.md).
 # Boxes of NIfTI files from nibabel, of .seg.nrrd files from the independent NRRD reader
 # tests/segmentation/nrrd_peer.py.
 set -euo pipefail
@@ -78,43 +73,6 @@ run_real_case() {  # name, label map, table, mesh|refused, extra pipeline.toml s
   fi
   [ $code = 0 ] || { cat "$W/run_mesh.log"; [ -f "$mesh_log" ] && tail -30 "$mesh_log"; fail "$name: mesh"; }
   grep -E "refined|warning|meshing|final pass" "$mesh_log" || true
-  if [ "$expect" = mesh_only ]; then
-    "$BIN/prostasim" status -C "$C" > "$W/status.log" 2>&1 || true
-    grep -qE "^mesh +up to date" "$W/status.log" || { cat "$W/status.log"; fail "$name: status: mesh is not up to date"; }
-    "$PY" - "$C" "$map" "$SRC/tests/segmentation/nrrd_peer.py" "${MIN_DIHEDRAL_FLOOR:?}" "${MAX_SLIVERS:?}" "$mesh_log" "$SRC/tests/stages/support" <<'PYEOF' || fail "$name: mesh checks"
-import sys
-sys.path.insert(0, sys.argv[7])
-import numpy as np
-from real_case_checks import MeshChecks
-case, source, peer_path, floor, most, log = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), int(sys.argv[5]), sys.argv[6]
-checks = MeshChecks(case, source, peer_path)
-problems, ids = checks.problems, checks.ids
-# The segment stage's resampled grid lies within the input's box (it keeps the whole new voxels
-# that fit, docs/segmentation.md), so every mapped organ's node is within 0.5 mm of the input's box.
-overhang = np.maximum(np.maximum(checks.input_box[0] - checks.clean_box[0], checks.clean_box[1] - checks.input_box[1]), 0)
-if (overhang > 1e-3).any(): problems.append(f"the cleaned map reaches {overhang.round(2)} mm beyond the input's world box")
-print("cleaned map beyond the input's world box (mm, x y z):", overhang.round(2))
-q = checks.mesh()
-meshed = {o["organ"]: o["tets"] for o in q["organs"]}
-slivers, minimum = q["slivers_below_min_dihedral"], q["dihedral_angle_deg"]["min"]
-if minimum < floor or len(slivers) > most:
-    problems.append(f"min dihedral {minimum:.2f} deg (required: >= {floor}), {len(slivers)} below 12 (at most {most})")
-text = open(log).read()
-# The stage's log names the 5 worst (worst first, as mesh_quality.json lists them all).
-for rank, s in enumerate(slivers):
-    if not (s["organ"] in ids.values() and len(s["centroid_mm"]) == 3 and s["min_dihedral_deg"] < 12 and s["place"]):
-        problems.append(f"sliver not placed: {s}")
-    if rank < 5 and f"{s['organ']} at" not in text: problems.append(f"the mesh log does not name the sliver in {s['organ']}")
-if [s["min_dihedral_deg"] for s in slivers] != sorted(s["min_dihedral_deg"] for s in slivers):
-    problems.append("mesh_quality.json does not list the slivers worst first")
-print(f"{case}: {q['tets']} tets, min dihedral {minimum:.2f} deg, {len(slivers)} below 12 deg, organs {sorted(meshed)}")
-if problems:
-    print("FAIL:\n  " + "\n  ".join(problems)); sys.exit(1)
-PYEOF
-    echo "NOTE: $name: nothing after the mesh run (known limit, docs/meshing.md)"
-    echo "mesh_real_$name: OK (mesh only, known limit)"
-    return 0
-  fi
   # Markers inside the mesh's prostate (this map has none): six tetrahedron centroids, the one
   # nearest the organ's centroid and those nearest +-30% of its extent along x, y and z.
   "$PY" - "$C" <<'PYEOF' || fail "$name: placing markers"
@@ -155,7 +113,7 @@ import csv, json, sys
 sys.path.insert(0, sys.argv[4])
 import meshio, numpy as np
 from real_case_checks import MeshChecks
-case, source, peer_path = sys.argv[1:4]
+case, source, peer_path = sys.argv[1], sys.argv[2], sys.argv[3]
 checks = MeshChecks(case, source, peer_path)
 problems, organs, ids, inside = checks.problems, checks.organs, checks.ids, checks.inside
 input_box, clean_box = checks.input_box, checks.clean_box
@@ -174,7 +132,8 @@ for o in s["organs"]:
         p = meshio.read(f"{case}/surfaces/{o['organ']}.ply").points
         inside(o["organ"] + " surface", p, clean_box if o["organ"] == "adipose" else input_box)
 edges = {o["organ"]: round(o["edge_length_mm"]["mean"], 2) for o in s["organs"]}
-print(f"{case}: {q['tets']} tets, min dihedral {minimum:.2f} deg, organs {organs}, surface mean edges {edges} mm")
+print(f"{case}: {q['tets']} tets, min dihedral {minimum:.2f} deg ({len(slivers)} below 12), organs {organs}, "
+      f"surface mean edges {edges} mm")
 # Both simulations: the guide's pose from the anatomy (or the named fallback), in summary.json.
 for sim in ("indentation", "insertion"):
     summary = json.load(open(f"{case}/results/{sim}/summary.json"))

@@ -45,8 +45,8 @@ class MeshChecks:
             self.problems.append(f"{what} outside {b[0].round(1)}..{b[1].round(1)}: "
                                  f"{p.min(0).round(1)}..{p.max(0).round(1)}")
 
-    def mesh(self, input_overhang_mm=0.0):
-        """The mesh's checks; mapped organs' nodes may reach input_overhang_mm (per axis) further."""
+    def mesh(self):
+        """The mesh's checks (module docstring)."""
         q = json.load(open(f"{self.case}/mesh/mesh_quality.json"))
         if abs(q["tets"] / 35000 - 1) > 0.10:
             self.problems.append(f"{q['tets']} tetrahedra, not 35,000 +- 10%")
@@ -61,6 +61,5 @@ class MeshChecks:
         organ_of_tet, tets = m.cell_data_dict["organ"]["tetra"], m.cells_dict["tetra"]
         adipose = [i for i, n in self.ids.items() if n == "adipose"]
         mapped = np.unique(tets[~np.isin(organ_of_tet, adipose)])
-        lo, hi = self.input_box
-        self.inside("mapped organs' mesh nodes", m.points[mapped], (lo - input_overhang_mm, hi + input_overhang_mm))
+        self.inside("mapped organs' mesh nodes", m.points[mapped], self.input_box)
         return q
