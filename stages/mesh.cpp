@@ -16,6 +16,7 @@
 #include "prostasim/meshing/simulate_memory_estimate.hpp"
 #include "prostasim/meshing/volume_mesher.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/heartbeat.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
@@ -65,7 +66,7 @@ int main(int argc, char** argv) {
     pipeline::print_step("mesh", 3, c.cell_size_mm > 0 ? "Mesh with the given cell size"
                                              : fmt::format("Mesh to {} tetrahedra", c.target_tet_count));
     pipeline::Stopwatch watch;
-    settings.progress = [](const std::string& line) { std::cout << line << std::endl; };
+    settings.progress = pipeline::print_progress_line;
     const meshing::VolumeMeshResult result = meshing::mesh_label_image(labels, organs, settings, labels_path, optimise);
     const double mesh_seconds = watch.seconds();
     for (std::size_t i = 0; i < result.slivers.size() && i < 5; ++i)

@@ -16,6 +16,7 @@
 #include "prostasim/meshing/surface_report.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/heartbeat.hpp"
 #include "prostasim/pipeline/stage.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
 #include "prostasim/segmentation/organ_table.hpp"
@@ -58,11 +59,10 @@ int main(int argc, char** argv) {
     const segmentation::LabelImage labels = segmentation::read_label_image(labels_path);
     const segmentation::OrganTable organs = segmentation::OrganTable::read_csv(organs_path);
 
-    // 3. Mesh the multi-material boundary complex to the target edge length, each organ sized
-    //    on its own; a line per try.
+    // 3. Mesh the boundary complex to the target edge length, each organ sized on its own.
     pipeline::print_step("surface", 3, fmt::format("Triangulate organ boundaries (mean edge {} mm per organ)",
                                          settings.target_mean_edge_mm));
-    settings.progress = [](const std::string& line) { fmt::print(stdout, "{}\n", line), std::fflush(stdout); };
+    settings.progress = pipeline::print_progress_line;
     settings.volume_tolerance = volume_tolerance;
     const meshing::SurfaceMeshResult result = meshing::mesh_organ_surfaces(labels, organs, settings, labels_path);
 

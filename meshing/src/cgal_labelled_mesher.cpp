@@ -29,6 +29,7 @@
 
 #include "junction_curves.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/heartbeat.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
 namespace prostasim::meshing::detail {
@@ -390,6 +391,12 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
   Complex c3t3;
   {
     SilenceStdout quiet;
+    // CGAL's refinement, perturbation and exudation report nothing themselves (the first facet-
+    // only mesh of the 3D Slicer thorax, 276k tetrahedra, took tens of seconds): a line after each
+    // 5 s without one.
+    const pipeline::Heartbeat heartbeat(p.progress, [](double seconds) {
+      return fmt::format("  meshing: CGAL at work, {:.0f} s so far", seconds);
+    });
     pipeline::Stopwatch watch;
     initialize_triangulation_from_labeled_image(c3t3, domain, cgal_image, criteria,
                                                 static_cast<unsigned char>(0),
@@ -455,7 +462,7 @@ RawComplex mesh_labelled_voxels(const LabelledVoxels& image, const CgalRunParame
         out.exude_seconds += r.exude_seconds;
       };
       const auto say = [&](const std::string& line) {
-        if (p.progress) quiet.unsilenced([&] { p.progress(line); });
+        if (heartbeat.progress()) heartbeat.progress()(line);
       };
       // The rounds, then the final passes; `first` is the round that a local refinement
       // preceded (or the very first round).

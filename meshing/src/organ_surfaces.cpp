@@ -1,11 +1,7 @@
 #include "prostasim/meshing/organ_surfaces.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
-#include <condition_variable>
-#include <mutex>
-#include <thread>
 #include <limits>
 #include <cstring>
 #include <fstream>
@@ -19,6 +15,7 @@
 
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/heartbeat.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
 namespace prostasim::meshing {
@@ -52,43 +49,6 @@ std::vector<OrganSurface> organ_surfaces(const TetMesh& complex_nodes,
   return out;
 }
 
-namespace {
-// While one meshing of the complex runs (CGAL gives no progress of its own; the first try on the
-// 3D Slicer thorax maps took 17-22 s wall under load), a line every `every` seconds from a
-// watcher thread, so the stage is never silent longer than that.
-class MeshingHeartbeat {
- public:
-  MeshingHeartbeat(const std::function<void(const std::string&)>& progress, int attempt, double every_s)
-      : progress_(progress) {
-    if (!progress_) return;
-    watcher_ = std::thread([this, attempt, every_s] {
-      pipeline::Stopwatch watch;
-      std::unique_lock<std::mutex> lock(mutex_);
-      while (!cv_.wait_for(lock, std::chrono::duration<double>(every_s), [this] { return done_; }))
-        progress_(fmt::format("  try {}: meshing the complex, {:.0f} s so far", attempt, watch.seconds()));
-    });
-  }
-  ~MeshingHeartbeat() {
-    if (!watcher_.joinable()) return;
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      done_ = true;
-    }
-    cv_.notify_all();
-    watcher_.join();
-  }
-  MeshingHeartbeat(const MeshingHeartbeat&) = delete;
-  MeshingHeartbeat& operator=(const MeshingHeartbeat&) = delete;
-
- private:
-  const std::function<void(const std::string&)>& progress_;
-  std::mutex mutex_;
-  std::condition_variable cv_;
-  bool done_ = false;
-  std::thread watcher_;
-};
-}  // namespace
-
 SurfaceMeshResult mesh_organ_surfaces(const segmentation::LabelImage& labels, const segmentation::OrganTable& organs,
                                       const SurfaceSettings& settings, const std::string& source) {
   PROSTASIM_CHECK(settings.target_mean_edge_mm > 0, pipeline::UsageError,
@@ -115,7 +75,11 @@ SurfaceMeshResult mesh_organ_surfaces(const segmentation::LabelImage& labels, co
     criteria.facet_distance_mm = settings.facet_distance_mm;
     criteria.facet_angle_deg = settings.facet_angle_deg;
     VolumeMeshResult complex = [&] {
-      const MeshingHeartbeat heartbeat(settings.progress, iteration + 1, 5.0);
+      // CGAL gives no progress of its own (a try took 17-22 s wall on the 3D Slicer thorax maps
+      // under load): a line after each 5 s of silence.
+      const pipeline::Heartbeat heartbeat(settings.progress, [attempt = iteration + 1](double seconds) {
+        return fmt::format("  try {}: meshing the complex, {:.0f} s so far", attempt, seconds);
+      });
       return mesh_label_surfaces(labels, organs, criteria, settings.seed, source, sizes, distances);
     }();
     if (settings.progress)
