@@ -8,8 +8,15 @@
 # over the noise (markers and force, or tip and needle force, before -> after), forward runs and
 # the diagnosis' wall time.
 #   benchmarks/diagnosis_truth_trials.sh build/bin CASE_DIR [TRUTHS] [TRIALS]
-# TRUTHS: "same fine-mesh" (default), also calculix, calculix-linear; TRIALS: "name|effects|seed|insertion?"
+# TRUTHS: "same fine-mesh" (default), also calculix, calculix-linear; a kind followed by /floor
+# (e.g. fine-mesh/floor) diagnoses with `--model-floor refined` (the refined meshes and their
+# predictions kept in truth_trials/model_floor for every trial); TRIALS: "name|effects|seed|insertion?"
 # entries, one per line. TRAVEL_MM=10 sets the guide travel of the indentation (twin and diagnosis).
+# The last columns: the residual after the last effect over noise + model floor per channel
+# (model_floor.unexplained_residual of diagnosis.json; over the noise alone without a floor) and
+# whether the diagnosis says the model still misses something outside the library.
+# FLOOR_OPTIONS="--model-floor-unknown-fraction 0" adds options to the /floor diagnoses; TAG=x
+# suffixes the trial folders (so variants do not overwrite each other).
 set -euo pipefail
 B=$(cd "$1" && pwd); cd "$2"
 TRUTHS=${3:-"same fine-mesh"}
@@ -24,8 +31,12 @@ CASE=(--model model/model.json --phantom phantom/phantom.json --markers phantom/
 export OPENBLAS_NUM_THREADS=1 PROSTASIM_QUIET=1
 while IFS='|' read -r name effects seed insertion; do
   [ -n "$name" ] || continue
-  for truth in $TRUTHS; do
-    d=truth_trials/${truth}_$name${TRAVEL_MM:+_${TRAVEL_MM}mm}
+  for token in $TRUTHS; do
+    truth=${token%/floor}
+    floor=(--model-floor none)
+    # shellcheck disable=SC2206  # FLOOR_OPTIONS: more --model-floor-* options, split on spaces
+    [ "$token" = "$truth" ] || floor=(--model-floor refined --model-floor-dir truth_trials/model_floor ${FLOOR_OPTIONS:-})
+    d=truth_trials/${token/\//_}_$name${TRAVEL_MM:+_${TRAVEL_MM}mm}${TAG:+_$TAG}
     rm -rf "$d" && mkdir -p "$d"
     case $truth in
       calculix-linear) kind=(--truth calculix --truth-law linear) ;;
@@ -42,10 +53,10 @@ while IFS='|' read -r name effects seed insertion; do
       measured=(--measured-markers "$d/measured/markers.csv" --measured-force "$d/measured/force.csv")
     fi
     s=$(date +%s.%N)
-    "$B/prostasim-diagnose" "${CASE[@]}" "${measured[@]}" --out-dir "$d/diagnosis" --no-figures --threads 2 \
+    "$B/prostasim-diagnose" "${CASE[@]}" "${measured[@]}" "${floor[@]}" --out-dir "$d/diagnosis" --no-figures --threads 2 \
       > "$d/diagnose.log" 2>&1 || { echo "diagnose $d failed"; tail -3 "$d/diagnose.log"; continue; }
     e=$(date +%s.%N)
-    /usr/bin/python3 - "$d" "$truth" "$name" "$s" "$e" <<'PY'
+    /usr/bin/python3 - "$d" "$token" "$name" "$s" "$e" <<'PY'
 import json, sys
 d, truth_kind, name, s, e = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), float(sys.argv[5])
 t = json.load(open(f"{d}/measured/truth.json"))
@@ -74,8 +85,13 @@ if "tip_before_mm" in q:  # insertion: tip over its noise, the device's axial fo
 else:  # indentation: markers and the guide force over their noise
     fit = (f"markers {q['before_over_noise']:.2f} -> {q['after_over_noise']:.2f}; force "
            f"{q['force_before_mN'] / q['force_noise_mN']:.1f} -> {q['force_after_mN'] / q['force_noise_mN']:.2f}")
+u = r.get("model_floor", {}).get("unexplained_residual", {})
+if r.get("model_floor", {}).get("mode") == "refined":  # "after" of the model with the floor's correction
+    fit += " (with the floor's correction: " + ", ".join(f"{c} {v['rms_over_noise']:.2f}" for c, v in u["channels"].items()) + ")"
+left = "; ".join(f"{c} {v['rms_over_noise_and_floor']:.2f}" for c, v in u.get("channels", {}).items()) or "-"
+left += " (misses something)" if u.get("unexplained") else " (at the floor)" if u else ""
 print(f"| {truth_kind} | {name} | {hid} | {' then '.join(added) or 'nothing'} | {'; '.join(fitted) or '-'} | "
-      f"{', '.join(errors) or '-'} | {fit} | {r.get('elastic_runs', r.get('runs'))} | {e - s:.0f} |", flush=True)
+      f"{', '.join(errors) or '-'} | {fit} | {left} | {r.get('elastic_runs', r.get('runs'))} | {e - s:.0f} |", flush=True)
 PY
   done
 done <<< "$TRIALS"

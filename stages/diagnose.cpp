@@ -33,7 +33,9 @@ int main(int argc, char** argv) {
     std::string measured_markers, measured_force, out_dir;
     DiagnosisOptions options;
     bool figures = true;
+    ModelFloorOptions floor;
     stages::add_experiment_case_options(app, c);
+    stages::add_model_floor_options(app, floor);
     std::string measured_tip, measured_insertion_markers, measured_insertion_force;
     app.add_option("--measured-markers", measured_markers,
                    "indentation: measured markers.csv (time_s, marker, [x_mm..], dx_mm..)");
@@ -71,16 +73,17 @@ int main(int argc, char** argv) {
                     "--measured-insertion-markers and --measured-insertion-force need --measured-tip");
     PROSTASIM_CHECK(!insertion || measured_force.empty(), pipeline::UsageError,
                     "--measured-force belongs to the indentation (no guide force is measured in the insertion)");
+    validate(floor);
     PROSTASIM_CHECK(options.prefix_fraction > 0.0 && options.prefix_fraction < 1.0, pipeline::UsageError,
                     "--prefix-fraction must lie in (0, 1)");
     if (insertion) {
       diagnose_insertion_experiment(
-          {c, measured_tip, measured_insertion_markers, measured_insertion_force, out_dir, options, figures});
+          {c, measured_tip, measured_insertion_markers, measured_insertion_force, out_dir, options, figures, floor});
       return;
     }
 
     // 2.-6. Read, analyse, diagnose, correct and rerun, report.
-    diagnose_indentation_experiment({c, measured_markers, measured_force, out_dir, options, figures});
+    diagnose_indentation_experiment({c, measured_markers, measured_force, out_dir, options, figures, floor});
   });
 }
 

@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include "prostasim/diagnosis/experiment_case.hpp"
+#include "prostasim/diagnosis/model_floor.hpp"
 #include "prostasim/diagnosis/truth_model.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
@@ -46,6 +47,26 @@ inline void add_truth_options(CLI::App& app, diagnosis::TruthOptions& o) {
   app.add_option("--truth-law", o.law, "calculix: neo_hookean (NLGEOM, NEO HOOKE per organ; the default) or linear");
   app.add_option("--truth-increments", o.calculix_increments,
                  "calculix: first increment of each ccx step as 1 / N of it (NLGEOM; default 2)");
+}
+
+// prostasim-diagnose's model floor (diagnosis/model_floor.hpp).
+inline void add_model_floor_options(CLI::App& app, diagnosis::ModelFloorOptions& o) {
+  o.mode = "none";
+  app.add_option("--model-floor", o.mode,
+                 "none (the default: data the model made itself, e.g. the bundled demo) or refined (data the model did "
+                 "not make: the model's segmentation meshed finer with other seeds, the difference carried in the "
+                 "error model)");
+  app.add_option("--model-floor-correction", o.correction,
+                 "refined: ratio (the guide force scaled by refined / model, the markers offset; the default) or offset");
+  app.add_option("--model-floor-dir", o.dir,
+                 "refined: folder keeping the refined meshes and predictions for later runs (default: OUT/model_floor)");
+  app.add_option("--model-floor-meshes", o.meshes, "refined: refined meshes of different seeds (default 4; >= 3 calibrates the floor's sigma)");
+  app.add_option("--model-floor-tet-ratio", o.tet_ratio, "refined: tetrahedra over the model mesh's (>= 3, default 3.5)");
+  app.add_option("--model-floor-seed", o.seed, "refined: first mesher seed (default: the model mesh's + 100)");
+  app.add_option("--model-floor-labels", o.labels,
+                 "refined: the segmentation (default: the label map recorded in the model mesh's mesh_quality.json)");
+  app.add_option("--model-floor-unknown-fraction", o.unknown_fraction,
+                 "refined: sigma added for the refined mesh's own error, as a fraction of the difference (default 0.1)");
 }
 
 }  // namespace prostasim::stages

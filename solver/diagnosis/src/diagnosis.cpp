@@ -403,6 +403,26 @@ std::string join(const std::vector<std::string>& names, const char* separator = 
 
 }  // namespace
 
+double residual_p_value(const Eigen::VectorXd& residual, const Observations& observations, int fitted, bool per_channel) {
+  const int n = static_cast<int>(residual.size());
+  double p = chi_square_upper_tail(residual.squaredNorm(), std::max(1, n - fitted));
+  if (!per_channel) return p;
+  std::map<std::string, std::pair<double, int>> channels;
+  for (Eigen::Index row = 0; row < residual.size(); ++row) {
+    auto& [sum, count] = channels[channel_of(observations, row)];
+    sum += residual[row] * residual[row];
+    ++count;
+  }
+  if (channels.size() < 2) return p;
+  for (const auto& [name, entry] : channels) {
+    // The fitted parameters are charged to every channel (conservative).
+    const double q = chi_square_upper_tail(entry.first, std::max(1, entry.second - fitted));
+    p = std::min(p, std::min(1.0, q * static_cast<double>(channels.size())));
+  }
+  return p;
+}
+
+
 double chi_square_upper_quantile(double alpha, int dof) {
   return boost::math::quantile(boost::math::complement(boost::math::chi_squared(dof), alpha));
 }
@@ -455,7 +475,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
     DiagnosisRound round;
     round.chi_square = residual.squaredNorm();
     round.degrees_of_freedom = static_cast<int>(n - active.size());
-    round.p_value = chi_square_upper_tail(round.chi_square, round.degrees_of_freedom);
+    round.p_value = residual_p_value(residual, observations, static_cast<int>(active.size()), options.per_channel_test);
     say(fmt::format("round {}: chi-square {:.1f} on {} dof (p = {:.3g})", round_index + 1,
                     round.chi_square, round.degrees_of_freedom, round.p_value));
     if (round.p_value > options.significance) {
@@ -823,7 +843,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
 
   result.final_chi_square = residual.squaredNorm();
   const int final_dof = static_cast<int>(n - active.size());
-  result.final_p_value = chi_square_upper_tail(result.final_chi_square, final_dof);
+  result.final_p_value = residual_p_value(residual, observations, static_cast<int>(active.size()), options.per_channel_test);
   result.channel_rms_after = channel_rms(residual, observations);
   result.forward_evaluations = problem.evaluations.load();
   result.unexplained = !stopped_at_noise && result.final_p_value <= options.significance;

@@ -16,6 +16,7 @@
 #include "prostasim/diagnosis/insertion_measurements.hpp"
 #include "prostasim/diagnosis/insertion_residuals.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/hashing.hpp"
 #include "prostasim/pipeline/stage.hpp"
 
 namespace fs = std::filesystem;
@@ -43,6 +44,49 @@ std::vector<contact::MarkerDefinition> measured_marker_definitions(const Indenta
   return used;
 }
 
+// What the refined meshes' null predictions depend on besides the meshes and the model file:
+// the resolved experiment (scenario, pose, travel, hold, steps), the markers and the sampling.
+nlohmann::json floor_key(const nlohmann::json& provenance, const std::vector<contact::MarkerDefinition>& markers,
+                         const Observations& observations) {
+  std::string sampling;
+  for (const auto& label : observations.labels) sampling += label + "\n";
+  for (const auto& m : markers)
+    sampling += fmt::format("{} {:.17g} {:.17g} {:.17g}\n", m.id, m.position_mm.x(), m.position_mm.y(), m.position_mm.z());
+  nlohmann::json key = provenance;
+  key.erase("model");  // the model file is hashed by the floor itself
+  key["scenario_sha256"] = provenance.contains("scenario_file")
+                               ? pipeline::sha256_file_hex(provenance.at("scenario_file").get<std::string>())
+                               : pipeline::sha256_file_hex(provenance.at("insertion_scenario_file").get<std::string>());
+  key["sampling_sha256"] = pipeline::sha256_hex(sampling);
+  return key;
+}
+
+int parameter_count(const EffectValues& values) {
+  int n = 0;
+  for (const auto& [name, v] : values) n += static_cast<int>(v.size());
+  return n;
+}
+
+// The floor's lines of diagnosis.txt.
+std::string floor_story(const nlohmann::json& floor) {
+  if (floor.value("mode", "none") == "none")
+    return "\nModel floor: none carried (--model-floor none): the residual is judged against the instrument noise "
+           "alone.\n   " + floor.at("unexplained_residual").at("statement").get<std::string>() + "\n";
+  std::string s = fmt::format("\nModel floor ({} refined mesh(es) at {}x the tetrahedra, correction {}):\n",
+                              floor.at("meshes").size(), floor.at("tet_ratio").get<double>(),
+                              floor.at("correction").get<std::string>());
+  for (const auto& [channel, c] : floor.at("channels").items())
+    s += fmt::format("   {}: refined - model {:.2f} sigma RMS, corrected by {}; what the correction does not know "
+                     "{:.2f} sigma RMS (seed scatter {:.1f}% of the difference)\n",
+                     channel, c.at("difference_rms_over_noise").get<double>(), c.at("corrected_by").get<std::string>(),
+                     c.at("floor_sigma_rms_over_noise").get<double>(),
+                     100.0 * c.at("seed_scatter_over_difference").get<double>());
+  for (const auto& [channel, c] : floor.at("unexplained_residual").at("channels").items())
+    s += fmt::format("   after the last effect, {}: {:.2f} sigma RMS over the noise, {:.2f} over noise + floor\n", channel,
+                     c.at("rms_over_noise").get<double>(), c.at("rms_over_noise_and_floor").get<double>());
+  return s + "   " + floor.at("unexplained_residual").at("statement").get<std::string>() + "\n";
+}
+
 }  // namespace
 
 void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
@@ -63,6 +107,7 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   const InsertionPrediction before = ins.forward->predict({});
   check_insertion_measurements(measured, before);
   const Observations observations = make_insertion_observations(measured, ins.noise);
+  validate(in.floor);
   pipeline::print_effective_options("diagnose", {{"experiment", "insertion"},
                                        {"case", ins.provenance},
                                        {"measured_tip", in.measured_tip},
@@ -92,11 +137,26 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   options.held_out = HeldOutScheme::fit_prefix_predict_rest;
   options.threads = 1;  // the insertion forward model reuses one factorisation: one caller at a time
   options.progress = [](const std::string& line) { std::cout << line << std::endl; };
+  // The model floor: every insertion channel is corrected by an offset (the needle's axial force
+  // does not depend on the mesh).
+  const ModelFloor floor = estimate_model_floor(
+      in.floor, c.model, out, observations, predicted_insertion_observations(before, measured),
+      [&](const scenario::ScenarioModel& refined) {
+        return predicted_insertion_observations(insertion_case_on(ins, refined)->forward->predict({}), measured);
+      },
+      floor_key(ins.provenance, ins.markers, observations), {{}, in.floor.unknown_fraction});
+  const Observations judged = floor.widen(observations);
+  options.per_channel_test = floor.active;
   const ForwardModel forward = [&](const EffectValues& v) {
-    return predicted_insertion_observations(ins.forward->predict(v), measured);
+    return floor.correct(predicted_insertion_observations(ins.forward->predict(v), measured));
   };
-  const DiagnosisResult result = diagnose(forward, observations, ins.forward->candidates(), options);
+  const DiagnosisResult result = diagnose(forward, judged, ins.forward->candidates(), options);
   std::cout << result.conclusion << "\n";
+  nlohmann::json floor_record = floor.record;
+  floor_record["unexplained_residual"] = unexplained_residual(observations, judged, forward(result.final_values),
+                                                              parameter_count(result.final_values),
+                                                              options.significance, floor.active);
+  std::cout << floor_record["unexplained_residual"]["statement"].get<std::string>() << "\n";
 
   // 5. The corrected model and scenario, rerun from their files.
   pipeline::print_step("diagnose", 5, "Write the corrected model and scenario and rerun them");
@@ -135,6 +195,7 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   report["condensations"] = ins.forward->condensations();
   report["run_seconds"] = ins.forward->run_seconds();
   report["unconverged_gauss_seidel_steps"] = ins.forward->unconverged_steps();
+  report["model_floor"] = floor_record;
   report["wall_s"] = wall.seconds();
   if (in.figures) {
     const fs::path staged = out / ".diagnosis_for_plot.json";
@@ -143,7 +204,7 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
     fs::remove(staged);
     report["figures"] = {"diagnosis_tip.png"};
   }
-  const std::string story = insertion_story(report_inputs);
+  const std::string story = insertion_story(report_inputs) + floor_story(floor_record);
   pipeline::write_text_atomic(out / "diagnosis.txt", story);
   pipeline::write_json_atomic(out / "diagnosis.json", report);
   std::cout << story;
@@ -179,6 +240,7 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
                              "process can be forked safely\n",
                              ForwardWorkerPool::process_threads());
   const Observations observations = make_indentation_observations(measured, indentation.noise);
+  validate(in.floor);
   std::size_t most_parameters = 0;
   for (const auto& s : indentation.forward->candidates()) most_parameters = std::max(most_parameters, s.parameters.size());
   PROSTASIM_CHECK(observations.values.size() >= 10 &&
@@ -211,11 +273,29 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   // 4. Screen, fit, choose; round after round until the residual is at the noise level.
   pipeline::print_step("diagnose", 4, "Name the effect: screen, fit, held-out prediction, information criteria");
   options.progress = [](const std::string& line) { std::cout << line << std::endl; };
+  // The model floor: the guide force corrected by the refined / model ratio (a stiffening mesh
+  // error scales the force and its sensitivities alike), the markers by an offset.
+  ModelFloorSettings floor_settings;
+  if (in.floor.correction == "ratio") floor_settings.ratio_channels = {"force"};
+  floor_settings.unknown_fraction = in.floor.unknown_fraction;
+  const ModelFloor floor = estimate_model_floor(
+      in.floor, c.model, out, observations, predicted_indentation_observations(before, measured),
+      [&](const scenario::ScenarioModel& refined) {
+        return predicted_indentation_observations(indentation_case_on(indentation, refined)->forward->predict({}), measured);
+      },
+      floor_key(indentation.provenance, indentation.markers, observations), floor_settings);
+  const Observations judged = floor.widen(observations);
+  options.per_channel_test = floor.active;
   const ForwardModel forward = [&](const EffectValues& v) {
-    return predicted_indentation_observations(indentation.forward->predict(v), measured);
+    return floor.correct(predicted_indentation_observations(indentation.forward->predict(v), measured));
   };
-  const DiagnosisResult result = diagnose(forward, observations, indentation.forward->candidates(), options);
+  const DiagnosisResult result = diagnose(forward, judged, indentation.forward->candidates(), options);
   std::cout << result.conclusion << "\n";
+  nlohmann::json floor_record = floor.record;
+  floor_record["unexplained_residual"] = unexplained_residual(observations, judged, forward(result.final_values),
+                                                              parameter_count(result.final_values),
+                                                              options.significance, floor.active);
+  std::cout << floor_record["unexplained_residual"]["statement"].get<std::string>() << "\n";
 
   // 5. The corrected model, rerun from its file.
   pipeline::print_step("diagnose", 5, "Write the corrected model and rerun it");
@@ -245,6 +325,7 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   report["inputs"]["measured_force"] = measured_force;
   report["elastic_runs"] = indentation.forward->elastic_runs();
   report["elastic_run_seconds"] = indentation.forward->elastic_seconds();
+  report["model_floor"] = floor_record;
   report["wall_s"] = wall.seconds();
   if (figures) {
     const fs::path staged = out / ".diagnosis_for_plot.json";
@@ -253,7 +334,7 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
     fs::remove(staged);
     report["figures"] = {"diagnosis_markers.png", "diagnosis_over_time.png", "diagnosis_screening.png"};
   }
-  const std::string story = diagnosis_story(report_inputs);
+  const std::string story = diagnosis_story(report_inputs) + floor_story(floor_record);
   pipeline::write_text_atomic(out / "diagnosis.txt", story);
   pipeline::write_json_atomic(out / "diagnosis.json", report);
   std::cout << story;

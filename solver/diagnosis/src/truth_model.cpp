@@ -47,6 +47,16 @@ struct ModelMeshRecord {
   nlohmann::json quality;  // null when missing
 };
 
+ModelMeshRecord model_mesh_record(const fem::Model& model, const std::string& model_path) {
+  ModelMeshRecord r;
+  r.mesh_path = fs::path(model_path).parent_path() / model.mesh;
+  r.quality_path = r.mesh_path.parent_path() / "mesh_quality.json";
+  if (fs::exists(r.quality_path)) r.quality = pipeline::read_json_file(r.quality_path);
+  return r;
+}
+
+long long seed_of(const ModelMeshRecord& r) { return r.quality.is_null() ? 1 : r.quality.value("seed", 1LL); }
+
 fs::path find_labels(const TruthOptions& o, const ModelMeshRecord& r) {
   if (!o.labels.empty()) {
     PROSTASIM_CHECK(fs::exists(o.labels), pipeline::InputError, fmt::format("--truth-labels {}: no such file", o.labels));
@@ -93,8 +103,7 @@ meshing::MeshSettings fine_mesh_settings(const TruthOptions& o, const ModelMeshR
   c.cell_size_mm = 0.0;
   c.target_tet_count = static_cast<std::int64_t>(std::ceil(o.tet_ratio * static_cast<double>(model_tets)));
   c.target_tolerance = std::min(0.1, criteria.value("target_tolerance", 0.1));
-  const long long model_seed = r.quality.is_null() ? 1 : r.quality.value("seed", 1LL);
-  s.seed = static_cast<unsigned>(o.seed >= 0 ? o.seed : model_seed + 1);
+  s.seed = static_cast<unsigned>(o.seed >= 0 ? o.seed : seed_of(r) + 1);
   return s;
 }
 
@@ -140,10 +149,7 @@ TruthModel make_truth_model(const TruthOptions& o, const std::string& model_path
   PROSTASIM_CHECK(o.tet_ratio >= 3.0, pipeline::UsageError,
                   fmt::format("--truth-tet-ratio {} must be >= 3 (the truth mesh needs >= 3x the tetrahedra)", o.tet_ratio));
   const fem::Model model = fem::read_model(model_path);
-  ModelMeshRecord r;
-  r.mesh_path = fs::path(model_path).parent_path() / model.mesh;
-  r.quality_path = r.mesh_path.parent_path() / "mesh_quality.json";
-  if (fs::exists(r.quality_path)) r.quality = pipeline::read_json_file(r.quality_path);
+  const ModelMeshRecord r = model_mesh_record(model, model_path);
   const fs::path labels_path = find_labels(o, r);
   const long long model_tets = static_cast<long long>(meshing::read_mesh_msh(r.mesh_path).tet_count());
   const meshing::MeshSettings settings = fine_mesh_settings(o, r, model_tets);
@@ -207,6 +213,10 @@ TruthModel make_truth_model(const TruthOptions& o, const std::string& model_path
                        {"mesh_sha256", record.at("mesh_sha256")},
                        {"criteria", key["criteria"]}});
   return truth;
+}
+
+long long model_mesh_seed(const std::string& model_path) {
+  return seed_of(model_mesh_record(fem::read_model(model_path), model_path));
 }
 
 double marker_embedding_distance_mm(const scenario::ScenarioModel& model,

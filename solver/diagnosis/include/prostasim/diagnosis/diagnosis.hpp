@@ -82,6 +82,10 @@ struct DiagnosisOptions {
   // The result does not depend on it: every run is a function of its effect values alone and the
   // results are collected in a fixed order, so any thread count gives the same bytes.
   int threads = 1;
+  // "Anything left?" also tested per channel (Bonferroni over the channels): for sigmas that are
+  // mostly model floor in one channel (model_floor.hpp), whose many rows would dilute another's
+  // significant residual in the whole chi-square. Off: the whole chi-square alone, as before.
+  bool per_channel_test = false;
   std::function<void(const std::string&)> progress;  // optional progress lines
 };
 
@@ -170,6 +174,14 @@ struct DiagnosisResult {
 DiagnosisResult diagnose(const ForwardModel& model, const Observations& observations,
                          const std::vector<EffectSpec>& candidates,
                          const DiagnosisOptions& options = {});
+
+// Is anything left to explain in a residual weighted by its sigma (`fitted` parameters)? The
+// chi-square of the whole against the noise, and with `per_channel` also each channel's own
+// (Bonferroni over the channels, the smallest p wins): when one channel carries far more rows
+// than information (markers whose sigma is mostly model floor), its chi-square would otherwise
+// dilute a significant residual in another (the force).
+double residual_p_value(const Eigen::VectorXd& weighted_residual, const Observations& observations, int fitted,
+                        bool per_channel);
 
 // chi-square upper tail probability P(X > x), X ~ chi2(dof).
 double chi_square_upper_tail(double x, int dof);

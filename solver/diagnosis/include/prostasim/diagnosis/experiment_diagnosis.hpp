@@ -9,6 +9,7 @@
 
 #include "prostasim/diagnosis/diagnosis.hpp"
 #include "prostasim/diagnosis/experiment_case.hpp"
+#include "prostasim/diagnosis/model_floor.hpp"
 
 namespace prostasim::diagnosis {
 
@@ -18,6 +19,7 @@ struct IndentationDiagnosisInputs {
   std::string measured_markers, measured_force, out_dir;
   DiagnosisOptions options;
   bool figures = true;
+  ModelFloorOptions floor;  // the model's own discretisation error in the error model (model_floor.hpp)
 };
 void diagnose_indentation_experiment(IndentationDiagnosisInputs inputs);
 
@@ -27,6 +29,7 @@ struct InsertionDiagnosisInputs {
   std::string measured_tip, measured_markers, measured_force, out_dir;
   DiagnosisOptions options;
   bool figures = true;
+  ModelFloorOptions floor;
 };
 void diagnose_insertion_experiment(InsertionDiagnosisInputs inputs);
 

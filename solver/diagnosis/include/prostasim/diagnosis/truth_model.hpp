@@ -63,6 +63,10 @@ struct TruthModel {
 TruthModel make_truth_model(const TruthOptions& options, const std::string& model_path,
                             const std::filesystem::path& out_dir);
 
+// The seed prostasim-mesh recorded for the model file's mesh (its mesh_quality.json; 1 when
+// there is none): refined meshes of the same segmentation take other seeds.
+long long model_mesh_seed(const std::string& model_path);
+
 // The largest distance between a marker's world position and its embedding in the truth's mesh
 // (0 when every marker lies inside a tetrahedron); recorded so the data's markers are known to
 // sit where the diagnosis' markers are.

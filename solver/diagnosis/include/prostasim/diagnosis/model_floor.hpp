@@ -1,0 +1,92 @@
+#pragma once
+// The forward model's own discretisation error (its "model floor"), estimated without the truth
+// and carried in the diagnosis' error model, so the diagnosis does not name effects to explain
+// mesh error. The model's segmentation is meshed again, finer and with other seeds than any
+// twin's default (truth_model.hpp's fine-mesh machinery, cached by hashes), the null prediction
+// is run there and sampled as measured: d = refined - model. The diagnosis then predicts a
+// corrected f(theta): a ratio (refined / model) on the rows whose channel scales with the
+// stiffness (the guide force: a P1 mesh of near-incompressible tissue is uniformly too stiff, so
+// its force sensitivities are too large by the same factor) and an offset d on the others (the
+// markers follow the guide's imposed travel); and it widens every row's sigma by what the
+// correction does not know: the scatter of the refined predictions between the seeds (per group
+// of rows, calibrated by leaving each refined mesh out) plus a fraction of |d| for the refined
+// meshes' own error.
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "prostasim/diagnosis/diagnosis.hpp"
+#include "prostasim/scenario/scenario_model.hpp"
+
+namespace prostasim::diagnosis {
+
+struct ModelFloorOptions {
+  std::string mode = "refined";       // "refined" | "none"
+  std::string correction = "ratio";   // "ratio": the ratio channels scaled, the others offset; "offset": all offset
+  std::string labels;                 // the segmentation; empty: the one recorded in mesh_quality.json
+  std::string dir;                    // cache of the refined meshes and predictions; empty: OUT/model_floor
+  double tet_ratio = 3.5;             // refined tetrahedra over the model's (>= 3)
+  int meshes = 4;                     // refined meshes, of seeds seed, seed + 1, ... (>= 3: calibrated)
+  long long seed = -1;                // < 0: the model mesh's seed + 100 (the twin's default is + 1)
+  double unknown_fraction = 0.1;      // sigma added for the refined mesh's own error, as a fraction of |d|
+};
+
+// Checks the mode, correction and counts; UsageError naming the option.
+void validate(const ModelFloorOptions& options);
+
+// How the rows are corrected, from the numbers alone (no simulation): unit-tested.
+struct ModelFloorSettings {
+  std::vector<std::string> ratio_channels;  // channels corrected by a ratio ("force")
+  double unknown_fraction = 0.1;
+  // A ratio row needs a model prediction of at least this many of its sigma; below it (before
+  // contact) the row is offset.
+  double ratio_min_over_sigma = 10.0;
+};
+
+struct ModelFloor {
+  bool active = false;
+  Eigen::VectorXd model_null;    // the diagnosis' model without effects, sampled as measured
+  Eigen::VectorXd refined_mean;  // the refined meshes' mean null prediction
+  Eigen::VectorXd difference;    // refined_mean - model_null
+  Eigen::VectorXd scale, offset;  // corrected prediction = scale .* f + offset
+  Eigen::VectorXd sigma;         // what the correction does not know, per row (>= 0)
+  nlohmann::json record = nlohmann::json::object();  // diagnosis.json's model_floor
+
+  Eigen::VectorXd correct(const Eigen::VectorXd& prediction) const;
+  // The observations with sigma^2 + floor sigma^2 per row.
+  Observations widen(const Observations& observations) const;
+};
+
+// From the model's and the refined meshes' null predictions (in the rows of `observations`).
+// The floor's variance per row is c_channel^2 (s_g^2 + unknown_fraction^2 d_i^2), with s_g^2 the
+// scatter of the refined predictions between the meshes (sample variance, times 1 + 1/meshes:
+// the data's own mesh is one more draw) averaged over the row's group and channel (0 with one
+// refined mesh), and c_channel^2 >= 1 the leave-one-out calibration over the refined meshes
+// (three or more): the largest ratio, over the meshes, of a mesh's squared miss from the
+// others' mean to the others' floor variance, summed over the channel.
+ModelFloor make_model_floor(const Observations& observations, const Eigen::VectorXd& model_null,
+                            const std::vector<Eigen::VectorXd>& refined_nulls, const ModelFloorSettings& settings);
+
+// The refined meshes of the model file's segmentation (made or found again in the cache) and
+// `null_on`, which runs the experiment's null prediction on another model of the same anatomy,
+// sampled as measured. `key` identifies the experiment and its sampling (scenario, markers,
+// times): the predictions are cached under it and the refined mesh's hash beside the meshes, so
+// later trials of the same case reuse them. Writes into options.dir (or out_dir / "model_floor").
+using NullPredictionOn = std::function<Eigen::VectorXd(const scenario::ScenarioModel& model)>;
+ModelFloor estimate_model_floor(const ModelFloorOptions& options, const std::string& model_path,
+                                const std::filesystem::path& out_dir, const Observations& observations,
+                                const Eigen::VectorXd& model_null, const NullPredictionOn& null_on,
+                                const nlohmann::json& key, const ModelFloorSettings& settings);
+
+// After the last effect: the residual the corrected model leaves, per channel and per group, in
+// noise sigma and in noise + floor sigma; `unexplained` when its chi-square (noise + floor) is
+// above the significance level; a sentence saying so (against the noise alone without a floor).
+nlohmann::json unexplained_residual(const Observations& noise_only, const Observations& widened,
+                                    const Eigen::VectorXd& corrected_prediction, int fitted_parameters,
+                                    double significance, bool with_floor);
+
+}  // namespace prostasim::diagnosis
