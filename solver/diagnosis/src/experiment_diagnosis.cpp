@@ -196,6 +196,7 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   report["run_seconds"] = ins.forward->run_seconds();
   report["unconverged_gauss_seidel_steps"] = ins.forward->unconverged_steps();
   report["model_floor"] = floor_record;
+  write_model_floor_csv(out / "model_floor.csv", observations, floor);
   report["wall_s"] = wall.seconds();
   if (in.figures) {
     const fs::path staged = out / ".diagnosis_for_plot.json";
@@ -326,6 +327,7 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   report["elastic_runs"] = indentation.forward->elastic_runs();
   report["elastic_run_seconds"] = indentation.forward->elastic_seconds();
   report["model_floor"] = floor_record;
+  write_model_floor_csv(out / "model_floor.csv", observations, floor);
   report["wall_s"] = wall.seconds();
   if (figures) {
     const fs::path staged = out / ".diagnosis_for_plot.json";

@@ -10,6 +10,7 @@
 
 #include "prostasim/diagnosis/truth_model.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
+#include "prostasim/pipeline/csv_table.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/hashing.hpp"
 #include "prostasim/pipeline/timing.hpp"
@@ -263,6 +264,21 @@ ModelFloor estimate_model_floor(const ModelFloorOptions& options, const std::str
   // Run time out of the hashed outputs' bytes: printed, not recorded.
   std::cout << fmt::format("model floor ready in {:.1f} s\n", watch.seconds());
   return floor;
+}
+
+void write_model_floor_csv(const fs::path& path, const Observations& o, const ModelFloor& f) {
+  if (!f.active) return;
+  pipeline::CsvTable table({"row", "observation", "channel", "unit", "model_null", "refined_mean", "difference", "scale",
+                            "offset", "floor_sigma", "noise_sigma"});
+  for (Eigen::Index i = 0; i < o.values.size(); ++i) {
+    const std::string channel = channel_of(o, i);
+    using pipeline::format_number;
+    table.add_row({std::to_string(i), o.labels.empty() ? std::string() : o.labels[static_cast<std::size_t>(i)], channel,
+                   channel == "force" ? "mN" : "mm", format_number(f.model_null[i]), format_number(f.refined_mean[i]),
+                   format_number(f.difference[i]), format_number(f.scale[i]), format_number(f.offset[i]),
+                   format_number(f.sigma[i]), format_number(o.sigma[i])});
+  }
+  table.write(path);
 }
 
 nlohmann::json unexplained_residual(const Observations& noise_only, const Observations& widened,

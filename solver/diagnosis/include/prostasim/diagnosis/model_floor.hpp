@@ -82,6 +82,12 @@ ModelFloor estimate_model_floor(const ModelFloorOptions& options, const std::str
                                 const Eigen::VectorXd& model_null, const NullPredictionOn& null_on,
                                 const nlohmann::json& key, const ModelFloorSettings& settings);
 
+// Every row of an active floor (model_floor.csv): the observation, its channel and unit (mm for
+// markers and tip, mN for forces; every value column is in the row's unit, scale is a ratio),
+// the model's and the refined meshes' null predictions, their difference, the correction and
+// the floor's and the noise's sigma. Nothing is written without a floor.
+void write_model_floor_csv(const std::filesystem::path& path, const Observations& observations, const ModelFloor& floor);
+
 // After the last effect: the residual the corrected model leaves, per channel and per group, in
 // noise sigma and in noise + floor sigma; `unexplained` when its chi-square (noise + floor) is
 // above the significance level; a sentence saying so (against the noise alone without a floor).

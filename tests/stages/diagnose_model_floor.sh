@@ -1,0 +1,91 @@
+#!/bin/bash
+# ctest-fixture: diagnose_coarse_case
+# prostasim-diagnose --model-floor refined on the coarse phantom (short push and hold):
+# 1. the floor's difference (model_floor.csv: the refined mesh's null prediction minus the
+#    model's, sampled as measured) equals the one computed independently from the twin's
+#    noise-free data files: `--truth fine-mesh` on a refined mesh of the same seed minus
+#    `--truth same`, row by row to the files' decimals; with it the diagnosis names nothing on
+#    those fine-mesh data and says the residual is at noise + model floor;
+# 2. a null fine-mesh trial (the twin's default fine mesh, another seed than the floor's four,
+#    with noise): with the floor nothing is named, without it (`--model-floor none`, one round)
+#    a stand-in effect is named to explain pure mesh error;
+# 3. a second run reuses the kept meshes and predictions and writes the same model_floor.csv;
+#    a bad --model-floor exits 2 naming the option and writes nothing.
+source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
+diagnose_coarse_work diagnose_model_floor
+rm -rf same fine101 fine d_* floor1 floor4 mesh101 fine_mesh bad*
+SHORT=(--travel-mm 3 --hold-s 1 --forward-time-step 0.5)
+
+twin() {  # out folder, then options
+  local out=$1; shift
+  "$BIN/prostasim-twin" "${CASE[@]}" "${SHORT[@]}" --out-dir "$out" "$@" > "$out.log" 2>&1 || { cat "$out.log"; fail "twin $out"; }
+}
+diagnose() {  # data folder, out folder, then options
+  local data=$1 out=$2; shift 2
+  "$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers "$data/markers.csv" \
+    --measured-force "$data/force.csv" --out-dir "$out" --no-figures --threads 1 "$@" > "$out.log" 2>&1 \
+    || { tail -30 "$out.log"; fail "diagnose $out"; }
+}
+
+# 1. The floor against the twin's own refined-minus-default difference.
+twin same --noise-free --seed 5
+twin fine101 --noise-free --seed 5 --truth fine-mesh --truth-mesh-seed 101 --truth-mesh-dir mesh101
+diagnose fine101 d_exact --model-floor refined --model-floor-meshes 1 --model-floor-seed 101 --model-floor-dir floor1
+$PY - <<'PY' || fail "the floor is not the refined-minus-default difference"
+import csv, json
+def rows(d):  # the measured rows in the diagnosis' order: every marker sample's dx, dy, dz, then the force
+    v = []
+    for r in csv.DictReader(open(f"{d}/markers.csv")):
+        v += [float(r[k]) for k in ("dx_mm", "dy_mm", "dz_mm")]
+    return v + [float(r["contact_force_mN"]) for r in csv.DictReader(open(f"{d}/force.csv"))]
+same, fine = rows("same"), rows("fine101")
+floor = list(csv.DictReader(open("d_exact/model_floor.csv")))
+assert len(floor) == len(same) == len(fine), (len(floor), len(same), len(fine))
+worst = {"mm": 0.0, "mN": 0.0}
+for f, m, r in zip(floor, same, fine):
+    u = f["unit"]
+    worst[u] = max(worst[u], abs(float(f["difference"]) - (r - m)))
+    assert abs(float(f["model_null"]) - m) <= (1e-5 if u == "mm" else 1e-3), (f, m)
+print("largest |floor - (fine - same)|:", worst)
+assert worst["mm"] <= 2e-5 and worst["mN"] <= 2e-3, worst  # the files' 5 and 3 decimals
+force_d = max(abs(r - m) for f, m, r in zip(floor, same, fine) if f["unit"] == "mN")
+assert force_d > 100.0, force_d  # a real mesh error (the coarse mesh is stiffer), not nothing
+j = json.load(open("d_exact/diagnosis.json"))
+assert j["diagnosis"]["added_effects"] == [], j["diagnosis"]["added_effects"]
+u = j["model_floor"]["unexplained_residual"]
+assert not u["unexplained"] and "noise + model floor" in u["statement"], u
+assert j["model_floor"]["mode"] == "refined" and j["model_floor"]["meshes"][0]["seed"] == 101, j["model_floor"]
+PY
+
+# 2. A null fine-mesh trial with noise: nothing with the floor, a stand-in without it.
+twin fine --seed 43 --truth fine-mesh --truth-mesh-dir fine_mesh
+diagnose fine d_floor --model-floor refined --model-floor-dir floor4
+diagnose fine d_none --model-floor none --max-rounds 1
+$PY - <<'PY' || fail "null fine-mesh trial"
+import json
+with_floor = json.load(open("d_floor/diagnosis.json"))
+without = json.load(open("d_none/diagnosis.json"))
+t = json.load(open("fine/truth.json"))
+assert t["effects"] == {} and t["truth"]["kind"] == "fine-mesh", t["effects"]
+seeds = [m["seed"] for m in with_floor["model_floor"]["meshes"]]
+assert len(seeds) == 4 and t["truth"]["mesh_seed"] not in seeds, (seeds, t["truth"]["mesh_seed"])
+print("with the floor:", with_floor["diagnosis"]["added_effects"], with_floor["model_floor"]["unexplained_residual"]["statement"])
+print("without:", without["diagnosis"]["added_effects"])
+assert with_floor["diagnosis"]["added_effects"] == [], with_floor["diagnosis"]["added_effects"]
+assert len(without["diagnosis"]["added_effects"]) == 1, without["diagnosis"]["added_effects"]
+assert without["model_floor"]["mode"] == "none"
+PY
+
+# 3. The kept floor is reused; bad options.
+diagnose fine d_again --model-floor refined --model-floor-dir floor4
+grep -q "made earlier" d_again.log || { cat d_again.log; fail "the second run built the floor again"; }
+cmp -s d_floor/model_floor.csv d_again/model_floor.csv || fail "the kept floor gave another model_floor.csv"
+set +e
+"$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
+  --out-dir bad1 --model-floor finer > bad1.log 2>&1
+rc=$?
+set -e
+[ $rc -eq 2 ] || { cat bad1.log; fail "--model-floor finer: exit $rc instead of 2"; }
+grep -q -- "--model-floor" bad1.log || { cat bad1.log; fail "the message does not name --model-floor"; }
+[ ! -e bad1 ] || fail "a bad --model-floor wrote bad1"
+echo "PASS"
