@@ -15,7 +15,9 @@
 # The last columns: the residual after the last effect over noise + model floor per channel
 # (model_floor.unexplained_residual of diagnosis.json; over the noise alone without a floor) and
 # whether the diagnosis says the model still misses something outside the library.
-# FLOOR_OPTIONS="--model-floor-unknown-fraction 0" adds options to the /floor diagnoses; TAG=x
+# FLOOR_OPTIONS="--model-floor-unknown-fraction 0" adds options to the /floor diagnoses,
+# DIAGNOSE_OPTIONS="--max-rounds 1" to every diagnosis; TRUTH_MESH_SEED=3 makes the fine-mesh
+# truth on a mesh of that seed (default: the model mesh's + 1); TAG=x
 # suffixes the trial folders (so variants do not overwrite each other).
 set -euo pipefail
 B=$(cd "$1" && pwd); cd "$2"
@@ -40,7 +42,8 @@ while IFS='|' read -r name effects seed insertion; do
     rm -rf "$d" && mkdir -p "$d"
     case $truth in
       calculix-linear) kind=(--truth calculix --truth-law linear) ;;
-      fine-mesh) kind=(--truth fine-mesh --truth-mesh-dir truth_trials/fine_mesh) ;;
+      fine-mesh) kind=(--truth fine-mesh --truth-mesh-dir truth_trials/fine_mesh${TRUTH_MESH_SEED:+_seed$TRUTH_MESH_SEED}
+                       ${TRUTH_MESH_SEED:+--truth-mesh-seed $TRUTH_MESH_SEED}) ;;
       *) kind=(--truth "$truth") ;;
     esac
     twin=("${kind[@]}" --effects "$effects" --seed "$seed" --out-dir "$d/measured")
@@ -53,7 +56,7 @@ while IFS='|' read -r name effects seed insertion; do
       measured=(--measured-markers "$d/measured/markers.csv" --measured-force "$d/measured/force.csv")
     fi
     s=$(date +%s.%N)
-    "$B/prostasim-diagnose" "${CASE[@]}" "${measured[@]}" "${floor[@]}" --out-dir "$d/diagnosis" --no-figures --threads 2 \
+    "$B/prostasim-diagnose" "${CASE[@]}" "${measured[@]}" "${floor[@]}" ${DIAGNOSE_OPTIONS:-} --out-dir "$d/diagnosis" --no-figures --threads 2 \
       > "$d/diagnose.log" 2>&1 || { echo "diagnose $d failed"; tail -3 "$d/diagnose.log"; continue; }
     e=$(date +%s.%N)
     /usr/bin/python3 - "$d" "$token" "$name" "$s" "$e" <<'PY'
@@ -89,7 +92,8 @@ u = r.get("model_floor", {}).get("unexplained_residual", {})
 if r.get("model_floor", {}).get("mode") == "refined":  # "after" of the model with the floor's correction
     fit += " (with the floor's correction: " + ", ".join(f"{c} {v['rms_over_noise']:.2f}" for c, v in u["channels"].items()) + ")"
 left = "; ".join(f"{c} {v['rms_over_noise_and_floor']:.2f}" for c, v in u.get("channels", {}).items()) or "-"
-left += " (misses something)" if u.get("unexplained") else " (at the floor)" if u else ""
+at = "the floor" if r.get("model_floor", {}).get("mode") == "refined" else "the noise"
+left += " (misses something)" if u.get("unexplained") else f" (at {at})" if u else ""
 print(f"| {truth_kind} | {name} | {hid} | {' then '.join(added) or 'nothing'} | {'; '.join(fitted) or '-'} | "
       f"{', '.join(errors) or '-'} | {fit} | {left} | {r.get('elastic_runs', r.get('runs'))} | {e - s:.0f} |", flush=True)
 PY
