@@ -139,12 +139,14 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   options.progress = [](const std::string& line) { std::cout << line << std::endl; };
   // The model floor: every insertion channel is corrected by an offset (the needle's axial force
   // does not depend on the mesh).
+  ModelFloorOptions floor_options = in.floor;
+  floor_options.correction = "offset";
   const ModelFloor floor = estimate_model_floor(
-      in.floor, c.model, out, observations, predicted_insertion_observations(before, measured),
+      floor_options, c.model, out, observations, predicted_insertion_observations(before, measured),
       [&](const scenario::ScenarioModel& refined) {
         return predicted_insertion_observations(insertion_case_on(ins, refined)->forward->predict({}), measured);
       },
-      floor_key(ins.provenance, ins.markers, observations), {{}, in.floor.unknown_fraction});
+      floor_key(ins.provenance, ins.markers, observations), {{}, floor_options.unknown_fraction});
   const Observations judged = floor.widen(observations);
   options.per_channel_test = floor.active;
   const ForwardModel forward = [&](const EffectValues& v) {
@@ -152,11 +154,6 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   };
   const DiagnosisResult result = diagnose(forward, judged, ins.forward->candidates(), options);
   std::cout << result.conclusion << "\n";
-  nlohmann::json floor_record = floor.record;
-  floor_record["unexplained_residual"] = unexplained_residual(observations, judged, forward(result.final_values),
-                                                              parameter_count(result.final_values),
-                                                              options.significance, floor.active);
-  std::cout << floor_record["unexplained_residual"]["statement"].get<std::string>() << "\n";
 
   // 5. The corrected model and scenario, rerun from their files.
   pipeline::print_step("diagnose", 5, "Write the corrected model and scenario and rerun them");
@@ -171,6 +168,12 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   const auto rerun_case = load_insertion_case(rerun_options, markers);
   const InsertionPrediction after = rerun_case->forward->predict({});
   const InsertionPrediction in_memory = ins.forward->predict(result.final_values);
+  // What the corrected model leaves after the last effect, against noise + floor.
+  nlohmann::json floor_record = floor.record;
+  floor_record["unexplained_residual"] =
+      unexplained_residual(observations, judged, floor.correct(predicted_insertion_observations(in_memory, measured)),
+                           parameter_count(result.final_values), options.significance, floor.active);
+  std::cout << floor_record["unexplained_residual"]["statement"].get<std::string>() << "\n";
   const InsertionSignal mismatch = insertion_signal(after, in_memory, measured, ins.noise);
   const InsertionResidualAnalysis residual_after =
       analyse_insertion_residuals(measured, after, ins.noise, axis, ins.settings.needle.bevel_side);
@@ -292,11 +295,6 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   };
   const DiagnosisResult result = diagnose(forward, judged, indentation.forward->candidates(), options);
   std::cout << result.conclusion << "\n";
-  nlohmann::json floor_record = floor.record;
-  floor_record["unexplained_residual"] = unexplained_residual(observations, judged, forward(result.final_values),
-                                                              parameter_count(result.final_values),
-                                                              options.significance, floor.active);
-  std::cout << floor_record["unexplained_residual"]["statement"].get<std::string>() << "\n";
 
   // 5. The corrected model, rerun from its file.
   pipeline::print_step("diagnose", 5, "Write the corrected model and rerun it");
@@ -310,6 +308,11 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   const IndentationPrediction after =
       rerun_case->forward->predict(prediction_effects_of(files.model, rerun_case->forward->candidates()));
   const IndentationPrediction in_memory = indentation.forward->predict(result.final_values);
+  nlohmann::json floor_record = floor.record;
+  floor_record["unexplained_residual"] =
+      unexplained_residual(observations, judged, floor.correct(predicted_indentation_observations(in_memory, measured)),
+                           parameter_count(result.final_values), options.significance, floor.active);
+  std::cout << floor_record["unexplained_residual"]["statement"].get<std::string>() << "\n";
   const IndentationSignal mismatch = indentation_signal(after, in_memory, measured, indentation.noise);
   const IndentationResidualAnalysis residual_after = analyse_indentation_residuals(measured, after, indentation.noise, context);
   std::cout << fmt::format("rerun of {}: differs from the fitted prediction by {:.2e} mm (markers), {:.2e} mN (force)\n",
