@@ -25,7 +25,7 @@
 namespace prostasim::diagnosis {
 
 struct ModelFloorOptions {
-  std::string mode = "refined";       // "refined" | "none"
+  std::string mode = "none";          // "none" | "refined"
   std::string correction = "ratio";   // "ratio": the ratio channels scaled, the others offset; "offset": all offset
   std::string labels;                 // the segmentation; empty: the one recorded in mesh_quality.json
   std::string dir;                    // cache of the refined meshes and predictions; empty: OUT/model_floor
