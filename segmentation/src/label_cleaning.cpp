@@ -162,11 +162,14 @@ LabelImage clean_label_map(const LabelImage& canonical, const OrganTable& organs
     for (std::size_t v = 0; v < labelled.size(); ++v) labelled[v] = image.voxels[v] != 0;
     std::array<std::int64_t, 3> first{}, last{};
     bounding_box(image.geometry, labelled, first, last);
+    // Why within the input's extent: beyond it the image says nothing, and tissue added there
+    // would put the model outside the label map's world box (a TotalSegmentator crop that cuts
+    // its organs at the first and last slices reached 15 mm beyond it).
     for (int a = 0; a < 3; ++a) {
       const auto margin = static_cast<std::int64_t>(
           std::ceil(options.margin_mm / image.geometry.spacing_mm[a] - 1e-9));
-      first[a] -= margin;
-      last[a] += margin;
+      first[a] = std::max<std::int64_t>(0, first[a] - margin);
+      last[a] = std::min<std::int64_t>(image.geometry.dims[a] - 1, last[a] + margin);
     }
     image = reframe(image, first, last, 0);
     const std::vector<bool> lumen =

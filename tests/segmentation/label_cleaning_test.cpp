@@ -229,12 +229,13 @@ TEST(LabelCleaning, PartialSegmentationGetsAMarginBoxOfSurroundingTissue) {
   segmentation::CleaningReport report;
   const segmentation::LabelImage clean = segmentation::clean_label_map(image, organs, options, report);
   EXPECT_TRUE(report.completed_partial);
-  // The box: bounding box of everything labelled (20..51) grown by 10 voxels (5 mm).
-  EXPECT_EQ(clean.geometry.dims, (std::array<std::int64_t, 3>{52, 52, 52}));
+  // The box: bounding box of everything labelled (20..51) grown by 10 voxels (5 mm), but never
+  // beyond the input's extent (0..59): 10..59.
+  EXPECT_EQ(clean.geometry.dims, (std::array<std::int64_t, 3>{50, 50, 50}));
   EXPECT_LT((clean.geometry.world_point(0, 0, 0) - image.geometry.world_point(10, 10, 10)).norm(), 1e-9);
   EXPECT_EQ(count(clean, 2), 20 * 20 * 20);
   EXPECT_EQ(count(clean, 0), 0);
-  EXPECT_EQ(count(clean, 1), 52 * 52 * 52 - 8000);
+  EXPECT_EQ(count(clean, 1), 50 * 50 * 50 - 8000);
   ASSERT_FALSE(report.organs.empty());
   const auto prostate = std::find_if(report.organs.begin(), report.organs.end(),
                                      [](const segmentation::OrganCleaning& c) { return c.name == "prostate"; });

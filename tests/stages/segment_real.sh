@@ -47,9 +47,23 @@ assert set(report["absent_organs"]) == {"bladder", "rectal_wall", "pubic_bone", 
 assert report["cleaning"]["completed_partial_segmentation"] is True
 data = np.asanyarray(clean.dataobj)
 assert set(np.unique(data)) == {1, 2}, np.unique(data)
-# 15 mm of surrounding tissue on every side of the prostate's bounding box.
+# 15 mm of surrounding tissue on every side of the prostate's bounding box, except where the
+# input ends sooner (the mask's prostate reaches its last slices): there the map ends with the
+# input's box (the segment stage adds no tissue beyond the image), to half an input voxel. The
+# resampled grid keeps the input's axes, so axis a of one is axis a of the other.
 idx = np.argwhere(data == 2)
-assert (idx.min(0) >= 15).all() and (np.array(data.shape) - 1 - idx.max(0) >= 15).all()
+below, above = idx.min(0), np.array(data.shape) - 1 - idx.max(0)
+to_input = np.linalg.inv(raw.affine) @ clean.affine
+faces = [nib.affines.apply_affine(to_input, np.array([[-0.5, -0.5, -0.5]])),
+         nib.affines.apply_affine(to_input, np.array(data.shape)[None, :] - 0.5)]
+lo_in, hi_in = np.minimum(*faces)[0], np.maximum(*faces)[0]
+assert np.allclose(to_input[:3, :3], np.diag(np.diag(to_input[:3, :3])), atol=1e-6), to_input
+assert (lo_in >= -0.5 - 1e-6).all() and (hi_in <= np.array(raw.shape[:3]) - 0.5 + 1e-6).all(), (lo_in, hi_in)
+for a in range(3):
+    for tissue, face, edge in ((below[a], lo_in, -0.5), (above[a], hi_in, raw.shape[a] - 0.5)):
+        ends_with_input = abs(face[a] - edge) < 0.5 + 1e-6
+        assert tissue >= 15 or ends_with_input, (a, tissue, face, edge)
+print("tissue voxels beyond the prostate (below, above):", below, above, "map in input voxels:", lo_in.round(2), hi_in.round(2))
 print("msd: OK", report["organs"]["prostate"]["volume_mm3"], "mm3")
 PYEOF
 

@@ -9,9 +9,8 @@
 # overrides: the indentation in condensed mode without field output (its cost), nothing else.
 # "mesh": 35,000 tetrahedra within 10%, no inverted element, every mapped organ meshed, the
 # minimum dihedral >= 12 deg (the sliver list empty), every node inside the cleaned label map's
-# world box and every node of a tetrahedron of a mapped organ (all but the adipose margin
-# prostasim-segment adds) inside the input label map's world box, to 0.5 mm; every organ's
-# surface written, with the same two boxes; the guide's pose printed in the simulation log and
+# world box and inside the input label map's world box, to 0.5 mm; every organ's surface written
+# and inside the input's box; the guide's pose printed in the simulation log and
 # in summary.json (from the anatomy; for a map without a rectal lumen the named fallback), guide
 # force > 0 with contacts, the markers move, the needle advances; status has no failed stage.
 # "refused": the mesh stage refuses the default count (exit 3) naming the thinnest organ, the
@@ -130,7 +129,7 @@ if unwritten or {o["organ"] for o in s["organs"]} != set(organs):
 for o in s["organs"]:
     if o["written"]:
         p = meshio.read(f"{case}/surfaces/{o['organ']}.ply").points
-        inside(o["organ"] + " surface", p, clean_box if o["organ"] == "adipose" else input_box)
+        inside(o["organ"] + " surface", p, input_box)
 edges = {o["organ"]: round(o["edge_length_mm"]["mean"], 2) for o in s["organs"]}
 print(f"{case}: {q['tets']} tets, min dihedral {minimum:.2f} deg ({len(slivers)} below 12), organs {organs}, "
       f"surface mean edges {edges} mm")

@@ -1,7 +1,8 @@
 """The mesh checks shared by the real-map case tests (support/mesh_real_case.sh): the count, no
 inverted element, every mapped organ meshed, every node inside the cleaned map's world box and
-every node of a mapped organ inside the input map's world box (from nibabel, or for .nrrd files
-the independent reader tests/segmentation/nrrd_peer.py), to 0.5 mm."""
+inside the input map's world box (from nibabel, or for .nrrd files the independent reader
+tests/segmentation/nrrd_peer.py), to 0.5 mm: the segment stage's surrounding tissue and resampled
+grid stay within the input's extent."""
 import importlib.util
 import json
 
@@ -58,8 +59,5 @@ class MeshChecks:
             self.problems.append(f"organs without tetrahedra: {missing}")
         m = meshio.read(f"{self.case}/mesh/mesh.vtu")
         self.inside("mesh", m.points, self.clean_box)
-        organ_of_tet, tets = m.cell_data_dict["organ"]["tetra"], m.cells_dict["tetra"]
-        adipose = [i for i, n in self.ids.items() if n == "adipose"]
-        mapped = np.unique(tets[~np.isin(organ_of_tet, adipose)])
-        self.inside("mapped organs' mesh nodes", m.points[mapped], self.input_box)
+        self.inside("mesh (against the input's box)", m.points, self.input_box)
         return q
