@@ -15,6 +15,7 @@
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/errors.hpp"
 #include "prostasim/pipeline/hashing.hpp"
+#include "prostasim/pipeline/heartbeat.hpp"
 #include "prostasim/pipeline/timing.hpp"
 #include "prostasim/segmentation/nifti_io.hpp"
 
@@ -174,7 +175,10 @@ TruthModel make_truth_model(const TruthOptions& o, const std::string& model_path
     const segmentation::LabelImage labels = segmentation::read_label_image(labels_path);
     const segmentation::OrganTable organs = organ_table_of(model);
     validate(settings);
-    const meshing::VolumeMeshResult result = meshing::mesh_label_image(labels, organs, settings, labels_path.string());
+    meshing::MeshSettings with_progress = settings;
+    with_progress.progress = pipeline::print_progress_line;  // the mesher's lines and its heartbeat
+    const meshing::VolumeMeshResult result =
+        meshing::mesh_label_image(labels, organs, with_progress, labels_path.string());
     const meshing::MeshQuality quality = meshing::compute_mesh_quality(result.mesh, result.facets, result.organ_voxel_volume_mm3);
     PROSTASIM_CHECK(quality.inverted == 0, pipeline::InternalError,
                     fmt::format("{} inverted tetrahedra in the truth mesh", quality.inverted));
