@@ -19,6 +19,7 @@
 #include "prostasim/diagnosis/instrument_noise.hpp"
 #include "prostasim/fem/calculix_io.hpp"
 #include "prostasim/pipeline/errors.hpp"
+#include "prostasim/pipeline/heartbeat.hpp"
 #include "prostasim/pipeline/timing.hpp"
 #include "prostasim/scenario/guide_actor.hpp"
 
@@ -60,19 +61,25 @@ EffectValues structural_hidden(const EffectValues& hidden, const CalculixTruthOp
 }
 
 // Converged increments and the most Newton iterations of one in ccx's status file.
-std::pair<int, int> calculix_increments(const fs::path& sta) {
+// What ccx's status file says so far: converged increments, the most iterations one took, and the
+// step of the last one (the file grows while ccx runs).
+struct CalculixStatus {
+  int increments = 0, most_iterations = 0, last_step = 0;
+};
+CalculixStatus calculix_status(const fs::path& sta) {
   std::ifstream in(sta);
   std::string line;
-  int increments = 0, most = 0;
+  CalculixStatus status;
   while (std::getline(in, line)) {
     std::istringstream fields(line);
     int step = 0, inc = 0, attempt = 0, iterations = 0;
     if (fields >> step >> inc >> attempt >> iterations) {
-      ++increments;
-      most = std::max(most, iterations);
+      ++status.increments;
+      status.most_iterations = std::max(status.most_iterations, iterations);
+      status.last_step = step;
     }
   }
-  return {increments, most};
+  return status;
 }
 
 std::string last_error_line(const fs::path& log) {
@@ -186,8 +193,15 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
   std::cout << fmt::format("truth: CalculiX {} ({}), {} driven nodes, {} steps of {} to {:.1f} s; running ccx in {}\n",
                            version, o.neo_hookean ? "NLGEOM, NEO HOOKE" : "linear elastic", deck.driven_nodes.size(),
                            steps, samples.size(), end, dir.string());
-  const fem::CalculixRun run = fem::run_calculix(dir / "truth.inp", 1);
-  const auto [increments, most_iterations] = calculix_increments(dir / "truth.sta");
+  const fem::CalculixRun run = [&] {
+    // ccx runs for minutes at the study's travel and prints to its own log: a line after each 5 s.
+    const pipeline::Heartbeat heartbeat(pipeline::print_progress_line, [&](double seconds) {
+      return fmt::format("truth: ccx running, at step {} of {}, {:.0f} s so far",
+                         calculix_status(dir / "truth.sta").last_step, steps, seconds);
+    });
+    return fem::run_calculix(dir / "truth.inp", 1);
+  }();
+  const auto [increments, most_iterations, last_step] = calculix_status(dir / "truth.sta");
   std::vector<fem::CalculixStepOutput> outputs;
   std::string failure = run.exit_code != 0 ? fmt::format("ccx exit {}", run.exit_code) : last_error_line(run.log);
   if (failure.empty()) {
