@@ -105,7 +105,19 @@ int main(int argc, char** argv) {
   app.add_option("--neo-hookean-step", neo_hookean_step, "time step of the neo-Hookean runs in s");
   app.add_flag("--accuracy", accuracy, "also run the neo-Hookean model at the linear step and compare");
   app.add_option("--variant", variants, "name=effects (prostasim-twin --effects syntax), repeatable");
+  scenario::ConstraintRoundOptions rounds;
+  std::string acceleration = scenario::to_string(rounds.acceleration);
+  app.add_option("--max-rounds", rounds.max_rounds, "constraint rounds a neo-Hookean step (at most)");
+  app.add_option("--round-acceleration", acceleration, "aitken or none: how a further round's forces are chosen");
+  bool converged_reference = false;
+  app.add_flag("--converged-reference", converged_reference,
+               "--accuracy's reference at the linear step runs its rounds to 1e-4 mm (at most 30, Aitken) instead of "
+               "the rounds of --max-rounds");
   CLI11_PARSE(app, argc, argv);
+  if (!scenario::round_acceleration_from_string(acceleration, rounds.acceleration)) {
+    std::cerr << "--round-acceleration \"" << acceleration << "\": give aitken or none\n";
+    return 3;
+  }
   if (variants.empty())
     variants = {"model=", "adipose_x0.3=organ_stiffness_bias:adipose=0.3",
                 "stiff_x3=organ_stiffness_bias:bladder=3;organ_stiffness_bias:rectal_wall=3;organ_stiffness_bias:prostate=3",
@@ -131,7 +143,8 @@ int main(int argc, char** argv) {
     if (name == "all_x3" && effects.empty()) effects = every_organ(3.0);
     const EffectValues values = parse_effect_values(effects, specs);
     const scenario::ScenarioModel linear = apply_structural_effects(ic->model, values, specs);
-    const auto& settings = ic->forward->settings();
+    scenario::ScenarioSettings settings = ic->forward->settings();
+    settings.constraint_rounds = rounds;
     const Outcome lin = run(linear, settings, *ic, settings.time_step_s);
     const Outcome nh = run(with_neo_hookean_tissue(linear), settings, *ic, neo_hookean_step);
     std::cout << fmt::format("\n{} ({})\n", name, effects.empty() ? "as modelled" : effects);
@@ -159,9 +172,17 @@ int main(int argc, char** argv) {
                                t.correct_s, nh.wall_s - t.initialize_s - t.predict_s - t.compliance_s - t.correct_s,
                                t.newton_iterations, double(t.newton_iterations) / nh.steps,
                                t.max_step_newton_iterations, t.worst_newton_residual);
+      const auto& run = nh.result.run;
+      std::cout << fmt::format("  neo-Hookean constraint rounds ({}, at most {} a step): {} in {} steps, {} steps ended "
+                               "at the cap, worst last change {:.4f} mm\n",
+                               scenario::to_string(settings.constraint_rounds.acceleration),
+                               settings.constraint_rounds.max_rounds, run.constraint_rounds, run.steps,
+                               run.round_limited_steps, run.worst_round_change_mm);
     }
     if (accuracy && nh.ok) {
-      const Outcome fine = run(with_neo_hookean_tissue(linear), settings, *ic, settings.time_step_s);
+      scenario::ScenarioSettings reference = settings;
+      if (converged_reference) reference.constraint_rounds = {30, 1e-4, scenario::RoundAcceleration::aitken};
+      const Outcome fine = run(with_neo_hookean_tissue(linear), reference, *ic, settings.time_step_s);
       if (fine.ok) print_step_accuracy(nh.result, fine.result);
       else std::cout << "  neo-Hookean at the linear step FAILED: " << fine.message << "\n";
     }

@@ -123,6 +123,18 @@ void read_run_settings(Reader& r, const std::string& source, ScenarioSettings& s
     g.number("tolerance_mm", s.gauss_seidel.tolerance, 1e-15, 1.0);
     g.number("relaxation", s.gauss_seidel.relaxation, 0.01, 1.99);
   }
+  if (r.has("constraint_rounds")) {
+    Reader c(r.at("constraint_rounds"), r.where("constraint_rounds"));
+    c.get("max_rounds", s.constraint_rounds.max_rounds);
+    PROSTASIM_CHECK(s.constraint_rounds.max_rounds >= 1 && s.constraint_rounds.max_rounds <= 20, pipeline::InputError,
+                    source + ": constraint_rounds.max_rounds must lie in 1..20");
+    c.number("tolerance_mm", s.constraint_rounds.tolerance_mm, 0.0, 1.0);
+    if (c.has("acceleration")) {
+      c.get("acceleration", text);
+      PROSTASIM_CHECK(round_acceleration_from_string(text, s.constraint_rounds.acceleration), pipeline::InputError,
+                      fmt::format("{}: constraint_rounds.acceleration \"{}\": give aitken or none", source, text));
+    }
+  }
   if (r.has("output")) {
     Reader o(r.at("output"), r.where("output"));
     o.get("vtu_every", s.vtu_every);
@@ -281,6 +293,9 @@ nlohmann::json to_json(const ScenarioSettings& s) {
           {"gauss_seidel", {{"max_iterations", s.gauss_seidel.max_iterations},
                             {"tolerance_mm", s.gauss_seidel.tolerance},
                             {"relaxation", s.gauss_seidel.relaxation}}},
+          {"constraint_rounds", {{"max_rounds", s.constraint_rounds.max_rounds},
+                                 {"tolerance_mm", s.constraint_rounds.tolerance_mm},
+                                 {"acceleration", to_string(s.constraint_rounds.acceleration)}}},
           {"output", {{"vtu_every", s.vtu_every}}},
           {"markers", {{"projection_tolerance_mm", s.marker_projection_tolerance_mm}}},
           {"guide",

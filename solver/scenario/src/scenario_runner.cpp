@@ -57,7 +57,7 @@ StepRecord ScenarioRunner::step() {
   // steps the step's contact state lagged the quasi-static path by a first-order error). Repeat
   // the round about each equilibrium until the forces stop moving the contact nodes; actors
   // take only the last round's multipliers. Linear tissue: begin_constraint_round() is false.
-  while (record.constraint_rounds < rounds_.max_rounds && tissue_->begin_constraint_round()) {
+  while (record.constraint_rounds < rounds_.max_rounds && tissue_->begin_constraint_round(rounds_)) {
     lambda = solve_constraint_round(record, ranges);
     // The step's Gauss-Seidel is the last round's, but unconverged if any round was, with the
     // worst residual and the most iterations of all rounds and their summed time.

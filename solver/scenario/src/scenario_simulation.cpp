@@ -161,7 +161,7 @@ SimulationResult run_simulation(const ScenarioModel& model, const ScenarioSettin
   std::vector<ScenarioActor*> actors;
   for (auto& a : owned) actors.push_back(a.get());
   const double actors_s = setup.seconds() - body_s;
-  ScenarioRunner runner(*tissue, actors, settings.gauss_seidel);
+  ScenarioRunner runner(*tissue, actors, settings.gauss_seidel, settings.constraint_rounds);
   runner.initialize(marker_nodes);
   const double setup_s = setup.seconds();
 

@@ -252,6 +252,9 @@ fem::SolveSummary DynamicTissue::predict() {
   // their total multipliers then replace it.
   if (s.ok()) euler_->correct(-slot_force_response(carried_slot_force_));
   step_slot_force_ = Eigen::VectorXd::Zero(3 * cache_->size());
+  round_slot_force_ = carried_slot_force_;  // round 0 is linearised about the carried force
+  round_residual_.resize(0);
+  round_omega_ = 1.0;
   timings_.predict_s += clock.seconds();
   return s;
 }
@@ -297,9 +300,26 @@ void DynamicTissue::equilibrate_with_step_forces() {
                               to_string(last_equilibrium_.status), last_equilibrium_.message));
 }
 
-bool DynamicTissue::begin_constraint_round() {
+bool DynamicTissue::begin_constraint_round(const ConstraintRoundOptions& rounds) {
   if (body_->is_linear()) return false;
   pipeline::Stopwatch clock;
+  // The round just solved is one evaluation of the fixed-point map G: the forces its state was
+  // linearised about (round_slot_force_) -> its Gauss-Seidel forces (step_slot_force_).
+  const Eigen::Index n = std::max(step_slot_force_.size(), round_slot_force_.size());
+  zero_extend(step_slot_force_, n);
+  zero_extend(round_slot_force_, n);
+  Eigen::VectorXd residual = step_slot_force_ - round_slot_force_;
+  if (rounds.acceleration == RoundAcceleration::aitken && round_residual_.size() > 0) {
+    zero_extend(round_residual_, n);
+    const Eigen::VectorXd change = residual - round_residual_;
+    const double denominator = change.squaredNorm();
+    if (denominator > 0.0)
+      round_omega_ = std::clamp(-round_omega_ * round_residual_.dot(change) / denominator, rounds.omega_min,
+                                rounds.omega_max);
+  }
+  // omega = 1 (no acceleration, or the first further round): exactly the Gauss-Seidel forces.
+  if (round_omega_ != 1.0) step_slot_force_ = round_slot_force_ + round_omega_ * residual;
+  round_residual_ = std::move(residual);
   equilibrate_with_step_forces();
   // As in predict(): the rows see the equilibrium without this step's forces (linearised with
   // the cached factor), so their multipliers are the step's total forces, >= 0 as before.

@@ -1,5 +1,7 @@
 // The indentation scenario on a small box with a lumen: the must-hold properties.
+#include <cmath>
 #include <fstream>
+#include <iostream>
 
 #include <gtest/gtest.h>
 
@@ -257,6 +259,17 @@ TEST(ScenarioSettings, UnknownKeysAndBadValuesAreInputErrors) {
   EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"time_step", 0.01}}, "s.json"), pipeline::InputError);
   EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"guide", {{"radius", 3}}}}, "s.json"), pipeline::InputError);
   EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"time_step_s", -1}}, "s.json"), pipeline::InputError);
+  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"constraint_rounds", {{"acceleration", "anderson"}}}}, "s.json"),
+               pipeline::InputError);
+  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"constraint_rounds", {{"max_rounds", 0}}}}, "s.json"),
+               pipeline::InputError);
+  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"constraint_rounds", {{"rounds", 2}}}}, "s.json"),
+               pipeline::InputError);
+  const auto rounds = scenario_settings_from_json(
+      nlohmann::json{{"constraint_rounds", {{"acceleration", "none"}, {"max_rounds", 5}, {"tolerance_mm", 0.001}}}}, "s.json");
+  EXPECT_EQ(rounds.constraint_rounds.acceleration, RoundAcceleration::none);
+  EXPECT_EQ(rounds.constraint_rounds.max_rounds, 5);
+  EXPECT_EQ(scenario_settings_from_json(to_json(rounds), "again").constraint_rounds.tolerance_mm, 0.001);
   const auto s = scenario_settings_from_json(
       nlohmann::json{{"mode", "condensed"}, {"guide", {{"trajectory", {{"distance_mm", 3}}}}}}, "s.json");
   EXPECT_EQ(s.mode, SimulationMode::condensed);
@@ -297,4 +310,52 @@ TEST(IndentationScenario, NeoHookeanStepsRepeatTheContactRoundLinearOnesDoNot) {
   EXPECT_EQ(linear.run.constraint_rounds, linear.run.steps);
   EXPECT_EQ(linear.run.max_constraint_rounds, 1);
   EXPECT_EQ(linear.tissue_timings.extra_constraint_rounds, 0);
+}
+
+// The further rounds are a fixed-point iteration f <- G(f) on the step's contact forces. Run to
+// a tight tolerance, plain rounds and Aitken-relaxed ones must reach the same equilibrium (the
+// fixed point does not depend on how it is approached), Aitken's in fewer rounds; and at the
+// default cap of three rounds Aitken's forces must lie nearer that equilibrium than the plain
+// rounds' do.
+TEST(IndentationScenario, AitkenRoundsReachTheSameContactEquilibriumInFewerRounds) {
+  auto run = [&](RoundAcceleration acceleration, int max_rounds, double tolerance_mm) {
+    auto s = box_settings(2.0, SimulationMode::dynamic);
+    s.time_step_s = 0.5;
+    s.formulation = ElementFormulation::neo_hookean;
+    s.constraint_rounds.acceleration = acceleration;
+    s.constraint_rounds.max_rounds = max_rounds;
+    s.constraint_rounds.tolerance_mm = tolerance_mm;
+    return run_simulation(box_model(), s, box_markers());
+  };
+  auto forces = [](const SimulationResult& r) {
+    std::vector<double> f;
+    for (const auto& step : r.steps)
+      for (const auto& [k, v] : step.actor_values[0])
+        if (k == "contact_force_along_travel_mN") f.push_back(v);
+    return f;
+  };
+  EXPECT_EQ(ConstraintRoundOptions{}.acceleration, RoundAcceleration::aitken);
+  const auto plain = run(RoundAcceleration::none, 20, 1e-4);
+  const auto aitken = run(RoundAcceleration::aitken, 20, 1e-4);
+  const auto plain3 = run(RoundAcceleration::none, 3, 0.004);
+  const auto aitken3 = run(RoundAcceleration::aitken, 3, 0.004);
+  const auto fp = forces(plain), fa = forces(aitken), fp3 = forces(plain3), fa3 = forces(aitken3);
+  ASSERT_EQ(fp.size(), 8u);
+  ASSERT_EQ(fa.size(), 8u);
+  double gap = 0, miss_plain3 = 0, miss_aitken3 = 0, largest = 0;
+  for (std::size_t i = 0; i < fp.size(); ++i) {
+    gap = std::max(gap, std::abs(fp[i] - fa[i]));
+    miss_plain3 = std::max(miss_plain3, std::abs(fp3[i] - fp[i]));
+    miss_aitken3 = std::max(miss_aitken3, std::abs(fa3[i] - fp[i]));
+    largest = std::max(largest, std::abs(fp[i]));
+  }
+  std::cout << "rounds plain " << plain.run.constraint_rounds << " (limited " << plain.run.round_limited_steps
+            << "), aitken " << aitken.run.constraint_rounds << " (limited " << aitken.run.round_limited_steps
+            << "); force gap " << gap << " mN of " << largest << "; 3 rounds: plain misses " << miss_plain3
+            << " mN, aitken " << miss_aitken3 << " mN\n";
+  EXPECT_EQ(plain.run.round_limited_steps, 0);
+  EXPECT_EQ(aitken.run.round_limited_steps, 0);
+  EXPECT_LT(gap, 1e-3 * largest);
+  EXPECT_LT(aitken.run.constraint_rounds, plain.run.constraint_rounds);
+  EXPECT_LT(miss_aitken3, miss_plain3);
 }

@@ -14,6 +14,7 @@
 
 #include "prostasim/contact/gauss_seidel.hpp"
 #include "prostasim/fem/elastic_body.hpp"
+#include "prostasim/scenario/constraint_rounds.hpp"
 #include "prostasim/scenario/guide_actor.hpp"
 #include "prostasim/scenario/scenario_model.hpp"
 
@@ -70,6 +71,7 @@ struct ScenarioSettings {
   std::optional<double> rayleigh_beta_s;
   std::optional<fem::MassKind> mass;
   contact::GaussSeidelOptions gauss_seidel{1000, 1e-6, 1.0};
+  ConstraintRoundOptions constraint_rounds;  // nonlinear tissue's further rounds (constraint_rounds.hpp)
   int vtu_every = 100;  // 0 = no field output
   double marker_projection_tolerance_mm = 1.0;
   GuideSettings guide;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "prostasim/contact/gauss_seidel.hpp"
+#include "prostasim/scenario/constraint_rounds.hpp"
 #include "prostasim/scenario/scenario_actor.hpp"
 #include "prostasim/scenario/scenario_tissue.hpp"
 
@@ -27,18 +28,6 @@ struct StepRecord {
   std::vector<ActorValues> actor_values;  // one per actor
   int constraint_rounds = 1;     // rounds of rows -> Gauss-Seidel -> correct (gauss_seidel: all rounds)
   double round_change_mm = 0.0;  // the last further round's change (ConstraintRoundOptions)
-};
-
-// Further constraint rounds of nonlinear tissue: at most max_rounds in all, ending early when a
-// round moves the contact nodes (through the reference response to its force change) by at most
-// tolerance_mm, i.e. when the previous round's equilibrium violated the rows by about that much
-// (0.004 mm: 5 % of the markers' noise, 0.08 mm). The rounds contract at the rate the reference
-// tangent misses the current one, so during a push most steps use all of them; three rounds cut
-// the 0.5 s step's force error on the coarse phantom 6.6 x at 1.3-1.4 x the neo-Hookean CPU
-// (docs/benchmarks/diagnosis.md, "Neo-Hookean push and hold").
-struct ConstraintRoundOptions {
-  int max_rounds = 3;
-  double tolerance_mm = 0.004;
 };
 
 struct ScenarioRunSummary {

@@ -23,6 +23,7 @@
 #include "prostasim/fem/solve_summary.hpp"
 #include "prostasim/fem/task_pair.hpp"
 #include "prostasim/meshing/tet_mesh.hpp"
+#include "prostasim/scenario/constraint_rounds.hpp"
 
 namespace prostasim::scenario {
 
@@ -87,7 +88,9 @@ class TissueBackend {
   // equilibrium minus the reference response to those forces), so a further round of rows,
   // compliance and correct() solves for the step's TOTAL forces again, now about the
   // equilibrated state. Returns false, doing nothing, when correct() is exact (linear bodies).
-  virtual bool begin_constraint_round() { return false; }
+  // `rounds` says how the forces of the round are chosen from the rounds before
+  // (constraint_rounds.hpp: the previous round's, or Aitken's relaxation of them).
+  virtual bool begin_constraint_round(const ConstraintRoundOptions& /*rounds*/) { return false; }
   // After a further round's correct(): the largest displacement (mm) of a constraint node that
   // the round's change of the constraint forces makes through the reference response, i.e. the
   // linearised constraint violation of the previous round's equilibrium.
@@ -176,7 +179,7 @@ class DynamicTissue : public TissueBackend {
   std::unique_ptr<contact::ComplianceColumns> compliance_columns(const std::vector<TissueTerm>& terms,
                                                                  int rows) override;
   void correct(const std::vector<TissueTerm>& terms, const Eigen::VectorXd& lambda) override;
-  bool begin_constraint_round() override;
+  bool begin_constraint_round(const ConstraintRoundOptions& rounds) override;
   double constraint_round_change_mm() const override;
   void commit() override;
   Eigen::VectorXd full_displacement() override { return euler_->displacement(); }
@@ -206,8 +209,11 @@ class DynamicTissue : public TissueBackend {
   Eigen::VectorXd carried_slot_force_, step_slot_force_;
   int step_newton_iterations_ = 0;
   fem::SolveSummary last_equilibrium_;
-  // The previous constraint round's slot forces (begin_constraint_round), to measure a round.
-  Eigen::VectorXd round_slot_force_;
+  // The slot forces the current constraint round's state was linearised about (the carried
+  // force in round 0, then what begin_constraint_round chose), to measure a round; the previous
+  // round's fixed-point residual (its Gauss-Seidel forces minus those) and Aitken's factor.
+  Eigen::VectorXd round_slot_force_, round_residual_;
+  double round_omega_ = 1.0;
 };
 
 // Every node of a term must be cached; collects the distinct nodes of the terms.

@@ -1,0 +1,37 @@
+#pragma once
+// Further constraint rounds of nonlinear tissue (scenario_runner.hpp, TissueBackend::
+// begin_constraint_round): how many, when they stop and how each round's forces are chosen.
+#include <string>
+
+namespace prostasim::scenario {
+
+// How the forces a further round equilibrates with follow from the rounds before.
+// `none`: the previous round's Gauss-Seidel forces (a fixed-point iteration f <- G(f), which
+// contracts only at the rate the reference tangent misses the current one: 0.3-0.5 in the first
+// rounds of a push, 0.6-0.8 later). `aitken`: Aitken's Delta^2 relaxation of that iteration
+// (Irons & Tuck; as partitioned fluid-structure coupling relaxes its interface forces, Kuettler &
+// Wall 2008): f <- f + omega (G(f) - f) with omega from the last two residuals, so the slowest
+// direction of the iteration is extrapolated instead of crawled along. The first further round
+// is the same for both (omega = 1).
+enum class RoundAcceleration { none, aitken };
+
+// At most max_rounds rounds in all, ending early when a round moves the contact nodes (through
+// the reference response to its force change) by at most tolerance_mm, i.e. when the previous
+// round's equilibrium violated the rows by about that much (0.004 mm: 5 % of the markers' noise,
+// 0.08 mm). Without acceleration the rounds contract at the rate the reference tangent misses
+// the current one, so during a push most steps used all of them (docs/benchmarks/diagnosis.md,
+// "Neo-Hookean push and hold").
+struct ConstraintRoundOptions {
+  int max_rounds = 3;
+  double tolerance_mm = 0.004;
+  RoundAcceleration acceleration = RoundAcceleration::aitken;
+  // Aitken's factor is kept within [omega_min, omega_max]: an overshooting or reversing
+  // extrapolation (the active set changed between rounds) is damped, not followed.
+  double omega_min = 0.1, omega_max = 4.0;
+};
+
+std::string to_string(RoundAcceleration acceleration);
+// "none" | "aitken"; false for anything else.
+bool round_acceleration_from_string(const std::string& text, RoundAcceleration& acceleration);
+
+}  // namespace prostasim::scenario
