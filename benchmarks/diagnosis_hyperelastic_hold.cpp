@@ -99,10 +99,8 @@ int main(int argc, char** argv) {
   CLI::App app{"Neo-Hookean against linear forward runs of the indentation diagnosis"};
   ExperimentCaseOptions c;
   std::vector<std::string> variants;
-  double neo_hookean_step = IndentationForwardOptions{}.neo_hookean_time_step_s;
   bool accuracy = false;
   stages::add_experiment_case_options(app, c);
-  app.add_option("--neo-hookean-step", neo_hookean_step, "time step of the neo-Hookean runs in s");
   app.add_flag("--accuracy", accuracy, "also run the neo-Hookean model at the linear step and compare");
   app.add_option("--variant", variants, "name=effects (prostasim-twin --effects syntax), repeatable");
   scenario::ConstraintRoundOptions rounds;
@@ -114,6 +112,7 @@ int main(int argc, char** argv) {
                "--accuracy's reference at the linear step runs its rounds to 1e-4 mm (at most 30, Aitken) instead of "
                "the rounds of --max-rounds");
   CLI11_PARSE(app, argc, argv);
+  const double neo_hookean_step = c.neo_hookean_time_step_s;  // --neo-hookean-step, the case options'
   if (!scenario::round_acceleration_from_string(acceleration, rounds.acceleration)) {
     std::cerr << "--round-acceleration \"" << acceleration << "\": give aitken or none\n";
     return 3;
