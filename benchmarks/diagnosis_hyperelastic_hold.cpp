@@ -9,12 +9,14 @@
 // and every organ x 3. Every committed neo-Hookean state is free of inverted elements (the
 // element force refuses det F <= 0 and Newton halves such steps), so "completes" means no inversion.
 #include <cmath>
+#include <filesystem>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
 #include "prostasim/diagnosis/experiment_case.hpp"
+#include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/timing.hpp"
 #include "prostasim/scenario/scenario_simulation.hpp"
 
@@ -71,20 +73,27 @@ double along_travel_mN(const scenario::StepRecord& step) {
 
 // The coarse-step run against the fine-step one at the coarse run's samples (the fine sample at
 // the same time).
-void print_step_accuracy(const scenario::SimulationResult& coarse, const scenario::SimulationResult& fine) {
+void print_step_accuracy(const scenario::SimulationResult& coarse, const scenario::SimulationResult& fine,
+                         const std::string& csv_path) {
+  std::string csv = "time_s,force_coarse_step_mN,force_fine_step_mN,force_difference_mN,marker_difference_rms_mm\n";
   const double fine_step = fine.time_s.at(1) - fine.time_s.at(0);
   double sum = 0.0, worst = 0.0, force_sum = 0.0, force_worst = 0.0;
   std::size_t n = 0, forces = 0;
   for (std::size_t k = 1; k < coarse.time_s.size(); ++k) {
     const auto j = static_cast<std::size_t>(std::lround(coarse.time_s[k] / fine_step));
     if (j >= fine.time_s.size() || std::abs(fine.time_s[j] - coarse.time_s[k]) > 1e-6) continue;
+    double sample_sum = 0.0;
     for (std::size_t m = 0; m < coarse.marker_displacement_mm[k].size(); ++m) {
       const double d = (coarse.marker_displacement_mm[k][m] - fine.marker_displacement_mm[j][m]).norm();
-      sum += d * d, worst = std::max(worst, d), ++n;
+      sum += d * d, worst = std::max(worst, d), ++n, sample_sum += d * d;
     }
     const double f = along_travel_mN(coarse.steps[k - 1]) - along_travel_mN(fine.steps[j - 1]);
     force_sum += f * f, force_worst = std::max(force_worst, std::abs(f)), ++forces;
+    csv += fmt::format("{:.6g},{:.6f},{:.6f},{:.6f},{:.6e}\n", coarse.time_s[k], along_travel_mN(coarse.steps[k - 1]),
+                       along_travel_mN(fine.steps[j - 1]), f,
+                       std::sqrt(sample_sum / std::max<std::size_t>(1, coarse.marker_displacement_mm[k].size())));
   }
+  if (!csv_path.empty()) pipeline::write_text_atomic(csv_path, csv);
   const double ratio = (coarse.time_s.at(1) - coarse.time_s.at(0)) / fine_step;
   std::cout << fmt::format("  neo-Hookean at {:.3g} x the step against the linear run's step, at {} common samples: "
                            "markers {:.2e} mm RMS ({:.2e} max), force {:.2f} mN RMS ({:.2f} max)\n",
@@ -107,6 +116,9 @@ int main(int argc, char** argv) {
   std::string acceleration = scenario::to_string(rounds.acceleration);
   app.add_option("--max-rounds", rounds.max_rounds, "constraint rounds a neo-Hookean step (at most)");
   app.add_option("--round-acceleration", acceleration, "aitken or none: how a further round's forces are chosen");
+  app.add_option("--round-tolerance", rounds.tolerance_mm, "a step's rounds end when one moves the contact nodes by at most this (mm)");
+  std::string accuracy_csv;
+  app.add_option("--accuracy-csv", accuracy_csv, "write --accuracy's per-sample differences to this CSV");
   bool converged_reference = false;
   app.add_flag("--converged-reference", converged_reference,
                "--accuracy's reference at the linear step runs its rounds to 1e-4 mm (at most 30, Aitken) instead of "
@@ -182,7 +194,12 @@ int main(int argc, char** argv) {
       scenario::ScenarioSettings reference = settings;
       if (converged_reference) reference.constraint_rounds = {30, 1e-4, scenario::RoundAcceleration::aitken};
       const Outcome fine = run(with_neo_hookean_tissue(linear), reference, *ic, settings.time_step_s);
-      if (fine.ok) print_step_accuracy(nh.result, fine.result);
+      std::string csv_path;  // one file per variant: NAME_ before the file name
+      if (!accuracy_csv.empty()) {
+        std::filesystem::path p(accuracy_csv);
+        csv_path = p.replace_filename(name + "_" + p.filename().string()).string();
+      }
+      if (fine.ok) print_step_accuracy(nh.result, fine.result, csv_path);
       else std::cout << "  neo-Hookean at the linear step FAILED: " << fine.message << "\n";
     }
   }
