@@ -139,8 +139,10 @@ void GuideActor::add_constraints(const TissueBackend& tissue, ConstraintAssembly
     if (!movable) continue;
     const Eigen::Vector3d u_ref = point_displacement(tissue, p, true);
     const Eigen::Vector3d u_free = point_displacement(tissue, p, false);
-    const contact::GuideDistance d = contact::guide_signed_distance(geometry_, offset, p.position_mm + u_ref);
-    const double gap = d.signed_distance_mm + d.normal.dot(u_free - u_ref);
+    Eigen::Vector3d u_lin = Eigen::Vector3d::Zero();  // where the guide's distance is linearised
+    for (std::size_t a = 0; a < p.nodes.size(); ++a) u_lin += p.weights[a] * tissue.linearisation_displacement(p.nodes[a]);
+    const contact::GuideDistance d = contact::guide_signed_distance(geometry_, offset, p.position_mm + u_lin);
+    const double gap = d.signed_distance_mm + d.normal.dot(u_free - u_lin);
     if (gap >= options_.activation_margin_mm) continue;
     ActiveRow r;
     r.candidate = static_cast<int>(i);

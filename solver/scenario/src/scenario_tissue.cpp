@@ -255,6 +255,7 @@ fem::SolveSummary DynamicTissue::predict() {
   round_slot_force_ = carried_slot_force_;  // round 0 is linearised about the carried force
   round_residual_.resize(0);
   round_omega_ = 1.0;
+  round_equilibrium_.resize(0);
   timings_.predict_s += clock.seconds();
   return s;
 }
@@ -321,6 +322,7 @@ bool DynamicTissue::begin_constraint_round(const ConstraintRoundOptions& rounds)
   if (round_omega_ != 1.0) step_slot_force_ = round_slot_force_ + round_omega_ * residual;
   round_residual_ = std::move(residual);
   equilibrate_with_step_forces();
+  round_equilibrium_ = euler_->displacement();
   // As in predict(): the rows see the equilibrium without this step's forces (linearised with
   // the cached factor), so their multipliers are the step's total forces, >= 0 as before.
   euler_->correct(-slot_force_response(step_slot_force_));
@@ -350,6 +352,7 @@ void DynamicTissue::commit() {
   if (!body_->is_linear()) {
     equilibrate_with_step_forces();
     carried_slot_force_ = step_slot_force_;
+    round_equilibrium_.resize(0);
   }
   euler_->commit();
   committed_ = euler_->displacement();

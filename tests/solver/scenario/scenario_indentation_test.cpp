@@ -97,7 +97,9 @@ TEST(IndentationScenario, CorotationalDynamicCompletesWithoutInversionAndTendsTo
     EXPECT_TRUE(step.gauss_seidel.converged) << "step " << step.step;
     for (const auto& [k, v] : step.actor_values[0]) {
       if (k == "contact_force_along_travel_mN") EXPECT_GE(v, 0.0);
-      if (k == "max_penetration_mm") EXPECT_LE(v, 2e-3) << "step " << step.step;
+      // A step's constraint rounds end once a round moves the contact nodes by at most the
+      // tolerance: the penetration left at the committed equilibrium is of that size.
+      if (k == "max_penetration_mm") EXPECT_LE(v, ConstraintRoundOptions{}.tolerance_mm) << "step " << step.step;
     }
   }
   EXPECT_GT(corot.tissue_timings.newton_iterations, 40);
@@ -312,11 +314,12 @@ TEST(IndentationScenario, NeoHookeanStepsRepeatTheContactRoundLinearOnesDoNot) {
   EXPECT_EQ(linear.tissue_timings.extra_constraint_rounds, 0);
 }
 
-// The further rounds are a fixed-point iteration f <- G(f) on the step's contact forces. Run to
-// a tight tolerance, plain rounds and Aitken-relaxed ones must reach the same equilibrium (the
-// fixed point does not depend on how it is approached), Aitken's in fewer rounds; and at the
-// default cap of three rounds Aitken's forces must lie nearer that equilibrium than the plain
-// rounds' do.
+// The further rounds are a fixed-point iteration f <- G(f) on the step's contact forces (with
+// the guide's distance linearised about the previous round's equilibrium). Run to a tight
+// tolerance, plain rounds and Aitken-relaxed ones must reach the same equilibrium (the fixed
+// point does not depend on how it is approached), Aitken's in fewer rounds; and with the default
+// rounds Aitken's must end nearer that equilibrium than the plain rounds' (within 1 % of the
+// force; measured 0.24 mN of 62 against 1.25).
 TEST(IndentationScenario, AitkenRoundsReachTheSameContactEquilibriumInFewerRounds) {
   auto run = [&](RoundAcceleration acceleration, int max_rounds, double tolerance_mm) {
     auto s = box_settings(2.0, SimulationMode::dynamic);
@@ -337,8 +340,9 @@ TEST(IndentationScenario, AitkenRoundsReachTheSameContactEquilibriumInFewerRound
   EXPECT_EQ(ConstraintRoundOptions{}.acceleration, RoundAcceleration::aitken);
   const auto plain = run(RoundAcceleration::none, 20, 1e-4);
   const auto aitken = run(RoundAcceleration::aitken, 20, 1e-4);
-  const auto plain3 = run(RoundAcceleration::none, 3, 0.004);
-  const auto aitken3 = run(RoundAcceleration::aitken, 3, 0.004);
+  const ConstraintRoundOptions defaults;
+  const auto plain3 = run(RoundAcceleration::none, defaults.max_rounds, defaults.tolerance_mm);
+  const auto aitken3 = run(RoundAcceleration::aitken, defaults.max_rounds, defaults.tolerance_mm);
   const auto fp = forces(plain), fa = forces(aitken), fp3 = forces(plain3), fa3 = forces(aitken3);
   ASSERT_EQ(fp.size(), 8u);
   ASSERT_EQ(fa.size(), 8u);
@@ -351,11 +355,12 @@ TEST(IndentationScenario, AitkenRoundsReachTheSameContactEquilibriumInFewerRound
   }
   std::cout << "rounds plain " << plain.run.constraint_rounds << " (limited " << plain.run.round_limited_steps
             << "), aitken " << aitken.run.constraint_rounds << " (limited " << aitken.run.round_limited_steps
-            << "); force gap " << gap << " mN of " << largest << "; 3 rounds: plain misses " << miss_plain3
+            << "); force gap " << gap << " mN of " << largest << "; default rounds: plain misses " << miss_plain3
             << " mN, aitken " << miss_aitken3 << " mN\n";
   EXPECT_EQ(plain.run.round_limited_steps, 0);
   EXPECT_EQ(aitken.run.round_limited_steps, 0);
   EXPECT_LT(gap, 1e-3 * largest);
   EXPECT_LT(aitken.run.constraint_rounds, plain.run.constraint_rounds);
   EXPECT_LT(miss_aitken3, miss_plain3);
+  EXPECT_LT(miss_aitken3, 0.01 * largest);
 }

@@ -18,11 +18,13 @@ enum class RoundAcceleration { none, aitken };
 // At most max_rounds rounds in all, ending early when a round moves the contact nodes (through
 // the reference response to its force change) by at most tolerance_mm, i.e. when the previous
 // round's equilibrium violated the rows by about that much (0.004 mm: 5 % of the markers' noise,
-// 0.08 mm). Without acceleration the rounds contract at the rate the reference tangent misses
-// the current one, so during a push most steps used all of them (docs/benchmarks/diagnosis.md,
-// "Neo-Hookean push and hold").
+// 0.08 mm). Each further round also linearises the guide's distance about the previous round's
+// equilibrium (TissueBackend::linearisation_displacement), so converged rounds give the exact
+// contact at the step's end, not on the tangent plane at its start. Five rounds: on the coarse
+// phantom (10 mm, 0.5 s steps against converged 0.1 s ones) the force error is 1.2 mN RMS at 5,
+// 2.8 at 4, 17 at 3 (docs/benchmarks/diagnosis.md, "Neo-Hookean push and hold").
 struct ConstraintRoundOptions {
-  int max_rounds = 3;
+  int max_rounds = 5;
   double tolerance_mm = 0.004;
   RoundAcceleration acceleration = RoundAcceleration::aitken;
   // Aitken's factor is kept within [omega_min, omega_max]: an overshooting or reversing

@@ -73,6 +73,11 @@ class TissueBackend {
   virtual Eigen::Vector3d displacement(int node) const = 0;
   // Displacement at the start of the step (t).
   virtual Eigen::Vector3d committed_displacement(int node) const = 0;
+  // Where the actors linearise their constraints' geometry (closest points, normals): the state
+  // at the start of the step, or, in a further constraint round of a nonlinear body, the
+  // previous round's equilibrium (at t + dt, near where the step ends: a contact point sliding
+  // along the guide's curved tip is then linearised where it is, not a step's travel back).
+  virtual Eigen::Vector3d linearisation_displacement(int node) const { return committed_displacement(node); }
   virtual bool is_fixed(int node) const = 0;
   // W_t for rows 0..rows-1 (rows without a tissue term get zero rows and columns).
   virtual Eigen::MatrixXd compliance(const std::vector<TissueTerm>& terms, int rows) = 0;
@@ -172,6 +177,9 @@ class DynamicTissue : public TissueBackend {
   Eigen::Vector3d committed_displacement(int node) const override {
     return committed_.segment<3>(3 * node);
   }
+  Eigen::Vector3d linearisation_displacement(int node) const override {
+    return round_equilibrium_.size() ? round_equilibrium_.segment<3>(3 * node) : committed_.segment<3>(3 * node);
+  }
   bool is_fixed(int node) const override { return !dofs_.is_free(3 * node); }
   Eigen::MatrixXd compliance(const std::vector<TissueTerm>& terms, int rows) override;
   // By columns from the cached nodes' gathered block, as the condensed tissue does: most guide
@@ -214,6 +222,8 @@ class DynamicTissue : public TissueBackend {
   // round's fixed-point residual (its Gauss-Seidel forces minus those) and Aitken's factor.
   Eigen::VectorXd round_slot_force_, round_residual_;
   double round_omega_ = 1.0;
+  // The previous further round's equilibrium (linearisation_displacement); empty in round 0.
+  Eigen::VectorXd round_equilibrium_;
 };
 
 // Every node of a term must be cached; collects the distinct nodes of the terms.
