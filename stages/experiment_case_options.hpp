@@ -76,6 +76,9 @@ inline void add_model_floor_options(CLI::App& app, diagnosis::ModelFloorOptions&
   app.add_option("--model-floor-seed", o.seed, "refined: first mesher seed (default: the model mesh's + 100)");
   app.add_option("--model-floor-labels", o.labels,
                  "refined: the segmentation (default: the label map recorded in the model mesh's mesh_quality.json)");
+  app.add_option("--model-floor-form", o.form,
+                 "refined: diagonal (a variance per row; the default) or modal (the refined meshes' deviations, a "
+                 "scale per channel and the difference as correlated modes, plus a small remainder per row)");
   app.add_option("--model-floor-unknown-fraction", o.unknown_fraction,
                  "refined: sigma added for the refined mesh's own error, as a fraction of the difference (default 0.1)");
 }

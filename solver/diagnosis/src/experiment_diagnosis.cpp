@@ -67,6 +67,31 @@ int parameter_count(const EffectValues& values) {
   return n;
 }
 
+ModelFloorSettings floor_settings_of(const ModelFloorOptions& options, std::vector<std::string> ratio_channels) {
+  ModelFloorSettings s;
+  s.ratio_channels = std::move(ratio_channels);
+  s.unknown_fraction = options.unknown_fraction;
+  s.form = options.form;
+  return s;
+}
+
+// diagnosis.json's model_floor after the last effect: the floor, what the corrected model leaves
+// against noise + floor (over every judged row: with modes, their amplitudes' rows too, so the
+// chi-square is the floor's r^T C^-1 r) and, with modes, their fitted amplitudes.
+nlohmann::json final_floor_record(const ModelFloor& floor, const Observations& observations, const Observations& judged,
+                                  const Eigen::VectorXd& predicted, int fitted_parameters, double significance) {
+  nlohmann::json record = floor.record;
+  record["unexplained_residual"] = unexplained_residual(floor.with_mode_rows(observations), judged, predicted,
+                                                        fitted_parameters, significance, floor.active);
+  if (floor.modal()) {
+    const Eigen::VectorXd a = predicted.tail(floor.modes.cols());
+    nlohmann::json amplitudes = nlohmann::json::object();
+    for (Eigen::Index k = 0; k < a.size(); ++k) amplitudes[floor.mode_names[static_cast<std::size_t>(k)]] = a[k];
+    record["unexplained_residual"]["mode_amplitudes_prior_sd"] = amplitudes;
+  }
+  return record;
+}
+
 // The floor's lines of diagnosis.txt.
 std::string floor_story(const nlohmann::json& floor) {
   if (floor.value("mode", "none") == "none")
@@ -75,15 +100,36 @@ std::string floor_story(const nlohmann::json& floor) {
   std::string s = fmt::format("\nModel floor ({} refined mesh(es) at {}x the tetrahedra, correction {}):\n",
                               floor.at("meshes").size(), floor.at("tet_ratio").get<double>(),
                               floor.at("correction").get<std::string>());
+  const bool modal = floor.value("form", "diagonal") == "modal";
+  if (modal) {
+    std::string names;
+    for (const auto& m : floor.at("modes")) names += (names.empty() ? "" : ", ") + m.at("mode").get<std::string>();
+    s += fmt::format("   carried as {} correlated modes with a unit prior each ({}) and a remainder per row\n",
+                     floor.at("modes").size(), names);
+  }
   for (const auto& [channel, c] : floor.at("channels").items())
-    s += fmt::format("   {}: refined - model {:.2f} sigma RMS, corrected by {}; what the correction does not know "
-                     "{:.2f} sigma RMS (seed scatter {:.1f}% of the difference)\n",
-                     channel, c.at("difference_rms_over_noise").get<double>(), c.at("corrected_by").get<std::string>(),
-                     c.at("floor_sigma_rms_over_noise").get<double>(),
-                     100.0 * c.at("seed_scatter_over_difference").get<double>());
+    if (modal)
+      s += fmt::format("   {}: refined - model {:.2f} sigma RMS, corrected by {}; what the correction does not know: "
+                       "modes of {:.2f} sigma RMS (seed scatter {:.1f}% of the difference) and a remainder of {:.2f} "
+                       "sigma per row (leave-one-out)\n",
+                       channel, c.at("difference_rms_over_noise").get<double>(), c.at("corrected_by").get<std::string>(),
+                       c.at("modes_sd_rms_over_noise").get<double>(),
+                       100.0 * c.at("seed_scatter_over_difference").get<double>(),
+                       c.at("remainder_sigma_over_noise").get<double>());
+    else
+      s += fmt::format("   {}: refined - model {:.2f} sigma RMS, corrected by {}; what the correction does not know "
+                       "{:.2f} sigma RMS (seed scatter {:.1f}% of the difference)\n",
+                       channel, c.at("difference_rms_over_noise").get<double>(), c.at("corrected_by").get<std::string>(),
+                       c.at("floor_sigma_rms_over_noise").get<double>(),
+                       100.0 * c.at("seed_scatter_over_difference").get<double>());
   for (const auto& [channel, c] : floor.at("unexplained_residual").at("channels").items())
-    s += fmt::format("   after the last effect, {}: {:.2f} sigma RMS over the noise, {:.2f} over noise + floor\n", channel,
-                     c.at("rms_over_noise").get<double>(), c.at("rms_over_noise_and_floor").get<double>());
+    if (channel == "model_floor_modes")
+      s += fmt::format("   after the last effect, the modes' fitted amplitudes: {:.2f} prior sd RMS\n",
+                       c.at("rms_over_noise").get<double>());
+    else
+      s += fmt::format("   after the last effect, {}: {:.2f} sigma RMS over the noise, {:.2f} over noise + floor{}\n",
+                       channel, c.at("rms_over_noise").get<double>(), c.at("rms_over_noise_and_floor").get<double>(),
+                       modal ? " (the modes at their fitted amplitudes)" : "");
   return s + "   " + floor.at("unexplained_residual").at("statement").get<std::string>() + "\n";
 }
 
@@ -146,11 +192,11 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
       [&](const scenario::ScenarioModel& refined) {
         return predicted_insertion_observations(insertion_case_on(ins, refined)->forward->predict({}), measured);
       },
-      floor_key(ins.provenance, ins.markers, observations), {{}, floor_options.unknown_fraction});
-  const Observations judged = floor.widen(observations);
+      floor_key(ins.provenance, ins.markers, observations), floor_settings_of(floor_options, {}));
+  const Observations judged = floor.judged(observations);
   options.per_channel_test = floor.active;
   const ForwardModel forward = [&](const EffectValues& v) {
-    return floor.correct(predicted_insertion_observations(ins.forward->predict(v), measured));
+    return floor.predict(predicted_insertion_observations(ins.forward->predict(v), measured));
   };
   const DiagnosisResult result = diagnose(forward, judged, ins.forward->candidates(), options);
   std::cout << result.conclusion << "\n";
@@ -169,10 +215,9 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   const InsertionPrediction after = rerun_case->forward->predict({});
   const InsertionPrediction in_memory = ins.forward->predict(result.final_values);
   // What the corrected model leaves after the last effect, against noise + floor.
-  nlohmann::json floor_record = floor.record;
-  floor_record["unexplained_residual"] =
-      unexplained_residual(observations, judged, floor.correct(predicted_insertion_observations(in_memory, measured)),
-                           parameter_count(result.final_values), options.significance, floor.active);
+  const nlohmann::json floor_record = final_floor_record(
+      floor, observations, judged, floor.predict(predicted_insertion_observations(in_memory, measured)),
+      parameter_count(result.final_values), options.significance);
   std::cout << floor_record["unexplained_residual"]["statement"].get<std::string>() << "\n";
   const InsertionSignal mismatch = insertion_signal(after, in_memory, measured, ins.noise);
   const InsertionResidualAnalysis residual_after =
@@ -279,19 +324,18 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   options.progress = [](const std::string& line) { std::cout << line << std::endl; };
   // The model floor: the guide force corrected by the refined / model ratio (a stiffening mesh
   // error scales the force and its sensitivities alike), the markers by an offset.
-  ModelFloorSettings floor_settings;
-  if (in.floor.correction == "ratio") floor_settings.ratio_channels = {"force"};
-  floor_settings.unknown_fraction = in.floor.unknown_fraction;
+  const ModelFloorSettings floor_settings =
+      floor_settings_of(in.floor, in.floor.correction == "ratio" ? std::vector<std::string>{"force"} : std::vector<std::string>{});
   const ModelFloor floor = estimate_model_floor(
       in.floor, c.model, out, observations, predicted_indentation_observations(before, measured),
       [&](const scenario::ScenarioModel& refined) {
         return predicted_indentation_observations(indentation_case_on(indentation, refined)->forward->predict({}), measured);
       },
       floor_key(indentation.provenance, indentation.markers, observations), floor_settings);
-  const Observations judged = floor.widen(observations);
+  const Observations judged = floor.judged(observations);
   options.per_channel_test = floor.active;
   const ForwardModel forward = [&](const EffectValues& v) {
-    return floor.correct(predicted_indentation_observations(indentation.forward->predict(v), measured));
+    return floor.predict(predicted_indentation_observations(indentation.forward->predict(v), measured));
   };
   const DiagnosisResult result = diagnose(forward, judged, indentation.forward->candidates(), options);
   std::cout << result.conclusion << "\n";
@@ -308,10 +352,9 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   const IndentationPrediction after =
       rerun_case->forward->predict(prediction_effects_of(files.model, rerun_case->forward->candidates()));
   const IndentationPrediction in_memory = indentation.forward->predict(result.final_values);
-  nlohmann::json floor_record = floor.record;
-  floor_record["unexplained_residual"] =
-      unexplained_residual(observations, judged, floor.correct(predicted_indentation_observations(in_memory, measured)),
-                           parameter_count(result.final_values), options.significance, floor.active);
+  const nlohmann::json floor_record = final_floor_record(
+      floor, observations, judged, floor.predict(predicted_indentation_observations(in_memory, measured)),
+      parameter_count(result.final_values), options.significance);
   std::cout << floor_record["unexplained_residual"]["statement"].get<std::string>() << "\n";
   const IndentationSignal mismatch = indentation_signal(after, in_memory, measured, indentation.noise);
   const IndentationResidualAnalysis residual_after = analyse_indentation_residuals(measured, after, indentation.noise, context);

@@ -1,5 +1,6 @@
 #include "prostasim/diagnosis/model_floor.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <map>
@@ -8,6 +9,7 @@
 
 #include <fmt/format.h>
 
+#include "model_floor_modes.hpp"
 #include "prostasim/diagnosis/truth_model.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/csv_table.hpp"
@@ -29,6 +31,11 @@ void validate(const ModelFloorOptions& o) {
                   fmt::format("--model-floor-tet-ratio {} must be >= 3", o.tet_ratio));
   PROSTASIM_CHECK(o.unknown_fraction >= 0.0 && o.unknown_fraction <= 1.0, pipeline::UsageError,
                   "--model-floor-unknown-fraction must lie in [0, 1]");
+  PROSTASIM_CHECK(o.form == "diagonal" || o.form == "modal", pipeline::UsageError,
+                  fmt::format("--model-floor-form \"{}\": give modal or diagonal", o.form));
+  PROSTASIM_CHECK(o.form != "modal" || o.mode != "refined" || o.meshes >= 3, pipeline::UsageError,
+                  "--model-floor-form modal needs --model-floor-meshes >= 3 (the remainder is calibrated by leaving "
+                  "each refined mesh out)");
 }
 
 Eigen::VectorXd ModelFloor::correct(const Eigen::VectorXd& prediction) const {
@@ -42,11 +49,41 @@ Observations ModelFloor::widen(const Observations& observations) const {
   return o;
 }
 
-namespace {
+Eigen::VectorXd ModelFloor::predict(const Eigen::VectorXd& prediction) const {
+  const Eigen::VectorXd corrected = correct(prediction);
+  if (!modal()) return corrected;
+  const Eigen::VectorXd a = mode_gain * (observed - corrected);
+  Eigen::VectorXd out(corrected.size() + a.size());
+  out << corrected + modes * a, a;
+  return out;
+}
 
-std::string channel_of(const Observations& o, Eigen::Index i) {
+Observations ModelFloor::with_mode_rows(const Observations& observations) const {
+  if (!modal()) return observations;
+  Observations o = observations;
+  const Eigen::Index n = o.values.size(), k = modes.cols();
+  const int group = o.group.empty() ? -1 : *std::min_element(o.group.begin(), o.group.end()) - 1;
+  o.values.conservativeResize(n + k);
+  o.sigma.conservativeResize(n + k);
+  if (o.channel.empty()) o.channel.assign(static_cast<std::size_t>(n), "all");
+  if (o.labels.size() < static_cast<std::size_t>(n)) o.labels.resize(static_cast<std::size_t>(n));
+  for (Eigen::Index j = 0; j < k; ++j) {
+    o.values[n + j] = 0.0;
+    o.sigma[n + j] = 1.0;
+    o.group.push_back(group);
+    o.channel.emplace_back("model_floor_modes");
+    o.labels.push_back(fmt::format("model floor mode {} (prior sd)", mode_names[static_cast<std::size_t>(j)]));
+  }
+  return o;
+}
+
+std::string floor_channel_of(const Observations& o, Eigen::Index i) {
   return o.channel.empty() ? std::string("all") : o.channel[static_cast<std::size_t>(i)];
 }
+
+namespace {
+
+std::string channel_of(const Observations& o, Eigen::Index i) { return floor_channel_of(o, i); }
 
 // Per channel: RMS over its rows of v / sigma.
 std::map<std::string, double> channel_rms_over(const Observations& o, const Eigen::VectorXd& v, const Eigen::VectorXd& sigma) {
@@ -187,6 +224,7 @@ ModelFloor make_model_floor(const Observations& o, const Eigen::VectorXd& model_
   f.record = {{"channels", channels}, {"ratio_rows", ratio_rows}, {"refined_meshes", refined.size()},
               {"unknown_fraction", s.unknown_fraction}};
   if (ratio_rows > 0) f.record.update({{"ratio_min", ratio_min}, {"ratio_max", ratio_max}});
+  if (s.form == "modal") make_modal_floor(f, o, refined, s);
   return f;
 }
 
@@ -268,15 +306,20 @@ ModelFloor estimate_model_floor(const ModelFloorOptions& options, const std::str
 
 void write_model_floor_csv(const fs::path& path, const Observations& o, const ModelFloor& f) {
   if (!f.active) return;
-  pipeline::CsvTable table({"row", "observation", "channel", "unit", "model_null", "refined_mean", "difference", "scale",
-                            "offset", "floor_sigma", "noise_sigma"});
+  std::vector<std::string> columns = {"row", "observation", "channel", "unit", "model_null", "refined_mean", "difference",
+                                      "scale", "offset", "floor_sigma", "noise_sigma"};
+  // The modal form: every mode's column (the row's unit per prior sd); floor_sigma is the remainder.
+  for (const auto& name : f.mode_names) columns.push_back("mode_" + name);
+  pipeline::CsvTable table(columns);
   for (Eigen::Index i = 0; i < o.values.size(); ++i) {
     const std::string channel = channel_of(o, i);
     using pipeline::format_number;
-    table.add_row({std::to_string(i), o.labels.empty() ? std::string() : o.labels[static_cast<std::size_t>(i)], channel,
-                   channel == "force" ? "mN" : "mm", format_number(f.model_null[i]), format_number(f.refined_mean[i]),
-                   format_number(f.difference[i]), format_number(f.scale[i]), format_number(f.offset[i]),
-                   format_number(f.sigma[i]), format_number(o.sigma[i])});
+    std::vector<std::string> row = {std::to_string(i), o.labels.empty() ? std::string() : o.labels[static_cast<std::size_t>(i)],
+                                    channel, channel == "force" ? "mN" : "mm", format_number(f.model_null[i]),
+                                    format_number(f.refined_mean[i]), format_number(f.difference[i]), format_number(f.scale[i]),
+                                    format_number(f.offset[i]), format_number(f.sigma[i]), format_number(o.sigma[i])};
+    for (Eigen::Index k = 0; k < f.modes.cols(); ++k) row.push_back(format_number(f.modes(i, k)));
+    table.add_row(row);
   }
   table.write(path);
 }

@@ -10,7 +10,11 @@
 // markers follow the guide's imposed travel); and it widens every row's sigma by what the
 // correction does not know: the scatter of the refined predictions between the seeds (per group
 // of rows, calibrated by leaving each refined mesh out) plus a fraction of |d| for the refined
-// meshes' own error.
+// meshes' own error. Or, in the modal form, carries what the correction does not know as a few
+// correlated modes (the refined meshes' deviations from their mean, a scale per channel, a
+// fraction of d) with a unit prior each, and a small diagonal remainder per channel: the mesh
+// draw is one smooth field, so a per-row variance large enough for it hides effects a mesh
+// draw cannot make (model_floor_modes.cpp).
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -33,6 +37,7 @@ struct ModelFloorOptions {
   int meshes = 4;                     // refined meshes, of seeds seed, seed + 1, ... (>= 3: calibrated)
   long long seed = -1;                // < 0: the model mesh's seed + 100 (the twin's default is + 1)
   double unknown_fraction = 0.1;      // sigma added for the refined mesh's own error, as a fraction of |d|
+  std::string form = "diagonal";      // "diagonal": a variance per row; "modal": modes + a remainder per channel
 };
 
 // Checks the mode, correction and counts; UsageError naming the option.
@@ -45,6 +50,10 @@ struct ModelFloorSettings {
   // A ratio row needs a model prediction of at least this many of its sigma; below it (before
   // contact) the row is offset.
   double ratio_min_over_sigma = 10.0;
+  std::string form = "diagonal";  // "diagonal" | "modal" (three or more refined meshes)
+  // modal: channels whose refined mean gets a scale mode (displacements and forces, zero at rest;
+  // not positions, whose scale would depend on where the anatomy lies in world space).
+  std::vector<std::string> scale_channels = {"force", "markers"};
 };
 
 struct ModelFloor {
@@ -53,12 +62,31 @@ struct ModelFloor {
   Eigen::VectorXd refined_mean;  // the refined meshes' mean null prediction
   Eigen::VectorXd difference;    // refined_mean - model_null
   Eigen::VectorXd scale, offset;  // corrected prediction = scale .* f + offset
-  Eigen::VectorXd sigma;         // what the correction does not know, per row (>= 0)
+  Eigen::VectorXd sigma;         // what the correction does not know, per row (>= 0); modal: the remainder
   nlohmann::json record = nlohmann::json::object();  // diagnosis.json's model_floor
+  // The modal form: the floor's covariance is diag(noise^2 + sigma^2) + modes modes^T. Every
+  // column is a mode in the rows' units per prior sd (unit prior); mode_gain (modes x rows) gives
+  // the amplitudes a* = argmin |(y - c - modes a) / sd|^2 + |a|^2 = mode_gain (y - c) of the
+  // observed y for a corrected prediction c. Empty without modes.
+  Eigen::MatrixXd modes;
+  std::vector<std::string> mode_names;
+  Eigen::MatrixXd mode_gain;
+  Eigen::VectorXd observed;
 
+  bool modal() const { return active && modes.cols() > 0; }
   Eigen::VectorXd correct(const Eigen::VectorXd& prediction) const;
   // The observations with sigma^2 + floor sigma^2 per row.
   Observations widen(const Observations& observations) const;
+  // What the diagnosis fits (variable projection): the corrected prediction plus the modes at
+  // their amplitudes a*, then a* itself for the rows with_mode_rows appends (value 0, sigma 1),
+  // so the chi-square over all rows is r^T C^-1 r with the floor's covariance C exactly
+  // (Woodbury). Without modes: correct().
+  Eigen::VectorXd predict(const Eigen::VectorXd& prediction) const;
+  // One row per mode appended (value 0, sigma 1, channel "model_floor_modes", a group of their
+  // own below every other: held out together, never predicted by the insertion's prefix scheme).
+  Observations with_mode_rows(const Observations& observations) const;
+  // widen() then with_mode_rows(): the observations the diagnosis judges.
+  Observations judged(const Observations& observations) const { return with_mode_rows(widen(observations)); }
 };
 
 // From the model's and the refined meshes' null predictions (in the rows of `observations`).
@@ -68,6 +96,13 @@ struct ModelFloor {
 // refined mesh), and c_channel^2 >= 1 the leave-one-out calibration over the refined meshes
 // (three or more): the largest ratio, over the meshes, of a mesh's squared miss from the
 // others' mean to the others' floor variance, summed over the channel.
+// The modal form (settings.form "modal", three or more meshes): the correction as above; the
+// modes are each refined mesh's deviation from their mean times sqrt((1 + 1/meshes) / (meshes -
+// 1)) (so modes modes^T is their sample covariance, inflated for the data's own draw), per scale
+// channel the refined mean times the scatter of the meshes' scale against it, and unknown_fraction
+// d; the remainder per channel, in noise units, by leave-one-out: each refined mesh's miss from
+// the others' mean, less the others' modes at their amplitudes (fitted with their prior), must
+// have an RMS within it (the largest over the meshes).
 ModelFloor make_model_floor(const Observations& observations, const Eigen::VectorXd& model_null,
                             const std::vector<Eigen::VectorXd>& refined_nulls, const ModelFloorSettings& settings);
 

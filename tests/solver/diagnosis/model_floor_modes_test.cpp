@@ -1,0 +1,219 @@
+// The modal model floor (model_floor.hpp, form "modal") on a small synthetic case: refined
+// meshes that differ by two smooth shared fields (a stiffer or softer draw of the force record,
+// a pattern over the markers) plus a little independent scatter, as the refined meshes of the
+// coarse phantom do.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include <Eigen/Cholesky>
+
+#include "prostasim/diagnosis/diagnosis.hpp"
+#include "prostasim/diagnosis/model_floor.hpp"
+#include "prostasim/pipeline/errors.hpp"
+
+using namespace prostasim;
+using namespace prostasim::diagnosis;
+
+namespace {
+
+constexpr int marker_rows = 30, force_rows = 20, rows = marker_rows + force_rows;
+
+// Ten markers of three rows (sigma 1 mm) and a force record of 20 rows (sigma 20 mN) in five blocks.
+Observations observations() {
+  Observations o;
+  o.values = Eigen::VectorXd::Zero(rows);
+  o.sigma.resize(rows);
+  for (int i = 0; i < rows; ++i) {
+    const bool marker = i < marker_rows;
+    o.sigma[i] = marker ? 1.0 : 20.0;
+    o.group.push_back(marker ? 1 + i / 3 : -1 - (i - marker_rows) / 4);
+    o.channel.emplace_back(marker ? "markers" : "force");
+    o.labels.push_back("row " + std::to_string(i));
+  }
+  return o;
+}
+
+struct Case {
+  Eigen::VectorXd base, model, shape_force, shape_markers;
+};
+
+Case make_case() {
+  Case c;
+  c.base.resize(rows), c.shape_force = Eigen::VectorXd::Zero(rows), c.shape_markers = Eigen::VectorXd::Zero(rows);
+  for (int i = 0; i < marker_rows; ++i) {
+    c.base[i] = 2.0 * std::sin(0.7 * i);
+    c.shape_markers[i] = std::cos(0.45 * i);  // a pattern over the markers, ~0.7 mm RMS
+  }
+  for (int i = 0; i < force_rows; ++i) {
+    const double t = (i + 1.0) / force_rows;
+    c.base[marker_rows + i] = 4000.0 * t;
+    c.shape_force[marker_rows + i] = 300.0 * t * t;  // a stiffer draw: 15 sigma at the end
+  }
+  c.model = c.base;
+  c.model.tail(force_rows) *= 1.3;  // the coarse model is too stiff
+  c.model.head(marker_rows).array() += 0.5;
+  return c;
+}
+
+// A mesh draw: the two shared fields with unit-normal amplitudes plus independent scatter of
+// 0.3 sigma per row.
+Eigen::VectorXd draw(const Case& c, std::mt19937& random) {
+  std::normal_distribution<double> unit(0.0, 1.0);
+  Eigen::VectorXd r = c.base + unit(random) * c.shape_force + unit(random) * c.shape_markers;
+  const Observations o = observations();
+  for (int i = 0; i < rows; ++i) r[i] += 0.3 * o.sigma[i] * unit(random);
+  return r;
+}
+
+ModelFloorSettings modal_settings() {
+  ModelFloorSettings s;
+  s.form = "modal";
+  s.ratio_channels = {"force"};
+  s.unknown_fraction = 0.1;
+  return s;
+}
+
+ModelFloor modal_floor(const Observations& o, const Case& c, std::mt19937& random, int meshes = 4) {
+  std::vector<Eigen::VectorXd> refined;
+  for (int k = 0; k < meshes; ++k) refined.push_back(draw(c, random));
+  return make_model_floor(o, c.model, refined, modal_settings());
+}
+
+// The floor's covariance, dense: diag(noise^2 + remainder^2) + U U^T.
+Eigen::MatrixXd dense_covariance(const Observations& o, const ModelFloor& f) {
+  Eigen::MatrixXd c = f.modes * f.modes.transpose();
+  c.diagonal() += (o.sigma.array().square() + f.sigma.array().square()).matrix();
+  return c;
+}
+
+// The chi-square the diagnosis computes: every judged row's (value - prediction) / sigma.
+double judged_chi_square(const ModelFloor& f, const Observations& o, const Eigen::VectorXd& prediction) {
+  const Observations j = f.judged(o);
+  return (j.values - f.predict(prediction)).cwiseQuotient(j.sigma).squaredNorm();
+}
+
+}  // namespace
+
+TEST(ModalModelFloor, ChiSquareOfTheModeRowsEqualsTheDenseCovariancesExactly) {
+  std::mt19937 random(11);
+  const Case c = make_case();
+  Observations o = observations();
+  o.values = draw(c, random);
+  for (int i = 0; i < rows; ++i) o.values[i] += o.sigma[i] * std::normal_distribution<double>(0.0, 1.0)(random);
+  const ModelFloor f = modal_floor(o, c, random);
+  ASSERT_TRUE(f.modal());
+  // Four mesh draws, a force scale, a marker scale, the difference.
+  ASSERT_EQ(f.modes.cols(), 7);
+  EXPECT_EQ(f.mode_names.front(), "mesh_draw_1");
+  EXPECT_EQ(f.mode_names.back(), "difference");
+  // Any prediction, e.g. a 5 % softer model: Woodbury, r^T C^-1 r.
+  const Eigen::VectorXd prediction = 0.95 * c.model;
+  const Eigen::VectorXd r = o.values - f.correct(prediction);
+  const double dense = r.dot(dense_covariance(o, f).ldlt().solve(r));
+  EXPECT_NEAR(judged_chi_square(f, o, prediction), dense, 1e-9 * dense);
+  // The rows the diagnosis judges: the data, then one per mode in a group and channel of their own.
+  const Observations j = f.judged(o);
+  ASSERT_EQ(j.values.size(), rows + 7);
+  EXPECT_EQ(j.channel.back(), "model_floor_modes");
+  EXPECT_EQ(j.group.back(), -6);  // below the force blocks' -1..-5
+  EXPECT_DOUBLE_EQ(j.sigma[rows + 6], 1.0);
+  EXPECT_NEAR(j.sigma[0], std::sqrt(1.0 + f.sigma[0] * f.sigma[0]), 1e-12);
+  // The corrected null is the refined mean; the modes at their amplitudes move it towards the data.
+  EXPECT_NEAR((f.correct(c.model) - f.refined_mean).norm(), 0.0, 1e-9);
+}
+
+TEST(ModalModelFloor, ALeftOutMeshDrawLiesWithinTheCalibratedFloorWhichIsFarBelowTheDiagonalOne) {
+  std::mt19937 random(5);
+  const Case c = make_case();
+  const Observations o = observations();
+  const ModelFloor f = modal_floor(o, c, random);
+  // The remainder per row is of the order of the independent scatter (0.3 sigma), not of the
+  // shared fields (15 sigma in the force).
+  const double force_remainder = f.record["channels"]["force"]["remainder_sigma_over_noise"].get<double>();
+  EXPECT_GT(force_remainder, 0.05);
+  EXPECT_LT(force_remainder, 2.0);
+  EXPECT_GT(f.record["channels"]["force"]["modes_sd_rms_over_noise"].get<double>(), 5.0);
+  EXPECT_EQ(f.record["leave_one_out"].size(), 4u);
+  // Ten new draws (data of a mesh the floor has not seen, with noise): each within the floor.
+  double mean_chi_square = 0.0;
+  for (int trial = 0; trial < 10; ++trial) {
+    Observations data = o;
+    data.values = draw(c, random);
+    for (int i = 0; i < rows; ++i) data.values[i] += o.sigma[i] * std::normal_distribution<double>(0.0, 1.0)(random);
+    ModelFloor g = f;
+    g.observed = data.values;
+    const double chi2 = judged_chi_square(g, data, c.model);
+    EXPECT_GT(chi_square_upper_tail(chi2, rows), 1e-3) << trial << ": chi-square " << chi2;
+    mean_chi_square += chi2 / 10.0;
+  }
+  EXPECT_LT(mean_chi_square, 1.6 * rows);
+  // Without the modes (the same draws against the noise alone) they are far outside it.
+  Observations data = o;
+  data.values = draw(c, random);
+  EXPECT_GT((data.values - f.refined_mean).cwiseQuotient(o.sigma).squaredNorm(), 3.0 * rows);
+}
+
+TEST(ModalModelFloor, APureModeDrawIsAbsorbedAndAnEffectOrthogonalToTheModesIsNot) {
+  std::mt19937 random(3);
+  const Case c = make_case();
+  Observations o = observations();
+  ModelFloor f = modal_floor(o, c, random);
+  const Eigen::VectorXd sd = (o.sigma.array().square() + f.sigma.array().square()).sqrt().matrix();
+  // Absorbed: the refined mean plus two prior sd of the force-scale mode.
+  const Eigen::Index scale = std::find(f.mode_names.begin(), f.mode_names.end(), "force_scale") - f.mode_names.begin();
+  ASSERT_LT(scale, f.modes.cols());
+  o.values = f.refined_mean + 2.0 * f.modes.col(scale);
+  f.observed = o.values;
+  const Eigen::VectorXd before = (o.values - f.correct(c.model)).cwiseQuotient(sd);
+  const Eigen::VectorXd after = (o.values - f.predict(c.model).head(rows)).cwiseQuotient(sd);
+  EXPECT_GT(before.squaredNorm(), 100.0);
+  EXPECT_LT(after.squaredNorm(), 0.05 * before.squaredNorm());
+  EXPECT_LT(judged_chi_square(f, o, c.model), chi_square_upper_quantile(0.01, rows));
+  // Not absorbed: an effect's signature orthogonal to every mode in the floor's metric (a bump
+  // in the middle of the force record and a shift of one marker, the modes projected out).
+  Eigen::VectorXd effect = Eigen::VectorXd::Zero(rows);
+  effect.segment(marker_rows + 8, 4).setConstant(400.0);
+  effect.segment(6, 3).setConstant(4.0);
+  const Eigen::VectorXd w2 = sd.array().square().inverse().matrix();
+  const Eigen::MatrixXd metric = f.modes.transpose() * w2.asDiagonal() * f.modes;
+  effect -= f.modes * metric.ldlt().solve(f.modes.transpose() * w2.asDiagonal() * effect);
+  o.values = f.refined_mean + effect;
+  f.observed = o.values;
+  const Eigen::VectorXd predicted = f.predict(c.model);
+  EXPECT_LT(predicted.tail(f.modes.cols()).norm(), 1e-9);  // the modes take none of it
+  const double chi2 = judged_chi_square(f, o, c.model);
+  EXPECT_NEAR(chi2, effect.cwiseQuotient(sd).squaredNorm(), 1e-9 * chi2);
+  EXPECT_LT(chi_square_upper_tail(chi2, rows), 1e-6) << "chi-square " << chi2 << ", remainder " << f.sigma.transpose();
+  // The diagonal floor of the same meshes is wide enough for the mesh draw row by row, and the
+  // same effect hides in it.
+  ModelFloorSettings diagonal = modal_settings();
+  diagonal.form = "diagonal";
+  std::mt19937 again(3);
+  std::vector<Eigen::VectorXd> refined;
+  for (int k = 0; k < 4; ++k) refined.push_back(draw(c, again));
+  const ModelFloor d = make_model_floor(o, c.model, refined, diagonal);
+  EXPECT_FALSE(d.modal());
+  EXPECT_EQ(d.predict(c.model).size(), rows);
+  const Observations widened = d.judged(o);
+  EXPECT_EQ(widened.values.size(), rows);
+  const double diagonal_chi2 = (o.values - d.predict(c.model)).cwiseQuotient(widened.sigma).squaredNorm();
+  EXPECT_GT(chi_square_upper_tail(diagonal_chi2, rows), 0.01) << "chi-square " << diagonal_chi2 << " (modal " << chi2 << ")";
+}
+
+TEST(ModalModelFloor, NeedsThreeMeshesAndAKnownForm) {
+  ModelFloorOptions o;
+  o.mode = "refined";
+  o.form = "modal";
+  EXPECT_NO_THROW(validate(o));
+  o.meshes = 2;
+  EXPECT_THROW(validate(o), pipeline::UsageError);
+  o = {};
+  o.form = "modes";
+  EXPECT_THROW(validate(o), pipeline::UsageError);
+  std::mt19937 random(1);
+  const Case c = make_case();
+  EXPECT_THROW(modal_floor(observations(), c, random, 2), pipeline::UsageError);
+}
