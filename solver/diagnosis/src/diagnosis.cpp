@@ -478,7 +478,11 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
     round.p_value = residual_p_value(residual, observations, static_cast<int>(active.size()), options.per_channel_test);
     say(fmt::format("round {}: chi-square {:.1f} on {} dof (p = {:.3g})", round_index + 1,
                     round.chi_square, round.degrees_of_freedom, round.p_value));
-    if (round.p_value > options.significance) {
+    // With screen_past_noise the residual test is held at half the level, the candidates' scores
+    // at the other half (below, after the screening).
+    const double residual_level = options.screen_past_noise ? options.significance / 2.0 : options.significance;
+    const bool at_noise = round.p_value > residual_level;
+    if (at_noise && !options.screen_past_noise) {
       round.decision = fmt::format(
           "residual is at the noise level (chi-square {:.1f} on {} dof, p = {:.3g} > {}): no "
           "further effect detected",
@@ -557,6 +561,32 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       say(fmt::format("  screen {:<40} explains {:5.1f}% (score {:.1f}, p = {:.2g}){}", s.effect,
                       100.0 * s.explained_fraction, s.score_statistic, s.p_value,
                       s.infeasible.empty() ? "" : "; infeasible: " + s.infeasible));
+    }
+    if (at_noise) {
+      // screen_past_noise: the residual test found nothing; a candidate's own score may still.
+      double best_p = 1.0;
+      std::string best;
+      for (const auto& s : round.screening)
+        if (s.unavailable.empty() && s.infeasible.empty()) {
+          const auto it = std::find_if(candidates.begin(), candidates.end(),
+                                       [&](const EffectSpec& c) { return c.name == s.effect; });
+          const double p = chi_square_upper_tail(s.feasible_score, static_cast<int>(it->parameters.size()));
+          if (p < best_p) best_p = p, best = s.effect;
+        }
+      const double screening_level = alpha_per_candidate / 2.0;
+      if (best_p >= screening_level) {
+        round.decision = fmt::format(
+            "residual is at the noise level (chi-square {:.1f} on {} dof, p = {:.3g} > {:.3g}) and no candidate's "
+            "score is significant (best {}, p = {:.2g} >= {:.2g}): no further effect detected",
+            round.chi_square, round.degrees_of_freedom, round.p_value, residual_level, best.empty() ? "none" : best,
+            best_p, screening_level);
+        say("  " + round.decision);
+        result.rounds.push_back(round);
+        stopped_at_noise = true;
+        break;
+      }
+      say(fmt::format("  the residual test finds nothing (p = {:.3g}), but {}'s score does (p = {:.2g} < {:.2g})",
+                      round.p_value, best, best_p, screening_level));
     }
 
     // 2. Fit the best feasible candidates together with what is already in the model; a fit

@@ -86,6 +86,15 @@ struct DiagnosisOptions {
   // mostly model floor in one channel (model_floor.hpp), whose many rows would dilute another's
   // significant residual in the whole chi-square. Off: the whole chi-square alone, as before.
   bool per_channel_test = false;
+  // "Anything left?" also asked of the candidates: when the whole chi-square (and the per-channel
+  // tests) finds the residual at the noise, the round still screens, and goes on when a
+  // candidate's feasible score is significant at significance / (2 candidates); the residual test
+  // is then held at significance / 2 (Bonferroni over the two questions). For error models whose
+  // sigmas are mostly model floor, or whose floor takes most of an effect's signature into its
+  // modes (model_floor.hpp): an effect's signature of a few dozen chi-square units spread over a
+  // thousand rows passes no omnibus test, but a one-parameter score test sees it. Off: the
+  // residual test alone decides, as before.
+  bool screen_past_noise = false;
   std::function<void(const std::string&)> progress;  // optional progress lines
 };
 
