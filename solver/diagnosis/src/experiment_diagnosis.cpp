@@ -195,6 +195,9 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
       floor_key(ins.provenance, ins.markers, observations), floor_settings_of(floor_options, {}));
   const Observations judged = floor.judged(observations);
   options.per_channel_test = floor.active;
+  // With the modes an effect's signature is what a mesh draw cannot make: tens of chi-square
+  // units over a thousand rows, below any omnibus test but plain to its own score test.
+  options.screen_past_noise = floor.modal();
   const ForwardModel forward = [&](const EffectValues& v) {
     return floor.predict(predicted_insertion_observations(ins.forward->predict(v), measured));
   };
@@ -334,6 +337,9 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
       floor_key(indentation.provenance, indentation.markers, observations), floor_settings);
   const Observations judged = floor.judged(observations);
   options.per_channel_test = floor.active;
+  // With the modes an effect's signature is what a mesh draw cannot make: tens of chi-square
+  // units over a thousand rows, below any omnibus test but plain to its own score test.
+  options.screen_past_noise = floor.modal();
   const ForwardModel forward = [&](const EffectValues& v) {
     return floor.predict(predicted_indentation_observations(indentation.forward->predict(v), measured));
   };
