@@ -195,9 +195,6 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
       floor_key(ins.provenance, ins.markers, observations), floor_settings_of(floor_options, {}));
   const Observations judged = floor.judged(observations);
   options.per_channel_test = floor.active;
-  // With the modes an effect's signature is what a mesh draw cannot make: tens of chi-square
-  // units over a thousand rows, below any omnibus test but plain to its own score test.
-  options.screen_past_noise = floor.modal();
   const ForwardModel forward = [&](const EffectValues& v) {
     return floor.predict(predicted_insertion_observations(ins.forward->predict(v), measured));
   };
@@ -337,9 +334,10 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
       floor_key(indentation.provenance, indentation.markers, observations), floor_settings);
   const Observations judged = floor.judged(observations);
   options.per_channel_test = floor.active;
-  // With the modes an effect's signature is what a mesh draw cannot make: tens of chi-square
-  // units over a thousand rows, below any omnibus test but plain to its own score test.
-  options.screen_past_noise = floor.modal();
+  // Not options.screen_past_noise: a candidate's own score test is only as good as the floor's
+  // variance in that candidate's direction, and there even the modal floor is short (the
+  // fine-mesh truth's own mesh error scores 11-106 along stiffness sensitivities on the nodal
+  // phantom; with it 3 of 5 nulls named a rectal wall x 1.25). docs/benchmarks/diagnosis.md.
   const ForwardModel forward = [&](const EffectValues& v) {
     return floor.predict(predicted_indentation_observations(indentation.forward->predict(v), measured));
   };
