@@ -8,7 +8,10 @@
 #    those fine-mesh data and says the residual is at noise + model floor;
 # 2. a null fine-mesh trial (the twin's default fine mesh, another seed than the floor's four,
 #    with noise): with the floor nothing is named, without it (`--model-floor none`, one round)
-#    a stand-in effect is named to explain pure mesh error;
+#    a stand-in effect is named to explain pure mesh error; with the modal form
+#    (`--model-floor-form modal`, the same four refined predictions) nothing is named either, the
+#    remainder per row is below the diagonal floor's sigma, the difference is the same, and the
+#    chi-square of every judged row (the data and the modes' rows) is what diagnosis.json reports;
 # 3. a second run reuses the kept meshes and predictions and writes the same model_floor.csv;
 #    a bad --model-floor exits 2 naming the option and writes nothing.
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
@@ -75,6 +78,30 @@ assert with_floor["diagnosis"]["added_effects"] == [], with_floor["diagnosis"]["
 assert len(without["diagnosis"]["added_effects"]) == 1, without["diagnosis"]["added_effects"]
 assert without["model_floor"]["mode"] == "none"
 PY
+diagnose fine d_modal --model-floor refined --model-floor-dir floor4 --model-floor-form modal
+$PY - <<'PY' || fail "null fine-mesh trial, modal floor"
+import csv, json
+modal, diagonal = json.load(open("d_modal/diagnosis.json")), json.load(open("d_floor/diagnosis.json"))
+m = modal["model_floor"]
+print("modal:", modal["diagnosis"]["added_effects"], [x["mode"] for x in m["modes"]],
+      {c: v["remainder_sigma_over_noise"] for c, v in m["channels"].items()}, m["unexplained_residual"]["statement"])
+assert m["form"] == "modal" and "form" not in diagonal["model_floor"], m.get("form")
+assert modal["diagnosis"]["added_effects"] == [], modal["diagnosis"]["added_effects"]
+names = [x["mode"] for x in m["modes"]]
+assert names[:4] == [f"mesh_draw_{k}" for k in range(1, 5)] and "force_scale" in names and "difference" in names, names
+# The modes carry what the diagonal form spread over every row (coarse case, 3 mm: force 5.0 sigma
+# against 43, markers 0.94 against 1.42).
+remainder = {c: m["channels"][c]["remainder_sigma_over_noise"] for c in ("force", "markers")}
+spread = {c: diagonal["model_floor"]["channels"][c]["floor_sigma_rms_over_noise"] for c in ("force", "markers")}
+assert remainder["force"] < 0.25 * spread["force"] and remainder["markers"] < spread["markers"], (remainder, spread)
+assert len(m["leave_one_out"]) == 4 and m["modes_leverage"]["total"] <= len(names) + 1e-9, m["modes_leverage"]
+u = m["unexplained_residual"]
+assert not u["unexplained"] and "model_floor_modes" in u["channels"] and len(u["mode_amplitudes_prior_sd"]) == len(names), u
+rounds = modal["diagnosis"]["rounds"]
+assert abs(rounds[0]["chi_square"] - u["chi_square"]) <= 1e-6 * u["chi_square"], (rounds[0]["chi_square"], u["chi_square"])
+a, b = list(csv.DictReader(open("d_modal/model_floor.csv"))), list(csv.DictReader(open("d_floor/model_floor.csv")))
+assert [r["difference"] for r in a] == [r["difference"] for r in b] and "mode_force_scale" in a[0], a[0].keys()
+PY
 
 # 3. The kept floor is reused; bad options.
 diagnose fine d_again --model-floor refined --model-floor-dir floor4
@@ -88,4 +115,11 @@ set -e
 [ $rc -eq 2 ] || { cat bad1.log; fail "--model-floor finer: exit $rc instead of 2"; }
 grep -q -- "--model-floor" bad1.log || { cat bad1.log; fail "the message does not name --model-floor"; }
 [ ! -e bad1 ] || fail "a bad --model-floor wrote bad1"
+set +e
+"$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
+  --out-dir bad2 --model-floor refined --model-floor-form modal --model-floor-meshes 2 > bad2.log 2>&1
+rc=$?
+set -e
+[ $rc -eq 2 ] && grep -q -- "--model-floor-meshes >= 3" bad2.log || { cat bad2.log; fail "modal with 2 meshes: exit $rc"; }
+[ ! -e bad2 ] || fail "a modal floor of 2 meshes wrote bad2"
 echo "PASS"
