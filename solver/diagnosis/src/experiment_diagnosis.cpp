@@ -335,9 +335,10 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   const Observations judged = floor.judged(observations);
   options.per_channel_test = floor.active;
   // Not options.screen_past_noise: a candidate's own score test is only as good as the floor's
-  // variance in that candidate's direction, and there even the modal floor is short (the
-  // fine-mesh truth's own mesh error scores 11-106 along stiffness sensitivities on the nodal
-  // phantom; with it 3 of 5 nulls named a rectal wall x 1.25). docs/benchmarks/diagnosis.md.
+  // variance in that candidate's direction, and there the floor is short in either form (on the
+  // nodal phantom a fine-mesh truth's own mesh error scores 11-12 on one dof along the rectal
+  // wall's sensitivity for the trials' truth mesh, up to 106 or 237 along others for another
+  // seed; with it 3 of 5 nulls named a rectal wall x 1.25). docs/benchmarks/diagnosis.md.
   const ForwardModel forward = [&](const EffectValues& v) {
     return floor.predict(predicted_indentation_observations(indentation.forward->predict(v), measured));
   };
