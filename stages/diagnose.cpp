@@ -52,6 +52,8 @@ int main(int argc, char** argv) {
     app.add_option("--significance", options.significance, "family-wise level of the tests");
     app.add_option("--max-rounds", options.max_rounds, "effects added at most");
     app.add_option("--fits-per-round", options.fits_per_round, "screened candidates fitted per round");
+    app.add_flag("--screen-past-noise", options.screen_past_noise,
+                 "when the residual test finds the noise, still screen and go on if a candidate's score is significant");
     options.threads = 0;
     app.add_option("--threads", options.threads,
                    "indentation: forward runs at the same time (0: one per core); the result does not depend on it");

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
 #include <random>
 
 #include "prostasim/diagnosis/diagnosis.hpp"
@@ -107,6 +108,32 @@ TEST(Diagnosis, NegativeControlAddsNothing) {
   }
   // Family-wise level 0.01 per diagnosis: 20 null trials should essentially never add anything.
   EXPECT_LE(false_positives, 1);
+}
+
+// An offset of 0.7 sigma: noncentrality ~20 in one direction, spread over 40 rows. The residual
+// test (40 dof) notices it in about 40 % of the draws, the offset's own score (1 dof, at a
+// quarter of the level per candidate) in about 75 %, so with screen_past_noise it is named more
+// often (measured 14/20 against 8/20); on null data the option still adds nothing (its two tests
+// share the family-wise level: 0/20).
+TEST(Diagnosis, ScreeningPastTheNoiseFindsWhatTheResidualTestDilutes) {
+  DiagnosisOptions past;
+  past.screen_past_noise = true;
+  int plain_named = 0, past_named = 0, past_false = 0;
+  for (unsigned seed = 200; seed < 220; ++seed) {
+    const Observations o = observe({{"offset", {0.7 * 0.05}}}, 0.05, seed);
+    const auto plain = diagnose(forward, o, candidates());
+    const auto screened = diagnose(forward, o, candidates(), past);
+    plain_named += !plain.added_effects.empty() && plain.added_effects.front() == "offset";
+    past_named += !screened.added_effects.empty() && screened.added_effects.front() == "offset";
+  }
+  for (unsigned seed = 300; seed < 320; ++seed)
+    past_false += diagnose(forward, observe({}, 0.05, seed), candidates(), past).added_effects.empty() ? 0 : 1;
+  std::cout << "offset 0.7 sigma named: plain " << plain_named << "/20, screening past the noise " << past_named
+            << "/20; nulls with it: " << past_false << "/20 name something\n";
+  EXPECT_LE(plain_named, 10);
+  EXPECT_GE(past_named, 12);
+  EXPECT_GE(past_named, plain_named + 4);
+  EXPECT_LE(past_false, 1);
 }
 
 TEST(Diagnosis, RefusesTooFewObservationsAndBadNoise) {
