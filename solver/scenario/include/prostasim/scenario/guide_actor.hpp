@@ -3,10 +3,12 @@
 // in frictionless (or Coulomb) unilateral contact with tissue surface points.
 //
 // Contact row per candidate point p near the guide: gap g = phi(x_p) >= 0 with phi the guide's
-// signed distance at its position at t_next, linearised at the start-of-step position:
-//   g_free = phi(x_ref) + n . (u_free - u_ref),   direction n = grad phi (out of the guide),
+// signed distance at its position at t_next, linearised at x_lin, the tissue's
+// linearisation_displacement (the start-of-step position; in a nonlinear body's further
+// constraint rounds, the previous round's equilibrium):
+//   g_free = phi(x_lin) + n . (u_free - u_lin),   direction n = grad phi (out of the guide),
 // so lambda >= 0 pushes the tissue out of the guide (compressive only). Coulomb friction adds two
-// tangent rows per contact on the slip increment relative to the guide.
+// tangent rows per contact on the slip increment (from the start of the step) relative to the guide.
 #include <optional>
 #include <string>
 #include <vector>
