@@ -19,7 +19,9 @@
 # FLOOR_OPTIONS="--model-floor-unknown-fraction 0" adds options to the /floor diagnoses,
 # DIAGNOSE_OPTIONS="--max-rounds 1" to every diagnosis; TRUTH_MESH_SEED=3 makes the fine-mesh
 # truth on a mesh of that seed (default: the model mesh's + 1); TAG=x
-# suffixes the trial folders (so variants do not overwrite each other).
+# suffixes the trial folders (so variants do not overwrite each other). The calculix kinds keep
+# ccx's runs in truth_trials/ccx_cache (`--truth-ccx-cache`): trials whose decks are the same bytes
+# (the nulls, a hidden relaxation: noise and relaxation are applied after ccx) run ccx once.
 set -euo pipefail
 B=$(cd "$1" && pwd); cd "$2"
 TRUTHS=${3:-"same fine-mesh"}
@@ -49,6 +51,8 @@ while IFS='|' read -r name effects seed insertion; do
                        ${TRUTH_MESH_SEED:+--truth-mesh-seed $TRUTH_MESH_SEED}) ;;
       *) kind=(--truth "$truth") ;;
     esac
+    # ccx's runs kept for later trials: a null and a hidden relaxation give ccx the same deck.
+    [[ $truth != calculix* ]] || kind+=(--truth-ccx-cache truth_trials/ccx_cache)
     twin=("${kind[@]}" --effects "$effects" --seed "$seed" --out-dir "$d/measured")
     if [ "$insertion" = insertion ]; then
       "$B/prostasim-twin" "${CASE[@]}" "${twin[@]}" --skip-indentation --no-insertion-markers > "$d/twin.log" 2>&1 \

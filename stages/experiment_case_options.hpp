@@ -58,6 +58,8 @@ inline void add_truth_options(CLI::App& app, diagnosis::TruthOptions& o) {
   app.add_option("--truth-guide-segments", o.calculix_guide_segments,
                  "calculix contact: the guide mesh's angular steps per turn (default 64)");
   app.add_option("--truth-ccx-dir", o.calculix_dir, "calculix: keep ccx's deck and files in this folder");
+  app.add_option("--truth-ccx-cache", o.calculix_cache,
+                 "calculix: reuse a finished ccx run of the same deck and ccx from this folder, keep new runs there");
 }
 
 // prostasim-diagnose's model floor (diagnosis/model_floor.hpp).

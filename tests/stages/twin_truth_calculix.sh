@@ -9,11 +9,12 @@
 # (hyperelastic_material = 1, contact-driven) at the end of the push, markers moved by less than
 # the noise; a hidden boundary penalty (springs) is reproduced by the linear law too. Refusals: ccx missing, ccx not converging (a stand-in ccx that fails), hidden
 # hyperelastic_material, --insertion, a bad --truth-law. A second run writes the same bytes (ccx on
-# one thread). Skipped (77) without ccx.
+# one thread), and so does one that reuses ccx's run from --truth-ccx-cache (the same deck and
+# ccx; a changed deck or another ccx runs again). Skipped (77) without ccx.
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
 command -v ccx > /dev/null || { echo "SKIP: ccx (CalculiX) is not installed"; exit 77; }
 diagnose_coarse_work twin_truth_calculix
-rm -rf own own_nh lin lin_again nh own_bp lin_bp bad* fake_ccx no_ccx
+rm -rf own own_nh lin lin_again lin_reused lin_relax own_relax ccx_cache nh own_bp lin_bp bad* fake_ccx no_ccx
 SHORT=(--travel-mm 3 --hold-s 1 --noise-free --seed 2)
 
 run() {  # out folder, then options
@@ -24,10 +25,19 @@ run own
 run own_nh --effects hyperelastic_material=1
 run lin --truth calculix --truth-law linear
 run nh --truth calculix --truth-increments 1
-run lin_again --truth calculix --truth-law linear
+# The ccx cache: the first run with it (lin_again) runs ccx and keeps the run, the second reuses it
+# and writes the bytes ccx's own run gives; a hidden relaxation (applied to the force after ccx)
+# reuses it too; a changed deck (a hidden boundary penalty, lin_bp) and another ccx (the failing
+# stand-in below) do not.
+run lin_again --truth calculix --truth-law linear --truth-ccx-cache ccx_cache
 for f in markers.csv force.csv truth.json; do cmp -s "lin/$f" "lin_again/$f" || fail "a second calculix run wrote another $f"; done
+run lin_reused --truth calculix --truth-law linear --truth-ccx-cache ccx_cache
+for f in markers.csv force.csv; do cmp -s "lin/$f" "lin_reused/$f" || fail "a reused ccx run wrote another $f"; done
+grep -q "reused from ccx_cache" lin_reused.log || { cat lin_reused.log; fail "the second cached run ran ccx"; }
+run lin_relax --truth calculix --truth-law linear --truth-ccx-cache ccx_cache --effects viscoelastic_relaxation=3,0.25
+run own_relax --effects viscoelastic_relaxation=3,0.25
 run own_bp --effects boundary_penalty=1
-run lin_bp --truth calculix --truth-law linear --effects boundary_penalty=1
+run lin_bp --truth calculix --truth-law linear --effects boundary_penalty=1 --truth-ccx-cache ccx_cache
 
 CCX_VERSION=$( (ccx -v 2>&1 || true) | sed -n 's/.*Version \([^ ]*\).*/\1/p' | head -1)
 CCX_VERSION="$CCX_VERSION" $PY - <<'PY' || fail "calculix truth"
@@ -60,6 +70,18 @@ for a, b in (("own", "lin"), ("own_bp", "lin_bp")):
     worst_marker = max(np.abs(mb[k] - ma[k]).max() for k in ma)
     print(f"linear ccx vs model ({b}): force {worst_force:.4f} mN, markers {worst_marker:.2e} mm at most")
     assert worst_force <= 0.05 and worst_marker <= 2.01e-5, (b, worst_force, worst_marker)
+# The ccx cache: reuse says so in truth.json, which is otherwise the uncached run's.
+truth = {d: json.load(open(f"{d}/truth.json"))["truth"] for d in ("lin", "lin_again", "lin_reused", "lin_relax", "lin_bp")}
+assert [truth[d]["ccx_reused"] for d in truth] == [False, False, True, True, False], {d: t["ccx_reused"] for d, t in truth.items()}
+assert truth["lin"]["deck_sha256"] == truth["lin_reused"]["deck_sha256"] == truth["lin_relax"]["deck_sha256"]
+assert truth["lin_bp"]["deck_sha256"] != truth["lin"]["deck_sha256"]
+assert {k: v for k, v in truth["lin_reused"].items() if k != "ccx_reused"} == {k: v for k, v in truth["lin"].items() if k != "ccx_reused"}
+relaxed, own_relaxed = force("lin_relax"), force("own_relax")
+worst = max(abs(relaxed[t] - own_relaxed[t]) for t in relaxed)
+print(f"reused ccx run with a hidden relaxation vs the model's: force {worst:.4f} mN at most")
+# The relaxation of the reused force at the instrument samples against the model's at its own
+# steps (measured 2.3 mN): within a quarter of the load cell's 20 mN, and far from the unrelaxed.
+assert worst <= 5.0 and relaxed[6.0] < lin[6.0] - 100, (worst, relaxed[6.0], lin[6.0])
 bp = json.load(open("lin_bp/truth.json"))["truth"]
 assert bp["spring_nodes"] > 0 and json.load(open("lin/truth.json"))["truth"]["spring_nodes"] == 0, bp
 assert force("own_bp")[6.0] - own[6.0] > 100, "the penalty changed nothing"
@@ -103,6 +125,10 @@ mkdir -p fake_ccx
 printf '#!/bin/sh\nif [ "$1" = -v ]; then echo "This is Version 2.20"; exit 0; fi\necho " *ERROR: too many cutbacks"; exit 201\n' > fake_ccx/ccx
 chmod +x fake_ccx/ccx
 TWIN_PATH="$PWD/fake_ccx:$PATH" expect_code 3 "truth-increments" bad_diverge --truth calculix
+# Another ccx (its bytes) does not reuse the real one's run of the same deck.
+TWIN_PATH="$PWD/fake_ccx:$PATH" expect_code 3 "did not converge" bad_cached --truth calculix --truth-law linear \
+  --truth-ccx-cache ccx_cache
+rm -rf "$(sed -n 's/.* see \(.*\)\/truth\.ccx\.log.*/\1/p' bad_cached.log | head -1)"
 grep -q "did not converge" bad_diverge.log || { cat bad_diverge.log; fail "no 'did not converge'"; }
 # The failed run's ccx folder is kept for inspection and named; this test removes it.
 kept=$(sed -n 's/.* see \(.*\)\/truth\.ccx\.log.*/\1/p' bad_diverge.log | head -1)

@@ -18,6 +18,7 @@
 #include "prostasim/contact/contact_surface.hpp"
 #include "prostasim/contact/guide.hpp"
 #include "prostasim/diagnosis/calculix_guide_mesh.hpp"
+#include "prostasim/diagnosis/calculix_run_cache.hpp"
 #include "prostasim/diagnosis/effect_relaxation.hpp"
 #include "prostasim/diagnosis/instrument_noise.hpp"
 #include "prostasim/fem/calculix_io.hpp"
@@ -415,13 +416,22 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
                            by_contact ? fmt::format("the guide in contact with {} points", points.size())
                                       : fmt::format("{} driven nodes", deck.record.at("driven_nodes").get<std::size_t>()),
                            steps, samples.size(), end, dir.string());
+  // One thread: the same bytes every run, which is also what lets a finished run be reused.
+  constexpr int ccx_threads = 1;
+  const CalculixRunKey key = calculix_run_key(dir / "truth.inp", version, ccx_threads);
+  const bool reused = !o.cache_dir.empty() && reuse_calculix_run(o.cache_dir, key, dir / "truth.inp");
   const fem::CalculixRun run = [&] {
+    if (reused) {
+      std::cout << fmt::format("truth: ccx's run of this deck (sha256 {}) reused from {}\n", key.deck_sha256,
+                               o.cache_dir.string());
+      return fem::CalculixRun{0, 0.0, dir / "truth.ccx.log"};
+    }
     // ccx runs for minutes at the study's travel and prints to its own log: a line after each 5 s.
     const pipeline::Heartbeat heartbeat(pipeline::print_progress_line, [&](double seconds) {
       return fmt::format("truth: ccx running, at step {} of {}, {:.0f} s so far",
                          calculix_status(dir / "truth.sta").last_step, steps, seconds);
     });
-    return fem::run_calculix(dir / "truth.inp", 1);
+    return fem::run_calculix(dir / "truth.inp", ccx_threads);
   }();
   const auto [increments, most_iterations, last_step] = calculix_status(dir / "truth.sta");
   std::vector<fem::CalculixStepOutput> outputs;
@@ -440,6 +450,7 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
         failure, increments, steps, history.guide_depth_mm.back(), run.log.string(), (dir / "truth.sta").string(),
         o.increments));
   }
+  if (!reused && !o.cache_dir.empty()) keep_calculix_run(o.cache_dir, key, dir / "truth.inp");
   std::cout << fmt::format("truth: ccx converged, {} increments (at most {} iterations) in {:.1f} s (linear run and "
                            "ccx {:.1f} s)\n",
                            increments, most_iterations, run.seconds, watch.seconds());
@@ -471,6 +482,8 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
     p.force_mN = relax_force(p.time_s, p.force_mN, relaxation->second.at(0), relaxation->second.at(1));
   result.record = {{"law", o.neo_hookean ? "neo_hookean" : "linear"},
                    {"ccx_version", version},
+                   {"deck_sha256", key.deck_sha256},
+                   {"ccx_reused", reused},
                    {"nlgeom", o.neo_hookean},
                    {"material", o.neo_hookean ? "*HYPERELASTIC, NEO HOOKE: C10 = E/(4(1+nu)), D1 = 6(1-2nu)/E per organ"
                                               : "*ELASTIC: E, nu per organ"},

@@ -152,6 +152,7 @@ TruthModel make_truth_model(const TruthOptions& o, const std::string& model_path
     c.contact_penalty_kpa_per_mm = o.calculix_contact_penalty_kpa_per_mm;
     c.guide_segments = o.calculix_guide_segments;
     c.work_dir = o.calculix_dir;
+    c.cache_dir = o.calculix_cache;
     truth.record.update({{"model", model_path}, {"law", o.law}, {"ccx_version", calculix_version()}});
     // CalculiX's C3D4 takes the volumetric strain per element whatever the model's option: say so
     // when the model averages it at the nodes (the key only then: default records keep their bytes).

@@ -45,6 +45,9 @@ struct CalculixTruthOptions {
   // Where the deck and ccx's files go (kept). Empty: a folder in the system's temporary
   // directory, removed after a successful run, kept (and named) after a failed one.
   std::filesystem::path work_dir;
+  // Where finished ccx runs are kept and found again by their deck and ccx (calculix_run_cache.hpp);
+  // empty: ccx runs every time.
+  std::filesystem::path cache_dir;
 };
 
 // "2.20" from `ccx -v`; InputError naming --truth calculix when ccx is not on the PATH.

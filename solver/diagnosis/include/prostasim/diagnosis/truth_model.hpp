@@ -51,6 +51,8 @@ struct TruthOptions {
   double calculix_contact_penalty_kpa_per_mm = 1e6;
   int calculix_guide_segments = 64;
   std::string calculix_dir;
+  // calculix: a folder of finished ccx runs, reused for a byte-identical deck (empty: none).
+  std::string calculix_cache;
 };
 
 struct TruthModel {
