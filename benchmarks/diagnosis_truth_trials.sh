@@ -17,7 +17,8 @@
 # (model_floor.unexplained_residual of diagnosis.json; over the noise alone without a floor) and
 # whether the diagnosis says the model still misses something outside the library.
 # FLOOR_OPTIONS="--model-floor-unknown-fraction 0" adds options to the /floor diagnoses,
-# DIAGNOSE_OPTIONS="--max-rounds 1" to every diagnosis; TRUTH_MESH_SEED=3 makes the fine-mesh
+# DIAGNOSE_OPTIONS="--max-rounds 1" to every diagnosis, TWIN_OPTIONS="--truth-increments 8" to
+# every twin; TRUTH_MESH_SEED=3 makes the fine-mesh
 # truth on a mesh of that seed (default: the model mesh's + 1); TAG=x
 # suffixes the trial folders (so variants do not overwrite each other). The calculix kinds keep
 # ccx's runs in truth_trials/ccx_cache (`--truth-ccx-cache`): trials whose decks are the same bytes
@@ -53,7 +54,8 @@ while IFS='|' read -r name effects seed insertion; do
     esac
     # ccx's runs kept for later trials: a null and a hidden relaxation give ccx the same deck.
     [[ $truth != calculix* ]] || kind+=(--truth-ccx-cache truth_trials/ccx_cache)
-    twin=("${kind[@]}" --effects "$effects" --seed "$seed" --out-dir "$d/measured")
+    # shellcheck disable=SC2206  # TWIN_OPTIONS: more prostasim-twin options, split on spaces
+    twin=("${kind[@]}" ${TWIN_OPTIONS:-} --effects "$effects" --seed "$seed" --out-dir "$d/measured")
     if [ "$insertion" = insertion ]; then
       "$B/prostasim-twin" "${CASE[@]}" "${twin[@]}" --skip-indentation --no-insertion-markers > "$d/twin.log" 2>&1 \
         || { echo "twin $d failed"; tail -3 "$d/twin.log"; continue; }
