@@ -78,6 +78,12 @@ for name in expected:
 ratio = report["rmse"]["after_over_noise"]
 notes.append(f"RMSE after/noise {ratio:.2f}")
 if ratio > 1.2: ok = False
+# The corrected model read back from its files must reproduce the fit in the same experiment
+# (it once moved the anatomy pose with interface_sliding's layers: 56 mN, 0.03 mm).
+rerun = report["rerun_mismatch"]
+notes.append(f"rerun mismatch {rerun['marker_rms_mm']:.1e} mm, {rerun['force_rms_mN']:.1e} mN")
+if rerun["marker_rms_mm"] > 0.05 * 0.08 or rerun["force_rms_mN"] > 0.05 * 20:
+    ok = False; notes.append("corrected files do not reproduce the fit")
 if "hyperelastic_material" in added and "hyperelastic_material" not in expected:
     ok = False; notes.append("named hyperelastic_material, which is not hidden")
 print(f"{'PASS' if ok else 'FAIL'} {folder}: added {added or 'nothing'}; {'; '.join(notes)}; "

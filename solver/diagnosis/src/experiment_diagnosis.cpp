@@ -352,9 +352,11 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   const CorrectedModelFiles files =
       write_corrected_model(c.model, indentation.model, result.final_values, indentation.forward->candidates(),
                             indentation.forward->options().interface_pair, out);
-  ExperimentCaseOptions rerun_options = c;
-  rerun_options.model = files.model.string();
-  const auto rerun_case = load_indentation_case(rerun_options, measured.last_time_s(), markers);
+  // The corrected model read back from its file, in the diagnosis' experiment: the guide where
+  // the diagnosis placed it. (Resolving the anatomy pose again on the corrected mesh would move
+  // it: interface_sliding's layers take tetrahedra from the prostate, whose centroid the pose
+  // aims at; 2 mm on the coarse phantom, 56 mN in the force.)
+  const auto rerun_case = indentation_case_on(indentation, scenario::read_scenario_model(files.model.string()));
   const IndentationPrediction after =
       rerun_case->forward->predict(prediction_effects_of(files.model, rerun_case->forward->candidates()));
   const IndentationPrediction in_memory = indentation.forward->predict(result.final_values);
