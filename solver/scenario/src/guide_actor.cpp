@@ -103,10 +103,14 @@ std::vector<int> GuideActor::constraint_nodes() const {
 }
 
 Eigen::Vector3d GuideActor::point_displacement(const TissueBackend& tissue, const contact::SurfacePoint& p,
-                                               bool committed) const {
+                                               State state) const {
   Eigen::Vector3d u = Eigen::Vector3d::Zero();
-  for (std::size_t a = 0; a < p.nodes.size(); ++a)
-    u += p.weights[a] * (committed ? tissue.committed_displacement(p.nodes[a]) : tissue.displacement(p.nodes[a]));
+  for (std::size_t a = 0; a < p.nodes.size(); ++a) {
+    const int n = p.nodes[a];
+    u += p.weights[a] * (state == State::committed ? tissue.committed_displacement(n)
+                         : state == State::current ? tissue.displacement(n)
+                                                   : tissue.linearisation_displacement(n));
+  }
   return u;
 }
 
@@ -137,10 +141,9 @@ void GuideActor::add_constraints(const TissueBackend& tissue, ConstraintAssembly
     bool movable = false;
     for (int n : p.nodes) movable = movable || !tissue.is_fixed(n);
     if (!movable) continue;
-    const Eigen::Vector3d u_ref = point_displacement(tissue, p, true);
-    const Eigen::Vector3d u_free = point_displacement(tissue, p, false);
-    Eigen::Vector3d u_lin = Eigen::Vector3d::Zero();  // where the guide's distance is linearised
-    for (std::size_t a = 0; a < p.nodes.size(); ++a) u_lin += p.weights[a] * tissue.linearisation_displacement(p.nodes[a]);
+    const Eigen::Vector3d u_ref = point_displacement(tissue, p, State::committed);
+    const Eigen::Vector3d u_free = point_displacement(tissue, p, State::current);
+    const Eigen::Vector3d u_lin = point_displacement(tissue, p, State::linearisation);  // the distance's linearisation
     const contact::GuideDistance d = contact::guide_signed_distance(geometry_, offset, p.position_mm + u_lin);
     const double gap = d.signed_distance_mm + d.normal.dot(u_free - u_lin);
     if (gap >= options_.activation_margin_mm) continue;
@@ -193,7 +196,7 @@ void GuideActor::end_step(const TissueBackend& tissue) {
   const Eigen::Vector3d offset = offset_mm();
   for (const auto& p : candidates_)
     nearest = std::min(nearest, contact::guide_signed_distance(geometry_, offset,
-                                                      p.position_mm + point_displacement(tissue, p, true))
+                                                      p.position_mm + point_displacement(tissue, p, State::committed))
                                     .signed_distance_mm);
   max_penetration_mm_ = candidates_.empty() ? 0.0 : std::max(0.0, -nearest);
   worst_penetration_mm_ = std::max(worst_penetration_mm_, max_penetration_mm_);

@@ -123,7 +123,9 @@ class GuideActor : public ScenarioActor {
   double min_multiplier_mN() const { return min_lambda_; }
 
  private:
-  Eigen::Vector3d point_displacement(const TissueBackend& tissue, const contact::SurfacePoint& p, bool committed) const;
+  // Which of the tissue's displacements a surface point is interpolated from.
+  enum class State { committed, current, linearisation };
+  Eigen::Vector3d point_displacement(const TissueBackend& tissue, const contact::SurfacePoint& p, State state) const;
 
   contact::GuideGeometry geometry_;
   Eigen::Vector3d travel_;
