@@ -54,6 +54,8 @@ int main(int argc, char** argv) {
     app.add_option("--fits-per-round", options.fits_per_round, "screened candidates fitted per round");
     app.add_flag("--screen-past-noise", options.screen_past_noise,
                  "when the residual test finds the noise, still screen and go on if a candidate's score is significant");
+    app.add_flag("!--no-backward-step", options.backward_step,
+                 "keep every added effect (no refit without each earlier one, no removal of what the data do not need)");
     options.threads = 0;
     app.add_option("--threads", options.threads,
                    "indentation: forward runs at the same time (0: one per core); the result does not depend on it");

@@ -440,6 +440,109 @@ double chi_square_upper_tail(double x, int dof) {
   return boost::math::cdf(boost::math::complement(boost::math::chi_squared(dof), x));
 }
 
+namespace {
+
+// The backward step (DiagnosisOptions::backward_step): each effect added before this round's
+// `just_added` is refitted out, the others free from their values (the start Jacobian is the
+// active one without its columns); the one whose removal the data need least is removed when they
+// do not refuse it, and the rest are tested again. Updates the active set, the values, the
+// residual and its Jacobian, and records every refit in the round.
+void backward_steps(Problem& problem, const Observations& observations, const DiagnosisOptions& options,
+                    double alpha_per_candidate, const std::vector<std::string>& just_added, ParameterLayout& active,
+                    DiagnosisResult& result, Eigen::VectorXd& residual, Eigen::MatrixXd& active_jacobian,
+                    DiagnosisRound& round, const std::function<void(const std::string&)>& say) {
+  auto is_new = [&](const EffectSpec* spec) {
+    return std::find(just_added.begin(), just_added.end(), spec->name) != just_added.end();
+  };
+  auto without = [&](const EffectSpec* removed) {
+    ParameterLayout layout;
+    for (const EffectSpec* spec : active.effects)
+      if (spec != removed) layout.add(spec);
+    return layout;
+  };
+  for (;;) {
+    std::vector<const EffectSpec*> earlier;
+    for (const EffectSpec* spec : active.effects)
+      if (!is_new(spec)) earlier.push_back(spec);
+    if (earlier.empty()) return;
+    const double chi_square_with = residual.squaredNorm();
+    std::vector<BackwardStep> steps(earlier.size());
+    std::vector<FitState> states(earlier.size());
+    run_all(earlier.size(), problem.threads(), [&](std::size_t i) {
+      const EffectSpec* removed = earlier[i];
+      const ParameterLayout layout = without(removed);
+      std::vector<Eigen::Index> kept_columns;
+      for (std::size_t k = 0; k < active.size(); ++k)
+        if (active.entries[k].first != removed) kept_columns.push_back(static_cast<Eigen::Index>(k));
+      const Eigen::MatrixXd start_jacobian = active_jacobian(Eigen::all, kept_columns);
+      EffectValues base = result.final_values;
+      base.erase(removed->name);
+      BackwardStep& step = steps[i];
+      step.effect = removed->name;
+      try {
+        states[i] = fit_parameters(problem, layout, layout.flatten(base), base, options, &start_jacobian);
+        step.converged = states[i].converged;
+        step.values = layout.unflatten(states[i].theta, base);
+      } catch (const std::exception& e) {
+        step.decision = fmt::format("kept: the refit without it failed ({})", e.what());
+      }
+    });
+    std::size_t best = steps.size();
+    for (std::size_t i = 0; i < steps.size(); ++i) {
+      BackwardStep& step = steps[i];
+      if (!step.decision.empty()) continue;
+      const ParameterLayout layout = without(earlier[i]);
+      step.chi_square_without = states[i].residual.squaredNorm();
+      step.chi_square_increase = step.chi_square_without - chi_square_with;
+      step.increase_p_value = chi_square_upper_tail(std::max(0.0, step.chi_square_increase),
+                                                    static_cast<int>(earlier[i]->parameters.size()));
+      step.p_value_without =
+          residual_p_value(states[i].residual, observations, static_cast<int>(layout.size()), options.per_channel_test);
+      if (!step.converged) {
+        step.decision = "kept: the refit without it did not converge";
+        continue;
+      }
+      const bool not_refused = step.increase_p_value >= alpha_per_candidate;
+      const bool not_needed = step.p_value_without > options.significance;
+      if (!not_refused && !not_needed) {
+        step.decision = fmt::format(
+            "kept: without it the chi-square rises by {:.1f} (p = {:.2g} < {:.2g}) and the residual is above the "
+            "noise (p = {:.3g})",
+            step.chi_square_increase, step.increase_p_value, alpha_per_candidate, step.p_value_without);
+        continue;
+      }
+      step.decision = not_refused
+                          ? fmt::format("removable: without it the chi-square rises by only {:.1f} (p = {:.2g})",
+                                        step.chi_square_increase, step.increase_p_value)
+                          : fmt::format("removable: without it the residual is at the noise (chi-square {:.1f}, "
+                                        "p = {:.3g} > {})",
+                                        step.chi_square_without, step.p_value_without, options.significance);
+      if (best == steps.size() || step.chi_square_increase < steps[best].chi_square_increase) best = i;
+    }
+    if (best < steps.size()) {
+      steps[best].removed = true;
+      steps[best].decision.replace(0, std::string("removable").size(), "removed");
+      for (std::size_t i = 0; i < steps.size(); ++i)
+        if (i != best && steps[i].decision.rfind("removable", 0) == 0)
+          steps[i].decision = "kept this time (" + steps[i].decision + "; another needed less is removed first)";
+    }
+    for (const BackwardStep& step : steps) {
+      say(fmt::format("  back   {:<40} {}", step.effect, step.decision));
+      round.backward.push_back(step);
+    }
+    if (best == steps.size()) return;
+    const std::string name = earlier[best]->name;
+    active = without(earlier[best]);
+    result.final_values = steps[best].values;
+    residual = states[best].residual;
+    active_jacobian = states[best].jacobian;
+    result.added_effects.erase(std::find(result.added_effects.begin(), result.added_effects.end(), name));
+    result.removed_effects.push_back(name);
+  }
+}
+
+}  // namespace
+
 DiagnosisResult diagnose(const ForwardModel& model, const Observations& observations,
                          const std::vector<EffectSpec>& candidates,
                          const DiagnosisOptions& options) {
@@ -868,6 +971,11 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
     result.final_values = winner->values;
     residual = problem.residual(result.final_values);
     active_jacobian = problem.jacobian(active, active.flatten(result.final_values), result.final_values, residual);
+    if (options.backward_step) {
+      const std::vector<std::string> just_added = winner->effects;
+      backward_steps(problem, observations, options, alpha_per_candidate, just_added, active, result, residual,
+                     active_jacobian, round, say);
+    }
     result.rounds.push_back(std::move(round));
   }
 
@@ -877,8 +985,10 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   result.channel_rms_after = channel_rms(residual, observations);
   result.forward_evaluations = problem.evaluations.load();
   result.unexplained = !stopped_at_noise && result.final_p_value <= options.significance;
-  const std::string added =
+  std::string added =
       result.added_effects.empty() ? std::string("nothing added") : "added " + join(result.added_effects);
+  if (!result.removed_effects.empty())
+    added += fmt::format(" ({} added on the way and removed by the backward step)", join(result.removed_effects));
   if (result.unexplained) {
     result.conclusion = fmt::format(
         "{}; the residual is not explained by the library: chi-square {:.1f} on {} dof (p = {:.3g}) is still "
@@ -945,6 +1055,20 @@ nlohmann::json to_json(const DiagnosisResult& result) {
       if (!s.infeasible.empty()) entry["held"] = s.infeasible;
       pair_screening.push_back(entry);
     }
+    nlohmann::json backward = nlohmann::json::array();
+    for (const auto& b : round.backward) {
+      nlohmann::json values = nlohmann::json::object();
+      for (const auto& [name, v] : b.values) values[name] = v;
+      backward.push_back({{"effect", b.effect},
+                          {"converged", b.converged},
+                          {"chi_square_without", b.chi_square_without},
+                          {"chi_square_increase", b.chi_square_increase},
+                          {"increase_p_value", b.increase_p_value},
+                          {"p_value_without", b.p_value_without},
+                          {"values_without", values},
+                          {"removed", b.removed},
+                          {"decision", b.decision}});
+    }
     rounds.push_back({{"chi_square", round.chi_square},
                       {"degrees_of_freedom", round.degrees_of_freedom},
                       {"p_value", round.p_value},
@@ -954,12 +1078,14 @@ nlohmann::json to_json(const DiagnosisResult& result) {
                       {"fits", fits},
                       {"winner", round.winner},
                       {"indistinguishable", round.indistinguishable},
-                      {"decision", round.decision}});
+                      {"decision", round.decision},
+                      {"backward", backward}});
   }
   nlohmann::json values = nlohmann::json::object();
   for (const auto& [name, v] : result.final_values) values[name] = v;
   return {{"rounds", rounds},
           {"added_effects", result.added_effects},
+          {"removed_effects", result.removed_effects},
           {"final_values", values},
           {"final_chi_square", result.final_chi_square},
           {"final_p_value", result.final_p_value},

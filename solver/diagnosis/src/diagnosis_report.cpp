@@ -173,6 +173,8 @@ void append_naming_rounds(std::ostream& s, const DiagnosisResult& result, const 
         s << "     the data cannot tell these apart from the winner (AIC within 2): " << names << "\n";
       }
     }
+    for (const auto& b : round.backward)
+      s << fmt::format("     backward step, refitted without {}: {}\n", b.effect, b.decision);
   }
   const auto undetectable = undetectable_candidates(result);
   if (!undetectable.empty()) {

@@ -136,6 +136,59 @@ TEST(Diagnosis, ScreeningPastTheNoiseFindsWhatTheResidualTestDilutes) {
   EXPECT_LE(past_false, 1);
 }
 
+// A stand-in for two real effects: "blend" makes most of a sine 0.4 and a quadratic 0.05 at once
+// (plus a shape of its own), so it explains more than either alone and is named first; the two
+// real ones follow in rounds 2 and 3, and once both are in, blend ends at its null. The backward
+// step refits the model without it and removes it; without the step it stays.
+Eigen::VectorXd forward_with_blend(const EffectValues& values) {
+  Eigen::VectorXd y = forward(values);
+  const double blend = at(values, "blend", 0, 0.0);
+  for (int i = 0; i < kPoints; ++i) {
+    const double x = 4.0 * i / (kPoints - 1);
+    y[i] += blend * (0.4 * std::sin(2.0 * x) + 0.05 * x * x + 0.1 * std::cos(3.0 * x));
+  }
+  return y;
+}
+
+TEST(Diagnosis, TheBackwardStepRemovesAStandInTheRealEffectsMadeUnneeded) {
+  std::vector<EffectSpec> library = candidates();
+  library.push_back({"blend", "sine and quadratic together", {{"k", 0.0, -3.0, 3.0, 1e-3, ""}}});
+  auto observations = [](unsigned seed) {
+    Observations o = observe({{"sine", {0.4}}, {"quadratic", {0.05}}}, 0.03, seed);
+    return o;
+  };
+  DiagnosisOptions forward_only;
+  forward_only.backward_step = false;
+  for (unsigned seed : {11u, 12u, 13u}) {
+    const Observations o = observations(seed);
+    const auto kept = diagnose(forward_with_blend, o, library, forward_only);
+    const auto result = diagnose(forward_with_blend, o, library);
+    ASSERT_EQ(kept.added_effects.size(), 3u) << "seed " << seed << ": " << kept.conclusion;
+    EXPECT_EQ(kept.added_effects.front(), "blend") << "seed " << seed;
+    EXPECT_TRUE(kept.removed_effects.empty());
+    ASSERT_EQ(result.removed_effects, std::vector<std::string>{"blend"}) << "seed " << seed << ": " << result.conclusion;
+    ASSERT_EQ(result.added_effects.size(), 2u) << result.conclusion;
+    EXPECT_EQ(result.final_values.count("blend"), 0u);
+    EXPECT_NEAR(result.final_values.at("sine")[0], 0.4, 0.03) << "seed " << seed;
+    EXPECT_NEAR(result.final_values.at("quadratic")[0], 0.05, 0.005) << "seed " << seed;
+    EXPECT_GT(result.final_p_value, 0.01) << result.conclusion;
+    // The step is recorded where it happened: in the round that added the last real effect.
+    const auto& last = result.rounds.back().winner.empty() ? result.rounds[result.rounds.size() - 2]
+                                                           : result.rounds.back();
+    const auto removed = std::find_if(last.backward.begin(), last.backward.end(),
+                                      [](const BackwardStep& b) { return b.removed; });
+    ASSERT_NE(removed, last.backward.end());
+    EXPECT_EQ(removed->effect, "blend");
+    EXPECT_NE(result.conclusion.find("removed by the backward step"), std::string::npos) << result.conclusion;
+  }
+  // Two real effects found in turn are both kept: each one's removal is refused by the data.
+  const auto two = diagnose(forward, observations(11), candidates());
+  EXPECT_EQ(two.added_effects.size(), 2u) << two.conclusion;
+  EXPECT_TRUE(two.removed_effects.empty());
+  ASSERT_FALSE(two.rounds[1].backward.empty());
+  EXPECT_FALSE(two.rounds[1].backward.front().removed);
+}
+
 TEST(Diagnosis, RefusesTooFewObservationsAndBadNoise) {
   Observations few;
   few.values = Eigen::VectorXd::Zero(2);

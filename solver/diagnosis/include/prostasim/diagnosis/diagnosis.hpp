@@ -95,6 +95,14 @@ struct DiagnosisOptions {
   // thousand rows passes no omnibus test, but a one-parameter score test sees it. Off: the
   // residual test alone decides, as before.
   bool screen_past_noise = false;
+  // After a round adds an effect, every effect added in an earlier round is refitted out (the
+  // others free) and removed when the data do not need it: its removal raises the chi-square
+  // by less than the screening's level allows (p >= significance / candidates), or the model
+  // without it already has its residual at the noise (the test that stops the rounds). A first
+  // round's best single effect can be a stand-in for two real ones that are found later (it then
+  // ends near its null value, still significant in the joint fit); forward selection alone keeps
+  // it. A removed effect is not screened again. Off: forward selection alone, as before.
+  bool backward_step = true;
   std::function<void(const std::string&)> progress;  // optional progress lines
 };
 
@@ -150,6 +158,19 @@ struct FitResult {
   bool at_range_edge = false;
 };
 
+// The backward step's refit of the model without one effect added in an earlier round.
+struct BackwardStep {
+  std::string effect;               // the effect refitted out
+  EffectValues values;              // the refit's values (the effect absent)
+  bool converged = false;
+  double chi_square_without = 0.0;  // of the refit
+  double chi_square_increase = 0.0;  // over the model with it (likelihood-ratio statistic)
+  double increase_p_value = 0.0;     // chi-square with the effect's parameter count
+  double p_value_without = 0.0;      // the residual test of the model without it
+  bool removed = false;
+  std::string decision;              // one sentence: kept or removed, and why
+};
+
 struct DiagnosisRound {
   double chi_square = 0.0;  // at the start of the round
   int degrees_of_freedom = 0;
@@ -162,12 +183,16 @@ struct DiagnosisRound {
   std::vector<std::string> indistinguishable;  // candidates the data cannot tell from the winner
   std::string decision;                    // one sentence: what was decided and why
   std::map<std::string, double> held_out_channel_rms;  // of the round's model, per channel
+  // After the winner was added: each earlier effect refitted out, in the order tested (an effect
+  // removed makes the others be tested again).
+  std::vector<BackwardStep> backward;
 };
 
 struct DiagnosisResult {
   std::vector<DiagnosisRound> rounds;
   EffectValues final_values;
-  std::vector<std::string> added_effects;  // in the order they were added
+  std::vector<std::string> added_effects;  // in the order they were added, the removed ones left out
+  std::vector<std::string> removed_effects;  // added, then removed by a backward step
   double final_chi_square = 0.0;
   double final_p_value = 1.0;
   int forward_evaluations = 0;
