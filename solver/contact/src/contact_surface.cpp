@@ -1,10 +1,12 @@
 #include "prostasim/contact/contact_surface.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <unordered_map>
 
 #include <Eigen/Geometry>
+#include <fmt/format.h>
 
 #include "prostasim/pipeline/errors.hpp"
 
@@ -62,7 +64,7 @@ std::vector<BoundaryTriangle> boundary_triangles(const meshing::TetMesh& mesh, c
 
 std::vector<SurfacePoint> sample_surface_points(const meshing::TetMesh& mesh,
                                                 const std::vector<BoundaryTriangle>& triangles,
-                                                int subdivision) {
+                                                int subdivision, SurfaceShape shape) {
   PROSTASIM_CHECK(subdivision >= 1 && subdivision <= 16, pipeline::InputError,
                   "contact surface subdivision must be between 1 and 16");
   // A point is identified by its nodes and integer barycentric numerators (shared edges and
@@ -93,7 +95,40 @@ std::vector<SurfacePoint> sample_surface_points(const meshing::TetMesh& mesh,
       }
   for (auto& p : out)
     if (p.outward_normal.norm() > 0) p.outward_normal.normalize();
+  if (shape == SurfaceShape::curved) {
+    // The nodes' normals weighted by the faces' angles at the node (not their areas: a node's
+    // fan of unequal triangles, as a split of quadrilaterals makes, then still points along the
+    // surface's own normal).
+    std::unordered_map<int, Eigen::Vector3d> node_normal;
+    for (const auto& tri : triangles)
+      for (int a = 0; a < 3; ++a) {
+        const Eigen::Vector3d& x = mesh.nodes[tri.nodes[a]];
+        const Eigen::Vector3d e1 = mesh.nodes[tri.nodes[(a + 1) % 3]] - x;
+        const Eigen::Vector3d e2 = mesh.nodes[tri.nodes[(a + 2) % 3]] - x;
+        const double angle = std::atan2(e1.cross(e2).norm(), e1.dot(e2));
+        auto [it, inserted] = node_normal.try_emplace(tri.nodes[a], Eigen::Vector3d::Zero());
+        it->second += angle * tri.outward_normal;
+      }
+    for (auto& [node, n] : node_normal) n.normalize();
+    for (auto& p : out) {
+      if (p.nodes.size() == 1) continue;
+      Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+      for (std::size_t a = 0; a < p.nodes.size(); ++a) {
+        const Eigen::Vector3d& n = node_normal.at(p.nodes[a]);
+        offset -= p.weights[a] * (p.position_mm - mesh.nodes[p.nodes[a]]).dot(n) * n;
+      }
+      p.position_mm += 0.5 * offset;
+    }
+  }
   return out;
 }
+
+SurfaceShape surface_shape_from_name(const std::string& name, const std::string& setting) {
+  if (name == "facets") return SurfaceShape::facets;
+  if (name == "curved") return SurfaceShape::curved;
+  throw pipeline::InputError(fmt::format("{} \"{}\": give facets or curved", setting, name));
+}
+
+const char* surface_shape_name(SurfaceShape shape) { return shape == SurfaceShape::curved ? "curved" : "facets"; }
 
 }  // namespace prostasim::contact

@@ -282,7 +282,8 @@ GuidePlacement place_guide(const ScenarioModel& model, const GuideSettings& sett
   PROSTASIM_CHECK(!nodes.empty(), pipeline::InputError,
                   fmt::format("{}: node set \"{}\" is empty: no surface for the guide to press ({})",
                               model.source, g.contact_node_set, pose_hint(g)));
-  out.surface = contact::sample_surface_points(model.mesh, contact::boundary_triangles(model.mesh, nodes), g.surface_subdivision);
+  out.surface = contact::sample_surface_points(model.mesh, contact::boundary_triangles(model.mesh, nodes), g.surface_subdivision,
+                                               g.surface_shape);
   PROSTASIM_CHECK(!out.surface.empty(), pipeline::InputError,
                   fmt::format("{}: node set \"{}\" spans no boundary triangle", model.source,
                               g.contact_node_set));

@@ -190,6 +190,11 @@ void read_guide_settings(Reader& r, const std::string& source, GuideSettings& g)
     c.get("surface_subdivision", g.surface_subdivision);
     PROSTASIM_CHECK(g.surface_subdivision >= 1 && g.surface_subdivision <= 16, pipeline::InputError,
                     source + ": guide.contact.surface_subdivision must be in [1, 16]");
+    if (c.has("surface_shape")) {
+      std::string shape;
+      c.get("surface_shape", shape);
+      g.surface_shape = contact::surface_shape_from_name(shape, source + ": guide.contact.surface_shape");
+    }
     c.number("friction_coefficient", g.contact.friction_coefficient, 0.0, 10.0);
     c.number("activation_margin_mm", g.contact.activation_margin_mm, 0.0, 100.0);
     c.number("reach_margin_mm", g.contact.reach_margin_mm, 0.0, 100.0);
@@ -315,6 +320,7 @@ nlohmann::json to_json(const ScenarioSettings& s) {
             {"contact",
              {{"node_set", g.contact_node_set},
               {"surface_subdivision", g.surface_subdivision},
+              {"surface_shape", contact::surface_shape_name(g.surface_shape)},
               {"friction_coefficient", g.contact.friction_coefficient},
               {"activation_margin_mm", g.contact.activation_margin_mm},
               {"reach_margin_mm", g.contact.reach_margin_mm},

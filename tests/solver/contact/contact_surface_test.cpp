@@ -1,8 +1,12 @@
-// Boundary triangles and contact sample points on a box: outward normals, total area, counts.
+// Boundary triangles and contact sample points on a box: outward normals, total area, counts; the
+// curved points on a box whose top is bent onto a cylinder.
 #include <gtest/gtest.h>
 
 #include "prostasim/contact/contact_surface.hpp"
+#include "prostasim/pipeline/errors.hpp"
 #include "prostasim/meshing/box_mesh.hpp"
+
+#include <cmath>
 
 using namespace prostasim;
 using namespace prostasim::contact;
@@ -49,4 +53,59 @@ TEST(ContactSurface, SamplesAreSharedAndWeighted) {
     for (double w : p.weights) sum += w;
     EXPECT_NEAR(sum, 1.0, 1e-12);
   }
+}
+
+// The top of a 20 x 4 x 4 mm box bent onto a cylinder of radius 30 mm (axis along y): the nodes lie
+// on it, the flat facets' points between them sag inside by ~h^2 / 8R, the curved points follow it.
+TEST(ContactSurface, CurvedPointsFollowTheSurfaceTheFacetsCut) {
+  const double radius = 30.0;
+  meshing::BoxMeshOptions o;
+  o.size_mm = {20, 4, 4};
+  o.nx = 10;
+  o.ny = 2;
+  o.nz = 2;
+  meshing::TetMesh mesh = meshing::make_box_tet_mesh(o);
+  std::vector<int> top;
+  for (std::size_t n = 0; n < mesh.nodes.size(); ++n) {
+    Eigen::Vector3d& x = mesh.nodes[n];
+    const double dx = x.x() - 10.0;
+    x.z() += (std::sqrt(radius * radius - dx * dx) - radius) * x.z() / 4.0;
+    if (std::abs(std::hypot(dx, x.z() + radius - 4.0) - radius) < 1e-9)
+      top.push_back(static_cast<int>(n));
+  }
+  const auto tris = boundary_triangles(mesh, top);
+  ASSERT_EQ(tris.size(), 2u * 10u * 2u);
+  auto off_cylinder = [&](const SurfacePoint& p) {
+    return std::hypot(p.position_mm.x() - 10.0, p.position_mm.z() + radius - 4.0) - radius;
+  };
+  for (int k : {2, 4}) {
+    const auto facets = sample_surface_points(mesh, tris, k);
+    const auto curved = sample_surface_points(mesh, tris, k, SurfaceShape::curved);
+    ASSERT_EQ(facets.size(), curved.size());
+    double facet_worst = 0.0, curved_worst = 0.0;
+    for (std::size_t i = 0; i < facets.size(); ++i) {
+      ASSERT_EQ(facets[i].nodes, curved[i].nodes);
+      ASSERT_EQ(facets[i].weights, curved[i].weights);
+      if (facets[i].nodes.size() == 1) {
+        // The nodes stay where they are.
+        EXPECT_EQ(facets[i].position_mm, curved[i].position_mm);
+        continue;
+      }
+      // A node on the patch's rim (x = 0 or 20) has the normal of its one strip of facets, tilted
+      // by h / 2R: the points next to it are curved only half-way there. Nowhere worse than facets.
+      EXPECT_LE(std::abs(off_cylinder(curved[i])), std::abs(off_cylinder(facets[i])) + 1e-12);
+      bool on_rim = false;
+      for (int n : facets[i].nodes) on_rim |= mesh.nodes[n].x() < 1e-9 || mesh.nodes[n].x() > 20.0 - 1e-9;
+      if (on_rim) continue;
+      facet_worst = std::max(facet_worst, std::abs(off_cylinder(facets[i])));
+      curved_worst = std::max(curved_worst, std::abs(off_cylinder(curved[i])));
+    }
+    // Edges spanning 2 mm across the axis: an edge midpoint's sag is R (1 - cos(h / 2R)) = 0.0167 mm
+    // at the crown, 0.0188 mm where the surface is 19.5 degrees steep (h = 2.12 mm there).
+    EXPECT_GT(facet_worst, 0.016) << "subdivision " << k;
+    EXPECT_LT(facet_worst, 0.02) << "subdivision " << k;
+    EXPECT_LT(curved_worst, facet_worst / 10.0) << "subdivision " << k << ": facets " << facet_worst;
+  }
+  EXPECT_THROW(surface_shape_from_name("smooth", "guide.contact.surface_shape"), pipeline::InputError);
+  EXPECT_EQ(surface_shape_from_name(surface_shape_name(SurfaceShape::curved), "x"), SurfaceShape::curved);
 }

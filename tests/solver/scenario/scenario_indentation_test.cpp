@@ -272,6 +272,13 @@ TEST(ScenarioSettings, UnknownKeysAndBadValuesAreInputErrors) {
   EXPECT_EQ(rounds.constraint_rounds.acceleration, RoundAcceleration::none);
   EXPECT_EQ(rounds.constraint_rounds.max_rounds, 5);
   EXPECT_EQ(scenario_settings_from_json(to_json(rounds), "again").constraint_rounds.tolerance_mm, 0.001);
+  EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"guide", {{"contact", {{"surface_shape", "smooth"}}}}}}, "s.json"),
+               pipeline::InputError);
+  const auto curved =
+      scenario_settings_from_json(nlohmann::json{{"guide", {{"contact", {{"surface_shape", "curved"}}}}}}, "s.json");
+  EXPECT_EQ(scenario_settings_from_json(to_json(curved), "again").guide.surface_shape, contact::SurfaceShape::curved);
+  EXPECT_EQ(scenario_settings_from_json(nlohmann::json::object(), "s.json").guide.surface_shape,
+            contact::SurfaceShape::facets);
   const auto s = scenario_settings_from_json(
       nlohmann::json{{"mode", "condensed"}, {"guide", {{"trajectory", {{"distance_mm", 3}}}}}}, "s.json");
   EXPECT_EQ(s.mode, SimulationMode::condensed);
