@@ -76,31 +76,39 @@ void write_node_set(std::string& out, const std::string& name, const std::vector
     out += fmt::format("{}{}", nodes[i] + 1, (i + 1) % 16 == 0 || i + 1 == nodes.size() ? "\n" : ", ");
 }
 
-// Penalty springs as SPRINGA elements to fixed anchors (write_calculix_history_inp says how);
-// returns the anchors (nodes after the mesh's, elements after its tetrahedra).
-std::vector<int> write_calculix_springs(std::string& out, const std::filesystem::path& path, const meshing::TetMesh& mesh,
-                                        const std::set<int>& used_nodes, const std::vector<NodeSpring>& springs,
-                                        double spring_length_mm) {
-  std::vector<int> anchors;  // the springs' fixed ends
+// Penalty springs as SPRING1 elements, one per positive eigenvalue of K, each along its
+// eigenvector (write_calculix_history_inp says why not SPRINGA); returns how many elements
+// (numbered after the mesh's tetrahedra).
+int write_calculix_springs(std::string& out, const std::filesystem::path& path, const meshing::TetMesh& mesh,
+                           const std::set<int>& used_nodes, const std::vector<NodeSpring>& springs) {
+  int elements = 0;
   for (const NodeSpring& spring : springs) {
     PROSTASIM_CHECK(used_nodes.count(spring.node), pipeline::InputError,
                     fmt::format("{}: spring node {} is not a node of a soft tetrahedron", path.string(), spring.node));
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(0.5 * (spring.stiffness + spring.stiffness.transpose()));
     const double largest = eigen.eigenvalues().cwiseAbs().maxCoeff();
+    // The node's own rectangular system: local x and y along the first two eigenvectors, so local
+    // dof i + 1 is eigenvector i (the third up to its sign, which a spring does not see). Numbers
+    // in 14 significant digits: ccx reads a field's first 20 characters.
+    const Eigen::Matrix3d& v = eigen.eigenvectors();
+    const std::string orientation = fmt::format("OS{}", mesh.tets.size() + elements + 1);
+    bool oriented = false;
     for (int i = 0; i < 3; ++i) {
       const double k = eigen.eigenvalues()[i];
       if (k <= 1e-12 * largest) continue;
       PROSTASIM_CHECK(k > 0.0, pipeline::InputError, fmt::format("{}: spring on node {} is not positive", path.string(), spring.node));
-      const int anchor = static_cast<int>(mesh.nodes.size() + anchors.size());
-      const int element = static_cast<int>(mesh.tets.size() + anchors.size());
-      const Eigen::Vector3d at = mesh.nodes[spring.node] + spring_length_mm * eigen.eigenvectors().col(i);
-      out += fmt::format("*NODE\n{}, {:.17g}, {:.17g}, {:.17g}\n", anchor + 1, at.x(), at.y(), at.z());
-      out += fmt::format("*ELEMENT, TYPE=SPRINGA, ELSET=S{0}\n{0}, {1}, {2}\n*SPRING, ELSET=S{0}\n\n{3:.17g}\n",
-                         element + 1, spring.node + 1, anchor + 1, k);
-      anchors.push_back(anchor);
+      if (!oriented) {
+        out += fmt::format("*ORIENTATION, NAME={}, SYSTEM=RECTANGULAR\n{:.14g}, {:.14g}, {:.14g}, {:.14g}, {:.14g}, {:.14g}\n",
+                           orientation, v(0, 0), v(1, 0), v(2, 0), v(0, 1), v(1, 1), v(2, 1));
+        oriented = true;
+      }
+      const long element = static_cast<long>(mesh.tets.size()) + elements + 1;
+      out += fmt::format("*ELEMENT, TYPE=SPRING1, ELSET=S{0}\n{0}, {1}\n*SPRING, ELSET=S{0}, ORIENTATION={2}\n{3}\n{4:.14g}\n",
+                         element, spring.node + 1, orientation, i + 1, k);
+      ++elements;
     }
   }
-  return anchors;
+  return elements;
 }
 
 }  // namespace
@@ -143,14 +151,12 @@ void write_calculix_history_inp(const std::filesystem::path& path, const meshing
     for (int n : *set)
       PROSTASIM_CHECK(used_nodes.count(n), pipeline::InputError,
                       fmt::format("{}: node {} is not a node of a soft tetrahedron", path.string(), n));
-  const std::vector<int> anchors = write_calculix_springs(out, path, mesh, used_nodes, history.springs,
-                                                          history.spring_length_mm);
+  write_calculix_springs(out, path, mesh, used_nodes, history.springs);
   write_node_set(out, "NDRIVEN", history.driven_nodes);
   write_node_set(out, "NOUT", history.output_nodes);
   out += "*BOUNDARY\n";
   for (int n : history.fixed_nodes)
     if (used_nodes.count(n)) out += fmt::format("{}, 1, 3, 0.0\n", n + 1);
-  for (int n : anchors) out += fmt::format("{}, 1, 3, 0.0\n", n + 1);
   const double increment = 1.0 / options.increments;
   PROSTASIM_CHECK(history.driven_from_step.empty() || history.driven_from_step.size() == history.driven_nodes.size(),
                   pipeline::InternalError, "CalculiX history: one first step per driven node");
@@ -196,12 +202,12 @@ CalculixPointIds write_calculix_contact_history_inp(const std::filesystem::path&
   for (int n : history.output_nodes)
     PROSTASIM_CHECK(used_nodes.count(n), pipeline::InputError,
                     fmt::format("{}: node {} is not a node of a soft tetrahedron", path.string(), n));
-  const std::vector<int> anchors =
-      write_calculix_springs(out, path, mesh, used_nodes, history.springs, history.spring_length_mm);
-  // Numbering after the mesh's and the anchors': the contact points, then the body.
-  const long first_point = static_cast<long>(mesh.nodes.size() + anchors.size()) + 1;
+  const int spring_elements = write_calculix_springs(out, path, mesh, used_nodes, history.springs);
+  // Numbering after the mesh's nodes and after its tetrahedra and the springs: the contact
+  // points, then the body.
+  const long first_point = static_cast<long>(mesh.nodes.size()) + 1;
   const long first_body = first_point + static_cast<long>(history.slave_points.size());
-  const long first_wedge = static_cast<long>(mesh.tets.size() + anchors.size()) + 1;
+  const long first_wedge = static_cast<long>(mesh.tets.size()) + spring_elements + 1;
   const long first_facet = first_wedge + static_cast<long>(history.body_wedges.size());
   std::vector<Eigen::Vector3d> point_mm;
   out += "*NODE, NSET=NPOINT\n";
@@ -277,7 +283,6 @@ CalculixPointIds write_calculix_contact_history_inp(const std::filesystem::path&
   out += "*BOUNDARY\n";
   for (int n : history.fixed_nodes)
     if (used_nodes.count(n)) out += fmt::format("{}, 1, 3, 0.0\n", n + 1);
-  for (int n : anchors) out += fmt::format("{}, 1, 3, 0.0\n", n + 1);
   const double increment = 1.0 / options.increments;
   for (const Eigen::Vector3d& u : history.body_displacement_mm) {
     // Contact makes every step iterative (the linear law too): automatic increments from

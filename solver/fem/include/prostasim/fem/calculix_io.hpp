@@ -44,15 +44,17 @@ void write_calculix_static_inp(const std::filesystem::path& path, const meshing:
 // organ is neo-Hookean) start with increments 1 / options.increments and may cut back (ccx's
 // automatic incrementation, deterministic for one deck). Every increment prints U of the output
 // nodes (set NOUT) and the total reaction force RF of the driven nodes (set NDRIVEN).
-// Penalty springs (NodeSpring, K symmetric positive semi-definite) become one SPRINGA element
-// per positive eigenvalue of K, from the node to a fixed node spring_length_mm away along that
-// eigenvector: K u exactly in the linear deck, and with NLGEOM up to the rotation of the spring
-// (|u| / length, 1e-3 at 10 mm). InputError when a driven or output node belongs to no soft
-// tetrahedron.
+// Penalty springs (NodeSpring, K symmetric positive semi-definite) become one SPRING1 element
+// (node to ground) per positive eigenvalue of K, in the local dof of an *ORIENTATION whose axes
+// are K's eigenvectors: K u exactly, with NLGEOM too (the directions stay fixed, as the model's
+// springs do). Not SPRINGA to a far fixed node: in ccx's contact steps the first iteration of
+// every step then moved spring nodes away from the contact by an amount that grew with the load
+// and did not shrink with the increment (0.005 mm in the 2nd step to 0.29 mm in the 20th of a
+// 5 mm push), and a hidden boundary penalty's first increment diverged at every size.
+// InputError when a driven or output node belongs to no soft tetrahedron.
 struct CalculixHistory {
   std::vector<int> fixed_nodes;
   std::vector<NodeSpring> springs;
-  double spring_length_mm = 1e4;
   std::vector<int> driven_nodes;
   std::vector<int> driven_from_step;  // per driven node; empty: every node from the first step
   std::vector<std::vector<Eigen::Vector3d>> driven_displacement_mm;  // [step][driven node]
@@ -92,7 +94,6 @@ struct CalculixSlaveFacet {
 struct CalculixContactHistory {
   std::vector<int> fixed_nodes;
   std::vector<NodeSpring> springs;
-  double spring_length_mm = 1e4;
   std::vector<Eigen::Vector3d> body_nodes_mm;
   std::vector<std::array<int, 15>> body_wedges;  // indices into body_nodes_mm
   std::vector<Eigen::Vector3d> body_displacement_mm;  // [step], from the reference position
@@ -114,7 +115,7 @@ struct CalculixContactHistory {
   double correction_tolerance = 1e-4;
   std::vector<int> output_nodes;
 };
-// The contact points' ccx node numbers: first, first + 1, ... (after the mesh's and the anchors').
+// The contact points' ccx node numbers: first, first + 1, ... (after the mesh's).
 struct CalculixPointIds {
   long first = 0;
   int count = 0;
