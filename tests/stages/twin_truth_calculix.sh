@@ -62,7 +62,7 @@ own, own_nh, lin, nh = force("own"), force("own_nh"), force("lin"), force("nh")
 assert own.keys() == lin.keys() == nh.keys(), "the samples differ"
 # The linear law is the model: the force to the file's 3 decimals and ccx's 7 digits (measured
 # 0.004 mN), the markers to the file's 5 decimals (measured: one unit of the last, 1e-5 mm).
-# So does it with a hidden boundary penalty (the springs as ccx SPRINGA elements; measured 0.007 mN).
+# So does it with a hidden boundary penalty (the springs as ccx SPRING1 elements; measured 0.005 mN).
 mo, ml, mn = markers("own"), markers("lin"), markers("nh")
 for a, b in (("own", "lin"), ("own_bp", "lin_bp")):
     fa, fb, ma, mb = force(a), force(b), markers(a), markers(b)
