@@ -89,7 +89,8 @@ int write_calculix_springs(std::string& out, const std::filesystem::path& path, 
     const double largest = eigen.eigenvalues().cwiseAbs().maxCoeff();
     // The node's own rectangular system: local x and y along the first two eigenvectors, so local
     // dof i + 1 is eigenvector i (the third up to its sign, which a spring does not see). Numbers
-    // in 14 significant digits: ccx reads a field's first 20 characters.
+    // in 14 significant digits (ccx reads a field's first 20 characters), always with a decimal
+    // point: ccx 2.20 refuses a stiffness written as an integer ("*SPRING card without data").
     const Eigen::Matrix3d& v = eigen.eigenvectors();
     const std::string orientation = fmt::format("OS{}", mesh.tets.size() + elements + 1);
     bool oriented = false;
@@ -98,12 +99,12 @@ int write_calculix_springs(std::string& out, const std::filesystem::path& path, 
       if (k <= 1e-12 * largest) continue;
       PROSTASIM_CHECK(k > 0.0, pipeline::InputError, fmt::format("{}: spring on node {} is not positive", path.string(), spring.node));
       if (!oriented) {
-        out += fmt::format("*ORIENTATION, NAME={}, SYSTEM=RECTANGULAR\n{:.14g}, {:.14g}, {:.14g}, {:.14g}, {:.14g}, {:.14g}\n",
+        out += fmt::format("*ORIENTATION, NAME={}, SYSTEM=RECTANGULAR\n{:#.14g}, {:#.14g}, {:#.14g}, {:#.14g}, {:#.14g}, {:#.14g}\n",
                            orientation, v(0, 0), v(1, 0), v(2, 0), v(0, 1), v(1, 1), v(2, 1));
         oriented = true;
       }
       const long element = static_cast<long>(mesh.tets.size()) + elements + 1;
-      out += fmt::format("*ELEMENT, TYPE=SPRING1, ELSET=S{0}\n{0}, {1}\n*SPRING, ELSET=S{0}, ORIENTATION={2}\n{3}\n{4:.14g}\n",
+      out += fmt::format("*ELEMENT, TYPE=SPRING1, ELSET=S{0}\n{0}, {1}\n*SPRING, ELSET=S{0}, ORIENTATION={2}\n{3}\n{4:#.14g}\n",
                          element, spring.node + 1, orientation, i + 1, k);
       ++elements;
     }

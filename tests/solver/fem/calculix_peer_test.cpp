@@ -7,6 +7,8 @@
 
 #include <unistd.h>
 
+#include <Eigen/Geometry>
+
 #include "fem_test_meshes.hpp"
 #include "prostasim/fem/calculix_io.hpp"
 #include "prostasim/fem/model.hpp"
@@ -74,6 +76,67 @@ TEST(CalculixPeer, MultiMaterialBoxAgreesToPrintedPrecision) {
   // ccx prints 7 significant digits in the .dat: the comparison floor is ~1e-7.
   EXPECT_LT(relative_l2, 1e-6);
   EXPECT_GT(peer.norm(), 1.0);
+  std::filesystem::remove_all(dir);
+}
+
+// Penalty springs of any rank and with distinct eigenvalues (so a local dof given the wrong
+// eigenvector shows), two on one node: ccx's SPRING1 elements in each node's *ORIENTATION must
+// be K u, as the project's springs are, in a linear history deck.
+TEST(CalculixPeer, SpringsOfEveryRankAgreeToPrintedPrecision) {
+  if (!have_ccx()) GTEST_SKIP() << "ccx not installed";
+  const double size = 30.0;
+  const meshing::TetMesh mesh = prostasim::testing::jittered_cube_mesh(5, 5, size);
+  const std::map<int, Material> materials = prostasim::testing::single_material(mesh.tet_organ.front(), 20, 0.45);
+  const DirichletBoundary bc =
+      prostasim::testing::bottom_fixed_top_patch_pushed(mesh, size, 8.0, Eigen::Vector3d(1.0, 0.5, -3.0));
+  const Eigen::Matrix3d rotation =
+      Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Eigen::Vector3d normal = Eigen::Vector3d(1.0, 0.2, -0.1).normalized();
+  Eigen::Matrix3d a;
+  a << 3, 1, 0, 0, 2, 1, 1, 0, 4;
+  const Eigen::Matrix3d rank2 = 40.0 * rotation * Eigen::Vector3d(1.0, 0.3, 0.0).asDiagonal() * rotation.transpose();
+  const Eigen::Matrix3d rank1 = 25.0 * normal * normal.transpose();
+  const Eigen::Matrix3d rank3 = 2.0 * a * a.transpose();
+  std::vector<NodeSpring> springs;
+  for (std::size_t n = 0; n < mesh.nodes.size(); ++n) {
+    const Eigen::Vector3d& x = mesh.nodes[n];
+    if (x.z() < 1e-9) continue;
+    if (x.x() < 1e-9) springs.push_back({static_cast<int>(n), rank2});
+    if (x.x() > size - 1e-9) springs.push_back({static_cast<int>(n), rank1});
+    if (x.y() < 1e-9) springs.push_back({static_cast<int>(n), rank3});  // the x = 0 edge: two springs
+  }
+  ASSERT_GT(springs.size(), 40u);
+
+  const ElasticBody free_body(mesh, materials, {});
+  ElasticBody body(mesh, materials, {});
+  body.set_node_springs(springs);
+  const StaticResult ours = solve_static(body, bc, {});
+  const StaticResult without = solve_static(free_body, bc, {});
+  ASSERT_TRUE(ours.summary.ok() && without.summary.ok()) << ours.summary.message;
+
+  CalculixHistory history;
+  history.fixed_nodes = bc.fixed_nodes;
+  history.springs = springs;
+  std::vector<Eigen::Vector3d> values;
+  for (const auto& [n, u] : bc.prescribed) {
+    history.driven_nodes.push_back(n);
+    values.push_back(u);
+  }
+  history.driven_displacement_mm = {values};
+  for (int n = 0; n < static_cast<int>(mesh.nodes.size()); ++n) history.output_nodes.push_back(n);
+  const auto dir = scratch_dir("ccx_springs");
+  write_calculix_history_inp(dir / "springs.inp", mesh, materials, history);
+  const CalculixRun run = run_calculix(dir / "springs.inp", 1);
+  ASSERT_EQ(run.exit_code, 0) << "see " << run.log;
+  const std::vector<CalculixStepOutput> out = read_calculix_history_dat(dir / "springs.dat", history.output_nodes, 1);
+  Eigen::VectorXd peer(3 * mesh.nodes.size());
+  for (std::size_t n = 0; n < mesh.nodes.size(); ++n) peer.segment<3>(3 * n) = out.at(0).displacement_mm[n];
+  const double relative_l2 = (ours.displacement_mm - peer).norm() / peer.norm();
+  const double spring_effect = (ours.displacement_mm - without.displacement_mm).norm() / peer.norm();
+  std::cout << "relative L2 difference to ccx with springs: " << relative_l2 << "; the springs move the answer by "
+            << spring_effect << "\n";
+  EXPECT_LT(relative_l2, 1e-6);
+  EXPECT_GT(spring_effect, 1e-2);
   std::filesystem::remove_all(dir);
 }
 
