@@ -130,6 +130,8 @@ TWIN_PATH="$PWD/fake_ccx:$PATH" expect_code 3 "did not converge" bad_cached --tr
   --truth-ccx-cache ccx_cache
 rm -rf "$(sed -n 's/.* see \(.*\)\/truth\.ccx\.log.*/\1/p' bad_cached.log | head -1)"
 grep -q "did not converge" bad_diverge.log || { cat bad_diverge.log; fail "no 'did not converge'"; }
+# Increments and steps said apart (the stand-in converged none).
+grep -q "0 increments converged, the last in step 0 of [1-9]" bad_diverge.log || { cat bad_diverge.log; fail "increments and steps"; }
 # The failed run's ccx folder is kept for inspection and named; this test removes it.
 kept=$(sed -n 's/.* see \(.*\)\/truth\.ccx\.log.*/\1/p' bad_diverge.log | head -1)
 [ -n "$kept" ] && [ -f "$kept/truth.inp" ] || { cat bad_diverge.log; fail "the failed ccx folder is not named"; }

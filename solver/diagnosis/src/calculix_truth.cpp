@@ -445,10 +445,10 @@ CalculixTruthRun calculix_indentation_truth(const IndentationCase& c, const Effe
   }
   if (!failure.empty()) {
     throw pipeline::InputError(fmt::format(
-        "--truth calculix: CalculiX did not converge ({}; {} increments converged of the {} steps, guide travel {:.2f} "
-        "mm at the end); see {} and {}. Raise --truth-increments (now {}) or lower --travel-mm",
-        failure, increments, steps, history.guide_depth_mm.back(), run.log.string(), (dir / "truth.sta").string(),
-        o.increments));
+        "--truth calculix: CalculiX did not converge ({}; {} increments converged, the last in step {} of {}; guide "
+        "travel {:.2f} mm at the end); see {} and {}. Raise --truth-increments (now {}) or lower --travel-mm",
+        failure, increments, last_step, steps, history.guide_depth_mm.back(), run.log.string(),
+        (dir / "truth.sta").string(), o.increments));
   }
   if (!reused && !o.cache_dir.empty()) keep_calculix_run(o.cache_dir, key, dir / "truth.inp");
   std::cout << fmt::format("truth: ccx converged, {} increments (at most {} iterations) in {:.1f} s (linear run and "

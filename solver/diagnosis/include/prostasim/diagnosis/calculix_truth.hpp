@@ -59,7 +59,7 @@ struct CalculixTruthRun {
 };
 
 // The case's indentation with the hidden effects made by CalculiX. The structural effects
-// (organ_stiffness_bias, interface_sliding, boundary_penalty's springs: SPRINGA elements) change
+// (organ_stiffness_bias, interface_sliding, boundary_penalty's springs: SPRING1 elements) change
 // the model ccx runs on (and the linear run that drives it), viscoelastic_relaxation the force
 // afterwards as in the forward model. InputError naming the setting for hidden
 // hyperelastic_material (the law is --truth-law), when ccx does not converge (the step, time and guide depth, the
