@@ -62,7 +62,7 @@ own, own_nh, lin, nh = force("own"), force("own_nh"), force("lin"), force("nh")
 assert own.keys() == lin.keys() == nh.keys(), "the samples differ"
 # The linear law is the model: the force to the file's 3 decimals and ccx's 7 digits (measured
 # 0.004 mN), the markers to the file's 5 decimals (measured: one unit of the last, 1e-5 mm).
-# So does it with a hidden boundary penalty (the springs as ccx SPRINGA elements; measured 0.007 mN).
+# So does it with a hidden boundary penalty (the springs as ccx SPRING1 elements; measured 0.005 mN).
 mo, ml, mn = markers("own"), markers("lin"), markers("nh")
 for a, b in (("own", "lin"), ("own_bp", "lin_bp")):
     fa, fb, ma, mb = force(a), force(b), markers(a), markers(b)
@@ -130,6 +130,8 @@ TWIN_PATH="$PWD/fake_ccx:$PATH" expect_code 3 "did not converge" bad_cached --tr
   --truth-ccx-cache ccx_cache
 rm -rf "$(sed -n 's/.* see \(.*\)\/truth\.ccx\.log.*/\1/p' bad_cached.log | head -1)"
 grep -q "did not converge" bad_diverge.log || { cat bad_diverge.log; fail "no 'did not converge'"; }
+# Increments and steps said apart (the stand-in converged none).
+grep -q "0 increments converged, the last in step 0 of [1-9]" bad_diverge.log || { cat bad_diverge.log; fail "increments and steps"; }
 # The failed run's ccx folder is kept for inspection and named; this test removes it.
 kept=$(sed -n 's/.* see \(.*\)\/truth\.ccx\.log.*/\1/p' bad_diverge.log | head -1)
 [ -n "$kept" ] && [ -f "$kept/truth.inp" ] || { cat bad_diverge.log; fail "the failed ccx folder is not named"; }
