@@ -13,7 +13,7 @@
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
 command -v ccx > /dev/null || { echo "SKIP: ccx (CalculiX) is not installed"; exit 77; }
 diagnose_coarse_work twin_truth_calculix_contact
-rm -rf own lin bad*
+rm -rf own lin own_curved lin_curved curved.json bad*
 SHORT=(--travel-mm 3 --hold-s 1 --noise-free --seed 2)
 run() {  # out folder, then options
   local out=$1; shift
@@ -49,6 +49,42 @@ print(f"linear ccx contact vs model: force {np.abs(df).max():.2f} mN at most, {n
       f"markers {dm:.5f} mm at most")
 assert np.abs(df).max() <= 5.0, df
 assert dm <= 0.01, dm
+PY
+
+# Curved contact points (guide.contact.surface_shape "curved"): ccx's point nodes are placed where
+# the model's points are, so it agrees with the curved model (the force within 8 mN: measured 4.35
+# at most, 1.86 RMS; the markers within 0.01 mm: 0.0024), while the curved model differs from the
+# faceted one by far more (measured 2,392 mN: the facets' sag) -- a deck that kept the faceted
+# points would fail.
+$PY - "$PROSTASIM_SOURCE_DIR/data/scenarios/indentation.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+s["guide"]["contact"]["surface_shape"] = "curved"
+json.dump(s, open("curved.json", "w"), indent=2)
+PY
+run own_curved --scenario-file curved.json
+run lin_curved --scenario-file curved.json --truth calculix --truth-law linear --truth-loading contact
+$PY - <<'PY' || fail "contact-loaded calculix truth on curved contact points"
+import csv, json
+import numpy as np
+t = json.load(open("lin_curved/truth.json"))["truth"]
+assert t["contact_surface_shape"] == "curved", t.get("contact_surface_shape")
+assert json.load(open("lin/truth.json"))["truth"]["contact_surface_shape"] == "facets"
+def force(d):
+    return {float(r["time_s"]): float(r["contact_force_mN"]) for r in csv.DictReader(open(f"{d}/force.csv"))}
+def markers(d):
+    return {(float(r["time_s"]), r["marker"]): np.array([float(r[k]) for k in ("dx_mm", "dy_mm", "dz_mm")])
+            for r in csv.DictReader(open(f"{d}/markers.csv"))}
+fo, fc, ff = force("own_curved"), force("lin_curved"), force("own")
+mo, mc = markers("own_curved"), markers("lin_curved")
+df = np.array([fc[k] - fo[k] for k in fo])
+dm = max(np.abs(mc[k] - mo[k]).max() for k in mo)
+shape = max(abs(fo[k] - ff[k]) for k in fo)
+print(f"curved: linear ccx contact vs model: force {np.abs(df).max():.2f} mN at most, {np.sqrt(np.mean(df**2)):.2f} RMS; "
+      f"markers {dm:.5f} mm at most; curved vs faceted model: force {shape:.0f} mN at most")
+assert np.abs(df).max() <= 8.0, df
+assert dm <= 0.01, dm
+assert shape > 100 * np.abs(df).max(), shape
 PY
 
 set +e; "$BIN/prostasim-twin" "${CASE[@]}" "${SHORT[@]}" --out-dir bad --truth calculix --truth-loading pinned > bad.log 2>&1; rc=$?; set -e

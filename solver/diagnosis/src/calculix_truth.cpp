@@ -244,7 +244,11 @@ TruthDeck contact_deck(const IndentationCase& c, const scenario::ScenarioModel& 
     const auto [it, inserted] = slave.try_emplace(i, static_cast<int>(points.size()));
     if (inserted) {
       points.push_back(guide.surface[i]);
-      deck.slave_points.push_back({guide.surface[i].nodes, guide.surface[i].weights});
+      deck.slave_points.push_back({guide.surface[i].nodes, guide.surface[i].weights, std::nullopt});
+      // Curved contact points sit off their triangle: ccx's point node goes where the model's is
+      // (facets: sum of weight x node, as ccx computes it, so those decks keep their bytes).
+      if (c.settings.guide.surface_shape == contact::SurfaceShape::curved)
+        deck.slave_points.back().position_mm = guide.surface[i].position_mm;
     }
     return it->second;
   };
@@ -315,6 +319,7 @@ TruthDeck contact_deck(const IndentationCase& c, const scenario::ScenarioModel& 
                          "frictionless node-to-surface penalty contact with the lumen's surface points the model's "
                          "guide contact uses (each a node tied to its tissue nodes by *EQUATION)"},
                 {"contact_candidates", candidates},
+                {"contact_surface_shape", contact::surface_shape_name(c.settings.guide.surface_shape)},
                 {"contact_points", points.size()},
                 {"fixed_nodes", deck.fixed_nodes.size()},
                 {"spring_nodes", deck.springs.size()},

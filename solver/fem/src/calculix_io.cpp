@@ -224,6 +224,7 @@ CalculixPointIds write_calculix_contact_history_inp(const std::filesystem::path&
                                   path.string(), i, p.nodes[a]));
       x += p.weights[a] * mesh.nodes[p.nodes[a]];
     }
+    if (p.position_mm) x = *p.position_mm;
     out += fmt::format("{}, {:.14g}, {:.14g}, {:.14g}\n", first_point + static_cast<long>(i), x.x(), x.y(), x.z());
     point_mm.push_back(x);
   }

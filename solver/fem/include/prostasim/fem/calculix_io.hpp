@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <map>
 #include <string>
+#include <optional>
 #include <vector>
 
 #include <Eigen/Core>
@@ -86,6 +87,10 @@ void write_calculix_history_inp(const std::filesystem::path& path, const meshing
 struct CalculixContactPoint {
   std::vector<int> nodes;
   std::vector<double> weights;  // sum 1
+  // The point's reference position when it is not sum of weight x node (a contact point on a
+  // curved interpolation of the surface, contact::SurfaceShape::curved); it still moves with
+  // sum of weight x u_node.
+  std::optional<Eigen::Vector3d> position_mm;
 };
 struct CalculixSlaveFacet {
   std::array<int, 3> points{};  // indices into slave_points
