@@ -73,7 +73,7 @@ inline void add_model_floor_options(CLI::App& app, diagnosis::ModelFloorOptions&
                  "refined: ratio (the guide force scaled by refined / model, the markers offset; the default) or offset");
   app.add_option("--model-floor-dir", o.dir,
                  "refined: folder keeping the refined meshes and predictions for later runs (default: OUT/model_floor)");
-  app.add_option("--model-floor-meshes", o.meshes, "refined: refined meshes of different seeds (default 4; >= 3 calibrates the floor's sigma)");
+  app.add_option("--model-floor-meshes", o.meshes, "refined: refined meshes of different seeds (1..32, default 4; >= 3 calibrates the floor's sigma)");
   app.add_option("--model-floor-tet-ratio", o.tet_ratio, "refined: tetrahedra over the model mesh's (>= 3, default 3.5)");
   app.add_option("--model-floor-seed", o.seed, "refined: first mesher seed (default: the model mesh's + 100)");
   app.add_option("--model-floor-labels", o.labels,

@@ -26,7 +26,10 @@ void validate(const ModelFloorOptions& o) {
                   fmt::format("--model-floor \"{}\": give refined or none", o.mode));
   PROSTASIM_CHECK(o.correction == "ratio" || o.correction == "offset", pipeline::UsageError,
                   fmt::format("--model-floor-correction \"{}\": give ratio or offset", o.correction));
-  PROSTASIM_CHECK(o.meshes >= 1 && o.meshes <= 8, pipeline::UsageError, "--model-floor-meshes must lie in 1..8");
+  // Up to 32: the modal floor's covariance along a candidate's direction needs about a dozen mesh
+  // draws (docs/benchmarks/diagnosis.md, "How many refined meshes"); each costs one meshing and one
+  // null run, once per case.
+  PROSTASIM_CHECK(o.meshes >= 1 && o.meshes <= 32, pipeline::UsageError, "--model-floor-meshes must lie in 1..32");
   PROSTASIM_CHECK(o.tet_ratio >= 3.0, pipeline::UsageError,
                   fmt::format("--model-floor-tet-ratio {} must be >= 3", o.tet_ratio));
   PROSTASIM_CHECK(o.unknown_fraction >= 0.0 && o.unknown_fraction <= 1.0, pipeline::UsageError,

@@ -97,6 +97,10 @@ TEST(ModelFloor, OptionsAreChecked) {
   o = {};
   o.meshes = 0;
   EXPECT_THROW(validate(o), pipeline::UsageError);
+  o.meshes = 32;
+  EXPECT_NO_THROW(validate(o));
+  o.meshes = 33;
+  EXPECT_THROW(validate(o), pipeline::UsageError);
   o = {};
   o.tet_ratio = 2.0;
   EXPECT_THROW(validate(o), pipeline::UsageError);
