@@ -75,6 +75,27 @@ ModelFloorSettings floor_settings_of(const ModelFloorOptions& options, std::vect
   return s;
 }
 
+// Each candidate parameter's corrected sensitivity at the null (one forward run each, its
+// finite-difference step, downward where the null is the range's upper end): the directions along
+// which calibrate_floor_along sizes the modal floor.
+std::vector<FloorDirection> candidate_directions(const ModelFloor& floor, IndentationForward& forward,
+                                                 const IndentationMeasurements& measured,
+                                                 const IndentationPrediction& at_null) {
+  const Eigen::VectorXd null_rows = floor.correct(predicted_indentation_observations(at_null, measured));
+  std::vector<FloorDirection> directions;
+  for (const auto& spec : forward.candidates())
+    for (std::size_t p = 0; p < spec.parameters.size(); ++p) {
+      std::vector<double> values;
+      for (const auto& q : spec.parameters) values.push_back(q.null_value);
+      const EffectParameter& q = spec.parameters[p];
+      values[p] += q.null_value + q.step <= q.upper ? q.step : -q.step;
+      const Eigen::VectorXd rows =
+          floor.correct(predicted_indentation_observations(forward.predict({{spec.name, values}}), measured));
+      directions.push_back({spec.parameters.size() > 1 ? spec.name + ":" + q.name : spec.name, rows - null_rows});
+    }
+  return directions;
+}
+
 // diagnosis.json's model_floor after the last effect: the floor, what the corrected model leaves
 // against noise + floor (over every judged row: with modes, their amplitudes' rows too, so the
 // chi-square is the floor's r^T C^-1 r) and, with modes, their fitted amplitudes.
@@ -327,12 +348,14 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   // error scales the force and its sensitivities alike), the markers by an offset.
   const ModelFloorSettings floor_settings =
       floor_settings_of(in.floor, in.floor.correction == "ratio" ? std::vector<std::string>{"force"} : std::vector<std::string>{});
-  const ModelFloor floor = estimate_model_floor(
+  ModelFloor floor = estimate_model_floor(
       in.floor, c.model, out, observations, predicted_indentation_observations(before, measured),
       [&](const scenario::ScenarioModel& refined) {
         return predicted_indentation_observations(indentation_case_on(indentation, refined)->forward->predict({}), measured);
       },
       floor_key(indentation.provenance, indentation.markers, observations), floor_settings);
+  if (in.floor.along_candidates && floor.modal())
+    calibrate_floor_along(floor, observations, candidate_directions(floor, *indentation.forward, measured, before));
   const Observations judged = floor.judged(observations);
   options.per_channel_test = floor.active;
   // Not options.screen_past_noise: a candidate's own score test is only as good as the floor's

@@ -39,6 +39,8 @@ void validate(const ModelFloorOptions& o) {
   PROSTASIM_CHECK(o.form != "modal" || o.mode != "refined" || o.meshes >= 3, pipeline::UsageError,
                   "--model-floor-form modal needs --model-floor-meshes >= 3 (the remainder is calibrated by leaving "
                   "each refined mesh out)");
+  PROSTASIM_CHECK(!o.along_candidates || o.form == "modal", pipeline::UsageError,
+                  "--model-floor-along-candidates needs --model-floor-form modal");
 }
 
 Eigen::VectorXd ModelFloor::correct(const Eigen::VectorXd& prediction) const {
@@ -227,7 +229,11 @@ ModelFloor make_model_floor(const Observations& o, const Eigen::VectorXd& model_
   f.record = {{"channels", channels}, {"ratio_rows", ratio_rows}, {"refined_meshes", refined.size()},
               {"unknown_fraction", s.unknown_fraction}};
   if (ratio_rows > 0) f.record.update({{"ratio_min", ratio_min}, {"ratio_max", ratio_max}});
-  if (s.form == "modal") make_modal_floor(f, o, refined, s);
+  f.settings = s;
+  if (s.form == "modal") {
+    f.refined_nulls = refined;
+    make_modal_floor(f, o, refined, s);
+  }
   return f;
 }
 

@@ -109,6 +109,73 @@ std::map<std::string, double> channel_rms_over_noise(const Observations& o, cons
   return rms;
 }
 
+
+// noise^2 + remainder^2 per row: the diagonal of the modal floor's covariance.
+Eigen::VectorXd floor_variance(const Observations& o, const ModelFloor& f) {
+  return (o.sigma.array().square() + f.sigma.array().square()).matrix();
+}
+
+// x^T C^-1 y for C = diag(variance) + U U^T (Woodbury).
+class Metric {
+ public:
+  Metric(const Eigen::MatrixXd& modes, const Eigen::VectorXd& variance)
+      : inverse_variance_(variance.cwiseInverse()), modes_(modes) {
+    Eigen::MatrixXd inner = modes_.transpose() * inverse_variance_.asDiagonal() * modes_;
+    inner.diagonal().array() += 1.0;
+    inner_.compute(inner);
+  }
+  double dot(const Eigen::VectorXd& x, const Eigen::VectorXd& y) const {
+    const Eigen::VectorXd wy = inverse_variance_.cwiseProduct(y);
+    if (modes_.cols() == 0) return x.dot(wy);
+    const Eigen::VectorXd ux = modes_.transpose() * inverse_variance_.cwiseProduct(x);
+    return x.dot(wy) - ux.dot(inner_.solve(Eigen::VectorXd(modes_.transpose() * wy)));
+  }
+
+ private:
+  Eigen::VectorXd inverse_variance_;
+  Eigen::MatrixXd modes_;
+  Eigen::LDLT<Eigen::MatrixXd> inner_;
+};
+
+Eigen::MatrixXd joined(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  Eigen::MatrixXd c(a.rows(), a.cols() + b.cols());
+  c << a, b;
+  return c;
+}
+
+// The gain of the floor's modes, their leverage and their record, from f.modes and the rows'
+// noise^2 + remainder^2.
+void finish_modal_floor(ModelFloor& f, const Observations& o, const Eigen::VectorXd& variance) {
+  const Eigen::Index n = o.values.size();
+  f.mode_gain = mode_gain(f.modes, variance);
+  f.observed = o.values;
+  // The held-out leak: a* sees every row, so a held-out group's rows are partly fitted by the
+  // modes. Its size is the modes' leverage on the group (the hat matrix's diagonal summed over
+  // the group's rows; over all rows it is at most the number of modes).
+  const Eigen::VectorXd w = variance.cwiseSqrt().cwiseInverse();
+  const Eigen::MatrixXd whitened = w.asDiagonal() * f.modes;
+  Eigen::MatrixXd normal = whitened.transpose() * whitened;
+  normal.diagonal().array() += 1.0;
+  const Eigen::MatrixXd inverse = normal.ldlt().solve(Eigen::MatrixXd::Identity(normal.rows(), normal.cols()));
+  const Eigen::VectorXd leverage = (whitened * inverse).cwiseProduct(whitened).rowwise().sum();
+  std::map<std::pair<std::string, int>, double> group_leverage;
+  for (Eigen::Index i = 0; i < n; ++i)
+    group_leverage[{floor_channel_of(o, i), o.group.empty() ? 0 : o.group[static_cast<std::size_t>(i)]}] += leverage[i];
+  double largest = 0.0;
+  for (const auto& [group, h] : group_leverage) largest = std::max(largest, h);
+  nlohmann::json mode_record = nlohmann::json::array();
+  for (Eigen::Index k = 0; k < f.modes.cols(); ++k) {
+    nlohmann::json per_channel = nlohmann::json::object();
+    for (const auto& [channel, rms] : channel_rms_over_noise(o, f.modes.col(k))) per_channel[channel] = rms;
+    mode_record.push_back({{"mode", f.mode_names[static_cast<std::size_t>(k)]}, {"prior_sd_rms_over_noise", per_channel}});
+  }
+  // The modes' total size per channel: what a per-row variance would have had to carry.
+  const Eigen::VectorXd modes_sd = f.modes.rowwise().norm();
+  const auto modes_rms = channel_rms_over_noise(o, modes_sd);
+  for (auto& [channel, c] : f.record.at("channels").items()) c["modes_sd_rms_over_noise"] = modes_rms.at(channel);
+  f.record.update({{"modes", mode_record}, {"modes_leverage", {{"total", leverage.sum()}, {"largest_group", largest}}}});
+}
+
 }  // namespace
 
 void make_modal_floor(ModelFloor& f, const Observations& o, const std::vector<Eigen::VectorXd>& refined,
@@ -152,41 +219,77 @@ void make_modal_floor(ModelFloor& f, const Observations& o, const std::vector<Ei
     f.sigma[i] = o.sigma[i] * std::sqrt(r2);
     variance[i] = o.sigma[i] * o.sigma[i] * (1.0 + r2);
   }
-  f.mode_gain = mode_gain(f.modes, variance);
-  f.observed = o.values;
-  // The held-out leak: a* sees every row, so a held-out group's rows are partly fitted by the
-  // modes. Its size is the modes' leverage on the group (the hat matrix's diagonal summed over
-  // the group's rows; over all rows it is at most the number of modes).
-  const Eigen::VectorXd w = variance.cwiseSqrt().cwiseInverse();
-  const Eigen::MatrixXd whitened = w.asDiagonal() * f.modes;
-  Eigen::MatrixXd normal = whitened.transpose() * whitened;
-  normal.diagonal().array() += 1.0;
-  const Eigen::MatrixXd inverse = normal.ldlt().solve(Eigen::MatrixXd::Identity(normal.rows(), normal.cols()));
-  const Eigen::VectorXd leverage = (whitened * inverse).cwiseProduct(whitened).rowwise().sum();
-  std::map<std::pair<std::string, int>, double> group_leverage;
-  for (Eigen::Index i = 0; i < n; ++i)
-    group_leverage[{floor_channel_of(o, i), o.group.empty() ? 0 : o.group[static_cast<std::size_t>(i)]}] += leverage[i];
-  double largest = 0.0;
-  for (const auto& [group, h] : group_leverage) largest = std::max(largest, h);
-  nlohmann::json mode_record = nlohmann::json::array();
-  for (Eigen::Index k = 0; k < f.modes.cols(); ++k) {
-    nlohmann::json per_channel = nlohmann::json::object();
-    for (const auto& [channel, rms] : channel_rms_over_noise(o, f.modes.col(k))) per_channel[channel] = rms;
-    mode_record.push_back({{"mode", f.mode_names[static_cast<std::size_t>(k)]}, {"prior_sd_rms_over_noise", per_channel}});
-  }
-  // The modes' total size per channel: what a per-row variance would have had to carry.
-  Eigen::VectorXd modes_sd = f.modes.rowwise().norm();
-  const auto modes_rms = channel_rms_over_noise(o, modes_sd);
   for (auto& [channel, c] : f.record.at("channels").items()) {
     c["remainder_sigma_over_noise"] = std::sqrt(rho2[channel]);
     c["floor_sigma_rms_over_noise"] = std::sqrt(rho2[channel]);
-    c["modes_sd_rms_over_noise"] = modes_rms.at(channel);
     c.erase("leave_one_out_variance_scale");
   }
-  f.record.update({{"form", "modal"},
-                   {"modes", mode_record},
-                   {"leave_one_out", loo},
-                   {"modes_leverage", {{"total", leverage.sum()}, {"largest_group", largest}}}});
+  f.record.update({{"form", "modal"}, {"leave_one_out", loo}});
+  finish_modal_floor(f, o, variance);
+}
+
+void calibrate_floor_along(ModelFloor& f, const Observations& o, const std::vector<FloorDirection>& directions) {
+  PROSTASIM_CHECK(f.modal() && f.refined_nulls.size() >= 3, pipeline::UsageError,
+                  "--model-floor-along-candidates needs the modal floor of three or more refined meshes");
+  const Eigen::Index n = o.values.size();
+  const Eigen::VectorXd variance = floor_variance(o, f);
+  const std::size_t m = f.refined_nulls.size();
+  // The others' modes and miss for each left-out mesh, made once.
+  std::vector<Eigen::MatrixXd> others_modes;
+  std::vector<Eigen::VectorXd> misses;
+  for (std::size_t j = 0; j < m; ++j) {
+    std::vector<const Eigen::VectorXd*> others;
+    Eigen::VectorXd others_mean = Eigen::VectorXd::Zero(n);
+    for (std::size_t k = 0; k < m; ++k)
+      if (k != j) others.push_back(&f.refined_nulls[k]), others_mean += f.refined_nulls[k] / static_cast<double>(m - 1);
+    others_modes.push_back(floor_modes(o, f.model_null, others, f.settings).columns);
+    misses.push_back(f.refined_nulls[j] - others_mean);
+  }
+  std::vector<const FloorDirection*> used;
+  for (const auto& d : directions)
+    if (d.rows.size() == n && d.rows.cwiseQuotient(o.sigma).norm() > 1e-12) used.push_back(&d);
+  std::vector<double> alpha2(used.size(), 0.0);
+  auto along_columns = [&]() {
+    Eigen::MatrixXd c(n, static_cast<Eigen::Index>(used.size()));
+    for (std::size_t k = 0; k < used.size(); ++k) c.col(static_cast<Eigen::Index>(k)) = std::sqrt(alpha2[k]) * used[k]->rows;
+    return c;
+  };
+  nlohmann::json record = nlohmann::json::array();
+  for (int pass = 1; pass <= 2; ++pass) {
+    const Eigen::MatrixXd along = along_columns();
+    const Metric full(joined(f.modes, along), variance);
+    std::vector<double> next = alpha2;
+    for (std::size_t k = 0; k < used.size(); ++k) {
+      const Eigen::VectorXd& d = used[k]->rows;
+      double sum = 0.0, largest = 0.0;
+      for (std::size_t j = 0; j < m; ++j) {
+        const Metric left(joined(others_modes[j], along), variance);
+        const double t = std::pow(left.dot(d, misses[j]), 2) / left.dot(d, d);
+        sum += t;
+        largest = std::max(largest, t);
+      }
+      const double mean = sum / static_cast<double>(m);
+      if (mean > 1.0) next[k] += (mean - 1.0) / full.dot(d, d);
+      record.push_back({{"pass", pass}, {"direction", used[k]->name}, {"left_out_score_mean", mean},
+                        {"left_out_score_largest", largest}});
+    }
+    alpha2 = next;
+  }
+  const Eigen::MatrixXd along = along_columns();
+  std::vector<std::string> names = f.mode_names;
+  Eigen::MatrixXd modes = f.modes;
+  for (std::size_t k = 0; k < used.size(); ++k) {
+    if (alpha2[k] <= 0.0) continue;
+    modes.conservativeResize(n, modes.cols() + 1);
+    modes.col(modes.cols() - 1) = along.col(static_cast<Eigen::Index>(k));
+    names.push_back("along_" + used[k]->name);
+  }
+  f.modes = modes;
+  f.mode_names = names;
+  f.record["along_candidates"] = {{"how", "a mode along each candidate's corrected sensitivity where the refined meshes, left "
+                                          "out one at a time, score above 1 on average along it (two passes)"},
+                                  {"scores", record}};
+  finish_modal_floor(f, o, variance);
 }
 
 }  // namespace prostasim::diagnosis

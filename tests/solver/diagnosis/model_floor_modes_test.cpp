@@ -217,3 +217,87 @@ TEST(ModalModelFloor, NeedsThreeMeshesAndAKnownForm) {
   const Case c = make_case();
   EXPECT_THROW(modal_floor(observations(), c, random, 2), pipeline::UsageError);
 }
+
+namespace {
+
+// Mesh draws made of more smooth fields than there are meshes (30 over 400 marker rows and 40
+// force rows, unit-normal amplitudes), as the refined meshes of the phantom are: a few meshes'
+// modes cannot span them, so a new draw scores far above chi-square(1) along a direction inside.
+struct ManyFields {
+  static constexpr int markers = 400, forces = 40, n = markers + forces;
+  Observations o;
+  Eigen::VectorXd base, model;
+  std::vector<Eigen::VectorXd> fields;
+  ManyFields() {
+    o.values = Eigen::VectorXd::Zero(n);
+    o.sigma.resize(n);
+    base.resize(n);
+    for (int i = 0; i < n; ++i) {
+      const bool marker = i < markers;
+      o.sigma[i] = marker ? 1.0 : 20.0;
+      o.group.push_back(marker ? 1 + i / 50 : -1 - (i - markers) / 8);
+      o.channel.emplace_back(marker ? "markers" : "force");
+      base[i] = marker ? 2.0 * std::sin(0.07 * i) : 100.0 * (i - markers + 1);
+    }
+    model = base * 1.2;
+    for (int k = 0; k < 30; ++k) {
+      Eigen::VectorXd f(n);
+      for (int i = 0; i < n; ++i)
+        f[i] = i < markers ? 0.3 * std::cos(0.011 * (k + 1) * i + k) : 30.0 * std::sin(0.09 * (k + 1) * (i - markers + 1));
+      fields.push_back(f);
+    }
+  }
+  Eigen::VectorXd draw(std::mt19937& random) const {
+    std::normal_distribution<double> unit(0.0, 1.0);
+    Eigen::VectorXd r = base;
+    for (const auto& f : fields) r += unit(random) * f;
+    for (int i = 0; i < n; ++i) r[i] += 0.2 * o.sigma[i] * unit(random);
+    return r;
+  }
+};
+
+// The mean over fresh mesh draws of their 1-dof score along d against the floor's dense covariance.
+double mean_score_along(const ManyFields& m, const ModelFloor& f, const Eigen::VectorXd& d, std::mt19937& random) {
+  const Eigen::LDLT<Eigen::MatrixXd> c(dense_covariance(m.o, f));
+  const Eigen::VectorXd w = c.solve(d);
+  double sum = 0.0;
+  const int draws = 300;
+  for (int k = 0; k < draws; ++k) sum += std::pow(w.dot(m.draw(random) - f.refined_mean), 2) / w.dot(d);
+  return sum / draws;
+}
+
+}  // namespace
+
+TEST(ModalModelFloor, AlongCandidatesCalibratesANewDrawsScoreAlongEachDirection) {
+  std::mt19937 random(5);
+  const ManyFields m;
+  std::vector<Eigen::VectorXd> refined;
+  for (int k = 0; k < 8; ++k) refined.push_back(m.draw(random));
+  ModelFloor f = make_model_floor(m.o, m.model, refined, modal_settings());
+  // A direction inside the draws' fields, and one of zero size.
+  const Eigen::VectorXd inside = m.fields[7] + m.fields[19];
+  const double before = mean_score_along(m, f, inside, random);
+  const Eigen::Index modes_before = f.modes.cols();
+  calibrate_floor_along(f, m.o, {{"inside", inside}, {"nothing", Eigen::VectorXd::Zero(ManyFields::n)}});
+  const double after = mean_score_along(m, f, inside, random);
+  // Measured: 6.6 before, 1.1 after.
+  EXPECT_GT(before, 3.0);  // eight meshes do not pin the variance along it
+  EXPECT_LT(after, 2.0);
+  EXPECT_GT(after, 0.3);  // and not much wider than it needs: a right covariance gives 1
+  EXPECT_NE(std::find(f.mode_names.begin(), f.mode_names.end(), "along_inside"), f.mode_names.end());
+  EXPECT_EQ(std::find(f.mode_names.begin(), f.mode_names.end(), "along_nothing"), f.mode_names.end());
+  EXPECT_EQ(f.modes.cols(), modes_before + 1);
+  EXPECT_EQ(f.mode_gain.rows(), f.modes.cols());
+  ASSERT_TRUE(f.record.contains("along_candidates"));
+  // The judged chi-square is still the dense covariance's, with the new mode.
+  Observations data = m.o;
+  data.values = m.draw(random);
+  ModelFloor g = make_model_floor(data, m.model, refined, modal_settings());
+  calibrate_floor_along(g, data, {{"inside", inside}});
+  const Eigen::VectorXd r = data.values - g.correct(m.model);
+  const double dense = r.dot(Eigen::LDLT<Eigen::MatrixXd>(dense_covariance(data, g)).solve(r));
+  EXPECT_NEAR(judged_chi_square(g, data, m.model), dense, 1e-9 * dense);
+  // Without modes it is a usage error.
+  ModelFloor diagonal;
+  EXPECT_THROW(calibrate_floor_along(diagonal, m.o, {{"inside", inside}}), pipeline::UsageError);
+}

@@ -38,6 +38,9 @@ struct ModelFloorOptions {
   long long seed = -1;                // < 0: the model mesh's seed + 100 (the twin's default is + 1)
   double unknown_fraction = 0.1;      // sigma added for the refined mesh's own error, as a fraction of |d|
   std::string form = "diagonal";      // "diagonal": a variance per row; "modal": modes + a remainder per channel
+  // modal: a mode along each candidate's sensitivity, sized so the refined meshes left out one at
+  // a time score ~1 on one degree of freedom along it (calibrate_floor_along).
+  bool along_candidates = false;
 };
 
 // Checks the mode, correction and counts; UsageError naming the option.
@@ -72,6 +75,8 @@ struct ModelFloor {
   std::vector<std::string> mode_names;
   Eigen::MatrixXd mode_gain;
   Eigen::VectorXd observed;
+  std::vector<Eigen::VectorXd> refined_nulls;  // the refined meshes' null predictions (modal: for calibrate_floor_along)
+  ModelFloorSettings settings;                 // how it was made
 
   bool modal() const { return active && modes.cols() > 0; }
   Eigen::VectorXd correct(const Eigen::VectorXd& prediction) const;
@@ -116,6 +121,24 @@ ModelFloor estimate_model_floor(const ModelFloorOptions& options, const std::str
                                 const std::filesystem::path& out_dir, const Observations& observations,
                                 const Eigen::VectorXd& model_null, const NullPredictionOn& null_on,
                                 const nlohmann::json& key, const ModelFloorSettings& settings);
+
+// A direction in the rows (the rows' units): a candidate's corrected sensitivity at the null,
+// f(null + step) - f(null) through ModelFloor::correct.
+struct FloorDirection {
+  std::string name;
+  Eigen::VectorXd rows;
+};
+
+// The modal floor along the directions a candidate's score test looks: its modes come from a few
+// mesh draws, so along a candidate's sensitivity s a new draw can score far more than chi-square(1)
+// (nodal phantom, 16 refined meshes: a left-out mesh's (s^T C^-1 e)^2 / s^T C^-1 s averages 2.8-9.0
+// over the seven candidates). Each refined mesh left out in turn (the others' modes, the floor's
+// remainder) gives that score; where its mean t exceeds 1 a mode alpha s is added, alpha^2 = (t - 1) /
+// s^T C^-1 s, so the variance along the score's direction is t times the modes'. Two passes (the
+// added modes change C along the others). The modes are named along_NAME; the gain and the record
+// are made again. A direction of zero size is skipped. UsageError without modes.
+void calibrate_floor_along(ModelFloor& floor, const Observations& observations,
+                           const std::vector<FloorDirection>& directions);
 
 // Every row of an active floor (model_floor.csv): the observation, its channel and unit (mm for
 // markers and tip, mN for forces; every value column is in the row's unit, scale is a ratio),
