@@ -122,4 +122,12 @@ rc=$?
 set -e
 [ $rc -eq 2 ] && grep -q -- "--model-floor-meshes >= 3" bad2.log || { cat bad2.log; fail "modal with 2 meshes: exit $rc"; }
 [ ! -e bad2 ] || fail "a modal floor of 2 meshes wrote bad2"
+set +e
+"$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
+  --out-dir bad3 --model-floor refined --model-floor-along-candidates > bad3.log 2>&1
+rc=$?
+set -e
+[ $rc -eq 2 ] && grep -q -- "--model-floor-along-candidates needs --model-floor-form modal" bad3.log \
+  || { cat bad3.log; fail "along candidates with the diagonal form: exit $rc"; }
+[ ! -e bad3 ] || fail "along candidates with the diagonal form wrote bad3"
 echo "PASS"
