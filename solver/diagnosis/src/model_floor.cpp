@@ -26,7 +26,10 @@ void validate(const ModelFloorOptions& o) {
                   fmt::format("--model-floor \"{}\": give refined or none", o.mode));
   PROSTASIM_CHECK(o.correction == "ratio" || o.correction == "offset", pipeline::UsageError,
                   fmt::format("--model-floor-correction \"{}\": give ratio or offset", o.correction));
-  PROSTASIM_CHECK(o.meshes >= 1 && o.meshes <= 8, pipeline::UsageError, "--model-floor-meshes must lie in 1..8");
+  // Up to 32: the modal floor's covariance along a candidate's direction needs about a dozen mesh
+  // draws (docs/benchmarks/diagnosis.md, "How many refined meshes"); each costs one meshing and one
+  // null run, once per case.
+  PROSTASIM_CHECK(o.meshes >= 1 && o.meshes <= 32, pipeline::UsageError, "--model-floor-meshes must lie in 1..32");
   PROSTASIM_CHECK(o.tet_ratio >= 3.0, pipeline::UsageError,
                   fmt::format("--model-floor-tet-ratio {} must be >= 3", o.tet_ratio));
   PROSTASIM_CHECK(o.unknown_fraction >= 0.0 && o.unknown_fraction <= 1.0, pipeline::UsageError,
@@ -36,6 +39,8 @@ void validate(const ModelFloorOptions& o) {
   PROSTASIM_CHECK(o.form != "modal" || o.mode != "refined" || o.meshes >= 3, pipeline::UsageError,
                   "--model-floor-form modal needs --model-floor-meshes >= 3 (the remainder is calibrated by leaving "
                   "each refined mesh out)");
+  PROSTASIM_CHECK(!o.along_candidates || o.form == "modal", pipeline::UsageError,
+                  "--model-floor-along-candidates needs --model-floor-form modal");
 }
 
 Eigen::VectorXd ModelFloor::correct(const Eigen::VectorXd& prediction) const {
@@ -224,7 +229,11 @@ ModelFloor make_model_floor(const Observations& o, const Eigen::VectorXd& model_
   f.record = {{"channels", channels}, {"ratio_rows", ratio_rows}, {"refined_meshes", refined.size()},
               {"unknown_fraction", s.unknown_fraction}};
   if (ratio_rows > 0) f.record.update({{"ratio_min", ratio_min}, {"ratio_max", ratio_max}});
-  if (s.form == "modal") make_modal_floor(f, o, refined, s);
+  f.settings = s;
+  if (s.form == "modal") {
+    f.refined_nulls = refined;
+    make_modal_floor(f, o, refined, s);
+  }
   return f;
 }
 
