@@ -1006,6 +1006,14 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   return result;
 }
 
+namespace {
+nlohmann::json values_json(const EffectValues& values) {
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& [name, v] : values) out[name] = v;
+  return out;
+}
+}  // namespace
+
 nlohmann::json to_json(const DiagnosisResult& result) {
   nlohmann::json rounds = nlohmann::json::array();
   for (const auto& round : result.rounds) {
@@ -1057,15 +1065,13 @@ nlohmann::json to_json(const DiagnosisResult& result) {
     }
     nlohmann::json backward = nlohmann::json::array();
     for (const auto& b : round.backward) {
-      nlohmann::json values = nlohmann::json::object();
-      for (const auto& [name, v] : b.values) values[name] = v;
       backward.push_back({{"effect", b.effect},
                           {"converged", b.converged},
                           {"chi_square_without", b.chi_square_without},
                           {"chi_square_increase", b.chi_square_increase},
                           {"increase_p_value", b.increase_p_value},
                           {"p_value_without", b.p_value_without},
-                          {"values_without", values},
+                          {"values_without", values_json(b.values)},
                           {"removed", b.removed},
                           {"decision", b.decision}});
     }
@@ -1081,12 +1087,10 @@ nlohmann::json to_json(const DiagnosisResult& result) {
                       {"decision", round.decision},
                       {"backward", backward}});
   }
-  nlohmann::json values = nlohmann::json::object();
-  for (const auto& [name, v] : result.final_values) values[name] = v;
   return {{"rounds", rounds},
           {"added_effects", result.added_effects},
           {"removed_effects", result.removed_effects},
-          {"final_values", values},
+          {"final_values", values_json(result.final_values)},
           {"final_chi_square", result.final_chi_square},
           {"final_p_value", result.final_p_value},
           {"channel_rms_before_sigma", result.channel_rms_before},
