@@ -468,9 +468,11 @@ void backward_steps(Problem& problem, const Observations& observations, const Di
     const double chi_square_with = residual.squaredNorm();
     std::vector<BackwardStep> steps(earlier.size());
     std::vector<FitState> states(earlier.size());
+    std::vector<ParameterLayout> layouts;
+    for (const EffectSpec* spec : earlier) layouts.push_back(without(spec));
     run_all(earlier.size(), problem.threads(), [&](std::size_t i) {
       const EffectSpec* removed = earlier[i];
-      const ParameterLayout layout = without(removed);
+      const ParameterLayout& layout = layouts[i];
       std::vector<Eigen::Index> kept_columns;
       for (std::size_t k = 0; k < active.size(); ++k)
         if (active.entries[k].first != removed) kept_columns.push_back(static_cast<Eigen::Index>(k));
@@ -491,7 +493,7 @@ void backward_steps(Problem& problem, const Observations& observations, const Di
     for (std::size_t i = 0; i < steps.size(); ++i) {
       BackwardStep& step = steps[i];
       if (!step.decision.empty()) continue;
-      const ParameterLayout layout = without(earlier[i]);
+      const ParameterLayout& layout = layouts[i];
       step.chi_square_without = states[i].residual.squaredNorm();
       step.chi_square_increase = step.chi_square_without - chi_square_with;
       step.increase_p_value = chi_square_upper_tail(std::max(0.0, step.chi_square_increase),
@@ -532,7 +534,7 @@ void backward_steps(Problem& problem, const Observations& observations, const Di
     }
     if (best == steps.size()) return;
     const std::string name = earlier[best]->name;
-    active = without(earlier[best]);
+    active = layouts[best];
     result.final_values = steps[best].values;
     residual = states[best].residual;
     active_jacobian = states[best].jacobian;
