@@ -442,6 +442,61 @@ double chi_square_upper_tail(double x, int dof) {
 
 namespace {
 
+// The final model's detection limits (DiagnosisOptions::detection_powers). For every candidate not
+// in the model, each parameter's noncentrality per unit change is the smaller of the tangent at its
+// null (the last screening's sensitivity while the model is unchanged, else one run per parameter)
+// and the secant to its typical value (one run each): a saturating effect, such as boundary springs
+// whose first stiffness does most, shows far less at its typical size than its tangent says.
+void final_detection_limits(Problem& problem, const std::vector<EffectSpec>& candidates,
+                            const std::set<std::string>& skip, const EffectValues& values, const Eigen::VectorXd& residual,
+                            const Eigen::MatrixXd& active_jacobian,
+                            const std::map<std::string, Eigen::MatrixXd>* screened_raw,
+                            const std::function<DetectionTest(const EffectSpec&)>& test,
+                            const std::vector<double>& powers, DiagnosisResult& result) {
+  std::vector<const EffectSpec*> open;
+  for (const auto& c : candidates)
+    if (!skip.count(c.name)) open.push_back(&c);
+  std::vector<Eigen::VectorXd> per_unit(open.size());
+  std::vector<char> failed(open.size(), 0);  // not vector<bool>: written from several threads
+  run_all(open.size(), problem.threads(), [&](std::size_t i) {
+    const EffectSpec& spec = *open[i];
+    try {
+      const Eigen::MatrixXd* screened = nullptr;
+      if (screened_raw) {
+        const auto found = screened_raw->find(spec.name);
+        if (found != screened_raw->end()) screened = &found->second;
+      }
+      Eigen::MatrixXd raw;
+      if (screened) raw = *screened;
+      else {
+        ParameterLayout single;
+        single.add(&spec);
+        raw = problem.jacobian(single, single.flatten({}), values, residual);
+      }
+      const Eigen::MatrixXd tangent = project_out(raw, active_jacobian);
+      per_unit[i] = tangent.colwise().squaredNorm().transpose();
+      for (std::size_t k = 0; k < spec.parameters.size(); ++k) {
+        const EffectParameter& p = spec.parameters[k];
+        if (!std::isfinite(p.typical) || p.typical == p.null_value) continue;
+        EffectValues shifted = values;
+        std::vector<double> own;
+        for (const auto& q : spec.parameters) own.push_back(q.null_value);
+        own[k] = p.typical;
+        shifted[spec.name] = own;
+        // residual = (y - f)/sigma: the weighted prediction moves by -(change of the residual).
+        const Eigen::MatrixXd change = -(problem.residual(shifted) - residual);
+        const double secant = project_out(change, active_jacobian).squaredNorm() / std::pow(p.typical - p.null_value, 2);
+        const auto index = static_cast<Eigen::Index>(k);
+        per_unit[i][index] = std::min(per_unit[i][index], secant);
+      }
+    } catch (const std::exception&) {
+      failed[i] = 1;  // a forward run failed: no limit for this candidate
+    }
+  });
+  for (std::size_t i = 0; i < open.size(); ++i)
+    if (!failed[i]) result.detection_limits[open[i]->name] = detection_limits(per_unit[i], *open[i], test(*open[i]), powers);
+}
+
 // The backward step (DiagnosisOptions::backward_step): each effect added before this round's
 // `just_added` is refitted out, the others free from their values (the start Jacobian is the
 // active one without its columns); the one whose removal the data need least is removed when they
@@ -575,6 +630,10 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   const double alpha_per_candidate =
       options.significance / static_cast<double>(std::max<std::size_t>(1, candidates.size()));
   bool stopped_at_noise = false;
+  // The last screening's unprojected sensitivities, while the model is still the one screened (the
+  // detection limits reuse them).
+  std::map<std::string, Eigen::MatrixXd> screened_raw;
+  bool screened_raw_current = false;
 
   for (int round_index = 0; round_index < options.max_rounds; ++round_index) {
     DiagnosisRound round;
@@ -656,6 +715,8 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       }
       round.screening.push_back(screening);
     }
+    screened_raw = raw_sensitivity;
+    screened_raw_current = true;
     std::stable_sort(round.screening.begin(), round.screening.end(), [](const auto& a, const auto& b) {
       if (a.unavailable.empty() != b.unavailable.empty()) return a.unavailable.empty();
       if (a.infeasible.empty() != b.infeasible.empty()) return a.infeasible.empty();
@@ -793,6 +854,14 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
         // Model error (a residual above the noise) widens the uncertainty: scale the covariance
         // by the reduced chi-square when it exceeds 1.
         const double dof = static_cast<double>(std::max<std::size_t>(1, n - layout.size()));
+        // One new effect: its distance from the null by the likelihood ratio (the round's model is
+        // the fit with it at its null), scaled as the covariance is. Unlike the Wald statistic it
+        // does not depend on how the effect is parametrised: a saturating one (boundary springs
+        // past their first stiffness) has a flat chi-square at its fitted value, a large standard
+        // error there and a small Wald statistic, however clearly the data refuse its null.
+        fit.null_distance_statistic = fit.chi_square_drop / std::max(1.0, fit.chi_square / dof);
+        fit.null_distance_p_value =
+            chi_square_upper_tail(fit.null_distance_statistic, static_cast<int>(new_parameters));
         const Eigen::MatrixXd covariance =
             pseudo_inverse_normal(state.jacobian) * std::max(1.0, fit.chi_square / dof);
         // Every new effect must be away from its null value on its own.
@@ -849,9 +918,15 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
         fit.rejected = fmt::format("explains the {} but not the {}",
                                    better_channels.empty() ? std::string("total chi-square") : join(better_channels, " and "),
                                    join(fit.worse_channels, " and "));
-      else if (fit.wald_p_value >= alpha_per_candidate)
+      else if (news.size() == 1 && fit.null_distance_p_value >= alpha_per_candidate)
+        fit.rejected = fmt::format(
+            "fitted value within its own uncertainty of the null value (chi-square drop {:.2f} over the reduced "
+            "chi-square {:.2f}, p = {:.2g})",
+            fit.chi_square_drop, fit.chi_square_drop / std::max(fit.null_distance_statistic, 1e-300),
+            fit.null_distance_p_value);
+      else if (news.size() > 1 && fit.wald_p_value >= alpha_per_candidate)
         fit.rejected = fmt::format("{}fitted value within its own uncertainty of the null value (Wald {:.2f}, p = {:.2g})",
-                                   news.size() > 1 ? weakest + ": " : "", fit.wald_statistic, fit.wald_p_value);
+                                   weakest + ": ", fit.wald_statistic, fit.wald_p_value);
       else if (fit.held_out_rms >= current_held_out.rms)
         fit.rejected = fmt::format("held-out prediction {:.3f} sigma not better than {:.3f}", fit.held_out_rms,
                                    current_held_out.rms);
@@ -965,6 +1040,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
                                  round.chi_square, winner->chi_square);
     say("  " + round.decision);
 
+    screened_raw_current = false;
     for (const std::string& name : winner->effects) {
       active.add(spec_of(name));
       used.insert(name);
@@ -983,6 +1059,22 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
 
   result.final_chi_square = residual.squaredNorm();
   const int final_dof = static_cast<int>(n - active.size());
+  if (!options.detection_powers.empty()) {
+    // Whether a further effect would be seen is decided by its own score test when screening past
+    // the noise, otherwise by the residual test, which has to fire before any candidate is fitted.
+    result.detection_test = options.screen_past_noise
+                                ? fmt::format("each candidate's score test at p < {:.2g}", alpha_per_candidate / 2.0)
+                                : fmt::format("the residual test (chi-square on {} dof) at p < {:.2g}", final_dof,
+                                              options.significance);
+    const auto test = [&](const EffectSpec& c) {
+      return options.screen_past_noise ? DetectionTest{static_cast<int>(c.parameters.size()), alpha_per_candidate / 2.0}
+                                       : DetectionTest{final_dof, options.significance};
+    };
+    std::set<std::string> skip = used;
+    skip.insert(unavailable.begin(), unavailable.end());
+    final_detection_limits(problem, candidates, skip, result.final_values, residual, active_jacobian,
+                           screened_raw_current ? &screened_raw : nullptr, test, options.detection_powers, result);
+  }
   result.final_p_value = residual_p_value(residual, observations, static_cast<int>(active.size()), options.per_channel_test);
   result.channel_rms_after = channel_rms(residual, observations);
   result.forward_evaluations = problem.evaluations.load();
@@ -1012,6 +1104,24 @@ namespace {
 nlohmann::json values_json(const EffectValues& values) {
   nlohmann::json out = nlohmann::json::object();
   for (const auto& [name, v] : values) out[name] = v;
+  return out;
+}
+
+nlohmann::json finite_or_null(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); }
+
+nlohmann::json detection_limits_json(const std::map<std::string, std::vector<DetectionLimit>>& limits) {
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& [effect, list] : limits) {
+    nlohmann::json entries = nlohmann::json::array();
+    for (const auto& d : list)
+      entries.push_back({{"parameter", d.parameter},
+                         {"power", d.power},
+                         {"noncentrality_needed", d.noncentrality_needed},
+                         {"shift", finite_or_null(d.shift)},
+                         {"lower_value", finite_or_null(d.lower_value)},
+                         {"upper_value", finite_or_null(d.upper_value)}});
+    out[effect] = entries;
+  }
   return out;
 }
 }  // namespace
@@ -1046,6 +1156,8 @@ nlohmann::json to_json(const DiagnosisResult& result) {
                       {"drop_p_value", f.drop_p_value},
                       {"wald_statistic", f.wald_statistic},
                       {"wald_p_value", f.wald_p_value},
+                      {"null_distance_statistic", f.null_distance_statistic},
+                      {"null_distance_p_value", f.null_distance_p_value},
                       {"aic", f.aic},
                       {"bic", f.bic},
                       {"held_out_rms_sigma", f.held_out_rms},
@@ -1098,6 +1210,8 @@ nlohmann::json to_json(const DiagnosisResult& result) {
           {"channel_rms_before_sigma", result.channel_rms_before},
           {"channel_rms_after_sigma", result.channel_rms_after},
           {"unexplained", result.unexplained},
+          {"detection_test", result.detection_test},
+          {"detection_limits", detection_limits_json(result.detection_limits)},
           {"forward_evaluations", result.forward_evaluations},
           {"conclusion", result.conclusion}};
 }

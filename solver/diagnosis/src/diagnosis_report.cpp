@@ -1,6 +1,7 @@
 #include "diagnosis_report.hpp"
 
 #include <cmath>
+#include <map>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -133,6 +134,35 @@ nlohmann::json diagnosis_report_json(const DiagnosisReportInputs& in) {
   return j;
 }
 
+// The final model's detection limits: how large a further effect could be and still not be seen.
+void append_detection_limits(std::ostream& s, const DiagnosisResult& result) {
+  if (result.detection_limits.empty()) return;
+  const auto value = [](double x) { return std::isfinite(x) ? fmt::format("{:.3g}", x) : std::string("-"); };
+  s << fmt::format("   The smallest further changes these data would show (linearised against the final model; "
+                   "seen when {} fires; '-': not within the documented range):\n",
+                   result.detection_test);
+  for (const auto& [effect, limits] : result.detection_limits) {
+    std::map<std::string, std::vector<const DetectionLimit*>> by_parameter;
+    std::vector<std::string> order;
+    for (const auto& d : limits) {
+      if (!by_parameter.count(d.parameter)) order.push_back(d.parameter);
+      by_parameter[d.parameter].push_back(&d);
+    }
+    for (const auto& parameter : order) {
+      std::string text;
+      for (const DetectionLimit* d : by_parameter[parameter]) {
+        text += text.empty() ? "" : "; ";
+        text += std::isfinite(d->shift)
+                    ? fmt::format("{:.0f} % of the time: {} or {}", 100.0 * d->power, value(d->lower_value),
+                                  value(d->upper_value))
+                    : fmt::format("{:.0f} % of the time: not alone (no signature at the others' values)",
+                                  100.0 * d->power);
+      }
+      s << fmt::format("     {:<34} {:<28} {}\n", effect, parameter, text);
+    }
+  }
+}
+
 void append_naming_rounds(std::ostream& s, const DiagnosisResult& result, const std::vector<EffectSpec>& specs,
                           NamingRoundsStyle style) {
   int round_number = 0;
@@ -181,6 +211,7 @@ void append_naming_rounds(std::ostream& s, const DiagnosisResult& result, const 
     s << "   Not detectable in these data at their typical magnitude (so never named, even if present):\n";
     for (const auto& [name, p] : undetectable) s << fmt::format("     {:<34} detection probability {:.2f}\n", name, p);
   }
+  append_detection_limits(s, result);
 }
 
 std::string diagnosis_story(const DiagnosisReportInputs& in) {

@@ -14,6 +14,8 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "prostasim/diagnosis/detection_limit.hpp"
+
 namespace prostasim::diagnosis {
 
 struct EffectParameter {
@@ -103,6 +105,12 @@ struct DiagnosisOptions {
   // ends near its null value, still significant in the joint fit); forward selection alone keeps
   // it. A removed effect is not screened again. Off: forward selection alone, as before.
   bool backward_step = true;
+  // Powers at which the diagnosis reports each candidate's detection limit against its final model
+  // (detection_limit.hpp): the smallest change of each parameter the deciding test would see. It
+  // costs a forward run per parameter with a typical value (the secant), and one per parameter
+  // when the final model was not screened (e.g. the residual was at the noise from the start).
+  // Empty: no limits and no extra runs.
+  std::vector<double> detection_powers = {0.5, 0.9};
   std::function<void(const std::string&)> progress;  // optional progress lines
 };
 
@@ -142,9 +150,13 @@ struct FitResult {
   int forward_evaluations = 0;         // of this fit, its restarts included (cached elastic runs count too)
   bool converged = false;
   int starts = 1;                       // fits run (restarts after an unconverged one)
-  // Wald statistic of the new effect's parameters against their null values (covariance as for
-  // the standard errors) and its p-value; an effect within its own uncertainty of its null value
-  // is never added.
+  // An effect within its own uncertainty of its null value is never added. One new effect: judged
+  // by the chi-square drop over max(1, reduced chi-square of the fit) (a likelihood ratio against
+  // the model with it at its null, widened by model error as the standard errors are). Two fitted
+  // together: each by the Wald statistic of its parameters against their null values (covariance
+  // as for the standard errors), recorded for one effect too.
+  double null_distance_statistic = 0.0;
+  double null_distance_p_value = 1.0;
   double wald_statistic = 0.0;
   double wald_p_value = 1.0;
   // Per channel: held-out RMS (sigma units) of this fit, and the noncentrality of the change of
@@ -202,6 +214,12 @@ struct DiagnosisResult {
   // library (within max_rounds effects) explains it; the conclusion says so.
   bool unexplained = false;
   std::string conclusion;
+  // Candidate not in the final model -> its detection limits against that model: how large a further
+  // effect could be and still not be seen, for the test that decides whether it is seen (with
+  // screen_past_noise its own score test at half the per-candidate level, otherwise the residual
+  // test, which has to fire before any candidate is fitted). Empty without detection_powers.
+  std::map<std::string, std::vector<DetectionLimit>> detection_limits;
+  std::string detection_test;  // which test, in words
 };
 
 // Throws InputError when the observations are inconsistent (sizes, sigma <= 0) or too few to fit.
