@@ -87,20 +87,27 @@ assert bp["spring_nodes"] > 0 and json.load(open("lin/truth.json"))["truth"]["sp
 assert force("own_bp")[6.0] - own[6.0] > 100, "the penalty changed nothing"
 # The law's force gap at the end of the push (3 mm at 0.5 mm/s: 6 s): CalculiX NLGEOM neo-Hookean
 # against the project's neo-Hookean model, both over the linear one: the same sign, far above the
-# load cell's 20 mN, and the driven truth's gap the smaller (measured 576.4 against 777.8 mN): its
-# contact nodes are pinned to the linear run's path and cannot slide along the guide as the
-# project's frictionless contact lets them (its step repeats the contact round about the
-# equilibrium). The contact-loaded truth, which agrees with the project's neo-Hookean model, is
-# stage.twin_truth_calculix_contact's and docs/benchmarks/diagnosis.md's.
+# load cell's 20 mN, and the driven truth's gap the smaller (measured 466.0 against 579.5 mN on
+# the default curved contact points; 576.4 against 777.8 on facets): its contact nodes are pinned
+# to the linear run's path and cannot slide along the guide as the project's frictionless contact
+# lets them (its step repeats the contact round about the equilibrium). The contact-loaded truth,
+# which agrees with the project's neo-Hookean model, is stage.twin_truth_calculix_contact's and
+# docs/benchmarks/diagnosis.md's.
 end = 6.0
 gap_ccx, gap_own = nh[end] - own[end], own_nh[end] - own[end]
 print(f"force gap at {end} s: CalculiX {gap_ccx:.1f} mN, own neo-Hookean {gap_own:.1f} mN, linear {own[end]:.1f} mN")
 assert gap_ccx > 10 * 20.0 and gap_own > 0, (gap_ccx, gap_own)
 assert 0.6 < gap_ccx / gap_own < 1.0, (gap_ccx, gap_own)
-# Monotone: the gap grows with the travel during the push.
+# The gap grows with the travel during the push, faster than the travel (the law's stiffening):
+# from one sample to the next it never falls by more than the load cell's sigma, and at the end
+# it is more than twice the gap at half the push (measured 3.9 times, 3.7 on facets). Not
+# strictly at every sample: the driven set grows by whole nodes at the samples (12 nodes here;
+# two join at 3.5 s and the gap dips by 2.7 mN there), each pinned to the linear run's path.
 push = [t for t in sorted(own) if 0 < t <= end]
 gaps = [nh[t] - own[t] for t in push]
-assert all(b > a for a, b in zip(gaps, gaps[1:])), gaps
+print("gap along the push:", [round(g, 1) for g in gaps])
+assert all(b > a - 20.0 for a, b in zip(gaps, gaps[1:])), gaps
+assert gaps[-1] > 2 * (nh[end / 2] - own[end / 2]) > 0, gaps
 # The markers move, by less than the camera noise (0.08 mm) at 3 mm: the law changes the force most.
 dm = max(np.linalg.norm(mn[k] - mo[k]) for k in mo)
 print(f"markers: neo-Hookean ccx vs linear model at most {dm:.4f} mm")

@@ -8,25 +8,34 @@
 # the guide force within 5 mN (a quarter of the load cell's 20 mN; measured 2.2 mN at most, 0.9
 # RMS: the penalty's penetration and the model's 0.1 s steps), the markers within 0.01 mm
 # (measured 0.0035 mm, the camera's noise is 0.08 mm), the points no deeper than 0.005 mm in
-# the exact guide (measured 0.0006); truth.json says how the data were made. A bad
-# --truth-loading is refused. Skipped (77) without ccx.
+# the exact guide (measured 0.0006); truth.json says how the data were made. Both contact
+# shapes, each set in a copy of the bundled scenario (guide.contact.surface_shape; "curved" is the
+# default): "facets" first, then "curved". A bad --truth-loading is refused. Skipped (77) without ccx.
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
 command -v ccx > /dev/null || { echo "SKIP: ccx (CalculiX) is not installed"; exit 77; }
 diagnose_coarse_work twin_truth_calculix_contact
-rm -rf own lin own_curved lin_curved curved.json bad*
+rm -rf own lin own_curved lin_curved facets.json curved.json bad*
 SHORT=(--travel-mm 3 --hold-s 1 --noise-free --seed 2)
+$PY - "$PROSTASIM_SOURCE_DIR/data/scenarios/indentation.json" <<'PY'
+import json, sys
+for shape in ("facets", "curved"):
+    s = json.load(open(sys.argv[1]))
+    s["guide"]["contact"]["surface_shape"] = shape
+    json.dump(s, open(f"{shape}.json", "w"), indent=2)
+PY
 run() {  # out folder, then options
   local out=$1; shift
   "$BIN/prostasim-twin" "${CASE[@]}" "${SHORT[@]}" --out-dir "$out" "$@" > "$out.log" 2>&1 || { cat "$out.log"; fail "twin $out"; }
 }
-run own
-run lin --truth calculix --truth-law linear --truth-loading contact
+run own --scenario-file facets.json
+run lin --scenario-file facets.json --truth calculix --truth-law linear --truth-loading contact
 
 $PY - <<'PY' || fail "contact-loaded calculix truth"
 import csv, json
 import numpy as np
 t = json.load(open("lin/truth.json"))["truth"]
 assert t["kind"] == "calculix" and t["law"] == "linear" and t["loading"] == "contact" and not t["nlgeom"], t
+assert t["contact_surface_shape"] == "facets", t.get("contact_surface_shape")
 assert "driven_nodes" not in t and t["contact_points"] >= t["contact_candidates"] > 0, t
 g = t["guide_mesh"]
 assert g["element"] == "C3D15" and g["wedges"] > 0 and g["arc_to_mm"] > g["arc_from_mm"], g
@@ -56,12 +65,6 @@ PY
 # at most, 1.86 RMS; the markers within 0.01 mm: 0.0024), while the curved model differs from the
 # faceted one by far more (measured 2,392 mN: the facets' sag) -- a deck that kept the faceted
 # points would fail.
-$PY - "$PROSTASIM_SOURCE_DIR/data/scenarios/indentation.json" <<'PY'
-import json, sys
-s = json.load(open(sys.argv[1]))
-s["guide"]["contact"]["surface_shape"] = "curved"
-json.dump(s, open("curved.json", "w"), indent=2)
-PY
 run own_curved --scenario-file curved.json
 run lin_curved --scenario-file curved.json --truth calculix --truth-law linear --truth-loading contact
 $PY - <<'PY' || fail "contact-loaded calculix truth on curved contact points"
@@ -69,7 +72,6 @@ import csv, json
 import numpy as np
 t = json.load(open("lin_curved/truth.json"))["truth"]
 assert t["contact_surface_shape"] == "curved", t.get("contact_surface_shape")
-assert json.load(open("lin/truth.json"))["truth"]["contact_surface_shape"] == "facets"
 def force(d):
     return {float(r["time_s"]): float(r["contact_force_mN"]) for r in csv.DictReader(open(f"{d}/force.csv"))}
 def markers(d):

@@ -274,11 +274,14 @@ TEST(ScenarioSettings, UnknownKeysAndBadValuesAreInputErrors) {
   EXPECT_EQ(scenario_settings_from_json(to_json(rounds), "again").constraint_rounds.tolerance_mm, 0.001);
   EXPECT_THROW(scenario_settings_from_json(nlohmann::json{{"guide", {{"contact", {{"surface_shape", "smooth"}}}}}}, "s.json"),
                pipeline::InputError);
-  const auto curved =
-      scenario_settings_from_json(nlohmann::json{{"guide", {{"contact", {{"surface_shape", "curved"}}}}}}, "s.json");
-  EXPECT_EQ(scenario_settings_from_json(to_json(curved), "again").guide.surface_shape, contact::SurfaceShape::curved);
+  // Curved is the default; a scenario that asks for facets gets them, also through to_json.
+  const auto facets =
+      scenario_settings_from_json(nlohmann::json{{"guide", {{"contact", {{"surface_shape", "facets"}}}}}}, "s.json");
+  EXPECT_EQ(facets.guide.surface_shape, contact::SurfaceShape::facets);
+  EXPECT_EQ(scenario_settings_from_json(to_json(facets), "again").guide.surface_shape, contact::SurfaceShape::facets);
   EXPECT_EQ(scenario_settings_from_json(nlohmann::json::object(), "s.json").guide.surface_shape,
-            contact::SurfaceShape::facets);
+            contact::SurfaceShape::curved);
+  EXPECT_EQ(GuideSettings{}.surface_shape, contact::SurfaceShape::curved);
   const auto s = scenario_settings_from_json(
       nlohmann::json{{"mode", "condensed"}, {"guide", {{"trajectory", {{"distance_mm", 3}}}}}}, "s.json");
   EXPECT_EQ(s.mode, SimulationMode::condensed);

@@ -33,15 +33,16 @@ struct SurfacePoint {
 
 // Where a contact point between the nodes lies in the reference configuration.
 enum class SurfaceShape {
-  // On the flat triangle (today's default): a point between the nodes of a curved surface sits
-  // inside it by the facet's sag, R (1 - cos(h / 2R)) ~ h^2 / 8R (0.56 mm for 7 mm facets on a lumen
-  // of radius 11 mm), which differs from one mesh of the same segmentation to the next.
+  // On the flat triangle: a point between the nodes of a curved surface sits inside it by the
+  // facet's sag, R (1 - cos(h / 2R)) ~ h^2 / 8R (0.56 mm for 7 mm facets on a lumen of radius
+  // 11 mm), which differs from one mesh of the same segmentation to the next.
   facets,
   // On a curved (Phong) interpolation through the nodes: the flat point moved by half the mean of
   // its projections onto the nodes' tangent planes, x = p - 1/2 sum_a w_a ((p - X_a) . n_a) n_a,
   // with n_a the angle-weighted normal of the node's triangles. A shape factor of 1/2 reproduces a
   // quadratic surface at the edge midpoints (the usual 3/4 overshoots it), so the sag falls to
   // O(h^3). The point moves with sum_a w_a u_a as before: only its reference position changes.
+  // The guide's default (scenario::GuideSettings).
   curved
 };
 

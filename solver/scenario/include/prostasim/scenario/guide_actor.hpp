@@ -68,9 +68,10 @@ struct GuideSettings {
   std::string trajectory_file;
   std::string contact_node_set = "rectal_lumen";
   int surface_subdivision = 2;
-  // The contact points' reference positions: on the lumen's flat facets or on a curved
-  // interpolation through its nodes (contact_surface.hpp).
-  contact::SurfaceShape surface_shape = contact::SurfaceShape::facets;
+  // The contact points' reference positions: on a curved interpolation through the lumen's nodes
+  // or on its flat facets (contact_surface.hpp). Curved: the facets' sag differs from one mesh of
+  // a segmentation to the next, and moved the coarse phantom's force by 2.4 N at 3 mm.
+  contact::SurfaceShape surface_shape = contact::SurfaceShape::curved;
   GuideContactOptions contact;
   double max_placement_shift_mm = 40.0;
   // Set by resolve_scenario_pose: the fields above are the model's resolved pose, and the
