@@ -89,11 +89,16 @@ assert m["form"] == "modal" and "form" not in diagonal["model_floor"], m.get("fo
 assert modal["diagnosis"]["added_effects"] == [], modal["diagnosis"]["added_effects"]
 names = [x["mode"] for x in m["modes"]]
 assert names[:4] == [f"mesh_draw_{k}" for k in range(1, 5)] and "force_scale" in names and "difference" in names, names
-# The modes carry what the diagonal form spread over every row (coarse case, 3 mm: force 5.0 sigma
-# against 43, markers 0.94 against 1.42).
+# The modes carry what the diagonal form spread over every row: their size is the diagonal
+# floor's, and the per-row remainder left beside them is well below the diagonal sigma (coarse
+# case, 3 mm, curved contact points: force modes 11.9 sigma RMS and remainder 4.5 against 11.0,
+# markers remainder 0.55 against 0.98; on facets, whose mesh scatter is larger, the remainder was
+# 5.0 against 43 and 0.94 against 1.42).
 remainder = {c: m["channels"][c]["remainder_sigma_over_noise"] for c in ("force", "markers")}
+carried = {c: m["channels"][c]["modes_sd_rms_over_noise"] for c in ("force", "markers")}
 spread = {c: diagonal["model_floor"]["channels"][c]["floor_sigma_rms_over_noise"] for c in ("force", "markers")}
-assert remainder["force"] < 0.25 * spread["force"] and remainder["markers"] < spread["markers"], (remainder, spread)
+assert remainder["force"] < 0.5 * spread["force"] < carried["force"], (remainder, spread, carried)
+assert remainder["markers"] < spread["markers"], (remainder, spread)
 assert len(m["leave_one_out"]) == 4 and m["modes_leverage"]["total"] <= len(names) + 1e-9, m["modes_leverage"]
 u = m["unexplained_residual"]
 assert not u["unexplained"] and "model_floor_modes" in u["channels"] and len(u["mode_amplitudes_prior_sd"]) == len(names), u
