@@ -58,6 +58,8 @@ for mode in ("condensed", "dynamic"):
     for k in ("total_s", "wall_s", "per_step_solve_ms", "per_step_constraint_ms", "steps_per_s", "peak_memory_mib"):
         assert k in s["timings"], k
     assert len(s["final_markers"]) == 8
+    # The bundled scenario's contact points lie on the curved lumen (the default), not its facets.
+    assert s["settings"]["guide"]["contact"]["surface_shape"] == "curved", s["settings"]["guide"]["contact"]
     print(mode, "steps/s", round(s["timings"]["steps_per_s"]), "wall", round(s["timings"]["wall_s"], 3), "s")
 
 # Dynamic against condensed over the whole protocol: within 0.01 mm at 0.5 mm/s.
