@@ -32,8 +32,13 @@ assert pose["source"] == "the guide's travel direction" and axis[1] > 0.99, pose
 dot = lambda u, v: sum(p * q for p, q in zip(u, v))
 tip = [[float(r[k]) for k in ("x_mm", "y_mm", "z_mm")] for r in t]
 along = [dot(p, axis) for p in tip]
-assert all(b > a + 0.5 for a, b in zip(along, along[1:])), "the tip advances along the needle axis every step"
 gap = 1.0 - float(t[1]["depth_mm"])  # the first 1 mm step: gap to the wall, then cutting
+# Each step advances the tip by more than half of its travel: 1 mm, the last what is left of the
+# 60 mm depth after the gap (0.44 mm on the curved contact points, which place the guide 0.14 mm
+# nearer the wall than facets did).
+travel = [min(1.0, 60.0 + gap - k) for k in range(len(along) - 1)]
+advance = [b - a for a, b in zip(along, along[1:])]
+assert all(d > 0.5 * c for d, c in zip(advance, travel)), ("the tip advances along the needle axis every step", advance, travel)
 assert abs((along[-1] - along[0]) - (60.0 + gap)) < 0.5, (along[0], along[-1], gap)
 # Bevel side +z: the tip turns toward +z (across the axis) and stays in the bevel plane (the
 # axis and that side), within 5 % of the deflection.
