@@ -52,6 +52,7 @@ for d, law in (("lin", "linear"), ("nh", "neo_hookean")):
     assert t["driven_nodes"] > 0 and t["driven_nodes"] <= lumen, t
     assert t["increments"] >= t["steps"] > 0 and t["increments_per_step"] >= 1, t
     assert "model_error_signal" in t, t
+    assert t["contact_surface_shape"] == "curved", t  # the default's points chose the driven nodes
 
 def force(d):
     return {float(r["time_s"]): float(r["contact_force_mN"]) for r in csv.DictReader(open(f"{d}/force.csv"))}

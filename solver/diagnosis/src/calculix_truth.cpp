@@ -116,7 +116,9 @@ std::vector<int> marker_nodes(const std::vector<contact::EmbeddedMarker>& embedd
 }
 
 // Driven loading: every lumen node that touches the guide at some sample of the linear run is
-// driven along its history there from the first sample at which it touches.
+// driven along its history there from the first sample at which it touches. Which nodes touch
+// is read at the model's own contact points (curved or on the facets); ccx gets only the nodes,
+// so the deck needs no point positions.
 TruthDeck driven_deck(const IndentationCase& c, const scenario::ScenarioModel& model, const scenario::GuidePlacement& guide,
                       const IndentationPrediction& history, const std::map<int, std::size_t>& column,
                       const std::vector<double>& samples, const std::set<int>& fixed_set,
@@ -172,6 +174,7 @@ TruthDeck driven_deck(const IndentationCase& c, const scenario::ScenarioModel& m
   out.output_nodes = deck.output_nodes;
   out.record = {{"load", "the guide's contact nodes driven along their displacement history in the model's linear run, "
                          "each from the first instrument sample at which it touches the guide (free before)"},
+                {"contact_surface_shape", contact::surface_shape_name(c.settings.guide.surface_shape)},
                 {"driven_nodes", deck.driven_nodes.size()},
                 {"fixed_nodes", deck.fixed_nodes.size()},
                 {"spring_nodes", deck.springs.size()},
