@@ -2,7 +2,9 @@
 # What drives the fine-mesh seed scatter (docs/benchmarks/diagnosis.md, "What drives the seed
 # scatter"): noise-free twin data of the model and of its fine meshes (--truth fine-mesh) of seeds
 # 2..5 under variants that each change one suspect: the Poisson ratio (locking), the organs'
-# stiffness contrast (material interfaces) and the guide's contact sampling (surface_subdivision).
+# stiffness contrast (material interfaces) and the guide's contact sampling (surface_subdivision,
+# surface_shape). The suspects' variants keep the contact points on the facets, as they were
+# measured (the default then); `curved` and `curved_sub4` are the shape now the default.
 #   benchmarks/model_floor_seed_scatter.sh BIN CASE OUT
 # CASE: a case folder with model/, phantom/ and fine meshes CASE/floor/mesh_S (made by
 # `prostasim-twin --truth fine-mesh --truth-mesh-seed S --truth-mesh-dir CASE/floor/mesh_S`).
@@ -44,8 +46,11 @@ PY
   done
   echo "$name done"
 }
-variant base "pass" "pass"
-variant nu_0.3 "o['poisson_ratio'] = 0.3" "pass"
-variant E_75_everywhere "o['young_modulus_kpa'] = 75.0" "pass"
-variant subdivision_4 "pass" "s['guide']['contact']['surface_subdivision'] = 4"
-variant subdivision_8 "pass" "s['guide']['contact']['surface_subdivision'] = 8"
+facets="s['guide']['contact']['surface_shape'] = 'facets'"
+variant base "pass" "$facets"
+variant nu_0.3 "o['poisson_ratio'] = 0.3" "$facets"
+variant E_75_everywhere "o['young_modulus_kpa'] = 75.0" "$facets"
+variant subdivision_4 "pass" "$facets; s['guide']['contact']['surface_subdivision'] = 4"
+variant subdivision_8 "pass" "$facets; s['guide']['contact']['surface_subdivision'] = 8"
+variant curved "pass" "s['guide']['contact']['surface_shape'] = 'curved'"
+variant curved_sub4 "pass" "s['guide']['contact']['surface_shape'] = 'curved'; s['guide']['contact']['surface_subdivision'] = 4"
