@@ -69,8 +69,9 @@ struct GuideSettings {
   std::string contact_node_set = "rectal_lumen";
   int surface_subdivision = 2;
   // The contact points' reference positions: on a curved interpolation through the lumen's nodes
-  // or on its flat facets (contact_surface.hpp). Curved: the facets' sag differs from one mesh of
-  // a segmentation to the next, and moved the coarse phantom's force by 2.4 N at 3 mm.
+  // or on its flat facets (contact_surface.hpp). Curved by default: the facets' sag differs from
+  // one mesh of a segmentation to the next (refined meshes' final force scatter 5.8 % on facets,
+  // 1.7 % curved).
   contact::SurfaceShape surface_shape = contact::SurfaceShape::curved;
   GuideContactOptions contact;
   double max_placement_shift_mm = 40.0;
