@@ -446,12 +446,13 @@ namespace {
 // in the model, each parameter's noncentrality per unit change is the smaller of the tangent at its
 // null (the last screening's sensitivity while the model is unchanged, else one run per parameter)
 // and the secant to its typical value (one run each): a saturating effect, such as boundary springs
-// whose first stiffness does most, shows far less at its typical size than its tangent says.
+// whose first stiffness does most, shows far less at its typical size than its tangent says. With
+// `score_test` the secant counts only along the tangents, as the score test sees it.
 void final_detection_limits(Problem& problem, const std::vector<EffectSpec>& candidates,
                             const std::set<std::string>& skip, const EffectValues& values, const Eigen::VectorXd& residual,
                             const Eigen::MatrixXd& active_jacobian,
                             const std::map<std::string, Eigen::MatrixXd>* screened_raw,
-                            const std::function<DetectionTest(const EffectSpec&)>& test,
+                            const std::function<DetectionTest(const EffectSpec&)>& test, bool score_test,
                             const std::vector<double>& powers, DiagnosisResult& result) {
   std::vector<const EffectSpec*> open;
   for (const auto& c : candidates)
@@ -484,8 +485,15 @@ void final_detection_limits(Problem& problem, const std::vector<EffectSpec>& can
         own[k] = p.typical;
         shifted[spec.name] = own;
         // residual = (y - f)/sigma: the weighted prediction moves by -(change of the residual).
-        const Eigen::MatrixXd change = -(problem.residual(shifted) - residual);
-        const double secant = project_out(change, active_jacobian).squaredNorm() / std::pow(p.typical - p.null_value, 2);
+        const Eigen::MatrixXd change = project_out(-(problem.residual(shifted) - residual), active_jacobian);
+        // A score test sees only the part of the signature along its own sensitivities (the
+        // tangents): a saturated signature need not point where the steep start did.
+        double seen = change.squaredNorm();
+        if (score_test) {
+          const Eigen::VectorXd along = tangent.transpose() * change.col(0);
+          seen = along.dot(pseudo_inverse_normal(tangent) * along);
+        }
+        const double secant = seen / std::pow(p.typical - p.null_value, 2);
         const auto index = static_cast<Eigen::Index>(k);
         per_unit[i][index] = std::min(per_unit[i][index], secant);
       }
@@ -1073,7 +1081,8 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
     std::set<std::string> skip = used;
     skip.insert(unavailable.begin(), unavailable.end());
     final_detection_limits(problem, candidates, skip, result.final_values, residual, active_jacobian,
-                           screened_raw_current ? &screened_raw : nullptr, test, options.detection_powers, result);
+                           screened_raw_current ? &screened_raw : nullptr, test, options.screen_past_noise,
+                           options.detection_powers, result);
   }
   result.final_p_value = residual_p_value(residual, observations, static_cast<int>(active.size()), options.per_channel_test);
   result.channel_rms_after = channel_rms(residual, observations);
