@@ -37,13 +37,12 @@ std::vector<EffectSpec> candidates() {
           {"offset", "constant shift", {{"b", 0.0, -5.0, 5.0, 1e-3, ""}}}};
 }
 
-Observations observe(const EffectValues& truth, std::mt19937& random) {
+// The truth's prediction plus Gaussian noise, in groups of five rows.
+Observations noisy(Eigen::VectorXd values, std::mt19937& random) {
   std::normal_distribution<double> noise(0.0, kSigma);
-  Observations o;
-  o.values = forward(truth);
-  for (int i = 0; i < kPoints; ++i) o.values[i] += noise(random);
-  o.sigma = Eigen::VectorXd::Constant(kPoints, kSigma);
-  for (int i = 0; i < kPoints; ++i) o.group.push_back(i / 5);
+  for (Eigen::Index i = 0; i < values.size(); ++i) values[i] += noise(random);
+  Observations o{values, Eigen::VectorXd::Constant(values.size(), kSigma), {}, {}, {}};
+  for (Eigen::Index i = 0; i < values.size(); ++i) o.group.push_back(static_cast<int>(i / 5));
   return o;
 }
 
@@ -75,7 +74,7 @@ TEST(DetectionLimit, AnEffectDrawnAtTheLimitIsNamedAtItsPower) {
     options.screen_past_noise = past_noise;
     options.max_rounds = 1;
     std::mt19937 random(11);
-    const DiagnosisResult null_result = diagnose(forward, observe({}, random), candidates(), options);
+    const DiagnosisResult null_result = diagnose(forward, noisy(forward({}), random), candidates(), options);
     ASSERT_TRUE(null_result.added_effects.empty()) << null_result.conclusion;
     const DiagnosisResult& round = null_result;
     ASSERT_EQ(round.detection_limits.size(), 3u) << "every candidate gets its limits";
@@ -88,7 +87,7 @@ TEST(DetectionLimit, AnEffectDrawnAtTheLimitIsNamedAtItsPower) {
       constexpr int kDraws = 200;
       int named = 0, detected = 0;
       for (int draw = 0; draw < kDraws; ++draw) {
-        const auto result = diagnose(forward, observe({{"gain", {d.upper_value}}}, random), candidates(), options);
+        const auto result = diagnose(forward, noisy(forward({{"gain", {d.upper_value}}}), random), candidates(), options);
         detected += !result.added_effects.empty();
         named += !result.added_effects.empty() && result.added_effects.front() == "gain";
       }
@@ -146,15 +145,7 @@ TEST(DetectionLimit, ASaturatingEffectIsJudgedByItsSecant) {
   options.max_rounds = 1;
   options.screen_past_noise = true;
   std::mt19937 random(5);
-  const auto observe_with = [&](double k) {
-    std::normal_distribution<double> noise(0.0, kSigma);
-    Observations o;
-    o.values = saturating({{"springs", {k}}});
-    for (int i = 0; i < kPoints; ++i) o.values[i] += noise(random);
-    o.sigma = Eigen::VectorXd::Constant(kPoints, kSigma);
-    for (int i = 0; i < kPoints; ++i) o.group.push_back(i / 5);
-    return o;
-  };
+  const auto observe_with = [&](double k) { return noisy(saturating({{"springs", {k}}}), random); };
   const DiagnosisResult null_result = diagnose(saturating, observe_with(0.0), specs, options);
   const DetectionLimit& d = limit_of(null_result, "springs", 0.9);
   // The secant: the signature at 0.5 is 0.05 (1 - e^-2) sin(2x).
