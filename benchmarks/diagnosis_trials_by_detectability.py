@@ -45,21 +45,28 @@ def limit(effect, parameter, power, side):
 
 
 def place(effect, parameters, candidates):
-    """'90', '50' or 'below' for the hidden effect's first parameter that moves from its null."""
+    """'90', '50' or 'below': where the hidden effect lies, by the best placed of its parameters that
+    move from their null and that the data see alone (a relaxation time is seen only through its
+    relaxed fraction)."""
     spec = [c for c in candidates if c["effect"] == effect][0]
+    rank = {"90": 2, "50": 1, "below": 0}
+    best, text = None, "no parameter seen alone"
     for p, v in zip(spec["parameters"], parameters.values()):
         if v == p["null"]:
             continue
         side = "upper_value" if v > p["null"] else "lower_value"
-        beyond = (lambda x: v >= x) if v > p["null"] else (lambda x: v <= x)
         l90, l50 = limit(effect, p["name"], 0.9, side), limit(effect, p["name"], 0.5, side)
-        text = f"{p['name']} {v:g}; limits 50 % {l50 if l50 is None else f'{l50:.3g}'}, 90 % {l90 if l90 is None else f'{l90:.3g}'}"
-        if l90 is not None and beyond(l90):
-            return "90", text
-        if l50 is not None and beyond(l50):
-            return "50", text
-        return "below", text
-    return "below", "at its null"
+        if l90 is None and l50 is None:
+            other = "lower_value" if side == "upper_value" else "upper_value"
+            if limit(effect, p["name"], 0.5, other) is not None and best is None:
+                best, text = "below", f"{p['name']} {v:g}; not seen this way within the documented range"
+            continue
+        beyond = (lambda x: x is not None and v >= x) if v > p["null"] else (lambda x: x is not None and v <= x)
+        cls = "90" if beyond(l90) else "50" if beyond(l50) else "below"
+        shown = lambda x: "-" if x is None else f"{x:.3g}"
+        if best is None or rank[cls] > rank[best]:
+            best, text = cls, f"{p['name']} {v:g}; limits 50 % {shown(l50)}, 90 % {shown(l90)}"
+    return best or "below", text
 
 
 classes = {"90": [0, 0], "50": [0, 0], "below": [0, 0], "null": [0, 0]}
