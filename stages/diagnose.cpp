@@ -56,11 +56,15 @@ int main(int argc, char** argv) {
                  "when the residual test finds the noise, still screen and go on if a candidate's score is significant");
     app.add_flag("!--no-backward-step", options.backward_step,
                  "keep every added effect (no refit without each earlier one, no removal of what the data do not need)");
+    bool detection_limits = true;
+    app.add_flag("!--no-detection-limits", detection_limits,
+                 "skip the detection limits of the candidates left out (saves a forward run per parameter)");
     options.threads = 0;
     app.add_option("--threads", options.threads,
                    "indentation: forward runs at the same time (0: one per core); the result does not depend on it");
     app.add_flag("!--no-figures", figures, "skip the matplotlib figures");
     stages::parse_stage_options(app, argc, argv);
+    if (!detection_limits) options.detection_powers.clear();
     PROSTASIM_CHECK(options.significance > 0 && options.significance < 0.5, pipeline::UsageError,
                     "--significance must lie in (0, 0.5)");
     PROSTASIM_CHECK(options.max_rounds >= 1 && options.fits_per_round >= 1, pipeline::UsageError,

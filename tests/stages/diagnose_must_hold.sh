@@ -120,5 +120,22 @@ print(f"{'PASS' if same else 'FAIL'} visco with --threads 1 and 2: {'the same' i
       f"({one['elastic_runs']} elastic runs, {one['wall_s']:.1f} s against {two['wall_s']:.1f} s)")
 sys.exit(0 if same else 1)
 PY
+# 4. --no-detection-limits: the same diagnosis of a null without the limits and their runs.
+"$BIN/prostasim-diagnose" "${CASE[@]}" --measured-markers t_null_a/measured/markers.csv \
+  --measured-force t_null_a/measured/force.csv --out-dir t_null_a/diagnosis_no_limits --no-figures --threads 2 \
+  --no-detection-limits > t_null_a/diagnose_no_limits.log 2>&1 \
+  || { tail -20 t_null_a/diagnose_no_limits.log; fail "diagnose null_a --no-detection-limits"; }
+$PY - t_null_a <<'PY' || failures=$((failures + 1))
+import json, sys
+with_limits = json.load(open(f"{sys.argv[1]}/diagnosis/diagnosis.json"))
+without = json.load(open(f"{sys.argv[1]}/diagnosis_no_limits/diagnosis.json"))
+same = all(with_limits["diagnosis"][k] == without["diagnosis"][k] for k in ("added_effects", "final_values", "conclusion"))
+ok = same and not without["diagnosis"]["detection_limits"] and with_limits["diagnosis"]["detection_limits"] \
+    and without["elastic_runs"] < with_limits["elastic_runs"]
+print(f"{'PASS' if ok else 'FAIL'} null_a with --no-detection-limits: {'the same' if same else 'a different'} diagnosis, "
+      f"{len(without['diagnosis']['detection_limits'])} limits, {without['elastic_runs']} elastic runs "
+      f"(with the limits: {with_limits['elastic_runs']})")
+sys.exit(0 if ok else 1)
+PY
 [ $failures -eq 0 ] || fail "$failures trial(s) failed"
 echo "all ${#TRIALS[@]} trials hold"

@@ -329,6 +329,7 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
                                        {"fits_per_round", options.fits_per_round},
                                        {"screen_past_noise", options.screen_past_noise},
                                        {"backward_step", options.backward_step},
+                                       {"detection_powers", options.detection_powers},
                                        {"threads", options.threads},
                                        {"figures", figures}});
   std::cout << fmt::format("{} marker samples of {} markers, {} force samples; {} candidate effects\n",
