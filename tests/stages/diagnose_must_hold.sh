@@ -5,7 +5,7 @@
 # magnitude is within 20% of the truth and the final marker RMSE is within 1.2 x the noise RMS;
 # two hidden effects are both found in turn; a negative control adds nothing; the hyperelastic
 # material (neo-Hookean implicit Euler in the twin) is named only when it is hidden; every
-# candidate left out has its detection limits. Each trial prints its signal-to-noise (from
+# candidate has its detection limits. Each trial prints its signal-to-noise (from
 # truth.json) and its outcome.
 # ctest runs seven trials (each effect class: penalty, organ stiffness, relaxation, interface,
 # hyperelastic; two hidden effects; a negative control; ~10-30 s of CPU each) and checks that one
@@ -85,19 +85,18 @@ rerun = report["rerun_mismatch"]
 notes.append(f"rerun mismatch {rerun['marker_rms_mm']:.1e} mm, {rerun['force_rms_mN']:.1e} mN")
 if rerun["marker_rms_mm"] > 0.05 * 0.08 or rerun["force_rms_mN"] > 0.05 * 20:
     ok = False; notes.append("corrected files do not reproduce the fit")
-# Detection limits: every candidate left out of the final model has them, and the 90 % limit of
+# Detection limits: every candidate has them (against the model as given), and the 90 % limit of
 # each parameter lies farther from its null than the 50 % one.
 limits = report["diagnosis"]["detection_limits"]
-left_out = [c["effect"] for c in report["candidates"]
-            if c["effect"] not in added and c["effect"] not in report["diagnosis"]["removed_effects"]]
-if sorted(limits) != sorted(left_out):
-    ok = False; notes.append(f"detection limits for {sorted(limits)}, expected {sorted(left_out)}")
+every = [c["effect"] for c in report["candidates"]]
+if sorted(limits) != sorted(every):
+    ok = False; notes.append(f"detection limits for {sorted(limits)}, expected {sorted(every)}")
 for effect, entries in limits.items():
     shift = {(d["parameter"], d["power"]): d["shift"] for d in entries}
     for (parameter, power), s in shift.items():
         if power == 0.5 and s is not None and not s < shift[(parameter, 0.9)]:
             ok = False; notes.append(f"{effect} {parameter}: 90 % limit {shift[(parameter, 0.9)]} not beyond 50 % {s}")
-if not expected and "smallest further changes these data would show" not in open(f"{folder}/diagnosis/diagnosis.txt").read():
+if not expected and "smallest changes these data would show" not in open(f"{folder}/diagnosis/diagnosis.txt").read():
     ok = False; notes.append("the story does not give the detection limits")
 if "hyperelastic_material" in added and "hyperelastic_material" not in expected:
     ok = False; notes.append("named hyperelastic_material, which is not hidden")

@@ -442,18 +442,18 @@ double chi_square_upper_tail(double x, int dof) {
 
 namespace {
 
-// The final model's detection limits (DiagnosisOptions::detection_powers). For every candidate not
-// in the model, each parameter's noncentrality per unit change is the smaller of the tangent at its
-// null (the last screening's sensitivity while the model is unchanged, else one run per parameter)
-// and the secant to its typical value (one run each): a saturating effect, such as boundary springs
-// whose first stiffness does most, shows far less at its typical size than its tangent says. With
-// `score_test` the secant counts only along the tangents, as the score test sees it.
-void final_detection_limits(Problem& problem, const std::vector<EffectSpec>& candidates,
-                            const std::set<std::string>& skip, const EffectValues& values, const Eigen::VectorXd& residual,
-                            const Eigen::MatrixXd& active_jacobian,
-                            const std::map<std::string, Eigen::MatrixXd>* screened_raw,
-                            const std::function<DetectionTest(const EffectSpec&)>& test, bool score_test,
-                            const std::vector<double>& powers, DiagnosisResult& result) {
+// The detection limits against the model as given (DiagnosisOptions::detection_powers). For every
+// candidate, each parameter's noncentrality per unit change is the smaller of the tangent at its null
+// (the first screening's sensitivity, else one run per parameter) and, where the null is a bound of
+// the range, the secant to its typical value (one run each): a saturating effect, such as boundary springs whose first stiffness does
+// most, shows far less at its typical size than its tangent says. With `score_test` the secant
+// counts only along the tangents, as the score test sees it.
+void detection_limits_as_given(Problem& problem, const std::vector<EffectSpec>& candidates,
+                               const std::set<std::string>& skip, const Eigen::VectorXd& residual,
+                               const std::map<std::string, Eigen::MatrixXd>* screened_raw,
+                               const std::function<DetectionTest(const EffectSpec&)>& test, bool score_test,
+                               const std::vector<double>& powers, DiagnosisResult& result) {
+  const EffectValues values;  // every effect at its null
   std::vector<const EffectSpec*> open;
   for (const auto& c : candidates)
     if (!skip.count(c.name)) open.push_back(&c);
@@ -474,18 +474,24 @@ void final_detection_limits(Problem& problem, const std::vector<EffectSpec>& can
         single.add(&spec);
         raw = problem.jacobian(single, single.flatten({}), values, residual);
       }
-      const Eigen::MatrixXd tangent = project_out(raw, active_jacobian);
+      const Eigen::MatrixXd& tangent = raw;
       per_unit[i] = tangent.colwise().squaredNorm().transpose();
       for (std::size_t k = 0; k < spec.parameters.size(); ++k) {
         const EffectParameter& p = spec.parameters[k];
-        if (!std::isfinite(p.typical) || p.typical == p.null_value) continue;
+        // Only where the null is a bound of the range (springs, relaxed fraction, sliding, the
+        // law's blend): such an effect starts where its response is steepest or flattest. A
+        // two-sided one (a stiffness factor) is smooth through its null, where the tangent is the
+        // first-order answer (coarse case: prostate x 0.773 / x 1.23 by the tangent, x 0.751 /
+        // x 1.25 with the secant), and its run is saved.
+        const bool one_sided = p.null_value <= p.lower || p.null_value >= p.upper;
+        if (!one_sided || !std::isfinite(p.typical) || p.typical == p.null_value) continue;
         EffectValues shifted = values;
         std::vector<double> own;
         for (const auto& q : spec.parameters) own.push_back(q.null_value);
         own[k] = p.typical;
         shifted[spec.name] = own;
         // residual = (y - f)/sigma: the weighted prediction moves by -(change of the residual).
-        const Eigen::MatrixXd change = project_out(-(problem.residual(shifted) - residual), active_jacobian);
+        const Eigen::MatrixXd change = -(problem.residual(shifted) - residual);
         // A score test sees only the part of the signature along its own sensitivities (the
         // tangents): a saturated signature need not point where the steep start did.
         double seen = change.squaredNorm();
@@ -638,10 +644,11 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   const double alpha_per_candidate =
       options.significance / static_cast<double>(std::max<std::size_t>(1, candidates.size()));
   bool stopped_at_noise = false;
-  // The last screening's unprojected sensitivities, while the model is still the one screened (the
-  // detection limits reuse them).
-  std::map<std::string, Eigen::MatrixXd> screened_raw;
-  bool screened_raw_current = false;
+  // The first round's unprojected sensitivities at the model as given (the detection limits reuse
+  // them) and its residual.
+  std::map<std::string, Eigen::MatrixXd> first_raw;
+  bool first_screened = false;
+  const Eigen::VectorXd first_residual = residual;
 
   for (int round_index = 0; round_index < options.max_rounds; ++round_index) {
     DiagnosisRound round;
@@ -723,8 +730,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       }
       round.screening.push_back(screening);
     }
-    screened_raw = raw_sensitivity;
-    screened_raw_current = true;
+    if (round_index == 0) first_raw = raw_sensitivity, first_screened = true;
     std::stable_sort(round.screening.begin(), round.screening.end(), [](const auto& a, const auto& b) {
       if (a.unavailable.empty() != b.unavailable.empty()) return a.unavailable.empty();
       if (a.infeasible.empty() != b.infeasible.empty()) return a.infeasible.empty();
@@ -1048,7 +1054,6 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
                                  round.chi_square, winner->chi_square);
     say("  " + round.decision);
 
-    screened_raw_current = false;
     for (const std::string& name : winner->effects) {
       active.add(spec_of(name));
       used.insert(name);
@@ -1068,21 +1073,21 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   result.final_chi_square = residual.squaredNorm();
   const int final_dof = static_cast<int>(n - active.size());
   if (!options.detection_powers.empty()) {
-    // Whether a further effect would be seen is decided by its own score test when screening past
-    // the noise, otherwise by the residual test, which has to fire before any candidate is fitted.
+    // Against the model as given: its runs are the cheap ones (no effect fitted yet, e.g. no
+    // neo-Hookean law in every run) and the first screening's sensitivities serve as the tangents.
+    // Whether an effect is seen is decided by its own score test when screening past the noise,
+    // otherwise by the residual test, which has to fire before any candidate is fitted.
+    const int first_dof = static_cast<int>(n);
     result.detection_test = options.screen_past_noise
                                 ? fmt::format("each candidate's score test at p < {:.2g}", alpha_per_candidate / 2.0)
-                                : fmt::format("the residual test (chi-square on {} dof) at p < {:.2g}", final_dof,
+                                : fmt::format("the residual test (chi-square on {} dof) at p < {:.2g}", first_dof,
                                               options.significance);
     const auto test = [&](const EffectSpec& c) {
       return options.screen_past_noise ? DetectionTest{static_cast<int>(c.parameters.size()), alpha_per_candidate / 2.0}
-                                       : DetectionTest{final_dof, options.significance};
+                                       : DetectionTest{first_dof, options.significance};
     };
-    std::set<std::string> skip = used;
-    skip.insert(unavailable.begin(), unavailable.end());
-    final_detection_limits(problem, candidates, skip, result.final_values, residual, active_jacobian,
-                           screened_raw_current ? &screened_raw : nullptr, test, options.screen_past_noise,
-                           options.detection_powers, result);
+    detection_limits_as_given(problem, candidates, unavailable, first_residual, first_screened ? &first_raw : nullptr,
+                              test, options.screen_past_noise, options.detection_powers, result);
   }
   result.final_p_value = residual_p_value(residual, observations, static_cast<int>(active.size()), options.per_channel_test);
   result.channel_rms_after = channel_rms(residual, observations);

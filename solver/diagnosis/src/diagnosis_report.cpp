@@ -134,12 +134,12 @@ nlohmann::json diagnosis_report_json(const DiagnosisReportInputs& in) {
   return j;
 }
 
-// The final model's detection limits: how large a further effect could be and still not be seen.
+// The detection limits: how large an effect could be and still not be seen in these data.
 void append_detection_limits(std::ostream& s, const DiagnosisResult& result) {
   if (result.detection_limits.empty()) return;
   const auto value = [](double x) { return std::isfinite(x) ? fmt::format("{:.3g}", x) : std::string("-"); };
-  s << fmt::format("   The smallest further changes these data would show (linearised against the final model; "
-                   "seen when {} fires; '-': not within the documented range):\n",
+  s << fmt::format("   The smallest changes these data would show (against the model as given, each alone; seen "
+                   "when {} fires; '-': not within the documented range):\n",
                    result.detection_test);
   for (const auto& [effect, limits] : result.detection_limits) {
     std::map<std::string, std::vector<const DetectionLimit*>> by_parameter;

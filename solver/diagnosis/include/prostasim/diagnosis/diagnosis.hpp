@@ -105,11 +105,12 @@ struct DiagnosisOptions {
   // ends near its null value, still significant in the joint fit); forward selection alone keeps
   // it. A removed effect is not screened again. Off: forward selection alone, as before.
   bool backward_step = true;
-  // Powers at which the diagnosis reports each candidate's detection limit against its final model
-  // (detection_limit.hpp): the smallest change of each parameter the deciding test would see. It
-  // costs a forward run per parameter with a typical value (the secant), and one per parameter
-  // when the final model was not screened (e.g. the residual was at the noise from the start).
-  // Empty: no limits and no extra runs.
+  // Powers at which the diagnosis reports each candidate's detection limit against the model as
+  // given (detection_limit.hpp): the smallest change of each parameter the deciding test would see.
+  // It costs a forward run per parameter whose null is a bound of its range (the secant to its
+  // typical value) on the uncorrected model,
+  // and one per parameter when the first round did not screen (the residual at the noise from the
+  // start). Empty: no limits and no extra runs.
   std::vector<double> detection_powers = {0.5, 0.9};
   std::function<void(const std::string&)> progress;  // optional progress lines
 };
@@ -214,8 +215,8 @@ struct DiagnosisResult {
   // library (within max_rounds effects) explains it; the conclusion says so.
   bool unexplained = false;
   std::string conclusion;
-  // Candidate not in the final model -> its detection limits against that model: how large a further
-  // effect could be and still not be seen, for the test that decides whether it is seen (with
+  // Candidate -> its detection limits against the model as given (no effect added): how large an
+  // effect these data could hide, for the test that decides whether it is seen (with
   // screen_past_noise its own score test at half the per-candidate level, otherwise the residual
   // test, which has to fire before any candidate is fitted). Empty without detection_powers.
   std::map<std::string, std::vector<DetectionLimit>> detection_limits;
