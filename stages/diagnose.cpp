@@ -58,7 +58,7 @@ int main(int argc, char** argv) {
                  "keep every added effect (no refit without each earlier one, no removal of what the data do not need)");
     bool detection_limits = true;
     app.add_flag("!--no-detection-limits", detection_limits,
-                 "skip the detection limits of the candidates left out (saves a forward run per parameter)");
+                 "skip the candidates' detection limits (each costs up to two forward runs per parameter)");
     options.threads = 0;
     app.add_option("--threads", options.threads,
                    "indentation: forward runs at the same time (0: one per core); the result does not depend on it");

@@ -445,12 +445,12 @@ namespace {
 // The detection limits against the model as given (DiagnosisOptions::detection_powers). For every
 // candidate, each parameter's noncentrality per unit change is the smaller of the tangent at its null
 // (the first screening's sensitivity, else one run per parameter) and, where the null is a bound of
-// the range, the secant to its typical value (one run each): a saturating effect, such as boundary springs whose first stiffness does
-// most, shows far less at its typical size than its tangent says. With `score_test` the secant
+// the range, the secant to its typical value (one run each): a saturating effect, such as boundary
+// springs whose first stiffness does most, shows far less at its typical size than its tangent says. With `score_test` the secant
 // counts only along the tangents, as the score test sees it.
 void detection_limits_as_given(Problem& problem, const std::vector<EffectSpec>& candidates,
                                const std::set<std::string>& skip, const Eigen::VectorXd& residual,
-                               const std::map<std::string, Eigen::MatrixXd>* screened_raw,
+                               const std::map<std::string, Eigen::MatrixXd>& screened_raw,
                                const std::function<DetectionTest(const EffectSpec&)>& test, bool score_test,
                                const std::vector<double>& powers, DiagnosisResult& result) {
   const EffectValues values;  // every effect at its null
@@ -462,19 +462,13 @@ void detection_limits_as_given(Problem& problem, const std::vector<EffectSpec>& 
   run_all(open.size(), problem.threads(), [&](std::size_t i) {
     const EffectSpec& spec = *open[i];
     try {
-      const Eigen::MatrixXd* screened = nullptr;
-      if (screened_raw) {
-        const auto found = screened_raw->find(spec.name);
-        if (found != screened_raw->end()) screened = &found->second;
-      }
-      Eigen::MatrixXd raw;
-      if (screened) raw = *screened;
+      Eigen::MatrixXd tangent;
+      if (const auto found = screened_raw.find(spec.name); found != screened_raw.end()) tangent = found->second;
       else {
         ParameterLayout single;
         single.add(&spec);
-        raw = problem.jacobian(single, single.flatten({}), values, residual);
+        tangent = problem.jacobian(single, single.flatten({}), values, residual);
       }
-      const Eigen::MatrixXd& tangent = raw;
       per_unit[i] = tangent.colwise().squaredNorm().transpose();
       for (std::size_t k = 0; k < spec.parameters.size(); ++k) {
         const EffectParameter& p = spec.parameters[k];
@@ -645,9 +639,8 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       options.significance / static_cast<double>(std::max<std::size_t>(1, candidates.size()));
   bool stopped_at_noise = false;
   // The first round's unprojected sensitivities at the model as given (the detection limits reuse
-  // them) and its residual.
+  // them; empty when it did not screen) and its residual.
   std::map<std::string, Eigen::MatrixXd> first_raw;
-  bool first_screened = false;
   const Eigen::VectorXd first_residual = residual;
 
   for (int round_index = 0; round_index < options.max_rounds; ++round_index) {
@@ -730,7 +723,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       }
       round.screening.push_back(screening);
     }
-    if (round_index == 0) first_raw = raw_sensitivity, first_screened = true;
+    if (round_index == 0) first_raw = raw_sensitivity;
     std::stable_sort(round.screening.begin(), round.screening.end(), [](const auto& a, const auto& b) {
       if (a.unavailable.empty() != b.unavailable.empty()) return a.unavailable.empty();
       if (a.infeasible.empty() != b.infeasible.empty()) return a.infeasible.empty();
@@ -934,10 +927,9 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
                                    join(fit.worse_channels, " and "));
       else if (news.size() == 1 && fit.null_distance_p_value >= alpha_per_candidate)
         fit.rejected = fmt::format(
-            "fitted value within its own uncertainty of the null value (chi-square drop {:.2f} over the reduced "
-            "chi-square {:.2f}, p = {:.2g})",
-            fit.chi_square_drop, fit.chi_square_drop / std::max(fit.null_distance_statistic, 1e-300),
-            fit.null_distance_p_value);
+            "fitted value within its own uncertainty of the null value (chi-square drop {:.2f}, {:.2f} over the "
+            "reduced chi-square, p = {:.2g})",
+            fit.chi_square_drop, fit.null_distance_statistic, fit.null_distance_p_value);
       else if (news.size() > 1 && fit.wald_p_value >= alpha_per_candidate)
         fit.rejected = fmt::format("{}fitted value within its own uncertainty of the null value (Wald {:.2f}, p = {:.2g})",
                                    weakest + ": ", fit.wald_statistic, fit.wald_p_value);
@@ -1078,16 +1070,17 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
     // Whether an effect is seen is decided by its own score test when screening past the noise,
     // otherwise by the residual test, which has to fire before any candidate is fitted.
     const int first_dof = static_cast<int>(n);
+    const double score_level = alpha_per_candidate / 2.0;  // as the screening past the noise uses it
     result.detection_test = options.screen_past_noise
-                                ? fmt::format("each candidate's score test at p < {:.2g}", alpha_per_candidate / 2.0)
+                                ? fmt::format("each candidate's score test at p < {:.2g}", score_level)
                                 : fmt::format("the residual test (chi-square on {} dof) at p < {:.2g}", first_dof,
                                               options.significance);
     const auto test = [&](const EffectSpec& c) {
-      return options.screen_past_noise ? DetectionTest{static_cast<int>(c.parameters.size()), alpha_per_candidate / 2.0}
+      return options.screen_past_noise ? DetectionTest{static_cast<int>(c.parameters.size()), score_level}
                                        : DetectionTest{first_dof, options.significance};
     };
-    detection_limits_as_given(problem, candidates, unavailable, first_residual, first_screened ? &first_raw : nullptr,
-                              test, options.screen_past_noise, options.detection_powers, result);
+    detection_limits_as_given(problem, candidates, unavailable, first_residual, first_raw, test,
+                              options.screen_past_noise, options.detection_powers, result);
   }
   result.final_p_value = residual_p_value(residual, observations, static_cast<int>(active.size()), options.per_channel_test);
   result.channel_rms_after = channel_rms(residual, observations);

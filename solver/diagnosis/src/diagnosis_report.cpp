@@ -1,7 +1,6 @@
 #include "diagnosis_report.hpp"
 
 #include <cmath>
-#include <map>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -141,26 +140,23 @@ void append_detection_limits(std::ostream& s, const DiagnosisResult& result) {
   s << fmt::format("   The smallest changes these data would show (against the model as given, each alone; seen "
                    "when {} fires; '-': not within the documented range):\n",
                    result.detection_test);
-  for (const auto& [effect, limits] : result.detection_limits) {
-    std::map<std::string, std::vector<const DetectionLimit*>> by_parameter;
-    std::vector<std::string> order;
-    for (const auto& d : limits) {
-      if (!by_parameter.count(d.parameter)) order.push_back(d.parameter);
-      by_parameter[d.parameter].push_back(&d);
-    }
-    for (const auto& parameter : order) {
+  // One line per parameter: its entries are consecutive (one per power).
+  for (const auto& [effect, limits] : result.detection_limits)
+    for (std::size_t first = 0; first < limits.size();) {
       std::string text;
-      for (const DetectionLimit* d : by_parameter[parameter]) {
+      std::size_t k = first;
+      for (; k < limits.size() && limits[k].parameter == limits[first].parameter; ++k) {
+        const DetectionLimit& d = limits[k];
         text += text.empty() ? "" : "; ";
-        text += std::isfinite(d->shift)
-                    ? fmt::format("{:.0f} % of the time: {} or {}", 100.0 * d->power, value(d->lower_value),
-                                  value(d->upper_value))
+        text += std::isfinite(d.shift)
+                    ? fmt::format("{:.0f} % of the time: {} or {}", 100.0 * d.power, value(d.lower_value),
+                                  value(d.upper_value))
                     : fmt::format("{:.0f} % of the time: not alone (no signature at the others' values)",
-                                  100.0 * d->power);
+                                  100.0 * d.power);
       }
-      s << fmt::format("     {:<34} {:<28} {}\n", effect, parameter, text);
+      s << fmt::format("     {:<34} {:<28} {}\n", effect, limits[first].parameter, text);
+      first = k;
     }
-  }
 }
 
 void append_naming_rounds(std::ostream& s, const DiagnosisResult& result, const std::vector<EffectSpec>& specs,
