@@ -81,6 +81,9 @@ inline void add_model_floor_options(CLI::App& app, diagnosis::ModelFloorOptions&
   app.add_option("--model-floor-form", o.form,
                  "refined: diagonal (a variance per row; the default) or modal (the refined meshes' deviations, a "
                  "scale per channel and the difference as correlated modes, plus a small remainder per row)");
+  app.add_option("--model-floor-remainder", o.remainder,
+                 "refined, modal: the remainder per channel from the refined meshes left out one at a time: largest (the "
+                 "worst one's; the default) or mean (their mean square)");
   app.add_flag("--model-floor-along-candidates", o.along_candidates,
                "refined, modal: a mode along each candidate's sensitivity, sized so the refined meshes left out one at "
                "a time score ~1 along it (for --screen-past-noise; off by default)");

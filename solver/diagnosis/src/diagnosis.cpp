@@ -403,20 +403,26 @@ std::string join(const std::vector<std::string>& names, const char* separator = 
 
 }  // namespace
 
+double degrees_of_freedom(const Observations& observations, int fitted) {
+  const double shares = observations.fitted_share.size() ? observations.fitted_share.sum() : 0.0;
+  return std::max(1.0, static_cast<double>(observations.values.size()) - shares - fitted);
+}
+
 double residual_p_value(const Eigen::VectorXd& residual, const Observations& observations, int fitted, bool per_channel) {
-  const int n = static_cast<int>(residual.size());
-  double p = chi_square_upper_tail(residual.squaredNorm(), std::max(1, n - fitted));
+  PROSTASIM_CHECK(residual.size() == observations.values.size(), pipeline::InternalError,
+                  "a residual and its observations differ in length");
+  double p = chi_square_upper_tail(residual.squaredNorm(), degrees_of_freedom(observations, fitted));
   if (!per_channel) return p;
-  std::map<std::string, std::pair<double, int>> channels;
+  std::map<std::string, std::pair<double, double>> channels;  // chi-square, degrees of freedom
   for (Eigen::Index row = 0; row < residual.size(); ++row) {
-    auto& [sum, count] = channels[channel_of(observations, row)];
+    auto& [sum, dof] = channels[channel_of(observations, row)];
     sum += residual[row] * residual[row];
-    ++count;
+    dof += 1.0 - (observations.fitted_share.size() ? observations.fitted_share[row] : 0.0);
   }
   if (channels.size() < 2) return p;
   for (const auto& [name, entry] : channels) {
     // The fitted parameters are charged to every channel (conservative).
-    const double q = chi_square_upper_tail(entry.first, std::max(1, entry.second - fitted));
+    const double q = chi_square_upper_tail(entry.first, std::max(1.0, entry.second - fitted));
     p = std::min(p, std::min(1.0, q * static_cast<double>(channels.size())));
   }
   return p;
@@ -434,7 +440,7 @@ double detection_probability(double noncentrality, int dof, double alpha) {
       boost::math::complement(boost::math::non_central_chi_squared(dof, noncentrality), critical));
 }
 
-double chi_square_upper_tail(double x, int dof) {
+double chi_square_upper_tail(double x, double dof) {
   if (dof <= 0) return x > 0 ? 0.0 : 1.0;
   if (x <= 0) return 1.0;
   return boost::math::cdf(boost::math::complement(boost::math::chi_squared(dof), x));
@@ -615,8 +621,9 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   PROSTASIM_CHECK(n > 0, pipeline::InputError, "no observations to diagnose");
   PROSTASIM_CHECK(static_cast<std::size_t>(observations.sigma.size()) == n &&
                       observations.group.size() == n &&
-                      (observations.channel.empty() || observations.channel.size() == n),
-                  pipeline::InputError, "observations, noise levels, groups and channels differ in length");
+                      (observations.channel.empty() || observations.channel.size() == n) &&
+                      (observations.fitted_share.size() == 0 || static_cast<std::size_t>(observations.fitted_share.size()) == n),
+                  pipeline::InputError, "observations, noise levels, groups, channels and shares differ in length");
   PROSTASIM_CHECK((observations.sigma.array() > 0).all(), pipeline::InputError,
                   "measurement noise levels must be positive");
   std::size_t largest = 0;
@@ -646,7 +653,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   for (int round_index = 0; round_index < options.max_rounds; ++round_index) {
     DiagnosisRound round;
     round.chi_square = residual.squaredNorm();
-    round.degrees_of_freedom = static_cast<int>(n - active.size());
+    round.degrees_of_freedom = static_cast<int>(std::lround(degrees_of_freedom(observations, static_cast<int>(active.size()))));
     round.p_value = residual_p_value(residual, observations, static_cast<int>(active.size()), options.per_channel_test);
     say(fmt::format("round {}: chi-square {:.1f} on {} dof (p = {:.3g})", round_index + 1,
                     round.chi_square, round.degrees_of_freedom, round.p_value));
@@ -860,7 +867,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       if (fit.converged) {
         // Model error (a residual above the noise) widens the uncertainty: scale the covariance
         // by the reduced chi-square when it exceeds 1.
-        const double dof = static_cast<double>(std::max<std::size_t>(1, n - layout.size()));
+        const double dof = degrees_of_freedom(observations, static_cast<int>(layout.size()));
         // One new effect: its distance from the null by the likelihood ratio (the round's model is
         // the fit with it at its null), scaled as the covariance is. Unlike the Wald statistic it
         // does not depend on how the effect is parametrised: a saturating one (boundary springs
@@ -1063,13 +1070,13 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   }
 
   result.final_chi_square = residual.squaredNorm();
-  const int final_dof = static_cast<int>(n - active.size());
+  const int final_dof = static_cast<int>(std::lround(degrees_of_freedom(observations, static_cast<int>(active.size()))));
   if (!options.detection_powers.empty()) {
     // Against the model as given: its runs are the cheap ones (no effect fitted yet, e.g. no
     // neo-Hookean law in every run) and the first screening's sensitivities serve as the tangents.
     // Whether an effect is seen is decided by its own score test when screening past the noise,
     // otherwise by the residual test, which has to fire before any candidate is fitted.
-    const int first_dof = static_cast<int>(n);
+    const int first_dof = static_cast<int>(std::lround(degrees_of_freedom(observations, 0)));
     const double score_level = alpha_per_candidate / 2.0;  // as the screening past the noise uses it
     result.detection_test = options.screen_past_noise
                                 ? fmt::format("each candidate's score test at p < {:.2g}", score_level)

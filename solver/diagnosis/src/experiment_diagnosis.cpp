@@ -72,6 +72,7 @@ ModelFloorSettings floor_settings_of(const ModelFloorOptions& options, std::vect
   s.ratio_channels = std::move(ratio_channels);
   s.unknown_fraction = options.unknown_fraction;
   s.form = options.form;
+  s.remainder = options.remainder;
   return s;
 }
 

@@ -39,6 +39,8 @@ void validate(const ModelFloorOptions& o) {
   PROSTASIM_CHECK(o.form != "modal" || o.mode != "refined" || o.meshes >= 3, pipeline::UsageError,
                   "--model-floor-form modal needs --model-floor-meshes >= 3 (the remainder is calibrated by leaving "
                   "each refined mesh out)");
+  PROSTASIM_CHECK(o.remainder == "largest" || o.remainder == "mean", pipeline::UsageError,
+                  fmt::format("--model-floor-remainder \"{}\": give largest or mean", o.remainder));
   PROSTASIM_CHECK(!o.along_candidates || o.form == "modal", pipeline::UsageError,
                   "--model-floor-along-candidates needs --model-floor-form modal");
 }
@@ -72,6 +74,9 @@ Observations ModelFloor::with_mode_rows(const Observations& observations) const 
   o.sigma.conservativeResize(n + k);
   if (o.channel.empty()) o.channel.assign(static_cast<std::size_t>(n), "all");
   if (o.labels.size() < static_cast<std::size_t>(n)) o.labels.resize(static_cast<std::size_t>(n));
+  PROSTASIM_CHECK(fitted_share.size() == n + k && o.fitted_share.size() == 0, pipeline::InternalError,
+                  "with_mode_rows: the floor's degree-of-freedom shares do not fit these observations");
+  o.fitted_share = fitted_share;
   for (Eigen::Index j = 0; j < k; ++j) {
     o.values[n + j] = 0.0;
     o.sigma[n + j] = 1.0;
@@ -352,7 +357,7 @@ nlohmann::json unexplained_residual(const Observations& noise_only, const Observ
   nlohmann::json markers = nlohmann::json::array();
   for (const auto& [id, g] : groups) markers.push_back({{"marker", id}, {"rms_over_noise_and_floor", std::sqrt(g.first / g.second)}});
   const double chi2 = r.cwiseQuotient(widened.sigma).squaredNorm();
-  const int dof = std::max(1, static_cast<int>(r.size()) - fitted_parameters);
+  const int dof = static_cast<int>(std::lround(degrees_of_freedom(widened, fitted_parameters)));
   // As the diagnosis judged it: with a floor, per channel too.
   const double p = residual_p_value(r.cwiseQuotient(widened.sigma), widened, fitted_parameters, with_floor);
   const bool unexplained = p <= significance;

@@ -158,6 +158,10 @@ void finish_modal_floor(ModelFloor& f, const Observations& o, const Eigen::Vecto
   normal.diagonal().array() += 1.0;
   const Eigen::MatrixXd inverse = normal.ldlt().solve(Eigen::MatrixXd::Identity(normal.rows(), normal.cols()));
   const Eigen::VectorXd leverage = (whitened * inverse).cwiseProduct(whitened).rowwise().sum();
+  // The chi-square over the data and the modes' rows is r^T C^-1 r ~ chi2(data rows): a data
+  // row's expected square is 1 - h_i, a mode's E[a_j^2] = (M (I + M)^-1)_jj = 1 - inverse_jj.
+  f.fitted_share.resize(n + f.modes.cols());
+  f.fitted_share << leverage, inverse.diagonal();
   std::map<std::pair<std::string, int>, double> group_leverage;
   for (Eigen::Index i = 0; i < n; ++i)
     group_leverage[{floor_channel_of(o, i), o.group.empty() ? 0 : o.group[static_cast<std::size_t>(i)]}] += leverage[i];
@@ -202,7 +206,8 @@ void make_modal_floor(ModelFloor& f, const Observations& o, const std::vector<Ei
     const auto before = channel_rms_over_noise(o, miss);
     const auto after = channel_rms_over_noise(o, left);
     for (const auto& [channel, v] : r2) {
-      rho2[channel] = std::max(rho2.count(channel) ? rho2[channel] : 0.0, v);
+      const double previous = rho2.count(channel) ? rho2[channel] : 0.0;
+      rho2[channel] = s.remainder == "mean" ? previous + v / static_cast<double>(refined.size()) : std::max(previous, v);
       channels[channel] = {{"miss_rms_over_noise", before.at(channel)}, {"after_modes_rms_over_noise", after.at(channel)}};
     }
     loo.push_back({{"left_out_mesh", j + 1},
@@ -224,7 +229,7 @@ void make_modal_floor(ModelFloor& f, const Observations& o, const std::vector<Ei
     c["floor_sigma_rms_over_noise"] = std::sqrt(rho2[channel]);
     c.erase("leave_one_out_variance_scale");
   }
-  f.record.update({{"form", "modal"}, {"leave_one_out", loo}});
+  f.record.update({{"form", "modal"}, {"remainder", s.remainder}, {"leave_one_out", loo}});
   finish_modal_floor(f, o, variance);
 }
 

@@ -41,7 +41,9 @@ std::vector<EffectSpec> candidates() {
 Observations noisy(Eigen::VectorXd values, std::mt19937& random) {
   std::normal_distribution<double> noise(0.0, kSigma);
   for (Eigen::Index i = 0; i < values.size(); ++i) values[i] += noise(random);
-  Observations o{values, Eigen::VectorXd::Constant(values.size(), kSigma), {}, {}, {}};
+  Observations o;
+  o.values = values;
+  o.sigma = Eigen::VectorXd::Constant(values.size(), kSigma);
   for (Eigen::Index i = 0; i < values.size(); ++i) o.group.push_back(static_cast<int>(i / 5));
   return o;
 }

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <random>
 
 #include <Eigen/Cholesky>
@@ -125,6 +126,73 @@ TEST(ModalModelFloor, ChiSquareOfTheModeRowsEqualsTheDenseCovariancesExactly) {
   EXPECT_NEAR((f.correct(c.model) - f.refined_mean).norm(), 0.0, 1e-9);
 }
 
+// The mode rows are priors on amplitudes fitted inside the prediction: data drawn from the
+// floor's own covariance score chi-square(data rows) over the data and mode rows together, not
+// chi-square(data rows + modes), and each channel its rows' count less their shares.
+TEST(ModalModelFloor, TheModesPriorRowsAddNoDegreeOfFreedom) {
+  std::mt19937 random(17);
+  const Case c = make_case();
+  const Observations o = observations();
+  const ModelFloor f = modal_floor(o, c, random, 6);
+  const Observations judged = f.judged(o);
+  const auto modes = f.modes.cols();
+  ASSERT_EQ(judged.fitted_share.size(), rows + modes);
+  EXPECT_GE(judged.fitted_share.minCoeff(), 0.0);
+  EXPECT_LE(judged.fitted_share.maxCoeff(), 1.0);
+  EXPECT_NEAR(judged.fitted_share.sum(), static_cast<double>(modes), 1e-9);
+  EXPECT_NEAR(degrees_of_freedom(judged, 0), rows, 1e-9);
+  EXPECT_NEAR(degrees_of_freedom(judged, 2), rows - 2, 1e-9);
+  // 400 data sets drawn from N(corrected null, C): the mean chi-square and each channel's.
+  const Eigen::MatrixXd lower = dense_covariance(o, f).llt().matrixL();
+  std::normal_distribution<double> unit(0.0, 1.0);
+  const int draws = 400;
+  double total = 0.0;
+  std::map<std::string, double> per_channel, expected;
+  for (Eigen::Index i = 0; i < judged.values.size(); ++i) expected[judged.channel[i]] += 1.0 - judged.fitted_share[i];
+  for (int d = 0; d < draws; ++d) {
+    Eigen::VectorXd z(rows);
+    for (int i = 0; i < rows; ++i) z[i] = unit(random);
+    Observations data = o;
+    data.values = f.correct(c.model) + lower * z;
+    ModelFloor g = f;
+    g.observed = data.values;
+    const Observations j = g.judged(data);
+    const Eigen::VectorXd r = (j.values - g.predict(c.model)).cwiseQuotient(j.sigma);
+    total += r.squaredNorm() / draws;
+    for (Eigen::Index i = 0; i < r.size(); ++i) per_channel[j.channel[i]] += r[i] * r[i] / draws;
+  }
+  // The mean of chi-square(50) over 400 draws: 50 +- 0.5; with the mode rows counted, 50 + modes.
+  EXPECT_NEAR(total, rows, 2.0) << "mode rows " << modes;
+  for (const auto& [channel, mean] : per_channel)
+    EXPECT_NEAR(mean, expected.at(channel), 2.0 + 0.1 * expected.at(channel)) << channel;
+  EXPECT_LT(expected.at("model_floor_modes"), 0.9 * modes);  // the modes' own rows are mostly fitted
+}
+
+// The remainder from the left-out meshes: the largest of their mean squares, or their mean.
+TEST(ModalModelFloor, TheRemainderIsTheLargestOrTheMeanOfTheLeftOutMeshes) {
+  const Case c = make_case();
+  const Observations o = observations();
+  std::mt19937 random(23);
+  std::vector<Eigen::VectorXd> refined;
+  for (int k = 0; k < 8; ++k) refined.push_back(draw(c, random));
+  ModelFloorSettings largest = modal_settings(), mean = modal_settings();
+  mean.remainder = "mean";
+  const ModelFloor a = make_model_floor(o, c.model, refined, largest);
+  const ModelFloor b = make_model_floor(o, c.model, refined, mean);
+  EXPECT_EQ(b.record["remainder"], "mean");
+  for (const char* channel : {"force", "markers"}) {
+    double most = 0.0, sum = 0.0;
+    for (const auto& left_out : a.record["leave_one_out"]) {
+      const double r2 = std::pow(left_out["channels"][channel]["after_modes_rms_over_noise"].get<double>(), 2);
+      most = std::max(most, r2);
+      sum += r2 / 8.0;
+    }
+    EXPECT_NEAR(std::pow(a.record["channels"][channel]["remainder_sigma_over_noise"].get<double>(), 2), most, 1e-6 * most);
+    EXPECT_NEAR(std::pow(b.record["channels"][channel]["remainder_sigma_over_noise"].get<double>(), 2), sum, 1e-6 * sum);
+    EXPECT_LT(sum, 0.9 * most) << channel;
+  }
+}
+
 TEST(ModalModelFloor, ALeftOutMeshDrawLiesWithinTheCalibratedFloorWhichIsFarBelowTheDiagonalOne) {
   std::mt19937 random(5);
   const Case c = make_case();
@@ -212,6 +280,9 @@ TEST(ModalModelFloor, NeedsThreeMeshesAndAKnownForm) {
   EXPECT_THROW(validate(o), pipeline::UsageError);
   o = {};
   o.form = "modes";
+  EXPECT_THROW(validate(o), pipeline::UsageError);
+  o = {};
+  o.remainder = "median";
   EXPECT_THROW(validate(o), pipeline::UsageError);
   std::mt19937 random(1);
   const Case c = make_case();

@@ -50,7 +50,16 @@ struct Observations {
   // The measuring instrument of each row ("markers", "force", "tip"); empty: one channel. A
   // correction must predict every channel it changes better, not only the total chi-square.
   std::vector<std::string> channel;
+  // The share of a degree of freedom each row gives to nuisance amplitudes the forward model fits
+  // inside itself (the modal model floor's modes: a data row its leverage h_i, a mode's prior row
+  // 1 - its expected a*^2; they sum to the modes' count); empty: none. The chi-square over all
+  // rows then has sum(1 - share) degrees of freedom, the data rows' count.
+  Eigen::VectorXd fitted_share;
 };
+
+// Degrees of freedom of the chi-square over every row less `fitted` parameters: the rows' count
+// less their fitted shares and `fitted` (at least 1).
+double degrees_of_freedom(const Observations& observations, int fitted);
 
 enum class HeldOutScheme {
   leave_one_group_out,   // markers: leave one marker out
@@ -237,7 +246,7 @@ double residual_p_value(const Eigen::VectorXd& weighted_residual, const Observat
                         bool per_channel);
 
 // chi-square upper tail probability P(X > x), X ~ chi2(dof).
-double chi_square_upper_tail(double x, int dof);
+double chi_square_upper_tail(double x, double dof);
 // x with P(X > x) = alpha, X ~ chi2(dof).
 double chi_square_upper_quantile(double alpha, int dof);
 // Power of a chi-square test at level alpha with dof degrees of freedom against an effect whose

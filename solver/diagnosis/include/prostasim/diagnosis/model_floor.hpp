@@ -38,6 +38,9 @@ struct ModelFloorOptions {
   long long seed = -1;                // < 0: the model mesh's seed + 100 (the twin's default is + 1)
   double unknown_fraction = 0.1;      // sigma added for the refined mesh's own error, as a fraction of |d|
   std::string form = "diagonal";      // "diagonal": a variance per row; "modal": modes + a remainder per channel
+  // modal: the remainder per channel from the refined meshes left out one at a time: "largest"
+  // (the worst one's) or "mean" (their mean square: the expected miss of one more mesh draw).
+  std::string remainder = "largest";
   // modal: a mode along each candidate's sensitivity, sized so the refined meshes left out one at
   // a time score ~1 on one degree of freedom along it (calibrate_floor_along).
   bool along_candidates = false;
@@ -54,6 +57,7 @@ struct ModelFloorSettings {
   // contact) the row is offset.
   double ratio_min_over_sigma = 10.0;
   std::string form = "diagonal";  // "diagonal" | "modal" (three or more refined meshes)
+  std::string remainder = "largest";  // modal: "largest" | "mean" over the left-out meshes
   // modal: channels whose refined mean gets a scale mode (displacements and forces, zero at rest;
   // not positions, whose scale would depend on where the anatomy lies in world space).
   std::vector<std::string> scale_channels = {"force", "markers"};
@@ -75,6 +79,10 @@ struct ModelFloor {
   std::vector<std::string> mode_names;
   Eigen::MatrixXd mode_gain;
   Eigen::VectorXd observed;
+  // modal: the degree-of-freedom share of every row with_mode_rows gives (the data rows, then the
+  // modes): a data row's leverage of the modes, a mode row 1 - E[a*^2]; the shares sum to the
+  // modes' count, which the modes' prior rows add to the rows without adding data.
+  Eigen::VectorXd fitted_share;
   std::vector<Eigen::VectorXd> refined_nulls;  // the refined meshes' null predictions (modal: for calibrate_floor_along)
   ModelFloorSettings settings;                 // how it was made
 
@@ -107,7 +115,8 @@ struct ModelFloor {
 // channel the refined mean times the scatter of the meshes' scale against it, and unknown_fraction
 // d; the remainder per channel, in noise units, by leave-one-out: each refined mesh's miss from
 // the others' mean, less the others' modes at their amplitudes (fitted with their prior), must
-// have an RMS within it (the largest over the meshes).
+// have an RMS within it (the largest over the meshes, or with settings.remainder "mean" their mean
+// square).
 ModelFloor make_model_floor(const Observations& observations, const Eigen::VectorXd& model_null,
                             const std::vector<Eigen::VectorXd>& refined_nulls, const ModelFloorSettings& settings);
 
