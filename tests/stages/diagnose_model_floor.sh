@@ -16,7 +16,7 @@
 #    a bad --model-floor exits 2 naming the option and writes nothing.
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
 diagnose_coarse_work diagnose_model_floor
-rm -rf same fine101 fine d_* floor1 floor4 mesh101 fine_mesh bad*
+rm -rf same fine101 fine d_* floor1 floor4 mesh101 fine_mesh bad* elsewhere
 SHORT=(--travel-mm 3 --hold-s 1 --forward-time-step 0.5)
 
 twin() {  # out folder, then options
@@ -108,9 +108,12 @@ a, b = list(csv.DictReader(open("d_modal/model_floor.csv"))), list(csv.DictReade
 assert [r["difference"] for r in a] == [r["difference"] for r in b] and "mode_force_scale" in a[0], a[0].keys()
 PY
 
-# 3. The kept floor is reused; bad options.
-diagnose fine d_again --model-floor refined --model-floor-dir floor4
+# 3. The kept floor is reused, also when the instruments' file lies elsewhere (no paths in its key); bad options.
+mkdir -p elsewhere && cp "$PROSTASIM_SOURCE_DIR/data/instruments.json" elsewhere/
+diagnose fine d_again --model-floor refined --model-floor-dir floor4 --noise elsewhere/instruments.json
 grep -q "made earlier" d_again.log || { cat d_again.log; fail "the second run built the floor again"; }
+"$PY" -c 'import json,sys; f=json.load(open(sys.argv[1]))["model_floor"]; sys.exit(f["cached_predictions"] != f["refined_meshes"])' \
+  d_again/diagnosis.json || fail "the second run did not read its refined predictions back"
 cmp -s d_floor/model_floor.csv d_again/model_floor.csv || fail "the kept floor gave another model_floor.csv"
 set +e
 "$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \

@@ -53,11 +53,15 @@ nlohmann::json floor_key(const nlohmann::json& provenance, const std::vector<con
   for (const auto& m : markers)
     sampling += fmt::format("{} {:.17g} {:.17g} {:.17g}\n", m.id, m.position_mm.x(), m.position_mm.y(), m.position_mm.z());
   nlohmann::json key = provenance;
-  key.erase("model");  // the model file is hashed by the floor itself
   key["scenario_sha256"] = provenance.contains("scenario_file")
                                ? pipeline::sha256_file_hex(provenance.at("scenario_file").get<std::string>())
                                : pipeline::sha256_file_hex(provenance.at("insertion_scenario_file").get<std::string>());
   key["sampling_sha256"] = pipeline::sha256_hex(sampling);
+  // No file paths: the same case read from another folder (or by a build elsewhere, whose bundled
+  // data lie elsewhere) must find its predictions. The model file is hashed by the floor itself,
+  // the scenario and the markers by the two hashes above, the phantom enters through the resolved
+  // pose, and the instruments' noise does not change a noise-free prediction.
+  for (const char* path : {"model", "scenario_file", "insertion_scenario_file", "markers", "phantom", "noise"}) key.erase(path);
   return key;
 }
 
