@@ -447,7 +447,10 @@ namespace {
 // (the first screening's sensitivity, else one run per parameter) and, where the null is a bound of
 // the range, the secant to its typical value (one run each): a saturating effect, such as boundary
 // springs whose first stiffness does most, shows far less at its typical size than its tangent says. With `score_test` the secant
-// counts only along the tangents, as the score test sees it.
+// counts only along the tangents, as the score test sees it. Where the secant decides and a power's
+// limit lies past the typical value, the secant is measured again at the limit (saturation goes on
+// past the typical value: the default phantom's springs show 0.62 of the typical secant's signature
+// at 1 kPa/mm), until the limit moves by less than 1 % (at most 4 runs per power).
 void detection_limits_as_given(Problem& problem, const std::vector<EffectSpec>& candidates,
                                const std::set<std::string>& skip, const Eigen::VectorXd& residual,
                                const std::map<std::string, Eigen::MatrixXd>& screened_raw,
@@ -457,7 +460,7 @@ void detection_limits_as_given(Problem& problem, const std::vector<EffectSpec>& 
   std::vector<const EffectSpec*> open;
   for (const auto& c : candidates)
     if (!skip.count(c.name)) open.push_back(&c);
-  std::vector<Eigen::VectorXd> per_unit(open.size());
+  std::vector<std::vector<DetectionLimit>> limits(open.size());
   std::vector<char> failed(open.size(), 0);  // not vector<bool>: written from several threads
   run_all(open.size(), problem.threads(), [&](std::size_t i) {
     const EffectSpec& spec = *open[i];
@@ -469,7 +472,25 @@ void detection_limits_as_given(Problem& problem, const std::vector<EffectSpec>& 
         single.add(&spec);
         tangent = problem.jacobian(single, single.flatten({}), values, residual);
       }
-      per_unit[i] = tangent.colwise().squaredNorm().transpose();
+      // The noncentrality of parameter k moved `distance` from its null (toward the inside of the range).
+      const auto seen_at = [&](std::size_t k, double distance) {
+        const EffectParameter& p = spec.parameters[k];
+        EffectValues shifted = values;
+        std::vector<double> own;
+        for (const auto& q : spec.parameters) own.push_back(q.null_value);
+        own[k] = p.null_value <= p.lower ? p.null_value + distance : p.null_value - distance;
+        shifted[spec.name] = own;
+        // residual = (y - f)/sigma: the weighted prediction moves by -(change of the residual).
+        const Eigen::MatrixXd change = -(problem.residual(shifted) - residual);
+        // A score test sees only the part of the signature along its own sensitivities (the
+        // tangents): a saturated signature need not point where the steep start did.
+        if (!score_test) return change.squaredNorm();
+        const Eigen::VectorXd along = tangent.transpose() * change.col(0);
+        return along.dot(pseudo_inverse_normal(tangent) * along);
+      };
+      const Eigen::VectorXd tangent_per_unit = tangent.colwise().squaredNorm().transpose();
+      Eigen::VectorXd per_unit = tangent_per_unit;
+      std::vector<double> secant_at(spec.parameters.size(), 0.0), secant_seen(spec.parameters.size(), 0.0);
       for (std::size_t k = 0; k < spec.parameters.size(); ++k) {
         const EffectParameter& p = spec.parameters[k];
         // Only where the null is a bound of the range (springs, relaxed fraction, sliding, the
@@ -479,30 +500,50 @@ void detection_limits_as_given(Problem& problem, const std::vector<EffectSpec>& 
         // x 1.25 with the secant), and its run is saved.
         const bool one_sided = p.null_value <= p.lower || p.null_value >= p.upper;
         if (!one_sided || !std::isfinite(p.typical) || p.typical == p.null_value) continue;
-        EffectValues shifted = values;
-        std::vector<double> own;
-        for (const auto& q : spec.parameters) own.push_back(q.null_value);
-        own[k] = p.typical;
-        shifted[spec.name] = own;
-        // residual = (y - f)/sigma: the weighted prediction moves by -(change of the residual).
-        const Eigen::MatrixXd change = -(problem.residual(shifted) - residual);
-        // A score test sees only the part of the signature along its own sensitivities (the
-        // tangents): a saturated signature need not point where the steep start did.
-        double seen = change.squaredNorm();
-        if (score_test) {
-          const Eigen::VectorXd along = tangent.transpose() * change.col(0);
-          seen = along.dot(pseudo_inverse_normal(tangent) * along);
-        }
-        const double secant = seen / std::pow(p.typical - p.null_value, 2);
+        secant_at[k] = std::abs(p.typical - p.null_value);
+        secant_seen[k] = seen_at(k, secant_at[k]);
         const auto index = static_cast<Eigen::Index>(k);
-        per_unit[i][index] = std::min(per_unit[i][index], secant);
+        per_unit[index] = std::min(per_unit[index], secant_seen[k] / std::pow(secant_at[k], 2));
+      }
+      for (const double power : powers) {
+        Eigen::VectorXd at_power = per_unit;
+        for (std::size_t k = 0; k < spec.parameters.size(); ++k) {
+          const auto index = static_cast<Eigen::Index>(k);
+          if (secant_at[k] <= 0.0 || per_unit[index] >= tangent_per_unit[index]) continue;  // the tangent decides
+          const EffectParameter& p = spec.parameters[k];
+          const double needed = noncentrality_for_power(test(spec).dof, test(spec).alpha, power);
+          const double range = p.null_value <= p.lower ? p.upper - p.null_value : p.null_value - p.lower;
+          // Power law through the last two secants (the first step assumes a linear signature,
+          // as the per-unit figure does), clamped to the range's end.
+          double at = secant_at[k], seen = secant_seen[k], exponent = 2.0;
+          double shift = at * std::pow(needed / seen, 1.0 / exponent);
+          for (int run = 0; run < 4 && shift > 1.01 * at && at < range; ++run) {
+            const double next_at = std::min(shift, range);
+            const double next_seen = seen_at(k, next_at);
+            if (next_seen > seen) exponent = std::clamp(std::log(next_seen / seen) / std::log(next_at / at), 0.05, 2.0);
+            const double next_shift = next_at * std::pow(needed / std::max(next_seen, 1e-300), 1.0 / exponent);
+            const bool settled = std::abs(next_shift - shift) <= 0.01 * shift;
+            at = next_at, seen = next_seen, shift = next_shift;
+            if (settled) break;
+          }
+          at_power[index] = std::min(per_unit[index], needed / (shift * shift));
+        }
+        const auto one = detection_limits(at_power, spec, test(spec), {power});
+        limits[i].insert(limits[i].end(), one.begin(), one.end());
       }
     } catch (const std::exception&) {
       failed[i] = 1;  // a forward run failed: no limit for this candidate
     }
   });
-  for (std::size_t i = 0; i < open.size(); ++i)
-    if (!failed[i]) result.detection_limits[open[i]->name] = detection_limits(per_unit[i], *open[i], test(*open[i]), powers);
+  for (std::size_t i = 0; i < open.size(); ++i) {
+    if (failed[i]) continue;
+    // In the order detection_limits gives them: per parameter, then per power.
+    std::vector<DetectionLimit> ordered;
+    for (const auto& p : open[i]->parameters)
+      for (const auto& d : limits[i])
+        if (d.parameter == p.name) ordered.push_back(d);
+    result.detection_limits[open[i]->name] = ordered;
+  }
 }
 
 // The backward step (DiagnosisOptions::backward_step): each effect added before this round's

@@ -151,7 +151,11 @@ TEST(DetectionLimit, ASaturatingEffectIsJudgedByItsSecant) {
   // The secant: the signature at 0.5 is 0.05 (1 - e^-2) sin(2x).
   Eigen::VectorXd signature = saturating({{"springs", {0.5}}}) - saturating({});
   const double secant_per_unit = (signature / kSigma).squaredNorm() / 0.25;
-  EXPECT_NEAR(d.shift, std::sqrt(d.noncentrality_needed / secant_per_unit), 1e-3 * d.shift);
+  // Its 90 % limit lies past the typical value, where the secant is measured again: the limit is
+  // further out than the typical secant says, and its own signature has the noncentrality needed.
+  EXPECT_GT(d.shift, std::sqrt(d.noncentrality_needed / secant_per_unit));
+  const Eigen::VectorXd at_limit = saturating({{"springs", {d.upper_value}}}) - saturating({});
+  EXPECT_NEAR((at_limit / kSigma).squaredNorm(), d.noncentrality_needed, 0.02 * d.noncentrality_needed);
   int detected = 0;
   for (int draw = 0; draw < 100; ++draw)
     detected += !diagnose(saturating, observe_with(d.upper_value), specs, options).added_effects.empty();
@@ -168,4 +172,55 @@ TEST(DetectionLimit, ASaturatingEffectIsJudgedByItsSecant) {
     detected_at_tangent += !diagnose(saturating, observe_with(tangent_limit), specs, options).added_effects.empty();
   EXPECT_LT(detected_at_tangent, 70) << "k " << tangent_limit;
   std::cout << "tangent's limit k " << tangent_limit << " detected in " << detected_at_tangent << " of 100\n";
+}
+
+namespace {
+// Springs that saturate slowly, as the default phantom's boundary springs do: y = x + B g(k) sin(2x)
+// with g(k) = k / (1 + k), null 0, typical 0.5 (g(0.5) / 0.5 = 0.67, g(1) / 1 = 0.5: the signature
+// per unit goes on falling past the typical value; the phantom's: 0.62 of the typical secant at
+// 1 kPa/mm). B = 0.07 puts the 90 % limit of the score test far past the typical value.
+Eigen::VectorXd slowly_saturating(const EffectValues& values) {
+  Eigen::VectorXd y(kPoints);
+  const double k = at(values, "springs", 0.0);
+  for (int i = 0; i < kPoints; ++i) {
+    const double x = 4.0 * i / (kPoints - 1);
+    y[i] = x + 0.07 * k / (1.0 + k) * std::sin(2.0 * x);
+  }
+  return y;
+}
+}  // namespace
+
+// A limit past the typical value is not extrapolated from the typical secant (which promised 90 %
+// at k 0.97, where the springs are seen about 60 % of the time) but measured where it lies.
+TEST(DetectionLimit, ALimitPastTheTypicalValueIsMeasuredThere) {
+  const std::vector<EffectSpec> specs = {{"springs", "saturating", {{"k", 0.0, 0.0, 5.0, 1e-3, "", 0.5}}}};
+  DiagnosisOptions options;
+  options.max_rounds = 1;
+  options.screen_past_noise = true;
+  std::mt19937 random(7);
+  const auto observe_with = [&](double k) { return noisy(slowly_saturating({{"springs", {k}}}), random); };
+  const DiagnosisResult null_result = diagnose(slowly_saturating, observe_with(0.0), specs, options);
+  ASSERT_TRUE(null_result.added_effects.empty()) << null_result.conclusion;
+  const DetectionLimit& d = limit_of(null_result, "springs", 0.9);
+  const auto noncentrality = [](double k) {
+    return ((slowly_saturating({{"springs", {k}}}) - slowly_saturating({})) / kSigma).squaredNorm();
+  };
+  const double typical_secant_limit = std::sqrt(d.noncentrality_needed / (noncentrality(0.5) / 0.25));
+  // g(k) = c with c^2 = noncentrality needed / |0.07 sin(2x) / sigma|^2: c 0.648, k = c / (1 - c) = 1.84.
+  EXPECT_NEAR(noncentrality(d.upper_value), d.noncentrality_needed, 0.02 * d.noncentrality_needed);
+  EXPECT_GT(d.upper_value, 1.6 * typical_secant_limit) << "the typical secant's " << typical_secant_limit;
+  int detected = 0, detected_at_typical_secant = 0;
+  for (int draw = 0; draw < 100; ++draw) {
+    detected += !diagnose(slowly_saturating, observe_with(d.upper_value), specs, options).added_effects.empty();
+    detected_at_typical_secant +=
+        !diagnose(slowly_saturating, observe_with(typical_secant_limit), specs, options).added_effects.empty();
+  }
+  EXPECT_GE(detected, 82) << "k " << d.upper_value << " detected in " << detected << " of 100";
+  EXPECT_LT(detected_at_typical_secant, 75) << "k " << typical_secant_limit;
+  std::cout << "k " << d.upper_value << " detected in " << detected << " of 100; the typical secant's limit k "
+            << typical_secant_limit << " in " << detected_at_typical_secant << " of 100\n";
+  // The 50 % limit (k 0.67 by the typical secant) is measured where it lies too.
+  const DetectionLimit& half = limit_of(null_result, "springs", 0.5);
+  EXPECT_NEAR(noncentrality(half.upper_value), half.noncentrality_needed, 0.02 * half.noncentrality_needed);
+  EXPECT_LT(half.upper_value, d.upper_value);
 }
