@@ -22,6 +22,8 @@ signature, without and with the candidate-direction modes.
 import argparse, csv
 import numpy as np
 
+from twin_rows import load_twin_rows
+
 ap = argparse.ArgumentParser()
 ap.add_argument("--rows", required=True)
 ap.add_argument("--model", required=True)
@@ -43,16 +45,7 @@ F, K = channel == "force", channel == "markers"
 
 
 def load(d):
-    v = np.full(len(rows), np.nan)
-    for r in csv.DictReader(open(f"{d}/markers.csv")):
-        for c in ("dx_mm", "dy_mm", "dz_mm"):
-            key = f"marker {r['marker']} {c} at {r['time_s']} s"
-            if key in index: v[index[key]] = float(r[c])
-    for r in csv.DictReader(open(f"{d}/force.csv")):
-        key = f"contact_force_mN at {r['time_s']} s"
-        if key in index: v[index[key]] = float(r["contact_force_mN"])
-    assert not np.isnan(v).any(), d
-    return v
+    return load_twin_rows(d, index)
 
 
 model = load(a.model)
