@@ -9,7 +9,8 @@ Each null trial's diagnosis.json holds the detection limits of every candidate a
 model (noise + model floor): the smallest change the deciding test sees half of the time and 90 %
 of the time. Their median over the nulls places each drawn effect: beyond the 90 % limit, between
 the two, or inside the 50 % one (an effect the data cannot show; the diagnosis should name nothing
-rather than a stand-in). Prints one row per trial and the named-first rate per class.
+rather than a stand-in). Prints one row per trial, the named-first rate per class and the nulls'
+median limits of every candidate parameter on each side (also the sides no trial drew).
 """
 import glob
 import json
@@ -91,3 +92,11 @@ labels = {"90": "beyond the 90 % limit", "50": "between the 50 % and 90 % limits
 for cls, (right, total) in classes.items():
     if total:
         print(f"{labels[cls]}: {right}/{total} named first and right")
+print()
+print("the nulls' median limits (50 % / 90 %):")
+sides = sorted({(e, d["parameter"], side) for limits in limits_by_null for e, v in limits.items() for d in v
+                for side in ("lower_value", "upper_value") if d[side] is not None})
+for effect, parameter, side in sides:
+    l50, l90 = limit(effect, parameter, 0.5, side), limit(effect, parameter, 0.9, side)
+    shown = lambda x: "-" if x is None else f"{x:.3g}"
+    print(f"  {effect} {parameter} {'below' if side == 'lower_value' else 'above'}: {shown(l50)} / {shown(l90)}")
