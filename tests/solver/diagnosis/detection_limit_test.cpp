@@ -48,6 +48,20 @@ Observations noisy(Eigen::VectorXd values, std::mt19937& random) {
   return o;
 }
 
+// The one candidate of the saturating springs models below (k: null 0, typical 0.5) and how their
+// tests diagnose: one round, each candidate's score test past the noise.
+std::vector<EffectSpec> springs_candidate() { return {{"springs", "saturating", {{"k", 0.0, 0.0, 5.0, 1e-3, "", 0.5}}}}; }
+DiagnosisOptions one_round_past_the_noise() {
+  DiagnosisOptions options;
+  options.max_rounds = 1;
+  options.screen_past_noise = true;
+  return options;
+}
+// The noncentrality of a springs model's signature at k.
+double springs_noncentrality(const ForwardModel& model, double k) {
+  return ((model({{"springs", {k}}}) - model({})) / kSigma).squaredNorm();
+}
+
 const DetectionLimit& limit_of(const DiagnosisResult& result, const std::string& effect, double power) {
   for (const auto& d : result.detection_limits.at(effect))
     if (d.power == power) return d;
@@ -142,22 +156,18 @@ Eigen::VectorXd saturating(const EffectValues& values) {
 // The limit of a saturating effect comes from the secant to its typical value: detected at least
 // at the power asked for, where the tangent alone would promise detection of far smaller values.
 TEST(DetectionLimit, ASaturatingEffectIsJudgedByItsSecant) {
-  const std::vector<EffectSpec> specs = {{"springs", "saturating", {{"k", 0.0, 0.0, 5.0, 1e-3, "", 0.5}}}};
-  DiagnosisOptions options;
-  options.max_rounds = 1;
-  options.screen_past_noise = true;
+  const std::vector<EffectSpec> specs = springs_candidate();
+  const DiagnosisOptions options = one_round_past_the_noise();
   std::mt19937 random(5);
   const auto observe_with = [&](double k) { return noisy(saturating({{"springs", {k}}}), random); };
   const DiagnosisResult null_result = diagnose(saturating, observe_with(0.0), specs, options);
   const DetectionLimit& d = limit_of(null_result, "springs", 0.9);
   // The secant: the signature at 0.5 is 0.05 (1 - e^-2) sin(2x).
-  Eigen::VectorXd signature = saturating({{"springs", {0.5}}}) - saturating({});
-  const double secant_per_unit = (signature / kSigma).squaredNorm() / 0.25;
+  const double secant_per_unit = springs_noncentrality(saturating, 0.5) / 0.25;
   // Its 90 % limit lies past the typical value, where the secant is measured again: the limit is
   // further out than the typical secant says, and its own signature has the noncentrality needed.
   EXPECT_GT(d.shift, std::sqrt(d.noncentrality_needed / secant_per_unit));
-  const Eigen::VectorXd at_limit = saturating({{"springs", {d.upper_value}}}) - saturating({});
-  EXPECT_NEAR((at_limit / kSigma).squaredNorm(), d.noncentrality_needed, 0.02 * d.noncentrality_needed);
+  EXPECT_NEAR(springs_noncentrality(saturating, d.upper_value), d.noncentrality_needed, 0.02 * d.noncentrality_needed);
   int detected = 0;
   for (int draw = 0; draw < 100; ++draw)
     detected += !diagnose(saturating, observe_with(d.upper_value), specs, options).added_effects.empty();
@@ -195,18 +205,14 @@ Eigen::VectorXd slowly_saturating(const EffectValues& values) {
 // A limit past the typical value is not extrapolated from the typical secant (which promised 90 %
 // at k 0.97, where the springs are seen about 60 % of the time) but measured where it lies.
 TEST(DetectionLimit, ALimitPastTheTypicalValueIsMeasuredThere) {
-  const std::vector<EffectSpec> specs = {{"springs", "saturating", {{"k", 0.0, 0.0, 5.0, 1e-3, "", 0.5}}}};
-  DiagnosisOptions options;
-  options.max_rounds = 1;
-  options.screen_past_noise = true;
+  const std::vector<EffectSpec> specs = springs_candidate();
+  const DiagnosisOptions options = one_round_past_the_noise();
   std::mt19937 random(7);
   const auto observe_with = [&](double k) { return noisy(slowly_saturating({{"springs", {k}}}), random); };
   const DiagnosisResult null_result = diagnose(slowly_saturating, observe_with(0.0), specs, options);
   ASSERT_TRUE(null_result.added_effects.empty()) << null_result.conclusion;
   const DetectionLimit& d = limit_of(null_result, "springs", 0.9);
-  const auto noncentrality = [](double k) {
-    return ((slowly_saturating({{"springs", {k}}}) - slowly_saturating({})) / kSigma).squaredNorm();
-  };
+  const auto noncentrality = [](double k) { return springs_noncentrality(slowly_saturating, k); };
   const double typical_secant_limit = std::sqrt(d.noncentrality_needed / (noncentrality(0.5) / 0.25));
   // g(k) = c with c^2 = noncentrality needed / |0.07 sin(2x) / sigma|^2: c 0.648, k = c / (1 - c) = 1.84.
   EXPECT_NEAR(noncentrality(d.upper_value), d.noncentrality_needed, 0.02 * d.noncentrality_needed);

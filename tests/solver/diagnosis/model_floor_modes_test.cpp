@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
 #include <map>
 #include <random>
 
@@ -163,6 +164,8 @@ TEST(ModalModelFloor, TheModesPriorRowsAddNoDegreeOfFreedom) {
   }
   // The mean of chi-square(50) over 400 draws: 50 +- 0.5; with the mode rows counted, 50 + modes.
   EXPECT_NEAR(total, rows, 2.0) << "mode rows " << modes;
+  std::cout << "mean chi-square of " << draws << " draws: " << total << " on " << rows << " data rows and " << modes
+            << " modes\n";
   for (const auto& [channel, mean] : per_channel)
     EXPECT_NEAR(mean, expected.at(channel), 2.0 + 0.1 * expected.at(channel)) << channel;
   EXPECT_LT(expected.at("model_floor_modes"), 0.9 * modes);  // the modes' own rows are mostly fitted
