@@ -13,6 +13,7 @@
 #include <fmt/format.h>
 
 #include "parallel_runs.hpp"
+#include "prostasim/diagnosis/screening_level.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
 namespace prostasim::diagnosis {
@@ -103,15 +104,6 @@ class Problem {
   int threads_;
   RunSlots slots_;
 };
-
-Eigen::MatrixXd pseudo_inverse_normal(const Eigen::MatrixXd& j) {
-  const Eigen::MatrixXd normal = j.transpose() * j;
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(normal);
-  const Eigen::VectorXd values = eigen.eigenvalues();
-  const double cutoff = 1e-12 * std::max(values.maxCoeff(), 1e-300);
-  Eigen::VectorXd inverse = values.unaryExpr([&](double v) { return v > cutoff ? 1.0 / v : 0.0; });
-  return eigen.eigenvectors() * inverse.asDiagonal() * eigen.eigenvectors().transpose();
-}
 
 Eigen::MatrixXd project_out(const Eigen::MatrixXd& columns, const Eigen::MatrixXd& fitted) {
   if (fitted.cols() == 0) return columns;
@@ -213,37 +205,6 @@ std::map<std::string, double> channel_noncentrality(const Eigen::VectorXd& a, co
     out[channel_of(observations, row)] += d * d;
   }
   return out;
-}
-
-// The score of a candidate restricted to the directions its range allows at the null value
-// (active set: a parameter whose null is a bound and whose unrestricted step leaves the range is
-// held at the bound and the rest refitted). Returns the restricted score; `held` names the
-// parameters held at their bound.
-double feasible_score(const Eigen::MatrixXd& sensitivity, const Eigen::VectorXd& residual, const EffectSpec& spec,
-                      std::vector<std::string>& held) {
-  std::vector<bool> free(spec.parameters.size(), true);
-  for (std::size_t pass = 0; pass <= spec.parameters.size(); ++pass) {
-    std::vector<Eigen::Index> columns;
-    for (std::size_t k = 0; k < free.size(); ++k)
-      if (free[k]) columns.push_back(static_cast<Eigen::Index>(k));
-    if (columns.empty()) return 0.0;
-    Eigen::MatrixXd s(sensitivity.rows(), static_cast<Eigen::Index>(columns.size()));
-    for (std::size_t c = 0; c < columns.size(); ++c) s.col(static_cast<Eigen::Index>(c)) = sensitivity.col(columns[c]);
-    const Eigen::VectorXd projected = s.transpose() * residual;
-    const Eigen::VectorXd step = pseudo_inverse_normal(s) * projected;
-    bool changed = false;
-    for (std::size_t c = 0; c < columns.size(); ++c) {
-      const EffectParameter& p = spec.parameters[static_cast<std::size_t>(columns[c])];
-      const double d = step[static_cast<Eigen::Index>(c)];
-      if ((p.null_value <= p.lower && d < 0.0) || (p.null_value >= p.upper && d > 0.0)) {
-        free[static_cast<std::size_t>(columns[c])] = false;
-        held.push_back(p.name);
-        changed = true;
-      }
-    }
-    if (!changed) return projected.dot(step);
-  }
-  return 0.0;
 }
 
 struct FitState {
@@ -686,6 +647,8 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   const double alpha_per_candidate =
       options.significance / static_cast<double>(std::max<std::size_t>(1, candidates.size()));
   bool stopped_at_noise = false;
+  // The first round's per-candidate level past the noise (the detection limits use it).
+  double first_screening_level = alpha_per_candidate / 2.0;
   // The first round's unprojected sensitivities at the model as given (the detection limits reuse
   // them; empty when it did not screen) and its residual.
   std::map<std::string, Eigen::MatrixXd> first_raw;
@@ -715,6 +678,8 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
     // 1. Screen: how much of the residual can each candidate's sensitivity explain?
     const EffectValues current = active.unflatten(active.flatten(result.final_values), result.final_values);
     std::map<std::string, Eigen::MatrixXd> raw_sensitivity;  // unprojected, for the fits
+    std::vector<Eigen::MatrixXd> screened_sensitivities;     // projected, for the screening's level
+    std::vector<const EffectSpec*> screened_candidates;
     std::vector<const EffectSpec*> to_screen;
     for (const auto& candidate : candidates)
       if (!used.count(candidate.name) && !unavailable.count(candidate.name)) to_screen.push_back(&candidate);
@@ -746,6 +711,8 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       const Eigen::MatrixXd& raw = raws[i];
       raw_sensitivity[candidate.name] = raw;
       const Eigen::MatrixXd sensitivity = project_out(raw, active_jacobian);
+      screened_sensitivities.push_back(sensitivity);
+      screened_candidates.push_back(&candidate);
       const Eigen::VectorXd projected = sensitivity.transpose() * residual;
       const double score = projected.dot(pseudo_inverse_normal(sensitivity) * projected);
       screening.score_statistic = score;
@@ -772,6 +739,19 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       round.screening.push_back(screening);
     }
     if (round_index == 0) first_raw = raw_sensitivity;
+    if (options.screen_past_noise) {
+      // The level each candidate's score is held to past the noise: the screening's half of the
+      // family-wise level, spent exactly on these candidates' signatures (screening_level.hpp).
+      const ScreeningLevel level =
+          family_wise_screening_level(screened_sensitivities, screened_candidates, options.significance / 2.0);
+      round.screening_level = level.per_candidate_alpha;
+      round.screening_level_bonferroni = level.bonferroni_alpha;
+      if (round_index == 0) first_screening_level = level.per_candidate_alpha;
+      say(fmt::format("  screening level past the noise: each candidate's p < {:.2g} (the family-wise {:.2g} spent "
+                      "on {} candidates' signatures of span {}; Bonferroni {:.2g})",
+                      level.per_candidate_alpha, options.significance / 2.0, screened_candidates.size(),
+                      level.span_dimension, level.bonferroni_alpha));
+    }
     std::stable_sort(round.screening.begin(), round.screening.end(), [](const auto& a, const auto& b) {
       if (a.unavailable.empty() != b.unavailable.empty()) return a.unavailable.empty();
       if (a.infeasible.empty() != b.infeasible.empty()) return a.infeasible.empty();
@@ -794,7 +774,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
           const double p = chi_square_upper_tail(s.feasible_score, static_cast<int>(it->parameters.size()));
           if (p < best_p) best_p = p, best = s.effect;
         }
-      const double screening_level = alpha_per_candidate / 2.0;
+      const double screening_level = round.screening_level;
       if (best_p >= screening_level) {
         round.decision = fmt::format(
             "residual is at the noise level (chi-square {:.1f} on {} dof, p = {:.3g} > {:.3g}) and no candidate's "
@@ -1118,7 +1098,7 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
     // Whether an effect is seen is decided by its own score test when screening past the noise,
     // otherwise by the residual test, which has to fire before any candidate is fitted.
     const int first_dof = static_cast<int>(std::lround(degrees_of_freedom(observations, 0)));
-    const double score_level = alpha_per_candidate / 2.0;  // as the screening past the noise uses it
+    const double score_level = first_screening_level;  // as the screening past the noise uses it
     result.detection_test = options.screen_past_noise
                                 ? fmt::format("each candidate's score test at p < {:.2g}", score_level)
                                 : fmt::format("the residual test (chi-square on {} dof) at p < {:.2g}", first_dof,
@@ -1255,6 +1235,10 @@ nlohmann::json to_json(const DiagnosisResult& result) {
                       {"indistinguishable", round.indistinguishable},
                       {"decision", round.decision},
                       {"backward", backward}});
+    if (std::isfinite(round.screening_level)) {
+      rounds.back()["screening_level_p"] = round.screening_level;
+      rounds.back()["screening_level_bonferroni_p"] = round.screening_level_bonferroni;
+    }
   }
   return {{"rounds", rounds},
           {"added_effects", result.added_effects},

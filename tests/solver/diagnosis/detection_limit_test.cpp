@@ -140,14 +140,14 @@ TEST(DetectionLimit, AParameterWithoutASignatureIsNotDetectableAlone) {
 
 namespace {
 // A saturating effect (like boundary springs: the first stiffness does most): y = x + A (1 -
-// exp(-k / 0.25)) sin(2x), null k = 0, typical 0.5, so its tangent at the null is 2.3 times its
+// exp(-k / 0.25)) sin(2x) with A = 0.045, null k = 0, typical 0.5, so its tangent at the null is 2.3 times its
 // secant to the typical value.
 Eigen::VectorXd saturating(const EffectValues& values) {
   Eigen::VectorXd y(kPoints);
   const double k = at(values, "springs", 0.0);
   for (int i = 0; i < kPoints; ++i) {
     const double x = 4.0 * i / (kPoints - 1);
-    y[i] = x + 0.05 * (1.0 - std::exp(-k / 0.25)) * std::sin(2.0 * x);
+    y[i] = x + 0.045 * (1.0 - std::exp(-k / 0.25)) * std::sin(2.0 * x);
   }
   return y;
 }
@@ -162,7 +162,7 @@ TEST(DetectionLimit, ASaturatingEffectIsJudgedByItsSecant) {
   const auto observe_with = [&](double k) { return noisy(saturating({{"springs", {k}}}), random); };
   const DiagnosisResult null_result = diagnose(saturating, observe_with(0.0), specs, options);
   const DetectionLimit& d = limit_of(null_result, "springs", 0.9);
-  // The secant: the signature at 0.5 is 0.05 (1 - e^-2) sin(2x).
+  // The secant: the signature at 0.5 is 0.045 (1 - e^-2) sin(2x).
   const double secant_per_unit = springs_noncentrality(saturating, 0.5) / 0.25;
   // Its 90 % limit lies past the typical value, where the secant is measured again: the limit is
   // further out than the typical secant says, and its own signature has the noncentrality needed.
@@ -173,10 +173,10 @@ TEST(DetectionLimit, ASaturatingEffectIsJudgedByItsSecant) {
     detected += !diagnose(saturating, observe_with(d.upper_value), specs, options).added_effects.empty();
   EXPECT_GE(detected, 85) << "k " << d.upper_value << " detected in " << detected << " of 100";
   std::cout << "k " << d.upper_value << " detected in " << detected << " of 100\n";
-  // The tangent at the null (d/dk of 0.05 (1 - e^-k/0.25) is 0.2) would promise detection at
+  // The tangent at the null (d/dk of 0.045 (1 - e^-k/0.25) is 0.18) would promise detection at
   // less than half of that, where the effect is seen far less often.
   double tangent_per_unit = 0.0;
-  for (int i = 0; i < kPoints; ++i) tangent_per_unit += std::pow(0.2 * std::sin(2.0 * 4.0 * i / (kPoints - 1)) / kSigma, 2);
+  for (int i = 0; i < kPoints; ++i) tangent_per_unit += std::pow(0.18 * std::sin(2.0 * 4.0 * i / (kPoints - 1)) / kSigma, 2);
   const double tangent_limit = std::sqrt(d.noncentrality_needed / tangent_per_unit);
   EXPECT_LT(tangent_limit, 0.6 * d.shift);
   int detected_at_tangent = 0;

@@ -99,8 +99,10 @@ struct DiagnosisOptions {
   bool per_channel_test = false;
   // "Anything left?" also asked of the candidates: when the whole chi-square (and the per-channel
   // tests) finds the residual at the noise, the round still screens, and goes on when a
-  // candidate's feasible score is significant at significance / (2 candidates); the residual test
-  // is then held at significance / 2 (Bonferroni over the two questions). For error models whose
+  // candidate's feasible score is significant; the residual test is then held at significance / 2
+  // and the candidates' smallest p at the other half (Bonferroni over the two questions), each
+  // candidate's p against the level that spends that half exactly on the candidates' correlated
+  // signatures (screening_level.hpp; at least significance / (2 candidates)). For error models whose
   // sigmas are mostly model floor, or whose floor takes most of an effect's signature into its
   // modes (model_floor.hpp): an effect's signature of a few dozen chi-square units spread over a
   // thousand rows passes no omnibus test, but a one-parameter score test sees it. Off: the
@@ -204,6 +206,10 @@ struct DiagnosisRound {
   std::string winner;                      // empty when nothing was added
   std::vector<std::string> indistinguishable;  // candidates the data cannot tell from the winner
   std::string decision;                    // one sentence: what was decided and why
+  // With screen_past_noise: the level each candidate's score p was held to (the family-wise
+  // level spent on this round's candidates, screening_level.hpp) and Bonferroni's bound on it.
+  double screening_level = std::numeric_limits<double>::quiet_NaN();
+  double screening_level_bonferroni = std::numeric_limits<double>::quiet_NaN();
   std::map<std::string, double> held_out_channel_rms;  // of the round's model, per channel
   // After the winner was added: each earlier effect refitted out, in the order tested (an effect
   // removed makes the others be tested again).
@@ -226,7 +232,7 @@ struct DiagnosisResult {
   std::string conclusion;
   // Candidate -> its detection limits against the model as given (no effect added): how large an
   // effect these data could hide, for the test that decides whether it is seen (with
-  // screen_past_noise its own score test at half the per-candidate level, otherwise the residual
+  // screen_past_noise its own score test at the first round's screening level, otherwise the residual
   // test, which has to fire before any candidate is fitted). Empty without detection_powers.
   std::map<std::string, std::vector<DetectionLimit>> detection_limits;
   std::string detection_test;  // which test, in words
