@@ -66,6 +66,14 @@ foreach(script ${STAGE_TEST_SCRIPTS})
   file(STRINGS ${script} fixture_lines REGEX "^# ctest-fixture(-setup)?: ")
   # "# ctest-label: NAME" adds a label (e.g. real: the tests on real label maps, ctest -L real).
   file(STRINGS ${script} label_lines REGEX "^# ctest-label: ")
+  # "# ctest-cost: SECONDS" (its run time on the 2-core machine) makes ctest start the longest
+  # scripts first: a fresh clone has no cost data of an earlier run, and a 200 s script started
+  # last runs alone at the end of the test phase.
+  file(STRINGS ${script} cost_lines REGEX "^# ctest-cost: ")
+  foreach(line ${cost_lines})
+    string(REGEX REPLACE "^# ctest-cost: *" "" cost "${line}")
+    set_property(TEST stage.${name} PROPERTY COST ${cost})
+  endforeach()
   foreach(line ${label_lines})
     string(REGEX REPLACE "^# ctest-label: *" "" label "${line}")
     set_property(TEST stage.${name} APPEND PROPERTY LABELS ${label})

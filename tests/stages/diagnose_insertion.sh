@@ -1,4 +1,5 @@
 #!/bin/bash
+# ctest-cost: 40
 # ctest-fixture: diagnose_coarse_case
 # The insertion side of the discrepancy workflow on a coarse default phantom (~14k tetrahedra):
 # prostasim-twin --skip-indentation writes ultrasound tips (tip.csv), markers during the

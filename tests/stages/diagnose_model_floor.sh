@@ -1,4 +1,5 @@
 #!/bin/bash
+# ctest-cost: 90
 # ctest-fixture: diagnose_coarse_case
 # prostasim-diagnose --model-floor refined on the coarse phantom (short push and hold):
 # 1. the floor's difference (model_floor.csv: the refined mesh's null prediction minus the

@@ -1,4 +1,5 @@
 #!/bin/bash
+# ctest-cost: 100
 # ctest-fixture: diagnose_coarse_case
 # The must-hold trials on a coarse default phantom (~14k tetrahedra): for hidden effects
 # over seeds and magnitudes, prostasim-diagnose names the hidden effect first, the fitted

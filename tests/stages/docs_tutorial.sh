@@ -1,4 +1,5 @@
 #!/bin/bash
+# ctest-cost: 70
 # Runs every ```bash block of docs/tutorial.md, in order, as a user would from the project root
 # (here: a scratch folder whose data/ is the project's), so the tutorial cannot rot. Then checks
 # what the tutorial promises: the diagnosis names the hidden boundary penalty and the corrected

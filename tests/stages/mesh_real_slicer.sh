@@ -1,4 +1,5 @@
 #!/bin/bash
+# ctest-cost: 70
 # ctest-label: real
 # 3D Slicer's own Segmentation.seg.nrrd (a thorax; segments mapped by name to stand-in organs by
 # data/label_tables/slicer_segmentation.csv, the ribs merged into the surrounding tissue) through

@@ -1,4 +1,5 @@
 #!/bin/bash
+# ctest-cost: 70
 # ctest-label: real
 # 3D Slicer's SegmentationOverlapping.seg.nrrd (4-D, two layers; the sphere stands in for the
 # rectal wall, the ribs merged into the surrounding tissue) through the driver at the defaults, end

@@ -1,4 +1,5 @@
 #!/bin/bash
+# ctest-cost: 50
 # The report in a real browser. `prostasim report` on a small case of real stage outputs
 # (tests/data/report_case.tar.xz: every stage of the default pipeline on a coarse phantom, made by
 # scripts/report/make_test_case.sh), then headless Debian Chromium opens report.html from disk

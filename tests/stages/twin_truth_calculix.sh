@@ -1,4 +1,5 @@
 #!/bin/bash
+# ctest-cost: 36
 # ctest-fixture: diagnose_coarse_case
 # prostasim-twin --truth calculix on the coarse phantom (3 mm push, 1 s hold, noise-free, one
 # first increment per ccx step, so it stays small): truth.json says what made the data (kind, law,

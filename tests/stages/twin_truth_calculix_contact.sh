@@ -1,4 +1,5 @@
 #!/bin/bash
+# ctest-cost: 200
 # ctest-fixture: diagnose_coarse_case
 # prostasim-twin --truth calculix --truth-loading contact on the coarse phantom (3 mm push, 1 s
 # hold, noise-free, the linear law): CalculiX loads the tissue through its own frictionless
