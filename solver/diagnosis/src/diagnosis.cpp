@@ -739,9 +739,10 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
       round.screening.push_back(screening);
     }
     if (round_index == 0) first_raw = raw_sensitivity;
-    if (options.screen_past_noise) {
+    if (options.screen_past_noise && (at_noise || (round_index == 0 && !options.detection_powers.empty()))) {
       // The level each candidate's score is held to past the noise: the screening's half of the
       // family-wise level, spent exactly on these candidates' signatures (screening_level.hpp).
+      // Only where it decides: a round at the noise, and the first round's for the detection limits.
       const ScreeningLevel level =
           family_wise_screening_level(screened_sensitivities, screened_candidates, options.significance / 2.0);
       round.screening_level = level.per_candidate_alpha;

@@ -65,7 +65,7 @@ Eigen::MatrixXd block_inverse(const Eigen::MatrixXd& gram, const std::vector<Eig
 
 // One candidate's normal matrix and its blocks' inverses, made once per mask of free parameters:
 // a draw then costs a product of a few numbers.
-struct ReducedCandidate {
+struct CandidateNormal {
   Eigen::MatrixXd gram;  // S^T S
   std::map<unsigned long, Eigen::MatrixXd> inverses;
 
@@ -152,7 +152,7 @@ ScreeningLevel family_wise_screening_level(const std::vector<Eigen::MatrixXd>& s
     root.col(c) = eigen.eigenvectors().col(kept[static_cast<std::size_t>(c)]) *
                   std::sqrt(eigen.eigenvalues()[kept[static_cast<std::size_t>(c)]]);
 
-  std::vector<ReducedCandidate> reduced(sensitivities.size());
+  std::vector<CandidateNormal> reduced(sensitivities.size());
   for (std::size_t k = 0; k < sensitivities.size(); ++k) {
     const auto count = sensitivities[k].cols();
     reduced[k].gram = gram.block(first_column[k], first_column[k], count, count);
@@ -171,7 +171,7 @@ ScreeningLevel family_wise_screening_level(const std::vector<Eigen::MatrixXd>& s
     g.noalias() = root * v;
     for (auto& entry : largest_score) entry.second = 0.0;
     for (std::size_t k = 0; k < candidates.size(); ++k) {
-      ReducedCandidate& candidate = reduced[k];
+      CandidateNormal& candidate = reduced[k];
       const EffectSpec& spec = *candidates[k];
       double score = 0.0;
       if (spec.parameters.size() == 1) {  // most candidates: no allocation
