@@ -87,6 +87,9 @@ inline void add_model_floor_options(CLI::App& app, diagnosis::ModelFloorOptions&
   app.add_flag("--model-floor-along-candidates", o.along_candidates,
                "refined, modal: a mode along each candidate's sensitivity, sized so the refined meshes left out one at "
                "a time score ~1 along it (for --screen-past-noise; off by default)");
+  app.add_option("--model-floor-along-size", o.along_size,
+                 "refined, modal, along candidates: the left-out meshes' mean score along each candidate sized to 1 "
+                 "(mean, the default) or the largest one's (largest: for heavy-tailed mesh draws)");
   app.add_option("--model-floor-unknown-fraction", o.unknown_fraction,
                  "refined: sigma added for the refined mesh's own error, as a fraction of the difference (default 0.1)");
 }

@@ -362,7 +362,8 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
       },
       floor_key(indentation.provenance, indentation.markers, observations), floor_settings);
   if (in.floor.along_candidates && floor.modal())
-    calibrate_floor_along(floor, observations, candidate_directions(floor, *indentation.forward, measured, before));
+    calibrate_floor_along(floor, observations, candidate_directions(floor, *indentation.forward, measured, before),
+                          in.floor.along_size);
   const Observations judged = floor.judged(observations);
   options.per_channel_test = floor.active;
   // Not options.screen_past_noise: a candidate's own score test is only as good as the floor's

@@ -43,6 +43,8 @@ void validate(const ModelFloorOptions& o) {
                   fmt::format("--model-floor-remainder \"{}\": give largest or mean", o.remainder));
   PROSTASIM_CHECK(!o.along_candidates || o.form == "modal", pipeline::UsageError,
                   "--model-floor-along-candidates needs --model-floor-form modal");
+  PROSTASIM_CHECK(o.along_size == "mean" || o.along_size == "largest", pipeline::UsageError,
+                  fmt::format("--model-floor-along-size \"{}\": give mean or largest", o.along_size));
 }
 
 Eigen::VectorXd ModelFloor::correct(const Eigen::VectorXd& prediction) const {

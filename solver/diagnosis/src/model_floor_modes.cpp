@@ -233,9 +233,12 @@ void make_modal_floor(ModelFloor& f, const Observations& o, const std::vector<Ei
   finish_modal_floor(f, o, variance);
 }
 
-void calibrate_floor_along(ModelFloor& f, const Observations& o, const std::vector<FloorDirection>& directions) {
+void calibrate_floor_along(ModelFloor& f, const Observations& o, const std::vector<FloorDirection>& directions,
+                           const std::string& size) {
   PROSTASIM_CHECK(f.modal() && f.refined_nulls.size() >= 3, pipeline::UsageError,
                   "--model-floor-along-candidates needs the modal floor of three or more refined meshes");
+  PROSTASIM_CHECK(size == "mean" || size == "largest", pipeline::UsageError,
+                  fmt::format("--model-floor-along-size \"{}\": give mean or largest", size));
   const Eigen::Index n = o.values.size();
   const Eigen::VectorXd variance = floor_variance(o, f);
   const std::size_t m = f.refined_nulls.size();
@@ -274,7 +277,8 @@ void calibrate_floor_along(ModelFloor& f, const Observations& o, const std::vect
         largest = std::max(largest, t);
       }
       const double mean = sum / static_cast<double>(m);
-      if (mean > 1.0) next[k] += (mean - 1.0) / full.dot(d, d);
+      const double sized = size == "largest" ? largest : mean;
+      if (sized > 1.0) next[k] += (sized - 1.0) / full.dot(d, d);
       record.push_back({{"pass", pass}, {"direction", used[k]->name}, {"left_out_score_mean", mean},
                         {"left_out_score_largest", largest}});
     }
@@ -291,8 +295,12 @@ void calibrate_floor_along(ModelFloor& f, const Observations& o, const std::vect
   }
   f.modes = modes;
   f.mode_names = names;
-  f.record["along_candidates"] = {{"how", "a mode along each candidate's corrected sensitivity where the refined meshes, left "
-                                          "out one at a time, score above 1 on average along it (two passes)"},
+  f.record["along_candidates"] = {{"how", size == "largest"
+                                              ? "a mode along each candidate's corrected sensitivity where a refined mesh, left "
+                                                "out one at a time, scores above 1 along it, sized to the largest (two passes)"
+                                              : "a mode along each candidate's corrected sensitivity where the refined meshes, left "
+                                                "out one at a time, score above 1 on average along it (two passes)"},
+                                  {"size", size},
                                   {"scores", record}};
   finish_modal_floor(f, o, variance);
 }

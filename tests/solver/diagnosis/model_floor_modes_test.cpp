@@ -375,3 +375,30 @@ TEST(ModalModelFloor, AlongCandidatesCalibratesANewDrawsScoreAlongEachDirection)
   ModelFloor diagonal;
   EXPECT_THROW(calibrate_floor_along(diagonal, m.o, {{"inside", inside}}), pipeline::UsageError);
 }
+
+// Sized to the largest left-out score, the floor along a direction is wider than the mean's and
+// covers a fresh draw's tail: on these Gaussian fields (eight meshes) no fresh draw of 300 scores
+// above chi-square(1)'s 0.999 quantile, and the mean score falls below the mean-sized floor's.
+TEST(ModalModelFloor, AlongSizedToTheLargestLeftOutScoreCoversTheTail) {
+  std::mt19937 random(5);
+  const ManyFields m;
+  std::vector<Eigen::VectorXd> refined;
+  for (int k = 0; k < 8; ++k) refined.push_back(m.draw(random));
+  const Eigen::VectorXd inside = m.fields[7] + m.fields[19];
+  ModelFloor by_mean = make_model_floor(m.o, m.model, refined, modal_settings());
+  ModelFloor by_largest = by_mean;
+  calibrate_floor_along(by_mean, m.o, {{"inside", inside}});
+  calibrate_floor_along(by_largest, m.o, {{"inside", inside}}, "largest");
+  EXPECT_EQ(by_largest.record.at("along_candidates").at("size"), "largest");
+  std::mt19937 same(11), again(11);
+  const double mean_sized = mean_score_along(m, by_mean, inside, same);
+  const double largest_sized = mean_score_along(m, by_largest, inside, again);
+  EXPECT_LT(largest_sized, 0.8 * mean_sized);  // measured 0.45 against 1.10
+  EXPECT_GT(largest_sized, 0.05);  // wider, not unbounded
+  const Eigen::LDLT<Eigen::MatrixXd> c(dense_covariance(m.o, by_largest));
+  const Eigen::VectorXd w = c.solve(inside);
+  int above = 0;
+  for (int k = 0; k < 300; ++k) above += std::pow(w.dot(m.draw(random) - by_largest.refined_mean), 2) / w.dot(inside) > 10.83;
+  EXPECT_EQ(above, 0);
+  EXPECT_THROW(calibrate_floor_along(by_mean, m.o, {{"inside", inside}}, "median"), pipeline::UsageError);
+}

@@ -44,6 +44,10 @@ struct ModelFloorOptions {
   // modal: a mode along each candidate's sensitivity, sized so the refined meshes left out one at
   // a time score ~1 on one degree of freedom along it (calibrate_floor_along).
   bool along_candidates = false;
+  // along_candidates: what the along mode sizes to 1: "mean" (the left-out meshes' mean score
+  // along the candidate: a right variance for Gaussian draws) or "largest" (the worst one's: mesh
+  // draws are heavy-tailed along the stiffness candidates, so a mean of 16 under-states the next draw).
+  std::string along_size = "mean";
 };
 
 // Checks the mode, correction and counts; UsageError naming the option.
@@ -145,9 +149,10 @@ struct FloorDirection {
 // remainder) gives that score; where its mean t exceeds 1 a mode alpha s is added, alpha^2 = (t - 1) /
 // s^T C^-1 s, so the variance along the score's direction is t times the modes'. Two passes (the
 // added modes change C along the others). The modes are named along_NAME; the gain and the record
-// are made again. A direction of zero size is skipped. UsageError without modes.
+// are made again. A direction of zero size is skipped. UsageError without modes. With size
+// "largest" the largest left-out score takes the mean's place (ModelFloorOptions::along_size).
 void calibrate_floor_along(ModelFloor& floor, const Observations& observations,
-                           const std::vector<FloorDirection>& directions);
+                           const std::vector<FloorDirection>& directions, const std::string& size = "mean");
 
 // Every row of an active floor (model_floor.csv): the observation, its channel and unit (mm for
 // markers and tip, mN for forces; every value column is in the row's unit, scale is a ratio),
