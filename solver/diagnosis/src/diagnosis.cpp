@@ -576,7 +576,9 @@ void backward_steps(Problem& problem, const Observations& observations, const Di
         continue;
       }
       const bool not_refused = step.increase_p_value >= alpha_per_candidate;
-      const bool not_needed = step.p_value_without > options.significance;
+      // Past the noise the effects were added on their own score tests, with the residual at the
+      // noise already: there only the rise of the chi-square can say an earlier effect is not needed.
+      const bool not_needed = !options.screen_past_noise && step.p_value_without > options.significance;
       if (!not_refused && !not_needed) {
         step.decision = fmt::format(
             "kept: without it the chi-square rises by {:.1f} (p = {:.2g} < {:.2g}) and the residual is above the "

@@ -136,6 +136,25 @@ TEST(Diagnosis, ScreeningPastTheNoiseFindsWhatTheResidualTestDilutes) {
   EXPECT_LE(past_false, 1);
 }
 
+// Screening past the noise adds effects on their own score tests, so after two small real effects
+// the residual without either is "at the noise": the backward step must judge an earlier effect
+// by what its removal costs (the chi-square rise), not by the residual test the screen went past.
+// An offset of 0.7 sigma (a rise of ~20 on 40 rows) and a sine of 0.8 sigma (~13): both are
+// named and neither is removed.
+TEST(Diagnosis, PastTheNoiseTheBackwardStepKeepsAnEffectWhoseRemovalTheDataRefuse) {
+  DiagnosisOptions past;
+  past.screen_past_noise = true;
+  int both = 0;
+  for (unsigned seed = 400; seed < 410; ++seed) {
+    const Observations o = observe({{"offset", {0.7 * 0.05}}, {"sine", {0.8 * 0.05}}}, 0.05, seed);
+    const auto result = diagnose(forward, o, candidates(), past);
+    EXPECT_TRUE(result.removed_effects.empty()) << "seed " << seed << ": " << result.conclusion;
+    both += result.final_values.count("offset") && result.final_values.count("sine");
+  }
+  std::cout << "offset 0.7 sigma and sine 0.8 sigma both in the final model: " << both << "/10\n";
+  EXPECT_GE(both, 6);  // measured 7; 3 when the residual test decided the backward step
+}
+
 // A stand-in for two real effects: "blend" makes most of a sine 0.4 and a quadratic 0.05 at once
 // (plus a shape of its own), so it explains more than either alone and is named first; the two
 // real ones follow in rounds 2 and 3, and once both are in, blend ends at its null. The backward
