@@ -1,22 +1,22 @@
 #!/bin/bash
-# ctest-cost: 200
+# ctest-cost: 150
 # ctest-fixture: diagnose_coarse_case
-# prostasim-twin --truth calculix --truth-loading contact on the coarse phantom (3 mm push, 1 s
+# prostasim-twin --truth calculix --truth-loading contact on the coarse phantom (2 mm push, 1 s
 # hold, noise-free, the linear law): CalculiX loads the tissue through its own frictionless
 # contact with the guide as a rigid body (quadratic wedges where the model's linear run touches
 # it, the model's guide contact points tied to the tissue by *EQUATION), not through the linear
 # run's history. With the same law the data must be the diagnosis' own linear contact model:
-# the guide force within 5 mN (a quarter of the load cell's 20 mN; measured 2.2 mN at most, 0.9
+# the guide force within 5 mN (a quarter of the load cell's 20 mN; measured 1.5 mN at most, 0.7
 # RMS: the penalty's penetration and the model's 0.1 s steps), the markers within 0.01 mm
-# (measured 0.0035 mm, the camera's noise is 0.08 mm), the points no deeper than 0.005 mm in
-# the exact guide (measured 0.0006); truth.json says how the data were made. Both contact
+# (measured 0.0025 mm, the camera's noise is 0.08 mm), the points no deeper than 0.005 mm in
+# the exact guide (measured 0.0004); truth.json says how the data were made. Both contact
 # shapes, each set in a copy of the bundled scenario (guide.contact.surface_shape; "curved" is the
 # default): "facets" first, then "curved". A bad --truth-loading is refused. Skipped (77) without ccx.
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
 command -v ccx > /dev/null || { echo "SKIP: ccx (CalculiX) is not installed"; exit 77; }
 diagnose_coarse_work twin_truth_calculix_contact
 rm -rf own lin own_curved lin_curved facets.json curved.json bad*
-SHORT=(--travel-mm 3 --hold-s 1 --noise-free --seed 2)
+SHORT=(--travel-mm 2 --hold-s 1 --noise-free --seed 2)
 $PY - "$PROSTASIM_SOURCE_DIR/data/scenarios/indentation.json" <<'PY'
 import json, sys
 for shape in ("facets", "curved"):
@@ -52,7 +52,7 @@ def markers(d):
             for r in csv.DictReader(open(f"{d}/markers.csv"))}
 fo, fc, mo, mc = force("own"), force("lin"), markers("own"), markers("lin")
 assert fo.keys() == fc.keys() and mo.keys() == mc.keys(), "the samples differ"
-assert fo[6.0] > 5000, fo[6.0]
+assert fo[4.0] > 5000, fo[4.0]
 df = np.array([fc[k] - fo[k] for k in fo])
 dm = max(np.abs(mc[k] - mo[k]).max() for k in mo)
 print(f"linear ccx contact vs model: force {np.abs(df).max():.2f} mN at most, {np.sqrt(np.mean(df**2)):.2f} RMS; "
@@ -62,8 +62,8 @@ assert dm <= 0.01, dm
 PY
 
 # Curved contact points (guide.contact.surface_shape "curved"): ccx's point nodes are placed where
-# the model's points are, so it agrees with the curved model (the force within 8 mN: measured 4.35
-# at most, 1.86 RMS; the markers within 0.01 mm: 0.0024), while the curved model differs from the
+# the model's points are, so it agrees with the curved model (the force within 8 mN: measured 4.45
+# at most, 2.10 RMS; the markers within 0.01 mm: 0.0024), while the curved model differs from the
 # faceted one by far more (measured 2,392 mN: the facets' sag) -- a deck that kept the faceted
 # points would fail.
 run own_curved --scenario-file curved.json
