@@ -139,4 +139,13 @@ set -e
 [ $rc -eq 2 ] && grep -q -- "--model-floor-along-candidates needs --model-floor-form modal" bad3.log \
   || { cat bad3.log; fail "along candidates with the diagonal form: exit $rc"; }
 [ ! -e bad3 ] || fail "along candidates with the diagonal form wrote bad3"
+set +e
+"$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
+  --out-dir bad4 --model-floor refined --model-floor-form modal --model-floor-along-candidates \
+  --model-floor-along-size median > bad4.log 2>&1
+rc=$?
+set -e
+[ $rc -eq 2 ] && grep -q -- '--model-floor-along-size "median": give mean or largest' bad4.log \
+  || { cat bad4.log; fail "a bad --model-floor-along-size: exit $rc"; }
+[ ! -e bad4 ] || fail "a bad --model-floor-along-size wrote bad4"
 echo "PASS"
