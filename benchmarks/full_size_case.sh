@@ -9,6 +9,8 @@
 #   FLOOR_OPTIONS="--model-floor-form modal --model-floor-meshes 16 --model-floor-along-candidates" \
 #   TWIN_OPTIONS="--scenario-file curved.json" DIAGNOSE_OPTIONS="--scenario-file curved.json --screen-past-noise" \
 #   TAG=x benchmarks/diagnosis_truth_trials.sh BIN CASE "fine-mesh/floor" "$(cat benchmarks/trials/indentation_effects22_nulls5.txt)"
+# (the eighth session adds --model-floor-along-size largest to FLOOR_OPTIONS: the floor that holds on other truth
+# meshes, TRUTH_MESH_SEED=3..9)
 set -euo pipefail
 B=$(cd "$1" && pwd); R=$(cd "$(dirname "$0")/.." && pwd)
 VOLUMETRIC=()  # the product's default (element) as the materials stage writes it without the option
