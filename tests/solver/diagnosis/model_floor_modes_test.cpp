@@ -397,8 +397,20 @@ TEST(ModalModelFloor, AlongSizedToTheLargestLeftOutScoreCoversTheTail) {
   EXPECT_GT(largest_sized, 0.05);  // wider, not unbounded
   const Eigen::LDLT<Eigen::MatrixXd> c(dense_covariance(m.o, by_largest));
   const Eigen::VectorXd w = c.solve(inside);
-  int above = 0;
-  for (int k = 0; k < 300; ++k) above += std::pow(w.dot(m.draw(random) - by_largest.refined_mean), 2) / w.dot(inside) > 10.83;
+  const Eigen::LDLT<Eigen::MatrixXd> c_mean(dense_covariance(m.o, by_mean));
+  const Eigen::VectorXd w_mean = c_mean.solve(inside);
+  int above = 0, above_95 = 0, above_95_mean = 0;  // the same draws under both floors
+  for (int k = 0; k < 300; ++k) {
+    const Eigen::VectorXd draw = m.draw(random);
+    const double score = std::pow(w.dot(draw - by_largest.refined_mean), 2) / w.dot(inside);
+    above += score > 10.83;
+    above_95 += score > 3.84;
+    above_95_mean += std::pow(w_mean.dot(draw - by_mean.refined_mean), 2) / w_mean.dot(inside) > 3.84;
+  }
   EXPECT_EQ(above, 0);
+  // Beyond chi-square(1)'s 0.95 quantile: measured 9 of the 300 draws under the mean-sized floor,
+  // 1 under this one.
+  EXPECT_GE(above_95_mean, 5);
+  EXPECT_LT(3 * above_95, above_95_mean) << above_95 << " against " << above_95_mean << " of 300";
   EXPECT_THROW(calibrate_floor_along(by_mean, m.o, {{"inside", inside}}, "median"), pipeline::UsageError);
 }
