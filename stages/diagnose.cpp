@@ -14,6 +14,7 @@
 #include <filesystem>
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 
 #include "prostasim/diagnosis/experiment_diagnosis.hpp"
 #include "prostasim/pipeline/stage.hpp"
@@ -54,6 +55,10 @@ int main(int argc, char** argv) {
     app.add_option("--fits-per-round", options.fits_per_round, "screened candidates fitted per round");
     app.add_flag("--screen-past-noise", options.screen_past_noise,
                  "when the residual test finds the noise, still screen and go on if a candidate's score is significant");
+    std::string held_out_rows = "all";
+    app.add_option("--held-out-rows", held_out_rows,
+                   "rows the held-out prediction predicts: all (the modal floor's mode priors as one group) or "
+                   "measurements (the priors always fitted)");
     app.add_flag("!--no-backward-step", options.backward_step,
                  "keep every added effect (no refit without each earlier one, no removal of what the data do not need)");
     bool detection_limits = true;
@@ -65,6 +70,9 @@ int main(int argc, char** argv) {
     app.add_flag("!--no-figures", figures, "skip the matplotlib figures");
     stages::parse_stage_options(app, argc, argv);
     if (!detection_limits) options.detection_powers.clear();
+    PROSTASIM_CHECK(held_out_rows == "all" || held_out_rows == "measurements", pipeline::UsageError,
+                    fmt::format("--held-out-rows \"{}\": give all or measurements", held_out_rows));
+    options.held_out_rows = held_out_rows == "all" ? HeldOutRows::all : HeldOutRows::measurements;
     PROSTASIM_CHECK(options.significance > 0 && options.significance < 0.5, pipeline::UsageError,
                     "--significance must lie in (0, 0.5)");
     PROSTASIM_CHECK(options.max_rounds >= 1 && options.fits_per_round >= 1, pipeline::UsageError,

@@ -75,9 +75,11 @@ expect_code 3 "contact_force_N" "$BIN/prostasim-diagnose" "${CASE[@]}" --markers
   --measured-markers measured/markers.csv --measured-force force_newton.csv --out-dir d3
 expect_code 3 "too few to fit" "$BIN/prostasim-diagnose" "${CASE[@]}" --markers phantom/markers.csv \
   --measured-markers too_few.csv --out-dir d4
+expect_code 2 '--held-out-rows "markers": give all or measurements' "$BIN/prostasim-diagnose" "${CASE[@]}" \
+  --markers phantom/markers.csv --measured-markers measured/markers.csv --held-out-rows markers --out-dir d5
 mkdir -p again && cp model.json again/model_corrected.json
 expect_code 2 "would overwrite the input model" "$BIN/prostasim-diagnose" --model again/model_corrected.json \
   --phantom phantom/phantom.json --measured-markers measured/markers.csv --out-dir again
-for d in d1 d2 d3 d4; do [ ! -e $d ] || fail "diagnose wrote $d on bad input"; done
+for d in d1 d2 d3 d4 d5; do [ ! -e $d ] || fail "diagnose wrote $d on bad input"; done
 [ "$(sha256sum model.json)" = "$sum_before" ] || fail "the model file changed"
 echo "bad input: all refused with clear messages, nothing written, model untouched"

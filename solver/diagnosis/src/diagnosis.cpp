@@ -117,11 +117,14 @@ std::vector<std::pair<std::vector<Eigen::Index>, std::vector<Eigen::Index>>> hel
   std::sort(groups.begin(), groups.end());
   groups.erase(std::unique(groups.begin(), groups.end()), groups.end());
   std::vector<std::pair<std::vector<Eigen::Index>, std::vector<Eigen::Index>>> splits;
+  const bool fit_priors = options.held_out_rows == HeldOutRows::measurements && !observations.prior.empty();
   auto split_by = [&](const std::function<bool(int)>& predicted_group) {
     std::pair<std::vector<Eigen::Index>, std::vector<Eigen::Index>> split;
-    for (Eigen::Index row = 0; row < observations.values.size(); ++row)
-      (predicted_group(observations.group[static_cast<std::size_t>(row)]) ? split.second : split.first)
-          .push_back(row);
+    for (Eigen::Index row = 0; row < observations.values.size(); ++row) {
+      const auto i = static_cast<std::size_t>(row);
+      const bool predicted = predicted_group(observations.group[i]) && !(fit_priors && observations.prior[i]);
+      (predicted ? split.second : split.first).push_back(row);
+    }
     if (!split.first.empty() && !split.second.empty()) splits.push_back(std::move(split));
   };
   if (options.held_out == HeldOutScheme::leave_one_group_out) {
@@ -626,8 +629,9 @@ DiagnosisResult diagnose(const ForwardModel& model, const Observations& observat
   PROSTASIM_CHECK(static_cast<std::size_t>(observations.sigma.size()) == n &&
                       observations.group.size() == n &&
                       (observations.channel.empty() || observations.channel.size() == n) &&
-                      (observations.fitted_share.size() == 0 || static_cast<std::size_t>(observations.fitted_share.size()) == n),
-                  pipeline::InputError, "observations, noise levels, groups, channels and shares differ in length");
+                      (observations.fitted_share.size() == 0 || static_cast<std::size_t>(observations.fitted_share.size()) == n) &&
+                      (observations.prior.empty() || observations.prior.size() == n),
+                  pipeline::InputError, "observations, noise levels, groups, channels, shares and prior flags differ in length");
   PROSTASIM_CHECK((observations.sigma.array() > 0).all(), pipeline::InputError,
                   "measurement noise levels must be positive");
   std::size_t largest = 0;

@@ -334,6 +334,7 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
                                        {"fits_per_round", options.fits_per_round},
                                        {"screen_past_noise", options.screen_past_noise},
                                        {"backward_step", options.backward_step},
+                                       {"held_out_rows", options.held_out_rows == HeldOutRows::all ? "all" : "measurements"},
                                        {"detection_powers", options.detection_powers},
                                        {"threads", options.threads},
                                        {"figures", figures}});

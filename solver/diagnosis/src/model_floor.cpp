@@ -79,10 +79,12 @@ Observations ModelFloor::with_mode_rows(const Observations& observations) const 
   PROSTASIM_CHECK(fitted_share.size() == n + k && o.fitted_share.size() == 0, pipeline::InternalError,
                   "with_mode_rows: the floor's degree-of-freedom shares do not fit these observations");
   o.fitted_share = fitted_share;
+  o.prior.assign(static_cast<std::size_t>(n), false);
   for (Eigen::Index j = 0; j < k; ++j) {
     o.values[n + j] = 0.0;
     o.sigma[n + j] = 1.0;
     o.group.push_back(group);
+    o.prior.push_back(true);
     o.channel.emplace_back("model_floor_modes");
     o.labels.push_back(fmt::format("model floor mode {} (prior sd)", mode_names[static_cast<std::size_t>(j)]));
   }

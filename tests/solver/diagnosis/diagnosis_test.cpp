@@ -310,6 +310,69 @@ TEST(Diagnosis, AnEffectThatImprovesBothChannelsIsStillAdded) {
   }
 }
 
+TEST(Diagnosis, HeldOutOnTheMeasurementsAloneAPriorRowTheEffectMovesDoesNotRefuseIt) {
+  // 40 marker rows and one prior row (value 0, sigma 1, like a modal floor's mode amplitude) that a
+  // real stiffness moves by 20 k. The fit of k = 0.3 predicts every left-out marker better, but the
+  // prior row, predicted from the markers alone, is 6 prior sd off: held out as a group of its own
+  // (all rows, the default) it refuses the correction; with HeldOutRows::measurements it is always
+  // fitted and only the markers judge.
+  constexpr double kPriorGain = 20.0;
+  const auto forward = [&](const EffectValues& v) {
+    Eigen::VectorXd y(kPoints + 1);
+    y.head(kPoints) = two_channel_forward(v, 0.0).head(kPoints);
+    y[kPoints] = kPriorGain * at(v, "stiffness", 0, 0.0);
+    return y;
+  };
+  const std::vector<EffectSpec> candidates = {two_channel_candidates().front()};
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    Observations o;
+    o.values = forward({{"stiffness", {0.3}}});
+    o.values[kPoints] = 0.0;  // the prior: amplitude 0
+    std::mt19937 random(seed);
+    std::normal_distribution<double> noise(0.0, 0.05);
+    for (int i = 0; i < kPoints; ++i) o.values[i] += noise(random);
+    o.sigma = Eigen::VectorXd::Constant(kPoints + 1, 0.05);
+    o.sigma[kPoints] = 1.0;
+    for (int i = 0; i < kPoints; ++i) {
+      o.group.push_back(i % 8);
+      o.channel.emplace_back("markers");
+      o.prior.push_back(false);
+    }
+    o.group.push_back(-1);
+    o.channel.emplace_back("modes");
+    o.prior.push_back(true);
+    DiagnosisOptions options;
+    options.detection_powers.clear();
+    const auto all_rows = diagnose(forward, o, candidates, options);
+    ASSERT_FALSE(all_rows.rounds.empty());
+    const FitResult* judged_by_all = fit_of(all_rows.rounds.front(), "stiffness");
+    ASSERT_NE(judged_by_all, nullptr);
+    EXPECT_LT(judged_by_all->held_out_channel_rms.at("markers"), all_rows.rounds.front().held_out_channel_rms.at("markers"));
+    EXPECT_GT(judged_by_all->held_out_channel_rms.at("modes"), 4.0);
+    EXPECT_EQ(judged_by_all->rejected, "explains the markers but not the modes");
+    EXPECT_TRUE(all_rows.added_effects.empty());
+
+    options.held_out_rows = HeldOutRows::measurements;
+    const auto measured_rows = diagnose(forward, o, candidates, options);
+    ASSERT_EQ(measured_rows.added_effects, std::vector<std::string>{"stiffness"}) << measured_rows.conclusion;
+    const FitResult* judged_by_markers = fit_of(measured_rows.rounds.front(), "stiffness");
+    ASSERT_NE(judged_by_markers, nullptr);
+    EXPECT_EQ(judged_by_markers->held_out_channel_rms.count("modes"), 0u);
+    // The fit itself is the same, only the judging differs: the prior row still pulls k towards 0,
+    // to the closed-form minimum of sum((d_i - k s_i)^2) / sigma^2 + (20 k)^2 (markers s_i = sin(x_i) / 2).
+    double sd = 0.0, ss = 0.0;
+    for (int i = 0; i < kPoints; ++i) {
+      const double sensitivity = 0.5 * std::sin(4.0 * i / (kPoints - 1));
+      sd += sensitivity * (o.values[i] - 4.0 * i / (kPoints - 1)) / (0.05 * 0.05);
+      ss += sensitivity * sensitivity / (0.05 * 0.05);
+    }
+    const double ridge = sd / (ss + kPriorGain * kPriorGain);
+    EXPECT_NEAR(judged_by_markers->effect_values[0], judged_by_all->effect_values[0], 1e-9);
+    EXPECT_NEAR(judged_by_markers->effect_values[0], ridge, 1e-4);
+    EXPECT_LT(ridge, 0.28);
+  }
+}
+
 TEST(Diagnosis, AnEffectWithinItsOwnUncertaintyOfTheNullIsNotAdded) {
   // Model error far above the noise (a stiffening 2.0 outside the library) widens the standard
   // errors by sqrt(chi-square / dof): a marker shift whose chi-square drop is "significant"

@@ -55,6 +55,9 @@ struct Observations {
   // 1 - its expected a*^2; they sum to the modes' count); empty: none. The chi-square over all
   // rows then has sum(1 - share) degrees of freedom, the data rows' count.
   Eigen::VectorXd fitted_share;
+  // Rows that carry a prior, not a measurement (the modal floor's mode rows: value 0, sigma 1);
+  // empty: none. With HeldOutRows::measurements they are always fitted and never predicted.
+  std::vector<bool> prior;
 };
 
 // Degrees of freedom of the chi-square over every row less `fitted` parameters: the rows' count
@@ -64,6 +67,15 @@ double degrees_of_freedom(const Observations& observations, int fitted);
 enum class HeldOutScheme {
   leave_one_group_out,   // markers: leave one marker out
   fit_prefix_predict_rest  // insertion: fit the first part of the depths, predict the rest
+};
+
+// Which rows the held-out prediction predicts. A prior row (the modal floor's mode amplitude) is
+// no measurement: predicting it from the data asks how far the data push the nuisance amplitudes,
+// which a correction that hands part of the signal to the modes is blamed for even when it
+// predicts every left-out marker and the force better.
+enum class HeldOutRows {
+  all,          // every group, the prior rows' as one (as before)
+  measurements  // only the measured rows; the prior rows are always fitted
 };
 
 struct DiagnosisOptions {
@@ -77,6 +89,7 @@ struct DiagnosisOptions {
   bool broyden = true;
   HeldOutScheme held_out = HeldOutScheme::leave_one_group_out;
   double prefix_fraction = 0.6;  // fit_prefix_predict_rest: share of groups used to fit
+  HeldOutRows held_out_rows = HeldOutRows::all;
   // A channel is judged when the correction moves its prediction by at least this noncentrality
   // (sum over its rows of (change / sigma)^2): a correct effect then lowers the channel's held-out
   // sum of squares by lambda +- 2 sqrt(lambda), so requiring a decrease rejects it with probability
