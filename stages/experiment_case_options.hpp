@@ -47,6 +47,9 @@ inline void add_truth_options(CLI::App& app, diagnosis::TruthOptions& o) {
                  "fine-mesh: folder keeping the truth's mesh and model for later trials (default: OUT/truth_mesh)");
   app.add_option("--truth-tet-ratio", o.tet_ratio, "fine-mesh: target tetrahedra over the model mesh's (>= 3)");
   app.add_option("--truth-mesh-seed", o.seed, "fine-mesh: mesher seed (default: the model mesh's + 1)");
+  app.add_option("--truth-cell-size-mm", o.cell_size_mm,
+                 "fine-mesh: mesh at this cell size for every seed instead of searching one for the target count "
+                 "(default 0: search)");
   app.add_option("--truth-law", o.law, "calculix: neo_hookean (NLGEOM, NEO HOOKE per organ; the default) or linear");
   app.add_option("--truth-increments", o.calculix_increments,
                  "calculix: first increment of each ccx step as 1 / N of it (NLGEOM; default 2)");
@@ -76,6 +79,9 @@ inline void add_model_floor_options(CLI::App& app, diagnosis::ModelFloorOptions&
   app.add_option("--model-floor-meshes", o.meshes, "refined: refined meshes of different seeds (1..32, default 4; >= 3 calibrates the floor's sigma)");
   app.add_option("--model-floor-tet-ratio", o.tet_ratio, "refined: tetrahedra over the model mesh's (>= 3, default 3.5)");
   app.add_option("--model-floor-seed", o.seed, "refined: first mesher seed (default: the model mesh's + 100)");
+  app.add_option("--model-floor-cell-size-mm", o.cell_size_mm,
+                 "refined: mesh every refined mesh at this cell size instead of searching one per seed for the target "
+                 "count (default 0: search; give the truth's --truth-cell-size-mm)");
   app.add_option("--model-floor-labels", o.labels,
                  "refined: the segmentation (default: the label map recorded in the model mesh's mesh_quality.json)");
   app.add_option("--model-floor-form", o.form,

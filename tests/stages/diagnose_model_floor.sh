@@ -148,4 +148,12 @@ set -e
 [ $rc -eq 2 ] && grep -q -- '--model-floor-along-size "median": give mean or largest' bad4.log \
   || { cat bad4.log; fail "a bad --model-floor-along-size: exit $rc"; }
 [ ! -e bad4 ] || fail "a bad --model-floor-along-size wrote bad4"
+set +e
+"$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
+  --out-dir bad5 --model-floor refined --model-floor-cell-size-mm -2 > bad5.log 2>&1
+rc=$?
+set -e
+[ $rc -eq 2 ] && grep -q -- '--model-floor-cell-size-mm -2 must be >= 0' bad5.log \
+  || { cat bad5.log; fail "a negative --model-floor-cell-size-mm: exit $rc"; }
+[ ! -e bad5 ] || fail "a negative --model-floor-cell-size-mm wrote bad5"
 echo "PASS"

@@ -11,7 +11,7 @@
 # 2/3 naming the option. Short push and hold, noise-free, so the whole test stays small.
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
 diagnose_coarse_work twin_truth
-rm -rf default same fine fine_again fine_mesh bad*
+rm -rf default same fine fine_again fine_mesh fine_cell fine_mesh_cell bad*
 SHORT=(--travel-mm 3 --hold-s 1 --forward-time-step 0.5 --noise-free --effects "boundary_penalty=0.5" --seed 2)
 
 run() {  # out folder, then options
@@ -70,6 +70,26 @@ assert "discretisation_signal" not in json.load(open("same/truth.json"))["truth"
 assert 1e-3 < rel < 0.6, (ff, fs)  # measured: 38% (P1 tetrahedra at nu 0.495 stiffen a coarse mesh)
 PY
 
+# --truth-cell-size-mm: another seed meshed at the first truth's searched cell size, without a
+# search of its own: one refinement at exactly that size, >= 3x the tetrahedra, recorded in truth.json.
+cell=$($PY -c "import json; print(repr(json.load(open('fine_mesh/mesh_quality.json'))['criteria']['cell_size_mm_used']))")
+run fine_cell --truth fine-mesh --truth-mesh-dir fine_mesh_cell --truth-mesh-seed 7 --truth-cell-size-mm "$cell"
+$PY - "$cell" <<'PY' || fail "fine-mesh truth at a given cell size"
+import json, sys, meshio
+cell = float(sys.argv[1])
+searched = json.load(open("fine_mesh/mesh_quality.json"))
+q = json.load(open("fine_mesh_cell/mesh_quality.json"))
+assert len(searched["size_trials"]) >= 2, searched["size_trials"]  # the first truth did search
+assert q["criteria"]["cell_size_mm_used"] == cell and q["criteria"]["cell_size_mm"] == cell, q["criteria"]
+assert [t["cell_size_mm"] for t in q["size_trials"]] == [cell], q["size_trials"]  # one refinement, no search
+assert q["seed"] == 7 != searched["seed"], (q["seed"], searched["seed"])
+t = json.load(open("fine_cell/truth.json"))["truth"]
+assert t["criteria"]["cell_size_mm"] == cell and t["mesh_seed"] == 7, t
+nm = len(meshio.read("mesh/mesh.msh").cells_dict["tetra"])
+assert t["mesh_tets"] >= 3 * nm, (t["mesh_tets"], nm)
+print(f"cell size {cell:.3f} mm: searched {searched['tets']} tetrahedra (seed {searched['seed']}), given {q['tets']} (seed 7)")
+PY
+
 expect_code() {  # expected code, words the message must contain, then the twin's extra options
   local want=$1 words=$2 out=$3; shift 3
   set +e; "$BIN/prostasim-twin" "${CASE[@]}" "${SHORT[@]}" --out-dir "$out" "$@" > "$out.log" 2>&1; local rc=$?; set -e
@@ -80,4 +100,5 @@ expect_code() {  # expected code, words the message must contain, then the twin'
 expect_code 2 "give same, fine-mesh or calculix" bad1 --truth calculus
 expect_code 2 "truth-tet-ratio" bad2 --truth fine-mesh --truth-tet-ratio 2
 expect_code 3 "truth-labels" bad3 --truth fine-mesh --truth-labels nowhere.nii.gz
+expect_code 2 "truth-cell-size-mm -1 must be >= 0" bad4 --truth fine-mesh --truth-cell-size-mm -1
 echo "PASS"

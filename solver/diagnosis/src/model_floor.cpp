@@ -32,6 +32,8 @@ void validate(const ModelFloorOptions& o) {
   PROSTASIM_CHECK(o.meshes >= 1 && o.meshes <= 32, pipeline::UsageError, "--model-floor-meshes must lie in 1..32");
   PROSTASIM_CHECK(o.tet_ratio >= 3.0, pipeline::UsageError,
                   fmt::format("--model-floor-tet-ratio {} must be >= 3", o.tet_ratio));
+  PROSTASIM_CHECK(o.cell_size_mm >= 0.0, pipeline::UsageError,
+                  fmt::format("--model-floor-cell-size-mm {} must be >= 0 (0: searched for the target count)", o.cell_size_mm));
   PROSTASIM_CHECK(o.unknown_fraction >= 0.0 && o.unknown_fraction <= 1.0, pipeline::UsageError,
                   "--model-floor-unknown-fraction must lie in [0, 1]");
   PROSTASIM_CHECK(o.form == "diagonal" || o.form == "modal", pipeline::UsageError,
@@ -277,6 +279,7 @@ ModelFloor estimate_model_floor(const ModelFloorOptions& options, const std::str
     t.labels = options.labels;
     t.tet_ratio = options.tet_ratio;
     t.seed = first_seed + k;
+    t.cell_size_mm = options.cell_size_mm;
     t.mesh_dir = (dir / fmt::format("mesh_seed{}", t.seed)).string();
     std::cout << fmt::format("model floor: refined mesh {} of {} (seed {})\n", k + 1, options.meshes, t.seed);
     const TruthModel mesh = make_truth_model(t, model_path, dir);

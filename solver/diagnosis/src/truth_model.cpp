@@ -101,7 +101,7 @@ meshing::MeshSettings fine_mesh_settings(const TruthOptions& o, const ModelMeshR
   c.cell_radius_edge_ratio = criteria.value("cell_radius_edge_ratio", c.cell_radius_edge_ratio);
   c.label_smoothing_sigma_mm = criteria.value("label_smoothing_sigma_mm", c.label_smoothing_sigma_mm);
   c.thin_organ_distance_factor = criteria.value("thin_organ_distance_factor", c.thin_organ_distance_factor);
-  c.cell_size_mm = 0.0;
+  c.cell_size_mm = o.cell_size_mm > 0.0 ? o.cell_size_mm : 0.0;  // 0: searched for the target count
   c.target_tet_count = static_cast<std::int64_t>(std::ceil(o.tet_ratio * static_cast<double>(model_tets)));
   c.target_tolerance = std::min(0.1, criteria.value("target_tolerance", 0.1));
   s.seed = static_cast<unsigned>(o.seed >= 0 ? o.seed : seed_of(r) + 1);
@@ -161,6 +161,8 @@ TruthModel make_truth_model(const TruthOptions& o, const std::string& model_path
     truth.calculix = c;
     return truth;
   }
+  PROSTASIM_CHECK(o.cell_size_mm >= 0.0, pipeline::UsageError,
+                  fmt::format("--truth-cell-size-mm {} must be >= 0 (0: searched for the target count)", o.cell_size_mm));
   PROSTASIM_CHECK(o.tet_ratio >= 3.0, pipeline::UsageError,
                   fmt::format("--truth-tet-ratio {} must be >= 3 (the truth mesh needs >= 3x the tetrahedra)", o.tet_ratio));
   const fem::Model model = fem::read_model(model_path);

@@ -36,6 +36,7 @@ struct ModelFloorOptions {
   double tet_ratio = 3.5;             // refined tetrahedra over the model's (>= 3)
   int meshes = 4;                     // refined meshes, of seeds seed, seed + 1, ... (>= 3: calibrated)
   long long seed = -1;                // < 0: the model mesh's seed + 100 (the twin's default is + 1)
+  double cell_size_mm = 0.0;          // > 0: every refined mesh at this cell size (TruthOptions::cell_size_mm)
   double unknown_fraction = 0.1;      // sigma added for the refined mesh's own error, as a fraction of |d|
   std::string form = "diagonal";      // "diagonal": a variance per row; "modal": modes + a remainder per channel
   // modal: the remainder per channel from the refined meshes left out one at a time: "largest"

@@ -41,6 +41,11 @@ struct TruthOptions {
   double tet_ratio = 3.5;
   // fine-mesh: the mesher's seed; < 0: the model mesh's seed + 1.
   long long seed = -1;
+  // fine-mesh: > 0: every truth mesh is made at this cell size (mm), whatever its seed, instead of
+  // a cell size searched per seed for the target count. The search stops anywhere in the count's
+  // tolerance, so its meshes differ in resolution too (full-size phantom, 3.5x: 3.99-4.25 mm), and
+  // the coarsest and finest of them were the outliers of their error along the stiffness factors.
+  double cell_size_mm = 0.0;
   // calculix: the law ccx makes the data with ("neo_hookean": NLGEOM NEO HOOKE; "linear") and
   // the first increment of each of its steps as a fraction 1 / calculix_increments.
   std::string law = "neo_hookean";
