@@ -74,6 +74,7 @@ PY
 # search of its own: one refinement at exactly that size, >= 3x the tetrahedra, recorded in truth.json.
 cell=$($PY -c "import json; print(repr(json.load(open('fine_mesh/mesh_quality.json'))['criteria']['cell_size_mm_used']))")
 run fine_cell --truth fine-mesh --truth-mesh-dir fine_mesh_cell --truth-mesh-seed 7 --truth-cell-size-mm "$cell"
+grep -q "truth: meshing .* at cell size" fine_cell.log || { cat fine_cell.log; fail "the log does not say the cell size"; }
 $PY - "$cell" <<'PY' || fail "fine-mesh truth at a given cell size"
 import json, sys, meshio
 cell = float(sys.argv[1])

@@ -184,9 +184,11 @@ TruthModel make_truth_model(const TruthOptions& o, const std::string& model_path
     std::cout << fmt::format("truth: the fine mesh in {} (made earlier from the same model mesh and segmentation)\n",
                              dir.string());
   } else {
-    std::cout << fmt::format("truth: meshing {} to {} tetrahedra (model mesh {}, seed {}) into {}\n",
-                             labels_path.string(), settings.criteria.target_tet_count, model_tets, settings.seed,
-                             dir.string());
+    const std::string size = settings.criteria.cell_size_mm > 0.0
+                                 ? fmt::format("at cell size {} mm", settings.criteria.cell_size_mm)
+                                 : fmt::format("to {} tetrahedra", settings.criteria.target_tet_count);
+    std::cout << fmt::format("truth: meshing {} {} (model mesh {}, seed {}) into {}\n", labels_path.string(), size,
+                             model_tets, settings.seed, dir.string());
     pipeline::Stopwatch watch;
     const segmentation::LabelImage labels = segmentation::read_label_image(labels_path);
     const segmentation::OrganTable organs = organ_table_of(model);
