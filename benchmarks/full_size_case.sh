@@ -10,7 +10,9 @@
 #   TWIN_OPTIONS="--scenario-file curved.json" DIAGNOSE_OPTIONS="--scenario-file curved.json --screen-past-noise" \
 #   TAG=x benchmarks/diagnosis_truth_trials.sh BIN CASE "fine-mesh/floor" "$(cat benchmarks/trials/indentation_effects22_nulls5.txt)"
 # (the eighth session adds --model-floor-along-size largest to FLOOR_OPTIONS: the floor that holds on other truth
-# meshes, TRUTH_MESH_SEED=3..9)
+# meshes, TRUTH_MESH_SEED=3..9; the ninth meshes truth and floor at one cell size instead, with the mean:
+# FLOOR_OPTIONS += --model-floor-cell-size-mm 4.15, TWIN_OPTIONS += --truth-cell-size-mm 4.15, see
+# docs/benchmarks/diagnosis.md "Truth and floor meshes at one cell size")
 set -euo pipefail
 B=$(cd "$1" && pwd); R=$(cd "$(dirname "$0")/.." && pwd)
 VOLUMETRIC=()  # the product's default (element) as the materials stage writes it without the option
