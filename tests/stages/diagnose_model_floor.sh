@@ -116,44 +116,21 @@ grep -q "made earlier" d_again.log || { cat d_again.log; fail "the second run bu
 "$PY" -c 'import json,sys; f=json.load(open(sys.argv[1]))["model_floor"]; sys.exit(f["cached_predictions"] != f["refined_meshes"])' \
   d_again/diagnosis.json || fail "the second run did not read its refined predictions back"
 cmp -s d_floor/model_floor.csv d_again/model_floor.csv || fail "the kept floor gave another model_floor.csv"
-set +e
-"$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
-  --out-dir bad1 --model-floor finer > bad1.log 2>&1
-rc=$?
-set -e
-[ $rc -eq 2 ] || { cat bad1.log; fail "--model-floor finer: exit $rc instead of 2"; }
-grep -q -- "--model-floor" bad1.log || { cat bad1.log; fail "the message does not name --model-floor"; }
-[ ! -e bad1 ] || fail "a bad --model-floor wrote bad1"
-set +e
-"$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
-  --out-dir bad2 --model-floor refined --model-floor-form modal --model-floor-meshes 2 > bad2.log 2>&1
-rc=$?
-set -e
-[ $rc -eq 2 ] && grep -q -- "--model-floor-meshes >= 3" bad2.log || { cat bad2.log; fail "modal with 2 meshes: exit $rc"; }
-[ ! -e bad2 ] || fail "a modal floor of 2 meshes wrote bad2"
-set +e
-"$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
-  --out-dir bad3 --model-floor refined --model-floor-along-candidates > bad3.log 2>&1
-rc=$?
-set -e
-[ $rc -eq 2 ] && grep -q -- "--model-floor-along-candidates needs --model-floor-form modal" bad3.log \
-  || { cat bad3.log; fail "along candidates with the diagonal form: exit $rc"; }
-[ ! -e bad3 ] || fail "along candidates with the diagonal form wrote bad3"
-set +e
-"$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
-  --out-dir bad4 --model-floor refined --model-floor-form modal --model-floor-along-candidates \
-  --model-floor-along-size median > bad4.log 2>&1
-rc=$?
-set -e
-[ $rc -eq 2 ] && grep -q -- '--model-floor-along-size "median": give mean or largest' bad4.log \
-  || { cat bad4.log; fail "a bad --model-floor-along-size: exit $rc"; }
-[ ! -e bad4 ] || fail "a bad --model-floor-along-size wrote bad4"
-set +e
-"$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
-  --out-dir bad5 --model-floor refined --model-floor-cell-size-mm -2 > bad5.log 2>&1
-rc=$?
-set -e
-[ $rc -eq 2 ] && grep -q -- '--model-floor-cell-size-mm -2 must be >= 0' bad5.log \
-  || { cat bad5.log; fail "a negative --model-floor-cell-size-mm: exit $rc"; }
-[ ! -e bad5 ] || fail "a negative --model-floor-cell-size-mm wrote bad5"
+refused() {  # out folder, words the message must contain, then the floor options: exit 2, nothing written
+  local out=$1 words=$2; shift 2
+  set +e
+  "$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
+    --out-dir "$out" "$@" > "$out.log" 2>&1
+  local rc=$?
+  set -e
+  [ $rc -eq 2 ] || { cat "$out.log"; fail "$*: exit $rc instead of 2"; }
+  grep -q -- "$words" "$out.log" || { cat "$out.log"; fail "$*: the message lacks \"$words\""; }
+  [ ! -e "$out" ] || fail "$* wrote $out"
+}
+refused bad1 "--model-floor" --model-floor finer
+refused bad2 "--model-floor-meshes >= 3" --model-floor refined --model-floor-form modal --model-floor-meshes 2
+refused bad3 "--model-floor-along-candidates needs --model-floor-form modal" --model-floor refined --model-floor-along-candidates
+refused bad4 '--model-floor-along-size "median": give mean or largest' --model-floor refined --model-floor-form modal \
+  --model-floor-along-candidates --model-floor-along-size median
+refused bad5 '--model-floor-cell-size-mm -2 must be >= 0' --model-floor refined --model-floor-cell-size-mm -2
 echo "PASS"
