@@ -76,19 +76,26 @@ r = json.load(open(f"{d}/diagnosis/diagnosis.json"))
 hidden = dict(t["effects"])
 added = list(r["diagnosis"]["added_effects"])
 values = r["diagnosis"]["final_values"]
+# --model-floor-gain-meshes: each fitted value also on the refined meshes' scale, its error beside.
+refined = {(g["effect"], g["parameter"]): g["refined_value"] for g in r.get("model_floor", {}).get("mesh_gains", [])}
 fitted, errors = [], []
 for effect, v in values.items():
-    fitted.append(f"{effect} {','.join(f'{x:.4g}' for x in v)}")
+    spec = [c for c in r["candidates"] if c["effect"] == effect][0]
+    on_refined = [refined.get((effect, q["name"])) for q in spec["parameters"]]
+    fitted.append(f"{effect} {','.join(f'{x:.4g}' for x in v)}"
+                  + (f" (refined {','.join(f'{x:.4g}' for x in on_refined if x is not None)})" if any(on_refined) else ""))
+def error(effect, i, f, v):
+    if effect.startswith(("organ", "interface")):  # relative to the distance from "no effect" (1)
+        spec = [c for c in r["candidates"] if c["effect"] == effect][0]
+        return abs(f - v) / abs(v - spec["parameters"][i]["null"])
+    return abs(f - v) / abs(v)
 for effect, params in hidden.items():
     if effect not in values: continue
+    spec = [c for c in r["candidates"] if c["effect"] == effect][0]
     for i, (p, v) in enumerate(params.items()):
-        f = values[effect][i]
-        if effect.startswith(("organ", "interface")):  # relative to the distance from "no effect" (1)
-            spec = [c for c in r["candidates"] if c["effect"] == effect][0]
-            err = abs(f - v) / abs(v - spec["parameters"][i]["null"])
-        else:
-            err = abs(f - v) / abs(v)
-        errors.append(f"{100 * err:.1f}%")
+        e = f"{100 * error(effect, i, values[effect][i], v):.1f}%"
+        g = refined.get((effect, spec["parameters"][i]["name"]))
+        errors.append(e + (f" (refined {100 * error(effect, i, g, v):.1f}%)" if g is not None else ""))
 hid = "; ".join(f"{k} {','.join(f'{x:.4g}' for x in p.values())}" for k, p in hidden.items()) or "none"
 q = r["rmse"]
 if "tip_before_mm" in q:  # insertion: tip over its noise, the device's axial force in mN

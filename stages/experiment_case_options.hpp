@@ -96,6 +96,10 @@ inline void add_model_floor_options(CLI::App& app, diagnosis::ModelFloorOptions&
   app.add_option("--model-floor-along-size", o.along_size,
                  "refined, modal, along candidates: the left-out meshes' mean score along each candidate sized to 1 "
                  "(mean, the default) or the largest one's (largest: for heavy-tailed mesh draws)");
+  app.add_option("--model-floor-gain-meshes", o.gain_meshes,
+                 "refined: after the last effect, each fitted parameter's sensitivity on this many of the refined "
+                 "meshes against the model's, and its magnitude on their scale (one refined run per parameter and "
+                 "mesh, kept with the floor's; default 0: not measured)");
   app.add_option("--model-floor-unknown-fraction", o.unknown_fraction,
                  "refined: sigma added for the refined mesh's own error, as a fraction of the difference (default 0.1)");
 }

@@ -15,6 +15,7 @@
 #include "prostasim/diagnosis/indentation_residuals.hpp"
 #include "prostasim/diagnosis/insertion_measurements.hpp"
 #include "prostasim/diagnosis/insertion_residuals.hpp"
+#include "prostasim/diagnosis/mesh_gain.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
 #include "prostasim/pipeline/hashing.hpp"
 #include "prostasim/pipeline/stage.hpp"
@@ -156,7 +157,8 @@ std::string floor_story(const nlohmann::json& floor) {
       s += fmt::format("   after the last effect, {}: {:.2f} sigma RMS over the noise, {:.2f} over noise + floor{}\n",
                        channel, c.at("rms_over_noise").get<double>(), c.at("rms_over_noise_and_floor").get<double>(),
                        modal ? " (the modes at their fitted amplitudes)" : "");
-  return s + "   " + floor.at("unexplained_residual").at("statement").get<std::string>() + "\n";
+  return s + "   " + floor.at("unexplained_residual").at("statement").get<std::string>() + "\n" +
+         mesh_gain_story(floor.value("mesh_gains", nlohmann::json::array()));
 }
 
 }  // namespace
@@ -180,6 +182,8 @@ void diagnose_insertion_experiment(InsertionDiagnosisInputs in) {
   check_insertion_measurements(measured, before);
   const Observations observations = make_insertion_observations(measured, ins.noise);
   validate(in.floor);
+  PROSTASIM_CHECK(in.floor.gain_meshes == 0, pipeline::UsageError,
+                  "--model-floor-gain-meshes: the mesh gains are measured for the indentation only; give 0 for the insertion");
   pipeline::print_effective_options("diagnose", {{"experiment", "insertion"},
                                        {"case", ins.provenance},
                                        {"measured_tip", in.measured_tip},
@@ -356,12 +360,13 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   // error scales the force and its sensitivities alike), the markers by an offset.
   const ModelFloorSettings floor_settings =
       floor_settings_of(in.floor, in.floor.correction == "ratio" ? std::vector<std::string>{"force"} : std::vector<std::string>{});
+  const nlohmann::json experiment_key = floor_key(indentation.provenance, indentation.markers, observations);
   ModelFloor floor = estimate_model_floor(
       in.floor, c.model, out, observations, predicted_indentation_observations(before, measured),
       [&](const scenario::ScenarioModel& refined) {
         return predicted_indentation_observations(indentation_case_on(indentation, refined)->forward->predict({}), measured);
       },
-      floor_key(indentation.provenance, indentation.markers, observations), floor_settings);
+      experiment_key, floor_settings);
   if (in.floor.along_candidates && floor.modal())
     calibrate_floor_along(floor, observations, candidate_directions(floor, *indentation.forward, measured, before),
                           in.floor.along_size);
@@ -377,6 +382,14 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   };
   const DiagnosisResult result = diagnose(forward, judged, indentation.forward->candidates(), options);
   std::cout << result.conclusion << "\n";
+  // The fitted magnitudes on the refined meshes' scale (--model-floor-gain-meshes).
+  const std::vector<MeshGain> gains = estimate_mesh_gains(
+      in.floor, c.model, out, floor, observations, indentation.forward->candidates(), result.final_values,
+      [&](const scenario::ScenarioModel* model, const EffectValues& v) {
+        return predicted_indentation_observations(
+            model ? indentation_case_on(indentation, *model)->forward->predict(v) : indentation.forward->predict(v), measured);
+      },
+      experiment_key);
 
   // 5. The corrected model, rerun from its file.
   pipeline::print_step("diagnose", 5, "Write the corrected model and rerun it");
@@ -392,9 +405,10 @@ void diagnose_indentation_experiment(IndentationDiagnosisInputs in) {
   const IndentationPrediction after =
       rerun_case->forward->predict(prediction_effects_of(files.model, rerun_case->forward->candidates()));
   const IndentationPrediction in_memory = indentation.forward->predict(result.final_values);
-  const nlohmann::json floor_record = final_floor_record(
+  nlohmann::json floor_record = final_floor_record(
       floor, observations, judged, floor.predict(predicted_indentation_observations(in_memory, measured)),
       parameter_count(result.final_values), options.significance);
+  if (!gains.empty()) floor_record["mesh_gains"] = to_json(gains);
   std::cout << floor_record["unexplained_residual"]["statement"].get<std::string>() << "\n";
   const IndentationSignal mismatch = indentation_signal(after, in_memory, measured, indentation.noise);
   const IndentationResidualAnalysis residual_after = analyse_indentation_residuals(measured, after, indentation.noise, context);

@@ -9,6 +9,7 @@
 
 #include <fmt/format.h>
 
+#include "model_floor_meshes.hpp"
 #include "model_floor_modes.hpp"
 #include "prostasim/diagnosis/truth_model.hpp"
 #include "prostasim/pipeline/atomic_file.hpp"
@@ -45,6 +46,10 @@ void validate(const ModelFloorOptions& o) {
                   fmt::format("--model-floor-remainder \"{}\": give largest or mean", o.remainder));
   PROSTASIM_CHECK(!o.along_candidates || o.form == "modal", pipeline::UsageError,
                   "--model-floor-along-candidates needs --model-floor-form modal");
+  PROSTASIM_CHECK(o.gain_meshes >= 0 && o.gain_meshes <= o.meshes, pipeline::UsageError,
+                  fmt::format("--model-floor-gain-meshes {} must lie in 0..--model-floor-meshes ({})", o.gain_meshes, o.meshes));
+  PROSTASIM_CHECK(o.gain_meshes == 0 || o.mode == "refined", pipeline::UsageError,
+                  "--model-floor-gain-meshes needs --model-floor refined");
   PROSTASIM_CHECK(o.along_size == "mean" || o.along_size == "largest", pipeline::UsageError,
                   fmt::format("--model-floor-along-size \"{}\": give mean or largest", o.along_size));
 }
@@ -241,23 +246,34 @@ ModelFloor make_model_floor(const Observations& o, const Eigen::VectorXd& model_
               {"unknown_fraction", s.unknown_fraction}};
   if (ratio_rows > 0) f.record.update({{"ratio_min", ratio_min}, {"ratio_max", ratio_max}});
   f.settings = s;
-  if (s.form == "modal") {
-    f.refined_nulls = refined;
-    make_modal_floor(f, o, refined, s);
-  }
+  f.refined_nulls = refined;
+  if (s.form == "modal") make_modal_floor(f, o, refined, s);
   return f;
 }
 
-namespace {
-
-nlohmann::json vector_json(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
-
-Eigen::VectorXd vector_of(const nlohmann::json& j) {
-  const auto v = j.get<std::vector<double>>();
-  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+fs::path floor_cache_dir(const ModelFloorOptions& options, const fs::path& out_dir) {
+  return options.dir.empty() ? out_dir / "model_floor" : fs::path(options.dir);
 }
 
-}  // namespace
+RefinedMesh refined_mesh(const ModelFloorOptions& options, const std::string& model_path, const fs::path& out_dir, int k,
+                         const nlohmann::json& key) {
+  const fs::path dir = floor_cache_dir(options, out_dir);
+  const long long first_seed = options.seed >= 0 ? options.seed : model_mesh_seed(model_path) + 100;
+  TruthOptions t;
+  t.kind = "fine-mesh";
+  t.labels = options.labels;
+  t.tet_ratio = options.tet_ratio;
+  t.seed = first_seed + k;
+  t.cell_size_mm = options.cell_size_mm;
+  t.mesh_dir = (dir / fmt::format("mesh_seed{}", t.seed)).string();
+  std::cout << fmt::format("model floor: refined mesh {} of {} (seed {})\n", k + 1, options.meshes, t.seed);
+  RefinedMesh r{make_truth_model(t, model_path, dir), {}, t.mesh_dir, t.seed};
+  r.prediction_key = {{"experiment", key},
+                      {"model_sha256", pipeline::sha256_file_hex(model_path)},
+                      {"refined_mesh_sha256", r.mesh.record.at("mesh_sha256")},
+                      {"refined_model_sha256", pipeline::sha256_file_hex(r.mesh.record.at("model").get<std::string>())}};
+  return r;
+}
 
 ModelFloor estimate_model_floor(const ModelFloorOptions& options, const std::string& model_path, const fs::path& out_dir,
                                 const Observations& observations, const Eigen::VectorXd& model_null,
@@ -268,26 +284,14 @@ ModelFloor estimate_model_floor(const ModelFloorOptions& options, const std::str
   none.record = {{"mode", "none"}};
   if (options.mode == "none") return none;
   pipeline::Stopwatch watch;
-  const fs::path dir = options.dir.empty() ? out_dir / "model_floor" : fs::path(options.dir);
-  const long long first_seed = options.seed >= 0 ? options.seed : model_mesh_seed(model_path) + 100;
   std::vector<Eigen::VectorXd> refined;
   nlohmann::json meshes = nlohmann::json::array();
   int cached = 0;
   for (int k = 0; k < options.meshes; ++k) {
-    TruthOptions t;
-    t.kind = "fine-mesh";
-    t.labels = options.labels;
-    t.tet_ratio = options.tet_ratio;
-    t.seed = first_seed + k;
-    t.cell_size_mm = options.cell_size_mm;
-    t.mesh_dir = (dir / fmt::format("mesh_seed{}", t.seed)).string();
-    std::cout << fmt::format("model floor: refined mesh {} of {} (seed {})\n", k + 1, options.meshes, t.seed);
-    const TruthModel mesh = make_truth_model(t, model_path, dir);
-    const nlohmann::json prediction_key = {{"experiment", key},
-                                           {"model_sha256", pipeline::sha256_file_hex(model_path)},
-                                           {"refined_mesh_sha256", mesh.record.at("mesh_sha256")},
-                                           {"refined_model_sha256", pipeline::sha256_file_hex(mesh.record.at("model").get<std::string>())}};
-    const fs::path cache = fs::path(t.mesh_dir) / fmt::format("null_{}.json", pipeline::sha256_hex(prediction_key.dump()).substr(0, 16));
+    const RefinedMesh refined_k = refined_mesh(options, model_path, out_dir, k, key);
+    const TruthModel& mesh = refined_k.mesh;
+    const fs::path cache = refined_k.dir / fmt::format("null_{}.json", pipeline::sha256_hex(refined_k.prediction_key.dump()).substr(0, 16));
+    const nlohmann::json& prediction_key = refined_k.prediction_key;
     Eigen::VectorXd r;
     if (fs::exists(cache)) {
       const nlohmann::json j = pipeline::read_json_file(cache);
@@ -304,7 +308,7 @@ ModelFloor estimate_model_floor(const ModelFloorOptions& options, const std::str
                                mesh.record.at("mesh_tets").get<long long>(), run.seconds());
     }
     refined.push_back(std::move(r));
-    meshes.push_back({{"seed", t.seed},
+    meshes.push_back({{"seed", refined_k.seed},
                       {"tets", mesh.record.at("mesh_tets")},
                       {"nodes", mesh.record.at("mesh_nodes")},
                       {"mesh_sha256", mesh.record.at("mesh_sha256")},
@@ -318,7 +322,7 @@ ModelFloor estimate_model_floor(const ModelFloorOptions& options, const std::str
                                "the null prediction there minus the model's, sampled as measured"},
                        {"tet_ratio", options.tet_ratio},
                        {"meshes", meshes},
-                       {"cache_dir", dir.string()},
+                       {"cache_dir", floor_cache_dir(options, out_dir).string()},
                        {"cached_predictions", cached}});
   // Run time out of the hashed outputs' bytes: printed, not recorded.
   std::cout << fmt::format("model floor ready in {:.1f} s\n", watch.seconds());

@@ -49,6 +49,11 @@ struct ModelFloorOptions {
   // along the candidate: a right variance for Gaussian draws) or "largest" (the worst one's: mesh
   // draws are heavy-tailed along the stiffness candidates, so a mean of 16 under-states the next draw).
   std::string along_size = "mean";
+  // After the last effect: each fitted parameter's sensitivity on the first gain_meshes refined
+  // meshes against the model's, so its magnitude is also given on the refined meshes' scale (a
+  // coarse P1 mesh answers a stiffness change by less or more than a finer one; mesh_gain.hpp).
+  // 0: not measured.
+  int gain_meshes = 0;
 };
 
 // Checks the mode, correction and counts; UsageError naming the option.
