@@ -4,6 +4,7 @@
 #include <iostream>
 #include <limits>
 
+#include <Eigen/Cholesky>
 #include <fmt/format.h>
 
 #include "model_floor_meshes.hpp"
@@ -17,13 +18,21 @@ namespace fs = std::filesystem;
 
 namespace prostasim::diagnosis {
 
-double sensitivity_gain(const Eigen::VectorXd& s, const Eigen::VectorXd& r, const Eigen::VectorXd& sigma) {
-  PROSTASIM_CHECK(s.size() == r.size() && s.size() == sigma.size(), pipeline::InternalError,
-                  "sensitivity_gain: the sensitivities and sigma differ in size");
-  const Eigen::ArrayXd w = sigma.array().square().inverse();
-  const double ss = (s.array().square() * w).sum();
+double sensitivity_gain(const Eigen::VectorXd& s, const Eigen::VectorXd& r, const Eigen::VectorXd& sigma,
+                        const Eigen::MatrixXd& modes) {
+  PROSTASIM_CHECK(s.size() == r.size() && s.size() == sigma.size() && (modes.size() == 0 || modes.rows() == s.size()),
+                  pipeline::InternalError, "sensitivity_gain: the sensitivities, sigma and modes differ in rows");
+  // C^-1 s by Woodbury: D^-1 s - D^-1 M (I + M^T D^-1 M)^-1 M^T D^-1 s, D = diag(sigma^2).
+  const Eigen::VectorXd w = sigma.array().square().inverse().matrix();
+  Eigen::VectorXd c_inv_s = w.cwiseProduct(s);
+  if (modes.size() > 0) {
+    const Eigen::MatrixXd wm = w.asDiagonal() * modes;
+    const Eigen::MatrixXd k = Eigen::MatrixXd::Identity(modes.cols(), modes.cols()) + modes.transpose() * wm;
+    c_inv_s -= wm * k.ldlt().solve(modes.transpose() * c_inv_s);
+  }
+  const double ss = c_inv_s.dot(s);
   if (!(ss > 0.0)) return std::numeric_limits<double>::quiet_NaN();
-  return (s.array() * r.array() * w).sum() / ss;
+  return c_inv_s.dot(r) / ss;
 }
 
 double value_on_refined_scale(const EffectParameter& p, double fitted, double gain) {
@@ -94,7 +103,7 @@ std::vector<MeshGain> estimate_mesh_gains(const ModelFloorOptions& options, cons
       g.fitted_value = values[p];
       for (std::size_t k = 0; k < meshes.size(); ++k) {
         const Eigen::VectorXd r = refined_prediction(meshes[k], probe, s.size(), predict) - floor.refined_nulls[k];
-        g.gains.push_back(sensitivity_gain(s, r, sigma));
+        g.gains.push_back(sensitivity_gain(s, r, sigma, floor.modes));
       }
       double sum = 0.0, sq = 0.0;
       for (double x : g.gains) sum += x;

@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include <Eigen/LU>
+
 #include "prostasim/diagnosis/mesh_gain.hpp"
 #include "prostasim/pipeline/errors.hpp"
 
@@ -39,6 +41,24 @@ TEST(MeshGain, TheRowsAreWeightedByTheirSigma) {
   const Eigen::VectorXd r = (Eigen::VectorXd(2) << 2.0, 1.0).finished();
   const Eigen::VectorXd sigma = (Eigen::VectorXd(2) << 1.0, 10.0).finished();
   EXPECT_NEAR(sensitivity_gain(s, r, sigma), (2.0 + 0.01) / (1.0 + 0.01), 1e-12);
+}
+
+TEST(MeshGain, WithModesTheMetricIsTheFloorsWholeCovariance) {
+  // g = s^T C^-1 r / s^T C^-1 s with C = diag(sigma^2) + M M^T, against a dense inverse of C.
+  const Eigen::VectorXd s = (Eigen::VectorXd(4) << 1.0, 0.5, -1.0, 2.0).finished();
+  const Eigen::VectorXd r = (Eigen::VectorXd(4) << 1.3, 0.2, -0.9, 2.6).finished();
+  const Eigen::VectorXd sigma = (Eigen::VectorXd(4) << 0.5, 1.0, 1.0, 3.0).finished();
+  Eigen::MatrixXd modes(4, 2);
+  modes << 1.0, 0.0, 1.0, 0.5, 0.0, 2.0, 0.5, -1.0;
+  const Eigen::MatrixXd c = Eigen::MatrixXd(sigma.array().square().matrix().asDiagonal()) + modes * modes.transpose();
+  const Eigen::VectorXd c_inv_s = c.inverse() * s;
+  const double expected = c_inv_s.dot(r) / c_inv_s.dot(s);
+  EXPECT_NEAR(sensitivity_gain(s, r, sigma, modes), expected, 1e-12);
+  // The modes change it: a mode takes up part of what the diagonal metric counts.
+  EXPECT_GT(std::abs(sensitivity_gain(s, r, sigma) - expected), 1e-3);
+  // A mode along s itself does not: C^-1 s only shrinks, in both the numerator and the denominator.
+  EXPECT_NEAR(sensitivity_gain(s, r, sigma, 3.0 * s), sensitivity_gain(s, r, sigma), 1e-12);
+  EXPECT_THROW(sensitivity_gain(s, r, sigma, Eigen::MatrixXd::Ones(3, 1)), pipeline::InternalError);
 }
 
 TEST(MeshGain, NoSensitivityGivesNoGainAndMismatchedSizesAreRefused) {

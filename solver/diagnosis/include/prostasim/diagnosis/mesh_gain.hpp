@@ -7,10 +7,13 @@
 // (0.616 -> 0.586, 1.6 -> 1.673, 1.86 -> 2.011), four times the fits' own uncertainty
 // (docs/benchmarks/diagnosis.md, "Magnitudes on the refined meshes' scale").
 //
-// The gain is measured on the floor's refined meshes, without the data: g = s^T W r / s^T W s,
+// The gain is measured on the floor's refined meshes, without the data: g = s^T C^-1 r / s^T C^-1 s,
 // with s the model's corrected sensitivity (one finite-difference step at the null, as the floor's
 // along-candidate modes take it), r a refined mesh's (its prediction at the same step minus its
-// null) and W the rows' 1 / (noise^2 + floor sigma^2). A positive parameter (lower bound > 0: the
+// null) and C the covariance the fit weighs the rows with: noise^2 + floor sigma^2 per row and,
+// in the modal form, the floor's modes. (In the diagonal metric alone the force, which the floor's
+// ratio already corrects, outweighs the markers and the prostate's gain would read 0.91 instead
+// of the 1.12 its fits show; with the modes, which take up the force's scale, 1.12.) A positive parameter (lower bound > 0: the
 // stiffness factors, the relaxation time) maps in log about its null, value = null (fitted /
 // null)^(1/g); the others about the null, value = null + (fitted - null) / g.
 
@@ -39,10 +42,11 @@ struct MeshGain {
   double refined_value_low = 0.0, refined_value_high = 0.0;
 };
 
-// g = s^T W r / s^T W s, W = diag(1 / sigma^2). InternalError when the sizes differ; NaN when
-// s has no size in the metric.
+// g = s^T C^-1 r / s^T C^-1 s, C = diag(sigma^2) + modes modes^T (no modes: the diagonal alone):
+// how the fit's weighted projection of the data on s answers a refined mesh's r. InternalError
+// when the rows differ; NaN when s has no size in the metric.
 double sensitivity_gain(const Eigen::VectorXd& model_sensitivity, const Eigen::VectorXd& refined_sensitivity,
-                        const Eigen::VectorXd& sigma);
+                        const Eigen::VectorXd& sigma, const Eigen::MatrixXd& modes = Eigen::MatrixXd());
 
 // The fitted value on the refined meshes' scale for gain g (> 0): in log about the null for a
 // positive parameter, linearly otherwise. A gain <= 0 or NaN leaves the value as fitted.
