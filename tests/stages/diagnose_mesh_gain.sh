@@ -37,11 +37,7 @@ twin fine_hidden "${FINE[@]}" --effects "organ_stiffness_bias:prostate=1.6"
 diagnose d_gain "${FLOOR[@]}" --model-floor-gain-meshes 1
 $PY - <<'PY' || fail "the mesh gain"
 import csv, json, math
-def rows(d):  # the measured rows in the diagnosis' order: every marker sample's dx, dy, dz, then the force
-    v = []
-    for r in csv.DictReader(open(f"{d}/markers.csv")):
-        v += [float(r[k]) for k in ("dx_mm", "dy_mm", "dz_mm")]
-    return v + [float(r["contact_force_mN"]) for r in csv.DictReader(open(f"{d}/force.csv"))]
+from measured_rows import rows
 floor = list(csv.DictReader(open("d_gain/model_floor.csv")))
 same, same_probe, fine, fine_probe = rows("same"), rows("same_probe"), rows("fine101"), rows("fine_probe")
 assert len(floor) == len(same) == len(fine_probe), (len(floor), len(same), len(fine_probe))
@@ -73,19 +69,9 @@ diagnose d_again "${FLOOR[@]}" --model-floor-gain-meshes 1
 grep -q "mesh gain: the prediction from .* (made earlier)" d_again.log || { cat d_again.log; fail "the second run ran the refined mesh again"; }
 $PY -c 'import json,sys; a,b=(json.load(open(f"{d}/diagnosis.json"))["model_floor"]["mesh_gains"] for d in sys.argv[1:]); sys.exit(a != b)' \
   d_gain d_again || fail "the kept prediction gave another gain"
-refused() {  # out folder, words the message must contain, then options: exit 2, nothing written
-  local out=$1 words=$2; shift 2
-  set +e
-  "$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --out-dir "$out" "$@" > "$out.log" 2>&1
-  local rc=$?
-  set -e
-  [ $rc -eq 2 ] || { cat "$out.log"; fail "$*: exit $rc instead of 2"; }
-  grep -q -- "$words" "$out.log" || { cat "$out.log"; fail "$*: the message lacks \"$words\""; }
-  [ ! -e "$out" ] || fail "$* wrote $out"
-}
-MEASURED=(--measured-markers fine_hidden/markers.csv --measured-force fine_hidden/force.csv)
-refused bad1 "--model-floor-gain-meshes 2 must lie in 0..--model-floor-meshes (1)" "${MEASURED[@]}" "${FLOOR[@]}" \
+MEASURED=("${SHORT[@]}" --measured-markers fine_hidden/markers.csv --measured-force fine_hidden/force.csv)
+refused_diagnose bad1 "--model-floor-gain-meshes 2 must lie in 0..--model-floor-meshes (1)" "${MEASURED[@]}" "${FLOOR[@]}" \
   --model-floor-gain-meshes 2
-refused bad2 "--model-floor-gain-meshes -1 must lie in" "${MEASURED[@]}" "${FLOOR[@]}" --model-floor-gain-meshes -1
-refused bad3 "--model-floor-gain-meshes needs --model-floor refined" "${MEASURED[@]}" --model-floor-gain-meshes 1
+refused_diagnose bad2 "--model-floor-gain-meshes -1 must lie in" "${MEASURED[@]}" "${FLOOR[@]}" --model-floor-gain-meshes -1
+refused_diagnose bad3 "--model-floor-gain-meshes needs --model-floor refined" "${MEASURED[@]}" --model-floor-gain-meshes 1
 echo "PASS"

@@ -37,11 +37,7 @@ twin fine101 --noise-free --seed 5 --truth fine-mesh --truth-mesh-seed 101 --tru
 diagnose fine101 d_exact --model-floor refined --model-floor-meshes 1 --model-floor-seed 101 --model-floor-dir floor1
 $PY - <<'PY' || fail "the floor is not the refined-minus-default difference"
 import csv, json
-def rows(d):  # the measured rows in the diagnosis' order: every marker sample's dx, dy, dz, then the force
-    v = []
-    for r in csv.DictReader(open(f"{d}/markers.csv")):
-        v += [float(r[k]) for k in ("dx_mm", "dy_mm", "dz_mm")]
-    return v + [float(r["contact_force_mN"]) for r in csv.DictReader(open(f"{d}/force.csv"))]
+from measured_rows import rows
 same, fine = rows("same"), rows("fine101")
 floor = list(csv.DictReader(open("d_exact/model_floor.csv")))
 assert len(floor) == len(same) == len(fine), (len(floor), len(same), len(fine))
@@ -116,21 +112,13 @@ grep -q "made earlier" d_again.log || { cat d_again.log; fail "the second run bu
 "$PY" -c 'import json,sys; f=json.load(open(sys.argv[1]))["model_floor"]; sys.exit(f["cached_predictions"] != f["refined_meshes"])' \
   d_again/diagnosis.json || fail "the second run did not read its refined predictions back"
 cmp -s d_floor/model_floor.csv d_again/model_floor.csv || fail "the kept floor gave another model_floor.csv"
-refused() {  # out folder, words the message must contain, then the floor options: exit 2, nothing written
-  local out=$1 words=$2; shift 2
-  set +e
-  "$BIN/prostasim-diagnose" "${CASE[@]}" "${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv \
-    --out-dir "$out" "$@" > "$out.log" 2>&1
-  local rc=$?
-  set -e
-  [ $rc -eq 2 ] || { cat "$out.log"; fail "$*: exit $rc instead of 2"; }
-  grep -q -- "$words" "$out.log" || { cat "$out.log"; fail "$*: the message lacks \"$words\""; }
-  [ ! -e "$out" ] || fail "$* wrote $out"
-}
-refused bad1 "--model-floor" --model-floor finer
-refused bad2 "--model-floor-meshes >= 3" --model-floor refined --model-floor-form modal --model-floor-meshes 2
-refused bad3 "--model-floor-along-candidates needs --model-floor-form modal" --model-floor refined --model-floor-along-candidates
-refused bad4 '--model-floor-along-size "median": give mean or largest' --model-floor refined --model-floor-form modal \
-  --model-floor-along-candidates --model-floor-along-size median
-refused bad5 '--model-floor-cell-size-mm -2 must be >= 0' --model-floor refined --model-floor-cell-size-mm -2
+MEASURED=("${SHORT[@]}" --measured-markers fine/markers.csv --measured-force fine/force.csv)
+refused_diagnose bad1 "--model-floor" "${MEASURED[@]}" --model-floor finer
+refused_diagnose bad2 "--model-floor-meshes >= 3" "${MEASURED[@]}" --model-floor refined --model-floor-form modal \
+  --model-floor-meshes 2
+refused_diagnose bad3 "--model-floor-along-candidates needs --model-floor-form modal" "${MEASURED[@]}" --model-floor refined \
+  --model-floor-along-candidates
+refused_diagnose bad4 '--model-floor-along-size "median": give mean or largest' "${MEASURED[@]}" --model-floor refined \
+  --model-floor-form modal --model-floor-along-candidates --model-floor-along-size median
+refused_diagnose bad5 '--model-floor-cell-size-mm -2 must be >= 0' "${MEASURED[@]}" --model-floor refined --model-floor-cell-size-mm -2
 echo "PASS"
