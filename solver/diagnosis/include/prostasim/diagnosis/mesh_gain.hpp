@@ -4,7 +4,7 @@
 // parameter change by more or less than a finer mesh does, so the value that fits the data on the
 // model's mesh is not the value a finer mesh (or the tissue) needs. Seen on the nodal phantom
 // against a fine-mesh truth: every prostate stiffness factor fitted 10-13 % too far from 1 in log
-// (0.616 -> 0.586, 1.6 -> 1.673, 1.86 -> 2.011), four times the fits' own uncertainty
+// (0.616 -> 0.586, 1.6 -> 1.673, 1.86 -> 2.011), two to four times the fits' own uncertainty
 // (docs/benchmarks/diagnosis.md, "Magnitudes on the refined meshes' scale").
 //
 // The gain is measured on the floor's refined meshes, without the data: g = s^T C^-1 r / s^T C^-1 s,
@@ -12,10 +12,11 @@
 // along-candidate modes take it), r a refined mesh's (its prediction at the same step minus its
 // null) and C the covariance the fit weighs the rows with: noise^2 + floor sigma^2 per row and,
 // in the modal form, the floor's modes. (In the diagonal metric alone the force, which the floor's
-// ratio already corrects, outweighs the markers and the prostate's gain would read 0.91 instead
-// of the 1.12 its fits show; with the modes, which take up the force's scale, 1.12.) A positive parameter (lower bound > 0: the
-// stiffness factors, the relaxation time) maps in log about its null, value = null (fitted /
-// null)^(1/g); the others about the null, value = null + (fitted - null) / g.
+// ratio already corrects, outweighs the markers: the truth mesh's gain along the prostate reads
+// 0.91 there, 1.12 with the modes, which take up the force's scale, as its fits show.) A positive
+// parameter (lower bound above 0: the stiffness factors, the relaxation time, the interface factor)
+// maps in log about its null, value = null (fitted / null)^(1/g); the others linearly, value =
+// null + (fitted - null) / g.
 
 #include <filesystem>
 #include <functional>
