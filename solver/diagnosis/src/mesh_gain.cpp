@@ -101,6 +101,16 @@ std::vector<MeshGain> estimate_mesh_gains(const ModelFloorOptions& options, cons
       g.effect = effect;
       g.parameter = spec.parameters[p].name;
       g.fitted_value = values[p];
+      const EffectParameter& q = spec.parameters[p];
+      // A parameter the data do not see at the null (a relaxation time at no relaxed fraction):
+      // no gain, the value as fitted, and no refined run.
+      if (std::isnan(sensitivity_gain(s, s, sigma, floor.modes))) {
+        g.gain = g.gain_sd = std::numeric_limits<double>::quiet_NaN();
+        g.refined_value = g.refined_value_low = g.refined_value_high = g.fitted_value;
+        std::cout << fmt::format("mesh gain: {} {} has no sensitivity at the null; kept as fitted\n", effect, q.name);
+        gains.push_back(std::move(g));
+        continue;
+      }
       for (std::size_t k = 0; k < meshes.size(); ++k) {
         const Eigen::VectorXd r = refined_prediction(meshes[k], probe, s.size(), predict) - floor.refined_nulls[k];
         g.gains.push_back(sensitivity_gain(s, r, sigma, floor.modes));
@@ -110,7 +120,6 @@ std::vector<MeshGain> estimate_mesh_gains(const ModelFloorOptions& options, cons
       g.gain = sum / static_cast<double>(g.gains.size());
       for (double x : g.gains) sq += (x - g.gain) * (x - g.gain);
       g.gain_sd = g.gains.size() > 1 ? std::sqrt(sq / static_cast<double>(g.gains.size() - 1)) : 0.0;
-      const EffectParameter& q = spec.parameters[p];
       g.refined_value = value_on_refined_scale(q, g.fitted_value, g.gain);
       g.refined_value_low = value_on_refined_scale(q, g.fitted_value, g.gain + g.gain_sd);
       g.refined_value_high = value_on_refined_scale(q, g.fitted_value, g.gain - g.gain_sd);
@@ -140,6 +149,11 @@ std::string mesh_gain_story(const nlohmann::json& gains) {
   if (gains.empty()) return {};
   std::string s = "\nMagnitudes on the refined meshes' scale (each parameter's sensitivity there over the model's):\n";
   for (const auto& g : gains) {
+    if (g.at("gains").empty()) {
+      s += fmt::format("   {} {}: {:.4g}, as fitted (no sensitivity at the null, no gain)\n", g.at("effect").get<std::string>(),
+                       g.at("parameter").get<std::string>(), g.at("fitted_value").get<double>());
+      continue;
+    }
     s += fmt::format("   {} {}: {:.4g} on the model's mesh; {:.4g} on the refined meshes' scale (gain {:.3f}",
                      g.at("effect").get<std::string>(), g.at("parameter").get<std::string>(),
                      g.at("fitted_value").get<double>(), g.at("refined_value").get<double>(), g.at("gain").get<double>());

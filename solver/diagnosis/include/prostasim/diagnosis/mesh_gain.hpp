@@ -35,8 +35,8 @@ namespace prostasim::diagnosis {
 struct MeshGain {
   std::string effect, parameter;
   double fitted_value = 0.0;   // on the model's mesh (the corrected model's value)
-  std::vector<double> gains;   // one per refined mesh
-  double gain = 1.0;           // their mean
+  std::vector<double> gains;   // one per refined mesh; none when s has no size (no refined run)
+  double gain = 1.0;           // their mean (NaN without gains: the value stays as fitted)
   double gain_sd = 0.0;        // their sample standard deviation (0 with one mesh)
   double refined_value = 0.0;  // the fitted value on the refined meshes' scale (at the mean gain)
   // The refined value at gain +- gain_sd: how far the meshes' disagreement moves it.
