@@ -93,9 +93,9 @@ for effect, params in hidden.items():
     if effect not in values: continue
     spec = [c for c in r["candidates"] if c["effect"] == effect][0]
     for i, (p, v) in enumerate(params.items()):
-        e = f"{100 * error(effect, i, values[effect][i], v):.1f}%"
+        on_model = f"{100 * error(effect, i, values[effect][i], v):.1f}%"
         g = refined.get((effect, spec["parameters"][i]["name"]))
-        errors.append(e + (f" (refined {100 * error(effect, i, g, v):.1f}%)" if g is not None else ""))
+        errors.append(on_model + (f" (refined {100 * error(effect, i, g, v):.1f}%)" if g is not None else ""))
 hid = "; ".join(f"{k} {','.join(f'{x:.4g}' for x in p.values())}" for k, p in hidden.items()) or "none"
 q = r["rmse"]
 if "tip_before_mm" in q:  # insertion: tip over its noise, the device's axial force in mN
