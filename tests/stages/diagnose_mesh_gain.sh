@@ -13,7 +13,7 @@
 #    write nothing (more gain meshes than refined meshes, a negative count, no refined floor).
 source "$PROSTASIM_SOURCE_DIR/tests/stages/support/diagnose_coarse_work.sh"
 diagnose_coarse_work diagnose_mesh_gain
-rm -rf same same_probe fine101 fine_probe fine_hidden mesh101 floor1 d_gain d_again bad*
+rm -rf same same_probe fine101 fine_probe fine_hidden floor1 d_gain d_again bad*
 SHORT=(--travel-mm 3 --hold-s 1 --forward-time-step 0.5)
 PROBE="organ_stiffness_bias:prostate=1.005"  # the stiffness factor's finite-difference step (0.005)
 twin() {  # out folder, then options
@@ -27,7 +27,8 @@ diagnose() {  # out folder, then options
     --measured-force fine_hidden/force.csv --out-dir "$out" --no-figures --threads 1 "$@" > "$out.log" 2>&1 \
     || { tail -30 "$out.log"; fail "diagnose $out"; }
 }
-FINE=(--truth fine-mesh --truth-mesh-seed 101 --truth-mesh-dir mesh101)
+# The twin meshes seed 101 into the floor's own folder, where the floor finds it under the same key.
+FINE=(--truth fine-mesh --truth-mesh-seed 101 --truth-mesh-dir floor1/mesh_seed101)
 FLOOR=(--model-floor refined --model-floor-meshes 1 --model-floor-seed 101 --model-floor-dir floor1 --max-rounds 1)
 twin same
 twin same_probe --effects "$PROBE"
