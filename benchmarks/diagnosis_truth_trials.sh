@@ -4,7 +4,8 @@
 # (`--truth fine-mesh`) and by CalculiX (`calculix`: NLGEOM neo-Hookean; `calculix-linear`: its
 # linear law, a control that reproduces the model), on a case folder with model/, mesh/, phantom/ (e.g. the coarse
 # 14k-tetrahedron phantom of tests/stages/diagnose_coarse_case.sh). Prints one line per trial:
-# truth kind, hidden effect, what was named in order, fitted values, magnitude error, final RMSE
+# truth kind, hidden effect, what was named in order, fitted values, magnitude error (each also on
+# the refined meshes' scale with --model-floor-gain-meshes in FLOOR_OPTIONS), final RMSE
 # over the noise (markers and force, or tip and needle force, before -> after), forward runs and
 # the diagnosis' wall time.
 #   benchmarks/diagnosis_truth_trials.sh build/bin CASE_DIR [TRUTHS] [TRIALS]
