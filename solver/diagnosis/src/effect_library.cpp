@@ -98,6 +98,14 @@ const EffectSpec& find_effect(const std::vector<EffectSpec>& specs, const std::s
   throw pipeline::InputError(fmt::format("unknown effect \"{}\" for this model (known: {})", name, known));
 }
 
+std::vector<double> one_step_from_null(const EffectSpec& spec, std::size_t p) {
+  std::vector<double> values;
+  for (const auto& q : spec.parameters) values.push_back(q.null_value);
+  const EffectParameter& q = spec.parameters.at(p);
+  values[p] += q.null_value + q.step <= q.upper ? q.step : -q.step;
+  return values;
+}
+
 EffectValues parse_effect_values(const std::string& text, const std::vector<EffectSpec>& specs) {
   const std::string trimmed = trim(text);
   if (trimmed.empty()) return {};

@@ -91,12 +91,9 @@ std::vector<FloorDirection> candidate_directions(const ModelFloor& floor, Indent
   std::vector<FloorDirection> directions;
   for (const auto& spec : forward.candidates())
     for (std::size_t p = 0; p < spec.parameters.size(); ++p) {
-      std::vector<double> values;
-      for (const auto& q : spec.parameters) values.push_back(q.null_value);
       const EffectParameter& q = spec.parameters[p];
-      values[p] += q.null_value + q.step <= q.upper ? q.step : -q.step;
-      const Eigen::VectorXd rows =
-          floor.correct(predicted_indentation_observations(forward.predict({{spec.name, values}}), measured));
+      const Eigen::VectorXd rows = floor.correct(
+          predicted_indentation_observations(forward.predict({{spec.name, one_step_from_null(spec, p)}}), measured));
       directions.push_back({spec.parameters.size() > 1 ? spec.name + ":" + q.name : spec.name, rows - null_rows});
     }
   return directions;

@@ -44,16 +44,6 @@ double value_on_refined_scale(const EffectParameter& p, double fitted, double ga
 
 namespace {
 
-// The candidate's values at the null with parameter p one step on (downward where the null is
-// the range's upper end): the step the floor's along-candidate directions take.
-std::vector<double> probe_values(const EffectSpec& spec, std::size_t p) {
-  std::vector<double> values;
-  for (const auto& q : spec.parameters) values.push_back(q.null_value);
-  const EffectParameter& q = spec.parameters[p];
-  values[p] += q.null_value + q.step <= q.upper ? q.step : -q.step;
-  return values;
-}
-
 // Refined mesh `mesh`'s prediction with `effects`, from its cache or run and kept there.
 Eigen::VectorXd refined_prediction(const RefinedMesh& mesh, const EffectValues& effects, Eigen::Index rows,
                                    const PredictionWithEffects& predict) {
@@ -95,7 +85,7 @@ std::vector<MeshGain> estimate_mesh_gains(const ModelFloorOptions& options, cons
   for (const auto& [effect, values] : fitted) {
     const EffectSpec& spec = find_effect(candidates, effect);
     for (std::size_t p = 0; p < spec.parameters.size() && p < values.size(); ++p) {
-      const EffectValues probe = {{effect, probe_values(spec, p)}};
+      const EffectValues probe = {{effect, one_step_from_null(spec, p)}};
       const Eigen::VectorXd s = floor.correct(predict(nullptr, probe)) - model_null;
       MeshGain g;
       g.effect = effect;

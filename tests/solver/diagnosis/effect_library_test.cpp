@@ -196,3 +196,9 @@ TEST(EffectLibrary, RelaxationChangesOnlyTheForce) {
   EXPECT_LT(relaxed.force_mN.back(), 0.8 * baseline.force_mN.back());
   EXPECT_EQ(forward.elastic_runs(), 1);  // relaxation needs no new simulation
 }
+
+TEST(EffectLibrary, OneStepFromTheNullGoesUpUnlessTheNullIsTheRangesUpperEnd) {
+  EffectSpec spec{"two", "", {{"a_kpa", 0.0, 0.0, 5.0, 0.005, ""}, {"b_factor", 1.0, 0.02, 1.0, 0.005, ""}}};
+  EXPECT_EQ(one_step_from_null(spec, 0), (std::vector<double>{0.005, 1.0}));
+  EXPECT_EQ(one_step_from_null(spec, 1), (std::vector<double>{0.0, 0.995}));
+}

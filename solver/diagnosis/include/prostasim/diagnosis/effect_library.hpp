@@ -49,6 +49,10 @@ std::vector<EffectSpec> indentation_effect_specs(const scenario::ScenarioModel& 
 // The spec of one named effect from `specs`; InputError listing the known names otherwise.
 const EffectSpec& find_effect(const std::vector<EffectSpec>& specs, const std::string& name);
 
+// The spec's values at its null with parameter p one finite-difference step on (downward where
+// the null is the range's upper end): the step of the floor's candidate directions and the mesh gains.
+std::vector<double> one_step_from_null(const EffectSpec& spec, std::size_t p);
+
 // "name=v1,v2;name2=v" (values in the order of the spec's parameters, all required) or a JSON
 // object {"name": [v1, v2] | v | {"param_name": v}}. InputError on unknown effects, wrong counts,
 // values outside the documented range.
